@@ -1,0 +1,30 @@
+//! The interface every environment implements.
+
+use hiu_shared::EnvSpec;
+
+/// Whether the episode hit its time limit on this step (not a termination: the value of the
+/// next state still counts, so this flag never reaches the Bellman target).
+pub type Truncated = bool;
+
+/// A seeded, allocation-free environment with K composable tasks and one compound task.
+///
+/// Buffers are the caller's so that a tight actor loop allocates nothing. Reward and done
+/// vectors have `spec().n_tasks()` entries: the K composable tasks, then the compound task.
+pub trait Env: Send {
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts a new episode whose whole course (initial state and any dynamics noise) is a
+    /// function of `seed` and the actions taken; writes the first observation.
+    fn reset(&mut self, seed: u64, obs: &mut [f32]);
+
+    /// Applies `action` (in the env's bounds; values outside are clipped), writes the next
+    /// observation, the reward vector and the done vector, and says whether the episode reached
+    /// its time limit.
+    fn step(
+        &mut self,
+        action: &[f32],
+        next_obs: &mut [f32],
+        reward: &mut [f32],
+        done: &mut [bool],
+    ) -> Truncated;
+}

@@ -1,0 +1,150 @@
+//! Navigation2D against hand-computed rewards, dones and dynamics (SPEC §7.1).
+
+use hiu_envs::{make_env, Env, Navigation2D};
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+#[test]
+fn rewards_match_hand_computed_values() {
+    // From (4, 4) with action (0.5, -1): d_x = d_y = 6, d = 6 sqrt 2, |a|^2 = 1.25.
+    let r = Navigation2D::rewards([4.0, 4.0], [0.5, -1.0]);
+    let d = 72f64.sqrt();
+    let task = -6.0 - 2.0 * 61f64.ln() - 2.5 * 1.25;
+    assert!(close(r[0], task, 1e-12), "{r:?}");
+    assert!(close(r[1], task, 1e-12), "{r:?}");
+    assert!(
+        close(r[2], -d - 2.0 * (1.0 + 10.0 * d).ln() - 5.0 * 1.25, 1e-12),
+        "{r:?}"
+    );
+    // Numerically: -6 - 8.2218 - 3.125 = -17.3468 per task.
+    assert!(close(r[0], -17.346_748, 1e-5));
+
+    // At the goal with no action every reward is zero.
+    assert_eq!(
+        Navigation2D::rewards([-2.0, -2.0], [0.0, 0.0]),
+        [0.0, 0.0, 0.0]
+    );
+    // On the line x = -2 only task x is at its optimum.
+    let r = Navigation2D::rewards([-2.0, 1.0], [0.0, 0.0]);
+    assert_eq!(r[0], 0.0);
+    assert!(close(r[1], -3.0 - 2.0 * 31f64.ln(), 1e-12));
+    assert!(close(r[2], r[1], 1e-12));
+}
+
+#[test]
+fn dones_use_the_goal_tolerance_per_task() {
+    assert_eq!(Navigation2D::dones([-2.05, 3.0]), [true, false, false]);
+    assert_eq!(Navigation2D::dones([3.0, -1.95]), [false, true, false]);
+    assert_eq!(Navigation2D::dones([-2.06, -2.06]), [true, true, true]);
+    // 0.08^2 + 0.08^2 = 0.0128 > 0.01: both axes done, the compound not.
+    assert_eq!(Navigation2D::dones([-2.08, -1.92]), [true, true, false]);
+}
+
+#[test]
+fn step_rewards_the_state_before_the_action_and_moves_with_small_noise() {
+    let mut env = Navigation2D::new(30);
+    let mut obs = [0.0f32; 2];
+    env.reset(5, &mut obs);
+    let p0 = env.position();
+    assert!(close(p0[0], 4.0, 0.5) && close(p0[1], 4.0, 0.5), "{p0:?}");
+    assert_eq!(obs, [p0[0] as f32, p0[1] as f32]);
+
+    let (mut next, mut reward, mut done) = ([0.0f32; 2], [0.0f32; 3], [false; 3]);
+    // The action is clipped to [-1, 1] before both the reward and the move.
+    let truncated = env.step(&[-3.0, 0.25], &mut next, &mut reward, &mut done);
+    assert!(!truncated);
+    let expected = Navigation2D::rewards(p0, [-1.0, 0.25]);
+    for j in 0..3 {
+        assert!(
+            close(reward[j] as f64, expected[j], 1e-5),
+            "{reward:?} vs {expected:?}"
+        );
+    }
+    let p1 = env.position();
+    // Noise is 0.1 N(0, 1) per axis: within 0.5 of the noiseless move.
+    assert!(
+        close(p1[0], p0[0] - 1.0, 0.5) && close(p1[1], p0[1] + 0.25, 0.5),
+        "{p1:?}"
+    );
+    assert_eq!(done, [false; 3]);
+}
+
+#[test]
+fn noise_has_the_specified_spread() {
+    let mut env = Navigation2D::new(usize::MAX);
+    let mut obs = [0.0f32; 2];
+    let (mut next, mut reward, mut done) = ([0.0f32; 2], [0.0f32; 3], [false; 3]);
+    let (mut sum, mut sum_sq, n) = (0.0, 0.0, 20_000);
+    env.reset(11, &mut obs);
+    for _ in 0..n {
+        env.set_position([0.0, 0.0]);
+        env.step(&[0.0, 0.0], &mut next, &mut reward, &mut done);
+        let x = env.position()[0];
+        sum += x;
+        sum_sq += x * x;
+    }
+    let std = (sum_sq / n as f64 - (sum / n as f64).powi(2)).sqrt();
+    assert!(close(std, 0.1, 0.003), "step noise std {std}");
+}
+
+#[test]
+fn positions_are_clipped_to_the_box() {
+    let mut env = Navigation2D::new(30);
+    let mut obs = [0.0f32; 2];
+    let (mut next, mut reward, mut done) = ([0.0f32; 2], [0.0f32; 3], [false; 3]);
+    env.reset(1, &mut obs);
+    for _ in 0..20 {
+        env.step(&[1.0, 1.0], &mut next, &mut reward, &mut done);
+    }
+    assert_eq!(env.position(), [7.0, 7.0]);
+    assert_eq!(next, [7.0, 7.0]);
+}
+
+#[test]
+fn episode_truncates_at_its_limit_and_reset_restarts_the_count() {
+    let mut env = make_env("navigation2d", Some(31)).unwrap();
+    let mut obs = [0.0f32; 2];
+    let (mut next, mut reward, mut done) = ([0.0f32; 2], [0.0f32; 3], [false; 3]);
+    env.reset(2, &mut obs);
+    let truncations: Vec<bool> = (0..31)
+        .map(|_| env.step(&[0.0, 0.0], &mut next, &mut reward, &mut done))
+        .collect();
+    assert!(truncations[..30].iter().all(|&t| !t));
+    assert!(truncations[30]);
+    env.reset(2, &mut obs);
+    assert!(!env.step(&[0.0, 0.0], &mut next, &mut reward, &mut done));
+}
+
+#[test]
+fn same_seed_gives_the_same_episode() {
+    let run = |seed| {
+        let mut env = Navigation2D::new(30);
+        let mut obs = [0.0f32; 2];
+        let (mut next, mut reward, mut done) = ([0.0f32; 2], [0.0f32; 3], [false; 3]);
+        env.reset(seed, &mut obs);
+        let mut trace = vec![obs];
+        for t in 0..30 {
+            env.step(
+                &[-0.5, (t as f32 * 0.1).sin()],
+                &mut next,
+                &mut reward,
+                &mut done,
+            );
+            trace.push(next);
+        }
+        trace
+    };
+    assert_eq!(run(9), run(9));
+    assert_ne!(run(9), run(10));
+}
+
+#[test]
+fn unknown_env_name_is_a_clear_error() {
+    let err = make_env("navigation3d", None).err().unwrap();
+    assert_eq!(
+        err.to_string(),
+        "unknown environment 'navigation3d' (known: navigation2d)"
+    );
+}

@@ -1,0 +1,15 @@
+//! What both sides of the actor/learner boundary need.
+//!
+//! The policy network lives here (not in the learner) because actors sample actions from it;
+//! the learner adds the backward pass on top of the same forward code.
+
+pub mod env_spec;
+pub mod nn;
+pub mod policy;
+pub mod real;
+pub mod rng;
+pub mod transition;
+
+pub use env_spec::EnvSpec;
+pub use real::Real;
+pub use rng::Rng;
