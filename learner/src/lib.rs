@@ -1,1 +1,9 @@
-//! placeholder
+//! The learner: replay buffer, Q networks, the HIU-SAC update and the training loop.
+
+pub mod adam;
+pub mod hiusac;
+pub mod qnet;
+pub mod replay;
+
+pub use hiusac::{HiuSac, Hyper, UpdateStats};
+pub use replay::{Batch, ReplayBuffer};

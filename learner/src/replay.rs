@@ -1,0 +1,260 @@
+//! The replay buffer: transitions with reward and done VECTORS, uniform sampling with
+//! replacement (SPEC §4).
+//!
+//! Records are stored whole in the `TransitionLayout` actors write, so inserting is one copy.
+//! Memory grows with the data up to the capacity, then the oldest records are overwritten.
+
+use std::fmt;
+
+use hiu_shared::transition::TransitionLayout;
+use hiu_shared::{Real, Rng};
+
+/// Why a transition was refused. Nothing of a refused transition enters the buffer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum InvalidTransition {
+    WrongLength { expected: usize, got: usize },
+    NotFinite { field: &'static str, index: usize },
+    DoneNotBinary { index: usize, value: f32 },
+}
+
+impl fmt::Display for InvalidTransition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            InvalidTransition::WrongLength { expected, got } => {
+                write!(
+                    f,
+                    "transition has {got} values, the layout needs {expected}"
+                )
+            }
+            InvalidTransition::NotFinite { field, index } => {
+                write!(f, "{field}[{index}] is NaN or infinite")
+            }
+            InvalidTransition::DoneNotBinary { index, value } => {
+                write!(f, "done[{index}] = {value}, must be 0 or 1")
+            }
+        }
+    }
+}
+
+impl std::error::Error for InvalidTransition {}
+
+/// One sampled mini-batch, row-major, with the learner's task columns already picked out.
+#[derive(Clone, Debug)]
+pub struct Batch<R> {
+    pub rows: usize,
+    pub n_tasks: usize,
+    pub obs: Vec<R>,
+    pub action: Vec<R>,
+    /// rows x n_tasks.
+    pub reward: Vec<R>,
+    /// rows x n_tasks, 1 where the transition ended the task's episode.
+    pub done: Vec<R>,
+    pub next_obs: Vec<R>,
+}
+
+impl<R: Real> Batch<R> {
+    pub fn new(rows: usize, obs_dim: usize, action_dim: usize, n_tasks: usize) -> Self {
+        Batch {
+            rows,
+            n_tasks,
+            obs: vec![R::zero(); rows * obs_dim],
+            action: vec![R::zero(); rows * action_dim],
+            reward: vec![R::zero(); rows * n_tasks],
+            done: vec![R::zero(); rows * n_tasks],
+            next_obs: vec![R::zero(); rows * obs_dim],
+        }
+    }
+}
+
+pub struct ReplayBuffer {
+    layout: TransitionLayout,
+    capacity: usize,
+    records: Vec<f32>,
+    /// Where the next record goes once the buffer is full.
+    next: usize,
+    len: usize,
+}
+
+impl ReplayBuffer {
+    pub fn new(layout: TransitionLayout, capacity: usize) -> Self {
+        assert!(capacity > 0, "replay capacity must be positive");
+        ReplayBuffer {
+            layout,
+            capacity,
+            records: Vec::new(),
+            next: 0,
+            len: 0,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    pub fn layout(&self) -> TransitionLayout {
+        self.layout
+    }
+
+    /// Checks a record without storing it.
+    pub fn validate(&self, record: &[f32]) -> Result<(), InvalidTransition> {
+        let l = &self.layout;
+        if record.len() != l.record_len() {
+            return Err(InvalidTransition::WrongLength {
+                expected: l.record_len(),
+                got: record.len(),
+            });
+        }
+        let fields = [
+            ("obs", l.obs()),
+            ("action", l.action()),
+            ("reward", l.reward()),
+            ("next_obs", l.next_obs()),
+        ];
+        for (field, range) in fields {
+            if let Some(index) = record[range].iter().position(|x| !x.is_finite()) {
+                return Err(InvalidTransition::NotFinite { field, index });
+            }
+        }
+        if let Some(index) = record[l.done()].iter().position(|&d| d != 0.0 && d != 1.0) {
+            return Err(InvalidTransition::DoneNotBinary {
+                index,
+                value: record[l.done()][index],
+            });
+        }
+        Ok(())
+    }
+
+    /// Validates and stores one record, overwriting the oldest when full.
+    pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
+        self.validate(record)?;
+        let n = self.layout.record_len();
+        if self.len < self.capacity {
+            self.records.extend_from_slice(record);
+            self.len += 1;
+        } else {
+            self.records[self.next * n..(self.next + 1) * n].copy_from_slice(record);
+        }
+        self.next = (self.next + 1) % self.capacity;
+        Ok(())
+    }
+
+    /// The stored record `i` (0 = oldest still stored is not guaranteed; index order is slot order).
+    pub fn record(&self, i: usize) -> &[f32] {
+        let n = self.layout.record_len();
+        &self.records[i * n..(i + 1) * n]
+    }
+
+    /// Fills `batch` with `batch.rows` records drawn uniformly with replacement, taking reward
+    /// and done from the env task columns `task_columns` (one per learner task).
+    pub fn sample<R: Real>(&self, rng: &mut Rng, task_columns: &[usize], batch: &mut Batch<R>) {
+        assert!(!self.is_empty(), "sampling from an empty replay buffer");
+        assert_eq!(task_columns.len(), batch.n_tasks);
+        let l = &self.layout;
+        let (o, a, t) = (l.obs_dim, l.action_dim, batch.n_tasks);
+        let convert = |dst: &mut [R], src: &[f32]| {
+            for (d, &s) in dst.iter_mut().zip(src) {
+                *d = R::from_f32(s).expect("f32 converts");
+            }
+        };
+        for row in 0..batch.rows {
+            let rec = self.record(rng.below(self.len));
+            convert(&mut batch.obs[row * o..(row + 1) * o], &rec[l.obs()]);
+            convert(&mut batch.action[row * a..(row + 1) * a], &rec[l.action()]);
+            convert(
+                &mut batch.next_obs[row * o..(row + 1) * o],
+                &rec[l.next_obs()],
+            );
+            let (reward, done) = (&rec[l.reward()], &rec[l.done()]);
+            for (j, &col) in task_columns.iter().enumerate() {
+                batch.reward[row * t + j] = R::from_f32(reward[col]).expect("f32 converts");
+                batch.done[row * t + j] = R::from_f32(done[col]).expect("f32 converts");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(layout: &TransitionLayout, x: f32) -> Vec<f32> {
+        let mut rec = vec![0.0; layout.record_len()];
+        layout.write(
+            &mut rec,
+            &[x, x],
+            &[0.5, -0.5],
+            &[x, 2.0 * x, 3.0 * x],
+            &[false, true, false],
+            &[x + 1.0, x],
+        );
+        rec
+    }
+
+    #[test]
+    fn overwrites_oldest_when_full_and_samples_only_stored_records() {
+        let layout = TransitionLayout::new(2, 2, 3);
+        let mut replay = ReplayBuffer::new(layout, 3);
+        for x in 0..5 {
+            replay.insert(&record(&layout, x as f32)).unwrap();
+        }
+        assert_eq!(replay.len(), 3);
+        // Slots hold 3, 4, 2 after wrapping.
+        assert_eq!(replay.record(0)[0], 3.0);
+        assert_eq!(replay.record(1)[0], 4.0);
+        assert_eq!(replay.record(2)[0], 2.0);
+
+        let mut batch = Batch::<f32>::new(200, 2, 2, 2);
+        replay.sample(&mut Rng::new(1), &[2, 0], &mut batch);
+        let mut seen = [false; 5];
+        for row in 0..200 {
+            let x = batch.obs[row * 2];
+            seen[x as usize] = true;
+            // Columns picked out: compound (3x) then task 0 (x).
+            assert_eq!(batch.reward[row * 2], 3.0 * x);
+            assert_eq!(batch.reward[row * 2 + 1], x);
+            assert_eq!(batch.done[row * 2], 0.0);
+            assert_eq!(batch.next_obs[row * 2], x + 1.0);
+        }
+        assert_eq!(seen, [false, false, true, true, true]);
+    }
+
+    #[test]
+    fn refuses_nan_reward_wrong_length_and_non_binary_done_without_storing() {
+        let layout = TransitionLayout::new(2, 2, 3);
+        let mut replay = ReplayBuffer::new(layout, 10);
+        let mut bad = record(&layout, 1.0);
+        bad[layout.reward().start + 1] = f32::NAN;
+        assert_eq!(
+            replay.insert(&bad),
+            Err(InvalidTransition::NotFinite {
+                field: "reward",
+                index: 1
+            })
+        );
+        assert_eq!(
+            replay.insert(&bad[1..]),
+            Err(InvalidTransition::WrongLength {
+                expected: layout.record_len(),
+                got: layout.record_len() - 1
+            })
+        );
+        let mut bad = record(&layout, 1.0);
+        bad[layout.done().start] = 0.5;
+        assert_eq!(
+            replay.insert(&bad),
+            Err(InvalidTransition::DoneNotBinary {
+                index: 0,
+                value: 0.5
+            })
+        );
+        assert!(replay.is_empty());
+    }
+}

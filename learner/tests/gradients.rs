@@ -1,0 +1,266 @@
+//! Every hand-derived gradient against central finite differences, in f64 (SPEC §3-4).
+
+use hiu_learner::{Batch, HiuSac, Hyper};
+use hiu_shared::nn::Rows;
+use hiu_shared::policy::{Composition, PolicyNet};
+use hiu_shared::Rng;
+
+const OBS: usize = 3;
+const ACT: usize = 2;
+const HIDDEN: usize = 6;
+const ROWS: usize = 5;
+/// Central-difference step: small enough that the O(h^2) truncation is ~1e-9 relative, large
+/// enough that rounding in losses of size ~100 stays ~1e-10 absolute.
+const STEP: f64 = 1e-4;
+/// Below this absolute difference the finite difference itself is not resolved.
+const ABS_FLOOR: f64 = 1e-9;
+
+fn random_batch(n_tasks: usize, rng: &mut Rng) -> Batch<f64> {
+    let mut batch = Batch::new(ROWS, OBS, ACT, n_tasks);
+    batch.obs.iter_mut().for_each(|x| *x = rng.normal());
+    batch.next_obs.iter_mut().for_each(|x| *x = rng.normal());
+    batch
+        .action
+        .iter_mut()
+        .for_each(|x| *x = rng.uniform_in(-0.95, 0.95));
+    batch.reward.iter_mut().for_each(|x| *x = rng.normal());
+    batch
+        .done
+        .iter_mut()
+        .for_each(|x| *x = if rng.uniform() < 0.3 { 1.0 } else { 0.0 });
+    batch
+}
+
+/// An agent with non-trivial temperatures, larger-than-init weights (so tanh saturates in
+/// places) and some log-stds pushed past both ends of the clamp.
+fn agent(composition: Option<Composition>, seed: u64) -> (HiuSac<f64>, Batch<f64>) {
+    let k = if composition.is_some() { 2 } else { 0 };
+    let mut rng = Rng::new(seed);
+    let policy = PolicyNet::new(OBS, ACT, HIDDEN, k, composition).unwrap();
+    let mut agent = HiuSac::<f64>::new(policy, ROWS, Hyper::default(), &mut rng);
+    agent.policy_params.iter_mut().for_each(|p| *p *= 2.5);
+    for (j, l) in agent.log_alpha.iter_mut().enumerate() {
+        *l = -0.4 + 0.3 * j as f64;
+    }
+    let heads = agent.policy.heads().to_vec();
+    // Head 0: log_std of action 0 far above 2 (clamped high); head 1 (if any): action 1 far
+    // below ln 0.001 (clamped low).
+    heads[0].out.bias_mut(&mut agent.policy_params)[ACT] = 40.0;
+    if k == 2 {
+        heads[1].out.bias_mut(&mut agent.policy_params)[ACT + 1] = -40.0;
+    }
+    let batch = random_batch(agent.n_tasks(), &mut rng);
+    agent.sample_actions(&batch);
+    (agent, batch)
+}
+
+/// Asserts |analytic - numeric| <= 1e-4 max(|analytic|, |numeric|) + ABS_FLOOR elementwise,
+/// and that most of the gradient is not zero (so the check cannot pass vacuously).
+fn assert_gradients_match(what: &str, analytic: &[f64], numeric: &[f64]) {
+    assert_eq!(analytic.len(), numeric.len());
+    let mut worst = (0.0, 0);
+    for (i, (&a, &n)) in analytic.iter().zip(numeric).enumerate() {
+        let scale = a.abs().max(n.abs());
+        let err = if scale < 1e-6 {
+            0.0
+        } else {
+            (a - n).abs() / scale
+        };
+        assert!(
+            (a - n).abs() <= 1e-4 * scale + ABS_FLOOR,
+            "{what}: parameter {i}: analytic {a:e} vs finite difference {n:e} (relative error {err:e})"
+        );
+        if err > worst.0 {
+            worst = (err, i);
+        }
+    }
+    let nonzero = analytic.iter().filter(|g| g.abs() > 1e-8).count();
+    assert!(
+        nonzero > analytic.len() / 2,
+        "{what}: only {nonzero} of {} gradients are non-zero",
+        analytic.len()
+    );
+    eprintln!(
+        "{what}: {} parameters, worst relative error {:.2e} at {}",
+        analytic.len(),
+        worst.0,
+        worst.1
+    );
+}
+
+fn central_difference(params: &mut [f64], i: usize, mut loss: impl FnMut(&[f64]) -> f64) -> f64 {
+    let saved = params[i];
+    params[i] = saved + STEP;
+    let up = loss(params);
+    params[i] = saved - STEP;
+    let down = loss(params);
+    params[i] = saved;
+    (up - down) / (2.0 * STEP)
+}
+
+/// The policy forward on s in which the composition reads the composable means and stds of
+/// the unperturbed parameters (`frozen`): the finite-difference image of SPEC §3's detach.
+/// The composable tasks themselves still see their live values.
+fn forward_with_detached_composition(
+    agent: &mut HiuSac<f64>,
+    batch: &Batch<f64>,
+    frozen: &(Vec<Vec<f64>>, Vec<Vec<f64>>),
+) {
+    let policy = agent.policy.clone();
+    let obs = Rows::dense(&batch.obs, ROWS, OBS);
+    let buf = &mut agent.pi_now;
+    policy.forward_heads(&agent.policy_params, obs, buf);
+    let live = (buf.mean.clone(), buf.std.clone());
+    for k in 0..policy.n_composable() {
+        buf.mean[k].copy_from_slice(&frozen.0[k]);
+        buf.std[k].copy_from_slice(&frozen.1[k]);
+    }
+    policy.compose(buf);
+    for k in 0..policy.n_composable() {
+        buf.mean[k].copy_from_slice(&live.0[k]);
+        buf.std[k].copy_from_slice(&live.1[k]);
+    }
+    policy.sample(buf);
+}
+
+fn check_policy_gradient(composition: Option<Composition>, seed: u64) {
+    let (mut agent, batch) = agent(composition, seed);
+    agent.actor_loss(&batch, true);
+    let analytic = agent.policy_grads.clone();
+    let mut params = agent.policy_params.clone();
+    // The composable means and stds as the compound policy saw them at the unperturbed point.
+    let frozen = (agent.pi_now.mean.clone(), agent.pi_now.std.clone());
+    let numeric: Vec<f64> = (0..params.len())
+        .map(|i| {
+            central_difference(&mut params, i, |p| {
+                agent.policy_params.copy_from_slice(p);
+                forward_with_detached_composition(&mut agent, &batch, &frozen);
+                agent.actor_loss(&batch, false)
+            })
+        })
+        .collect();
+    assert_gradients_match(&format!("policy {composition:?}"), &analytic, &numeric);
+
+    // The clamped log-std entries have exactly zero gradient, in every row.
+    let heads = agent.policy.heads().to_vec();
+    let clamped_bias = |head: usize, output: usize| {
+        let out = heads[head].out;
+        out.offset + out.inputs * out.outputs + output
+    };
+    assert_eq!(
+        analytic[clamped_bias(0, ACT)],
+        0.0,
+        "log_std clamped at the top passes gradient"
+    );
+    if composition.is_some() {
+        assert_eq!(
+            analytic[clamped_bias(1, ACT + 1)],
+            0.0,
+            "log_std clamped at the bottom passes gradient"
+        );
+    }
+    // ... while the unclamped ones do not.
+    assert_ne!(analytic[clamped_bias(0, ACT + 1)], 0.0);
+}
+
+#[test]
+fn policy_gradient_hiusac1_matches_finite_differences() {
+    check_policy_gradient(Some(Composition::WeightedSum), 11);
+}
+
+#[test]
+fn policy_gradient_hiusac2_matches_finite_differences() {
+    check_policy_gradient(Some(Composition::Product), 12);
+}
+
+#[test]
+fn policy_gradient_sac_matches_finite_differences() {
+    check_policy_gradient(None, 13);
+}
+
+#[test]
+fn both_q_net_gradients_match_finite_differences() {
+    for composition in [
+        Some(Composition::WeightedSum),
+        Some(Composition::Product),
+        None,
+    ] {
+        let (mut agent, batch) = agent(composition, 21);
+        agent.compute_soft_targets(&batch);
+        for net in 0..2 {
+            agent.critic_loss(net, &batch, true);
+            let analytic = agent.q_grads[net].clone();
+            let mut params = agent.q_params[net].clone();
+            let numeric: Vec<f64> = (0..params.len())
+                .map(|i| {
+                    central_difference(&mut params, i, |p| {
+                        agent.q_params[net].copy_from_slice(p);
+                        agent.critic_loss(net, &batch, false)
+                    })
+                })
+                .collect();
+            assert_gradients_match(
+                &format!("Q{} {composition:?}", net + 1),
+                &analytic,
+                &numeric,
+            );
+        }
+    }
+}
+
+#[test]
+fn temperature_gradient_matches_finite_differences() {
+    let (mut agent, _) = agent(Some(Composition::Product), 31);
+    agent.temperature_loss();
+    let analytic = agent.alpha_grads.clone();
+    let mut log_alpha = agent.log_alpha.clone();
+    let numeric: Vec<f64> = (0..log_alpha.len())
+        .map(|i| {
+            central_difference(&mut log_alpha, i, |l| {
+                agent.log_alpha.copy_from_slice(l);
+                agent.temperature_loss()
+            })
+        })
+        .collect();
+    assert_gradients_match("temperature", &analytic, &numeric);
+}
+
+#[test]
+fn compound_term_trains_only_the_activation_head_and_trunk() {
+    for composition in [Composition::WeightedSum, Composition::Product] {
+        let (mut agent, batch) = agent(Some(composition), 41);
+        agent.actor_loss(&batch, true);
+        // Recompute with only the compound task's loss by zeroing the composable temperatures'
+        // effect: run the policy backward with composable gradients set to zero.
+        let policy = agent.policy.clone();
+        let mut buffers = hiu_shared::policy::PolicyBuffers::new(&policy, ROWS);
+        buffers.sample_noise(&mut Rng::new(5), ROWS);
+        let obs = hiu_shared::nn::Rows::dense(&batch.obs, ROWS, OBS);
+        policy.forward(&agent.policy_params, obs, &mut buffers);
+        let compound = policy.behaviour_task();
+        for j in 0..policy.n_tasks() {
+            let on = if j == compound { 1.0 } else { 0.0 };
+            buffers.d_action[j].iter_mut().for_each(|d| *d = on * 0.3);
+            buffers.d_log_prob[j].iter_mut().for_each(|d| *d = on * 0.2);
+        }
+        let mut grads = vec![0.0; policy.n_params()];
+        policy.backward(&agent.policy_params, obs, &mut buffers, &mut grads);
+        let heads = policy.heads();
+        let head_range =
+            |i: usize| heads[i].hidden1.offset..heads[i].out.offset + heads[i].out.len();
+        for k in 0..2 {
+            assert!(
+                grads[head_range(k)].iter().all(|&g| g == 0.0),
+                "compound loss reached composable head {k}"
+            );
+        }
+        assert!(
+            grads[head_range(2)].iter().any(|&g| g != 0.0),
+            "compound loss missed the activation head"
+        );
+        assert!(
+            grads[..heads[0].hidden1.offset].iter().any(|&g| g != 0.0),
+            "compound loss missed the trunk"
+        );
+    }
+}

@@ -1,0 +1,95 @@
+//! Every intermediate of a policy forward and backward pass, allocated once for a batch size.
+
+use super::PolicyNet;
+use crate::{Real, Rng};
+
+/// Scratch and outputs of `PolicyNet::forward` / `backward` for up to `capacity` rows.
+///
+/// Per task j (the K composable tasks, then the compound task): `mean[j]`, `std[j]`,
+/// `action[j]` (rows x A, squashed) and `log_prob[j]` (rows). Before `backward`, the caller
+/// fills `d_action[j]` and `d_log_prob[j]` with the loss gradients.
+#[derive(Clone, Debug)]
+pub struct PolicyBuffers<R> {
+    pub capacity: usize,
+    pub rows: usize,
+    action_dim: usize,
+    /// Shared noise eps ~ N(0, I), rows x A: one draw for all K + 1 distributions.
+    pub eps: Vec<R>,
+    pub mean: Vec<Vec<R>>,
+    pub std: Vec<Vec<R>>,
+    pub action: Vec<Vec<R>>,
+    pub log_prob: Vec<Vec<R>>,
+    pub d_action: Vec<Vec<R>>,
+    pub d_log_prob: Vec<Vec<R>>,
+    /// Activations w, rows x (K A) laid out [k * A + i]; empty without composition.
+    pub activation: Vec<R>,
+    /// Compound variance c before the square root and clamp, rows x A.
+    pub variance: Vec<R>,
+    pub(super) trunk: Vec<R>,
+    pub(super) hidden1: Vec<Vec<R>>,
+    pub(super) hidden2: Vec<Vec<R>>,
+    /// Raw head outputs: [mean | log_std] (rows x 2A) per Gaussian head, logits (rows x KA).
+    pub(super) head_out: Vec<Vec<R>>,
+    pub(super) d_head_out: Vec<Vec<R>>,
+    pub(super) d_trunk: Vec<R>,
+    pub(super) d_hidden1: Vec<R>,
+    pub(super) d_hidden2: Vec<R>,
+}
+
+impl<R: Real> PolicyBuffers<R> {
+    pub fn new(net: &PolicyNet, capacity: usize) -> Self {
+        let a = net.action_dim;
+        let h = net.hidden;
+        let tasks = net.n_tasks();
+        let per_task = |len: usize| vec![vec![R::zero(); capacity * len]; tasks];
+        let head_out: Vec<Vec<R>> = net
+            .heads()
+            .iter()
+            .map(|head| vec![R::zero(); capacity * head.out.outputs])
+            .collect();
+        let per_head = || vec![vec![R::zero(); capacity * h]; net.heads().len()];
+        PolicyBuffers {
+            capacity,
+            rows: 0,
+            action_dim: a,
+            eps: vec![R::zero(); capacity * a],
+            mean: per_task(a),
+            std: per_task(a),
+            action: per_task(a),
+            log_prob: per_task(1),
+            d_action: per_task(a),
+            d_log_prob: per_task(1),
+            activation: vec![
+                R::zero();
+                if net.composition.is_some() {
+                    capacity * net.n_composable() * a
+                } else {
+                    0
+                }
+            ],
+            variance: vec![R::zero(); capacity * a],
+            trunk: vec![R::zero(); capacity * h],
+            hidden1: per_head(),
+            hidden2: per_head(),
+            d_head_out: head_out.clone(),
+            head_out,
+            d_trunk: vec![R::zero(); capacity * h],
+            d_hidden1: vec![R::zero(); capacity * h],
+            d_hidden2: vec![R::zero(); capacity * h],
+        }
+    }
+
+    /// Draws fresh noise for `rows` rows (in row-major order, so the stream is reproducible).
+    pub fn sample_noise(&mut self, rng: &mut Rng, rows: usize) {
+        for e in &mut self.eps[..rows * self.action_dim] {
+            *e = R::lit(rng.normal());
+        }
+    }
+
+    /// Zero noise: every task's action becomes its deterministic action tanh(mean).
+    pub fn zero_noise(&mut self, rows: usize) {
+        self.eps[..rows * self.action_dim]
+            .iter_mut()
+            .for_each(|e| *e = R::zero());
+    }
+}
