@@ -1,9 +1,11 @@
 //! The learner: replay buffer, Q networks, the HIU-SAC update and the training loop.
 
 pub mod adam;
+pub mod config;
 pub mod hiusac;
 pub mod qnet;
 pub mod replay;
+pub mod train;
 
 pub use hiusac::{HiuSac, Hyper, UpdateStats};
 pub use replay::{Batch, ReplayBuffer};

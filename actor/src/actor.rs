@@ -1,0 +1,120 @@
+//! Steps one environment with the compound (behaviour) policy and writes transitions.
+
+use hiu_envs::Env;
+use hiu_shared::nn::Rows;
+use hiu_shared::policy::{PolicyBuffers, PolicyNet};
+use hiu_shared::transition::TransitionLayout;
+use hiu_shared::Rng;
+
+/// How the last step ended its episode, if it did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EpisodeEnd {
+    Running,
+    /// The behaviour task's done flag: the env terminated.
+    Terminated,
+    /// The time limit: the next state still has value.
+    Truncated,
+}
+
+/// One environment and the sampling state of the policy acting in it.
+///
+/// The actor never owns policy weights: each step takes the newest parameters it is given, so
+/// in-process it reads the learner's directly and across processes the latest broadcast.
+pub struct Actor {
+    env: Box<dyn Env>,
+    policy: PolicyNet,
+    layout: TransitionLayout,
+    /// Which entry of the env's done vector ends an episode (the behaviour policy's task).
+    done_column: usize,
+    buffers: PolicyBuffers<f32>,
+    rng: Rng,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    env_action: Vec<f32>,
+    reward: Vec<f32>,
+    done: Vec<bool>,
+    pub episodes_finished: u64,
+}
+
+impl Actor {
+    /// `policy` must match the env's observation and action sizes; `done_column` is the env task
+    /// whose termination ends an episode.
+    pub fn new(mut env: Box<dyn Env>, policy: PolicyNet, done_column: usize, seed: u64) -> Self {
+        let spec = env.spec().clone();
+        assert_eq!(
+            policy.obs_dim, spec.obs_dim,
+            "policy and env disagree on the observation size"
+        );
+        assert_eq!(
+            policy.action_dim,
+            spec.action_dim(),
+            "policy and env disagree on the action size"
+        );
+        let mut rng = Rng::new(seed);
+        let mut obs = vec![0.0; spec.obs_dim];
+        env.reset(rng.next_u64(), &mut obs);
+        Actor {
+            layout: TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks()),
+            done_column,
+            buffers: PolicyBuffers::new(&policy, 1),
+            rng,
+            next_obs: vec![0.0; spec.obs_dim],
+            env_action: vec![0.0; spec.action_dim()],
+            reward: vec![0.0; spec.n_tasks()],
+            done: vec![false; spec.n_tasks()],
+            obs,
+            env,
+            policy,
+            episodes_finished: 0,
+        }
+    }
+
+    pub fn layout(&self) -> TransitionLayout {
+        self.layout
+    }
+
+    /// Samples a ~ pi(.|s) from the behaviour policy under `params`, steps the env, writes the
+    /// transition into `record` (`layout().record_len()` values) and starts a new episode when
+    /// this one ended.
+    pub fn step(&mut self, params: &[f32], record: &mut [f32]) -> EpisodeEnd {
+        let spec = self.env.spec();
+        let a_dim = spec.action_dim();
+        self.buffers.sample_noise(&mut self.rng, 1);
+        self.policy.forward(
+            params,
+            Rows::dense(&self.obs, 1, self.obs.len()),
+            &mut self.buffers,
+        );
+        let squashed = &self.buffers.action[self.policy.behaviour_task()][..a_dim];
+        spec.scale_action(squashed, &mut self.env_action);
+        let truncated = self.env.step(
+            &self.env_action,
+            &mut self.next_obs,
+            &mut self.reward,
+            &mut self.done,
+        );
+        self.layout.write(
+            record,
+            &self.obs,
+            squashed,
+            &self.reward,
+            &self.done,
+            &self.next_obs,
+        );
+
+        let end = if self.done[self.done_column] {
+            EpisodeEnd::Terminated
+        } else if truncated {
+            EpisodeEnd::Truncated
+        } else {
+            EpisodeEnd::Running
+        };
+        if end == EpisodeEnd::Running {
+            std::mem::swap(&mut self.obs, &mut self.next_obs);
+        } else {
+            self.episodes_finished += 1;
+            self.env.reset(self.rng.next_u64(), &mut self.obs);
+        }
+        end
+    }
+}

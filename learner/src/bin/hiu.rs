@@ -1,0 +1,159 @@
+//! `hiu`: the command line of the HIU-SAC system.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use hiu_learner::config::{Algo, Config, ConfigError};
+use hiu_learner::train::{train, TrainError};
+
+#[derive(Parser)]
+#[command(
+    name = "hiu",
+    version,
+    about = "Hierarchical Intentional-Unintentional Soft Actor-Critic"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train a policy (in this process: one env step, then one gradient step).
+    Train {
+        /// The experiment's TOML config (see configs/).
+        #[arg(long)]
+        config: PathBuf,
+        /// Overrides run.algo of the config.
+        #[arg(long, value_enum)]
+        algo: Option<Algo>,
+        /// SAC only: the env task to learn, by name or index (default: the compound task).
+        #[arg(long)]
+        task: Option<String>,
+        /// Overrides run.seed of the config.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Where results go (default: runs/ENV-ALGO-sSEED-TIMESTAMP).
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+        /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Print nothing; the run's train.log still records everything.
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Train {
+            config,
+            algo,
+            task,
+            seed,
+            run_dir,
+            steps,
+            quiet,
+        } => {
+            let result = resolve(&config, algo, task, seed, steps)
+                .map_err(TrainError::Config)
+                .and_then(|config| {
+                    let run_dir = run_dir.unwrap_or_else(|| default_run_dir(&config));
+                    train(&config, &run_dir, quiet)
+                });
+            match result {
+                Ok(outcome) => {
+                    if quiet {
+                        println!("{}", outcome.run_dir.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(match e {
+                        TrainError::Config(_) => 2,
+                        TrainError::Io(_) => 1,
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// The config file with the command line's overrides applied, checked.
+fn resolve(
+    path: &std::path::Path,
+    algo: Option<Algo>,
+    task: Option<String>,
+    seed: Option<u64>,
+    steps: Option<usize>,
+) -> Result<Config, ConfigError> {
+    let mut config = Config::load(path)?;
+    if let Some(algo) = algo {
+        config.run.algo = algo;
+        if algo != Algo::Sac {
+            config.run.task = None;
+        }
+    }
+    if let Some(task) = task {
+        if config.run.algo != Algo::Sac {
+            return Err(ConfigError(format!(
+                "--task {task}: only --algo sac trains on a single task; {} trains all of them",
+                config.run.algo.name()
+            )));
+        }
+        config.run.task = Some(task);
+    }
+    if let Some(seed) = seed {
+        config.run.seed = seed;
+    }
+    if let Some(steps) = steps {
+        let per = config.train.steps_per_iteration;
+        if steps == 0 || steps % per != 0 {
+            return Err(ConfigError(format!(
+                "--steps {steps}: must be a positive multiple of train.steps_per_iteration ({per})"
+            )));
+        }
+        config.train.iterations = steps / per;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+fn default_run_dir(config: &Config) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    PathBuf::from("runs").join(format!(
+        "{}-{}-s{}-{}",
+        config.env.name,
+        config.run.algo.name(),
+        config.run.seed,
+        utc_timestamp(secs)
+    ))
+}
+
+/// `YYYYmmdd-HHMMSS` in UTC (civil-from-days, H. Hinnant), to avoid a date crate for one name.
+fn utc_timestamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + (month <= 2) as i64;
+    format!(
+        "{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}

@@ -1,0 +1,314 @@
+//! The training configuration: a TOML file (see `configs/`), checked value by value.
+//!
+//! What a run used is written back, fully resolved, to `RUN_DIR/config.toml`; training with that
+//! file reproduces the run.
+
+use std::fmt;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Algo {
+    /// Softmax activations, weighted sum of composable Gaussians (paper eq. 1).
+    #[serde(rename = "hiusac-1")]
+    #[value(name = "hiusac-1")]
+    HiuSac1,
+    /// Sigmoid activations, product of composable Gaussians (paper eq. 2).
+    #[serde(rename = "hiusac-2")]
+    #[value(name = "hiusac-2")]
+    HiuSac2,
+    /// One Gaussian policy trained on one task's reward.
+    #[serde(rename = "sac")]
+    #[value(name = "sac")]
+    Sac,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::HiuSac1 => "hiusac-1",
+            Algo::HiuSac2 => "hiusac-2",
+            Algo::Sac => "sac",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub run: RunConfig,
+    pub env: EnvConfig,
+    pub network: NetworkConfig,
+    pub train: TrainConfig,
+    pub eval: EvalConfig,
+    #[serde(default)]
+    pub sac: SacConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    pub seed: u64,
+    pub algo: Algo,
+    /// SAC only: the env task whose reward it learns, by name or index (default: compound).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub task: Option<String>,
+    /// The `hiu` version that wrote this file (informational).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            seed: 610,
+            algo: Algo::HiuSac2,
+            task: None,
+            version: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    pub name: String,
+    /// Steps before a training episode is truncated (the reference uses its horizon + 1).
+    pub train_episode_length: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    pub hidden: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub iterations: usize,
+    pub steps_per_iteration: usize,
+    pub batch_size: usize,
+    pub replay_capacity: usize,
+    /// Gradient steps after each env step once the replay holds more than one batch.
+    #[serde(default = "one")]
+    pub gradient_steps_per_env_step: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Rollouts per task per evaluation.
+    pub episodes: usize,
+    pub horizon: usize,
+    /// Run the whole horizon even after termination (Navigation2D's protocol).
+    #[serde(default)]
+    pub ignore_done: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SacConfig {
+    pub gamma: f64,
+    pub tau: f64,
+    pub lr_q: f64,
+    pub lr_policy: f64,
+    pub lr_alpha: f64,
+    pub weight_decay: f64,
+    pub target_entropy: f64,
+    pub log_alpha_init: f64,
+    pub log_alpha_min: f64,
+    pub log_alpha_max: f64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        let h = crate::Hyper::default();
+        SacConfig {
+            gamma: h.gamma,
+            tau: h.tau,
+            lr_q: h.lr_q,
+            lr_policy: h.lr_policy,
+            lr_alpha: h.lr_alpha,
+            weight_decay: h.weight_decay,
+            target_entropy: h.target_entropy,
+            log_alpha_init: h.log_alpha_init,
+            log_alpha_min: h.log_alpha_min,
+            log_alpha_max: h.log_alpha_max,
+        }
+    }
+}
+
+impl SacConfig {
+    pub fn hyper(&self) -> crate::Hyper {
+        crate::Hyper {
+            gamma: self.gamma,
+            tau: self.tau,
+            lr_q: self.lr_q,
+            lr_policy: self.lr_policy,
+            lr_alpha: self.lr_alpha,
+            weight_decay: self.weight_decay,
+            target_entropy: self.target_entropy,
+            log_alpha_init: self.log_alpha_init,
+            log_alpha_min: self.log_alpha_min,
+            log_alpha_max: self.log_alpha_max,
+        }
+    }
+}
+
+/// A config that cannot be used, with the key, the value and what is allowed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConfigError(pub String);
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+impl Config {
+    /// Reads and checks a config file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError(format!("cannot read config {}: {e}", path.display())))?;
+        let config: Config = toml::from_str(&text).map_err(|e| {
+            let detail = e.message().to_string();
+            let at = e
+                .span()
+                .map(|s| {
+                    let line = text[..s.start].matches('\n').count() + 1;
+                    format!(" (line {line})")
+                })
+                .unwrap_or_default();
+            ConfigError(format!("config {}{at}: {detail}", path.display()))
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The file form of this config.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serialises")
+    }
+
+    /// Checks every value against what the algorithm accepts.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn at_least(key: &str, value: usize, min: usize) -> Result<(), ConfigError> {
+            if value < min {
+                return Err(ConfigError(format!(
+                    "{key} = {value}: must be at least {min}"
+                )));
+            }
+            Ok(())
+        }
+        fn within(
+            key: &str,
+            value: f64,
+            lo: f64,
+            hi: f64,
+            allowed: &str,
+        ) -> Result<(), ConfigError> {
+            if !(value.is_finite() && value >= lo && value <= hi) {
+                return Err(ConfigError(format!("{key} = {value}: must be {allowed}")));
+            }
+            Ok(())
+        }
+        fn positive(key: &str, value: f64) -> Result<(), ConfigError> {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError(format!(
+                    "{key} = {value}: must be a positive number"
+                )));
+            }
+            Ok(())
+        }
+        if !hiu_envs::ENV_NAMES.contains(&self.env.name.as_str()) {
+            return Err(ConfigError(format!(
+                "env.name = \"{}\": must be one of {}",
+                self.env.name,
+                hiu_envs::ENV_NAMES.join(", ")
+            )));
+        }
+        at_least("env.train_episode_length", self.env.train_episode_length, 1)?;
+        at_least("network.hidden", self.network.hidden, 1)?;
+        at_least("train.iterations", self.train.iterations, 1)?;
+        at_least(
+            "train.steps_per_iteration",
+            self.train.steps_per_iteration,
+            1,
+        )?;
+        at_least("train.batch_size", self.train.batch_size, 1)?;
+        at_least(
+            "train.replay_capacity",
+            self.train.replay_capacity,
+            self.train.batch_size + 1,
+        )
+        .map_err(|e| {
+            ConfigError(format!(
+                "{e} (train.batch_size + 1, so a batch can be drawn)"
+            ))
+        })?;
+        at_least(
+            "train.gradient_steps_per_env_step",
+            self.train.gradient_steps_per_env_step,
+            0,
+        )?;
+        at_least("eval.episodes", self.eval.episodes, 1)?;
+        at_least("eval.horizon", self.eval.horizon, 1)?;
+        let s = &self.sac;
+        within("sac.gamma", s.gamma, 0.0, 1.0, "in [0, 1]")?;
+        within("sac.tau", s.tau, f64::MIN_POSITIVE, 1.0, "in (0, 1]")?;
+        positive("sac.lr_q", s.lr_q)?;
+        positive("sac.lr_policy", s.lr_policy)?;
+        positive("sac.lr_alpha", s.lr_alpha)?;
+        within(
+            "sac.weight_decay",
+            s.weight_decay,
+            0.0,
+            f64::MAX,
+            "a finite number >= 0",
+        )?;
+        within(
+            "sac.target_entropy",
+            s.target_entropy,
+            f64::MIN,
+            f64::MAX,
+            "a finite number",
+        )?;
+        within(
+            "sac.log_alpha_min",
+            s.log_alpha_min,
+            f64::MIN,
+            s.log_alpha_max,
+            "finite and <= sac.log_alpha_max",
+        )?;
+        within(
+            "sac.log_alpha_init",
+            s.log_alpha_init,
+            s.log_alpha_min,
+            s.log_alpha_max,
+            "within [sac.log_alpha_min, sac.log_alpha_max]",
+        )?;
+        if self.run.task.is_some() && self.run.algo != Algo::Sac {
+            return Err(ConfigError(format!(
+                "run.task = \"{}\": only sac trains on a single task; {} trains all of them",
+                self.run.task.as_deref().unwrap_or_default(),
+                self.run.algo.name()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Total env steps of the run.
+    pub fn total_env_steps(&self) -> usize {
+        self.train.iterations * self.train.steps_per_iteration
+    }
+}
