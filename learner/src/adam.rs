@@ -39,14 +39,21 @@ impl<R: Real> Adam<R> {
         let (b1, b2) = (R::lit(self.beta1), R::lit(self.beta2));
         let (one, wd, eps) = (R::one(), R::lit(self.weight_decay), R::lit(self.eps));
         let step_size = R::lit(self.lr / (1.0 - self.beta1.powi(t)));
-        let bias_correction2_sqrt = R::lit((1.0 - self.beta2.powi(t)).sqrt());
-        for i in 0..params.len() {
-            let g = grads[i] + wd * params[i];
-            self.m[i] = b1 * self.m[i] + (one - b1) * g;
-            self.v[i] = b2 * self.v[i] + (one - b2) * g * g;
-            self.v_max[i] = self.v_max[i].max(self.v[i]);
-            let denom = self.v_max[i].sqrt() / bias_correction2_sqrt + eps;
-            params[i] = params[i] - step_size * self.m[i] / denom;
+        let inv_bias_correction2_sqrt = R::lit(1.0 / (1.0 - self.beta2.powi(t)).sqrt());
+        // Zipped slices and a select for the max let this loop vectorise; it moves 36 bytes a
+        // parameter, which at the Navigation2D size is a tenth of a gradient step.
+        let state = self
+            .m
+            .iter_mut()
+            .zip(self.v.iter_mut())
+            .zip(self.v_max.iter_mut());
+        for ((p, &g), ((m, v), v_max)) in params.iter_mut().zip(grads).zip(state) {
+            let g = g + wd * *p;
+            *m = b1 * *m + (one - b1) * g;
+            *v = b2 * *v + (one - b2) * g * g;
+            *v_max = if *v > *v_max { *v } else { *v_max };
+            let denom = v_max.sqrt() * inv_bias_correction2_sqrt + eps;
+            *p = *p - step_size * *m / denom;
         }
     }
 }
@@ -69,12 +76,13 @@ mod tests {
         adam.step(&mut p, &[-0.5 * p1]);
         let g = 0.0;
         let m = 0.9 * 0.2 + 0.1 * g;
-        let v = 0.999 * 0.004 + 0.001 * g * g;
-        let v_max = f64::max(0.004, v);
+        let v1 = (1.0 - 0.999) * 4.0; // 0.004 as the optimiser rounds it
+        let v = 0.999 * v1 + 0.001 * g * g;
+        let v_max = f64::max(v1, v);
         let p2 =
             p1 - 0.1 / (1.0 - 0.81) * m / (v_max.sqrt() / (1.0 - 0.999f64.powi(2)).sqrt() + 1e-8);
         assert!((p[0] - p2).abs() < 1e-12, "{} vs {p2}", p[0]);
-        assert!(v < 0.004);
-        assert_eq!(adam.v_max[0], 0.004);
+        assert!(v < v1);
+        assert_eq!(adam.v_max[0], v1);
     }
 }

@@ -1,9 +1,7 @@
 //! The multi-task soft Q network (SPEC §2): a shared trunk on concat(obs, action) and one
 //! `Linear+ReLU, Linear+ReLU, Linear(H -> 1)` head per task.
 
-use hiu_shared::nn::{
-    relu_backward, xavier_uniform, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut,
-};
+use hiu_shared::nn::{xavier_uniform, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut};
 use hiu_shared::{Real, Rng};
 
 #[derive(Clone, Debug)]
@@ -185,12 +183,6 @@ impl QNet {
         let (rows, mode) = (buf.rows, buf.mode);
         let (d, h) = (self.input_dim(), self.hidden);
         let trunk_rows = self.trunk_rows(rows, mode);
-        if let Some(g) = grads.as_deref_mut() {
-            g.iter_mut().for_each(|x| *x = R::zero());
-        }
-        buf.d_trunk[..trunk_rows * h]
-            .iter_mut()
-            .for_each(|x| *x = R::zero());
         for (j, head) in self.heads.iter().enumerate() {
             let start = self.head_block(j, rows, mode) * h;
             head.backward(
@@ -204,14 +196,12 @@ impl QNet {
                 grads.as_deref_mut(),
                 Some(InputGrad {
                     dx: RowsMut::dense(&mut buf.d_trunk[start..start + rows * h], rows, h),
-                    accumulate: true,
+                    // Shared: every head adds into the same block; per task: each its own.
+                    accumulate: mode == HeadInput::Shared && j > 0,
+                    through_input_relu: true,
                 }),
             );
         }
-        relu_backward(
-            Rows::dense(&buf.trunk[..trunk_rows * h], trunk_rows, h),
-            RowsMut::dense(&mut buf.d_trunk[..trunk_rows * h], trunk_rows, h),
-        );
         let d_trunk = Rows::dense(&buf.d_trunk[..trunk_rows * h], trunk_rows, h);
         if let Some(g) = grads {
             self.trunk.backward_params(
@@ -226,6 +216,7 @@ impl QNet {
                 d_trunk,
                 RowsMut::dense(&mut buf.d_input[..trunk_rows * d], trunk_rows, d),
                 false,
+                None,
             );
         }
     }

@@ -28,6 +28,34 @@ pub trait Real: Float + FromPrimitive + Default + Send + Sync + std::fmt::Debug 
         csc: isize,
     );
 
+    /// `C = A B + beta C` with C row-major, then `+ bias`, ReLU, and the ReLU-backward mask
+    /// `[mask > 0]`, all in the product's own store; returns false (having done nothing) where
+    /// this type has no such kernel here, and the caller then applies the steps itself.
+    ///
+    /// # Safety
+    /// As for `gemm`; `bias` (n values) and `mask` (m x n, rows `rsm` apart) may be null.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn gemm_fused(
+        _m: usize,
+        _k: usize,
+        _n: usize,
+        _a: *const Self,
+        _rsa: isize,
+        _csa: isize,
+        _b: *const Self,
+        _rsb: isize,
+        _csb: isize,
+        _beta: Self,
+        _c: *mut Self,
+        _rsc: isize,
+        _bias: *const Self,
+        _relu: bool,
+        _mask: *const Self,
+        _rsm: isize,
+    ) -> bool {
+        false
+    }
+
     /// Shorthand for literals in generic code.
     fn lit(x: f64) -> Self {
         Self::from_f64(x).expect("every f64 literal converts")
@@ -51,7 +79,60 @@ impl Real for f32 {
         rsc: isize,
         csc: isize,
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if alpha == 1.0 && csc == 1 && k > 0 && crate::nn::avx512::available() {
+            return crate::nn::avx512::sgemm(
+                m,
+                k,
+                n,
+                a,
+                rsa,
+                csa,
+                b,
+                rsb,
+                csb,
+                beta,
+                c,
+                rsc,
+                crate::nn::avx512::Epilogue::NONE,
+            );
+        }
         matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+    }
+
+    unsafe fn gemm_fused(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: *const f32,
+        rsa: isize,
+        csa: isize,
+        b: *const f32,
+        rsb: isize,
+        csb: isize,
+        beta: f32,
+        c: *mut f32,
+        rsc: isize,
+        bias: *const f32,
+        relu: bool,
+        mask: *const f32,
+        rsm: isize,
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if k > 0 && crate::nn::avx512::available() {
+            let epilogue = crate::nn::avx512::Epilogue {
+                bias,
+                relu,
+                mask,
+                rsm,
+            };
+            crate::nn::avx512::sgemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, epilogue);
+            return true;
+        }
+        let _ = (
+            m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, bias, relu, mask, rsm,
+        );
+        false
     }
 }
 

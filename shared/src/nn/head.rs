@@ -1,6 +1,6 @@
 //! `Linear + ReLU, Linear + ReLU, Linear`: the shape of every head of the policy and Q nets.
 
-use super::{relu_backward, Linear, ParamLayout, Rows, RowsMut};
+use super::{Linear, ParamLayout, Rows, RowsMut};
 use crate::{nn::xavier_uniform, Real, Rng};
 
 #[derive(Clone, Copy, Debug)]
@@ -14,6 +14,8 @@ pub struct MlpHead {
 pub struct InputGrad<'a, R> {
     pub dx: RowsMut<'a, R>,
     pub accumulate: bool,
+    /// The input is itself a ReLU's output: send the gradient of that ReLU's input instead.
+    pub through_input_relu: bool,
 }
 
 impl MlpHead {
@@ -66,20 +68,24 @@ impl MlpHead {
             self.out.backward_params(h2, d_out, g);
         }
         self.out
-            .backward_input(params, d_out, d_h2.reborrow(), false);
-        relu_backward(h2, d_h2.reborrow());
+            .backward_input(params, d_out, d_h2.reborrow(), false, Some(h2));
         if let Some(g) = grads.as_deref_mut() {
             self.hidden2.backward_params(h1, d_h2.as_rows(), g);
         }
         self.hidden2
-            .backward_input(params, d_h2.as_rows(), d_h1.reborrow(), false);
-        relu_backward(h1, d_h1.reborrow());
+            .backward_input(params, d_h2.as_rows(), d_h1.reborrow(), false, Some(h1));
         if let Some(g) = grads {
             self.hidden1.backward_params(x, d_h1.as_rows(), g);
         }
-        if let Some(InputGrad { dx, accumulate }) = input_grad {
+        if let Some(InputGrad {
+            dx,
+            accumulate,
+            through_input_relu,
+        }) = input_grad
+        {
+            let mask = if through_input_relu { Some(x) } else { None };
             self.hidden1
-                .backward_input(params, d_h1.as_rows(), dx, accumulate);
+                .backward_input(params, d_h1.as_rows(), dx, accumulate, mask);
         }
     }
 }

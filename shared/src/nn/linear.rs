@@ -2,7 +2,7 @@
 //! network's flat parameter vector, stored `inputs x outputs` row-major so that a batch in rows
 //! multiplies without a transpose.
 
-use super::{gemm, Rows, RowsMut, Transpose};
+use super::{gemm, gemm_with, Epilogue, Rows, RowsMut, Transpose};
 use crate::Real;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,40 +49,32 @@ impl Linear {
     }
 
     /// `y = x W + b`, then ReLU when `relu`.
-    pub fn forward<R: Real>(
-        &self,
-        params: &[R],
-        x: Rows<'_, R>,
-        mut y: RowsMut<'_, R>,
-        relu: bool,
-    ) {
+    pub fn forward<R: Real>(&self, params: &[R], x: Rows<'_, R>, y: RowsMut<'_, R>, relu: bool) {
         let w = Rows::dense(self.weights(params), self.inputs, self.outputs);
-        let bias = self.bias(params);
-        for r in 0..y.rows() {
-            y.row_mut(r).copy_from_slice(bias);
-        }
+        let epilogue = Epilogue {
+            bias: Some(self.bias(params)),
+            relu,
+            mask: None,
+        };
+        gemm_with(x, Transpose::No, w, Transpose::No, R::zero(), y, epilogue);
+    }
+
+    /// Writes `dW = x^T dy` and `db = sum_rows dy` into this layer's range of `grads` (the flat
+    /// gradient vector laid out like the parameters). Overwrites: in our nets every layer is
+    /// applied once per pass, so there is nothing to accumulate and no zeroing to pay for.
+    pub fn backward_params<R: Real>(&self, x: Rows<'_, R>, dy: Rows<'_, R>, grads: &mut [R]) {
+        let dw = RowsMut::dense(self.weights_mut(grads), self.inputs, self.outputs);
         gemm(
             R::one(),
             x,
+            Transpose::Yes,
+            dy,
             Transpose::No,
-            w,
-            Transpose::No,
-            R::one(),
-            y.reborrow(),
+            R::zero(),
+            dw,
         );
-        if relu {
-            for r in 0..y.rows() {
-                y.row_mut(r).iter_mut().for_each(|v| *v = v.max(R::zero()));
-            }
-        }
-    }
-
-    /// Accumulates `dW += x^T dy` and `db += sum_rows dy` into `grads` (the flat gradient vector
-    /// laid out like the parameters).
-    pub fn backward_params<R: Real>(&self, x: Rows<'_, R>, dy: Rows<'_, R>, grads: &mut [R]) {
-        let dw = RowsMut::dense(self.weights_mut(grads), self.inputs, self.outputs);
-        gemm(R::one(), x, Transpose::Yes, dy, Transpose::No, R::one(), dw);
         let db = self.bias_mut(grads);
+        db.iter_mut().for_each(|g| *g = R::zero());
         for r in 0..dy.rows() {
             for (g, &d) in db.iter_mut().zip(dy.row(r)) {
                 *g = *g + d;
@@ -90,28 +82,25 @@ impl Linear {
         }
     }
 
-    /// `dx = dy W^T`, added to what `dx` holds when `accumulate`.
+    /// `dx = dy W^T`, added to what `dx` holds when `accumulate`; then, when `relu_output` is
+    /// given (the ReLU output that `x` was), zeroed where it is not positive, which turns dx
+    /// into the gradient of that ReLU's input. (Masking a sum equals summing masked terms, so
+    /// heads that accumulate into one dx may each apply it.)
     pub fn backward_input<R: Real>(
         &self,
         params: &[R],
         dy: Rows<'_, R>,
         dx: RowsMut<'_, R>,
         accumulate: bool,
+        relu_output: Option<Rows<'_, R>>,
     ) {
         let w = Rows::dense(self.weights(params), self.inputs, self.outputs);
         let beta = if accumulate { R::one() } else { R::zero() };
-        gemm(R::one(), dy, Transpose::No, w, Transpose::Yes, beta, dx);
-    }
-}
-
-/// Turns the gradient with respect to a ReLU's output into the gradient with respect to its
-/// input, in place: `d = d * [h > 0]`, where `h` is the ReLU's output.
-pub fn relu_backward<R: Real>(h: Rows<'_, R>, mut d: RowsMut<'_, R>) {
-    for r in 0..d.rows() {
-        for (dv, &hv) in d.row_mut(r).iter_mut().zip(h.row(r)) {
-            if hv <= R::zero() {
-                *dv = R::zero();
-            }
-        }
+        let epilogue = Epilogue {
+            bias: None,
+            relu: false,
+            mask: relu_output,
+        };
+        gemm_with(dy, Transpose::No, w, Transpose::Yes, beta, dx, epilogue);
     }
 }

@@ -131,6 +131,100 @@ pub enum Transpose {
     Yes,
 }
 
+/// What a product does to its output before storing it (see `gemm_with`).
+#[derive(Clone, Copy, Debug)]
+pub struct Epilogue<'a, R> {
+    /// Added to every row.
+    pub bias: Option<&'a [R]>,
+    /// `max(., 0)` after the bias.
+    pub relu: bool,
+    /// Zero where this matrix (a ReLU's output, same shape as C) is not positive: the ReLU's
+    /// backward pass applied to the product.
+    pub mask: Option<Rows<'a, R>>,
+}
+
+/// `c = op(a) op(b) + beta c`, then the epilogue; fused into one pass where the float type
+/// has a kernel for it, else applied after the product.
+pub fn gemm_with<R: Real>(
+    a: Rows<'_, R>,
+    ta: Transpose,
+    b: Rows<'_, R>,
+    tb: Transpose,
+    beta: R,
+    mut c: RowsMut<'_, R>,
+    epilogue: Epilogue<'_, R>,
+) {
+    let (m, k, rsa, csa) = strides(&a, ta);
+    let (kb, n, rsb, csb) = strides(&b, tb);
+    assert_eq!(k, kb, "inner dimensions differ");
+    assert_eq!((c.rows, c.cols), (m, n), "output shape differs");
+    if let Some(bias) = epilogue.bias {
+        assert_eq!(bias.len(), n, "bias length differs from the output width");
+    }
+    if let Some(mask) = epilogue.mask {
+        assert_eq!(
+            (mask.rows, mask.cols),
+            (m, n),
+            "mask shape differs from the output"
+        );
+    }
+    if m == 0 || n == 0 {
+        return;
+    }
+    let bias_ptr = epilogue.bias.map_or(std::ptr::null(), |b| b.as_ptr());
+    let (mask_ptr, rsm) = epilogue.mask.map_or((std::ptr::null(), 0), |h| {
+        (h.data.as_ptr(), h.stride as isize)
+    });
+    // SAFETY: every view was bounds-checked against its buffer for these shapes and strides at
+    // construction, the bias and mask shapes are checked above, and `c` is a unique borrow.
+    let fused = unsafe {
+        R::gemm_fused(
+            m,
+            k,
+            n,
+            a.data.as_ptr(),
+            rsa,
+            csa,
+            b.data.as_ptr(),
+            rsb,
+            csb,
+            beta,
+            c.data.as_mut_ptr(),
+            c.stride as isize,
+            bias_ptr,
+            epilogue.relu,
+            mask_ptr,
+            rsm,
+        )
+    };
+    if fused {
+        return;
+    }
+    gemm(R::one(), a, ta, b, tb, beta, c.reborrow());
+    for r in 0..m {
+        let row = c.row_mut(r);
+        if let Some(bias) = epilogue.bias {
+            row.iter_mut().zip(bias).for_each(|(x, &b)| *x = *x + b);
+        }
+        if epilogue.relu {
+            row.iter_mut().for_each(|x| *x = x.max(R::zero()));
+        }
+        if let Some(mask) = epilogue.mask {
+            // A select, not a branch: signs are random, so a branch mispredicts half the time.
+            row.iter_mut()
+                .zip(mask.row(r))
+                .for_each(|(x, &h)| *x = if h > R::zero() { *x } else { R::zero() });
+        }
+    }
+}
+
+fn strides<R>(x: &Rows<'_, R>, t: Transpose) -> (usize, usize, isize, isize) {
+    match t {
+        Transpose::No => (x.rows, x.cols, x.stride as isize, 1),
+        Transpose::Yes => (x.cols, x.rows, 1, x.stride as isize),
+    }
+}
+
 /// `c = alpha * op(a) op(b) + beta * c`. Transposition is free: it only swaps strides.
 pub fn gemm<R: Real>(
     alpha: R,
@@ -141,14 +235,8 @@ pub fn gemm<R: Real>(
     beta: R,
     c: RowsMut<'_, R>,
 ) {
-    let (m, k, rsa, csa) = match ta {
-        Transpose::No => (a.rows, a.cols, a.stride as isize, 1),
-        Transpose::Yes => (a.cols, a.rows, 1, a.stride as isize),
-    };
-    let (kb, n, rsb, csb) = match tb {
-        Transpose::No => (b.rows, b.cols, b.stride as isize, 1),
-        Transpose::Yes => (b.cols, b.rows, 1, b.stride as isize),
-    };
+    let (m, k, rsa, csa) = strides(&a, ta);
+    let (kb, n, rsb, csb) = strides(&b, tb);
     assert_eq!(k, kb, "inner dimensions differ");
     assert_eq!((c.rows, c.cols), (m, n), "output shape differs");
     if m == 0 || n == 0 {

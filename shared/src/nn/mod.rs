@@ -1,6 +1,7 @@
 //! A small dense-MLP engine: strided matrix views, linear layers over one flat parameter
 //! vector, and their hand-derived backward passes.
 
+pub mod avx512;
 mod head;
 mod init;
 mod layout;
@@ -10,5 +11,5 @@ mod matrix;
 pub use head::{InputGrad, MlpHead};
 pub use init::xavier_uniform;
 pub use layout::ParamLayout;
-pub use linear::{relu_backward, Linear};
-pub use matrix::{gemm, Rows, RowsMut, Transpose};
+pub use linear::Linear;
+pub use matrix::{gemm, gemm_with, Epilogue, Rows, RowsMut, Transpose};

@@ -241,7 +241,6 @@ impl PolicyNet {
             "backward must see the observations of the forward pass"
         );
         let (a_dim, h) = (self.action_dim, self.hidden);
-        grads.iter_mut().for_each(|g| *g = R::zero());
         let (ls_min, ls_max) = (R::lit(LOG_STD_MIN), R::lit(LOG_STD_MAX));
 
         // Composable heads: d mean, and d log_std = d sigma * sigma inside the clamp.
@@ -335,14 +334,10 @@ impl PolicyNet {
                 Some(InputGrad {
                     dx: RowsMut::dense(&mut buf.d_trunk[..rows * h], rows, h),
                     accumulate: i > 0,
+                    through_input_relu: true,
                 }),
             );
         }
-        let trunk_out = Rows::dense(&buf.trunk[..rows * h], rows, h);
-        crate::nn::relu_backward(
-            trunk_out,
-            RowsMut::dense(&mut buf.d_trunk[..rows * h], rows, h),
-        );
         self.trunk
             .backward_params(obs, Rows::dense(&buf.d_trunk[..rows * h], rows, h), grads);
     }

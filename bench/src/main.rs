@@ -1,0 +1,30 @@
+//! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
+//!
+//! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `gemm`, or `--bench-all`).
+
+mod gemm_rate;
+mod learner;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let which: Vec<&str> = args.iter().map(String::as_str).collect();
+    let all = which.contains(&"--bench-all");
+    let mut ran = false;
+    if all || which.contains(&"learner") {
+        let sizes: Vec<&str> = which
+            .iter()
+            .copied()
+            .filter(|w| !["learner", "gemm", "--bench-all"].contains(w))
+            .collect();
+        learner::run(&sizes);
+        ran = true;
+    }
+    if all || which.contains(&"gemm") {
+        gemm_rate::compare();
+        ran = true;
+    }
+    if !ran {
+        eprintln!("usage: hiu-bench (learner [nav|reacher|tray] | gemm | --bench-all)");
+        std::process::exit(2);
+    }
+}

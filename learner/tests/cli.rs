@@ -1,0 +1,264 @@
+//! The `hiu` command as a user runs it: results where it says, errors in one line.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hiu(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(args)
+        .current_dir(workspace_root())
+        .output()
+        .expect("hiu runs")
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hiu-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Every CSV line with its `wall_s` column (the only one that may differ) removed.
+fn without_wall_time(csv: &str) -> Vec<String> {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let wall = header
+        .iter()
+        .position(|&c| c == "wall_s")
+        .expect("wall_s column");
+    csv.lines()
+        .map(|line| {
+            let mut cells: Vec<&str> = line.split(',').collect();
+            cells.remove(wall);
+            cells.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn same_seed_gives_identical_progress_except_wall_time() {
+    let runs: Vec<PathBuf> = ["a", "b"]
+        .iter()
+        .map(|n| temp_dir(&format!("same-seed-{n}")))
+        .collect();
+    for run in &runs {
+        let out = hiu(&[
+            "train",
+            "--config",
+            "configs/nav2d.toml",
+            "--algo",
+            "hiusac-1",
+            "--seed",
+            "7",
+            "--steps",
+            "1500",
+            "--quiet",
+            "--run-dir",
+            run.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            run.to_str().unwrap()
+        );
+    }
+    let csv: Vec<String> = runs
+        .iter()
+        .map(|r| std::fs::read_to_string(r.join("progress.csv")).unwrap())
+        .collect();
+    let rows = without_wall_time(&csv[0]);
+    assert_eq!(
+        rows.len(),
+        1 + 16,
+        "header, evaluation before training, 15 iterations"
+    );
+    assert_eq!(rows, without_wall_time(&csv[1]));
+    // A different seed gives a different run.
+    let other = temp_dir("other-seed");
+    let out = hiu(&[
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--algo",
+        "hiusac-1",
+        "--seed",
+        "8",
+        "--steps",
+        "1500",
+        "--quiet",
+        "--run-dir",
+        other.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert_ne!(
+        without_wall_time(&std::fs::read_to_string(other.join("progress.csv")).unwrap()),
+        rows
+    );
+
+    // The run folder reproduces the run: its resolved config trains to the same progress.
+    let again = temp_dir("from-run-config");
+    let config = runs[0].join("config.toml");
+    let out = hiu(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--quiet",
+        "--run-dir",
+        again.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        without_wall_time(&std::fs::read_to_string(again.join("progress.csv")).unwrap()),
+        rows
+    );
+    for dir in runs.iter().chain([&other, &again]) {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+fn assert_one_line_error(out: &Output, expected: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains(expected),
+        "expected '{expected}' in: {stderr}"
+    );
+}
+
+#[test]
+fn bad_arguments_and_config_values_are_one_clear_error() {
+    let dir = temp_dir("bad-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    let nav = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    let cases = [
+        (
+            "batch_size = 64",
+            "batch_size = 0",
+            "train.batch_size = 0: must be at least 1",
+        ),
+        (
+            "gamma = 0.99",
+            "gamma = 1.5",
+            "sac.gamma = 1.5: must be in [0, 1]",
+        ),
+        (
+            "name = \"navigation2d\"",
+            "name = \"navigation3d\"",
+            "env.name = \"navigation3d\": must be one of",
+        ),
+        ("hidden = 64", "hiden = 64", "unknown field `hiden`"),
+        (
+            "lr_q = 3e-4",
+            "lr_q = -1.0",
+            "sac.lr_q = -1: must be a positive number",
+        ),
+    ];
+    for (from, to, expected) in cases {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, nav.replace(from, to)).unwrap();
+        let out = hiu(&[
+            "train",
+            "--config",
+            path.to_str().unwrap(),
+            "--run-dir",
+            dir.join("run").to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        assert_one_line_error(&out, expected);
+    }
+    assert!(
+        !dir.join("run").exists(),
+        "a refused config must not create a run"
+    );
+
+    let out = hiu(&[
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--algo",
+        "hiusac-3",
+    ]);
+    assert_one_line_error(
+        &out,
+        "invalid value 'hiusac-3' for '--algo <ALGO>' [possible values: hiusac-1, hiusac-2, sac]",
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).trim().lines().count(),
+        1
+    );
+    let out = hiu(&["train", "--config", "configs/nav2d.toml", "--seed", "abc"]);
+    assert_one_line_error(&out, "invalid value 'abc' for '--seed <SEED>'");
+    let out = hiu(&["train", "--config", "configs/nav2d.toml", "--steps", "150"]);
+    assert_one_line_error(
+        &out,
+        "--steps 150: must be a positive multiple of train.steps_per_iteration (100)",
+    );
+    let out = hiu(&[
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--algo",
+        "hiusac-2",
+        "--task",
+        "0",
+    ]);
+    assert_one_line_error(&out, "--task 0: only --algo sac trains on a single task");
+    let out = hiu(&[
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--algo",
+        "sac",
+        "--task",
+        "z",
+        "--run-dir",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    assert_one_line_error(
+        &out,
+        "task = \"z\": must be one of x, y, compound or an index 0..=2",
+    );
+    let out = hiu(&["train", "--config", "no/such.toml"]);
+    assert_one_line_error(&out, "cannot read config no/such.toml");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_existing_run_is_never_overwritten() {
+    let dir = temp_dir("existing");
+    let args = [
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--steps",
+        "100",
+        "--quiet",
+        "--run-dir",
+        dir.to_str().unwrap(),
+    ];
+    assert!(hiu(&args).status.success());
+    let before = std::fs::read_to_string(dir.join("progress.csv")).unwrap();
+    let out = hiu(&args);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already holds a run"));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("progress.csv")).unwrap(),
+        before
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,97 @@
+//! Learning itself: Navigation2D with the paper's settings (100 iterations of 100 env steps)
+//! over the paper's seeds must reach the return thresholds of the foundation issue.
+//!
+//! A seed's score per task is the mean of its last 10 evaluations; the median over the five
+//! seeds is compared. Every seed's scores are printed (run with --nocapture to see them).
+
+use std::path::{Path, PathBuf};
+
+use hiu_learner::config::{Algo, Config};
+use hiu_learner::train::train;
+
+const SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    xs[xs.len() / 2]
+}
+
+/// Per seed, the mean of the last 10 evaluations of each env task [x, y, compound].
+fn scores(algo: Algo) -> Vec<Vec<f64>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut config = Config::load(&root.join("configs/nav2d.toml")).unwrap();
+    config.run.algo = algo;
+    SEEDS
+        .iter()
+        .map(|&seed| {
+            config.run.seed = seed;
+            let dir: PathBuf = std::env::temp_dir().join(format!(
+                "hiu-learning-{}-{}-{seed}",
+                std::process::id(),
+                algo.name()
+            ));
+            let outcome = train(&config, &dir, true).unwrap();
+            std::fs::remove_dir_all(&dir).unwrap();
+            assert_eq!(outcome.evaluations.len(), 101);
+            let last = &outcome.evaluations[outcome.evaluations.len() - 10..];
+            let score: Vec<f64> = (0..3)
+                .map(|t| last.iter().map(|e| e[t]).sum::<f64>() / 10.0)
+                .collect();
+            eprintln!(
+                "{} seed {seed}: compound {:.1}, task x {:.1}, task y {:.1}",
+                algo.name(),
+                score[2],
+                score[0],
+                score[1]
+            );
+            score
+        })
+        .collect()
+}
+
+fn check_hiusac(algo: Algo) {
+    let s = scores(algo);
+    let compound = median(s.iter().map(|x| x[2]).collect());
+    let x = median(s.iter().map(|x| x[0]).collect());
+    let y = median(s.iter().map(|x| x[1]).collect());
+    eprintln!(
+        "{} medians: compound {compound:.1}, task x {x:.1}, task y {y:.1}",
+        algo.name()
+    );
+    assert!(
+        compound >= -195.0,
+        "{}: median compound score {compound:.1} < -195",
+        algo.name()
+    );
+    assert!(
+        x >= -140.0,
+        "{}: median task-x score {x:.1} < -140",
+        algo.name()
+    );
+    assert!(
+        y >= -140.0,
+        "{}: median task-y score {y:.1} < -140",
+        algo.name()
+    );
+}
+
+#[test]
+fn hiusac1_learns_navigation2d() {
+    check_hiusac(Algo::HiuSac1);
+}
+
+#[test]
+fn hiusac2_learns_navigation2d() {
+    check_hiusac(Algo::HiuSac2);
+}
+
+#[test]
+fn sac_learns_the_navigation2d_compound_task() {
+    let s = scores(Algo::Sac);
+    let compound = median(s.iter().map(|x| x[2]).collect());
+    eprintln!("sac medians: compound {compound:.1}");
+    assert!(
+        compound >= -195.0,
+        "sac: median compound score {compound:.1} < -195"
+    );
+}
