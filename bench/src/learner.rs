@@ -47,41 +47,43 @@ fn flops_per_step(s: &Size) -> f64 {
     2.0 * (4.0 * p + 10.0 * q) * s.batch as f64
 }
 
-fn steps_per_second(s: &Size, threads: usize, seconds: f64) -> f64 {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("thread pool");
-    pool.install(|| {
-        let mut rng = Rng::new(1);
-        let policy = PolicyNet::new(s.obs, s.action, s.hidden, K, Some(Composition::Product))
-            .expect("policy");
-        let mut agent = HiuSac::<f32>::new(policy, s.batch, Hyper::default(), &mut rng);
-        let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, K + 1);
-        batch
-            .obs
-            .iter_mut()
-            .chain(batch.next_obs.iter_mut())
-            .for_each(|x| *x = rng.normal() as f32);
-        batch
-            .action
-            .iter_mut()
-            .for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
-        batch
-            .reward
-            .iter_mut()
-            .for_each(|x| *x = rng.normal() as f32);
-        rate(seconds, || agent.update(&batch))
-    })
+/// An agent at size `s` with a random batch, stepping on `lanes` threads.
+struct Setup {
+    agent: HiuSac<f32>,
+    batch: Batch<f32>,
 }
+
+impl Setup {
+    fn new(s: &Size, lanes: usize) -> Self {
+        let mut rng = Rng::new(1);
+        let policy = PolicyNet::new(s.obs, s.action, s.hidden, K, Some(Composition::Product)).expect("policy");
+        let mut agent = HiuSac::<f32>::new(policy, s.batch, Hyper::default(), &mut rng);
+        agent.set_lanes(lanes);
+        let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, K + 1);
+        batch.obs.iter_mut().chain(batch.next_obs.iter_mut()).for_each(|x| *x = rng.normal() as f32);
+        batch.action.iter_mut().for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
+        batch.reward.iter_mut().for_each(|x| *x = rng.normal() as f32);
+        Setup { agent, batch }
+    }
+
+    fn steps_per_second(&mut self, seconds: f64) -> f64 {
+        let Setup { agent, batch } = self;
+        rate(seconds, || agent.update(batch))
+    }
+}
+
+/// Best of `TRIALS` short runs per configuration, the configurations interleaved: this machine
+/// is shared, and the best of interleaved trials compares them at the same (least) load.
+const TRIALS: usize = 5;
 
 /// Benchmarks every size, or only those whose name starts with one of `only` (case-insensitive).
 pub fn run(only: &[&str]) {
-    let machine = machine_gflops(1024, 1.5);
+    let machine = machine_gflops(1024, 1.0);
     println!("\n## Learner: HIU-SAC (hiusac-2, K = {K}) gradient steps per second\n");
-    println!("machine dense f32 GEMM rate (1024^3 per core, all cores): {machine:.1} GFLOP/s\n");
-    println!("| size | O | A | H | B | MFLOP/step | steps/s 1 thread, matrixmultiply | steps/s 1 thread | steps/s 2 threads | 2/1 | GFLOP/s achieved | bound steps/s | achieved/bound |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("Best of {TRIALS} interleaved trials each. Bound: the machine's dense f32 GEMM rate (one 1024^3");
+    println!("matrixmultiply product per core, all cores at once), best of the same trials.\n");
+    println!("| size | O | A | H | B | MFLOP/step | steps/s 1 thread, matrixmultiply | steps/s 1 thread | steps/s 2 threads | 2/1 | GFLOP/s achieved | machine GFLOP/s | bound steps/s | achieved/bound |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let wanted = |s: &Size| {
         only.is_empty()
             || only
@@ -90,15 +92,22 @@ pub fn run(only: &[&str]) {
     };
     for s in SIZES.iter().filter(|s| wanted(s)) {
         let flops = flops_per_step(s);
-        hiu_shared::nn::avx512::set_enabled(false);
-        let fallback = steps_per_second(s, 1, 2.0);
-        hiu_shared::nn::avx512::set_enabled(true);
-        let one = steps_per_second(s, 1, 2.0);
-        let two = steps_per_second(s, 2, 2.0);
+        let mut setups = [Setup::new(s, 1), Setup::new(s, 1), Setup::new(s, 2)];
+        let mut best = [0.0f64; 3];
+        let mut machine_best = 0.0f64;
+        for _ in 0..TRIALS {
+            for (i, setup) in setups.iter_mut().enumerate() {
+                hiu_shared::nn::avx512::set_enabled(i != 0);
+                best[i] = best[i].max(setup.steps_per_second(0.4));
+            }
+            machine_best = machine_best.max(machine_gflops(1024, 0.3));
+        }
+        let machine = machine_best.max(machine);
+        let [fallback, one, two] = best;
         let best = one.max(two);
         let bound = machine * 1e9 / flops;
         println!(
-            "| {} | {} | {} | {} | {} | {:.1} | {fallback:.0} | {one:.0} | {two:.0} | {:.2} | {:.1} | {bound:.0} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.1} | {fallback:.0} | {one:.0} | {two:.0} | {:.2} | {:.1} | {machine:.1} | {bound:.0} | {:.2} |",
             s.name,
             s.obs,
             s.action,

@@ -45,7 +45,7 @@ pub struct Config {
     pub train: TrainConfig,
     pub eval: EvalConfig,
     #[serde(default)]
-    pub sac: SacConfig,
+    pub sac: crate::Hyper,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,56 +111,6 @@ pub struct EvalConfig {
     /// Run the whole horizon even after termination (Navigation2D's protocol).
     #[serde(default)]
     pub ignore_done: bool,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SacConfig {
-    pub gamma: f64,
-    pub tau: f64,
-    pub lr_q: f64,
-    pub lr_policy: f64,
-    pub lr_alpha: f64,
-    pub weight_decay: f64,
-    pub target_entropy: f64,
-    pub log_alpha_init: f64,
-    pub log_alpha_min: f64,
-    pub log_alpha_max: f64,
-}
-
-impl Default for SacConfig {
-    fn default() -> Self {
-        let h = crate::Hyper::default();
-        SacConfig {
-            gamma: h.gamma,
-            tau: h.tau,
-            lr_q: h.lr_q,
-            lr_policy: h.lr_policy,
-            lr_alpha: h.lr_alpha,
-            weight_decay: h.weight_decay,
-            target_entropy: h.target_entropy,
-            log_alpha_init: h.log_alpha_init,
-            log_alpha_min: h.log_alpha_min,
-            log_alpha_max: h.log_alpha_max,
-        }
-    }
-}
-
-impl SacConfig {
-    pub fn hyper(&self) -> crate::Hyper {
-        crate::Hyper {
-            gamma: self.gamma,
-            tau: self.tau,
-            lr_q: self.lr_q,
-            lr_policy: self.lr_policy,
-            lr_alpha: self.lr_alpha,
-            weight_decay: self.weight_decay,
-            target_entropy: self.target_entropy,
-            log_alpha_init: self.log_alpha_init,
-            log_alpha_min: self.log_alpha_min,
-            log_alpha_max: self.log_alpha_max,
-        }
-    }
 }
 
 /// A config that cannot be used, with the key, the value and what is allowed.

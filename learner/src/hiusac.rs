@@ -20,11 +20,13 @@ use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
 
 use crate::adam::Adam;
+use crate::lanes::Lanes;
 use crate::qnet::{HeadInput, QBuffers, QNet};
 use crate::replay::Batch;
 
-/// The scalars of SPEC §4-5.
-#[derive(Clone, Debug, PartialEq)]
+/// The scalars of SPEC §4-5 (the `[sac]` section of a config).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Hyper {
     pub gamma: f64,
     pub tau: f64,
@@ -95,6 +97,8 @@ pub struct HiuSac<R: Real> {
     per_task: [QBuffers<R>; 2],
     /// y, B x T.
     soft_target: Vec<R>,
+    /// Where the two halves of each parallel phase run.
+    lanes: Lanes,
 }
 
 impl<R: Real> HiuSac<R> {
@@ -129,12 +133,18 @@ impl<R: Real> HiuSac<R> {
             critic: buffers(&q),
             per_task: buffers(&q),
             soft_target: vec![R::zero(); batch_size * t],
+            lanes: Lanes::new(1),
             policy_params,
             q_params,
             hyper,
             policy,
             q,
         }
+    }
+
+    /// Runs each step's independent halves on `lanes` threads (1 or 2); results do not change.
+    pub fn set_lanes(&mut self, lanes: usize) {
+        self.lanes = Lanes::new(lanes);
     }
 
     pub fn n_tasks(&self) -> usize {
@@ -167,7 +177,7 @@ impl<R: Real> HiuSac<R> {
         let (policy, params) = (&self.policy, &self.policy_params);
         let o = policy.obs_dim;
         let (now, next) = (&mut self.pi_now, &mut self.pi_next);
-        rayon::join(
+        self.lanes.join(
             || policy.forward(params, Rows::dense(&batch.obs, rows, o), now),
             || policy.forward(params, Rows::dense(&batch.next_obs, rows, o), next),
         );
@@ -195,7 +205,7 @@ impl<R: Real> HiuSac<R> {
         let q = &self.q;
         let [target1, target2] = &self.q_target;
         let [buf1, buf2] = &mut self.per_task;
-        rayon::join(
+        self.lanes.join(
             || q.forward(target1, buf1, rows, HeadInput::PerTask),
             || q.forward(target2, buf2, rows, HeadInput::PerTask),
         );
@@ -223,7 +233,7 @@ impl<R: Real> HiuSac<R> {
         let [g1, g2] = &mut self.q_grads;
         let [a1, a2] = &mut self.q_adam;
         let [b1, b2] = &mut self.critic;
-        let (l1, l2) = rayon::join(
+        let (l1, l2) = self.lanes.join(
             || {
                 let loss = critic_loss(q, p1, b1, y, rows, Some(g1));
                 a1.step(p1, g1);
@@ -357,7 +367,7 @@ impl<R: Real> HiuSac<R> {
                 *t = tau * p + (R::one() - tau) * *t;
             }
         };
-        rayon::join(|| polyak(t1, p1), || polyak(t2, p2));
+        self.lanes.join(|| polyak(t1, p1), || polyak(t2, p2));
     }
 }
 

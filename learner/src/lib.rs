@@ -3,6 +3,7 @@
 pub mod adam;
 pub mod config;
 pub mod hiusac;
+pub mod lanes;
 pub mod qnet;
 pub mod replay;
 pub mod train;

@@ -1,7 +1,7 @@
 //! The multi-task soft Q network (SPEC §2): a shared trunk on concat(obs, action) and one
 //! `Linear+ReLU, Linear+ReLU, Linear(H -> 1)` head per task.
 
-use hiu_shared::nn::{xavier_uniform, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut};
+use hiu_shared::nn::{init_trunk_and_heads, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut};
 use hiu_shared::{Real, Rng};
 
 #[derive(Clone, Debug)]
@@ -77,12 +77,7 @@ impl QNet {
     }
 
     pub fn init<R: Real>(&self, rng: &mut Rng) -> Vec<R> {
-        let mut params = vec![R::zero(); self.n_params];
-        xavier_uniform(&self.trunk, 2f64.sqrt(), &mut params, rng);
-        for head in &self.heads {
-            head.init(&mut params, rng);
-        }
-        params
+        init_trunk_and_heads(&self.trunk, &self.heads, self.n_params, rng)
     }
 
     pub fn buffers<R: Real>(&self, capacity: usize) -> QBuffers<R> {

@@ -217,7 +217,7 @@ pub fn train(config: &Config, run_dir: &Path, quiet: bool) -> Result<TrainOutcom
     let mut agent = HiuSac::<f32>::new(
         policy.clone(),
         config.train.batch_size,
-        config.sac.hyper(),
+        config.sac.clone(),
         &mut seeds,
     );
     let mut actor = Actor::new(

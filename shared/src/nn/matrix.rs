@@ -131,7 +131,8 @@ pub enum Transpose {
     Yes,
 }
 
-/// What a product does to its output before storing it (see `gemm_with`).
+/// What a product does to its output before storing it (see `gemm_with`); the default
+/// does nothing.
 #[derive(Clone, Copy, Debug)]
 pub struct Epilogue<'a, R> {
     /// Added to every row.
@@ -144,7 +145,8 @@ pub struct Epilogue<'a, R> {
 }
 
 /// `c = op(a) op(b) + beta c`, then the epilogue; fused into one pass where the float type
-/// has a kernel for it, else applied after the product.
+/// has a kernel for it, else applied after the product. Transposition is free: it only swaps
+/// strides.
 pub fn gemm_with<R: Real>(
     a: Rows<'_, R>,
     ta: Transpose,
@@ -200,7 +202,19 @@ pub fn gemm_with<R: Real>(
     if fused {
         return;
     }
-    gemm(R::one(), a, ta, b, tb, beta, c.reborrow());
+    if k == 0 {
+        for r in 0..m {
+            c.row_mut(r).iter_mut().for_each(|x| *x = *x * beta);
+        }
+    } else {
+        // SAFETY: as above.
+        unsafe {
+            R::gemm(
+                m, k, n, R::one(), a.data.as_ptr(), rsa, csa, b.data.as_ptr(), rsb, csb, beta, c.data.as_mut_ptr(),
+                c.stride as isize, 1,
+            )
+        }
+    }
     for r in 0..m {
         let row = c.row_mut(r);
         if let Some(bias) = epilogue.bias {
@@ -218,57 +232,16 @@ pub fn gemm_with<R: Real>(
     }
 }
 
+impl<R> Default for Epilogue<'_, R> {
+    fn default() -> Self {
+        Epilogue { bias: None, relu: false, mask: None }
+    }
+}
+
 fn strides<R>(x: &Rows<'_, R>, t: Transpose) -> (usize, usize, isize, isize) {
     match t {
         Transpose::No => (x.rows, x.cols, x.stride as isize, 1),
         Transpose::Yes => (x.cols, x.rows, 1, x.stride as isize),
-    }
-}
-
-/// `c = alpha * op(a) op(b) + beta * c`. Transposition is free: it only swaps strides.
-pub fn gemm<R: Real>(
-    alpha: R,
-    a: Rows<'_, R>,
-    ta: Transpose,
-    b: Rows<'_, R>,
-    tb: Transpose,
-    beta: R,
-    c: RowsMut<'_, R>,
-) {
-    let (m, k, rsa, csa) = strides(&a, ta);
-    let (kb, n, rsb, csb) = strides(&b, tb);
-    assert_eq!(k, kb, "inner dimensions differ");
-    assert_eq!((c.rows, c.cols), (m, n), "output shape differs");
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        for r in 0..m {
-            c.data[r * c.stride..r * c.stride + n]
-                .iter_mut()
-                .for_each(|x| *x = *x * beta);
-        }
-        return;
-    }
-    // SAFETY: the views were bounds-checked at construction against their buffers for exactly
-    // these shapes and strides, and `c` is a unique borrow, so it overlaps neither input.
-    unsafe {
-        R::gemm(
-            m,
-            k,
-            n,
-            alpha,
-            a.data.as_ptr(),
-            rsa,
-            csa,
-            b.data.as_ptr(),
-            rsb,
-            csb,
-            beta,
-            c.data.as_mut_ptr(),
-            c.stride as isize,
-            1,
-        )
     }
 }
 
@@ -282,14 +255,14 @@ mod tests {
         let a = [1.0, 2.0, 3.0, 99.0, 4.0, 5.0, 6.0, 99.0];
         let b = [1.0, -1.0, 0.5, 2.0, -2.0, 1.0];
         let mut c = [10.0; 4];
-        gemm(
-            1.0,
+        gemm_with(
             Rows::new(&a, 2, 3, 4),
             Transpose::No,
             Rows::dense(&b, 3, 2),
             Transpose::No,
             0.5,
             RowsMut::dense(&mut c, 2, 2),
+            Epilogue::default(),
         );
         // [1 2 3; 4 5 6] [1 -1; .5 2; -2 1] = [-4 6; -5.5 12], plus 0.5 * 10.
         assert_eq!(c, [1.0, 11.0, -0.5, 17.0]);
@@ -298,14 +271,14 @@ mod tests {
         let at = [1.0, 4.0, 2.0, 5.0, 3.0, 6.0];
         let bt = [1.0, 0.5, -2.0, -1.0, 2.0, 1.0];
         let mut c2 = [0.0; 4];
-        gemm(
-            1.0,
+        gemm_with(
             Rows::dense(&at, 3, 2),
             Transpose::Yes,
             Rows::dense(&bt, 2, 3),
             Transpose::Yes,
             0.0,
             RowsMut::dense(&mut c2, 2, 2),
+            Epilogue::default(),
         );
         assert_eq!(c2, [-4.0, 6.0, -5.5, 12.0]);
     }

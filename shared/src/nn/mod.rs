@@ -9,7 +9,7 @@ mod linear;
 mod matrix;
 
 pub use head::{InputGrad, MlpHead};
-pub use init::xavier_uniform;
+pub use init::{init_trunk_and_heads, xavier_uniform};
 pub use layout::ParamLayout;
 pub use linear::Linear;
-pub use matrix::{gemm, gemm_with, Epilogue, Rows, RowsMut, Transpose};
+pub use matrix::{gemm_with, Epilogue, Rows, RowsMut, Transpose};

@@ -6,7 +6,7 @@
 //! network with one Gaussian head and no activation head.
 
 use super::{log_prob_grads, tanh_gaussian_log_prob, Composition, PolicyBuffers, MAX_COMPOSABLE};
-use crate::nn::{xavier_uniform, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut};
+use crate::nn::{init_trunk_and_heads, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut};
 use crate::{Real, Rng};
 
 /// log_std is clamped to [ln 0.001, 2], with zero gradient outside (SPEC §2).
@@ -109,12 +109,7 @@ impl PolicyNet {
 
     /// Fresh parameters: Xavier-uniform (gain sqrt 2 hidden, 1 output), zero biases.
     pub fn init<R: Real>(&self, rng: &mut Rng) -> Vec<R> {
-        let mut params = vec![R::zero(); self.n_params];
-        xavier_uniform(&self.trunk, 2f64.sqrt(), &mut params, rng);
-        for head in &self.heads {
-            head.init(&mut params, rng);
-        }
-        params
+        init_trunk_and_heads(&self.trunk, &self.heads, self.n_params, rng)
     }
 
     /// Computes every task's mean, std, sampled action `tanh(mean + std eps)` and its
