@@ -56,13 +56,24 @@ struct Setup {
 impl Setup {
     fn new(s: &Size, lanes: usize) -> Self {
         let mut rng = Rng::new(1);
-        let policy = PolicyNet::new(s.obs, s.action, s.hidden, K, Some(Composition::Product)).expect("policy");
+        let policy = PolicyNet::new(s.obs, s.action, s.hidden, K, Some(Composition::Product))
+            .expect("policy");
         let mut agent = HiuSac::<f32>::new(policy, s.batch, Hyper::default(), &mut rng);
         agent.set_lanes(lanes);
         let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, K + 1);
-        batch.obs.iter_mut().chain(batch.next_obs.iter_mut()).for_each(|x| *x = rng.normal() as f32);
-        batch.action.iter_mut().for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
-        batch.reward.iter_mut().for_each(|x| *x = rng.normal() as f32);
+        batch
+            .obs
+            .iter_mut()
+            .chain(batch.next_obs.iter_mut())
+            .for_each(|x| *x = rng.normal() as f32);
+        batch
+            .action
+            .iter_mut()
+            .for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
+        batch
+            .reward
+            .iter_mut()
+            .for_each(|x| *x = rng.normal() as f32);
         Setup { agent, batch }
     }
 

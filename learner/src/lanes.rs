@@ -59,7 +59,9 @@ impl Lanes {
             .name("hiu-learner-lane".into())
             .spawn(move || worker_loop(&worker_shared))
             .expect("spawning the learner's second lane");
-        Lanes { worker: Some((shared, handle)) }
+        Lanes {
+            worker: Some((shared, handle)),
+        }
     }
 
     pub fn count(&self) -> usize {
@@ -81,7 +83,11 @@ impl Lanes {
         let b_slot = std::sync::Mutex::new(Some(b));
         let rb_slot = std::sync::Mutex::new(None);
         let job = || {
-            let b = b_slot.lock().expect("job slot").take().expect("job runs once");
+            let b = b_slot
+                .lock()
+                .expect("job slot")
+                .take()
+                .expect("job runs once");
             *rb_slot.lock().expect("result slot") = Some(b());
         };
         let job_ref: &(dyn Fn() + Sync + '_) = &job;
@@ -90,7 +96,9 @@ impl Lanes {
         // the slot now. The pointer's lifetime is erased; `wait` below (also on unwind, via the
         // guard) keeps `job` and its borrows alive until the worker is done with it.
         unsafe {
-            *shared.job.get() = Some(std::mem::transmute::<&(dyn Fn() + Sync + '_), &'static Job>(job_ref) as *const Job);
+            *shared.job.get() = Some(
+                std::mem::transmute::<&(dyn Fn() + Sync + '_), &'static Job>(job_ref) as *const Job,
+            );
         }
         shared.posted.store(number, Ordering::Release);
         handle.thread().unpark();
@@ -107,7 +115,10 @@ impl Lanes {
         if shared.panicked.swap(false, Ordering::AcqRel) {
             panic!("the learner's second lane panicked");
         }
-        let rb = rb_slot.into_inner().expect("result slot").expect("the worker ran the job");
+        let rb = rb_slot
+            .into_inner()
+            .expect("result slot")
+            .expect("the worker ran the job");
         (ra, rb)
     }
 }
@@ -195,7 +206,9 @@ mod tests {
     #[test]
     fn a_panic_in_the_worker_reaches_the_caller_and_the_lanes_stay_usable() {
         let lanes = Lanes::new(2);
-        let result = panic::catch_unwind(AssertUnwindSafe(|| lanes.join(|| 1, || -> u32 { panic!("boom") })));
+        let result = panic::catch_unwind(AssertUnwindSafe(|| {
+            lanes.join(|| 1, || -> u32 { panic!("boom") })
+        }));
         assert!(result.is_err());
         assert_eq!(lanes.join(|| 1, || 2), (1, 2));
     }

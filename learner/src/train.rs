@@ -109,19 +109,82 @@ fn resolve_task(task: Option<&str>, spec: &EnvSpec) -> Result<usize, ConfigError
     }
 }
 
-/// Writes lines to the run's log file and, unless quiet, to stdout.
+/// How `hiu train` shows progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Display {
+    /// Nothing on stdout (the run's train.log still gets every line).
+    Quiet,
+    /// One line per iteration: for logs and CI.
+    Lines,
+    /// One line per iteration above a live bar with rates, latest returns, alphas and ETA.
+    Bar,
+}
+
+impl Display {
+    /// A live bar when stdout is a terminal, plain lines otherwise; nothing when `quiet`.
+    pub fn for_stdout(quiet: bool) -> Self {
+        use std::io::IsTerminal;
+        if quiet {
+            Display::Quiet
+        } else if std::io::stdout().is_terminal() {
+            Display::Bar
+        } else {
+            Display::Lines
+        }
+    }
+}
+
+/// Writes lines to the run's log file and shows them (and the live bar) per `Display`.
 struct RunLog {
     file: BufWriter<File>,
-    quiet: bool,
+    display: Display,
+    bar: Option<indicatif::ProgressBar>,
 }
 
 impl RunLog {
+    fn new(file: File, display: Display, total_env_steps: u64) -> Self {
+        let bar = (display == Display::Bar).then(|| {
+            let bar = indicatif::ProgressBar::new(total_env_steps);
+            let style = indicatif::ProgressStyle::with_template(
+                "[{elapsed_precise}] {bar:28} {pos}/{len} env steps, {per_sec}, ETA {eta}\n{msg}",
+            )
+            .expect("a valid template");
+            bar.set_style(style);
+            bar
+        });
+        RunLog {
+            file: BufWriter::new(file),
+            display,
+            bar,
+        }
+    }
+
     fn line(&mut self, text: &str) {
-        if !self.quiet {
-            println!("{text}");
+        match (&self.bar, self.display) {
+            (Some(bar), _) => bar.println(text),
+            (None, Display::Lines) => println!("{text}"),
+            _ => {}
         }
         // The log is a convenience copy of what was printed; a full disk must not stop training.
         let _ = writeln!(self.file, "{text}").and_then(|_| self.file.flush());
+    }
+
+    fn progress(&self, env_steps: u64) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(env_steps);
+        }
+    }
+
+    fn status(&self, text: String) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(text);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish();
+        }
     }
 }
 
@@ -183,7 +246,11 @@ fn cell(x: f64) -> String {
 }
 
 /// Trains per `config` into `run_dir` (created; must not hold a previous run).
-pub fn train(config: &Config, run_dir: &Path, quiet: bool) -> Result<TrainOutcome, TrainError> {
+pub fn train(
+    config: &Config,
+    run_dir: &Path,
+    display: Display,
+) -> Result<TrainOutcome, TrainError> {
     config.validate()?;
     let spec = make_env(&config.env.name, None)
         .map_err(|e| ConfigError(format!("env.name: {e}")))?
@@ -204,10 +271,7 @@ pub fn train(config: &Config, run_dir: &Path, quiet: bool) -> Result<TrainOutcom
     fs::write(&config_path, resolved.to_toml()).map_err(|e| io_error("write", &config_path, e))?;
     let log_path = run_dir.join("train.log");
     let log_file = File::create(&log_path).map_err(|e| io_error("create", &log_path, e))?;
-    let mut log = RunLog {
-        file: BufWriter::new(log_file),
-        quiet,
-    };
+    let mut log = RunLog::new(log_file, display, config.total_env_steps() as u64);
     let csv_path = run_dir.join("progress.csv");
     let csv_file = File::create(&csv_path).map_err(|e| io_error("create", &csv_path, e))?;
     let mut csv = BufWriter::new(csv_file);
@@ -313,6 +377,9 @@ pub fn train(config: &Config, run_dir: &Path, quiet: bool) -> Result<TrainOutcom
         for _ in 0..config.train.steps_per_iteration {
             actor.step(&agent.policy_params, &mut record);
             env_steps += 1;
+            if env_steps % 64 == 0 {
+                log.progress(env_steps);
+            }
             if let Err(e) = replay.insert(&record) {
                 log.line(&format!("rejected transition at env step {env_steps}: {e}"));
                 continue;
@@ -337,8 +404,13 @@ pub fn train(config: &Config, run_dir: &Path, quiet: bool) -> Result<TrainOutcom
         log.line(&summary_line(
             iteration, config, env_steps, grad_steps, &returns, &spec, wall,
         ));
+        log.progress(env_steps);
+        log.status(status_line(
+            &returns, &spec, &agent, &tasks, grad_steps, wall,
+        ));
         evaluations.push(returns);
     }
+    log.finish();
     log.line(&format!("done: results in {}", run_dir.display()));
     Ok(TrainOutcome {
         run_dir: run_dir.to_path_buf(),
@@ -382,6 +454,35 @@ fn progress_row(
     cells.extend(stats.entropy.iter().map(|&e| cell(stats.mean(e))));
     cells.extend([stats.q_loss, stats.policy_loss, stats.alpha_loss].map(|x| cell(stats.mean(x))));
     cells.join(",")
+}
+
+/// The live bar's second line: latest returns, temperatures, gradient-step rate.
+fn status_line(
+    returns: &[f64],
+    spec: &EnvSpec,
+    agent: &HiuSac<f32>,
+    tasks: &TaskMap,
+    grad_steps: u64,
+    wall: f64,
+) -> String {
+    let per_task: Vec<String> = spec
+        .task_names
+        .iter()
+        .zip(returns)
+        .map(|(n, r)| format!("{n} {r:.1}"))
+        .collect();
+    let alphas: Vec<String> = tasks
+        .labels
+        .iter()
+        .enumerate()
+        .map(|(j, l)| format!("{l} {:.3}", agent.alpha(j)))
+        .collect();
+    format!(
+        "returns: {} | alpha: {} | {:.0} grad steps/s",
+        per_task.join(", "),
+        alphas.join(", "),
+        grad_steps as f64 / wall.max(1e-9)
+    )
 }
 
 fn summary_line(

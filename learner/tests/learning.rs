@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use hiu_learner::config::{Algo, Config};
-use hiu_learner::train::train;
+use hiu_learner::train::{train, Display};
 
 const SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
 
@@ -30,7 +30,7 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
                 std::process::id(),
                 algo.name()
             ));
-            let outcome = train(&config, &dir, true).unwrap();
+            let outcome = train(&config, &dir, Display::Quiet).unwrap();
             std::fs::remove_dir_all(&dir).unwrap();
             assert_eq!(outcome.evaluations.len(), 101);
             let last = &outcome.evaluations[outcome.evaluations.len() - 10..];

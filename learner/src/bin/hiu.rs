@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use hiu_learner::config::{Algo, Config, ConfigError};
-use hiu_learner::train::{train, TrainError};
+use hiu_learner::train::{train, Display, TrainError};
 
 #[derive(Parser)]
 #[command(
@@ -73,7 +73,7 @@ fn main() -> ExitCode {
                 .map_err(TrainError::Config)
                 .and_then(|config| {
                     let run_dir = run_dir.unwrap_or_else(|| default_run_dir(&config));
-                    train(&config, &run_dir, quiet)
+                    train(&config, &run_dir, Display::for_stdout(quiet))
                 });
             match result {
                 Ok(outcome) => {

@@ -64,7 +64,15 @@ impl Linear {
     /// applied once per pass, so there is nothing to accumulate and no zeroing to pay for.
     pub fn backward_params<R: Real>(&self, x: Rows<'_, R>, dy: Rows<'_, R>, grads: &mut [R]) {
         let dw = RowsMut::dense(self.weights_mut(grads), self.inputs, self.outputs);
-        gemm_with(x, Transpose::Yes, dy, Transpose::No, R::zero(), dw, Epilogue::default());
+        gemm_with(
+            x,
+            Transpose::Yes,
+            dy,
+            Transpose::No,
+            R::zero(),
+            dw,
+            Epilogue::default(),
+        );
         let db = self.bias_mut(grads);
         db.iter_mut().for_each(|g| *g = R::zero());
         for r in 0..dy.rows() {

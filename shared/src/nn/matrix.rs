@@ -210,8 +210,20 @@ pub fn gemm_with<R: Real>(
         // SAFETY: as above.
         unsafe {
             R::gemm(
-                m, k, n, R::one(), a.data.as_ptr(), rsa, csa, b.data.as_ptr(), rsb, csb, beta, c.data.as_mut_ptr(),
-                c.stride as isize, 1,
+                m,
+                k,
+                n,
+                R::one(),
+                a.data.as_ptr(),
+                rsa,
+                csa,
+                b.data.as_ptr(),
+                rsb,
+                csb,
+                beta,
+                c.data.as_mut_ptr(),
+                c.stride as isize,
+                1,
             )
         }
     }
@@ -234,7 +246,11 @@ pub fn gemm_with<R: Real>(
 
 impl<R> Default for Epilogue<'_, R> {
     fn default() -> Self {
-        Epilogue { bias: None, relu: false, mask: None }
+        Epilogue {
+            bias: None,
+            relu: false,
+            mask: None,
+        }
     }
 }
 
