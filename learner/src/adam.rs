@@ -2,6 +2,8 @@
 
 use hiu_shared::Real;
 
+use crate::lanes::Lanes;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Adam<R> {
     pub lr: f64,
@@ -32,23 +34,68 @@ impl<R: Real> Adam<R> {
     }
 
     pub fn step(&mut self, params: &mut [R], grads: &[R]) {
+        self.step_on(params, grads, &Lanes::new(1));
+    }
+
+    /// One step with the parameters split in halves between the two lanes (the update is
+    /// elementwise, so the split changes nothing but the time).
+    pub fn step_on(&mut self, params: &mut [R], grads: &[R], lanes: &Lanes) {
         assert_eq!(params.len(), self.m.len());
         assert_eq!(grads.len(), self.m.len());
         self.steps += 1;
         let t = self.steps as i32;
-        let (b1, b2) = (R::lit(self.beta1), R::lit(self.beta2));
-        let (one, wd, eps) = (R::one(), R::lit(self.weight_decay), R::lit(self.eps));
-        let step_size = R::lit(self.lr / (1.0 - self.beta1.powi(t)));
-        let inv_bias_correction2_sqrt = R::lit(1.0 / (1.0 - self.beta2.powi(t)).sqrt());
+        let constants = StepConstants {
+            b1: R::lit(self.beta1),
+            b2: R::lit(self.beta2),
+            weight_decay: R::lit(self.weight_decay),
+            eps: R::lit(self.eps),
+            step_size: R::lit(self.lr / (1.0 - self.beta1.powi(t))),
+            inv_bias_correction2_sqrt: R::lit(1.0 / (1.0 - self.beta2.powi(t)).sqrt()),
+        };
+        let mid = if lanes.count() > 1 {
+            params.len() / 2
+        } else {
+            params.len()
+        };
+        let (p0, p1) = params.split_at_mut(mid);
+        let (g0, g1) = grads.split_at(mid);
+        let (m0, m1) = self.m.split_at_mut(mid);
+        let (v0, v1) = self.v.split_at_mut(mid);
+        let (x0, x1) = self.v_max.split_at_mut(mid);
+        lanes.join(
+            || constants.apply(p0, g0, m0, v0, x0),
+            || constants.apply(p1, g1, m1, v1, x1),
+        );
+    }
+}
+
+/// The scalars of one Adam step.
+#[derive(Clone, Copy)]
+struct StepConstants<R> {
+    b1: R,
+    b2: R,
+    weight_decay: R,
+    eps: R,
+    step_size: R,
+    inv_bias_correction2_sqrt: R,
+}
+
+impl<R: Real> StepConstants<R> {
+    fn apply(&self, params: &mut [R], grads: &[R], m: &mut [R], v: &mut [R], v_max: &mut [R]) {
+        let StepConstants {
+            b1,
+            b2,
+            weight_decay,
+            eps,
+            step_size,
+            inv_bias_correction2_sqrt,
+        } = *self;
+        let one = R::one();
         // Zipped slices and a select for the max let this loop vectorise; it moves 36 bytes a
         // parameter, which at the Navigation2D size is a tenth of a gradient step.
-        let state = self
-            .m
-            .iter_mut()
-            .zip(self.v.iter_mut())
-            .zip(self.v_max.iter_mut());
+        let state = m.iter_mut().zip(v.iter_mut()).zip(v_max.iter_mut());
         for ((p, &g), ((m, v), v_max)) in params.iter_mut().zip(grads).zip(state) {
-            let g = g + wd * *p;
+            let g = g + weight_decay * *p;
             *m = b1 * *m + (one - b1) * g;
             *v = b2 * *v + (one - b2) * g * g;
             *v_max = if *v > *v_max { *v } else { *v_max };

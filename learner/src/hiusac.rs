@@ -9,7 +9,7 @@
 //!    L_Q = sum_i sum_j 1/2 mean_b (Q_i,j(s, a) - y_j)^2          Adam step on Q1, Q2
 //! 3. L_pi = sum_j mean_b (alpha_j log pi_j(a_j|s) - Q1_j(s, a_j))  one joint Adam step
 //! 4. L_alpha = -sum_j log alpha_j mean_b (log pi_j(a_j|s) + Hbar_j) Adam step, then clamp
-//! 5. Qbar_i <- tau Q_i + (1 - tau) Qbar_i
+//! 5. Qbar_i <- tau Q_i + (1 - tau) Qbar_i                      (inside step 2, see critic_step)
 //! ```
 //!
 //! Every buffer is allocated in `new`; a step allocates nothing. The two Q nets are
@@ -166,7 +166,6 @@ impl<R: Real> HiuSac<R> {
         self.stats.q_loss = self.critic_step(batch).to_f64().unwrap_or(f64::NAN);
         self.stats.policy_loss = self.actor_step(batch).to_f64().unwrap_or(f64::NAN);
         self.stats.alpha_loss = self.temperature_step().to_f64().unwrap_or(f64::NAN);
-        self.update_target_networks();
     }
 
     /// Step 1: draws the noise for s and s', then samples every task's policy on both.
@@ -222,26 +221,33 @@ impl<R: Real> HiuSac<R> {
         }
     }
 
-    /// Step 2b: both Q nets regress on the soft targets; one Adam step each. Returns L_Q.
+    /// Step 2b: both Q nets regress on the soft targets; one Adam step each, then step 5's
+    /// Polyak update of their targets. Returns L_Q.
     pub fn critic_step(&mut self, batch: &Batch<R>) -> R {
         let rows = batch.rows;
         for buf in &mut self.critic {
             self.q.set_input(buf, 0, rows, &batch.obs, &batch.action);
         }
-        let (q, y) = (&self.q, &self.soft_target);
+        let (q, y, tau) = (&self.q, &self.soft_target, R::lit(self.hyper.tau));
         let [p1, p2] = &mut self.q_params;
         let [g1, g2] = &mut self.q_grads;
         let [a1, a2] = &mut self.q_adam;
         let [b1, b2] = &mut self.critic;
+        let [t1, t2] = &mut self.q_target;
+        // Each lane: loss and gradient, Adam step, then (step 5) the Polyak update of that net's
+        // target while its parameters are still in cache. Nothing reads the target nets before
+        // the next step's soft targets, so this is SPEC's order in effect.
         let (l1, l2) = self.lanes.join(
             || {
                 let loss = critic_loss(q, p1, b1, y, rows, Some(g1));
                 a1.step(p1, g1);
+                polyak(tau, t1, p1);
                 loss
             },
             || {
                 let loss = critic_loss(q, p2, b2, y, rows, Some(g2));
                 a2.step(p2, g2);
+                polyak(tau, t2, p2);
                 loss
             },
         );
@@ -273,7 +279,7 @@ impl<R: Real> HiuSac<R> {
     pub fn actor_step(&mut self, batch: &Batch<R>) -> R {
         let loss = self.actor_loss(batch, true);
         self.policy_adam
-            .step(&mut self.policy_params, &self.policy_grads);
+            .step_on(&mut self.policy_params, &self.policy_grads, &self.lanes);
         loss
     }
 
@@ -356,18 +362,12 @@ impl<R: Real> HiuSac<R> {
         }
         loss
     }
+}
 
-    /// Step 5: Polyak averaging of both target nets.
-    pub fn update_target_networks(&mut self) {
-        let tau = R::lit(self.hyper.tau);
-        let [t1, t2] = &mut self.q_target;
-        let [p1, p2] = &self.q_params;
-        let polyak = |target: &mut [R], online: &[R]| {
-            for (t, &p) in target.iter_mut().zip(online) {
-                *t = tau * p + (R::one() - tau) * *t;
-            }
-        };
-        self.lanes.join(|| polyak(t1, p1), || polyak(t2, p2));
+/// Step 5 for one net: `target <- tau online + (1 - tau) target`.
+fn polyak<R: Real>(tau: R, target: &mut [R], online: &[R]) {
+    for (t, &p) in target.iter_mut().zip(online) {
+        *t = tau * p + (R::one() - tau) * *t;
     }
 }
 
