@@ -75,6 +75,8 @@ pub struct HiuSac<R: Real> {
     pub policy: PolicyNet,
     pub policy_params: Vec<R>,
     pub policy_grads: Vec<R>,
+    /// Each half-batch's share of `policy_grads`.
+    policy_grads_half: [Vec<R>; 2],
     pub policy_adam: Adam<R>,
     pub q: QNet,
     pub q_params: [Vec<R>; 2],
@@ -87,10 +89,10 @@ pub struct HiuSac<R: Real> {
     /// Noise for the reparameterised samples.
     pub rng: Rng,
     pub stats: UpdateStats,
-    /// Policy on s (with gradient; public so gradient checks can stage its forward pass)
-    /// and on s' (for the targets).
-    pub pi_now: PolicyBuffers<R>,
-    pi_next: PolicyBuffers<R>,
+    /// Policy on the two row halves of s (with gradient; public so gradient checks can stage
+    /// its forward pass) and of s' (for the targets). See `halves`.
+    pub pi_now: [PolicyBuffers<R>; 2],
+    pi_next: [PolicyBuffers<R>; 2],
     /// Q1 and Q2 at the replayed (s, a).
     critic: [QBuffers<R>; 2],
     /// Q at (s', a'_j) for the targets, then Q1 at (s, a_j) for the actor.
@@ -110,9 +112,14 @@ impl<R: Real> HiuSac<R> {
         let policy_params = policy.init(rng);
         let q_params = [q.init(rng), q.init(rng)];
         let buffers = |net: &QNet| [net.buffers(batch_size), net.buffers(batch_size)];
+        let half_buffers = || PolicyBuffers::new(&policy, batch_size.div_ceil(2));
         HiuSac {
             batch_size,
             policy_grads: vec![R::zero(); policy.n_params()],
+            policy_grads_half: [
+                vec![R::zero(); policy.n_params()],
+                vec![R::zero(); policy.n_params()],
+            ],
             policy_adam: Adam::new(policy.n_params(), hyper.lr_policy, hyper.weight_decay),
             q_target: q_params.clone(),
             q_grads: [vec![R::zero(); q.n_params()], vec![R::zero(); q.n_params()]],
@@ -128,8 +135,8 @@ impl<R: Real> HiuSac<R> {
                 entropy: vec![0.0; t],
                 ..UpdateStats::default()
             },
-            pi_now: PolicyBuffers::new(&policy, batch_size),
-            pi_next: PolicyBuffers::new(&policy, batch_size),
+            pi_now: [half_buffers(), half_buffers()],
+            pi_next: [half_buffers(), half_buffers()],
             critic: buffers(&q),
             per_task: buffers(&q),
             soft_target: vec![R::zero(); batch_size * t],
@@ -168,37 +175,69 @@ impl<R: Real> HiuSac<R> {
         self.stats.alpha_loss = self.temperature_step().to_f64().unwrap_or(f64::NAN);
     }
 
+    /// The two row ranges the batch is split into wherever rows are independent (the policy's
+    /// passes and the actor's Q1 passes), so that the two lanes can share them. The split is
+    /// fixed: results do not depend on how many lanes run.
+    pub fn halves(&self, rows: usize) -> [std::ops::Range<usize>; 2] {
+        [0..rows / 2, rows / 2..rows]
+    }
+
     /// Step 1: draws the noise for s and s', then samples every task's policy on both.
     pub fn sample_actions(&mut self, batch: &Batch<R>) {
-        let rows = batch.rows;
-        self.pi_now.sample_noise(&mut self.rng, rows);
-        self.pi_next.sample_noise(&mut self.rng, rows);
-        let (policy, params) = (&self.policy, &self.policy_params);
-        let o = policy.obs_dim;
-        let (now, next) = (&mut self.pi_now, &mut self.pi_next);
-        self.lanes.join(
-            || policy.forward(params, Rows::dense(&batch.obs, rows, o), now),
-            || policy.forward(params, Rows::dense(&batch.next_obs, rows, o), next),
-        );
+        let halves = self.halves(batch.rows);
+        for (h, pi) in self.pi_now.iter_mut().enumerate() {
+            pi.sample_noise(&mut self.rng, halves[h].len());
+        }
+        for (h, pi) in self.pi_next.iter_mut().enumerate() {
+            pi.sample_noise(&mut self.rng, halves[h].len());
+        }
+        let (policy, params, o) = (&self.policy, &self.policy_params, self.policy.obs_dim);
+        let [now0, now1] = &mut self.pi_now;
+        let [next0, next1] = &mut self.pi_next;
+        let forward = |h: usize, now: &mut PolicyBuffers<R>, next: &mut PolicyBuffers<R>| {
+            let rows = halves[h].clone();
+            policy.forward(
+                params,
+                Rows::dense(&batch.obs[rows.start * o..rows.end * o], rows.len(), o),
+                now,
+            );
+            policy.forward(
+                params,
+                Rows::dense(&batch.next_obs[rows.start * o..rows.end * o], rows.len(), o),
+                next,
+            );
+        };
+        self.lanes
+            .join(|| forward(0, now0, next0), || forward(1, now1, next1));
     }
 
     /// Re-runs the policy on s with the noise of the last `sample_actions` (for gradient checks).
     pub fn forward_policy(&mut self, batch: &Batch<R>) {
         let o = self.policy.obs_dim;
-        self.policy.forward(
-            &self.policy_params,
-            Rows::dense(&batch.obs, batch.rows, o),
-            &mut self.pi_now,
-        );
+        for (h, rows) in self.halves(batch.rows).into_iter().enumerate() {
+            let obs = Rows::dense(&batch.obs[rows.start * o..rows.end * o], rows.len(), o);
+            self.policy
+                .forward(&self.policy_params, obs, &mut self.pi_now[h]);
+        }
     }
 
     /// Step 2a: y_j = r_j + (1 - d_j) gamma (min(Qbar1_j, Qbar2_j)(s', a'_j) - alpha_j log pi_j(a'_j|s')).
     pub fn compute_soft_targets(&mut self, batch: &Batch<R>) {
-        let (rows, t) = (batch.rows, self.n_tasks());
+        let (rows, t, o) = (batch.rows, self.n_tasks(), self.policy.obs_dim);
+        let halves = self.halves(rows);
         for buf in &mut self.per_task {
             for j in 0..t {
-                self.q
-                    .set_input(buf, j, rows, &batch.next_obs, &self.pi_next.action[j]);
+                for (h, half) in halves.iter().enumerate() {
+                    let next_obs = &batch.next_obs[half.start * o..half.end * o];
+                    self.q.set_input(
+                        buf,
+                        j,
+                        rows,
+                        half.start,
+                        next_obs,
+                        &self.pi_next[h].action[j],
+                    );
+                }
             }
         }
         let q = &self.q;
@@ -211,12 +250,14 @@ impl<R: Real> HiuSac<R> {
         let gamma = R::lit(self.hyper.gamma);
         for j in 0..t {
             let alpha = self.alpha(j);
-            for b in 0..rows {
-                let min_q = self.per_task[0].q[j][b].min(self.per_task[1].q[j][b]);
-                let soft_value = min_q - alpha * self.pi_next.log_prob[j][b];
-                let x = b * t + j;
-                self.soft_target[x] =
-                    batch.reward[x] + (R::one() - batch.done[x]) * gamma * soft_value;
+            for (h, half) in halves.iter().enumerate() {
+                for b in half.clone() {
+                    let min_q = self.per_task[0].q[j][b].min(self.per_task[1].q[j][b]);
+                    let soft_value = min_q - alpha * self.pi_next[h].log_prob[j][b - half.start];
+                    let x = b * t + j;
+                    self.soft_target[x] =
+                        batch.reward[x] + (R::one() - batch.done[x]) * gamma * soft_value;
+                }
             }
         }
     }
@@ -226,7 +267,7 @@ impl<R: Real> HiuSac<R> {
     pub fn critic_step(&mut self, batch: &Batch<R>) -> R {
         let rows = batch.rows;
         for buf in &mut self.critic {
-            self.q.set_input(buf, 0, rows, &batch.obs, &batch.action);
+            self.q.set_input(buf, 0, rows, 0, &batch.obs, &batch.action);
         }
         let (q, y, tau) = (&self.q, &self.soft_target, R::lit(self.hyper.tau));
         let [p1, p2] = &mut self.q_params;
@@ -259,7 +300,7 @@ impl<R: Real> HiuSac<R> {
     pub fn critic_loss(&mut self, net: usize, batch: &Batch<R>, with_grads: bool) -> R {
         let rows = batch.rows;
         self.q
-            .set_input(&mut self.critic[net], 0, rows, &batch.obs, &batch.action);
+            .set_input(&mut self.critic[net], 0, rows, 0, &batch.obs, &batch.action);
         let grads = if with_grads {
             Some(&mut self.q_grads[net][..])
         } else {
@@ -285,48 +326,50 @@ impl<R: Real> HiuSac<R> {
 
     /// L_pi = sum_j mean_b (alpha_j log pi_j(a_j|s) - Q1_j(s, a_j)) for the last policy forward
     /// on s, with its gradient into `policy_grads` when `with_grads`. Alpha is a constant here.
+    /// The two row halves run on the two lanes; their gradients add.
     pub fn actor_loss(&mut self, batch: &Batch<R>, with_grads: bool) -> R {
-        let (rows, t) = (batch.rows, self.n_tasks());
-        let (o, a) = (self.q.obs_dim, self.q.action_dim);
-        let buf = &mut self.per_task[0];
-        for j in 0..t {
-            self.q
-                .set_input(buf, j, rows, &batch.obs, &self.pi_now.action[j]);
-        }
-        self.q
-            .forward(&self.q_params[0], buf, rows, HeadInput::PerTask);
-        let inv_b = R::one() / R::from_usize(rows).expect("batch size converts");
-        let mut loss = R::zero();
-        for j in 0..t {
-            let alpha = self.log_alpha[j].exp();
-            for b in 0..rows {
-                loss = loss + (alpha * self.pi_now.log_prob[j][b] - buf.q[j][b]) * inv_b;
-            }
-        }
-        if !with_grads {
-            return loss;
-        }
-        for j in 0..t {
-            buf.d_q[j][..rows].iter_mut().for_each(|d| *d = -inv_b);
-        }
-        // Only the input gradient: the actor loss does not train the critic.
-        self.q.backward(&self.q_params[0], buf, None, true);
-        for j in 0..t {
-            let alpha = self.log_alpha[j].exp();
-            for b in 0..rows {
-                let row = &buf.d_input[(j * rows + b) * (o + a)..(j * rows + b + 1) * (o + a)];
-                self.pi_now.d_action[j][b * a..(b + 1) * a].copy_from_slice(&row[o..]);
-                self.pi_now.d_log_prob[j][b] = alpha * inv_b;
-            }
-        }
-        let obs = Rows::dense(&batch.obs, rows, self.policy.obs_dim);
-        self.policy.backward(
+        let halves = self.halves(batch.rows);
+        let o = self.policy.obs_dim;
+        let inv_b = R::one() / R::from_usize(batch.rows).expect("batch size converts");
+        let (q, q1, policy, params, log_alpha) = (
+            &self.q,
+            &self.q_params[0],
+            &self.policy,
             &self.policy_params,
-            obs,
-            &mut self.pi_now,
-            &mut self.policy_grads,
+            &self.log_alpha,
         );
-        loss
+        let [pi0, pi1] = &mut self.pi_now;
+        let [buf0, buf1] = &mut self.per_task;
+        let [g0, g1] = &mut self.policy_grads_half;
+        let half = |h: usize, pi: &mut PolicyBuffers<R>, buf: &mut QBuffers<R>, grads: &mut [R]| {
+            let obs = &batch.obs[halves[h].start * o..halves[h].end * o];
+            actor_half_loss(
+                q,
+                q1,
+                policy,
+                params,
+                log_alpha,
+                obs,
+                pi,
+                buf,
+                with_grads.then_some(grads),
+                inv_b,
+            )
+        };
+        let (l0, l1) = self
+            .lanes
+            .join(|| half(0, pi0, buf0, g0), || half(1, pi1, buf1, g1));
+        if with_grads {
+            for ((g, &a), &b) in self
+                .policy_grads
+                .iter_mut()
+                .zip(&self.policy_grads_half[0])
+                .zip(&self.policy_grads_half[1])
+            {
+                *g = a + b;
+            }
+        }
+        l0 + l1
     }
 
     /// Step 4: one Adam step on every log alpha_j, then the clamp. Returns L_alpha.
@@ -346,15 +389,17 @@ impl<R: Real> HiuSac<R> {
     /// L_alpha = -sum_j log alpha_j mean_b (log pi_j + Hbar), log pi detached; its gradient goes
     /// to `alpha_grads`. Also records the entropy estimates.
     pub fn temperature_loss(&mut self) -> R {
-        let rows = self.pi_now.rows;
+        let rows: usize = self.pi_now.iter().map(|pi| pi.rows).sum();
         let inv_b = R::one() / R::from_usize(rows).expect("batch size converts");
         let target_entropy = R::lit(self.hyper.target_entropy);
         let mut loss = R::zero();
         for j in 0..self.n_tasks() {
-            let mean_log_prob = self.pi_now.log_prob[j][..rows]
+            let sum_log_prob = self
+                .pi_now
                 .iter()
-                .fold(R::zero(), |s, &l| s + l)
-                * inv_b;
+                .flat_map(|pi| &pi.log_prob[j][..pi.rows])
+                .fold(R::zero(), |s, &l| s + l);
+            let mean_log_prob = sum_log_prob * inv_b;
             self.stats.entropy[j] = -mean_log_prob.to_f64().unwrap_or(f64::NAN);
             let excess = mean_log_prob + target_entropy;
             loss = loss - self.log_alpha[j] * excess;
@@ -362,6 +407,57 @@ impl<R: Real> HiuSac<R> {
         }
         loss
     }
+}
+
+/// One half-batch's part of L_pi (rows of `obs`, the policy forward in `pi`), using Q1 at
+/// (s, a_j) per task in `buf`; with `grads`, writes its share of the policy gradient there.
+#[allow(clippy::too_many_arguments)]
+fn actor_half_loss<R: Real>(
+    q: &QNet,
+    q1: &[R],
+    policy: &PolicyNet,
+    params: &[R],
+    log_alpha: &[R],
+    obs: &[R],
+    pi: &mut PolicyBuffers<R>,
+    buf: &mut QBuffers<R>,
+    grads: Option<&mut [R]>,
+    inv_b: R,
+) -> R {
+    let (o, a, t, rows) = (q.obs_dim, q.action_dim, q.n_heads(), pi.rows);
+    if rows == 0 {
+        if let Some(g) = grads {
+            g.iter_mut().for_each(|x| *x = R::zero());
+        }
+        return R::zero();
+    }
+    for j in 0..t {
+        q.set_input(buf, j, rows, 0, obs, &pi.action[j]);
+    }
+    q.forward(q1, buf, rows, HeadInput::PerTask);
+    let mut loss = R::zero();
+    for j in 0..t {
+        let alpha = log_alpha[j].exp();
+        for b in 0..rows {
+            loss = loss + (alpha * pi.log_prob[j][b] - buf.q[j][b]) * inv_b;
+        }
+    }
+    let Some(grads) = grads else { return loss };
+    for j in 0..t {
+        buf.d_q[j][..rows].iter_mut().for_each(|d| *d = -inv_b);
+    }
+    // Only the input gradient: the actor loss does not train the critic.
+    q.backward(q1, buf, None, true);
+    for j in 0..t {
+        let alpha = log_alpha[j].exp();
+        for b in 0..rows {
+            let row = &buf.d_input[(j * rows + b) * (o + a)..(j * rows + b + 1) * (o + a)];
+            pi.d_action[j][b * a..(b + 1) * a].copy_from_slice(&row[o..]);
+            pi.d_log_prob[j][b] = alpha * inv_b;
+        }
+    }
+    policy.backward(params, Rows::dense(obs, rows, o), pi, grads);
+    loss
 }
 
 /// Step 5 for one net: `target <- tau online + (1 - tau) target`.

@@ -101,17 +101,25 @@ impl QNet {
         }
     }
 
-    /// Writes rows `concat(obs, action)` into input block `block` (block 0 for `Shared`).
+    /// Writes rows `concat(obs, action)` into input block `block` (block 0 for `Shared`) of a
+    /// pass over `block_rows` rows, starting at row `first_row` of the block.
     pub fn set_input<R: Real>(
         &self,
         buf: &mut QBuffers<R>,
         block: usize,
-        rows: usize,
+        block_rows: usize,
+        first_row: usize,
         obs: &[R],
         action: &[R],
     ) {
         let (o, a, d) = (self.obs_dim, self.action_dim, self.input_dim());
-        let start = block * rows * d;
+        let rows = obs.len() / o;
+        assert!(
+            first_row + rows <= block_rows,
+            "rows {first_row}..{} exceed the block of {block_rows}",
+            first_row + rows
+        );
+        let start = (block * block_rows + first_row) * d;
         for r in 0..rows {
             let row = &mut buf.input[start + r * d..start + (r + 1) * d];
             row[..o].copy_from_slice(&obs[r * o..(r + 1) * o]);

@@ -104,24 +104,33 @@ fn central_difference(params: &mut [f64], i: usize, mut loss: impl FnMut(&[f64])
 fn forward_with_detached_composition(
     agent: &mut HiuSac<f64>,
     batch: &Batch<f64>,
-    frozen: &(Vec<Vec<f64>>, Vec<Vec<f64>>),
+    frozen: &[Frozen; 2],
 ) {
     let policy = agent.policy.clone();
-    let obs = Rows::dense(&batch.obs, ROWS, OBS);
-    let buf = &mut agent.pi_now;
-    policy.forward_heads(&agent.policy_params, obs, buf);
-    let live = (buf.mean.clone(), buf.std.clone());
-    for k in 0..policy.n_composable() {
-        buf.mean[k].copy_from_slice(&frozen.0[k]);
-        buf.std[k].copy_from_slice(&frozen.1[k]);
+    for (h, rows) in agent.halves(ROWS).into_iter().enumerate() {
+        let obs = Rows::dense(
+            &batch.obs[rows.start * OBS..rows.end * OBS],
+            rows.len(),
+            OBS,
+        );
+        let buf = &mut agent.pi_now[h];
+        policy.forward_heads(&agent.policy_params, obs, buf);
+        let live = (buf.mean.clone(), buf.std.clone());
+        for k in 0..policy.n_composable() {
+            buf.mean[k].copy_from_slice(&frozen[h].0[k]);
+            buf.std[k].copy_from_slice(&frozen[h].1[k]);
+        }
+        policy.compose(buf);
+        for k in 0..policy.n_composable() {
+            buf.mean[k].copy_from_slice(&live.0[k]);
+            buf.std[k].copy_from_slice(&live.1[k]);
+        }
+        policy.sample(buf);
     }
-    policy.compose(buf);
-    for k in 0..policy.n_composable() {
-        buf.mean[k].copy_from_slice(&live.0[k]);
-        buf.std[k].copy_from_slice(&live.1[k]);
-    }
-    policy.sample(buf);
 }
+
+/// The composable means and stds of one half-batch, per task.
+type Frozen = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 fn check_policy_gradient(composition: Option<Composition>, seed: u64) {
     let (mut agent, batch) = agent(composition, seed);
@@ -129,7 +138,7 @@ fn check_policy_gradient(composition: Option<Composition>, seed: u64) {
     let analytic = agent.policy_grads.clone();
     let mut params = agent.policy_params.clone();
     // The composable means and stds as the compound policy saw them at the unperturbed point.
-    let frozen = (agent.pi_now.mean.clone(), agent.pi_now.std.clone());
+    let frozen = agent.pi_now.clone().map(|pi| (pi.mean, pi.std));
     let numeric: Vec<f64> = (0..params.len())
         .map(|i| {
             central_difference(&mut params, i, |p| {

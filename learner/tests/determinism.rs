@@ -1,0 +1,54 @@
+//! A gradient step's result depends on its inputs only: not on how many lanes run it.
+
+use hiu_learner::{Batch, HiuSac, Hyper};
+use hiu_shared::policy::{Composition, PolicyNet};
+use hiu_shared::Rng;
+
+fn trained(lanes: usize, composition: Option<Composition>) -> HiuSac<f32> {
+    let k = if composition.is_some() { 2 } else { 0 };
+    let mut rng = Rng::new(4);
+    let policy = PolicyNet::new(3, 2, 16, k, composition).unwrap();
+    let mut agent = HiuSac::<f32>::new(policy, 33, Hyper::default(), &mut rng);
+    agent.set_lanes(lanes);
+    let mut batch = Batch::<f32>::new(33, 3, 2, agent.n_tasks());
+    for _ in 0..25 {
+        batch
+            .obs
+            .iter_mut()
+            .chain(batch.next_obs.iter_mut())
+            .for_each(|x| *x = rng.normal() as f32);
+        batch
+            .action
+            .iter_mut()
+            .for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
+        batch
+            .reward
+            .iter_mut()
+            .for_each(|x| *x = rng.normal() as f32);
+        batch
+            .done
+            .iter_mut()
+            .for_each(|x| *x = (rng.uniform() < 0.1) as u8 as f32);
+        agent.update(&batch);
+    }
+    agent
+}
+
+#[test]
+fn one_and_two_lanes_give_bit_identical_parameters() {
+    for composition in [
+        Some(Composition::WeightedSum),
+        Some(Composition::Product),
+        None,
+    ] {
+        let (one, two) = (trained(1, composition), trained(2, composition));
+        assert_eq!(one.policy_params, two.policy_params, "{composition:?}");
+        assert_eq!(one.q_params, two.q_params, "{composition:?}");
+        assert_eq!(one.q_target, two.q_target, "{composition:?}");
+        assert_eq!(one.log_alpha, two.log_alpha, "{composition:?}");
+        assert_eq!(one.stats, two.stats, "{composition:?}");
+        // And training moved them: the comparison is not between two untouched copies.
+        let fresh = HiuSac::<f32>::new(one.policy.clone(), 33, Hyper::default(), &mut Rng::new(4));
+        assert_ne!(one.policy_params, fresh.policy_params);
+    }
+}
