@@ -96,6 +96,14 @@ pub struct TrainConfig {
     /// Gradient steps after each env step once the replay holds more than one batch.
     #[serde(default = "one")]
     pub gradient_steps_per_env_step: usize,
+    /// Threads a gradient step runs on: 1, or 2 (Q1 beside Q2, half-batch beside half-batch).
+    /// Results are the same either way.
+    #[serde(default = "two")]
+    pub learner_threads: usize,
+}
+
+fn two() -> usize {
+    2
 }
 
 fn one() -> usize {
@@ -211,6 +219,12 @@ impl Config {
             self.train.gradient_steps_per_env_step,
             0,
         )?;
+        if !(1..=2).contains(&self.train.learner_threads) {
+            return Err(ConfigError(format!(
+                "train.learner_threads = {}: must be 1 or 2",
+                self.train.learner_threads
+            )));
+        }
         at_least("eval.episodes", self.eval.episodes, 1)?;
         at_least("eval.horizon", self.eval.horizon, 1)?;
         let s = &self.sac;

@@ -284,6 +284,7 @@ pub fn train(
         config.sac.clone(),
         &mut seeds,
     );
+    agent.set_lanes(config.train.learner_threads);
     let mut actor = Actor::new(
         make_env(&config.env.name, Some(config.env.train_episode_length))
             .map_err(|e| ConfigError(e.to_string()))?,
