@@ -1,9 +1,12 @@
 //! Environments that return a reward VECTOR: one reward per composable task, then the compound's.
 
+mod articulation;
 mod env;
 mod navigation2d;
+pub mod planar_arm;
 mod registry;
 
 pub use env::{Env, Truncated};
 pub use navigation2d::Navigation2D;
+pub use planar_arm::PlanarArm;
 pub use registry::{make_env, UnknownEnv, ENV_NAMES};

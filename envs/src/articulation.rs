@@ -1,0 +1,230 @@
+//! A fixed-base serial chain of rigid bodies on rapier3d multibody revolute joints, driven by
+//! joint torques held constant over each control period (zero-order hold).
+//!
+//! Why multibody (reduced-coordinate) joints: the bodies move only along the joint coordinates,
+//! so a planar arm stays exactly in its plane and no joint drifts apart (SPEC §9). Rapier has no
+//! generalised-force input, so a joint torque is applied as an equal and opposite pair of body
+//! torques about the joint axis, `+tau a` on the child and `-tau a` on the parent: through the
+//! multibody Jacobians the pair reaches joint i alone. User torques persist in rapier, so they
+//! are cleared and re-applied before every physics substep.
+//!
+//! Zero-order hold on a staggered integrator: rapier integrates with semi-implicit (symplectic)
+//! Euler, whose velocities are best read as half-step velocities v(t - dt/2). The physically
+//! natural force over the first substep [t - dt/2, t + dt/2] of a control period, where the held
+//! torque jumps from its previous value to the new one at t, is therefore their average; later
+//! substeps get the new torque. With this leapfrog start the positions are second-order accurate
+//! under piecewise-constant torques (exact for a lone constant torque: q = tau t^2 / (2 I) to
+//! rounding), instead of the first-order error dt / t of a naive hold, which needs steps under
+//! 5 ms (half the speed) to bring one constant-torque second within 0.5%. Under rapier's implicit
+//! joint damping the average delays the held torque by dt / 2, a small lag in a damping-dominated
+//! motion; measured on the reference arm under random torques changing every 50 ms, 1 s of
+//! 10 ms steps lands 0.7-1.4e-4 rad from a 0.25 ms solution with the average and 0.8-2.3e-4 rad
+//! without it, and on an undamped link 4e-6 rad instead of 1.8e-4 rad.
+//!
+//! Every body is built with the same orientation as the world at q = 0 (its frame is the world
+//! frame shifted to its joint), so joint anchors and axes are plain world vectors of the zero
+//! configuration.
+
+use rapier3d::prelude::*;
+
+/// One revolute joint and the body it moves.
+#[derive(Clone, Debug)]
+pub(crate) struct Joint {
+    /// Joint position at q = 0, in world coordinates; also the origin of the child body's frame.
+    pub origin: Vector,
+    /// Joint axis (unit) at q = 0, world coordinates; the positive rotation sense of q.
+    pub axis: Vector,
+    /// Position limits [lower, upper] in rad, or `None` for a free joint.
+    pub limits: Option<[f32; 2]>,
+    /// Viscous joint damping in N m s / rad (rapier's implicit multibody damping).
+    pub damping: f32,
+    /// Mass properties of the child body in its own frame (origin at the joint).
+    pub mass: MassProperties,
+}
+
+/// The chain inside its own rapier world, with the handles needed to drive and read it.
+pub(crate) struct Articulation {
+    pub world: PhysicsWorld,
+    /// `bodies[0]` is the fixed base; `bodies[i + 1]` is moved by joint i.
+    pub bodies: Vec<RigidBodyHandle>,
+    axes: Vec<Vector>,
+    /// Physics steps per control period.
+    substeps: usize,
+    /// The torque held during the previous control period (zero after a state reset).
+    previous_tau: Vec<f64>,
+    /// The first substep's averaged torque (kept to allocate nothing per step).
+    first_tau: Vec<f64>,
+}
+
+impl Articulation {
+    /// Builds the chain at q = 0 in a fresh world with gravity `gravity`, physics step `dt` and
+    /// `solver_iterations` rapier solver iterations per step. `gravity_scale` multiplies gravity
+    /// on the moving bodies (0 is the gravity compensation of the tray arm).
+    ///
+    /// `base` is the pose of the fixed base body, `joints` the chain from base to tip.
+    pub fn new(
+        gravity: Vector,
+        dt: f32,
+        solver_iterations: usize,
+        substeps: usize,
+        base: Vector,
+        joints: &[Joint],
+        gravity_scale: f32,
+    ) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = gravity;
+        world.integration_parameters.dt = dt;
+        world.integration_parameters.num_solver_iterations = solver_iterations.max(1);
+
+        let mut bodies = Vec::with_capacity(joints.len() + 1);
+        bodies.push(world.insert_body(RigidBodyBuilder::fixed().translation(base)));
+        let mut parent_origin = base;
+        for joint in joints {
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .translation(joint.origin)
+                    .additional_mass_properties(joint.mass)
+                    .gravity_scale(gravity_scale)
+                    // A still arm must keep answering torques: sleeping would freeze it.
+                    .can_sleep(false),
+            );
+            let mut builder = RevoluteJointBuilder::new(joint.axis)
+                .local_anchor1(joint.origin - parent_origin)
+                .local_anchor2(Vector::ZERO)
+                .contacts_enabled(false);
+            if let Some(limits) = joint.limits {
+                builder = builder.limits(limits);
+            }
+            let parent = *bodies.last().expect("the base is always there");
+            world
+                .insert_multibody_joint(parent, body, builder)
+                .expect("a serial chain is a valid multibody");
+            bodies.push(body);
+            parent_origin = joint.origin;
+        }
+
+        let mut articulation = Articulation {
+            world,
+            bodies,
+            axes: joints.iter().map(|j| j.axis).collect(),
+            substeps: substeps.max(1),
+            previous_tau: vec![0.0; joints.len()],
+            first_tau: vec![0.0; joints.len()],
+        };
+        let (mb, bodies) = articulation.multibody_mut();
+        // Until its first forward kinematics the multibody treats its root as free (six extra
+        // coordinates); this turns the fixed base into a fixed root so joint i owns coordinate i.
+        mb.forward_kinematics(bodies, true);
+        debug_assert_eq!(mb.ndofs(), joints.len());
+        for (i, joint) in joints.iter().enumerate() {
+            mb.damping_mut()[i] = joint.damping;
+        }
+        articulation
+    }
+
+    pub fn dof(&self) -> usize {
+        self.axes.len()
+    }
+
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    fn multibody(&self) -> &Multibody {
+        let handle = MultibodyJointHandle(self.bodies[1].0);
+        self.world
+            .multibody_joints
+            .get(handle)
+            .expect("the chain's first joint exists")
+            .0
+    }
+
+    fn multibody_mut(&mut self) -> (&mut Multibody, &mut RigidBodySet) {
+        let handle = MultibodyJointHandle(self.bodies[1].0);
+        let mb = self
+            .world
+            .multibody_joints
+            .get_mut(handle)
+            .expect("the chain's first joint exists")
+            .0;
+        (mb, &mut self.world.bodies)
+    }
+
+    /// Joint angles q (rad).
+    pub fn positions(&self, q: &mut [f64]) {
+        let mb = self.multibody();
+        for (i, qi) in q.iter_mut().enumerate().take(self.dof()) {
+            let link = mb.link(i + 1).expect("one link per joint");
+            // A revolute joint's free coordinate is the rotation about its frame's x axis.
+            *qi = link.joint().coords()[3] as f64;
+        }
+    }
+
+    /// Joint speeds qdot (rad/s).
+    pub fn velocities(&self, qdot: &mut [f64]) {
+        let v = self.multibody().generalized_velocity();
+        for (i, qi) in qdot.iter_mut().enumerate().take(self.dof()) {
+            *qi = v[i] as f64;
+        }
+    }
+
+    /// Puts the chain at angles `q` with speeds `qdot` and moves the bodies there; the previously
+    /// held torque counts as zero.
+    pub fn set_state(&mut self, q: &[f64], qdot: &[f64]) {
+        self.previous_tau.fill(0.0);
+        let n = self.dof();
+        let mut now = vec![0.0; n];
+        self.positions(&mut now);
+        let disp: Vec<f32> = (0..n).map(|i| (q[i] - now[i]) as f32).collect();
+        let (mb, bodies) = self.multibody_mut();
+        mb.apply_displacements(&disp);
+        for (i, v) in mb.generalized_velocity_mut().iter_mut().enumerate() {
+            *v = qdot[i] as f32;
+        }
+        mb.forward_kinematics(bodies, false);
+        mb.update_rigid_bodies(bodies, true);
+    }
+
+    /// Pose of body `i` (0 is the base, i + 1 is moved by joint i).
+    pub fn body_pose(&self, i: usize) -> Pose {
+        *self.world.bodies[self.bodies[i]].position()
+    }
+
+    /// Holds joint torques `tau` (N m) for one control period of `substeps` physics steps (the
+    /// first substep averages them with the previous period's, see the module docs).
+    pub fn step(&mut self, tau: &[f64]) {
+        for s in 0..self.substeps {
+            if s == 0 {
+                let mut first = std::mem::take(&mut self.first_tau);
+                for (i, f) in first.iter_mut().enumerate() {
+                    *f = 0.5 * (self.previous_tau[i] + tau[i]);
+                }
+                self.apply_torques(&first);
+                self.first_tau = first;
+            } else {
+                self.apply_torques(tau);
+            }
+            self.world.step();
+        }
+        let n = self.dof();
+        self.previous_tau.copy_from_slice(&tau[..n]);
+    }
+
+    /// Sets the user torques of every moving body to the sum of its joint-torque pairs.
+    fn apply_torques(&mut self, tau: &[f64]) {
+        for &body in &self.bodies[1..] {
+            self.world.bodies[body].reset_torques(false);
+        }
+        for (i, axis_zero) in self.axes.iter().enumerate() {
+            // Joint i's axis turns with its parent body (body i): rotate the zero-pose axis.
+            let parent = self.bodies[i];
+            let child = self.bodies[i + 1];
+            let axis = *self.world.bodies[parent].rotation() * *axis_zero;
+            let torque = axis * tau[i] as f32;
+            self.world.bodies[child].add_torque(torque, false);
+            if i > 0 {
+                self.world.bodies[parent].add_torque(-torque, false);
+            }
+        }
+    }
+}
