@@ -2,10 +2,10 @@
 
 use std::fmt;
 
-use crate::{Env, Navigation2D};
+use crate::{Env, Navigation2D, Reacher};
 
 /// Every name `make_env` accepts.
-pub const ENV_NAMES: &[&str] = &[Navigation2D::ID];
+pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID];
 
 /// The name given is not an environment this build knows.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -30,6 +30,9 @@ pub fn make_env(name: &str, max_episode_steps: Option<usize>) -> Result<Box<dyn 
     match name {
         Navigation2D::ID => Ok(Box::new(Navigation2D::new(
             max_episode_steps.unwrap_or(Navigation2D::HORIZON),
+        ))),
+        Reacher::ID => Ok(Box::new(Reacher::new(
+            max_episode_steps.unwrap_or(Reacher::HORIZON),
         ))),
         other => Err(UnknownEnv(other.to_string())),
     }
