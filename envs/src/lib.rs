@@ -4,11 +4,13 @@ mod articulation;
 mod env;
 mod navigation2d;
 pub mod planar_arm;
+pub mod pusher;
 mod reacher;
 mod registry;
 
 pub use env::{Env, Truncated};
 pub use navigation2d::Navigation2D;
 pub use planar_arm::PlanarArm;
+pub use pusher::Pusher;
 pub use reacher::{distance_reward, Reacher};
 pub use registry::{make_env, UnknownEnv, ENV_NAMES};

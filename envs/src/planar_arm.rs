@@ -128,6 +128,47 @@ pub fn reference_links() -> Vec<PlanarLink> {
     ]
 }
 
+/// Collision shapes of the reference URDF (moving body index from 1, shape, pose in the body
+/// frame: x along the link, z up). Couplers are vertical cylinders at the joints, links are rods
+/// of radius 0.025 (capsules of the rod's length, cheaper than cylinders), the gripper is a
+/// crossbar with two fingers around the end effector (inner gap 0.12 m, for a 0.1 m cylinder).
+fn reference_shapes() -> Vec<(usize, SharedShape, Pose)> {
+    let vertical = Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
+    let coupler = |body| {
+        (
+            body,
+            SharedShape::cylinder(0.025, 0.045),
+            Pose::rotation(vertical),
+        )
+    };
+    let rod = |body, centre: f32, length: f32| {
+        (
+            body,
+            SharedShape::capsule_x(0.5 * length - 0.025, 0.025),
+            Pose::translation(centre, 0.0, 0.0),
+        )
+    };
+    // The gripper frame sits 0.135 m past joint 2; the end effector 0.06 m further.
+    let gripper_box = |x: f32, y: f32, hx: f32, hy: f32| {
+        (
+            3,
+            SharedShape::cuboid(hx, hy, 0.0125),
+            Pose::translation(0.135 + x, y, 0.0),
+        )
+    };
+    vec![
+        coupler(1),
+        rod(1, 0.15, 0.3),
+        coupler(2),
+        rod(2, 0.135, 0.2),
+        coupler(3),
+        rod(3, 0.085, 0.1),
+        gripper_box(0.0075, 0.0, 0.0075, 0.08),
+        gripper_box(0.0575, 0.07, 0.0425, 0.01),
+        gripper_box(0.0575, -0.07, 0.0425, 0.01),
+    ]
+}
+
 /// A planar arm in its own rapier world: joint i at the end of link i - 1, all axes along z.
 pub struct PlanarArm {
     pub(crate) chain: Articulation,
@@ -237,6 +278,27 @@ impl PlanarArm {
     pub fn joint_position(&self, i: usize) -> [f64; 3] {
         let t = self.chain.body_pose(i + 1).translation;
         [t.x as f64, t.y as f64, t.z as f64]
+    }
+
+    /// Gives the arm the reference URDF's collision shapes (massless: the inertias are the links'),
+    /// in collision groups `groups` and with friction `friction`; returns their handles.
+    pub(crate) fn attach_reference_colliders(
+        &mut self,
+        groups: InteractionGroups,
+        friction: f32,
+    ) -> Vec<ColliderHandle> {
+        reference_shapes()
+            .into_iter()
+            .map(|(body, shape, pose)| {
+                let collider = ColliderBuilder::new(shape)
+                    .position(pose)
+                    .density(0.0)
+                    .friction(friction)
+                    .collision_groups(groups);
+                let parent = self.chain.bodies[body];
+                self.chain.world.insert_collider(collider, Some(parent))
+            })
+            .collect()
     }
 
     /// Planar forward kinematics of the end effector from joint angles (no simulator).

@@ -2,10 +2,10 @@
 
 use std::fmt;
 
-use crate::{Env, Navigation2D, Reacher};
+use crate::{Env, Navigation2D, Pusher, Reacher};
 
 /// Every name `make_env` accepts.
-pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID];
+pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID, Pusher::ID];
 
 /// The name given is not an environment this build knows.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -33,6 +33,9 @@ pub fn make_env(name: &str, max_episode_steps: Option<usize>) -> Result<Box<dyn 
         ))),
         Reacher::ID => Ok(Box::new(Reacher::new(
             max_episode_steps.unwrap_or(Reacher::HORIZON),
+        ))),
+        Pusher::ID => Ok(Box::new(Pusher::new(
+            max_episode_steps.unwrap_or(Pusher::HORIZON),
         ))),
         other => Err(UnknownEnv(other.to_string())),
     }

@@ -1,0 +1,342 @@
+//! Pusher (SPEC §7.2): the planar 3-DoF arm must push a free cylinder on a table to a random
+//! goal; the composable tasks bring the cylinder to the goal's x and to its y.
+//!
+//! Scene: the arm of `planar_arm` with the reference URDF's collision shapes moves in the plane
+//! z = 0; a table top at z = -0.05 carries the cylinder (radius 0.05, height 0.1, 0.01 kg) so
+//! that the arm's plane cuts it at mid-height; a static wall along y has its face at x = -0.3.
+//! Every collider has friction 1 (SPEC gives the cylinder's; rapier averages the pair's values,
+//! so 1 everywhere makes every pair exactly 1). The arm does not collide with itself or the
+//! table (it never reaches it: its shapes stay within 0.045 m of its plane).
+//!
+//! Action: joint torques in [-0.4, 0.4] N m held for the 50 ms control period, as Reacher.
+//! Observation (12), SPEC's choice of the paper's size: `[q (3), qdot (3), ee_xy (2),
+//! obj_xy (2), goal_xy (2)]` (rad, rad/s, m), absolute positions in the base frame. (The
+//! reference code's 10 = [q, qdot, obj - ee, goal - obj] drops one position; no measurement here
+//! favours it.) Rewards and dones are functions of the state after the step and the action.
+
+use hiu_shared::{EnvSpec, Rng};
+use rapier3d::parry::query;
+use rapier3d::prelude::*;
+
+use crate::env::{Env, Truncated};
+use crate::planar_arm::{PlanarArm, SEGMENTS, TAU_MAX};
+use crate::reacher::{clip_torque, EE_X_MIN, MAX_DRAWS};
+
+/// Cylinder radius and half height (m), mass (kg).
+pub const CYLINDER_RADIUS: f64 = 0.05;
+pub const CYLINDER_HALF_HEIGHT: f64 = 0.05;
+pub const CYLINDER_MASS: f64 = 0.01;
+/// Height of the table top (m): the cylinder's centre rests at z = 0, in the arm's plane.
+pub const TABLE_TOP: f64 = -0.05;
+/// x of the wall's face (m).
+pub const WALL_X: f64 = -0.3;
+/// Friction coefficient of every collider.
+pub const FRICTION: f32 = 1.0;
+/// The cylinder is "inside" the gripper when its centre is this close to the end effector (m).
+pub const INSIDE_RADIUS: f64 = 0.03;
+/// A reset cylinder must keep this clearance from every arm shape (m).
+pub const RESET_CLEARANCE: f64 = 0.005;
+
+const ARM: Group = Group::GROUP_1;
+const OBJECT: Group = Group::GROUP_2;
+const SCENERY: Group = Group::GROUP_3;
+
+/// Rewards of a state with end effector `ee`, cylinder `obj` and goal `goal` under torques `tau`
+/// (N m): [task x, task y, compound].
+pub fn pusher_rewards(ee: [f64; 2], obj: [f64; 2], goal: [f64; 2], tau: [f64; 3]) -> [f64; 3] {
+    let reach = ((obj[0] - ee[0]).powi(2) + (obj[1] - ee[1]).powi(2)).sqrt();
+    let inside = if reach < INSIDE_RADIUS { 1.0 } else { 0.0 };
+    let g = |d: f64| 8.0 * (-d / 0.1).exp() * inside;
+    let e = 0.5 * (-reach / 0.6).exp();
+    // 1e-3 sum tau^2 in the reference's 20 N m units = 0.4 sum (tau / tau_max)^2.
+    let ctrl = 0.4 * tau.iter().map(|t| (t / TAU_MAX).powi(2)).sum::<f64>();
+    let dx = goal[0] - obj[0];
+    let dy = goal[1] - obj[1];
+    [
+        e + g(dx.abs()) - ctrl,
+        e + g(dy.abs()) - ctrl,
+        e + g((dx * dx + dy * dy).sqrt()) - ctrl,
+    ]
+}
+
+/// Done flags: the end effector or the cylinder behind x = -0.10 ends every task.
+pub fn pusher_dones(ee: [f64; 2], obj: [f64; 2]) -> [bool; 3] {
+    [ee[0] <= EE_X_MIN || obj[0] <= EE_X_MIN; 3]
+}
+
+pub struct Pusher {
+    spec: EnvSpec,
+    max_episode_steps: usize,
+    arm: PlanarArm,
+    arm_colliders: Vec<ColliderHandle>,
+    cylinder: RigidBodyHandle,
+    goal: [f64; 2],
+    steps: usize,
+}
+
+impl Pusher {
+    pub const ID: &'static str = "pusher";
+    pub const HORIZON: usize = 1000;
+    pub const OBS_DIM: usize = 12;
+
+    pub fn new(max_episode_steps: usize) -> Self {
+        let (arm, arm_colliders, cylinder) = Self::build([0.0; 3], [0.5, 0.25]);
+        Pusher {
+            spec: EnvSpec {
+                id: Self::ID.to_string(),
+                obs_dim: Self::OBS_DIM,
+                action_low: vec![-TAU_MAX as f32; 3],
+                action_high: vec![TAU_MAX as f32; 3],
+                task_names: vec!["x".into(), "y".into(), "compound".into()],
+                horizon: Self::HORIZON,
+            },
+            max_episode_steps,
+            arm,
+            arm_colliders,
+            cylinder,
+            goal: [0.525, 0.15],
+            steps: 0,
+        }
+    }
+
+    /// A fresh scene: the arm at `q` at rest, the cylinder resting at `obj` on the table.
+    fn build(q: [f64; 3], obj: [f64; 2]) -> (PlanarArm, Vec<ColliderHandle>, RigidBodyHandle) {
+        let mut arm = PlanarArm::reference();
+        arm.set_state(&q, &[0.0; 3]);
+        let arm_groups = InteractionGroups::new(ARM, OBJECT | SCENERY, InteractionTestMode::And);
+        let arm_colliders = arm.attach_reference_colliders(arm_groups, FRICTION);
+        let world = &mut arm.chain.world;
+        // Contact tolerances scaled to this 10 cm scene (allowed overlap 0.5 mm instead of 5 mm)
+        // and 4 PGS sweeps per substep: measured in tests/pusher.rs, the cylinder squeezed by the
+        // arm against the wall then overlaps it by 2 mm instead of 9 mm, at 10% of the speed.
+        world.integration_parameters.length_unit = 0.1;
+        world.integration_parameters.num_internal_pgs_iterations = 4;
+        let scenery = InteractionGroups::new(SCENERY, ARM | OBJECT, InteractionTestMode::And);
+        // Table: a 4 m x 4 m slab whose top is TABLE_TOP.
+        world.insert_collider(
+            ColliderBuilder::cuboid(2.0, 2.0, 0.05)
+                .translation(Vector::new(0.0, 0.0, TABLE_TOP as f32 - 0.05))
+                .friction(FRICTION)
+                .collision_groups(scenery),
+            None,
+        );
+        // Wall: 0.1 m thick behind its face, 3 m long, from the table up to z = 0.15.
+        world.insert_collider(
+            ColliderBuilder::cuboid(0.05, 1.5, 0.1)
+                .translation(Vector::new(WALL_X as f32 - 0.05, 0.0, 0.05))
+                .friction(FRICTION)
+                .collision_groups(scenery),
+            None,
+        );
+        let cylinder = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Self::cylinder_centre(obj))
+                .can_sleep(false),
+        );
+        world.insert_collider(
+            ColliderBuilder::new(Self::cylinder_shape())
+                .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+                .mass(CYLINDER_MASS as f32)
+                .friction(FRICTION)
+                .collision_groups(InteractionGroups::new(
+                    OBJECT,
+                    ARM | SCENERY,
+                    InteractionTestMode::And,
+                )),
+            Some(cylinder),
+        );
+        (arm, arm_colliders, cylinder)
+    }
+
+    /// The object: a cylinder with its axis along z once rotated (parry's cylinders run along y).
+    fn cylinder_shape() -> SharedShape {
+        SharedShape::cylinder(CYLINDER_HALF_HEIGHT as f32, CYLINDER_RADIUS as f32)
+    }
+
+    fn cylinder_centre(obj: [f64; 2]) -> Vector {
+        Vector::new(
+            obj[0] as f32,
+            obj[1] as f32,
+            (TABLE_TOP + CYLINDER_HALF_HEIGHT) as f32,
+        )
+    }
+
+    /// Joint angles of a reset: q ~ U([-1.35, 1.35] x [-0.9, 0.9] x [-1.5, 1.5]) redrawn until
+    /// ee_x > -0.10.
+    pub fn sample_arm(rng: &mut Rng) -> [f64; 3] {
+        for _ in 0..MAX_DRAWS {
+            let q = [
+                rng.uniform_in(-1.35, 1.35),
+                rng.uniform_in(-0.9, 0.9),
+                rng.uniform_in(-1.5, 1.5),
+            ];
+            if PlanarArm::forward_kinematics(&SEGMENTS, &q)[0] > EE_X_MIN {
+                return q;
+            }
+        }
+        [0.0; 3]
+    }
+
+    /// A goal of a reset: x in [0.50, 0.55], y in [0.10, 0.20].
+    pub fn sample_goal(rng: &mut Rng) -> [f64; 2] {
+        [rng.uniform_in(0.50, 0.55), rng.uniform_in(0.10, 0.20)]
+    }
+
+    /// A cylinder position of a reset: (0.5, 0.25) + N(0, diag(0.05, 0.02)) (variances), clipped
+    /// to x in [0.40, 0.65] and y in [0, 0.30], redrawn while the unclipped norm is outside
+    /// [0.45, 0.65] or `touches(clipped)`.
+    pub fn sample_cylinder(rng: &mut Rng, touches: impl Fn([f64; 2]) -> bool) -> [f64; 2] {
+        for _ in 0..MAX_DRAWS {
+            let raw = [
+                0.5 + 0.05f64.sqrt() * rng.normal(),
+                0.25 + 0.02f64.sqrt() * rng.normal(),
+            ];
+            let norm = (raw[0] * raw[0] + raw[1] * raw[1]).sqrt();
+            let obj = [raw[0].clamp(0.40, 0.65), raw[1].clamp(0.0, 0.30)];
+            if (0.45..=0.65).contains(&norm) && !touches(obj) {
+                return obj;
+            }
+        }
+        [0.5, 0.25]
+    }
+
+    /// Whether a cylinder at `obj` would come within `RESET_CLEARANCE` of an arm shape.
+    pub fn arm_touches(&self, obj: [f64; 2]) -> bool {
+        let world = &self.arm.chain.world;
+        let grown = SharedShape::cylinder(
+            (CYLINDER_HALF_HEIGHT + RESET_CLEARANCE) as f32,
+            (CYLINDER_RADIUS + RESET_CLEARANCE) as f32,
+        );
+        let pose = Pose::from_parts(
+            Self::cylinder_centre(obj),
+            Rotation::from_scaled_axis(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+        );
+        self.arm_colliders.iter().any(|&h| {
+            let c = &world.colliders[h];
+            query::intersection_test(c.position(), c.shape(), &pose, grown.as_ref())
+                .map_or(true, |hit| hit.intersecting)
+        })
+    }
+
+    /// Smallest signed distance (m) between the cylinder and the arm's shapes (negative when
+    /// they overlap): how far contact let them interpenetrate.
+    pub fn arm_clearance(&self) -> f64 {
+        let world = &self.arm.chain.world;
+        let cyl = &world.colliders[world.bodies[self.cylinder].colliders()[0]];
+        self.arm_colliders
+            .iter()
+            .map(|&h| {
+                let c = &world.colliders[h];
+                signed_distance(c.position(), c.shape(), cyl.position(), cyl.shape())
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    pub fn arm(&self) -> &PlanarArm {
+        &self.arm
+    }
+
+    pub fn goal(&self) -> [f64; 2] {
+        self.goal
+    }
+
+    /// The cylinder's centre (m), world frame.
+    pub fn cylinder_position(&self) -> [f64; 3] {
+        let t = self.arm.chain.world.bodies[self.cylinder].translation();
+        [t.x as f64, t.y as f64, t.z as f64]
+    }
+
+    /// Lowest x reached by any arm shape (m): the arm never enters the wall if this stays at
+    /// or above `WALL_X` (to contact tolerance).
+    pub fn arm_min_x(&self) -> f64 {
+        let world = &self.arm.chain.world;
+        self.arm_colliders
+            .iter()
+            .map(|&h| world.colliders[h].compute_aabb().mins.x as f64)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Rebuilds the scene with the arm at rest at `q`, the cylinder at rest at `obj` and the goal
+    /// at `goal` (for tests and rollouts); the step count is untouched.
+    pub fn set_state(&mut self, q: [f64; 3], obj: [f64; 2], goal: [f64; 2]) {
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj);
+        self.goal = goal;
+    }
+
+    pub fn end_effector(&self) -> [f64; 2] {
+        let ee = self.arm.end_effector();
+        [ee[0], ee[1]]
+    }
+
+    /// Writes `[q, qdot, ee_xy, obj_xy, goal_xy]`.
+    pub fn write_obs(&self, obs: &mut [f32]) {
+        let (mut q, mut qdot) = ([0.0; 3], [0.0; 3]);
+        self.arm.positions(&mut q);
+        self.arm.velocities(&mut qdot);
+        let ee = self.end_effector();
+        let obj = self.cylinder_position();
+        for i in 0..3 {
+            obs[i] = q[i] as f32;
+            obs[3 + i] = qdot[i] as f32;
+        }
+        for i in 0..2 {
+            obs[6 + i] = ee[i] as f32;
+            obs[8 + i] = obj[i] as f32;
+            obs[10 + i] = self.goal[i] as f32;
+        }
+    }
+}
+
+/// Distance between two shapes, or minus their penetration depth when they overlap.
+fn signed_distance(p1: &Pose, s1: &dyn Shape, p2: &Pose, s2: &dyn Shape) -> f64 {
+    match query::contact(p1, s1, p2, s2, 0.0) {
+        Ok(Some(contact)) => contact.dist as f64,
+        _ => query::distance(p1, s1, p2, s2)
+            .map(|d| d.distance as f64)
+            .unwrap_or(f64::INFINITY),
+    }
+}
+
+impl Env for Pusher {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// Draws the arm, the goal and the cylinder (in that order) from `seed` and rebuilds the
+    /// scene from scratch, so an episode depends on nothing but the seed and the actions.
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = Rng::new(seed);
+        let q = Self::sample_arm(&mut rng);
+        self.goal = Self::sample_goal(&mut rng);
+        // The arm alone at q answers the "touches" question of the cylinder draws.
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25]);
+        let obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj);
+        self.steps = 0;
+        self.write_obs(obs);
+    }
+
+    fn step(
+        &mut self,
+        action: &[f32],
+        next_obs: &mut [f32],
+        reward: &mut [f32],
+        done: &mut [bool],
+    ) -> Truncated {
+        let tau = [0, 1, 2].map(|i| clip_torque(action[i]));
+        self.arm.step(&tau);
+        let ee = self.end_effector();
+        let obj = self.cylinder_position();
+        let obj = [obj[0], obj[1]];
+        for (r, value) in reward
+            .iter_mut()
+            .zip(pusher_rewards(ee, obj, self.goal, tau))
+        {
+            *r = value as f32;
+        }
+        done.copy_from_slice(&pusher_dones(ee, obj));
+        self.write_obs(next_obs);
+        self.steps += 1;
+        self.steps >= self.max_episode_steps
+    }
+}
