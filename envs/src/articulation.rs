@@ -21,23 +21,24 @@
 //! 10 ms steps lands 0.7-1.4e-4 rad from a 0.25 ms solution with the average and 0.8-2.3e-4 rad
 //! without it, and on an undamped link 4e-6 rad instead of 1.8e-4 rad.
 //!
-//! Every body is built with the same orientation as the world at q = 0 (its frame is the world
-//! frame shifted to its joint), so joint anchors and axes are plain world vectors of the zero
-//! configuration.
+//! Each body's frame has its joint at the origin; the chain is described by the bodies' world
+//! poses at q = 0 and each joint's axis in its body's frame.
 
 use rapier3d::prelude::*;
 
 /// One revolute joint and the body it moves.
 #[derive(Clone, Debug)]
 pub(crate) struct Joint {
-    /// Joint position at q = 0, in world coordinates; also the origin of the child body's frame.
-    pub origin: Vector,
-    /// Joint axis (unit) at q = 0, world coordinates; the positive rotation sense of q.
+    /// World pose of the child body at q = 0; the joint sits at the body's origin.
+    pub pose: Pose,
+    /// Joint axis (unit) in the child body's frame; the positive rotation sense of q.
     pub axis: Vector,
     /// Position limits [lower, upper] in rad, or `None` for a free joint.
     pub limits: Option<[f32; 2]>,
     /// Viscous joint damping in N m s / rad (rapier's implicit multibody damping).
     pub damping: f32,
+    /// Reflected rotor inertia (kg m^2) on the joint coordinate's mass-matrix diagonal.
+    pub armature: f32,
     /// Mass properties of the child body in its own frame (origin at the joint).
     pub mass: MassProperties,
 }
@@ -54,6 +55,8 @@ pub(crate) struct Articulation {
     previous_tau: Vec<f64>,
     /// The first substep's averaged torque (kept to allocate nothing per step).
     first_tau: Vec<f64>,
+    /// A constant world force held on a body at a point of its frame: (body, point, force).
+    load: Option<(usize, Vector, Vector)>,
 }
 
 impl Articulation {
@@ -67,7 +70,7 @@ impl Articulation {
         dt: f32,
         solver_iterations: usize,
         substeps: usize,
-        base: Vector,
+        base: Pose,
         joints: &[Joint],
         gravity_scale: f32,
     ) -> Self {
@@ -77,30 +80,34 @@ impl Articulation {
         world.integration_parameters.num_solver_iterations = solver_iterations.max(1);
 
         let mut bodies = Vec::with_capacity(joints.len() + 1);
-        bodies.push(world.insert_body(RigidBodyBuilder::fixed().translation(base)));
-        let mut parent_origin = base;
+        bodies.push(world.insert_body(RigidBodyBuilder::fixed().pose(base)));
+        let mut parent_pose = base;
         for joint in joints {
             let body = world.insert_body(
                 RigidBodyBuilder::dynamic()
-                    .translation(joint.origin)
+                    .pose(joint.pose)
                     .additional_mass_properties(joint.mass)
                     .gravity_scale(gravity_scale)
                     // A still arm must keep answering torques: sleeping would freeze it.
                     .can_sleep(false),
             );
-            let mut builder = RevoluteJointBuilder::new(joint.axis)
-                .local_anchor1(joint.origin - parent_origin)
-                .local_anchor2(Vector::ZERO)
+            // A revolute joint turns about its frame's x axis: the child's frame maps x to the
+            // axis, the parent's frame is the same frame seen from the parent at q = 0.
+            let frame2 = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, joint.axis));
+            let frame1 = parent_pose.inv_mul(&(joint.pose * frame2));
+            let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(frame1)
+                .local_frame2(frame2)
                 .contacts_enabled(false);
             if let Some(limits) = joint.limits {
-                builder = builder.limits(limits);
+                builder = builder.limits(JointAxis::AngX, limits);
             }
             let parent = *bodies.last().expect("the base is always there");
             world
                 .insert_multibody_joint(parent, body, builder)
                 .expect("a serial chain is a valid multibody");
             bodies.push(body);
-            parent_origin = joint.origin;
+            parent_pose = joint.pose;
         }
 
         let mut articulation = Articulation {
@@ -110,6 +117,7 @@ impl Articulation {
             substeps: substeps.max(1),
             previous_tau: vec![0.0; joints.len()],
             first_tau: vec![0.0; joints.len()],
+            load: None,
         };
         let (mb, bodies) = articulation.multibody_mut();
         // Until its first forward kinematics the multibody treats its root as free (six extra
@@ -118,6 +126,7 @@ impl Articulation {
         debug_assert_eq!(mb.ndofs(), joints.len());
         for (i, joint) in joints.iter().enumerate() {
             mb.damping_mut()[i] = joint.damping;
+            mb.armature_mut()[i] = joint.armature;
         }
         articulation
     }
@@ -210,16 +219,29 @@ impl Articulation {
         self.previous_tau.copy_from_slice(&tau[..n]);
     }
 
+    /// Holds the world force `force` on body `body` at `point` (in the body's frame) from now on,
+    /// like a robot controller's compensation of a configured load.
+    pub fn set_load(&mut self, body: usize, point: Vector, force: Vector) {
+        self.load = Some((body, point, force));
+    }
+
     /// Sets the user torques of every moving body to the sum of its joint-torque pairs.
     fn apply_torques(&mut self, tau: &[f64]) {
         for &body in &self.bodies[1..] {
-            self.world.bodies[body].reset_torques(false);
+            let rb = &mut self.world.bodies[body];
+            rb.reset_torques(false);
+            rb.reset_forces(false);
         }
-        for (i, axis_zero) in self.axes.iter().enumerate() {
-            // Joint i's axis turns with its parent body (body i): rotate the zero-pose axis.
+        if let Some((body, point, force)) = self.load {
+            let rb = &mut self.world.bodies[self.bodies[body]];
+            let at = rb.position().transform_point(point);
+            rb.add_force_at_point(force, at, false);
+        }
+        for (i, axis_local) in self.axes.iter().enumerate() {
+            // The axis is fixed in the child body's frame (and in the parent's).
             let parent = self.bodies[i];
             let child = self.bodies[i + 1];
-            let axis = *self.world.bodies[parent].rotation() * *axis_zero;
+            let axis = *self.world.bodies[child].rotation() * *axis_local;
             let torque = axis * tau[i] as f32;
             self.world.bodies[child].add_torque(torque, false);
             if i > 0 {

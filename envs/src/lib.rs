@@ -2,11 +2,13 @@
 
 mod articulation;
 mod env;
+pub mod franka;
 mod navigation2d;
 pub mod planar_arm;
 pub mod pusher;
 mod reacher;
 mod registry;
+pub mod tray_balance;
 
 pub use env::{Env, Truncated};
 pub use navigation2d::Navigation2D;
@@ -14,3 +16,4 @@ pub use planar_arm::PlanarArm;
 pub use pusher::Pusher;
 pub use reacher::{distance_reward, Reacher};
 pub use registry::{make_env, UnknownEnv, ENV_NAMES};
+pub use tray_balance::TrayBalance;

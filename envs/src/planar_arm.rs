@@ -210,10 +210,12 @@ impl PlanarArm {
                     })
                     .fold(MassProperties::default(), |a, b| a + b);
                 let joint = Joint {
-                    origin: Vector::new(x as f32, 0.0, 0.0),
+                    pose: Pose::translation(x as f32, 0.0, 0.0),
                     axis: Vector::Z,
                     limits: limited.then_some([-JOINT_LIMIT as f32, JOINT_LIMIT as f32]),
                     damping: damping as f32,
+                    // The reference's rotor inertias are rigid body inertia here (module docs).
+                    armature: 0.0,
                     mass,
                 };
                 x += link.length;
@@ -225,7 +227,7 @@ impl PlanarArm {
             (CONTROL_DT / substeps as f64) as f32,
             SOLVER_ITERATIONS,
             substeps,
-            Vector::ZERO,
+            Pose::IDENTITY,
             &joints,
             1.0,
         );

@@ -2,10 +2,10 @@
 
 use std::fmt;
 
-use crate::{Env, Navigation2D, Pusher, Reacher};
+use crate::{Env, Navigation2D, Pusher, Reacher, TrayBalance};
 
 /// Every name `make_env` accepts.
-pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID, Pusher::ID];
+pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID, Pusher::ID, TrayBalance::ID];
 
 /// The name given is not an environment this build knows.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -36,6 +36,9 @@ pub fn make_env(name: &str, max_episode_steps: Option<usize>) -> Result<Box<dyn 
         ))),
         Pusher::ID => Ok(Box::new(Pusher::new(
             max_episode_steps.unwrap_or(Pusher::HORIZON),
+        ))),
+        TrayBalance::ID => Ok(Box::new(TrayBalance::new(
+            max_episode_steps.unwrap_or(TrayBalance::HORIZON),
         ))),
         other => Err(UnknownEnv(other.to_string())),
     }

@@ -145,6 +145,6 @@ fn unknown_env_name_is_a_clear_error() {
     let err = make_env("navigation3d", None).err().unwrap();
     assert_eq!(
         err.to_string(),
-        "unknown environment 'navigation3d' (known: navigation2d)"
+        "unknown environment 'navigation3d' (known: navigation2d, reacher, pusher, tray)"
     );
 }

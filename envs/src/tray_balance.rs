@@ -1,0 +1,371 @@
+//! Tray balance (SPEC §7.3, the paper's CENTAURO task) with a Franka Panda: carry a tray with a
+//! loose cylinder on it to a random pose without letting the cylinder tilt or fall. Composable
+//! tasks: "balance" (keep the cylinder level and on the tray) and "reach" (bring the tray to the
+//! target pose); the compound task wants both.
+//!
+//! Scene (world frame, the arm's base `BASE_HEIGHT` = 0.8 m above the floor): the tray, a box
+//! 0.2 x 0.3 x 0.02 m of 0.1 kg, is fixed to link 7 with its centre `TRAY_REACH` = 0.15 m beyond
+//! the flange along the flange axis, level (z up, its 0.2 m side along world x) in the home pose
+//! `HOME`, where the flange points horizontally forward. A cylinder (radius 0.05, height 0.1,
+//! 0.05 kg, friction 1 as the tray's) starts at rest at the tray's centre. The arm's own links
+//! have no collision shapes: a cylinder that left the tray has ended the episode (done).
+//!
+//! Control: joint torques `a` in [-5, 5]^7 N m (non-finite read as 0), held for the 10 ms control
+//! period, on top of gravity compensation. The compensation switches gravity off for the links
+//! and the tray (SPEC's accepted equivalent of inverse dynamics at zero acceleration) and, like a
+//! Franka controller configured with its load, holds the nominal payload: an upward force equal
+//! to the cylinder's weight at the cylinder's nominal centre on the tray. Without it the resting
+//! cylinder's 0.49 N drops the tray by 10 cm within a second (measured).
+//!
+//! Target: the reference box [0.85, 0.95] x [-0.15, 0.05] x [0.87, 0.92] of the CENTAURO frame
+//! is adapted to the Panda's workspace as a box of the same size, `TARGET_BOX` in the base frame,
+//! to the home tray's left front (where turning the base joint also turns the tray by a yaw in
+//! SPEC's range); a draw is redone until |p_tgt - p_tray| is in [0.2, 0.6]. The target yaw (about
+//! world z, from the home orientation) is U(-0.05, 0.70).
+//!
+//! Observation (38): `[q (7), qdot (7), e_tgt (6), delta e_tgt (6), e_obj (6), delta e_obj (6)]`:
+//! e_tgt = (p_tgt - p_tray, rotation vector of R_tgt R_tray^T); e_obj = (p_cyl - p_des,
+//! rotation vector of R_cyl R_tray^T), with p_des the cylinder's nominal centre on the tray;
+//! positions in m in the world frame; deltas are the change over the last step (0 after a reset).
+//!
+//! Rewards on the state after the step (SPEC §7.3): bal = 0.3 exp(-5 |(roll, pitch)_cyl| / 0.8)
+//! with the cylinder's world roll and pitch (level cylinder = level tray); fall =
+//! 0.6 exp(-50 |e_obj,z|); tgt = 15 (exp(-|(1, 1, 1.5) e_tgt,pos| / 0.4) +
+//! 0.01 exp(-|(1, 1, 5) e_tgt,ori| / 0.8)); ctrl = 0.005 |a|^2. Tasks: balance = bal + fall - ctrl,
+//! reach = tgt - ctrl, compound = bal + fall + tgt - ctrl.
+//! Dones (all tasks): the cylinder's centre more than `HEIGHT_BAND` above or below its nominal
+//! height, more than 0.20 m from the tray's centre, or the tray's centre out of `WORKSPACE`.
+
+use hiu_shared::{EnvSpec, Rng};
+use rapier3d::prelude::*;
+
+use crate::env::{Env, Truncated};
+use crate::franka::{Franka, BASE_HEIGHT, DOF};
+
+pub const CONTROL_DT: f64 = 0.01;
+/// Physics steps per control period (5 ms steps), chosen by the halving measurement in
+/// `tests/tray_balance.rs`.
+pub const SUBSTEPS: usize = 2;
+/// Joint torque bound of the action (N m).
+pub const ACTION_MAX: f64 = 5.0;
+/// Home joint angles: Menagerie's home pose with the wrist (joint 6) turned to pi so that the
+/// flange points horizontally forward, 0.57 m ahead of and 0.49 m above the shoulder.
+pub const HOME: [f64; DOF] = [
+    0.0,
+    0.0,
+    0.0,
+    -std::f64::consts::FRAC_PI_2,
+    0.0,
+    std::f64::consts::PI,
+    -std::f64::consts::FRAC_PI_4,
+];
+/// Tray half extents (m) and mass (kg).
+pub const TRAY_HALF: [f64; 3] = [0.1, 0.15, 0.01];
+pub const TRAY_MASS: f64 = 0.1;
+/// Distance from the flange to the tray's centre along the flange axis (m).
+pub const TRAY_REACH: f64 = 0.15;
+pub const CYLINDER_RADIUS: f64 = 0.05;
+pub const CYLINDER_HALF_HEIGHT: f64 = 0.05;
+pub const CYLINDER_MASS: f64 = 0.05;
+pub const FRICTION: f32 = 1.0;
+/// Target position box in the base frame (m): x, y, z ranges.
+pub const TARGET_BOX: [[f64; 2]; 3] = [[0.55, 0.65], [0.15, 0.35], [0.70, 0.75]];
+/// Allowed distance between the reset tray and the target (m).
+pub const TARGET_DISTANCE: [f64; 2] = [0.2, 0.6];
+pub const TARGET_YAW: [f64; 2] = [-0.05, 0.70];
+/// Tray workspace box in the base frame (m).
+pub const WORKSPACE: [[f64; 2]; 3] = [[0.25, 0.95], [-0.45, 0.65], [0.35, 1.15]];
+/// Allowed cylinder height error (m) and distance from the tray centre (m).
+pub const HEIGHT_BAND: f64 = 0.05;
+pub const MAX_CYLINDER_DISTANCE: f64 = 0.20;
+
+/// The cylinder's nominal centre in the tray's frame: resting on its top face.
+const CYLINDER_ON_TRAY: [f32; 3] = [0.0, 0.0, (TRAY_HALF[2] + CYLINDER_HALF_HEIGHT) as f32];
+const GRAVITY: f64 = 9.81;
+const MAX_DRAWS: usize = 10_000;
+
+/// Rewards [balance, reach, compound] of a state with target error `e_tgt`, cylinder height
+/// error `e_obj_z` (m) and cylinder world roll and pitch (rad), under torques `a` (N m).
+pub fn tray_rewards(e_tgt: [f64; 6], e_obj_z: f64, roll_pitch: [f64; 2], a: &[f64]) -> [f64; 3] {
+    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let tilt = (roll_pitch[0].powi(2) + roll_pitch[1].powi(2)).sqrt();
+    let bal = 0.3 * (-5.0 * tilt / 0.8).exp();
+    let fall = 0.6 * (-(50.0 * e_obj_z).abs()).exp();
+    let pos = norm([e_tgt[0], e_tgt[1], 1.5 * e_tgt[2]]);
+    let ori = norm([e_tgt[3], e_tgt[4], 5.0 * e_tgt[5]]);
+    let tgt = 15.0 * ((-pos / 0.4).exp() + 0.01 * (-ori / 0.8).exp());
+    let ctrl = 0.005 * a.iter().map(|x| x * x).sum::<f64>();
+    [bal + fall - ctrl, tgt - ctrl, bal + fall + tgt - ctrl]
+}
+
+/// Done flags (the same for every task) from the cylinder's height error (m), its distance from
+/// the tray's centre (m) and the tray centre's position in the base frame (m).
+pub fn tray_dones(e_obj_z: f64, cylinder_distance: f64, tray_in_base: [f64; 3]) -> [bool; 3] {
+    let outside = (0..3).any(|i| !(WORKSPACE[i][0]..=WORKSPACE[i][1]).contains(&tray_in_base[i]));
+    [e_obj_z.abs() > HEIGHT_BAND || cylinder_distance > MAX_CYLINDER_DISTANCE || outside; 3]
+}
+
+/// Rotation vector (axis times angle, angle in [0, pi]) of a unit quaternion.
+fn rotation_vector(q: Rotation) -> [f64; 3] {
+    let q = if q.w < 0.0 { -q } else { q };
+    let v = q.to_scaled_axis();
+    [v.x as f64, v.y as f64, v.z as f64]
+}
+
+fn to_f64(v: Vector) -> [f64; 3] {
+    [v.x as f64, v.y as f64, v.z as f64]
+}
+
+pub struct TrayBalance {
+    spec: EnvSpec,
+    max_episode_steps: usize,
+    arm: Franka,
+    cylinder: RigidBodyHandle,
+    /// The tray's pose in link 7's frame.
+    tray_mount: Pose,
+    target: Pose,
+    e_tgt: [f64; 6],
+    e_obj: [f64; 6],
+    delta_tgt: [f64; 6],
+    delta_obj: [f64; 6],
+    steps: usize,
+}
+
+impl TrayBalance {
+    pub const ID: &'static str = "tray";
+    pub const HORIZON: usize = 1000;
+    pub const OBS_DIM: usize = 38;
+
+    pub fn new(max_episode_steps: usize) -> Self {
+        let (arm, cylinder, tray_mount) = Self::build();
+        let mut env = TrayBalance {
+            spec: EnvSpec {
+                id: Self::ID.to_string(),
+                obs_dim: Self::OBS_DIM,
+                action_low: vec![-ACTION_MAX as f32; DOF],
+                action_high: vec![ACTION_MAX as f32; DOF],
+                task_names: vec!["balance".into(), "reach".into(), "compound".into()],
+                horizon: Self::HORIZON,
+            },
+            max_episode_steps,
+            arm,
+            cylinder,
+            tray_mount,
+            target: Pose::IDENTITY,
+            e_tgt: [0.0; 6],
+            e_obj: [0.0; 6],
+            delta_tgt: [0.0; 6],
+            delta_obj: [0.0; 6],
+            steps: 0,
+        };
+        env.target = env.tray_pose();
+        env.refresh_errors(true);
+        env
+    }
+
+    /// A fresh scene in the home pose, at rest: the arm, the tray on link 7, the cylinder on it.
+    fn build() -> (Franka, RigidBodyHandle, Pose) {
+        let mut arm = Franka::new(CONTROL_DT, SUBSTEPS, 0.0);
+        arm.set_state(&HOME, &[0.0; DOF]);
+        let flange = arm.flange_pose();
+        let tray = Pose::from_translation(
+            flange.translation + flange.rotation * Vector::new(0.0, 0.0, TRAY_REACH as f32),
+        );
+        let link7 = arm.link_pose(DOF);
+        let tray_mount = link7.inv_mul(&tray);
+        let nominal = tray_mount.transform_point(Vector::from(CYLINDER_ON_TRAY));
+        let chain = &mut arm.chain;
+        chain.set_load(
+            DOF,
+            nominal,
+            Vector::new(0.0, 0.0, (CYLINDER_MASS * GRAVITY) as f32),
+        );
+        let world = &mut chain.world;
+        // Contact tolerances for this 10 cm scale and 4 PGS sweeps, as in Pusher.
+        world.integration_parameters.length_unit = 0.1;
+        world.integration_parameters.num_internal_pgs_iterations = 4;
+        let link7_body = chain.bodies[DOF];
+        world.insert_collider(
+            ColliderBuilder::cuboid(
+                TRAY_HALF[0] as f32,
+                TRAY_HALF[1] as f32,
+                TRAY_HALF[2] as f32,
+            )
+            .position(tray_mount)
+            .mass(TRAY_MASS as f32)
+            .friction(FRICTION),
+            Some(link7_body),
+        );
+        let cylinder = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(tray.transform_point(Vector::from(CYLINDER_ON_TRAY)))
+                .can_sleep(false),
+        );
+        world.insert_collider(
+            ColliderBuilder::cylinder(CYLINDER_HALF_HEIGHT as f32, CYLINDER_RADIUS as f32)
+                .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+                .mass(CYLINDER_MASS as f32)
+                .friction(FRICTION),
+            Some(cylinder),
+        );
+        (arm, cylinder, tray_mount)
+    }
+
+    /// A target of a reset: position in `TARGET_BOX` (base frame) redrawn until its distance
+    /// from `tray` (world) is in `TARGET_DISTANCE`; yaw in `TARGET_YAW` about world z.
+    pub fn sample_target(rng: &mut Rng, tray: Vector) -> Pose {
+        let base = Vector::new(0.0, 0.0, BASE_HEIGHT as f32);
+        let mut position = base + Vector::new(0.6, 0.25, 0.725);
+        for _ in 0..MAX_DRAWS {
+            let p = base
+                + Vector::new(
+                    rng.uniform_in(TARGET_BOX[0][0], TARGET_BOX[0][1]) as f32,
+                    rng.uniform_in(TARGET_BOX[1][0], TARGET_BOX[1][1]) as f32,
+                    rng.uniform_in(TARGET_BOX[2][0], TARGET_BOX[2][1]) as f32,
+                );
+            let d = (p - tray).length() as f64;
+            if (TARGET_DISTANCE[0]..=TARGET_DISTANCE[1]).contains(&d) {
+                position = p;
+                break;
+            }
+        }
+        let yaw = rng.uniform_in(TARGET_YAW[0], TARGET_YAW[1]);
+        Pose::from_parts(position, Rotation::from_rotation_z(yaw as f32))
+    }
+
+    pub fn arm(&self) -> &Franka {
+        &self.arm
+    }
+
+    pub fn target(&self) -> Pose {
+        self.target
+    }
+
+    /// Sets the target pose (for tests and rollouts); errors are recomputed, deltas kept.
+    pub fn set_target(&mut self, target: Pose) {
+        self.target = target;
+        self.refresh_errors(false);
+    }
+
+    /// World pose of the tray's centre.
+    pub fn tray_pose(&self) -> Pose {
+        self.arm.link_pose(DOF) * self.tray_mount
+    }
+
+    /// World pose of the cylinder.
+    pub fn cylinder_pose(&self) -> Pose {
+        *self.arm.chain.world.bodies[self.cylinder].position()
+    }
+
+    /// Where the cylinder's centre belongs: resting at the tray's centre.
+    pub fn cylinder_nominal(&self) -> Vector {
+        self.tray_pose()
+            .transform_point(Vector::from(CYLINDER_ON_TRAY))
+    }
+
+    /// Target error (p_tgt - p_tray, rotation vector of R_tgt R_tray^T).
+    pub fn target_error(&self) -> [f64; 6] {
+        self.e_tgt
+    }
+
+    /// Cylinder error (p_cyl - p_des, rotation vector of R_cyl R_tray^T).
+    pub fn cylinder_error(&self) -> [f64; 6] {
+        self.e_obj
+    }
+
+    /// The cylinder's world roll and pitch (rad): its z axis's tilt in x-y-z Euler terms.
+    pub fn cylinder_roll_pitch(&self) -> [f64; 2] {
+        let m = Matrix::from_quat(self.cylinder_pose().rotation);
+        // R = Rz(yaw) Ry(pitch) Rx(roll): R20 = -sin pitch, R21 / R22 = tan roll.
+        let roll = (m.y_axis.z as f64).atan2(m.z_axis.z as f64);
+        let pitch = (-(m.x_axis.z as f64)).clamp(-1.0, 1.0).asin();
+        [roll, pitch]
+    }
+
+    fn refresh_errors(&mut self, reset: bool) {
+        let tray = self.tray_pose();
+        let cyl = self.cylinder_pose();
+        let p = to_f64(self.target.translation - tray.translation);
+        let r = rotation_vector(self.target.rotation * tray.rotation.inverse());
+        let e_tgt = [p[0], p[1], p[2], r[0], r[1], r[2]];
+        let p = to_f64(cyl.translation - self.cylinder_nominal());
+        let r = rotation_vector(cyl.rotation * tray.rotation.inverse());
+        let e_obj = [p[0], p[1], p[2], r[0], r[1], r[2]];
+        for i in 0..6 {
+            self.delta_tgt[i] = if reset { 0.0 } else { e_tgt[i] - self.e_tgt[i] };
+            self.delta_obj[i] = if reset { 0.0 } else { e_obj[i] - self.e_obj[i] };
+        }
+        self.e_tgt = e_tgt;
+        self.e_obj = e_obj;
+    }
+
+    /// Writes `[q, qdot, e_tgt, delta e_tgt, e_obj, delta e_obj]`.
+    pub fn write_obs(&self, obs: &mut [f32]) {
+        let (mut q, mut qdot) = ([0.0; DOF], [0.0; DOF]);
+        self.arm.positions(&mut q);
+        self.arm.velocities(&mut qdot);
+        let parts: [&[f64]; 6] = [
+            &q,
+            &qdot,
+            &self.e_tgt,
+            &self.delta_tgt,
+            &self.e_obj,
+            &self.delta_obj,
+        ];
+        for (o, x) in obs.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
+            *o = *x as f32;
+        }
+    }
+
+    /// Rewards and dones of the current state under torques `a`.
+    fn score(&self, a: &[f64]) -> ([f64; 3], [bool; 3]) {
+        let rewards = tray_rewards(self.e_tgt, self.e_obj[2], self.cylinder_roll_pitch(), a);
+        let tray = self.tray_pose().translation;
+        let distance = (self.cylinder_pose().translation - tray).length() as f64;
+        let in_base = to_f64(tray - Vector::new(0.0, 0.0, BASE_HEIGHT as f32));
+        (rewards, tray_dones(self.e_obj[2], distance, in_base))
+    }
+}
+
+impl Env for TrayBalance {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// Rebuilds the scene in the home pose and draws the target from `seed`.
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = Rng::new(seed);
+        (self.arm, self.cylinder, self.tray_mount) = Self::build();
+        self.target = Self::sample_target(&mut rng, self.tray_pose().translation);
+        self.refresh_errors(true);
+        self.steps = 0;
+        self.write_obs(obs);
+    }
+
+    fn step(
+        &mut self,
+        action: &[f32],
+        next_obs: &mut [f32],
+        reward: &mut [f32],
+        done: &mut [bool],
+    ) -> Truncated {
+        let mut a = [0.0; DOF];
+        for (ai, &x) in a.iter_mut().zip(action) {
+            *ai = if x.is_finite() {
+                (x as f64).clamp(-ACTION_MAX, ACTION_MAX)
+            } else {
+                0.0
+            };
+        }
+        self.arm.step(&a);
+        self.refresh_errors(false);
+        let (rewards, dones) = self.score(&a);
+        for (r, value) in reward.iter_mut().zip(rewards) {
+            *r = value as f32;
+        }
+        done.copy_from_slice(&dones);
+        self.write_obs(next_obs);
+        self.steps += 1;
+        self.steps >= self.max_episode_steps
+    }
+}
