@@ -177,8 +177,8 @@ pub struct PlanarArm {
 
 impl PlanarArm {
     /// Builds `links` along +x at q = 0, with `substeps` physics steps per `CONTROL_DT`,
-    /// limits +-`JOINT_LIMIT` when `limited`, and damping `JOINT_DAMPING`.
-    pub fn new(links: &[PlanarLink], substeps: usize, limited: bool) -> Self {
+    /// limits +-`JOINT_LIMIT` when `limited`, and damping `JOINT_DAMPING`; `None` without links.
+    pub fn new(links: &[PlanarLink], substeps: usize, limited: bool) -> Option<Self> {
         Self::with_damping(links, substeps, limited, JOINT_DAMPING)
     }
 
@@ -188,7 +188,10 @@ impl PlanarArm {
         substeps: usize,
         limited: bool,
         damping: f64,
-    ) -> Self {
+    ) -> Option<Self> {
+        if links.is_empty() {
+            return None;
+        }
         let substeps = substeps.max(1);
         let mut x = 0.0;
         let joints: Vec<Joint> = links
@@ -231,15 +234,15 @@ impl PlanarArm {
             &joints,
             1.0,
         );
-        PlanarArm {
+        Some(PlanarArm {
             chain,
             lengths: links.iter().map(|l| l.length).collect(),
-        }
+        })
     }
 
     /// The reference arm of SPEC §7.2 with `SUBSTEPS` physics steps per control period.
     pub fn reference() -> Self {
-        Self::new(&reference_links(), SUBSTEPS, true)
+        Self::new(&reference_links(), SUBSTEPS, true).expect("the reference arm has three links")
     }
 
     pub fn dof(&self) -> usize {

@@ -20,7 +20,7 @@ use rapier3d::prelude::*;
 
 use crate::env::{Env, Truncated};
 use crate::planar_arm::{PlanarArm, SEGMENTS, TAU_MAX};
-use crate::reacher::{clip_torque, EE_X_MIN, MAX_DRAWS};
+use crate::reacher::{clip_torque, copy_into, write_f32, EE_X_MIN, MAX_DRAWS};
 
 /// Cylinder radius and half height (m), mass (kg).
 pub const CYLINDER_RADIUS: f64 = 0.05;
@@ -268,22 +268,15 @@ impl Pusher {
         [ee[0], ee[1]]
     }
 
-    /// Writes `[q, qdot, ee_xy, obj_xy, goal_xy]`.
+    /// Writes `[q, qdot, ee_xy, obj_xy, goal_xy]` (as much of it as `obs` holds).
     pub fn write_obs(&self, obs: &mut [f32]) {
+        debug_assert!(obs.len() >= Self::OBS_DIM);
         let (mut q, mut qdot) = ([0.0; 3], [0.0; 3]);
         self.arm.positions(&mut q);
         self.arm.velocities(&mut qdot);
         let ee = self.end_effector();
         let obj = self.cylinder_position();
-        for i in 0..3 {
-            obs[i] = q[i] as f32;
-            obs[3 + i] = qdot[i] as f32;
-        }
-        for i in 0..2 {
-            obs[6 + i] = ee[i] as f32;
-            obs[8 + i] = obj[i] as f32;
-            obs[10 + i] = self.goal[i] as f32;
-        }
+        write_f32(obs, [&q[..], &qdot, &ee, &obj[..2], &self.goal]);
     }
 }
 
@@ -323,7 +316,7 @@ impl Env for Pusher {
         reward: &mut [f32],
         done: &mut [bool],
     ) -> Truncated {
-        let tau = [0, 1, 2].map(|i| clip_torque(action[i]));
+        let tau = [0, 1, 2].map(|i| clip_torque(action.get(i).copied().unwrap_or(0.0)));
         self.arm.step(&tau);
         let ee = self.end_effector();
         let obj = self.cylinder_position();
@@ -334,7 +327,7 @@ impl Env for Pusher {
         {
             *r = value as f32;
         }
-        done.copy_from_slice(&pusher_dones(ee, obj));
+        copy_into(done, &pusher_dones(ee, obj));
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps

@@ -22,6 +22,21 @@ pub fn distance_reward(d: f64) -> f64 {
     3.0 * (-d / 0.4).exp()
 }
 
+/// Writes `parts` one after the other into `out` as f32, stopping where `out` ends.
+pub(crate) fn write_f32<const N: usize>(out: &mut [f32], parts: [&[f64]; N]) {
+    for (o, x) in out.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
+        *o = *x as f32;
+    }
+}
+
+/// Copies `values` into `out` as far as both go (a short caller buffer must not panic).
+pub(crate) fn copy_into<T: Copy>(out: &mut [T], values: &[T]) {
+    debug_assert_eq!(out.len(), values.len());
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = *v;
+    }
+}
+
 /// Clips an action to the torque bound, reading non-finite values as zero torque.
 pub(crate) fn clip_torque(a: f32) -> f64 {
     if a.is_finite() {
@@ -124,18 +139,15 @@ impl Reacher {
         [ee[0], ee[1]]
     }
 
-    /// Writes `[q, qdot, goal - ee]`.
+    /// Writes `[q, qdot, goal - ee]` (as much of it as `obs` holds).
     pub fn write_obs(&self, obs: &mut [f32]) {
+        debug_assert!(obs.len() >= Self::OBS_DIM);
         let (mut q, mut qdot) = ([0.0; 3], [0.0; 3]);
         self.arm.positions(&mut q);
         self.arm.velocities(&mut qdot);
         let ee = self.end_effector();
-        for i in 0..3 {
-            obs[i] = q[i] as f32;
-            obs[3 + i] = qdot[i] as f32;
-        }
-        obs[6] = (self.goal[0] - ee[0]) as f32;
-        obs[7] = (self.goal[1] - ee[1]) as f32;
+        let d = [self.goal[0] - ee[0], self.goal[1] - ee[1]];
+        write_f32(obs, [&q[..], &qdot, &d]);
     }
 }
 
@@ -163,13 +175,13 @@ impl Env for Reacher {
         reward: &mut [f32],
         done: &mut [bool],
     ) -> Truncated {
-        let tau = [0, 1, 2].map(|i| clip_torque(action[i]));
+        let tau = [0, 1, 2].map(|i| clip_torque(action.get(i).copied().unwrap_or(0.0)));
         self.arm.step(&tau);
         let ee = self.end_effector();
         for (r, value) in reward.iter_mut().zip(Self::rewards(ee, self.goal, tau)) {
             *r = value as f32;
         }
-        done.copy_from_slice(&Self::dones(ee));
+        copy_into(done, &Self::dones(ee));
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps

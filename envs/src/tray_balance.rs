@@ -41,6 +41,7 @@ use rapier3d::prelude::*;
 
 use crate::env::{Env, Truncated};
 use crate::franka::{Franka, BASE_HEIGHT, DOF};
+use crate::reacher::{copy_into, write_f32};
 
 pub const CONTROL_DT: f64 = 0.01;
 /// Physics steps per control period (5 ms steps), chosen by the halving measurement in
@@ -241,10 +242,11 @@ impl TrayBalance {
         self.target
     }
 
-    /// Sets the target pose (for tests and rollouts); errors are recomputed, deltas kept.
+    /// Sets the target pose (for tests and rollouts): the errors follow, their deltas are those
+    /// of the last step.
     pub fn set_target(&mut self, target: Pose) {
         self.target = target;
-        self.refresh_errors(false);
+        (self.e_tgt, self.e_obj) = self.errors();
     }
 
     /// World pose of the tray's centre.
@@ -282,7 +284,8 @@ impl TrayBalance {
         [roll, pitch]
     }
 
-    fn refresh_errors(&mut self, reset: bool) {
+    /// The current (e_tgt, e_obj).
+    fn errors(&self) -> ([f64; 6], [f64; 6]) {
         let tray = self.tray_pose();
         let cyl = self.cylinder_pose();
         let p = to_f64(self.target.translation - tray.translation);
@@ -291,6 +294,12 @@ impl TrayBalance {
         let p = to_f64(cyl.translation - self.cylinder_nominal());
         let r = rotation_vector(cyl.rotation * tray.rotation.inverse());
         let e_obj = [p[0], p[1], p[2], r[0], r[1], r[2]];
+        (e_tgt, e_obj)
+    }
+
+    /// Recomputes the errors and their change since the last call (zero when `reset`).
+    fn refresh_errors(&mut self, reset: bool) {
+        let (e_tgt, e_obj) = self.errors();
         for i in 0..6 {
             self.delta_tgt[i] = if reset { 0.0 } else { e_tgt[i] - self.e_tgt[i] };
             self.delta_obj[i] = if reset { 0.0 } else { e_obj[i] - self.e_obj[i] };
@@ -299,22 +308,21 @@ impl TrayBalance {
         self.e_obj = e_obj;
     }
 
-    /// Writes `[q, qdot, e_tgt, delta e_tgt, e_obj, delta e_obj]`.
+    /// Writes `[q, qdot, e_tgt, delta e_tgt, e_obj, delta e_obj]` (as much as `obs` holds).
     pub fn write_obs(&self, obs: &mut [f32]) {
+        debug_assert!(obs.len() >= Self::OBS_DIM);
         let (mut q, mut qdot) = ([0.0; DOF], [0.0; DOF]);
         self.arm.positions(&mut q);
         self.arm.velocities(&mut qdot);
-        let parts: [&[f64]; 6] = [
-            &q,
+        let parts = [
+            &q[..],
             &qdot,
             &self.e_tgt,
             &self.delta_tgt,
             &self.e_obj,
             &self.delta_obj,
         ];
-        for (o, x) in obs.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
-            *o = *x as f32;
-        }
+        write_f32(obs, parts);
     }
 
     /// Rewards and dones of the current state under torques `a`.
@@ -349,6 +357,7 @@ impl Env for TrayBalance {
         reward: &mut [f32],
         done: &mut [bool],
     ) -> Truncated {
+        debug_assert_eq!(action.len(), DOF);
         let mut a = [0.0; DOF];
         for (ai, &x) in a.iter_mut().zip(action) {
             *ai = if x.is_finite() {
@@ -363,7 +372,7 @@ impl Env for TrayBalance {
         for (r, value) in reward.iter_mut().zip(rewards) {
             *r = value as f32;
         }
-        done.copy_from_slice(&dones);
+        copy_into(done, &dones);
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps

@@ -24,7 +24,7 @@ fn one_link_under_constant_torque_follows_tau_t2_over_2i() {
     let links = one_link(0.0);
     let inertia = links[0].inertia_about_joint();
     assert!((inertia - 0.02).abs() < 1e-12);
-    let mut arm = PlanarArm::with_damping(&links, SUBSTEPS, false, 0.0);
+    let mut arm = PlanarArm::with_damping(&links, SUBSTEPS, false, 0.0).unwrap();
     let tau = 0.01;
     for _ in 0..ONE_SECOND {
         arm.step(&[tau]);
@@ -55,7 +55,7 @@ fn joint_speed_decays_as_exp_minus_b_t_over_i() {
     let links = one_link(0.68);
     let inertia = links[0].inertia_about_joint();
     assert!((inertia - 0.7).abs() < 1e-12);
-    let mut arm = PlanarArm::new(&links, SUBSTEPS, false);
+    let mut arm = PlanarArm::new(&links, SUBSTEPS, false).unwrap();
     arm.set_state(&[0.0], &[1.0]);
     for _ in 0..ONE_SECOND {
         arm.step(&[0.0]);
@@ -73,6 +73,11 @@ fn joint_speed_decays_as_exp_minus_b_t_over_i() {
         "{}",
         q[0]
     );
+}
+
+#[test]
+fn an_arm_needs_links() {
+    assert!(PlanarArm::new(&[], SUBSTEPS, true).is_none());
 }
 
 #[test]
@@ -147,7 +152,7 @@ fn the_arm_stays_in_its_plane_over_an_episode() {
 
 /// Joint angles after 1 s of fixed torques from a bent pose, with `substeps` per control step.
 fn one_second_rollout(substeps: usize) -> [f64; 3] {
-    let mut arm = PlanarArm::new(&reference_links(), substeps, true);
+    let mut arm = PlanarArm::new(&reference_links(), substeps, true).unwrap();
     arm.set_state(&[0.3, -0.5, 0.8], &[0.0; 3]);
     for _ in 0..ONE_SECOND {
         arm.step(&[TAU_MAX, -0.75 * TAU_MAX, 0.5 * TAU_MAX]);
