@@ -34,11 +34,13 @@ pub const JOINT_LIMIT: f64 = 2.18;
 pub const JOINT_DAMPING: f64 = 0.7;
 /// Joint-to-joint lengths, then last joint to the end effector (m). Reach 0.80 m.
 pub const SEGMENTS: [f64; 3] = [0.335, 0.27, 0.195];
-/// Physics steps per control period: 10 ms steps. Chosen by the halving measurement in
-/// `tests/planar_arm.rs`: 1 s under fixed torques from rest, 10 ms against 5 ms steps, moves the
-/// joint angles by at most 0.3% of their motion (2 substeps, 25 ms, already stays under 1%,
-/// but 10 ms keeps Pusher's light cylinder contacts well resolved). Each physics step costs about
-/// 10 us, so this is also what keeps the arm near 20,000 control steps per second.
+/// Physics steps per control period: 10 ms steps. Chosen by measurement: the halving check of
+/// `tests/planar_arm.rs` (1 s under fixed torques from rest) moves the joint angles by 0.28% of
+/// their motion from 10 ms to 5 ms steps, and already stays under 1% at 25 ms; what sets 10 ms is
+/// Pusher's light cylinder squeezed by the arm against the wall (`tests/pusher.rs`), which
+/// overlaps the wall by 20, 10, 4.2, 2.1 and 1.8 mm at 25, 16.7, 12.5, 10 and 5 ms steps. Each
+/// physics step costs about 10 us, so finer steps would also cost the arm its 20,000 control
+/// steps per second.
 pub const SUBSTEPS: usize = 5;
 
 /// Rapier solver iterations per physics step: joint limits and Pusher's light contacts converge
