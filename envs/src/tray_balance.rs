@@ -44,8 +44,11 @@ use crate::franka::{Franka, BASE_HEIGHT, DOF};
 use crate::reacher::{copy_into, write_f32};
 
 pub const CONTROL_DT: f64 = 0.01;
-/// Physics steps per control period (5 ms steps), chosen by the halving measurement in
-/// `tests/tray_balance.rs`.
+/// Physics steps per control period (5 ms steps), chosen by measurement in
+/// `tests/tray_balance.rs`: halving the step changes a 1 s rollout under fixed torques by 0.13%
+/// of the arm's motion (0.38% from 10 ms), and with 10 ms steps the cylinder settling onto the
+/// tray leaves the held arm moving (tray 0.55 mm off, joints above 1e-3 rad/s after 1 s) where
+/// 5 ms steps hold it (0.27 mm, still).
 pub const SUBSTEPS: usize = 2;
 /// Joint torque bound of the action (N m).
 pub const ACTION_MAX: f64 = 5.0;
