@@ -18,8 +18,8 @@
 //! 5 ms (half the speed) to bring one constant-torque second within 0.5%. Under rapier's implicit
 //! joint damping the average delays the held torque by dt / 2, a small lag in a damping-dominated
 //! motion; measured on the reference arm under random torques changing every 50 ms, 1 s of
-//! 10 ms steps lands 0.7-1.4e-4 rad from a 0.25 ms solution with the average and 0.8-2.3e-4 rad
-//! without it, and on an undamped link 4e-6 rad instead of 1.8e-4 rad.
+//! 10 ms steps lands 0.7-1.4e-4 rad from a 0.25 ms solution with the average and 0.8-2.4e-4 rad
+//! without it, and on an undamped link under 1e-7 rad instead of 1.8e-4 rad.
 //!
 //! Each body's frame has its joint at the origin; the chain is described by the bodies' world
 //! poses at q = 0 and each joint's axis in its body's frame.
