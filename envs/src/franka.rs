@@ -113,11 +113,10 @@ fn joints() -> Vec<Joint> {
                 Vector::new(ixy, iyy, iyz),
                 Vector::new(ixz, iyz, izz),
             );
-            pose = pose
-                * Pose::from_parts(
-                    Vector::from(link.offset),
-                    Rotation::from_rotation_x(link.twist),
-                );
+            pose *= Pose::from_parts(
+                Vector::from(link.offset),
+                Rotation::from_rotation_x(link.twist),
+            );
             Joint {
                 pose,
                 axis: Vector::Z,

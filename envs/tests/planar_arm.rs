@@ -135,7 +135,7 @@ fn the_arm_stays_in_its_plane_over_an_episode() {
     // 750 steps of a bang-bang torque pattern that sweeps every joint through its range.
     for t in 0..750 {
         let s = |k: usize| {
-            if (t / (20 + 7 * k)) % 2 == 0 {
+            if (t / (20 + 7 * k)).is_multiple_of(2) {
                 1.0
             } else {
                 -1.0

@@ -237,14 +237,14 @@ fn resets_stay_in_the_spec_ranges_over_1000_seeds() {
         }
         let d = dist(target.translation, tray0);
         assert!(
-            d >= TARGET_DISTANCE[0] - 1e-6 && d <= TARGET_DISTANCE[1],
+            (TARGET_DISTANCE[0] - 1e-6..=TARGET_DISTANCE[1]).contains(&d),
             "{d}"
         );
         let yaw = (target.rotation * Vector::X)
             .y
             .atan2((target.rotation * Vector::X).x) as f64;
         assert!(
-            yaw >= TARGET_YAW[0] - 1e-6 && yaw <= TARGET_YAW[1] + 1e-6,
+            (TARGET_YAW[0] - 1e-6..=TARGET_YAW[1] + 1e-6).contains(&yaw),
             "{yaw}"
         );
         assert!(obs.iter().all(|x| x.is_finite()));
