@@ -5,7 +5,9 @@
 //! z = 0; a table top at z = -0.05 carries the cylinder (radius 0.05, height 0.1, 0.01 kg) so
 //! that the arm's plane cuts it at mid-height; a static wall along y has its face at x = -0.3.
 //! Every collider has friction 1 (SPEC gives the cylinder's; rapier averages the pair's values,
-//! so 1 everywhere makes every pair exactly 1). The arm does not collide with itself or the
+//! so 1 everywhere makes every pair exactly 1). With mu = 1 a cylinder as tall as it is wide sits
+//! at the tipping threshold of its own sliding friction (mu h / 2 = r): shoved, it trips onto its
+//! edge and rocks back rather than slides (`tests/pusher.rs` checks pure sliding at mu = 0.25). The arm does not collide with itself or the
 //! table (it never reaches it: its shapes stay within 0.045 m of its plane).
 //!
 //! Action: joint torques in [-0.4, 0.4] N m held for the 50 ms control period, as Reacher.
@@ -30,8 +32,8 @@ pub const CYLINDER_MASS: f64 = 0.01;
 pub const TABLE_TOP: f64 = -0.05;
 /// x of the wall's face (m).
 pub const WALL_X: f64 = -0.3;
-/// Friction coefficient of every collider.
-pub const FRICTION: f32 = 1.0;
+/// Friction coefficient of every collider (SPEC's).
+pub const FRICTION: f64 = 1.0;
 /// The cylinder is "inside" the gripper when its centre is this close to the end effector (m).
 pub const INSIDE_RADIUS: f64 = 0.03;
 /// A reset cylinder must keep this clearance from every arm shape (m).
@@ -70,6 +72,7 @@ pub struct Pusher {
     arm: PlanarArm,
     arm_colliders: Vec<ColliderHandle>,
     cylinder: RigidBodyHandle,
+    friction: f64,
     goal: [f64; 2],
     steps: usize,
 }
@@ -80,7 +83,12 @@ impl Pusher {
     pub const OBS_DIM: usize = 12;
 
     pub fn new(max_episode_steps: usize) -> Self {
-        let (arm, arm_colliders, cylinder) = Self::build([0.0; 3], [0.5, 0.25]);
+        Self::with_friction(max_episode_steps, FRICTION)
+    }
+
+    /// As `new` with friction coefficient `friction` on every collider instead of SPEC's 1.
+    pub fn with_friction(max_episode_steps: usize, friction: f64) -> Self {
+        let (arm, arm_colliders, cylinder) = Self::build([0.0; 3], [0.5, 0.25], friction);
         Pusher {
             spec: EnvSpec {
                 id: Self::ID.to_string(),
@@ -94,17 +102,23 @@ impl Pusher {
             arm,
             arm_colliders,
             cylinder,
+            friction,
             goal: [0.525, 0.15],
             steps: 0,
         }
     }
 
     /// A fresh scene: the arm at `q` at rest, the cylinder resting at `obj` on the table.
-    fn build(q: [f64; 3], obj: [f64; 2]) -> (PlanarArm, Vec<ColliderHandle>, RigidBodyHandle) {
+    fn build(
+        q: [f64; 3],
+        obj: [f64; 2],
+        friction: f64,
+    ) -> (PlanarArm, Vec<ColliderHandle>, RigidBodyHandle) {
+        let friction = friction as f32;
         let mut arm = PlanarArm::reference();
         arm.set_state(&q, &[0.0; 3]);
         let arm_groups = InteractionGroups::new(ARM, OBJECT | SCENERY, InteractionTestMode::And);
-        let arm_colliders = arm.attach_reference_colliders(arm_groups, FRICTION);
+        let arm_colliders = arm.attach_reference_colliders(arm_groups, friction);
         let world = &mut arm.chain.world;
         // Contact tolerances scaled to this 10 cm scene (allowed overlap 0.5 mm instead of 5 mm)
         // and 4 PGS sweeps per substep: measured in tests/pusher.rs, the cylinder squeezed by the
@@ -116,7 +130,7 @@ impl Pusher {
         world.insert_collider(
             ColliderBuilder::cuboid(2.0, 2.0, 0.05)
                 .translation(Vector::new(0.0, 0.0, TABLE_TOP as f32 - 0.05))
-                .friction(FRICTION)
+                .friction(friction)
                 .collision_groups(scenery),
             None,
         );
@@ -124,7 +138,7 @@ impl Pusher {
         world.insert_collider(
             ColliderBuilder::cuboid(0.05, 1.5, 0.1)
                 .translation(Vector::new(WALL_X as f32 - 0.05, 0.0, 0.05))
-                .friction(FRICTION)
+                .friction(friction)
                 .collision_groups(scenery),
             None,
         );
@@ -137,7 +151,7 @@ impl Pusher {
             ColliderBuilder::new(Self::cylinder_shape())
                 .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
                 .mass(CYLINDER_MASS as f32)
-                .friction(FRICTION)
+                .friction(friction)
                 .collision_groups(InteractionGroups::new(
                     OBJECT,
                     ARM | SCENERY,
@@ -259,8 +273,14 @@ impl Pusher {
     /// Rebuilds the scene with the arm at rest at `q`, the cylinder at rest at `obj` and the goal
     /// at `goal` (for tests and rollouts); the step count is untouched.
     pub fn set_state(&mut self, q: [f64; 3], obj: [f64; 2], goal: [f64; 2]) {
-        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj);
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
         self.goal = goal;
+    }
+
+    /// Sets the cylinder's velocity in the table plane (m/s), e.g. to test its friction.
+    pub fn set_cylinder_velocity(&mut self, v: [f64; 2]) {
+        let body = &mut self.arm.chain.world.bodies[self.cylinder];
+        body.set_linvel(Vector::new(v[0] as f32, v[1] as f32, 0.0), true);
     }
 
     pub fn end_effector(&self) -> [f64; 2] {
@@ -302,9 +322,9 @@ impl Env for Pusher {
         let q = Self::sample_arm(&mut rng);
         self.goal = Self::sample_goal(&mut rng);
         // The arm alone at q answers the "touches" question of the cylinder draws.
-        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25]);
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25], self.friction);
         let obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
-        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj);
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
         self.steps = 0;
         self.write_obs(obs);
     }

@@ -77,6 +77,48 @@ fn a_resting_cylinder_stays_put() {
     }
 }
 
+/// How far a cylinder launched at 0.5 m/s along +y (away from the arm) slides on the table
+/// with friction `mu`, and where it is after 0.45 s and 0.5 s.
+fn slide(mu: f64) -> (f64, [f64; 3], [f64; 3]) {
+    let mut env = Pusher::with_friction(Pusher::HORIZON, mu);
+    env.set_state([0.0; 3], [0.45, 0.25], [0.52, 0.15]);
+    env.set_cylinder_velocity([0.0, 0.5]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    for _ in 0..9 {
+        env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+    }
+    let before = env.cylinder_position();
+    env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+    let p = env.cylinder_position();
+    (p[1] - 0.25, before, p)
+}
+
+#[test]
+fn table_friction_stops_a_sliding_cylinder() {
+    // Coulomb friction: the slide is v^2 / (2 mu g) = 0.25 / (2 * 0.25 * 9.81) = 51.0 mm.
+    let (slid, before, p) = slide(0.25);
+    assert!(
+        (p[1] - before[1]).abs() < 1e-5,
+        "still moving: {before:?} -> {p:?}"
+    );
+    println!("mu 0.25: slid {slid:.4} m (v^2 / 2 mu g = 0.0510 m)");
+    assert!((slid - 0.050_97).abs() < 0.1 * 0.050_97, "slid {slid} m");
+    assert!(close(p[0], 0.45, 1e-3) && close(p[2], 0.0, 1e-3), "{p:?}");
+
+    // SPEC's mu = 1 on a cylinder as tall as it is wide is the tipping threshold of sliding
+    // friction (mu h / 2 = r): the cylinder trips and rocks, so it stops sooner than the
+    // v^2 / (2 mu g) = 12.7 mm of pure sliding (it tips forward onto its edge and rocks back),
+    // but it does stop, upright on the table.
+    let (slid, before, p) = slide(1.0);
+    println!("mu 1: slid {slid:.4} m (pure sliding would be 0.0127 m)");
+    assert!(slid > 0.001 && slid < 0.012_74, "slid {slid} m");
+    assert!(
+        (p[1] - before[1]).abs() < 1e-5,
+        "still moving: {before:?} -> {p:?}"
+    );
+    assert!(close(p[0], 0.45, 1e-3) && close(p[2], 0.0, 1e-3), "{p:?}");
+}
+
 #[test]
 fn the_sweeping_arm_pushes_the_cylinder_without_passing_through_it() {
     let mut env = Pusher::new(Pusher::HORIZON);
