@@ -1,6 +1,7 @@
 //! Environments that return a reward VECTOR: one reward per composable task, then the compound's.
 
 mod articulation;
+mod buffers;
 mod env;
 pub mod franka;
 mod navigation2d;

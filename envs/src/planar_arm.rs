@@ -47,6 +47,15 @@ pub const SUBSTEPS: usize = 5;
 /// with one at 1 ms steps (see the pusher tests); more only costs time.
 pub const SOLVER_ITERATIONS: usize = 1;
 
+/// Clips an action to the torque bound, reading non-finite values as zero torque.
+pub(crate) fn clip_torque(a: f32) -> f64 {
+    if a.is_finite() {
+        (a as f64).clamp(-TAU_MAX, TAU_MAX)
+    } else {
+        0.0
+    }
+}
+
 /// A rigid part of a link: a mass at `com_x` along the link with its own central inertia.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkPart {

@@ -20,9 +20,10 @@ use hiu_shared::{EnvSpec, Rng};
 use rapier3d::parry::query;
 use rapier3d::prelude::*;
 
+use crate::buffers::{copy_into, write_f32};
 use crate::env::{Env, Truncated};
-use crate::planar_arm::{PlanarArm, SEGMENTS, TAU_MAX};
-use crate::reacher::{clip_torque, copy_into, write_f32, EE_X_MIN, MAX_DRAWS};
+use crate::planar_arm::{clip_torque, PlanarArm, SEGMENTS, TAU_MAX};
+use crate::reacher::{EE_X_MIN, MAX_DRAWS};
 
 /// Cylinder radius and half height (m), mass (kg).
 pub const CYLINDER_RADIUS: f64 = 0.05;

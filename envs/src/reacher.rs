@@ -8,8 +8,9 @@
 
 use hiu_shared::{EnvSpec, Rng};
 
+use crate::buffers::{copy_into, write_f32};
 use crate::env::{Env, Truncated};
-use crate::planar_arm::{PlanarArm, JOINT_LIMIT, SEGMENTS, TAU_MAX};
+use crate::planar_arm::{clip_torque, PlanarArm, JOINT_LIMIT, SEGMENTS, TAU_MAX};
 
 /// An episode ends when the end effector crosses behind the base: ee_x <= this (m).
 pub const EE_X_MIN: f64 = -0.10;
@@ -20,30 +21,6 @@ pub(crate) const MAX_DRAWS: usize = 10_000;
 /// The distance reward R(d) = 3 exp(-d / 0.4).
 pub fn distance_reward(d: f64) -> f64 {
     3.0 * (-d / 0.4).exp()
-}
-
-/// Writes `parts` one after the other into `out` as f32, stopping where `out` ends.
-pub(crate) fn write_f32<const N: usize>(out: &mut [f32], parts: [&[f64]; N]) {
-    for (o, x) in out.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
-        *o = *x as f32;
-    }
-}
-
-/// Copies `values` into `out` as far as both go (a short caller buffer must not panic).
-pub(crate) fn copy_into<T: Copy>(out: &mut [T], values: &[T]) {
-    debug_assert_eq!(out.len(), values.len());
-    for (o, v) in out.iter_mut().zip(values) {
-        *o = *v;
-    }
-}
-
-/// Clips an action to the torque bound, reading non-finite values as zero torque.
-pub(crate) fn clip_torque(a: f32) -> f64 {
-    if a.is_finite() {
-        (a as f64).clamp(-TAU_MAX, TAU_MAX)
-    } else {
-        0.0
-    }
 }
 
 pub struct Reacher {

@@ -39,9 +39,9 @@
 use hiu_shared::{EnvSpec, Rng};
 use rapier3d::prelude::*;
 
+use crate::buffers::{copy_into, write_f32};
 use crate::env::{Env, Truncated};
 use crate::franka::{Franka, BASE_HEIGHT, DOF};
-use crate::reacher::{copy_into, write_f32};
 
 pub const CONTROL_DT: f64 = 0.01;
 /// Physics steps per control period (5 ms steps), chosen by measurement in
