@@ -5,6 +5,9 @@
 //! held for the 50 ms control period; values outside are clipped and non-finite ones count as 0.
 //! Observation (8): `[q (3), qdot (3), goal_xy - ee_xy (2)]`, rad, rad/s and m.
 //! Rewards and dones are functions of the state after the step (s_{t+1}) and of the action.
+//! The arm has no collision shapes here: there is nothing to touch, and the reference's
+//! self-collision between non-adjacent links (which the joint limits make rare) is left out, as
+//! in Pusher.
 
 use hiu_shared::{EnvSpec, Rng};
 
