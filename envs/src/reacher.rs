@@ -7,8 +7,7 @@
 //! Rewards and dones are functions of the state after the step (s_{t+1}) and of the action.
 //! The arm has no collision shapes here: there is nothing to touch, and the reference's
 //! self-collision between non-adjacent links is left out (link 3 comes within 5 cm of link 1 in
-//! 0.03% of uniform joint draws within the limits), as
-//! in Pusher.
+//! 0.03% of uniform joint draws within the limits), as in Pusher.
 
 use hiu_shared::{EnvSpec, Rng};
 
