@@ -33,25 +33,25 @@ fn panda_forward_kinematics_match_the_published_parameters() {
     let j1 = arm.link_pose(1).translation;
     assert!(dist(j1, Vector::new(0.0, 0.0, (BASE_HEIGHT + 0.333) as f32)) < 1e-6);
 
-    // Menagerie's home pose (0, 0, 0, -pi/2, 0, pi/2, -pi/4): a4 + a5 cancel sideways, so the
-    // flange is at x = 0.088 + 0.384 + 0.0825 = 0.5545, z = 0.333 + 0.316 - 0.0825 + ... ,
-    // hand-computed with the DH chain: (0.5545, 0, 0.6245) above the base, pointing down.
-    let half_pi = std::f64::consts::FRAC_PI_2;
-    let home = [
+    // Franka's "ready" pose (0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4): the flange is the familiar
+    // (0.30689, 0, 0.59028) above the base (libfranka's O_T_EE of that pose minus the hand's
+    // 0.1034 m), pointing down.
+    let quarter_pi = std::f64::consts::FRAC_PI_4;
+    let ready = [
         0.0,
+        -quarter_pi,
         0.0,
+        -3.0 * quarter_pi,
         0.0,
-        -half_pi,
-        0.0,
-        half_pi,
-        -std::f64::consts::FRAC_PI_4,
+        2.0 * quarter_pi,
+        quarter_pi,
     ];
-    arm.set_state(&home, &[0.0; DOF]);
+    arm.set_state(&ready, &[0.0; DOF]);
     let mut q = [0.0; DOF];
     arm.positions(&mut q);
-    assert!((0..DOF).all(|i| close(q[i], home[i], 1e-6)), "{q:?}");
+    assert!((0..DOF).all(|i| close(q[i], ready[i], 1e-6)), "{q:?}");
     let flange = arm.flange_pose();
-    let expect = Vector::new(0.5545, 0.0, (BASE_HEIGHT + 0.6245) as f32);
+    let expect = Vector::new(0.306_89, 0.0, (BASE_HEIGHT + 0.590_28) as f32);
     assert!(dist(flange.translation, expect) < 1e-5, "{flange:?}");
     assert!(dist(flange.rotation * Vector::Z, -Vector::Z) < 1e-5);
 
