@@ -2,6 +2,8 @@
 
 mod actor;
 mod evaluate;
+mod rollout;
 
 pub use actor::{Actor, EpisodeEnd};
 pub use evaluate::{evaluate, EvalResult, EvalSpec};
+pub use rollout::{rollout, Driver, RecordedStep};

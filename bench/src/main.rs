@@ -1,7 +1,8 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
-//! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `gemm`, or `--bench-all`).
+//! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`, `--bench-all`).
 
+mod envs;
 mod gemm_rate;
 mod learner;
 
@@ -14,9 +15,13 @@ fn main() {
         let sizes: Vec<&str> = which
             .iter()
             .copied()
-            .filter(|w| !["learner", "gemm", "--bench-all"].contains(w))
+            .filter(|w| !["learner", "envs", "gemm", "--bench-all"].contains(w))
             .collect();
         learner::run(&sizes);
+        ran = true;
+    }
+    if all || which.contains(&"envs") {
+        envs::run();
         ran = true;
     }
     if all || which.contains(&"gemm") {
@@ -24,7 +29,7 @@ fn main() {
         ran = true;
     }
     if !ran {
-        eprintln!("usage: hiu-bench (learner [nav|reacher|tray] | gemm | --bench-all)");
+        eprintln!("usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | --bench-all)");
         std::process::exit(2);
     }
 }

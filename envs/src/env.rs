@@ -6,6 +6,21 @@ use hiu_shared::EnvSpec;
 /// next state still counts, so this flag never reaches the Bellman target).
 pub type Truncated = bool;
 
+/// What a log or a picture of an episode shows of the current state, in the world frame seen
+/// from above (x, y).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Snapshot {
+    /// Joint angles in rad (empty for a point mass).
+    pub joints: Vec<f64>,
+    /// The robot as a chain of points from its base to its end effector (one point for a point
+    /// mass); the last point is what the tasks move.
+    pub arm: Vec<[f64; 2]>,
+    /// The manipulated object, if any.
+    pub object: Option<[f64; 2]>,
+    /// Where the compound task wants the robot (or the object) to be.
+    pub goal: Option<[f64; 2]>,
+}
+
 /// A seeded, allocation-free environment with K composable tasks and one compound task.
 ///
 /// Buffers are the caller's so that a tight actor loop allocates nothing. Reward and done
@@ -27,4 +42,12 @@ pub trait Env: Send {
         reward: &mut [f32],
         done: &mut [bool],
     ) -> Truncated;
+
+    /// The current state for rollouts and pictures (allocates; not for the training loop).
+    fn snapshot(&self) -> Snapshot;
+
+    /// Physics-engine steps per control step (0 for envs without one), for benchmarks.
+    fn physics_substeps(&self) -> usize {
+        0
+    }
 }

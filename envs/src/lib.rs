@@ -11,7 +11,7 @@ mod reacher;
 mod registry;
 pub mod tray_balance;
 
-pub use env::{Env, Truncated};
+pub use env::{Env, Snapshot, Truncated};
 pub use navigation2d::Navigation2D;
 pub use planar_arm::PlanarArm;
 pub use pusher::Pusher;

@@ -3,7 +3,7 @@
 
 use hiu_shared::{EnvSpec, Rng};
 
-use crate::env::{Env, Truncated};
+use crate::env::{Env, Snapshot, Truncated};
 
 const GOAL: [f64; 2] = [-2.0, -2.0];
 const START: [f64; 2] = [4.0, 4.0];
@@ -119,5 +119,14 @@ impl Env for Navigation2D {
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            joints: Vec::new(),
+            arm: vec![self.position],
+            object: None,
+            goal: Some(GOAL),
+        }
     }
 }

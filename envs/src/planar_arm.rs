@@ -290,6 +290,26 @@ impl PlanarArm {
         [p.x as f64, p.y as f64, p.z as f64]
     }
 
+    /// Joint angles and the arm from base to end effector, seen from above.
+    pub fn snapshot(&self) -> crate::Snapshot {
+        let mut joints = vec![0.0; self.dof()];
+        self.positions(&mut joints);
+        let mut arm: Vec<[f64; 2]> = (0..self.dof())
+            .map(|i| {
+                let p = self.joint_position(i);
+                [p[0], p[1]]
+            })
+            .collect();
+        let ee = self.end_effector();
+        arm.push([ee[0], ee[1]]);
+        crate::Snapshot {
+            joints,
+            arm,
+            object: None,
+            goal: None,
+        }
+    }
+
     /// World position of joint i's body origin (i = 0 is the base joint).
     pub fn joint_position(&self, i: usize) -> [f64; 3] {
         let t = self.chain.body_pose(i + 1).translation;

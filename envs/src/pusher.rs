@@ -21,7 +21,7 @@ use rapier3d::parry::query;
 use rapier3d::prelude::*;
 
 use crate::buffers::{copy_into, write_f32};
-use crate::env::{Env, Truncated};
+use crate::env::{Env, Snapshot, Truncated};
 use crate::planar_arm::{clip_torque, PlanarArm, SEGMENTS, TAU_MAX};
 use crate::reacher::{EE_X_MIN, MAX_DRAWS};
 
@@ -352,5 +352,18 @@ impl Env for Pusher {
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        let obj = self.cylinder_position();
+        Snapshot {
+            object: Some([obj[0], obj[1]]),
+            goal: Some(self.goal()),
+            ..self.arm().snapshot()
+        }
+    }
+
+    fn physics_substeps(&self) -> usize {
+        self.arm().substeps()
     }
 }

@@ -12,7 +12,7 @@
 use hiu_shared::{EnvSpec, Rng};
 
 use crate::buffers::{copy_into, write_f32};
-use crate::env::{Env, Truncated};
+use crate::env::{Env, Snapshot, Truncated};
 use crate::planar_arm::{clip_torque, PlanarArm, JOINT_LIMIT, SEGMENTS, TAU_MAX};
 
 /// An episode ends when the end effector crosses behind the base: ee_x <= this (m).
@@ -165,5 +165,16 @@ impl Env for Reacher {
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            goal: Some(self.goal),
+            ..self.arm.snapshot()
+        }
+    }
+
+    fn physics_substeps(&self) -> usize {
+        self.arm.substeps()
     }
 }

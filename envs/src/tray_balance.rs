@@ -40,7 +40,7 @@ use hiu_shared::{EnvSpec, Rng};
 use rapier3d::prelude::*;
 
 use crate::buffers::{copy_into, write_f32};
-use crate::env::{Env, Truncated};
+use crate::env::{Env, Snapshot, Truncated};
 use crate::franka::{Franka, BASE_HEIGHT, DOF};
 
 pub const CONTROL_DT: f64 = 0.01;
@@ -379,5 +379,23 @@ impl Env for TrayBalance {
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        let mut joints = vec![0.0; DOF];
+        self.arm().positions(&mut joints);
+        let xy = |pose: Pose| [pose.translation.x as f64, pose.translation.y as f64];
+        let mut arm: Vec<[f64; 2]> = (0..=DOF).map(|i| xy(self.arm().link_pose(i))).collect();
+        arm.push(xy(self.tray_pose()));
+        Snapshot {
+            joints,
+            arm,
+            object: Some(xy(self.cylinder_pose())),
+            goal: Some(xy(self.target())),
+        }
+    }
+
+    fn physics_substeps(&self) -> usize {
+        self.arm().substeps()
     }
 }

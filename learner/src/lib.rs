@@ -4,6 +4,8 @@ pub mod adam;
 pub mod config;
 pub mod hiusac;
 pub mod lanes;
+pub mod picture;
+pub mod policy_file;
 pub mod qnet;
 pub mod replay;
 pub mod train;

@@ -412,6 +412,9 @@ pub fn train(
         evaluations.push(returns);
     }
     log.finish();
+    let policy_path = run_dir.join(crate::policy_file::POLICY_FILE);
+    crate::policy_file::save_policy(&policy_path, &agent.policy, &agent.policy_params)
+        .map_err(TrainError::Io)?;
     log.line(&format!("done: results in {}", run_dir.display()));
     Ok(TrainOutcome {
         run_dir: run_dir.to_path_buf(),

@@ -262,3 +262,104 @@ fn an_existing_run_is_never_overwritten() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn rollout_records_an_episode_and_draws_it() {
+    let dir = temp_dir("rollout");
+    let run = dir.join("run");
+    assert!(hiu(&[
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--steps",
+        "200",
+        "--quiet",
+        "--run-dir",
+        run.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let (csv, png) = (dir.join("episode.csv"), dir.join("episode.png"));
+    let out = hiu(&[
+        "rollout",
+        "--config",
+        "configs/nav2d.toml",
+        "--policy",
+        run.to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with(
+        "step,effector_x,effector_y,object_x,object_y,goal_x,goal_y,action_0,action_1,reward_x"
+    ));
+    assert_eq!(lines.len(), 1 + 30, "the evaluation horizon, done ignored");
+    // The recorded compound rewards are the env's for the recorded states and actions.
+    let cells: Vec<f64> = lines[1]
+        .split(',')
+        .map(|c| c.parse().unwrap_or(f64::NAN))
+        .collect();
+    let expected = hiu_envs::Navigation2D::rewards([cells[1], cells[2]], [cells[7], cells[8]]);
+    assert!(
+        (cells[11] - expected[2]).abs() < 1e-4,
+        "{} vs {}",
+        cells[11],
+        expected[2]
+    );
+    let picture = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(picture.dimensions(), (800, 800));
+    let drawn = picture.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(
+        drawn > 500,
+        "only {drawn} non-white pixels: the picture is (nearly) blank"
+    );
+    assert!(
+        picture.pixels().any(|p| p.0 == [0, 255, 0]),
+        "the goal (green) is missing"
+    );
+    assert!(
+        picture.pixels().any(|p| p.0 == [0, 0, 255]),
+        "the trajectory (blue) is missing"
+    );
+
+    // A run of another env is refused by name.
+    let out = hiu(&[
+        "rollout",
+        "--config",
+        "configs/reacher.toml",
+        "--policy",
+        run.to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("trained on navigation2d, the config is for reacher"));
+    // Random actions need no run, and work on the robot envs too.
+    let out = hiu(&[
+        "rollout",
+        "--config",
+        "configs/pusher.toml",
+        "--seed",
+        "3",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap().lines().count(),
+        1 + 1000
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
