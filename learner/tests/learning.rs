@@ -21,6 +21,9 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let mut config = Config::load(&root.join("configs/nav2d.toml")).unwrap();
     config.run.algo = algo;
+    // The three tests run side by side on the machine's cores: one learner thread each
+    // (results are identical to two).
+    config.train.learner_threads = 1;
     SEEDS
         .iter()
         .map(|&seed| {
