@@ -134,6 +134,39 @@ impl Display {
     }
 }
 
+/// SPEC §6's evaluation protocol of `config` with `episodes` rollouts per task. The start
+/// states depend only on the run seed, so `hiu eval` reproduces a run's own evaluations.
+pub fn eval_spec(config: &Config, episodes: usize) -> EvalSpec {
+    EvalSpec {
+        episodes,
+        horizon: config.eval.horizon,
+        ignore_done: config.eval.ignore_done,
+        seed: config.run.seed ^ EVAL_SEED_SALT,
+    }
+}
+
+/// Evaluates every env task, in env order (composable tasks, then compound): each task's own
+/// policy on its reward; for SAC its one policy plays every reward column, so all columns stay
+/// comparable across methods.
+pub fn evaluate_tasks(
+    env: &mut dyn hiu_envs::Env,
+    policy: &PolicyNet,
+    params: &[f32],
+    tasks: &TaskMap,
+    eval: &EvalSpec,
+) -> Vec<hiu_actor::EvalResult> {
+    (0..env.spec().n_tasks())
+        .map(|column| {
+            let task = tasks
+                .columns
+                .iter()
+                .position(|&c| c == column)
+                .unwrap_or(policy.behaviour_task());
+            evaluate(env, policy, params, task, column, eval)
+        })
+        .collect()
+}
+
 /// Writes lines to the run's log file and shows them (and the live bar) per `Display`.
 struct RunLog {
     file: BufWriter<File>,
@@ -293,12 +326,7 @@ pub fn train(
         seeds.next_u64(),
     );
     let mut replay_rng = seeds.fork();
-    let eval = EvalSpec {
-        episodes: config.eval.episodes,
-        horizon: config.eval.horizon,
-        ignore_done: config.eval.ignore_done,
-        seed: config.run.seed ^ EVAL_SEED_SALT,
-    };
+    let eval = eval_spec(config, config.eval.episodes);
     let mut eval_env = make_env(&config.env.name, Some(config.eval.horizon))
         .map_err(|e| ConfigError(e.to_string()))?;
 
@@ -324,26 +352,10 @@ pub fn train(
         run_dir.display()
     ));
 
-    // The evaluation of policy `task` on env reward `column`; for SAC its one policy plays
-    // every reward column, so all columns stay comparable across methods.
     let evaluate_all = |agent: &HiuSac<f32>, eval_env: &mut dyn hiu_envs::Env| -> Vec<f64> {
-        (0..spec.n_tasks())
-            .map(|column| {
-                let task = tasks
-                    .columns
-                    .iter()
-                    .position(|&c| c == column)
-                    .unwrap_or(policy.behaviour_task());
-                evaluate(
-                    eval_env,
-                    &agent.policy,
-                    &agent.policy_params,
-                    task,
-                    column,
-                    &eval,
-                )
-                .mean
-            })
+        evaluate_tasks(eval_env, &agent.policy, &agent.policy_params, &tasks, &eval)
+            .iter()
+            .map(|r| r.mean)
             .collect()
     };
 

@@ -363,3 +363,73 @@ fn rollout_records_an_episode_and_draws_it() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
+    for algo in ["hiusac-1", "sac"] {
+        let run = temp_dir(&format!("eval-{algo}"));
+        let out = hiu(&[
+            "train",
+            "--config",
+            "configs/nav2d.toml",
+            "--algo",
+            algo,
+            "--steps",
+            "800",
+            "--quiet",
+            "--run-dir",
+            run.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let csv = std::fs::read_to_string(run.join("progress.csv")).unwrap();
+        let last: Vec<f64> = csv
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .map(|c| c.parse().unwrap_or(f64::NAN))
+            .collect();
+        // return_compound, return_task_0, return_task_1 are columns 4..7.
+        let expected = [("compound", last[4]), ("x", last[5]), ("y", last[6])];
+
+        let out = hiu(&["eval", run.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let table = String::from_utf8_lossy(&out.stdout).to_string();
+        for (task, value) in expected {
+            let row = table
+                .lines()
+                .find(|l| l.starts_with(&format!("| {task} |")))
+                .unwrap_or_else(|| panic!("{table}"));
+            let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+            let mean: f64 = cells[3].parse().unwrap();
+            assert!(
+                (mean - value).abs() < 1e-3,
+                "{algo} {task}: eval {mean} vs progress.csv {value}\n{table}"
+            );
+            assert_eq!(cells[5], "3");
+        }
+        // More episodes are a different (larger) sample.
+        let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "5"]);
+        assert!(String::from_utf8_lossy(&out.stdout).contains("| 5 |"));
+        // A damaged weights file is refused by name.
+        let weights = run.join("policy.safetensors");
+        let bytes = std::fs::read(&weights).unwrap();
+        std::fs::write(&weights, &bytes[..bytes.len() / 2]).unwrap();
+        let out = hiu(&["eval", run.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(1));
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("policy.safetensors"),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::remove_dir_all(&run).unwrap();
+    }
+}

@@ -9,7 +9,7 @@ use hiu_envs::make_env;
 use hiu_learner::config::{Algo, Config, ConfigError};
 use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
-use hiu_learner::train::{build_policy, train, Display, TrainError};
+use hiu_learner::train::{build_policy, eval_spec, evaluate_tasks, train, Display, TrainError};
 use hiu_shared::Rng;
 
 #[derive(Parser)]
@@ -49,6 +49,17 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Evaluate a trained run's policies (SPEC §6) and print a table.
+    Eval {
+        /// The run folder (holds config.toml and policy.safetensors).
+        run_dir: PathBuf,
+        /// Rollouts per task (default: the config's eval.episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors.
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+    },
     /// Record one episode: per-step joints, end effector, object, goal and rewards as CSV,
     /// and optionally a picture from above.
     Rollout {
@@ -83,6 +94,20 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Eval {
+            run_dir,
+            episodes,
+            checkpoint,
+        } => match evaluate_run(&run_dir, episodes, checkpoint.as_deref()) {
+            Ok(table) => {
+                print!("{table}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            }
+        },
         Command::Rollout {
             config,
             policy,
@@ -131,6 +156,58 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// `hiu eval`: every task's evaluation as a table.
+fn evaluate_run(
+    run: &Path,
+    episodes: Option<usize>,
+    checkpoint: Option<&Path>,
+) -> Result<String, String> {
+    let config = Config::load(&run.join("config.toml")).map_err(|e| e.to_string())?;
+    let episodes = episodes.unwrap_or(config.eval.episodes);
+    if episodes == 0 {
+        return Err("--episodes 0: must be at least 1".into());
+    }
+    let mut env =
+        make_env(&config.env.name, Some(config.eval.horizon)).map_err(|e| e.to_string())?;
+    let spec = env.spec().clone();
+    let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
+    let weights = checkpoint.map_or_else(|| run.join(POLICY_FILE), Path::to_path_buf);
+    let params = load_policy(&weights, &policy)?;
+    let results = evaluate_tasks(
+        env.as_mut(),
+        &policy,
+        &params,
+        &tasks,
+        &eval_spec(&config, episodes),
+    );
+    let mut table = format!(
+        "{} on {}, seed {}, {}\n\n| task | policy | mean return | std | episodes |\n|---|---|---|---|---|\n",
+        config.run.algo.name(),
+        spec.id,
+        config.run.seed,
+        weights.display()
+    );
+    // Compound first, as in progress.csv.
+    let order = std::iter::once(spec.compound_index()).chain(0..spec.compound_index());
+    for column in order {
+        let learner_task = tasks.columns.iter().position(|&c| c == column);
+        let who = match learner_task {
+            Some(_) if column == spec.compound_index() && policy.composition.is_some() => {
+                "compound".to_string()
+            }
+            Some(_) if policy.composition.is_some() => format!("composable {column}"),
+            Some(_) => "sac".to_string(),
+            None => format!("sac (trained on {})", spec.task_names[tasks.columns[0]]),
+        };
+        let r = &results[column];
+        table.push_str(&format!(
+            "| {} | {who} | {:.3} | {:.3} | {} |\n",
+            spec.task_names[column], r.mean, r.std, r.episodes
+        ));
+    }
+    Ok(table)
 }
 
 /// `hiu rollout`: one episode to CSV (and PNG); returns what was written.
