@@ -2,6 +2,7 @@
 
 pub mod adam;
 pub mod config;
+pub mod curves;
 pub mod hiusac;
 pub mod lanes;
 pub mod picture;

@@ -427,6 +427,11 @@ pub fn train(
     let policy_path = run_dir.join(crate::policy_file::POLICY_FILE);
     crate::policy_file::save_policy(&policy_path, &agent.policy, &agent.policy_params)
         .map_err(TrainError::Io)?;
+    // A picture is a convenience: a missing font must not fail a finished run.
+    let curves = run_dir.join("plots").join("learning_curves.png");
+    if let Err(e) = crate::curves::plot_learning_curves(&[run_dir.to_path_buf()], &curves) {
+        log.line(&format!("no learning-curve plot: {e}"));
+    }
     log.line(&format!("done: results in {}", run_dir.display()));
     Ok(TrainOutcome {
         run_dir: run_dir.to_path_buf(),

@@ -433,3 +433,66 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
         std::fs::remove_dir_all(&run).unwrap();
     }
 }
+
+#[test]
+fn plot_combines_seeded_runs_per_method_into_learning_curves() {
+    let dir = temp_dir("plot");
+    let mut runs = Vec::new();
+    for algo in ["hiusac-1", "hiusac-2", "sac"] {
+        for seed in ["1", "2", "3"] {
+            let run = dir.join(format!("{algo}-{seed}"));
+            let out = hiu(&[
+                "train",
+                "--config",
+                "configs/nav2d.toml",
+                "--algo",
+                algo,
+                "--seed",
+                seed,
+                "--steps",
+                "300",
+                "--quiet",
+                "--run-dir",
+                run.to_str().unwrap(),
+            ]);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            // Every run draws its own curves at the end.
+            assert!(run.join("plots/learning_curves.png").exists());
+            runs.push(run.to_str().unwrap().to_string());
+        }
+    }
+    let png = dir.join("curves.png");
+    let mut args = vec!["plot".to_string()];
+    args.extend(runs.iter().cloned());
+    args.extend(["--out".to_string(), png.to_str().unwrap().to_string()]);
+    let out = hiu(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let picture = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(
+        picture.dimensions(),
+        (3 * 560, 460),
+        "one panel per task: compound, task 0, task 1"
+    );
+    let drawn = picture.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(drawn > 20_000, "only {drawn} non-white pixels");
+    // Each method's mean line is drawn in its own colour.
+    for algo in ["hiusac-1", "hiusac-2", "sac"] {
+        let c = hiu_learner::curves::method_colour(algo);
+        assert!(
+            picture.pixels().any(|p| p.0 == [c.0, c.1, c.2]),
+            "{algo}'s curve is missing"
+        );
+    }
+    // A folder that holds no run is refused.
+    let out = hiu(&["plot", &runs[0], "no/such/run"]);
+    assert_eq!(out.status.code(), Some(1));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

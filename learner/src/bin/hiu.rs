@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 use hiu_actor::{rollout, Driver};
 use hiu_envs::make_env;
 use hiu_learner::config::{Algo, Config, ConfigError};
+use hiu_learner::curves::plot_learning_curves;
 use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::train::{build_policy, eval_spec, evaluate_tasks, train, Display, TrainError};
@@ -60,6 +61,16 @@ enum Command {
         #[arg(long)]
         checkpoint: Option<PathBuf>,
     },
+    /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs.
+    Plot {
+        /// Run folders; runs of the same algorithm are combined as seeds.
+        #[arg(required = true)]
+        run_dirs: Vec<PathBuf>,
+        /// The PNG to write (default: RUN_DIR/plots/learning_curves.png for one run,
+        /// learning_curves.png here for several).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Record one episode: per-step joints, end effector, object, goal and rewards as CSV,
     /// and optionally a picture from above.
     Rollout {
@@ -94,6 +105,22 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Plot { run_dirs, out } => {
+            let out = out.unwrap_or_else(|| match run_dirs.as_slice() {
+                [one] => one.join("plots").join("learning_curves.png"),
+                _ => PathBuf::from("learning_curves.png"),
+            });
+            match plot_learning_curves(&run_dirs, &out) {
+                Ok(()) => {
+                    println!("{}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
         Command::Eval {
             run_dir,
             episodes,
