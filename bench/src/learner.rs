@@ -61,19 +61,7 @@ impl Setup {
         let mut agent = HiuSac::<f32>::new(policy, s.batch, Hyper::default(), &mut rng);
         agent.set_lanes(lanes);
         let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, K + 1);
-        batch
-            .obs
-            .iter_mut()
-            .chain(batch.next_obs.iter_mut())
-            .for_each(|x| *x = rng.normal() as f32);
-        batch
-            .action
-            .iter_mut()
-            .for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
-        batch
-            .reward
-            .iter_mut()
-            .for_each(|x| *x = rng.normal() as f32);
+        batch.fill_random(&mut rng, 0.0);
         Setup { agent, batch }
     }
 

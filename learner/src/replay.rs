@@ -64,6 +64,27 @@ impl<R: Real> Batch<R> {
             next_obs: vec![R::zero(); rows * obs_dim],
         }
     }
+
+    /// Synthetic data for benchmarks and tests: normal observations and rewards, uniform
+    /// actions in [-1, 1], dones with probability `done_probability`.
+    pub fn fill_random(&mut self, rng: &mut Rng, done_probability: f64) {
+        let lit = |x: f64| R::from_f64(x).expect("f64 converts");
+        self.obs
+            .iter_mut()
+            .chain(self.next_obs.iter_mut())
+            .for_each(|x| *x = lit(rng.normal()));
+        self.action
+            .iter_mut()
+            .for_each(|x| *x = lit(rng.uniform_in(-1.0, 1.0)));
+        self.reward.iter_mut().for_each(|x| *x = lit(rng.normal()));
+        self.done.iter_mut().for_each(|x| {
+            *x = if rng.uniform() < done_probability {
+                R::one()
+            } else {
+                R::zero()
+            }
+        });
+    }
 }
 
 pub struct ReplayBuffer {

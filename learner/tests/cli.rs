@@ -24,6 +24,26 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// `hiu train` on Navigation2D into `run`, quietly, with `args` added; asserts it succeeded.
+fn train_nav(run: &Path, args: &[&str]) -> Output {
+    let mut all = vec![
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--quiet",
+        "--run-dir",
+        run.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    let out = hiu(&all);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// Every CSV line with its `wall_s` column (the only one that may differ) removed.
 fn without_wall_time(csv: &str) -> Vec<String> {
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
@@ -47,24 +67,9 @@ fn same_seed_gives_identical_progress_except_wall_time() {
         .map(|n| temp_dir(&format!("same-seed-{n}")))
         .collect();
     for run in &runs {
-        let out = hiu(&[
-            "train",
-            "--config",
-            "configs/nav2d.toml",
-            "--algo",
-            "hiusac-1",
-            "--seed",
-            "7",
-            "--steps",
-            "1500",
-            "--quiet",
-            "--run-dir",
-            run.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let out = train_nav(
+            run,
+            &["--algo", "hiusac-1", "--seed", "7", "--steps", "1500"],
         );
         assert_eq!(
             String::from_utf8_lossy(&out.stdout).trim(),
@@ -84,21 +89,10 @@ fn same_seed_gives_identical_progress_except_wall_time() {
     assert_eq!(rows, without_wall_time(&csv[1]));
     // A different seed gives a different run.
     let other = temp_dir("other-seed");
-    let out = hiu(&[
-        "train",
-        "--config",
-        "configs/nav2d.toml",
-        "--algo",
-        "hiusac-1",
-        "--seed",
-        "8",
-        "--steps",
-        "1500",
-        "--quiet",
-        "--run-dir",
-        other.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
+    train_nav(
+        &other,
+        &["--algo", "hiusac-1", "--seed", "8", "--steps", "1500"],
+    );
     assert_ne!(
         without_wall_time(&std::fs::read_to_string(other.join("progress.csv")).unwrap()),
         rows
@@ -267,18 +261,7 @@ fn an_existing_run_is_never_overwritten() {
 fn rollout_records_an_episode_and_draws_it() {
     let dir = temp_dir("rollout");
     let run = dir.join("run");
-    assert!(hiu(&[
-        "train",
-        "--config",
-        "configs/nav2d.toml",
-        "--steps",
-        "200",
-        "--quiet",
-        "--run-dir",
-        run.to_str().unwrap()
-    ])
-    .status
-    .success());
+    train_nav(&run, &["--steps", "200"]);
     let (csv, png) = (dir.join("episode.csv"), dir.join("episode.png"));
     let out = hiu(&[
         "rollout",
@@ -368,23 +351,7 @@ fn rollout_records_an_episode_and_draws_it() {
 fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
     for algo in ["hiusac-1", "sac"] {
         let run = temp_dir(&format!("eval-{algo}"));
-        let out = hiu(&[
-            "train",
-            "--config",
-            "configs/nav2d.toml",
-            "--algo",
-            algo,
-            "--steps",
-            "800",
-            "--quiet",
-            "--run-dir",
-            run.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        train_nav(&run, &["--algo", algo, "--steps", "800"]);
         let csv = std::fs::read_to_string(run.join("progress.csv")).unwrap();
         let last: Vec<f64> = csv
             .lines()
@@ -441,25 +408,7 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
     for algo in ["hiusac-1", "hiusac-2", "sac"] {
         for seed in ["1", "2", "3"] {
             let run = dir.join(format!("{algo}-{seed}"));
-            let out = hiu(&[
-                "train",
-                "--config",
-                "configs/nav2d.toml",
-                "--algo",
-                algo,
-                "--seed",
-                seed,
-                "--steps",
-                "300",
-                "--quiet",
-                "--run-dir",
-                run.to_str().unwrap(),
-            ]);
-            assert!(
-                out.status.success(),
-                "{}",
-                String::from_utf8_lossy(&out.stderr)
-            );
+            train_nav(&run, &["--algo", algo, "--seed", seed, "--steps", "300"]);
             // Every run draws its own curves at the end.
             assert!(run.join("plots/learning_curves.png").exists());
             runs.push(run.to_str().unwrap().to_string());

@@ -12,23 +12,7 @@ fn trained(lanes: usize, composition: Option<Composition>) -> HiuSac<f32> {
     agent.set_lanes(lanes);
     let mut batch = Batch::<f32>::new(33, 3, 2, agent.n_tasks());
     for _ in 0..25 {
-        batch
-            .obs
-            .iter_mut()
-            .chain(batch.next_obs.iter_mut())
-            .for_each(|x| *x = rng.normal() as f32);
-        batch
-            .action
-            .iter_mut()
-            .for_each(|x| *x = rng.uniform_in(-1.0, 1.0) as f32);
-        batch
-            .reward
-            .iter_mut()
-            .for_each(|x| *x = rng.normal() as f32);
-        batch
-            .done
-            .iter_mut()
-            .for_each(|x| *x = (rng.uniform() < 0.1) as u8 as f32);
+        batch.fill_random(&mut rng, 0.1);
         agent.update(&batch);
     }
     agent
