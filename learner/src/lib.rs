@@ -7,8 +7,11 @@ pub mod hiusac;
 pub mod lanes;
 pub mod picture;
 pub mod policy_file;
+pub mod progress;
 pub mod qnet;
 pub mod replay;
+pub mod run_log;
+pub mod session;
 pub mod train;
 
 pub use hiusac::{HiuSac, Hyper, UpdateStats};

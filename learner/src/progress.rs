@@ -1,0 +1,142 @@
+//! The rows of `progress.csv` (one per evaluation, columns documented in the README) and the
+//! matching log and status lines.
+
+use hiu_shared::EnvSpec;
+
+use crate::config::Config;
+use crate::train::TaskMap;
+use crate::HiuSac;
+
+/// Means of gradient-step statistics over one iteration.
+#[derive(Default)]
+pub struct IterationStats {
+    pub steps: usize,
+    q_loss: f64,
+    policy_loss: f64,
+    alpha_loss: f64,
+    entropy: Vec<f64>,
+}
+
+impl IterationStats {
+    pub fn new(n_tasks: usize) -> Self {
+        IterationStats {
+            entropy: vec![0.0; n_tasks],
+            ..Default::default()
+        }
+    }
+
+    pub fn add(&mut self, s: &crate::UpdateStats) {
+        self.steps += 1;
+        self.q_loss += s.q_loss;
+        self.policy_loss += s.policy_loss;
+        self.alpha_loss += s.alpha_loss;
+        for (e, &x) in self.entropy.iter_mut().zip(&s.entropy) {
+            *e += x;
+        }
+    }
+
+    /// The mean of `sum`, or NaN (an empty CSV cell) before the first gradient step.
+    pub fn mean(&self, sum: f64) -> f64 {
+        if self.steps == 0 {
+            f64::NAN
+        } else {
+            sum / self.steps as f64
+        }
+    }
+}
+
+fn cell(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.6}")
+    } else {
+        String::new()
+    }
+}
+
+pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
+    let mut cols: Vec<String> = ["iteration", "env_steps", "grad_steps", "wall_s"]
+        .map(String::from)
+        .to_vec();
+    cols.push("return_compound".into());
+    cols.extend((0..spec.n_composable()).map(|k| format!("return_task_{k}")));
+    cols.extend(tasks.labels.iter().map(|l| format!("alpha_{l}")));
+    cols.extend(tasks.labels.iter().map(|l| format!("entropy_{l}")));
+    cols.extend(["loss_q", "loss_policy", "loss_alpha"].map(String::from));
+    cols.join(",")
+}
+
+pub fn progress_row(
+    iteration: usize,
+    env_steps: u64,
+    grad_steps: u64,
+    wall_s: f64,
+    returns: &[f64],
+    agent: &HiuSac<f32>,
+    stats: &IterationStats,
+) -> String {
+    let compound = returns.len() - 1;
+    let mut cells = vec![
+        iteration.to_string(),
+        env_steps.to_string(),
+        grad_steps.to_string(),
+        format!("{wall_s:.3}"),
+    ];
+    cells.push(cell(returns[compound]));
+    cells.extend(returns[..compound].iter().map(|&r| cell(r)));
+    cells.extend((0..agent.n_tasks()).map(|j| cell(agent.alpha(j) as f64)));
+    cells.extend(stats.entropy.iter().map(|&e| cell(stats.mean(e))));
+    cells.extend([stats.q_loss, stats.policy_loss, stats.alpha_loss].map(|x| cell(stats.mean(x))));
+    cells.join(",")
+}
+
+/// The live bar's second line: latest returns, temperatures, gradient-step rate.
+pub fn status_line(
+    returns: &[f64],
+    spec: &EnvSpec,
+    agent: &HiuSac<f32>,
+    tasks: &TaskMap,
+    grad_steps: u64,
+    wall: f64,
+) -> String {
+    let per_task: Vec<String> = spec
+        .task_names
+        .iter()
+        .zip(returns)
+        .map(|(n, r)| format!("{n} {r:.1}"))
+        .collect();
+    let alphas: Vec<String> = tasks
+        .labels
+        .iter()
+        .enumerate()
+        .map(|(j, l)| format!("{l} {:.3}", agent.alpha(j)))
+        .collect();
+    format!(
+        "returns: {} | alpha: {} | {:.0} grad steps/s",
+        per_task.join(", "),
+        alphas.join(", "),
+        grad_steps as f64 / wall.max(1e-9)
+    )
+}
+
+pub fn summary_line(
+    iteration: usize,
+    config: &Config,
+    env_steps: u64,
+    grad_steps: u64,
+    returns: &[f64],
+    spec: &EnvSpec,
+    wall: f64,
+) -> String {
+    let per_task: Vec<String> = spec
+        .task_names
+        .iter()
+        .zip(returns)
+        .map(|(name, r)| format!("{name} {r:.1}"))
+        .collect();
+    format!(
+        "iter {iteration:>4}/{} env {env_steps:>8} grad {grad_steps:>8} | {} | {:.0} grad steps/s",
+        config.train.iterations,
+        per_task.join("  "),
+        grad_steps as f64 / wall.max(1e-9)
+    )
+}
