@@ -30,6 +30,8 @@ pub struct Actor {
     rng: Rng,
     obs: Vec<f32>,
     next_obs: Vec<f32>,
+    /// The action in [-1, 1]^A, as the transition records it.
+    squashed: Vec<f32>,
     env_action: Vec<f32>,
     reward: Vec<f32>,
     done: Vec<bool>,
@@ -59,6 +61,7 @@ impl Actor {
             buffers: PolicyBuffers::new(&policy, 1),
             rng,
             next_obs: vec![0.0; spec.obs_dim],
+            squashed: vec![0.0; spec.action_dim()],
             env_action: vec![0.0; spec.action_dim()],
             reward: vec![0.0; spec.n_tasks()],
             done: vec![false; spec.n_tasks()],
@@ -77,16 +80,40 @@ impl Actor {
     /// transition into `record` (`layout().record_len()` values) and starts a new episode when
     /// this one ended.
     pub fn step(&mut self, params: &[f32], record: &mut [f32]) -> EpisodeEnd {
-        let spec = self.env.spec();
-        let a_dim = spec.action_dim();
         self.buffers.sample_noise(&mut self.rng, 1);
         self.policy.forward(
             params,
             Rows::dense(&self.obs, 1, self.obs.len()),
             &mut self.buffers,
         );
-        let squashed = &self.buffers.action[self.policy.behaviour_task()][..a_dim];
-        spec.scale_action(squashed, &mut self.env_action);
+        let a_dim = self.squashed.len();
+        self.squashed
+            .copy_from_slice(&self.buffers.action[self.policy.behaviour_task()][..a_dim]);
+        self.act(record)
+    }
+
+    /// Like `step`, with an action drawn uniformly from the action box: for an actor that has
+    /// no policy weights fitting its env.
+    pub fn step_random(&mut self, record: &mut [f32]) -> EpisodeEnd {
+        for a in &mut self.squashed {
+            *a = self.rng.uniform_in(-1.0, 1.0) as f32;
+        }
+        self.act(record)
+    }
+
+    /// The env's spec.
+    pub fn spec(&self) -> &hiu_shared::EnvSpec {
+        self.env.spec()
+    }
+
+    /// The number of policy parameters `step` expects.
+    pub fn param_count(&self) -> usize {
+        self.policy.n_params()
+    }
+
+    fn act(&mut self, record: &mut [f32]) -> EpisodeEnd {
+        let spec = self.env.spec();
+        spec.scale_action(&self.squashed, &mut self.env_action);
         let truncated = self.env.step(
             &self.env_action,
             &mut self.next_obs,
@@ -96,10 +123,11 @@ impl Actor {
         self.layout.write(
             record,
             &self.obs,
-            squashed,
+            &self.squashed,
             &self.reward,
             &self.done,
             &self.next_obs,
+            truncated,
         );
 
         let end = if self.done[self.done_column] {

@@ -2,8 +2,13 @@
 
 mod actor;
 mod evaluate;
+mod remote;
 mod rollout;
 
 pub use actor::{Actor, EpisodeEnd};
 pub use evaluate::{evaluate, EvalResult, EvalSpec};
+pub use remote::{
+    actor_node_name, parse_actor_node_name, run_remote_actor, RemoteActorOptions,
+    RemoteActorReport, LEARNER_NODE,
+};
 pub use rollout::{rollout, Driver, RecordedStep};

@@ -45,6 +45,8 @@ pub struct Config {
     pub train: TrainConfig,
     pub eval: EvalConfig,
     #[serde(default)]
+    pub actors: ActorsConfig,
+    #[serde(default)]
     pub sac: crate::Hyper,
 }
 
@@ -119,6 +121,40 @@ pub struct EvalConfig {
     /// Run the whole horizon even after termination (Navigation2D's protocol).
     #[serde(default)]
     pub ignore_done: bool,
+}
+
+/// The multi-process mode: actor processes feeding the learner through shared memory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActorsConfig {
+    /// Actor processes `hiu train` starts; 0 steps the env inside the learner's process
+    /// (the paper's loop, deterministic).
+    pub count: usize,
+    /// Transitions per published batch.
+    pub batch_transitions: usize,
+    /// Update-to-data ratio: gradient steps per inserted transition (Reverb's
+    /// samples-per-insert); 0 lets both sides run free (throughput benchmarking).
+    pub utd: f64,
+    /// How far, in transitions, data may run ahead of (or behind) `utd` x gradient steps
+    /// before the side ahead waits.
+    pub utd_tolerance: usize,
+    /// Gradient steps between policy broadcasts.
+    pub weights_every: usize,
+    /// Restarts of one actor slot after crashes before the launcher gives up on it.
+    pub max_restarts: usize,
+}
+
+impl Default for ActorsConfig {
+    fn default() -> Self {
+        ActorsConfig {
+            count: 2,
+            batch_transitions: 32,
+            utd: 1.0,
+            utd_tolerance: 128,
+            weights_every: 20,
+            max_restarts: 5,
+        }
+    }
 }
 
 /// A config that cannot be used, with the key, the value and what is allowed.
@@ -226,6 +262,25 @@ impl Config {
             )));
         }
         at_least("eval.episodes", self.eval.episodes, 1)?;
+        let a = &self.actors;
+        if a.count > hiu_shared::wire::MAX_ACTORS {
+            return Err(ConfigError(format!(
+                "actors.count = {}: must be at most {}",
+                a.count,
+                hiu_shared::wire::MAX_ACTORS
+            )));
+        }
+        at_least("actors.batch_transitions", a.batch_transitions, 1)?;
+        within(
+            "actors.utd",
+            a.utd,
+            0.0,
+            1e6,
+            "a number >= 0 (0: free-running)",
+        )?;
+        at_least("actors.utd_tolerance", a.utd_tolerance, a.batch_transitions)
+            .map_err(|e| ConfigError(format!("{e} (actors.batch_transitions, one batch)")))?;
+        at_least("actors.weights_every", a.weights_every, 1)?;
         at_least("eval.horizon", self.eval.horizon, 1)?;
         let s = &self.sac;
         within("sac.gamma", s.gamma, 0.0, 1.0, "in [0, 1]")?;

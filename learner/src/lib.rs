@@ -3,6 +3,7 @@
 pub mod adam;
 pub mod config;
 pub mod curves;
+pub mod distributed;
 pub mod hiusac;
 pub mod lanes;
 pub mod picture;

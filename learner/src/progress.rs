@@ -45,6 +45,39 @@ impl IterationStats {
     }
 }
 
+/// The data path's counters: cumulative over the run, except the policy lag (per iteration).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DataCounters {
+    /// Transitions refused by validation (NaN, wrong length, bad flags, bad batch).
+    pub transitions_rejected: u64,
+    /// Batch counters of the multi-process mode; `None` in-process, where there are no batches.
+    pub batches: Option<BatchCounters>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BatchCounters {
+    pub received: u64,
+    pub rejected: u64,
+    pub missing: u64,
+    pub actor_restarts: u64,
+    /// Policy lag (learner version minus the version that chose the actions) this iteration.
+    pub lag_sum: u64,
+    pub lag_count: u64,
+    pub lag_max: u64,
+}
+
+impl BatchCounters {
+    pub fn add_lag(&mut self, lag: u64) {
+        self.lag_sum += lag;
+        self.lag_count += 1;
+        self.lag_max = self.lag_max.max(lag);
+    }
+
+    pub fn reset_lag(&mut self) {
+        (self.lag_sum, self.lag_count, self.lag_max) = (0, 0, 0);
+    }
+}
+
 fn cell(x: f64) -> String {
     if x.is_finite() {
         format!("{x:.6}")
@@ -62,6 +95,18 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
     cols.extend(tasks.labels.iter().map(|l| format!("alpha_{l}")));
     cols.extend(tasks.labels.iter().map(|l| format!("entropy_{l}")));
     cols.extend(["loss_q", "loss_policy", "loss_alpha"].map(String::from));
+    cols.extend(
+        [
+            "transitions_rejected",
+            "batches_received",
+            "batches_rejected",
+            "batches_missing",
+            "actor_restarts",
+            "policy_lag_mean",
+            "policy_lag_max",
+        ]
+        .map(String::from),
+    );
     cols.join(",")
 }
 
@@ -73,6 +118,7 @@ pub fn progress_row(
     returns: &[f64],
     agent: &HiuSac<f32>,
     stats: &IterationStats,
+    data: &DataCounters,
 ) -> String {
     let compound = returns.len() - 1;
     let mut cells = vec![
@@ -86,6 +132,21 @@ pub fn progress_row(
     cells.extend((0..agent.n_tasks()).map(|j| cell(agent.alpha(j) as f64)));
     cells.extend(stats.entropy.iter().map(|&e| cell(stats.mean(e))));
     cells.extend([stats.q_loss, stats.policy_loss, stats.alpha_loss].map(|x| cell(stats.mean(x))));
+    cells.push(data.transitions_rejected.to_string());
+    match &data.batches {
+        Some(b) => {
+            cells.extend(
+                [b.received, b.rejected, b.missing, b.actor_restarts].map(|x| x.to_string()),
+            );
+            if b.lag_count > 0 {
+                cells.push(cell(b.lag_sum as f64 / b.lag_count as f64));
+                cells.push(b.lag_max.to_string());
+            } else {
+                cells.extend([String::new(), String::new()]);
+            }
+        }
+        None => cells.extend(std::iter::repeat_n(String::new(), 6)),
+    }
     cells.join(",")
 }
 

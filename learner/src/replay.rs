@@ -15,6 +15,7 @@ pub enum InvalidTransition {
     WrongLength { expected: usize, got: usize },
     NotFinite { field: &'static str, index: usize },
     DoneNotBinary { index: usize, value: f32 },
+    TruncatedNotBinary { value: f32 },
 }
 
 impl fmt::Display for InvalidTransition {
@@ -31,6 +32,9 @@ impl fmt::Display for InvalidTransition {
             }
             InvalidTransition::DoneNotBinary { index, value } => {
                 write!(f, "done[{index}] = {value}, must be 0 or 1")
+            }
+            InvalidTransition::TruncatedNotBinary { value } => {
+                write!(f, "truncated = {value}, must be 0 or 1")
             }
         }
     }
@@ -150,6 +154,10 @@ impl ReplayBuffer {
                 value: record[l.done()][index],
             });
         }
+        let truncated = record[l.truncated()];
+        if truncated != 0.0 && truncated != 1.0 {
+            return Err(InvalidTransition::TruncatedNotBinary { value: truncated });
+        }
         Ok(())
     }
 
@@ -215,6 +223,7 @@ mod tests {
             &[x, 2.0 * x, 3.0 * x],
             &[false, true, false],
             &[x + 1.0, x],
+            false,
         );
         rec
     }
@@ -275,6 +284,12 @@ mod tests {
                 index: 0,
                 value: 0.5
             })
+        );
+        let mut bad = record(&layout, 1.0);
+        bad[layout.truncated()] = -1.0;
+        assert_eq!(
+            replay.insert(&bad),
+            Err(InvalidTransition::TruncatedNotBinary { value: -1.0 })
         );
         assert!(replay.is_empty());
     }

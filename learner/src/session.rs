@@ -14,7 +14,9 @@ use hiu_envs::{make_env, Env};
 use hiu_shared::{EnvSpec, Rng};
 
 use crate::config::{Config, ConfigError};
-use crate::progress::{progress_header, progress_row, status_line, summary_line, IterationStats};
+use crate::progress::{
+    progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
+};
 use crate::replay::InvalidTransition;
 use crate::run_log::{Display, RunLog};
 use crate::train::{
@@ -37,6 +39,7 @@ pub struct Session {
     pub grad_steps: u64,
     /// Iterations closed so far (row 0 of progress.csv is the evaluation before training).
     pub iteration: usize,
+    pub data: DataCounters,
     replay_rng: Rng,
     batch: Batch<f32>,
     eval: EvalSpec,
@@ -118,6 +121,7 @@ impl Session {
             env_steps: 0,
             grad_steps: 0,
             iteration: 0,
+            data: DataCounters::default(),
             evaluations: Vec::new(),
             spec,
             tasks,
@@ -148,10 +152,13 @@ impl Session {
         self.log.line(text);
     }
 
-    /// Inserts one transition record (the env's `TransitionLayout`); a refused one is logged
+    /// Inserts one transition record (the env's `TransitionLayout`); a refused one is counted
     /// and leaves the replay untouched.
     pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
-        self.replay.insert(record)?;
+        if let Err(e) = self.replay.insert(record) {
+            self.data.transitions_rejected += 1;
+            return Err(e);
+        }
         self.env_steps += 1;
         if self.env_steps % 64 == 0 {
             self.log.progress(self.env_steps);
@@ -199,6 +206,7 @@ impl Session {
             &returns,
             &self.agent,
             &self.stats,
+            &self.data,
         );
         self.write_csv_line(&row)?;
         let summary = summary_line(
@@ -221,6 +229,9 @@ impl Session {
             wall,
         ));
         self.stats = IterationStats::new(self.tasks.columns.len());
+        if let Some(b) = &mut self.data.batches {
+            b.reset_lag();
+        }
         self.evaluations.push(returns);
         Ok(())
     }

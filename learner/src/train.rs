@@ -151,9 +151,23 @@ pub struct TrainOutcome {
     pub grad_steps: u64,
 }
 
-/// Trains per `config` into `run_dir` (created; must not hold a previous run), stepping the
-/// env in this process: one env step, then `gradient_steps_per_env_step` gradient steps.
+/// Trains per `config` into `run_dir` (created; must not hold a previous run): with
+/// `actors.count` actor processes, or, with none, stepping the env in this process.
 pub fn train(
+    config: &Config,
+    run_dir: &Path,
+    display: Display,
+) -> Result<TrainOutcome, TrainError> {
+    if config.actors.count == 0 {
+        train_in_process(config, run_dir, display)
+    } else {
+        crate::distributed::train_with_actors(config, run_dir, display)
+    }
+}
+
+/// The paper's loop in one process: one env step, then `gradient_steps_per_env_step`
+/// gradient steps. Deterministic for a seed.
+fn train_in_process(
     config: &Config,
     run_dir: &Path,
     display: Display,

@@ -24,6 +24,8 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
     // The three tests run side by side on the machine's cores: one learner thread each
     // (results are identical to two).
     config.train.learner_threads = 1;
+    // The deterministic in-process loop; tests/multiprocess.rs trains with actor processes.
+    config.actors.count = 0;
     SEEDS
         .iter()
         .map(|&seed| {

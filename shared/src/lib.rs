@@ -9,6 +9,7 @@ pub mod policy;
 pub mod real;
 pub mod rng;
 pub mod transition;
+pub mod wire;
 
 pub use env_spec::EnvSpec;
 pub use real::Real;

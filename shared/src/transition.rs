@@ -1,10 +1,12 @@
 //! The flat layout of one transition, as actors write it and the replay buffer reads it.
 //!
 //! A transition is `record_len()` consecutive `f32`s:
-//! `obs (O) | action (A, squashed to [-1, 1]) | reward (T) | done (T, 0 or 1) | next_obs (O)`,
-//! with T = K + 1 tasks. Plain `f32`s so the same bytes can cross shared memory unchanged and be
-//! read from any language. `done` holds environment termination only, never time-limit
-//! truncation, so it is exactly the flag the Bellman target needs.
+//! `obs (O) | action (A, squashed to [-1, 1]) | reward (T) | done (T, 0 or 1) | next_obs (O) |
+//! truncated (1, 0 or 1)`, with T = K + 1 tasks. Plain `f32`s so the same bytes can cross shared
+//! memory unchanged and be read from any language. `done` holds environment termination only,
+//! never time-limit truncation, so it is exactly the flag the Bellman target needs; `truncated`
+//! marks the last step of an episode cut by the time limit (the next state still has value),
+//! kept so that episodes can be told apart in the data.
 
 /// Offsets of the fields of a transition record.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -24,7 +26,7 @@ impl TransitionLayout {
     }
 
     pub fn record_len(&self) -> usize {
-        2 * self.obs_dim + self.action_dim + 2 * self.n_tasks
+        2 * self.obs_dim + self.action_dim + 2 * self.n_tasks + 1
     }
 
     pub fn obs(&self) -> std::ops::Range<usize> {
@@ -51,6 +53,10 @@ impl TransitionLayout {
         start..start + self.obs_dim
     }
 
+    pub fn truncated(&self) -> usize {
+        2 * self.obs_dim + self.action_dim + 2 * self.n_tasks
+    }
+
     /// Writes one transition into `record` (of length `record_len()`).
     pub fn write(
         &self,
@@ -60,6 +66,7 @@ impl TransitionLayout {
         reward: &[f32],
         done: &[bool],
         next_obs: &[f32],
+        truncated: bool,
     ) {
         record[self.obs()].copy_from_slice(obs);
         record[self.action()].copy_from_slice(action);
@@ -68,6 +75,7 @@ impl TransitionLayout {
             *d = if flag { 1.0 } else { 0.0 };
         }
         record[self.next_obs()].copy_from_slice(next_obs);
+        record[self.truncated()] = if truncated { 1.0 } else { 0.0 };
     }
 }
 
@@ -78,12 +86,13 @@ mod tests {
     #[test]
     fn fields_tile_the_record_without_gaps() {
         let l = TransitionLayout::new(3, 2, 3);
-        assert_eq!(l.record_len(), 3 + 2 + 3 + 3 + 3);
+        assert_eq!(l.record_len(), 3 + 2 + 3 + 3 + 3 + 1);
         assert_eq!(l.obs(), 0..3);
         assert_eq!(l.action(), 3..5);
         assert_eq!(l.reward(), 5..8);
         assert_eq!(l.done(), 8..11);
         assert_eq!(l.next_obs(), 11..14);
+        assert_eq!(l.truncated(), 14);
         let mut rec = vec![0.0; l.record_len()];
         l.write(
             &mut rec,
@@ -92,10 +101,11 @@ mod tests {
             &[6., 7., 8.],
             &[true, false, true],
             &[9., 10., 11.],
+            true,
         );
         assert_eq!(
             rec,
-            vec![1., 2., 3., 4., 5., 6., 7., 8., 1., 0., 1., 9., 10., 11.]
+            vec![1., 2., 3., 4., 5., 6., 7., 8., 1., 0., 1., 9., 10., 11., 1.]
         );
     }
 }

@@ -8,6 +8,7 @@ use hiu_actor::{rollout, Driver};
 use hiu_envs::make_env;
 use hiu_learner::config::{Algo, Config, ConfigError};
 use hiu_learner::curves::plot_learning_curves;
+use hiu_learner::distributed::{run_actor, ActorCommand};
 use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::train::{build_policy, eval_spec, evaluate_tasks, train, Display, TrainError};
@@ -24,31 +25,59 @@ struct Cli {
     command: Command,
 }
 
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// The experiment's TOML config (see configs/).
+    #[arg(long)]
+    config: PathBuf,
+    /// Overrides run.algo of the config.
+    #[arg(long, value_enum)]
+    algo: Option<Algo>,
+    /// SAC only: the env task to learn, by name or index (default: the compound task).
+    #[arg(long)]
+    task: Option<String>,
+    /// Overrides run.seed of the config.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Where results go (default: runs/ENV-ALGO-sSEED-TIMESTAMP).
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Actor processes (overrides actors.count, default 2); 0 steps the env in this process.
+    #[arg(long)]
+    actors: Option<usize>,
+    /// Gradient steps per inserted transition (overrides actors.utd); 0: free-running.
+    #[arg(long)]
+    utd: Option<f64>,
+    /// Do not restart crashed actors (sets actors.max_restarts = 0).
+    #[arg(long)]
+    no_respawn: bool,
+    /// Print nothing; the run's train.log still records everything.
+    #[arg(long)]
+    quiet: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
-    /// Train a policy (in this process: one env step, then one gradient step).
-    Train {
-        /// The experiment's TOML config (see configs/).
+    /// Train a policy: the learner here, the env steps in actor processes (--actors 0: in this
+    /// process, one env step then one gradient step, deterministic).
+    Train(TrainArgs),
+    /// Attach one more actor process to a running training (start and stop it at any time).
+    Actor {
+        /// The running training's folder.
+        #[arg(long = "run")]
+        run_dir: PathBuf,
+        /// An env other than the run's (its batches are rejected if the specs differ).
         #[arg(long)]
-        config: PathBuf,
-        /// Overrides run.algo of the config.
-        #[arg(long, value_enum)]
-        algo: Option<Algo>,
-        /// SAC only: the env task to learn, by name or index (default: the compound task).
-        #[arg(long)]
-        task: Option<String>,
-        /// Overrides run.seed of the config.
+        env: Option<String>,
+        /// The env and exploration seed (default: from the clock and the pid).
         #[arg(long)]
         seed: Option<u64>,
-        /// Where results go (default: runs/ENV-ALGO-sSEED-TIMESTAMP).
+        /// The actor's slot in the learner's counters (default: 1000 + pid % 1000).
         #[arg(long)]
-        run_dir: Option<PathBuf>,
-        /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations).
-        #[arg(long)]
-        steps: Option<usize>,
-        /// Print nothing; the run's train.log still records everything.
-        #[arg(long)]
-        quiet: bool,
+        id: Option<u32>,
     },
     /// Evaluate a trained run's policies (SPEC §6) and print a table.
     Eval {
@@ -151,19 +180,35 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             }
         },
-        Command::Train {
-            config,
-            algo,
-            task,
-            seed,
+        Command::Actor {
             run_dir,
-            steps,
-            quiet,
+            env,
+            seed,
+            id,
         } => {
-            let result = resolve(&config, algo, task, seed, steps)
+            let command = ActorCommand {
+                run_dir,
+                env,
+                seed,
+                id,
+            };
+            match run_actor(&command) {
+                Ok(_) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Command::Train(args) => {
+            let quiet = args.quiet;
+            let result = resolve(&args)
                 .map_err(TrainError::Config)
                 .and_then(|config| {
-                    let run_dir = run_dir.unwrap_or_else(|| default_run_dir(&config));
+                    let run_dir = args
+                        .run_dir
+                        .clone()
+                        .unwrap_or_else(|| default_run_dir(&config));
                     train(&config, &run_dir, Display::for_stdout(quiet))
                 });
             match result {
@@ -349,21 +394,15 @@ fn one_line(rendered: &str) -> String {
 }
 
 /// The config file with the command line's overrides applied, checked.
-fn resolve(
-    path: &std::path::Path,
-    algo: Option<Algo>,
-    task: Option<String>,
-    seed: Option<u64>,
-    steps: Option<usize>,
-) -> Result<Config, ConfigError> {
-    let mut config = Config::load(path)?;
-    if let Some(algo) = algo {
+fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
+    let mut config = Config::load(&args.config)?;
+    if let Some(algo) = args.algo {
         config.run.algo = algo;
         if algo != Algo::Sac {
             config.run.task = None;
         }
     }
-    if let Some(task) = task {
+    if let Some(task) = args.task.clone() {
         if config.run.algo != Algo::Sac {
             return Err(ConfigError(format!(
                 "--task {task}: only --algo sac trains on a single task; {} trains all of them",
@@ -372,10 +411,19 @@ fn resolve(
         }
         config.run.task = Some(task);
     }
-    if let Some(seed) = seed {
+    if let Some(seed) = args.seed {
         config.run.seed = seed;
     }
-    if let Some(steps) = steps {
+    if let Some(actors) = args.actors {
+        config.actors.count = actors;
+    }
+    if let Some(utd) = args.utd {
+        config.actors.utd = utd;
+    }
+    if args.no_respawn {
+        config.actors.max_restarts = 0;
+    }
+    if let Some(steps) = args.steps {
         let per = config.train.steps_per_iteration;
         if steps == 0 || steps % per != 0 {
             return Err(ConfigError(format!(

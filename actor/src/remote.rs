@@ -1,0 +1,265 @@
+//! An actor process: steps its env with the newest policy weights it has received and
+//! publishes batches of transitions to the learner through shared memory (`hiu_shared::wire`).
+//!
+//! Records are written straight into the loaned shared-memory sample: no serialisation and no
+//! intermediate copy. The actor streams only after it has received its first weights (the
+//! handshake of SPEC §9: the learner's subscriber is connected by then), throttles itself to
+//! the learner's update-to-data credit, and on a deliberate stop lingers until the learner has
+//! acknowledged its last batch (a publisher dropped earlier would discard its queued samples).
+
+use std::time::{Duration, Instant};
+
+use hiu_shared::wire::{
+    env_id_bytes, ActorAck, LearnerStatus, TransitionBatchHeader, Transport, WIRE_FORMAT,
+};
+
+use crate::Actor;
+
+/// The learner node's name, which actors watch to tell a busy learner from a gone one.
+pub const LEARNER_NODE: &str = "hiu-learner";
+
+/// How long an actor waits for an unresponsive learner before it gives up.
+const LEARNER_GONE_AFTER: Duration = Duration::from_secs(2);
+/// How long a stopping actor waits for the learner to acknowledge its last batch.
+const LINGER: Duration = Duration::from_secs(10);
+
+/// How an actor process identifies itself and shapes its batches.
+#[derive(Clone, Copy, Debug)]
+pub struct RemoteActorOptions {
+    /// The actor's slot (the launcher numbers its actors 0..N).
+    pub actor_id: u32,
+    /// Transitions per published batch.
+    pub batch_transitions: usize,
+}
+
+/// Why an actor process stopped, and what it sent.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RemoteActorReport {
+    pub batches_sent: u64,
+    pub transitions_sent: u64,
+    /// The learner acknowledged every batch sent.
+    pub acknowledged: bool,
+    pub stop_reason: String,
+}
+
+/// The node name of an actor incarnation: `hiu-actor-ID-PID`.
+pub fn actor_node_name(actor_id: u32, pid: u32) -> String {
+    format!("hiu-actor-{actor_id}-{pid}")
+}
+
+/// The (actor id, pid) of an actor node name.
+pub fn parse_actor_node_name(name: &str) -> Option<(u32, u32)> {
+    let rest = name.strip_prefix("hiu-actor-")?;
+    let (id, pid) = rest.split_once('-')?;
+    Some((id.parse().ok()?, pid.parse().ok()?))
+}
+
+/// Runs until the learner says the run is over, the process is asked to terminate, or the
+/// learner is gone. `log` receives progress lines.
+pub fn run_remote_actor(
+    actor: &mut Actor,
+    transport: &Transport,
+    options: RemoteActorOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<RemoteActorReport, String> {
+    if options.batch_transitions == 0 {
+        return Err("batch_transitions must be at least 1".into());
+    }
+    let pid = std::process::id();
+    let node = transport.node(&actor_node_name(options.actor_id, pid))?;
+    let spec = actor.spec().clone();
+    let record_len = actor.layout().record_len();
+    let batch_floats = options.batch_transitions * record_len;
+    let ports = transport.actor_ports(&node, batch_floats)?;
+    let header = TransitionBatchHeader {
+        format: WIRE_FORMAT,
+        actor_id: options.actor_id,
+        incarnation: pid,
+        obs_dim: spec.obs_dim as u32,
+        action_dim: spec.action_dim() as u32,
+        n_tasks: spec.n_tasks() as u32,
+        record_len: record_len as u32,
+        count: options.batch_transitions as u32,
+        policy_version: 0,
+        sequence: 0,
+        env_id: env_id_bytes(&spec.id),
+    };
+
+    let mut params = vec![0.0f32; actor.param_count()];
+    let mut version = 0u64;
+    let mut weights_fit = true;
+    let mut status = LearnerStatus::default();
+    let mut ack = ActorAck::default();
+    let (mut sequence, mut transitions_sent) = (0u64, 0u64);
+    let mut learner = LearnerWatch::new(transport);
+
+    let stop_reason = loop {
+        if node.wait(Duration::ZERO).is_err() {
+            break "termination signal".to_string();
+        }
+        // The newest weights: older samples still queued are skipped.
+        while let Some(sample) = ports
+            .weights
+            .receive()
+            .map_err(|e| format!("weights: {e:?}"))?
+        {
+            learner.heard();
+            let w = sample.user_header();
+            let fits = sample.payload().len() == params.len();
+            if fits {
+                params.copy_from_slice(sample.payload());
+            } else if weights_fit {
+                log(&format!(
+                    "the run's policy has {} parameters, this env's ({}) needs {}: acting at random",
+                    sample.payload().len(),
+                    spec.id,
+                    params.len()
+                ));
+            }
+            if version == 0 {
+                log(&format!(
+                    "actor {} (pid {pid}) on {}: connected, weights version {}",
+                    options.actor_id, spec.id, w.version
+                ));
+            }
+            weights_fit = fits;
+            version = w.version;
+        }
+        while let Some(sample) = ports
+            .status
+            .receive()
+            .map_err(|e| format!("status: {e:?}"))?
+        {
+            learner.heard();
+            status = *sample.user_header();
+            if let Some(a) = sample
+                .payload()
+                .iter()
+                .find(|a| a.actor_id == options.actor_id && a.incarnation == pid)
+            {
+                ack = *a;
+            }
+        }
+        if status.stopping != 0 {
+            break "the learner finished the run".to_string();
+        }
+        if learner.gone() {
+            break "the learner is gone".to_string();
+        }
+        // The learner's credit is shared evenly by the live actors; an actor with nothing in
+        // flight may always send one batch while the credit covers it (so few actors never
+        // starve), which bounds the overshoot by one batch per actor.
+        let batch = options.batch_transitions as u64;
+        let unacked = transitions_sent - ack.transitions.min(transitions_sent);
+        let credit = status.insert_limit.saturating_sub(status.inserted);
+        let share = credit / status.n_acks.max(1) as u64;
+        let allowance = share.max(if credit >= batch { batch } else { 0 });
+        let throttled = status.insert_limit != u64::MAX && unacked + batch > allowance;
+        // Handshake: stream only after the first weights.
+        if version == 0 || throttled {
+            std::thread::sleep(Duration::from_micros(200));
+            continue;
+        }
+
+        let mut sample = ports
+            .transitions
+            .loan_slice(batch_floats)
+            .map_err(|e| format!("cannot loan a batch sample: {e:?}"))?;
+        for record in sample.payload_mut().chunks_exact_mut(record_len) {
+            if weights_fit {
+                actor.step(&params, record);
+            } else {
+                actor.step_random(record);
+            }
+        }
+        *sample.user_header_mut() = TransitionBatchHeader {
+            sequence,
+            policy_version: if weights_fit { version } else { 0 },
+            ..header
+        };
+        if let Err(e) = sample.send() {
+            break format!("send failed: {e:?}");
+        }
+        sequence += 1;
+        transitions_sent += options.batch_transitions as u64;
+    };
+
+    // Linger until the learner has taken everything sent.
+    let linger_start = Instant::now();
+    let acknowledged = loop {
+        if ack.next_sequence >= sequence {
+            break true;
+        }
+        if linger_start.elapsed() > LINGER || learner.gone() {
+            break false;
+        }
+        while let Ok(Some(sample)) = ports.status.receive() {
+            learner.heard();
+            if let Some(a) = sample
+                .payload()
+                .iter()
+                .find(|a| a.actor_id == options.actor_id && a.incarnation == pid)
+            {
+                ack = *a;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let report = RemoteActorReport {
+        batches_sent: sequence,
+        transitions_sent,
+        acknowledged,
+        stop_reason,
+    };
+    log(&format!(
+        "actor {} (pid {pid}) stopped ({}): sent {} batches ({} transitions), {}",
+        options.actor_id,
+        report.stop_reason,
+        report.batches_sent,
+        report.transitions_sent,
+        if acknowledged {
+            "all acknowledged"
+        } else {
+            "not all acknowledged"
+        }
+    ));
+    Ok(report)
+}
+
+/// Tells a learner that is busy (evaluating, say) from one that is gone: silence alone is not
+/// enough, so after a silent spell the actor looks for the learner's node.
+struct LearnerWatch<'a> {
+    transport: &'a Transport,
+    last_heard: Instant,
+    last_checked: Instant,
+}
+
+impl<'a> LearnerWatch<'a> {
+    fn new(transport: &'a Transport) -> Self {
+        LearnerWatch {
+            transport,
+            last_heard: Instant::now(),
+            last_checked: Instant::now(),
+        }
+    }
+
+    fn heard(&mut self) {
+        self.last_heard = Instant::now();
+    }
+
+    fn gone(&mut self) -> bool {
+        if self.last_heard.elapsed() < LEARNER_GONE_AFTER
+            || self.last_checked.elapsed() < LEARNER_GONE_AFTER
+        {
+            return false;
+        }
+        self.last_checked = Instant::now();
+        let alive = self.transport.nodes().iter().any(|(name, state)| {
+            name == LEARNER_NODE && matches!(state, iceoryx2::prelude::NodeState::Alive(_))
+        });
+        if alive {
+            self.heard();
+        }
+        !alive
+    }
+}

@@ -1,0 +1,55 @@
+//! `hiu actor`: one actor process attached to a run, started by the launcher or by hand.
+
+use std::path::PathBuf;
+
+use hiu_actor::{run_remote_actor, Actor, RemoteActorOptions, RemoteActorReport};
+use hiu_envs::make_env;
+use hiu_shared::wire::Transport;
+
+use crate::config::{Config, ConfigError};
+use crate::train::{build_policy, TrainError};
+
+/// What `hiu actor` was asked to do.
+#[derive(Clone, Debug)]
+pub struct ActorCommand {
+    /// The running training's folder (its config.toml gives the env and batch shape).
+    pub run_dir: PathBuf,
+    /// Another env than the run's (the learner rejects it if the specs differ).
+    pub env: Option<String>,
+    pub seed: Option<u64>,
+    /// The actor's slot; by hand, defaults to 1000 + pid % 1000 (the launcher uses 0..N).
+    pub id: Option<u32>,
+}
+
+/// Runs one actor until the learner finishes, the process is asked to stop, or the learner
+/// is gone; progress lines go to stdout.
+pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError> {
+    let config = Config::load(&command.run_dir.join("config.toml"))?;
+    let env_name = command.env.as_deref().unwrap_or(&config.env.name);
+    let env = make_env(env_name, Some(config.env.train_episode_length))
+        .map_err(|e| ConfigError(format!("--env {env_name}: {e}")))?;
+    let (policy, tasks) = build_policy(&config, env.spec())?;
+    let done_column = tasks.columns[policy.behaviour_task()];
+    let pid = std::process::id();
+    let seed = command.seed.unwrap_or_else(|| {
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        now ^ ((pid as u64) << 32)
+    });
+    let mut actor = Actor::new(env, policy, done_column, seed);
+    let transport = Transport::for_run(&command.run_dir).map_err(TrainError::Io)?;
+    let options = RemoteActorOptions {
+        actor_id: command.id.unwrap_or(1000 + pid % 1000),
+        batch_transitions: config.actors.batch_transitions,
+    };
+    println!(
+        "actor {} (pid {pid}) on {env_name}, seed {seed}, run {}",
+        options.actor_id,
+        command.run_dir.display()
+    );
+    run_remote_actor(&mut actor, &transport, options, &mut |line| {
+        println!("{line}")
+    })
+    .map_err(TrainError::Io)
+}

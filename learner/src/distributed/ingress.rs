@@ -1,0 +1,307 @@
+//! Admission of received batches: header, env spec, sequence numbers and every record are
+//! checked before anything enters the replay; every batch is counted per actor incarnation.
+
+use std::fmt;
+
+use hiu_shared::wire::{env_id_str, ActorAck, TransitionBatchHeader, WIRE_FORMAT};
+use hiu_shared::EnvSpec;
+
+use crate::replay::{InvalidTransition, ReplayBuffer};
+
+/// What became of an actor incarnation's process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StreamState {
+    Live,
+    /// Exited on its own (its node is gone cleanly).
+    Stopped,
+    /// Killed or crashed (a dead node, or a non-zero exit of a launched actor).
+    Died,
+}
+
+impl StreamState {
+    pub fn name(self) -> &'static str {
+        match self {
+            StreamState::Live => "live",
+            StreamState::Stopped => "stopped",
+            StreamState::Died => "died",
+        }
+    }
+}
+
+/// One actor incarnation's stream, as the learner has seen it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stream {
+    pub actor_id: u32,
+    pub incarnation: u32,
+    /// The env id its first batch claimed.
+    pub env: String,
+    pub state: StreamState,
+    /// Its env spec differs from the run's: nothing of it enters the replay.
+    pub spec_mismatch: bool,
+    pub received: u64,
+    pub rejected: u64,
+    pub missing: u64,
+    /// Transitions received (inserted or rejected).
+    pub transitions: u64,
+    pub next_sequence: u64,
+    pub lag_sum: u64,
+    pub lag_max: u64,
+}
+
+impl Stream {
+    pub fn lag_mean(&self) -> f64 {
+        if self.received == 0 {
+            f64::NAN
+        } else {
+            self.lag_sum as f64 / self.received as f64
+        }
+    }
+
+    pub fn ack(&self) -> ActorAck {
+        ActorAck {
+            actor_id: self.actor_id,
+            incarnation: self.incarnation,
+            next_sequence: self.next_sequence,
+            transitions: self.transitions,
+        }
+    }
+}
+
+/// Why a batch was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Rejection {
+    Format(u32),
+    /// The actor's env spec differs from the run's (described as text, both sides).
+    SpecMismatch {
+        actor: String,
+        run: String,
+    },
+    Length {
+        count: u32,
+        record_len: u32,
+        floats: usize,
+    },
+    SequenceBack {
+        sequence: u64,
+        expected: u64,
+    },
+    Record {
+        index: usize,
+        reason: InvalidTransition,
+    },
+}
+
+impl fmt::Display for Rejection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Rejection::Format(v) => write!(f, "wire format {v}, expected {WIRE_FORMAT}"),
+            Rejection::SpecMismatch { actor, run } => {
+                write!(f, "its env spec {actor} differs from the run's {run}")
+            }
+            Rejection::Length {
+                count,
+                record_len,
+                floats,
+            } => write!(
+                f,
+                "header says {count} records of {record_len} values, the payload has {floats} values"
+            ),
+            Rejection::SequenceBack { sequence, expected } => write!(
+                f,
+                "sequence {sequence} after {}: a duplicate or replayed batch",
+                expected.saturating_sub(1)
+            ),
+            Rejection::Record { index, reason } => write!(f, "record {index}: {reason}"),
+        }
+    }
+}
+
+/// The run's expected batch shape and every stream seen.
+pub struct Ingress {
+    env_id: String,
+    obs_dim: u32,
+    action_dim: u32,
+    n_tasks: u32,
+    record_len: u32,
+    pub streams: Vec<Stream>,
+}
+
+impl Ingress {
+    pub fn new(spec: &EnvSpec, record_len: usize) -> Self {
+        Ingress {
+            env_id: spec.id.clone(),
+            obs_dim: spec.obs_dim as u32,
+            action_dim: spec.action_dim() as u32,
+            n_tasks: spec.n_tasks() as u32,
+            record_len: record_len as u32,
+            streams: Vec::new(),
+        }
+    }
+
+    fn describe(env: &str, obs: u32, action: u32, tasks: u32) -> String {
+        format!("{env} (obs {obs}, actions {action}, tasks {tasks})")
+    }
+
+    /// Checks one batch. On success returns the stream's index; the caller inserts the records
+    /// and then calls `accepted`. On refusal the batch has been counted against its stream;
+    /// the flag says whether this is the stream's first spec mismatch (worth one log line).
+    pub fn admit(
+        &mut self,
+        h: &TransitionBatchHeader,
+        payload: &[f32],
+        replay: &ReplayBuffer,
+    ) -> Result<usize, (Rejection, bool)> {
+        let s = self.stream_index(h);
+        let outcome = self.check(s, h, payload, replay);
+        let stream = &mut self.streams[s];
+        // A refused batch still consumes its sequence number, so that it is not also counted
+        // missing; a batch from the past changes nothing.
+        if h.sequence >= stream.next_sequence {
+            stream.missing += h.sequence - stream.next_sequence;
+            stream.next_sequence = h.sequence.saturating_add(1);
+        }
+        match outcome {
+            Ok(()) => Ok(s),
+            Err(rejection) => {
+                stream.rejected += 1;
+                stream.transitions += h.count as u64;
+                let first_mismatch =
+                    matches!(rejection, Rejection::SpecMismatch { .. }) && !stream.spec_mismatch;
+                if let Rejection::SpecMismatch { .. } = rejection {
+                    stream.spec_mismatch = true;
+                }
+                Err((rejection, first_mismatch))
+            }
+        }
+    }
+
+    fn check(
+        &self,
+        s: usize,
+        h: &TransitionBatchHeader,
+        payload: &[f32],
+        replay: &ReplayBuffer,
+    ) -> Result<(), Rejection> {
+        if h.format != WIRE_FORMAT {
+            return Err(Rejection::Format(h.format));
+        }
+        let env = env_id_str(&h.env_id);
+        if env != self.env_id
+            || h.obs_dim != self.obs_dim
+            || h.action_dim != self.action_dim
+            || h.n_tasks != self.n_tasks
+            || h.record_len != self.record_len
+        {
+            return Err(Rejection::SpecMismatch {
+                actor: Self::describe(&env, h.obs_dim, h.action_dim, h.n_tasks),
+                run: Self::describe(&self.env_id, self.obs_dim, self.action_dim, self.n_tasks),
+            });
+        }
+        if h.count as usize * h.record_len as usize != payload.len() || h.count == 0 {
+            return Err(Rejection::Length {
+                count: h.count,
+                record_len: h.record_len,
+                floats: payload.len(),
+            });
+        }
+        let stream = &self.streams[s];
+        if h.sequence < stream.next_sequence {
+            return Err(Rejection::SequenceBack {
+                sequence: h.sequence,
+                expected: stream.next_sequence,
+            });
+        }
+        for (index, record) in payload.chunks_exact(h.record_len as usize).enumerate() {
+            replay
+                .validate(record)
+                .map_err(|reason| Rejection::Record { index, reason })?;
+        }
+        Ok(())
+    }
+
+    /// Counts an admitted batch whose records were inserted, with its policy lag.
+    pub fn accepted(&mut self, s: usize, count: u32, lag: u64) {
+        let stream = &mut self.streams[s];
+        stream.received += 1;
+        stream.transitions += count as u64;
+        stream.lag_sum += lag;
+        stream.lag_max = stream.lag_max.max(lag);
+    }
+
+    fn stream_index(&mut self, h: &TransitionBatchHeader) -> usize {
+        if let Some(i) = self
+            .streams
+            .iter()
+            .position(|s| s.actor_id == h.actor_id && s.incarnation == h.incarnation)
+        {
+            return i;
+        }
+        self.streams.push(Stream {
+            actor_id: h.actor_id,
+            incarnation: h.incarnation,
+            env: env_id_str(&h.env_id),
+            state: StreamState::Live,
+            spec_mismatch: false,
+            received: 0,
+            rejected: 0,
+            missing: 0,
+            transitions: 0,
+            next_sequence: 0,
+            lag_sum: 0,
+            lag_max: 0,
+        });
+        self.streams.len() - 1
+    }
+
+    /// Marks the incarnation's process ended (a process never seen sending has no stream).
+    pub fn set_state(&mut self, actor_id: u32, incarnation: u32, state: StreamState) {
+        for s in &mut self.streams {
+            if s.actor_id == actor_id
+                && s.incarnation == incarnation
+                && s.state == StreamState::Live
+            {
+                s.state = state;
+            }
+        }
+    }
+
+    /// Acknowledgements of the live streams, for the status broadcast.
+    pub fn acks(&self, out: &mut Vec<ActorAck>) {
+        out.clear();
+        out.extend(
+            self.streams
+                .iter()
+                .filter(|s| s.state == StreamState::Live)
+                .map(Stream::ack),
+        );
+    }
+
+    /// `actors.csv`: one row per actor incarnation.
+    pub fn csv(&self) -> String {
+        let mut text = String::from(
+            "actor_id,pid,env,state,spec_mismatch,batches_received,batches_rejected,batches_missing,transitions,policy_lag_mean,policy_lag_max\n",
+        );
+        for s in &self.streams {
+            let lag = s.lag_mean();
+            text.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{},{},{}\n",
+                s.actor_id,
+                s.incarnation,
+                s.env,
+                s.state.name(),
+                s.spec_mismatch,
+                s.received,
+                s.rejected,
+                s.missing,
+                s.transitions,
+                if lag.is_finite() {
+                    format!("{lag:.2}")
+                } else {
+                    String::new()
+                },
+                s.lag_max
+            ));
+        }
+        text
+    }
+}

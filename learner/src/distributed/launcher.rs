@@ -1,0 +1,215 @@
+//! Starts the run's actor processes and restarts crashed ones with backoff.
+
+use std::fs::{self, OpenOptions};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hiu_shared::Rng;
+
+/// The first restart waits this long; each further one twice as long.
+const FIRST_BACKOFF: Duration = Duration::from_millis(250);
+const MAX_BACKOFF: Duration = Duration::from_secs(8);
+
+/// How an actor process ended, as the launcher saw it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ActorExit {
+    pub actor_id: u32,
+    pub pid: u32,
+    /// Exit code 0: it stopped on purpose (no restart).
+    pub clean: bool,
+    pub description: String,
+}
+
+struct Slot {
+    id: u32,
+    child: Option<Child>,
+    restarts: usize,
+    /// When a crashed actor is due to start again.
+    restart_at: Option<Instant>,
+}
+
+/// The actor processes of `hiu train`: `hiu actor --run RUN_DIR --id I --seed S`, each logging
+/// to `RUN_DIR/actors/actor-I.log`.
+pub struct Launcher {
+    exe: PathBuf,
+    run_dir: PathBuf,
+    slots: Vec<Slot>,
+    max_restarts: usize,
+    seeds: Rng,
+    /// Restarts done, over all slots.
+    pub restarts: u64,
+}
+
+impl Launcher {
+    pub fn start(
+        run_dir: &Path,
+        count: usize,
+        max_restarts: usize,
+        seed: u64,
+    ) -> Result<Launcher, String> {
+        let exe =
+            std::env::current_exe().map_err(|e| format!("cannot find the hiu binary: {e}"))?;
+        let logs = run_dir.join("actors");
+        fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
+        let mut launcher = Launcher {
+            exe,
+            run_dir: run_dir.to_path_buf(),
+            slots: (0..count as u32)
+                .map(|id| Slot {
+                    id,
+                    child: None,
+                    restarts: 0,
+                    restart_at: None,
+                })
+                .collect(),
+            max_restarts,
+            seeds: Rng::new(seed),
+            restarts: 0,
+        };
+        for i in 0..count {
+            launcher.spawn(i)?;
+        }
+        Ok(launcher)
+    }
+
+    fn spawn(&mut self, slot: usize) -> Result<(), String> {
+        let id = self.slots[slot].id;
+        let log_path = self.run_dir.join("actors").join(format!("actor-{id}.log"));
+        let log = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
+        let err = log
+            .try_clone()
+            .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
+        let child = Command::new(&self.exe)
+            .arg("actor")
+            .arg("--run")
+            .arg(&self.run_dir)
+            .args(["--id", &id.to_string()])
+            .args(["--seed", &self.seeds.next_u64().to_string()])
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(err)
+            .spawn()
+            .map_err(|e| format!("cannot start actor {id}: {e}"))?;
+        self.slots[slot].child = Some(child);
+        self.slots[slot].restart_at = None;
+        Ok(())
+    }
+
+    /// Reaps ended actors, schedules restarts of crashed ones (with backoff, up to the limit)
+    /// and starts those that are due. Returns the exits seen and lines worth logging.
+    pub fn poll(&mut self, log: &mut dyn FnMut(String)) -> Vec<ActorExit> {
+        let mut exits = Vec::new();
+        for i in 0..self.slots.len() {
+            let slot = &mut self.slots[i];
+            if let Some(child) = &mut slot.child {
+                if let Ok(Some(status)) = child.try_wait() {
+                    let exit = ActorExit {
+                        actor_id: slot.id,
+                        pid: child.id(),
+                        clean: status.success(),
+                        description: describe(status),
+                    };
+                    slot.child = None;
+                    if !exit.clean {
+                        if slot.restarts < self.max_restarts {
+                            let backoff = (FIRST_BACKOFF * 2u32.pow(slot.restarts.min(5) as u32))
+                                .min(MAX_BACKOFF);
+                            slot.restart_at = Some(Instant::now() + backoff);
+                            log(format!(
+                                "actor {} (pid {}) {}: restarting in {} ms ({} of {} restarts)",
+                                exit.actor_id,
+                                exit.pid,
+                                exit.description,
+                                backoff.as_millis(),
+                                slot.restarts + 1,
+                                self.max_restarts
+                            ));
+                        } else {
+                            log(format!(
+                                "actor {} (pid {}) {}: not restarted (limit of {} restarts reached)",
+                                exit.actor_id, exit.pid, exit.description, self.max_restarts
+                            ));
+                        }
+                    }
+                    exits.push(exit);
+                }
+            }
+            let slot = &mut self.slots[i];
+            if slot.restart_at.is_some_and(|t| Instant::now() >= t) {
+                slot.restarts += 1;
+                self.restarts += 1;
+                if let Err(e) = self.spawn(i) {
+                    log(e);
+                    self.slots[i].restart_at = None;
+                }
+            }
+        }
+        exits
+    }
+
+    /// Asks every actor to stop (SIGTERM), waits up to `grace` while `tick` keeps the learner
+    /// answering, then kills what is left. Returns the exits seen.
+    pub fn stop(&mut self, grace: Duration, tick: &mut dyn FnMut()) -> Vec<ActorExit> {
+        for slot in &mut self.slots {
+            slot.restart_at = None;
+            if let Some(child) = &slot.child {
+                // SAFETY: kill(2) on the pid of a child we have not reaped.
+                unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+            }
+        }
+        let start = Instant::now();
+        let mut exits = Vec::new();
+        while self.slots.iter().any(|s| s.child.is_some()) {
+            tick();
+            for slot in &mut self.slots {
+                let Some(child) = &mut slot.child else {
+                    continue;
+                };
+                let ended = match child.try_wait() {
+                    Ok(Some(status)) => Some((status.success(), describe(status))),
+                    Ok(None) if start.elapsed() > grace => {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        Some((false, "killed: it did not stop in time".to_string()))
+                    }
+                    Ok(None) => None,
+                    Err(e) => Some((false, format!("lost: {e}"))),
+                };
+                if let Some((clean, description)) = ended {
+                    exits.push(ActorExit {
+                        actor_id: slot.id,
+                        pid: child.id(),
+                        clean,
+                        description,
+                    });
+                    slot.child = None;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        exits
+    }
+
+    /// The pids of the running actors, by slot.
+    pub fn pids(&self) -> Vec<(u32, u32)> {
+        self.slots
+            .iter()
+            .filter_map(|s| s.child.as_ref().map(|c| (s.id, c.id())))
+            .collect()
+    }
+}
+
+fn describe(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(0), _) => "stopped".to_string(),
+        (Some(code), _) => format!("exited with code {code}"),
+        (None, Some(signal)) => format!("was killed by signal {signal}"),
+        (None, None) => "ended".to_string(),
+    }
+}

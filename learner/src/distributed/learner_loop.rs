@@ -1,0 +1,431 @@
+//! `hiu train` with actor processes: the learner drains batches from shared memory into its
+//! replay, takes gradient steps under update-to-data control, broadcasts weights, and keeps
+//! the actor processes running.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use hiu_actor::{parse_actor_node_name, LEARNER_NODE};
+use hiu_shared::wire::{
+    ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader, Transport, MAX_ACTORS,
+};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::NodeState;
+
+use super::ingress::{Ingress, StreamState};
+use super::launcher::{ActorExit, Launcher};
+use crate::config::Config;
+use crate::progress::BatchCounters;
+use crate::run_log::Display;
+use crate::session::Session;
+use crate::train::{TrainError, TrainOutcome};
+
+/// Batches taken per loop turn before the learner looks at its other duties.
+const DRAIN_PER_TURN: usize = 64;
+/// Gradient steps per loop turn, between drains.
+const STEPS_PER_TURN: usize = 8;
+/// The status broadcast repeats at least this often, so late joiners and waiting actors hear.
+const STATUS_EVERY: Duration = Duration::from_millis(20);
+/// Process and node checks (crashes, dead nodes, clean exits).
+const HOUSEKEEPING_EVERY: Duration = Duration::from_millis(100);
+/// How long stopping actors get to hand in their last batches.
+const STOP_GRACE: Duration = Duration::from_secs(10);
+/// Rejections logged per actor incarnation before the log goes quiet (all are counted).
+const REJECTIONS_LOGGED: u64 = 5;
+
+/// Trains per `config` into `run_dir` with `config.actors.count` actor processes.
+pub fn train_with_actors(
+    config: &Config,
+    run_dir: &Path,
+    display: Display,
+) -> Result<TrainOutcome, TrainError> {
+    let mut session = Session::create(config, run_dir, display)?;
+    let a = config.actors.clone();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // The learner's second lane spins while it waits: only worth it on a core of its own.
+    let lanes = if cores >= a.count + 2 {
+        config.train.learner_threads
+    } else {
+        1
+    };
+    session.agent.set_lanes(lanes);
+
+    let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
+    claim_prefix(&transport, &mut session)?;
+    let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
+    let ports = transport
+        .learner_ports(&node, session.agent.policy_params.len())
+        .map_err(TrainError::Io)?;
+    let record_len = session.replay.layout().record_len();
+    let mut learner = Learner {
+        ingress: Ingress::new(&session.spec, record_len),
+        ports,
+        version: 0,
+        stopping: false,
+        acks: Vec::with_capacity(MAX_ACTORS),
+        last_status: None,
+        utd: a.utd,
+        tolerance: a.utd_tolerance as u64,
+        total_iterations: config.train.iterations,
+        steps_per_iteration: config.train.steps_per_iteration as u64,
+    };
+    session.data.batches = Some(BatchCounters::default());
+    learner.publish_weights(&session)?;
+    let mut launcher = Launcher::start(run_dir, a.count, a.max_restarts, config.run.seed ^ 0xAC70)
+        .map_err(TrainError::Io)?;
+    session.log(&format!(
+        "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \
+         weights every {} gradient steps, learner on {lanes} thread(s), iceoryx2 prefix {}",
+        a.count,
+        run_dir.join("actors").display(),
+        a.batch_transitions,
+        a.utd,
+        a.utd_tolerance,
+        a.weights_every,
+        transport.prefix()
+    ));
+
+    let mut stop_reason = "finished";
+    let mut last_housekeeping = Instant::now();
+    while session.iteration < config.train.iterations {
+        if node.wait(Duration::ZERO).is_err() {
+            stop_reason = "stopped by a signal";
+            break;
+        }
+        let received = learner.drain(&mut session, DRAIN_PER_TURN)?;
+        let mut stepped = 0;
+        while stepped < STEPS_PER_TURN && session.can_learn() && learner.may_step(&session) {
+            session.gradient_step();
+            stepped += 1;
+            if session.grad_steps % a.weights_every as u64 == 0 {
+                learner.publish_weights(&session)?;
+            }
+        }
+        learner.publish_status(&session, false);
+        if last_housekeeping.elapsed() >= HOUSEKEEPING_EVERY {
+            last_housekeeping = Instant::now();
+            let exits = launcher.poll(&mut |line| session.log(&line));
+            learner.housekeeping(&mut session, &transport, &launcher, &exits)?;
+        }
+        if received == 0 && stepped == 0 {
+            std::thread::sleep(Duration::from_micros(50));
+        }
+    }
+
+    // Shut down: actors stop and hand in what they sent; the learner keeps answering.
+    session.log(&format!(
+        "{stop_reason} after {} env steps and {} gradient steps: stopping the actors",
+        session.env_steps, session.grad_steps
+    ));
+    learner.stopping = true;
+    learner.publish_status(&session, true);
+    let mut failure = None;
+    let exits = launcher.stop(STOP_GRACE, &mut || {
+        if let Err(e) = learner.drain(&mut session, DRAIN_PER_TURN) {
+            failure.get_or_insert(e);
+        }
+        learner.publish_status(&session, false);
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    learner.drain(&mut session, usize::MAX)?;
+    learner.housekeeping(&mut session, &transport, &launcher, &exits)?;
+    for stream in &mut learner.ingress.streams {
+        if stream.state == StreamState::Live {
+            stream.state = StreamState::Stopped;
+        }
+    }
+    learner.report(&mut session);
+    drop(learner);
+    drop(node);
+    transport.remove_dead_nodes();
+    if !transport
+        .nodes()
+        .iter()
+        .any(|(_, s)| matches!(s, NodeState::Alive(_)))
+    {
+        transport.remove_files();
+    }
+    session.finish()
+}
+
+/// Makes the run's iceoryx2 prefix ours: removes what a killed run left, and refuses to share
+/// it with live processes of another learner.
+fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), TrainError> {
+    let removed = transport.remove_dead_nodes();
+    if !removed.is_empty() {
+        session.log(&format!(
+            "removed stale iceoryx2 resources of dead node(s): {}",
+            removed.join(", ")
+        ));
+    }
+    let alive: Vec<String> = transport
+        .nodes()
+        .into_iter()
+        .filter(|(_, s)| matches!(s, NodeState::Alive(_)))
+        .map(|(name, _)| name)
+        .collect();
+    if alive.iter().any(|n| n == LEARNER_NODE) {
+        return Err(TrainError::Io(format!(
+            "another learner is running on this run dir (iceoryx2 prefix {})",
+            transport.prefix()
+        )));
+    }
+    if alive.is_empty() {
+        transport.remove_files();
+    }
+    Ok(())
+}
+
+struct Learner {
+    ingress: Ingress,
+    ports: LearnerPorts,
+    version: u64,
+    stopping: bool,
+    acks: Vec<ActorAck>,
+    last_status: Option<(LearnerStatus, Instant)>,
+    utd: f64,
+    tolerance: u64,
+    total_iterations: usize,
+    steps_per_iteration: u64,
+}
+
+impl Learner {
+    /// Takes up to `limit` batches: each is admitted whole or refused whole, and its records
+    /// are inserted one by one so that iterations close exactly at their env-step boundary.
+    fn drain(&mut self, session: &mut Session, limit: usize) -> Result<usize, TrainError> {
+        let mut taken = 0;
+        while taken < limit {
+            let sample = match self.ports.transitions.receive() {
+                Ok(Some(sample)) => sample,
+                Ok(None) => break,
+                Err(e) => {
+                    session.log(&format!("receiving transitions failed: {e:?}"));
+                    break;
+                }
+            };
+            taken += 1;
+            let header = *sample.user_header();
+            let payload = sample.payload();
+            let counters = session
+                .data
+                .batches
+                .as_mut()
+                .expect("multi-process counters");
+            match self.ingress.admit(&header, payload, &session.replay) {
+                Ok(s) => {
+                    let lag = self.version.saturating_sub(header.policy_version);
+                    self.ingress.accepted(s, header.count, lag);
+                    counters.received += 1;
+                    counters.add_lag(lag);
+                    for record in payload.chunks_exact(header.record_len as usize) {
+                        if session.insert(record).is_ok() && self.closes_iteration(session) {
+                            session.end_iteration()?;
+                        }
+                    }
+                }
+                Err((rejection, first_mismatch)) => {
+                    counters.rejected += 1;
+                    session.data.transitions_rejected += header.count as u64;
+                    let stream = self
+                        .ingress
+                        .streams
+                        .iter()
+                        .find(|s| {
+                            s.actor_id == header.actor_id && s.incarnation == header.incarnation
+                        })
+                        .expect("admit registers the stream");
+                    let line = format!(
+                        "rejected batch {} of actor {} (pid {}): {rejection}{}",
+                        header.sequence,
+                        header.actor_id,
+                        header.incarnation,
+                        if first_mismatch {
+                            "; none of its batches will enter the replay"
+                        } else {
+                            ""
+                        }
+                    );
+                    if first_mismatch
+                        || (!stream.spec_mismatch && stream.rejected <= REJECTIONS_LOGGED)
+                    {
+                        session.log(&line);
+                    }
+                }
+            }
+        }
+        if let Some(b) = &mut session.data.batches {
+            b.missing = self.ingress.streams.iter().map(|s| s.missing).sum();
+        }
+        Ok(taken)
+    }
+
+    fn closes_iteration(&self, session: &Session) -> bool {
+        session.iteration < self.total_iterations
+            && session.env_steps == (session.iteration as u64 + 1) * self.steps_per_iteration
+    }
+
+    /// Transitions that count toward the update-to-data ratio: gradient steps start once the
+    /// replay holds more than one batch, as in the in-process loop.
+    fn learnable(&self, session: &Session) -> u64 {
+        session
+            .env_steps
+            .saturating_sub(session.config.train.batch_size as u64)
+    }
+
+    /// Whether a gradient step keeps the learner within the tolerance of `utd` x data.
+    fn may_step(&self, session: &Session) -> bool {
+        self.utd == 0.0
+            || ((session.grad_steps + 1) as f64)
+                <= self.utd * (self.learnable(session) + self.tolerance) as f64
+    }
+
+    /// The data actors may have handed in before they wait for the learner.
+    fn insert_limit(&self, session: &Session) -> u64 {
+        if self.utd == 0.0 {
+            return u64::MAX;
+        }
+        session.config.train.batch_size as u64
+            + (session.grad_steps as f64 / self.utd) as u64
+            + self.tolerance
+    }
+
+    fn publish_weights(&mut self, session: &Session) -> Result<(), TrainError> {
+        let params = &session.agent.policy_params;
+        // New actors get the history sample only once the publisher has seen them.
+        let _ = self.ports.weights.update_connections();
+        let mut sample = self
+            .ports
+            .weights
+            .loan_slice_uninit(params.len())
+            .map_err(|e| TrainError::Io(format!("cannot loan a weights sample: {e:?}")))?;
+        self.version += 1;
+        *sample.user_header_mut() = PolicyWeightsHeader {
+            version: self.version,
+            grad_steps: session.grad_steps,
+            param_count: params.len() as u64,
+        };
+        sample
+            .write_from_slice(params)
+            .send()
+            .map_err(|e| TrainError::Io(format!("cannot broadcast weights: {e:?}")))?;
+        Ok(())
+    }
+
+    /// Broadcasts the throttle credit and acknowledgements when they changed (or `force`).
+    fn publish_status(&mut self, session: &Session, force: bool) {
+        self.ingress.acks(&mut self.acks);
+        self.acks.truncate(MAX_ACTORS);
+        let status = LearnerStatus {
+            insert_limit: self.insert_limit(session),
+            inserted: session.env_steps,
+            grad_steps: session.grad_steps,
+            policy_version: self.version,
+            stopping: self.stopping as u32,
+            n_acks: self.acks.len() as u32,
+        };
+        if let Some((last, at)) = &self.last_status {
+            let unchanged = last.insert_limit == status.insert_limit
+                && last.stopping == status.stopping
+                && last.inserted == status.inserted;
+            if !force && unchanged && at.elapsed() < STATUS_EVERY {
+                return;
+            }
+        }
+        let _ = self.ports.status.update_connections();
+        if let Ok(mut sample) = self.ports.status.loan_slice_uninit(self.acks.len()) {
+            *sample.user_header_mut() = status;
+            let _ = sample.write_from_slice(&self.acks).send();
+        }
+        // Connect new actors to the weights history too (SPEC §9 handshake).
+        let _ = self.ports.weights.update_connections();
+        self.last_status = Some((status, Instant::now()));
+    }
+
+    /// Marks ended actors (launcher exits, dead and vanished nodes), removes dead nodes'
+    /// resources once their sent batches are drained, and updates the counters.
+    fn housekeeping(
+        &mut self,
+        session: &mut Session,
+        transport: &Transport,
+        launcher: &Launcher,
+        exits: &[ActorExit],
+    ) -> Result<(), TrainError> {
+        for exit in exits {
+            let state = if exit.clean {
+                StreamState::Stopped
+            } else {
+                StreamState::Died
+            };
+            self.ingress.set_state(exit.actor_id, exit.pid, state);
+        }
+        let mut alive = Vec::new();
+        let mut dead = false;
+        for (name, state) in transport.nodes() {
+            let Some((id, pid)) = parse_actor_node_name(&name) else {
+                continue;
+            };
+            match state {
+                NodeState::Alive(_) => alive.push((id, pid)),
+                NodeState::Dead(_) => {
+                    dead = true;
+                    self.ingress.set_state(id, pid, StreamState::Died);
+                }
+                _ => {}
+            }
+        }
+        let launched = launcher.pids();
+        for stream in &mut self.ingress.streams {
+            let key = (stream.actor_id, stream.incarnation);
+            if stream.state == StreamState::Live
+                && !alive.contains(&key)
+                && !launched.contains(&key)
+            {
+                stream.state = StreamState::Stopped;
+            }
+        }
+        if dead {
+            // What a killed actor sent before it died is still readable: take it first.
+            self.drain(session, usize::MAX)?;
+            let removed = transport.remove_dead_nodes();
+            if !removed.is_empty() {
+                session.log(&format!(
+                    "removed stale iceoryx2 resources of dead node(s): {}",
+                    removed.join(", ")
+                ));
+            }
+        }
+        if let Some(b) = &mut session.data.batches {
+            b.actor_restarts = launcher.restarts;
+        }
+        let csv = session.run_dir.join("actors.csv");
+        if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
+            session.log(&format!("cannot write {}: {e}", csv.display()));
+        }
+        Ok(())
+    }
+
+    /// One log line per actor incarnation, and the final actors.csv.
+    fn report(&self, session: &mut Session) {
+        for s in &self.ingress.streams {
+            session.log(&format!(
+                "actor {} (pid {}, {}, {}): {} batches received, {} rejected, {} missing, {} transitions, policy lag mean {:.1} max {}",
+                s.actor_id,
+                s.incarnation,
+                s.env,
+                s.state.name(),
+                s.received,
+                s.rejected,
+                s.missing,
+                s.transitions,
+                s.lag_mean(),
+                s.lag_max
+            ));
+        }
+        let csv = session.run_dir.join("actors.csv");
+        if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
+            session.log(&format!("cannot write {}: {e}", csv.display()));
+        }
+    }
+}

@@ -1,0 +1,137 @@
+//! The `#[repr(C)]` headers of the wire, field by field. Every field is a fixed-size integer so
+//! the layout is the same in every language; type names are explicit so that binaries built
+//! from different crates (and other languages' bindings) open the same services.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Version of the layouts below; a batch carrying another value is rejected.
+pub const WIRE_FORMAT: u32 = 1;
+
+/// Bytes of the env id in a batch header (UTF-8, zero-padded).
+pub const ENV_ID_LEN: usize = 32;
+
+/// Precedes `count * record_len` `f32`s: `count` transition records.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("HiuTransitionBatchHeader")]
+pub struct TransitionBatchHeader {
+    /// `WIRE_FORMAT`.
+    pub format: u32,
+    /// The actor's slot, chosen by whoever started it (the launcher numbers its actors 0..N).
+    pub actor_id: u32,
+    /// The actor process's id: a restarted actor is a new incarnation of the same slot, with
+    /// its own sequence numbers.
+    pub incarnation: u32,
+    pub obs_dim: u32,
+    pub action_dim: u32,
+    /// Reward (and done) entries per transition: K composable tasks and the compound task.
+    pub n_tasks: u32,
+    /// `f32`s per transition record.
+    pub record_len: u32,
+    /// Transitions in this batch.
+    pub count: u32,
+    /// The policy version whose weights chose the actions (0: random actions).
+    pub policy_version: u64,
+    /// 0, 1, 2, ... per incarnation: a gap is a lost batch.
+    pub sequence: u64,
+    /// The env's id (`EnvSpec::id`), UTF-8, zero-padded.
+    pub env_id: [u8; ENV_ID_LEN],
+}
+
+impl Default for TransitionBatchHeader {
+    fn default() -> Self {
+        TransitionBatchHeader {
+            format: 0,
+            actor_id: 0,
+            incarnation: 0,
+            obs_dim: 0,
+            action_dim: 0,
+            n_tasks: 0,
+            record_len: 0,
+            count: 0,
+            policy_version: 0,
+            sequence: 0,
+            env_id: [0; ENV_ID_LEN],
+        }
+    }
+}
+
+/// Precedes the policy's `param_count` `f32` parameters.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("HiuPolicyWeightsHeader")]
+pub struct PolicyWeightsHeader {
+    /// Increases with every broadcast, starting at 1.
+    pub version: u64,
+    /// The learner's gradient steps when these weights were published.
+    pub grad_steps: u64,
+    pub param_count: u64,
+}
+
+/// The learner's state as actors need it; followed by `n_acks` `ActorAck`s.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("HiuLearnerStatus")]
+pub struct LearnerStatus {
+    /// Actors may publish while the learner's handled transitions plus their own
+    /// unacknowledged ones stay at or below this (update-to-data control); `u64::MAX` when
+    /// free-running.
+    pub insert_limit: u64,
+    /// Transitions the learner has inserted into its replay buffer.
+    pub inserted: u64,
+    pub grad_steps: u64,
+    /// The newest broadcast policy version.
+    pub policy_version: u64,
+    /// 1 once the run is over: actors stop.
+    pub stopping: u32,
+    pub n_acks: u32,
+}
+
+/// How far the learner has handled one actor incarnation's stream.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("HiuActorAck")]
+pub struct ActorAck {
+    pub actor_id: u32,
+    pub incarnation: u32,
+    /// Every batch with a smaller sequence number was received (inserted or rejected) or
+    /// counted missing.
+    pub next_sequence: u64,
+    /// Transitions of this incarnation received so far (inserted or rejected).
+    pub transitions: u64,
+}
+
+/// `name` as a header's env id (truncated to `ENV_ID_LEN` bytes).
+pub fn env_id_bytes(name: &str) -> [u8; ENV_ID_LEN] {
+    let mut id = [0u8; ENV_ID_LEN];
+    let n = name.len().min(ENV_ID_LEN);
+    id[..n].copy_from_slice(&name.as_bytes()[..n]);
+    id
+}
+
+/// A header's env id as text (lossy for bytes that are not UTF-8).
+pub fn env_id_str(id: &[u8; ENV_ID_LEN]) -> String {
+    let end = id.iter().position(|&b| b == 0).unwrap_or(ENV_ID_LEN);
+    String::from_utf8_lossy(&id[..end]).into_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_layouts_have_no_padding() {
+        // 8 x u32, 2 x u64, 32 bytes: a Python ctypes struct with the same fields matches.
+        assert_eq!(std::mem::size_of::<TransitionBatchHeader>(), 80);
+        assert_eq!(std::mem::size_of::<PolicyWeightsHeader>(), 24);
+        assert_eq!(std::mem::size_of::<LearnerStatus>(), 40);
+        assert_eq!(std::mem::size_of::<ActorAck>(), 24);
+    }
+
+    #[test]
+    fn env_ids_round_trip_and_truncate() {
+        assert_eq!(env_id_str(&env_id_bytes("navigation2d")), "navigation2d");
+        let long = "x".repeat(40);
+        assert_eq!(env_id_str(&env_id_bytes(&long)), "x".repeat(ENV_ID_LEN));
+    }
+}

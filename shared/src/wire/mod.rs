@@ -1,0 +1,21 @@
+//! The shared-memory wire between actor processes and the learner (iceoryx2, SPEC §9).
+//!
+//! Three publish-subscribe services per run, all `#[repr(C)]` headers over `[f32]` or plain
+//! struct slices so that a process in another language can join:
+//! - `transitions`: actors -> learner, a `TransitionBatchHeader` over `count` transition records
+//!   (`hiu_shared::transition::TransitionLayout`), written in place in the shared sample;
+//! - `weights`: learner -> actors, the newest policy parameters (history 1, safe overflow);
+//! - `status`: learner -> actors, throttling credit and per-actor acknowledgements.
+
+mod headers;
+mod transport;
+
+pub use headers::{
+    env_id_bytes, env_id_str, ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader,
+    ENV_ID_LEN, WIRE_FORMAT,
+};
+pub use transport::{
+    ActorPorts, LearnerPorts, StatusPublisher, StatusSubscriber, TransitionPublisher,
+    TransitionSample, TransitionSubscriber, Transport, WeightsPublisher, WeightsSubscriber,
+    MAX_ACTORS,
+};

@@ -1,0 +1,339 @@
+//! The iceoryx2 services of one run, opened the same way by every process.
+//!
+//! Each run has its own file prefix, derived from its run folder, so that concurrent runs (and
+//! parallel tests) never see each other's services, and leftovers of a killed run can be found
+//! and removed by name.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::BackpressureAction;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+
+use super::headers::{ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader};
+
+type Ipc = ipc::Service;
+pub type TransitionPublisher = Publisher<Ipc, [f32], TransitionBatchHeader>;
+pub type TransitionSubscriber = Subscriber<Ipc, [f32], TransitionBatchHeader>;
+pub type TransitionSample = Sample<Ipc, [f32], TransitionBatchHeader>;
+pub type WeightsPublisher = Publisher<Ipc, [f32], PolicyWeightsHeader>;
+pub type WeightsSubscriber = Subscriber<Ipc, [f32], PolicyWeightsHeader>;
+pub type StatusPublisher = Publisher<Ipc, [ActorAck], LearnerStatus>;
+pub type StatusSubscriber = Subscriber<Ipc, [ActorAck], LearnerStatus>;
+
+/// Actor processes one run can hold at once (publishers on `transitions`).
+pub const MAX_ACTORS: usize = 64;
+/// Batches queued from one actor before its `send` waits for the learner (backpressure).
+const TRANSITION_QUEUE: usize = 64;
+/// Extra nodes and publishers beyond the actors: the learner, observers, benchmarks.
+const SPARE_PORTS: usize = 4;
+/// How long an actor waits for the learner to create the run's services.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(30);
+
+const TRANSITIONS: &str = "hiu/transitions";
+const WEIGHTS: &str = "hiu/weights";
+const STATUS: &str = "hiu/status";
+
+/// The iceoryx2 configuration and names of one run.
+#[derive(Clone, Debug)]
+pub struct Transport {
+    config: Config,
+    prefix: String,
+}
+
+impl Transport {
+    /// The transport of the run in `run_dir` (which must exist): its prefix hashes the
+    /// canonical path, so every process that names the same folder meets the same services.
+    pub fn for_run(run_dir: &Path) -> Result<Transport, String> {
+        let canonical = std::fs::canonicalize(run_dir)
+            .map_err(|e| format!("cannot resolve run dir {}: {e}", run_dir.display()))?;
+        let hash = fnv1a64(canonical.to_string_lossy().as_bytes());
+        Transport::with_prefix(&format!("hiu_{hash:016x}_"))
+    }
+
+    /// A transport under an explicit file prefix (benchmarks, tests).
+    pub fn with_prefix(prefix: &str) -> Result<Transport, String> {
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| format!("invalid iceoryx2 prefix {prefix:?}: {e:?}"))?;
+        Ok(Transport {
+            config,
+            prefix: prefix.to_string(),
+        })
+    }
+
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// A node of this run; its name shows in `Node::list` (and so in dead-node reports).
+    pub fn node(&self, name: &str) -> Result<Node<Ipc>, String> {
+        let node_name = NodeName::new(name).map_err(|e| format!("node name {name:?}: {e:?}"))?;
+        NodeBuilder::new()
+            .name(&node_name)
+            .config(&self.config)
+            .create::<Ipc>()
+            .map_err(|e| format!("cannot create iceoryx2 node {name}: {e:?}"))
+    }
+
+    /// The learner's ports: it creates the services (removing what a killed run left first).
+    pub fn learner_ports(
+        &self,
+        node: &Node<Ipc>,
+        param_count: usize,
+    ) -> Result<LearnerPorts, String> {
+        let transitions = transitions_service(node, true)?;
+        let weights = broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, true)?;
+        let status = broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, true)?;
+        Ok(LearnerPorts {
+            transitions: transitions
+                .subscriber_builder()
+                .buffer_size(TRANSITION_QUEUE)
+                .create()
+                .map_err(|e| format!("cannot subscribe to {TRANSITIONS}: {e:?}"))?,
+            weights: weights
+                .publisher_builder()
+                .initial_max_slice_len(param_count.max(1))
+                .create()
+                .map_err(|e| format!("cannot publish {WEIGHTS}: {e:?}"))?,
+            status: status
+                .publisher_builder()
+                .initial_max_slice_len(MAX_ACTORS)
+                .create()
+                .map_err(|e| format!("cannot publish {STATUS}: {e:?}"))?,
+        })
+    }
+
+    /// An actor's ports, once the learner has created the services (waits up to 30 s).
+    /// Batches hold up to `max_batch_floats` values.
+    pub fn actor_ports(
+        &self,
+        node: &Node<Ipc>,
+        max_batch_floats: usize,
+    ) -> Result<ActorPorts, String> {
+        let start = Instant::now();
+        let (transitions, weights, status) = loop {
+            let opened = transitions_service(node, false).and_then(|t| {
+                Ok((
+                    t,
+                    broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, false)?,
+                    broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, false)?,
+                ))
+            });
+            match opened {
+                Ok(services) => break services,
+                Err(e) if start.elapsed() > OPEN_TIMEOUT => {
+                    return Err(format!(
+                        "no learner after {} s (prefix {}): {e}",
+                        OPEN_TIMEOUT.as_secs(),
+                        self.prefix
+                    ))
+                }
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        };
+        Ok(ActorPorts {
+            transitions: transitions
+                .publisher_builder()
+                .initial_max_slice_len(max_batch_floats.max(1))
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(wait_for_room)
+                .create()
+                .map_err(|e| format!("cannot publish {TRANSITIONS}: {e:?}"))?,
+            weights: weights
+                .subscriber_builder()
+                .buffer_size(1)
+                .create()
+                .map_err(|e| format!("cannot subscribe to {WEIGHTS}: {e:?}"))?,
+            status: status
+                .subscriber_builder()
+                .buffer_size(1)
+                .create()
+                .map_err(|e| format!("cannot subscribe to {STATUS}: {e:?}"))?,
+        })
+    }
+
+    /// Names and states of this run's nodes.
+    pub fn nodes(&self) -> Vec<(String, NodeState<Ipc>)> {
+        let mut nodes = Vec::new();
+        let _ = Node::<Ipc>::list(&self.config, |state| {
+            let name = match &state {
+                NodeState::Alive(view) => node_name(view),
+                NodeState::Dead(view) => node_name(view),
+                _ => String::new(),
+            };
+            nodes.push((name, state));
+            CallbackProgression::Continue
+        });
+        nodes
+    }
+
+    /// Removes the resources of this run's dead nodes; returns the names of the nodes removed.
+    pub fn remove_dead_nodes(&self) -> Vec<String> {
+        let mut removed = Vec::new();
+        for (name, state) in self.nodes() {
+            if let NodeState::Dead(view) = state {
+                if view.try_remove_stale_resources().is_ok() {
+                    removed.push(name);
+                }
+            }
+        }
+        removed
+    }
+
+    /// Deletes every file under this run's prefix in /dev/shm and iceoryx2's root folder: what
+    /// a clean shutdown leaves (one management file) and what a killed run left. Only call it
+    /// when no process of the run is alive. Returns how many files it removed.
+    pub fn remove_files(&self) -> usize {
+        let root = self.config.global.root_path().to_string();
+        [
+            std::path::PathBuf::from("/dev/shm"),
+            std::path::PathBuf::from(root),
+        ]
+        .iter()
+        .map(|dir| remove_prefixed(dir, &self.prefix))
+        .sum()
+    }
+
+    /// Whether any file of this run's prefix exists (tests check that none remain).
+    pub fn has_files(&self) -> bool {
+        let root = self.config.global.root_path().to_string();
+        [
+            std::path::PathBuf::from("/dev/shm"),
+            std::path::PathBuf::from(root),
+        ]
+        .iter()
+        .any(|dir| count_prefixed(dir, &self.prefix) > 0)
+    }
+}
+
+/// What the learner holds: batches in, weights and status out.
+pub struct LearnerPorts {
+    pub transitions: TransitionSubscriber,
+    pub weights: WeightsPublisher,
+    pub status: StatusPublisher,
+}
+
+/// What an actor holds: batches out, weights and status in.
+pub struct ActorPorts {
+    pub transitions: TransitionPublisher,
+    pub weights: WeightsSubscriber,
+    pub status: StatusSubscriber,
+}
+
+fn transitions_service(
+    node: &Node<Ipc>,
+    create: bool,
+) -> Result<PortFactory<Ipc, [f32], TransitionBatchHeader>, String> {
+    let builder = node
+        .service_builder(&service_name(TRANSITIONS)?)
+        .publish_subscribe::<[f32]>()
+        .user_header::<TransitionBatchHeader>()
+        .max_publishers(MAX_ACTORS + SPARE_PORTS)
+        .max_subscribers(SPARE_PORTS)
+        .max_nodes(MAX_ACTORS + SPARE_PORTS)
+        .subscriber_max_buffer_size(TRANSITION_QUEUE)
+        .history_size(0)
+        // Nothing is ever overwritten: a full queue makes the actor wait (backpressure).
+        .enable_safe_overflow(false);
+    if create {
+        builder.open_or_create().map_err(|e| e.to_string())
+    } else {
+        builder.open().map_err(|e| e.to_string())
+    }
+    .map_err(|e| format!("cannot open service {TRANSITIONS}: {e}"))
+}
+
+/// A latest-value service: one publisher, a late subscriber still gets the newest sample.
+fn broadcast_service<T, H>(
+    node: &Node<Ipc>,
+    name: &str,
+    create: bool,
+) -> Result<PortFactory<Ipc, [T], H>, String>
+where
+    T: std::fmt::Debug + ZeroCopySend + 'static,
+    H: std::fmt::Debug + ZeroCopySend + Default + 'static,
+{
+    let builder = node
+        .service_builder(&service_name(name)?)
+        .publish_subscribe::<[T]>()
+        .user_header::<H>()
+        .max_publishers(1)
+        .max_subscribers(MAX_ACTORS + SPARE_PORTS)
+        .max_nodes(MAX_ACTORS + SPARE_PORTS)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true);
+    if create {
+        builder.open_or_create().map_err(|e| e.to_string())
+    } else {
+        builder.open().map_err(|e| e.to_string())
+    }
+    .map_err(|e| format!("cannot open service {name}: {e}"))
+}
+
+fn service_name(name: &str) -> Result<ServiceName, String> {
+    ServiceName::new(name).map_err(|e| format!("service name {name:?}: {e:?}"))
+}
+
+fn node_name(view: &impl iceoryx2::node::NodeView) -> String {
+    view.details()
+        .as_ref()
+        .map(|d| d.name().to_string())
+        .unwrap_or_default()
+}
+
+/// A full learner queue: wait for room, unless this process is asked to terminate.
+fn wait_for_room(_: &iceoryx2::port::BackpressureInfo) -> BackpressureAction {
+    if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+        BackpressureAction::DiscardDataAndFail
+    } else {
+        std::thread::sleep(Duration::from_micros(50));
+        BackpressureAction::Retry
+    }
+}
+
+fn prefixed_entries(dir: &Path, prefix: &str) -> Vec<std::path::PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut found = Vec::new();
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if entry.file_name().to_string_lossy().starts_with(prefix) {
+            found.push(path);
+        } else if path.is_dir() {
+            found.extend(prefixed_entries(&path, prefix));
+        }
+    }
+    found
+}
+
+fn count_prefixed(dir: &Path, prefix: &str) -> usize {
+    prefixed_entries(dir, prefix).len()
+}
+
+fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
+    prefixed_entries(dir, prefix)
+        .into_iter()
+        .filter(|p| {
+            if p.is_dir() {
+                std::fs::remove_dir_all(p).is_ok()
+            } else {
+                std::fs::remove_file(p).is_ok()
+            }
+        })
+        .count()
+}
+
+/// FNV-1a: a stable hash of the run folder's path (std's hasher is not stable across builds).
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
