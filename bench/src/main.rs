@@ -1,13 +1,19 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
-//! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`, `--bench-all`).
+//! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`,
+//! `transport`, `--bench-all`).
 
 mod envs;
 mod gemm_rate;
 mod learner;
+mod transport;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("transport-publisher") {
+        transport::publisher(&args[1..]);
+        return;
+    }
     let which: Vec<&str> = args.iter().map(String::as_str).collect();
     let all = which.contains(&"--bench-all");
     let mut ran = false;
@@ -15,7 +21,7 @@ fn main() {
         let sizes: Vec<&str> = which
             .iter()
             .copied()
-            .filter(|w| !["learner", "envs", "gemm", "--bench-all"].contains(w))
+            .filter(|w| !["learner", "envs", "gemm", "transport", "--bench-all"].contains(w))
             .collect();
         learner::run(&sizes);
         ran = true;
@@ -28,8 +34,14 @@ fn main() {
         gemm_rate::compare();
         ran = true;
     }
+    if all || which.contains(&"transport") {
+        transport::run();
+        ran = true;
+    }
     if !ran {
-        eprintln!("usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | --bench-all)");
+        eprintln!(
+            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | transport | --bench-all)"
+        );
         std::process::exit(2);
     }
 }

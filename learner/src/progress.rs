@@ -110,6 +110,7 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
     cols.join(",")
 }
 
+#[allow(clippy::too_many_arguments)] // one argument per group of columns
 pub fn progress_row(
     iteration: usize,
     env_steps: u64,

@@ -58,6 +58,7 @@ impl TransitionLayout {
     }
 
     /// Writes one transition into `record` (of length `record_len()`).
+    #[allow(clippy::too_many_arguments)] // one argument per field of the record
     pub fn write(
         &self,
         record: &mut [f32],
