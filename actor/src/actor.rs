@@ -16,6 +16,23 @@ pub enum EpisodeEnd {
     Truncated,
 }
 
+/// What an actor's future depends on, for checkpoints: its random stream and where its env is.
+///
+/// Envs have no cheap serialisation (a rapier world least of all), but every env's episode is
+/// a function of its reset seed and the actions applied since (the `Env` contract), so the
+/// env's state is stored as exactly that and restored by replaying it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActorState {
+    pub rng: [u64; 6],
+    pub episodes_finished: u64,
+    /// The seed the current episode was reset with.
+    pub episode_seed: u64,
+    /// The env actions applied since that reset, step after step (steps x action dim).
+    pub episode_actions: Vec<f32>,
+    /// The current observation: the replay must arrive at it bit for bit.
+    pub obs: Vec<f32>,
+}
+
 /// One environment and the sampling state of the policy acting in it.
 ///
 /// The actor never owns policy weights: each step takes the newest parameters it is given, so
@@ -34,6 +51,9 @@ pub struct Actor {
     reward: Vec<f32>,
     done: Vec<bool>,
     pub episodes_finished: u64,
+    episode_seed: u64,
+    /// Grows to the longest episode once, then keeps its capacity: steps allocate nothing.
+    episode_actions: Vec<f32>,
 }
 
 impl Actor {
@@ -52,8 +72,11 @@ impl Actor {
         );
         let mut rng = Rng::new(seed);
         let mut obs = vec![0.0; spec.obs_dim];
-        env.reset(rng.next_u64(), &mut obs);
+        let episode_seed = rng.next_u64();
+        env.reset(episode_seed, &mut obs);
         Actor {
+            episode_seed,
+            episode_actions: Vec::with_capacity(spec.horizon * spec.action_dim()),
             layout: TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks()),
             done_column,
             buffers: PolicyBuffers::new(&policy, 1),
@@ -87,6 +110,7 @@ impl Actor {
         );
         let squashed = &self.buffers.action[self.policy.behaviour_task()][..a_dim];
         spec.scale_action(squashed, &mut self.env_action);
+        self.episode_actions.extend_from_slice(&self.env_action);
         let truncated = self.env.step(
             &self.env_action,
             &mut self.next_obs,
@@ -113,8 +137,59 @@ impl Actor {
             std::mem::swap(&mut self.obs, &mut self.next_obs);
         } else {
             self.episodes_finished += 1;
-            self.env.reset(self.rng.next_u64(), &mut self.obs);
+            self.episode_seed = self.rng.next_u64();
+            self.env.reset(self.episode_seed, &mut self.obs);
+            self.episode_actions.clear();
         }
         end
+    }
+
+    pub fn state(&self) -> ActorState {
+        ActorState {
+            rng: self.rng.to_words(),
+            episodes_finished: self.episodes_finished,
+            episode_seed: self.episode_seed,
+            episode_actions: self.episode_actions.clone(),
+            obs: self.obs.clone(),
+        }
+    }
+
+    /// Puts the actor where `state` was: resets its env with the episode's seed and replays the
+    /// episode's actions. Refuses a state of another shape, and one whose replay does not arrive
+    /// at the recorded observation (another env, or a build whose physics differ); after such
+    /// an error the actor is mid-replay and must be rebuilt.
+    pub fn restore(&mut self, state: &ActorState) -> Result<(), String> {
+        let a_dim = self.env_action.len();
+        let rng = Rng::from_words(state.rng).ok_or("the actor's random state is invalid")?;
+        let actions = state.episode_actions.chunks_exact(a_dim);
+        if state.obs.len() != self.obs.len() || !actions.remainder().is_empty() {
+            return Err(format!(
+                "the actor state holds an observation of {} values and {} action values; this env \
+                 needs {} per observation and {a_dim} per action",
+                state.obs.len(),
+                state.episode_actions.len(),
+                self.obs.len()
+            ));
+        }
+        self.env.reset(state.episode_seed, &mut self.obs);
+        for action in actions {
+            self.env
+                .step(action, &mut self.next_obs, &mut self.reward, &mut self.done);
+            std::mem::swap(&mut self.obs, &mut self.next_obs);
+        }
+        let same = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        if !same(&self.obs, &state.obs) {
+            return Err(format!(
+                "replaying the episode's {} actions does not reach the recorded observation (another build of the env?)",
+                state.episode_actions.len() / a_dim
+            ));
+        }
+        self.rng = rng;
+        self.episodes_finished = state.episodes_finished;
+        self.episode_seed = state.episode_seed;
+        self.episode_actions.clear();
+        self.episode_actions
+            .extend_from_slice(&state.episode_actions);
+        Ok(())
     }
 }

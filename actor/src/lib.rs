@@ -4,6 +4,6 @@ mod actor;
 mod evaluate;
 mod rollout;
 
-pub use actor::{Actor, EpisodeEnd};
+pub use actor::{Actor, ActorState, EpisodeEnd};
 pub use evaluate::{evaluate, EvalResult, EvalSpec};
 pub use rollout::{rollout, Driver, RecordedStep};

@@ -46,6 +46,8 @@ pub struct Config {
     pub eval: EvalConfig,
     #[serde(default)]
     pub sac: crate::Hyper,
+    #[serde(default)]
+    pub checkpoint: CheckpointConfig,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,6 +121,33 @@ pub struct EvalConfig {
     /// Run the whole horizon even after termination (Navigation2D's protocol).
     #[serde(default)]
     pub ignore_done: bool,
+}
+
+/// When `RUN_DIR/checkpoints/` gets a checkpoint. One is written at an iteration's end when
+/// either interval has passed (0 turns an interval off), and always at the end of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CheckpointConfig {
+    /// Every this many iterations (counted from the start of the run).
+    pub every_iterations: usize,
+    /// At the first iteration end at least this many gradient steps after the last checkpoint.
+    pub every_grad_steps: u64,
+    /// Checkpoints kept; older ones are deleted once a new one is safely on disk.
+    pub keep_last: usize,
+    /// Store the replay buffer; without it a resumed run refills an empty buffer and no longer
+    /// matches an uninterrupted one.
+    pub include_replay: bool,
+}
+
+impl Default for CheckpointConfig {
+    fn default() -> Self {
+        CheckpointConfig {
+            every_iterations: 10,
+            every_grad_steps: 0,
+            keep_last: 3,
+            include_replay: true,
+        }
+    }
 }
 
 /// A config that cannot be used, with the key, the value and what is allowed.
@@ -225,6 +254,7 @@ impl Config {
                 self.train.learner_threads
             )));
         }
+        at_least("checkpoint.keep_last", self.checkpoint.keep_last, 1)?;
         at_least("eval.episodes", self.eval.episodes, 1)?;
         at_least("eval.horizon", self.eval.horizon, 1)?;
         let s = &self.sac;

@@ -1,6 +1,7 @@
 //! The learner: replay buffer, Q networks, the HIU-SAC update and the training loop.
 
 pub mod adam;
+pub mod checkpoint;
 pub mod config;
 pub mod curves;
 pub mod hiusac;
@@ -8,6 +9,7 @@ pub mod lanes;
 pub mod picture;
 pub mod policy_file;
 pub mod progress;
+pub mod q_contours;
 pub mod qnet;
 pub mod replay;
 pub mod run_log;

@@ -44,13 +44,16 @@ pub fn save_policy(path: &Path, policy: &PolicyNet, params: &[f32]) -> Result<()
     let data =
         safetensors::serialize([(TENSOR, view)], &Some(metadata)).map_err(|e| e.to_string())?;
     let tmp = path.with_extension("safetensors.tmp");
-    let write = || -> std::io::Result<()> {
-        let mut file = fs::File::create(&tmp)?;
-        file.write_all(&data)?;
-        file.sync_all()?;
-        fs::rename(&tmp, path)
-    };
-    write().map_err(|e| format!("cannot write {}: {e}", path.display()))
+    write_synced(&tmp, &data)
+        .and_then(|_| fs::rename(&tmp, path))
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Writes `data` to `path` and waits until it is on disk.
+pub(crate) fn write_synced(path: &Path, data: &[u8]) -> std::io::Result<()> {
+    let mut file = fs::File::create(path)?;
+    file.write_all(data)?;
+    file.sync_all()
 }
 
 /// Reads weights for `policy`, refusing a file that is damaged or made for another network.

@@ -35,6 +35,30 @@ impl IterationStats {
         }
     }
 
+    /// The sums so far as numbers, for checkpoints: steps, the three losses, the entropies.
+    pub fn to_values(&self) -> Vec<f64> {
+        let mut values = vec![
+            self.steps as f64,
+            self.q_loss,
+            self.policy_loss,
+            self.alpha_loss,
+        ];
+        values.extend(&self.entropy);
+        values
+    }
+
+    /// The inverse of `to_values`; `None` for values that are no such sums.
+    pub fn from_values(values: &[f64]) -> Option<Self> {
+        let (&[steps, q_loss, policy_loss, alpha_loss], entropy) = values.split_first_chunk()?;
+        (steps >= 0.0 && steps.fract() == 0.0).then(|| IterationStats {
+            steps: steps as usize,
+            q_loss,
+            policy_loss,
+            alpha_loss,
+            entropy: entropy.to_vec(),
+        })
+    }
+
     /// The mean of `sum`, or NaN (an empty CSV cell) before the first gradient step.
     pub fn mean(&self, sum: f64) -> f64 {
         if self.steps == 0 {

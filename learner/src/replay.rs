@@ -167,6 +167,46 @@ impl ReplayBuffer {
         Ok(())
     }
 
+    /// A buffer holding `records` (whole records in slot order, at most `capacity`) whose next
+    /// insertion goes to slot `next`: what `records()` and `next_slot()` of a buffer gave.
+    pub fn from_records(
+        layout: TransitionLayout,
+        capacity: usize,
+        records: Vec<f32>,
+        next: usize,
+    ) -> Result<Self, String> {
+        let n = layout.record_len();
+        let len = records.len() / n;
+        let consistent = if len < capacity {
+            next == len
+        } else {
+            next < capacity
+        };
+        if len * n != records.len() || len > capacity || !consistent {
+            return Err(format!(
+                "{} values with the next slot {next} are no replay of {n}-value records and capacity {capacity}",
+                records.len()
+            ));
+        }
+        Ok(ReplayBuffer {
+            layout,
+            capacity,
+            records,
+            next,
+            len,
+        })
+    }
+
+    /// Every stored record, in slot order.
+    pub fn records(&self) -> &[f32] {
+        &self.records
+    }
+
+    /// The slot the next insertion writes.
+    pub fn next_slot(&self) -> usize {
+        self.next
+    }
+
     /// The stored record `i` (0 = oldest still stored is not guaranteed; index order is slot order).
     pub fn record(&self, i: usize) -> &[f32] {
         let n = self.layout.record_len();

@@ -64,6 +64,15 @@ impl RunLog {
         let _ = writeln!(self.file, "{text}").and_then(|_| self.file.flush());
     }
 
+    /// A line the user must see whatever the display (stderr, even when quiet), and the log's.
+    pub fn warning(&mut self, text: &str) {
+        match &self.bar {
+            Some(bar) => bar.suspend(|| eprintln!("warning: {text}")),
+            None => eprintln!("warning: {text}"),
+        }
+        let _ = writeln!(self.file, "warning: {text}").and_then(|_| self.file.flush());
+    }
+
     pub fn progress(&self, env_steps: u64) {
         if let Some(bar) = &self.bar {
             bar.set_position(env_steps);

@@ -2,25 +2,38 @@
 //! the replay buffer, the counters, and the evaluation after every iteration.
 //!
 //! The in-process loop (`train`) and the multi-process learner both drive a `Session`: they
-//! insert transitions, take gradient steps, and close iterations.
+//! insert transitions, take gradient steps, close iterations, and write checkpoints
+//! (`checkpoint`), from which `resume` rebuilds the session exactly.
 
-use std::fs::{self, File};
+use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use hiu_actor::EvalSpec;
-use hiu_envs::{make_env, Env};
+use hiu_actor::{ActorState, EvalSpec};
+use hiu_envs::{make_env, Env, Navigation2D};
+use hiu_shared::policy::PolicyNet;
+use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
 
+use crate::adam::Adam;
+use crate::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
 use crate::config::{Config, ConfigError};
 use crate::progress::{progress_header, progress_row, status_line, summary_line, IterationStats};
+use crate::qnet::QNet;
 use crate::replay::InvalidTransition;
 use crate::run_log::{Display, RunLog};
 use crate::train::{
     build_policy, eval_spec, evaluate_tasks, io_error, TaskMap, TrainError, TrainOutcome,
 };
 use crate::{Batch, HiuSac, ReplayBuffer};
+
+/// A checkpoint's networks, optimiser states, random states, evaluations and actors.
+pub const STATE_FILE: &str = "state.safetensors";
+/// A checkpoint's replay buffer (absent with `checkpoint.include_replay = false`).
+pub const REPLAY_FILE: &str = "replay.safetensors";
+/// The Q-value contours of Navigation2D (paper Fig. 4b), drawn at the end of a run.
+pub const Q_CONTOURS_FILE: &str = "q_contours.png";
 
 pub struct Session {
     pub config: Config,
@@ -37,6 +50,9 @@ pub struct Session {
     pub grad_steps: u64,
     /// Iterations closed so far (row 0 of progress.csv is the evaluation before training).
     pub iteration: usize,
+    /// Transitions offered since the last iteration closed, refused ones included: where the
+    /// feeding loop stands in the current iteration.
+    pub iteration_steps: usize,
     replay_rng: Rng,
     batch: Batch<f32>,
     eval: EvalSpec,
@@ -45,8 +61,55 @@ pub struct Session {
     csv: BufWriter<File>,
     csv_path: PathBuf,
     start: Instant,
+    /// Seconds of training before this process took over (a resumed run's clock goes on).
+    wall_offset: f64,
     stats: IterationStats,
     evaluations: Vec<Vec<f64>>,
+    /// The point (iteration, iteration_steps) and gradient steps of the last checkpoint.
+    checkpointed_at: Option<(usize, usize)>,
+    checkpointed_grad_steps: u64,
+}
+
+/// Why a checkpoint was not loaded.
+enum Refusal {
+    /// Its files are not what was written (truncated, damaged, missing): try the previous one.
+    Damaged(String),
+    /// It is intact but not for this run's config: so is every older one.
+    Incompatible(String),
+}
+
+/// Everything a checkpoint holds, decoded and checked before any of it replaces the session's.
+struct Restored {
+    counters: Counters,
+    policy: Vec<f32>,
+    q: [Vec<f32>; 2],
+    q_target: [Vec<f32>; 2],
+    /// Policy, Q1, Q2, temperatures.
+    adams: [Adam<f32>; 4],
+    log_alpha: Vec<f32>,
+    agent_rng: Rng,
+    replay_rng: Rng,
+    evaluations: Vec<Vec<f64>>,
+    stats: IterationStats,
+    replay: Option<ReplayBuffer>,
+    actors: Vec<ActorState>,
+}
+
+/// The names of optimiser `net`'s tensors.
+fn adam_names(net: &str) -> [String; 3] {
+    ["m", "v", "v_max"].map(|part| format!("{net}_adam_{part}"))
+}
+
+const ADAM_NETS: [&str; 4] = ["policy", "q1", "q2", "log_alpha"];
+
+/// The env, the policy network and the task map a config describes.
+pub(crate) fn nets_of(config: &Config) -> Result<(EnvSpec, PolicyNet, TaskMap), ConfigError> {
+    let spec = make_env(&config.env.name, None)
+        .map_err(|e| ConfigError(format!("env.name: {e}")))?
+        .spec()
+        .clone();
+    let (policy, tasks) = build_policy(config, &spec)?;
+    Ok((spec, policy, tasks))
 }
 
 impl Session {
@@ -58,11 +121,7 @@ impl Session {
         display: Display,
     ) -> Result<Session, TrainError> {
         config.validate()?;
-        let spec = make_env(&config.env.name, None)
-            .map_err(|e| ConfigError(format!("env.name: {e}")))?
-            .spec()
-            .clone();
-        let (policy, tasks) = build_policy(config, &spec)?;
+        let (spec, policy, tasks) = nets_of(config)?;
 
         if run_dir.join("progress.csv").exists() {
             return Err(TrainError::Io(format!(
@@ -81,52 +140,7 @@ impl Session {
         let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
         let csv_path = run_dir.join("progress.csv");
         let csv_file = File::create(&csv_path).map_err(|e| io_error("create", &csv_path, e))?;
-
-        // Every random stream is forked from the run seed in a fixed order.
-        let mut seeds = Rng::new(config.run.seed);
-        let mut agent = HiuSac::<f32>::new(
-            policy,
-            config.train.batch_size,
-            config.sac.clone(),
-            &mut seeds,
-        );
-        agent.set_lanes(config.train.learner_threads);
-        let actor_seed = seeds.next_u64();
-        let replay_rng = seeds.fork();
-        let eval_env = make_env(&config.env.name, Some(config.eval.horizon))
-            .map_err(|e| ConfigError(e.to_string()))?;
-        let layout = hiu_shared::transition::TransitionLayout::new(
-            spec.obs_dim,
-            spec.action_dim(),
-            spec.n_tasks(),
-        );
-        let mut session = Session {
-            replay: ReplayBuffer::new(layout, config.train.replay_capacity),
-            batch: Batch::new(
-                config.train.batch_size,
-                spec.obs_dim,
-                spec.action_dim(),
-                tasks.columns.len(),
-            ),
-            eval: eval_spec(config, config.eval.episodes),
-            stats: IterationStats::new(tasks.columns.len()),
-            config: config.clone(),
-            run_dir: run_dir.to_path_buf(),
-            csv: BufWriter::new(csv_file),
-            csv_path,
-            start: Instant::now(),
-            env_steps: 0,
-            grad_steps: 0,
-            iteration: 0,
-            evaluations: Vec::new(),
-            spec,
-            tasks,
-            agent,
-            actor_seed,
-            replay_rng,
-            eval_env,
-            log,
-        };
+        let mut session = Session::assemble(config, spec, policy, tasks, run_dir, log, csv_file)?;
         let header = progress_header(&session.spec, &session.tasks);
         session.write_csv_line(&header)?;
         session.log(&format!(
@@ -143,6 +157,473 @@ impl Session {
         Ok(session)
     }
 
+    /// A fresh session of `config` writing to `log` and `csv`: every random stream is forked
+    /// from the run seed in a fixed order.
+    fn assemble(
+        config: &Config,
+        spec: EnvSpec,
+        policy: PolicyNet,
+        tasks: TaskMap,
+        run_dir: &Path,
+        log: RunLog,
+        csv: File,
+    ) -> Result<Session, TrainError> {
+        let mut seeds = Rng::new(config.run.seed);
+        let mut agent = HiuSac::<f32>::new(
+            policy,
+            config.train.batch_size,
+            config.sac.clone(),
+            &mut seeds,
+        );
+        agent.set_lanes(config.train.learner_threads);
+        let actor_seed = seeds.next_u64();
+        let replay_rng = seeds.fork();
+        let eval_env = make_env(&config.env.name, Some(config.eval.horizon))
+            .map_err(|e| ConfigError(e.to_string()))?;
+        let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
+        Ok(Session {
+            replay: ReplayBuffer::new(layout, config.train.replay_capacity),
+            batch: Batch::new(
+                config.train.batch_size,
+                spec.obs_dim,
+                spec.action_dim(),
+                tasks.columns.len(),
+            ),
+            eval: eval_spec(config, config.eval.episodes),
+            stats: IterationStats::new(tasks.columns.len()),
+            config: config.clone(),
+            run_dir: run_dir.to_path_buf(),
+            csv: BufWriter::new(csv),
+            csv_path: run_dir.join("progress.csv"),
+            start: Instant::now(),
+            wall_offset: 0.0,
+            env_steps: 0,
+            grad_steps: 0,
+            iteration: 0,
+            iteration_steps: 0,
+            evaluations: Vec::new(),
+            checkpointed_at: None,
+            checkpointed_grad_steps: 0,
+            spec,
+            tasks,
+            agent,
+            actor_seed,
+            replay_rng,
+            eval_env,
+            log,
+        })
+    }
+
+    /// Rebuilds the session of the run in `run_dir` from its newest intact checkpoint, with
+    /// progress.csv cut back to the checkpoint's rows; also returns the in-process actors'
+    /// states it holds. Damaged checkpoints are reported by file, moved aside (`NAME.refused`)
+    /// and skipped; one that is intact but does not fit the run's config stops the resume.
+    pub fn resume(
+        run_dir: &Path,
+        display: Display,
+    ) -> Result<(Session, Vec<ActorState>), TrainError> {
+        let config = Config::load(&run_dir.join("config.toml"))?;
+        let (spec, policy, tasks) = nets_of(&config)?;
+        let dir = run_dir.join(CHECKPOINTS_DIR);
+        let candidates = checkpoint::list(&dir);
+        if candidates.is_empty() {
+            return Err(TrainError::Io(format!(
+                "{} holds no checkpoint to resume from",
+                dir.display()
+            )));
+        }
+        let log_path = run_dir.join("train.log");
+        let log_file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| io_error("open", &log_path, e))?;
+        let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
+        let csv_path = run_dir.join("progress.csv");
+        // Appends go to the end of the file even after the truncation below.
+        let csv = OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| io_error("open", &csv_path, e))?;
+        let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, csv)?;
+
+        let mut refused = 0;
+        let mut chosen = None;
+        for candidate in candidates {
+            match session.read_checkpoint(&candidate) {
+                Ok(restored) => {
+                    chosen = Some((candidate, restored));
+                    break;
+                }
+                Err(Refusal::Damaged(why)) => {
+                    refused += 1;
+                    let mut aside = candidate.clone().into_os_string();
+                    aside.push(".refused");
+                    let moved = match fs::rename(&candidate, &aside) {
+                        Ok(()) => format!("; moved to {}", Path::new(&aside).display()),
+                        Err(_) => String::new(),
+                    };
+                    session.log.warning(&format!(
+                        "refusing checkpoint {}: {why}{moved}",
+                        candidate.display()
+                    ));
+                }
+                Err(Refusal::Incompatible(why)) => {
+                    return Err(TrainError::Io(format!(
+                        "checkpoint {} does not fit {}: {why}",
+                        candidate.display(),
+                        run_dir.join("config.toml").display()
+                    )))
+                }
+            }
+        }
+        let (path, restored) = chosen.ok_or_else(|| {
+            TrainError::Io(format!("no intact checkpoint left in {}", dir.display()))
+        })?;
+        if refused > 0 {
+            session.log.warning(&format!(
+                "resuming from the newest intact checkpoint, {}",
+                path.display()
+            ));
+        }
+        session.truncate_progress(restored.evaluations.len())?;
+        if restored.replay.is_none() {
+            session.log.warning(
+                "the checkpoint holds no replay buffer (checkpoint.include_replay = false): \
+                 training goes on from an empty one, unlike an uninterrupted run",
+            );
+        }
+        let actors = session.apply(restored);
+        session.log(&format!(
+            "resumed from {} at iteration {} (+{} env steps), {} env steps, {} grad steps",
+            path.display(),
+            session.iteration,
+            session.iteration_steps,
+            session.env_steps,
+            session.grad_steps
+        ));
+        session.log.progress(session.env_steps);
+        Ok((session, actors))
+    }
+
+    /// Cuts progress.csv back to its header and `rows` rows: rows written after the
+    /// checkpoint are redone.
+    fn truncate_progress(&self, rows: usize) -> Result<(), TrainError> {
+        let path = &self.csv_path;
+        let text = fs::read_to_string(path).map_err(|e| io_error("read", path, e))?;
+        let header = progress_header(&self.spec, &self.tasks);
+        if text.lines().next() != Some(header.as_str()) {
+            return Err(TrainError::Io(format!(
+                "{}: the header is not the one this run's config writes",
+                path.display()
+            )));
+        }
+        let kept: Vec<&str> = text
+            .split_inclusive('\n')
+            .take(rows + 1)
+            .filter(|l| l.ends_with('\n'))
+            .collect();
+        if kept.len() < rows + 1 {
+            return Err(TrainError::Io(format!(
+                "{} has {} complete rows, the checkpoint was taken after {rows}",
+                path.display(),
+                kept.len().saturating_sub(1)
+            )));
+        }
+        let bytes: usize = kept.iter().map(|l| l.len()).sum();
+        OpenOptions::new()
+            .write(true)
+            .open(path)
+            .and_then(|f| f.set_len(bytes as u64))
+            .map_err(|e| io_error("truncate", path, e))
+    }
+
+    /// Whether the config asks for a checkpoint now: at an iteration's end that is a multiple
+    /// of `checkpoint.every_iterations`, or `every_grad_steps` after the last checkpoint, or the
+    /// run's last.
+    pub fn checkpoint_due(&self) -> bool {
+        let c = &self.config.checkpoint;
+        let at_end = self.iteration >= self.config.train.iterations;
+        let by_iterations = self.iteration.checked_rem(c.every_iterations) == Some(0);
+        let by_grad_steps = c.every_grad_steps > 0
+            && self.grad_steps >= self.checkpointed_grad_steps + c.every_grad_steps;
+        self.iteration_steps == 0
+            && self.checkpointed_at != Some((self.iteration, 0))
+            && (at_end || by_iterations || by_grad_steps)
+    }
+
+    /// Writes a checkpoint of the run as it stands, with the in-process actors' `actors`
+    /// states (none when the actors are other processes), and keeps the newest
+    /// `checkpoint.keep_last`. Any point works: between iterations, or between two steps of one.
+    pub fn checkpoint(&mut self, actors: &[ActorState]) -> Result<PathBuf, TrainError> {
+        let started = Instant::now();
+        let dir = self.run_dir.join(CHECKPOINTS_DIR);
+        let name = checkpoint::name(self.iteration, self.iteration_steps);
+        let mut writer = checkpoint::Writer::begin(&dir, &name).map_err(TrainError::Io)?;
+        let owned = self.state_words(actors);
+        writer
+            .file(STATE_FILE, &self.state_tensors(&owned, actors))
+            .map_err(TrainError::Io)?;
+        if self.config.checkpoint.include_replay {
+            let n = self.replay.layout().record_len();
+            let next = [self.replay.next_slot() as u64];
+            let tensors = [
+                (
+                    "records".to_string(),
+                    Tensor::f32(self.replay.records(), &[self.replay.len(), n]),
+                ),
+                ("next".to_string(), Tensor::u64(&next, &[1])),
+            ];
+            writer.file(REPLAY_FILE, &tensors).map_err(TrainError::Io)?;
+        }
+        let counters = Counters {
+            iteration: self.iteration,
+            iteration_steps: self.iteration_steps,
+            env_steps: self.env_steps,
+            grad_steps: self.grad_steps,
+            wall_s: self.wall(),
+            actors: actors.len(),
+        };
+        let (path, bytes) = writer
+            .commit(counters, self.config.checkpoint.keep_last)
+            .map_err(TrainError::Io)?;
+        self.checkpointed_at = Some((self.iteration, self.iteration_steps));
+        self.checkpointed_grad_steps = self.grad_steps;
+        self.log(&format!(
+            "checkpoint {}: {:.2} MB in {:.0} ms",
+            path.display(),
+            bytes as f64 / 1e6,
+            started.elapsed().as_secs_f64() * 1e3
+        ));
+        Ok(path)
+    }
+
+    /// The agent's optimisers, in the order of `ADAM_NETS`.
+    fn optimisers(&self) -> [&Adam<f32>; 4] {
+        let agent = &self.agent;
+        [
+            &agent.policy_adam,
+            &agent.q_adam[0],
+            &agent.q_adam[1],
+            &agent.alpha_adam,
+        ]
+    }
+
+    /// The small values of the state file, owned here so that tensors can borrow them: the
+    /// optimisers' step counts, the random states, the evaluations, the iteration's sums, and
+    /// per actor its random state and (episode seed, episodes finished).
+    fn state_words(&self, actors: &[ActorState]) -> StateWords {
+        let agent = &self.agent;
+        StateWords {
+            adam_steps: self.optimisers().map(|adam| adam.steps),
+            rng_agent: agent.rng.to_words(),
+            rng_replay: self.replay_rng.to_words(),
+            evaluations: self.evaluations.concat(),
+            stats: self.stats.to_values(),
+            actors: actors
+                .iter()
+                .map(|a| (a.rng, [a.episode_seed, a.episodes_finished]))
+                .collect(),
+        }
+    }
+
+    fn state_tensors<'a>(
+        &'a self,
+        owned: &'a StateWords,
+        actors: &'a [ActorState],
+    ) -> Vec<(String, Tensor<'a>)> {
+        let agent = &self.agent;
+        let vector = |name: &str, v: &'a [f32]| (name.to_string(), Tensor::f32(v, &[v.len()]));
+        let mut tensors = vec![
+            vector("policy", &agent.policy_params),
+            vector("q1", &agent.q_params[0]),
+            vector("q2", &agent.q_params[1]),
+            vector("q1_target", &agent.q_target[0]),
+            vector("q2_target", &agent.q_target[1]),
+            vector("log_alpha", &agent.log_alpha),
+            ("adam_steps".into(), Tensor::u64(&owned.adam_steps, &[4])),
+            ("rng_agent".into(), Tensor::u64(&owned.rng_agent, &[6])),
+            ("rng_replay".into(), Tensor::u64(&owned.rng_replay, &[6])),
+            (
+                "evaluations".into(),
+                Tensor::f64(
+                    &owned.evaluations,
+                    &[self.evaluations.len(), self.spec.n_tasks()],
+                ),
+            ),
+            (
+                "iteration_stats".into(),
+                Tensor::f64(&owned.stats, &[owned.stats.len()]),
+            ),
+        ];
+        for (net, adam) in ADAM_NETS.iter().zip(self.optimisers()) {
+            let [m, v, v_max] = adam_names(net);
+            tensors.extend([
+                vector(&m, &adam.m),
+                vector(&v, &adam.v),
+                vector(&v_max, &adam.v_max),
+            ]);
+        }
+        let a_dim = self.spec.action_dim();
+        for (i, (actor, (rng, counters))) in actors.iter().zip(&owned.actors).enumerate() {
+            let steps = actor.episode_actions.len() / a_dim;
+            tensors.extend([
+                (format!("actor{i}_rng"), Tensor::u64(rng, &[6])),
+                (format!("actor{i}_counters"), Tensor::u64(counters, &[2])),
+                vector(&format!("actor{i}_obs"), &actor.obs),
+                (
+                    format!("actor{i}_actions"),
+                    Tensor::f32(&actor.episode_actions, &[steps, a_dim]),
+                ),
+            ]);
+        }
+        tensors
+    }
+
+    /// Reads and decodes checkpoint `dir` completely, checking every shape against this
+    /// session's networks; nothing of the session changes.
+    fn read_checkpoint(&self, dir: &Path) -> Result<Restored, Refusal> {
+        let ckpt = Checkpoint::open(dir).map_err(Refusal::Damaged)?;
+        let state = ckpt.read(STATE_FILE).map_err(Refusal::Damaged)?;
+        let replay = if ckpt.has(REPLAY_FILE) {
+            Some(ckpt.read(REPLAY_FILE).map_err(Refusal::Damaged)?)
+        } else {
+            None
+        };
+        self.decode(ckpt.meta.counters, &state, replay.as_ref())
+            .map_err(Refusal::Incompatible)
+    }
+
+    fn decode(
+        &self,
+        counters: Counters,
+        state: &Tensors,
+        replay: Option<&Tensors>,
+    ) -> Result<Restored, String> {
+        let agent = &self.agent;
+        let (n_policy, n_q, t) = (
+            agent.policy_params.len(),
+            agent.q_params[0].len(),
+            agent.log_alpha.len(),
+        );
+        let rng = |name: &str| -> Result<Rng, String> {
+            let words = state.u64(name, &[6])?;
+            Rng::from_words(words.try_into().expect("six words"))
+                .ok_or_else(|| format!("{name} is no random state"))
+        };
+        let adam_steps = state.u64("adam_steps", &[4])?;
+        let mut adams = self.optimisers().map(Adam::clone);
+        for ((adam, net), steps) in adams.iter_mut().zip(ADAM_NETS).zip(adam_steps) {
+            let [m, v, v_max] = adam_names(net);
+            let n = adam.m.len();
+            adam.m = state.f32(&m, &[n])?;
+            adam.v = state.f32(&v, &[n])?;
+            adam.v_max = state.f32(&v_max, &[n])?;
+            adam.steps = steps;
+        }
+        let n_tasks = self.spec.n_tasks();
+        let rows = counters.iteration + 1;
+        let evaluations = state
+            .f64("evaluations", &[rows, n_tasks])?
+            .chunks_exact(n_tasks)
+            .map(<[f64]>::to_vec)
+            .collect();
+        let stats_values = state.f64("iteration_stats", &[4 + t])?;
+        let stats = IterationStats::from_values(&stats_values)
+            .ok_or("iteration_stats holds no iteration sums")?;
+        let (o, a) = (self.spec.obs_dim, self.spec.action_dim());
+        let actors = (0..counters.actors)
+            .map(|i| {
+                let actions = format!("actor{i}_actions");
+                let steps = state.rows(&actions)?;
+                let [episode_seed, episodes_finished] = state
+                    .u64(&format!("actor{i}_counters"), &[2])?
+                    .try_into()
+                    .expect("two counters");
+                Ok(ActorState {
+                    rng: state
+                        .u64(&format!("actor{i}_rng"), &[6])?
+                        .try_into()
+                        .expect("six words"),
+                    episodes_finished,
+                    episode_seed,
+                    episode_actions: state.f32(&actions, &[steps, a])?,
+                    obs: state.f32(&format!("actor{i}_obs"), &[o])?,
+                })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        let replay = replay
+            .map(|r| {
+                let layout = self.replay.layout();
+                let n = layout.record_len();
+                let len = r.rows("records")?;
+                let next = r.u64("next", &[1])?[0] as usize;
+                ReplayBuffer::from_records(
+                    layout,
+                    self.config.train.replay_capacity,
+                    r.f32("records", &[len, n])?,
+                    next,
+                )
+            })
+            .transpose()?;
+        let params = |name: &str, n: usize| -> Result<Vec<f32>, String> {
+            let values = state.f32(name, &[n])?;
+            match values.iter().position(|x| !x.is_finite()) {
+                Some(i) => Err(format!("{name}[{i}] is NaN or infinite")),
+                None => Ok(values),
+            }
+        };
+        Ok(Restored {
+            policy: params("policy", n_policy)?,
+            q: [params("q1", n_q)?, params("q2", n_q)?],
+            q_target: [params("q1_target", n_q)?, params("q2_target", n_q)?],
+            log_alpha: params("log_alpha", t)?,
+            agent_rng: rng("rng_agent")?,
+            replay_rng: rng("rng_replay")?,
+            adams,
+            evaluations,
+            stats,
+            replay,
+            actors,
+            counters,
+        })
+    }
+
+    /// Replaces the session's state with a checkpoint's; returns its actors' states.
+    fn apply(&mut self, r: Restored) -> Vec<ActorState> {
+        let agent = &mut self.agent;
+        agent.policy_params = r.policy;
+        agent.q_params = r.q;
+        agent.q_target = r.q_target;
+        agent.log_alpha = r.log_alpha;
+        agent.rng = r.agent_rng;
+        let [policy_adam, q1_adam, q2_adam, alpha_adam] = r.adams;
+        agent.policy_adam = policy_adam;
+        agent.q_adam = [q1_adam, q2_adam];
+        agent.alpha_adam = alpha_adam;
+        self.replay_rng = r.replay_rng;
+        if let Some(replay) = r.replay {
+            self.replay = replay;
+        }
+        self.evaluations = r.evaluations;
+        self.stats = r.stats;
+        let c = r.counters;
+        self.iteration = c.iteration;
+        self.iteration_steps = c.iteration_steps;
+        self.env_steps = c.env_steps;
+        self.grad_steps = c.grad_steps;
+        self.wall_offset = c.wall_s;
+        self.start = Instant::now();
+        self.checkpointed_at = Some((c.iteration, c.iteration_steps));
+        self.checkpointed_grad_steps = c.grad_steps;
+        r.actors
+    }
+
+    /// progress.csv's `wall_s`: seconds of training, across resumes.
+    fn wall(&self) -> f64 {
+        self.wall_offset + self.start.elapsed().as_secs_f64()
+    }
+
     /// Writes a line to train.log and shows it per the run's display.
     pub fn log(&mut self, text: &str) {
         self.log.line(text);
@@ -151,6 +632,7 @@ impl Session {
     /// Inserts one transition record (the env's `TransitionLayout`); a refused one is logged
     /// and leaves the replay untouched.
     pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
+        self.iteration_steps += 1;
         self.replay.insert(record)?;
         self.env_steps += 1;
         if self.env_steps % 64 == 0 {
@@ -176,6 +658,7 @@ impl Session {
     /// Closes an iteration: evaluates every task and appends its progress.csv row.
     pub fn end_iteration(&mut self) -> Result<(), TrainError> {
         self.iteration += 1;
+        self.iteration_steps = 0;
         self.evaluate_and_record()
     }
 
@@ -190,7 +673,7 @@ impl Session {
         .iter()
         .map(|r| r.mean)
         .collect();
-        let wall = self.start.elapsed().as_secs_f64();
+        let wall = self.wall();
         let row = progress_row(
             self.iteration,
             self.env_steps,
@@ -231,7 +714,7 @@ impl Session {
             .map_err(|e| io_error("write", &self.csv_path, e))
     }
 
-    /// Saves the final policy and the learning-curve plot.
+    /// Saves the final policy, the learning-curve plot and, for Navigation2D, the Q contours.
     pub fn finish(mut self) -> Result<TrainOutcome, TrainError> {
         self.log.finish();
         let policy_path = self.run_dir.join(crate::policy_file::POLICY_FILE);
@@ -246,6 +729,25 @@ impl Session {
         if let Err(e) = crate::curves::plot_learning_curves(&[self.run_dir.clone()], &curves) {
             self.log.line(&format!("no learning-curve plot: {e}"));
         }
+        if self.spec.id == Navigation2D::ID {
+            let out = self.run_dir.join("plots").join(Q_CONTOURS_FILE);
+            let agent = &self.agent;
+            let params = (
+                &agent.policy_params[..],
+                [&agent.q_params[0][..], &agent.q_params[1][..]],
+            );
+            let drawn = crate::q_contours::plot_q_contours(
+                &out,
+                &agent.policy,
+                &agent.q,
+                params,
+                &self.spec,
+                &self.tasks,
+            );
+            if let Err(e) = drawn {
+                self.log.line(&format!("no Q-contour plot: {e}"));
+            }
+        }
         let done = format!("done: results in {}", self.run_dir.display());
         self.log.line(&done);
         Ok(TrainOutcome {
@@ -255,4 +757,47 @@ impl Session {
             grad_steps: self.grad_steps,
         })
     }
+}
+
+/// The owned small values a checkpoint's state file borrows (see `Session::state_words`).
+struct StateWords {
+    adam_steps: [u64; 4],
+    rng_agent: [u64; 6],
+    rng_replay: [u64; 6],
+    evaluations: Vec<f64>,
+    stats: Vec<f64>,
+    actors: Vec<([u64; 6], [u64; 2])>,
+}
+
+/// The policy and Q1, Q2 parameters of checkpoint `dir`, checked against `policy` and `q`.
+pub fn checkpoint_nets(
+    dir: &Path,
+    policy: &PolicyNet,
+    q: &QNet,
+) -> Result<(Vec<f32>, [Vec<f32>; 2]), String> {
+    let state = Checkpoint::open(dir)?.read(STATE_FILE)?;
+    let (n_policy, n_q) = (policy.n_params(), q.n_params());
+    Ok((
+        state.f32("policy", &[n_policy])?,
+        [state.f32("q1", &[n_q])?, state.f32("q2", &[n_q])?],
+    ))
+}
+
+/// `checkpoint_nets` of the newest checkpoint of run `run_dir` that has them intact, and
+/// that checkpoint; or why there is none.
+#[allow(clippy::type_complexity)]
+pub fn newest_checkpoint_nets(
+    run_dir: &Path,
+    policy: &PolicyNet,
+    q: &QNet,
+) -> Result<(PathBuf, Vec<f32>, [Vec<f32>; 2]), String> {
+    let dir = run_dir.join(CHECKPOINTS_DIR);
+    let mut why = format!("{} holds no checkpoint", dir.display());
+    for candidate in checkpoint::list(&dir) {
+        match checkpoint_nets(&candidate, policy, q) {
+            Ok((p, q)) => return Ok((candidate, p, q)),
+            Err(e) => why = e,
+        }
+    }
+    Err(why)
 }

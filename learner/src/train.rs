@@ -159,33 +159,78 @@ pub fn train(
     display: Display,
 ) -> Result<TrainOutcome, TrainError> {
     let mut session = Session::create(config, run_dir, display)?;
+    let mut actor = in_process_actor(&session)?;
+    run_in_process(&mut session, &mut actor, |_| false)?;
+    session.finish()
+}
+
+/// Continues the in-process run in `run_dir` from its newest intact checkpoint to its end:
+/// progress.csv, the counters and (with the checkpoint's replay buffer and actor) every number
+/// come out as in an uninterrupted run.
+pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainError> {
+    let (mut session, actors) = Session::resume(run_dir, display)?;
+    let mut actor = in_process_actor(&session)?;
+    match actors.first() {
+        Some(state) => actor
+            .restore(state)
+            .map_err(|e| TrainError::Io(format!("cannot restore the actor: {e}")))?,
+        None => session.log("the checkpoint holds no actor: the actor starts a new episode"),
+    }
+    run_in_process(&mut session, &mut actor, |_| false)?;
+    session.finish()
+}
+
+/// The actor of the in-process loop, fresh from the session's actor seed.
+pub fn in_process_actor(session: &Session) -> Result<Actor, TrainError> {
+    let config = &session.config;
     let policy = session.agent.policy.clone();
-    let mut actor = Actor::new(
-        make_env(&config.env.name, Some(config.env.train_episode_length))
-            .map_err(|e| ConfigError(e.to_string()))?,
-        policy.clone(),
-        session.tasks.columns[policy.behaviour_task()],
-        session.actor_seed,
+    let env = make_env(&config.env.name, Some(config.env.train_episode_length))
+        .map_err(|e| ConfigError(e.to_string()))?;
+    let done_column = session.tasks.columns[policy.behaviour_task()];
+    Ok(Actor::new(env, policy, done_column, session.actor_seed))
+}
+
+/// The paper's loop from wherever `session` and `actor` stand: an env step, then the gradient
+/// steps; an evaluation and, when due, a checkpoint at each iteration's end. Returns true when
+/// the run is complete, false when `stop` (asked after every env step) ended it early; the
+/// caller may then write a checkpoint (`session.checkpoint(&[actor.state()])`) to resume from.
+pub fn run_in_process(
+    session: &mut Session,
+    actor: &mut Actor,
+    mut stop: impl FnMut(&Session) -> bool,
+) -> Result<bool, TrainError> {
+    let (iterations, steps) = (
+        session.config.train.iterations,
+        session.config.train.steps_per_iteration,
     );
+    let gradient_steps = session.config.train.gradient_steps_per_env_step;
     let mut record = vec![0.0f32; actor.layout().record_len()];
-    for _ in 1..=config.train.iterations {
-        for _ in 0..config.train.steps_per_iteration {
+    while session.iteration < iterations {
+        while session.iteration_steps < steps {
             actor.step(&session.agent.policy_params, &mut record);
-            if let Err(e) = session.insert(&record) {
-                let line = format!(
-                    "rejected transition after {} env steps: {e}",
-                    session.env_steps
-                );
-                session.log(&line);
-                continue;
-            }
-            if session.can_learn() {
-                for _ in 0..config.train.gradient_steps_per_env_step {
-                    session.gradient_step();
+            match session.insert(&record) {
+                Ok(()) if session.can_learn() => {
+                    for _ in 0..gradient_steps {
+                        session.gradient_step();
+                    }
                 }
+                Ok(()) => {}
+                Err(e) => {
+                    let line = format!(
+                        "rejected transition after {} env steps: {e}",
+                        session.env_steps
+                    );
+                    session.log(&line);
+                }
+            }
+            if stop(session) {
+                return Ok(false);
             }
         }
         session.end_iteration()?;
+        if session.checkpoint_due() {
+            session.checkpoint(&[actor.state()])?;
+        }
     }
-    session.finish()
+    Ok(true)
 }

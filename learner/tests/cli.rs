@@ -1,28 +1,12 @@
 //! The `hiu` command as a user runs it: results where it says, errors in one line.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn hiu(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(args)
-        .current_dir(workspace_root())
-        .output()
-        .expect("hiu runs")
-}
-
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hiu-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use common::{hiu, temp_dir, without_wall_time, workspace_root};
+use hiu_learner::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
 
 /// `hiu train` on Navigation2D into `run`, quietly, with `args` added; asserts it succeeded.
 fn train_nav(run: &Path, args: &[&str]) -> Output {
@@ -42,22 +26,6 @@ fn train_nav(run: &Path, args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
-}
-
-/// Every CSV line with its `wall_s` column (the only one that may differ) removed.
-fn without_wall_time(csv: &str) -> Vec<String> {
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let wall = header
-        .iter()
-        .position(|&c| c == "wall_s")
-        .expect("wall_s column");
-    csv.lines()
-        .map(|line| {
-            let mut cells: Vec<&str> = line.split(',').collect();
-            cells.remove(wall);
-            cells.join(",")
-        })
-        .collect()
 }
 
 #[test]
@@ -160,6 +128,16 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
             "lr_q = -1.0",
             "sac.lr_q = -1: must be a positive number",
         ),
+        (
+            "keep_last = 3",
+            "keep_last = 0",
+            "checkpoint.keep_last = 0: must be at least 1",
+        ),
+        (
+            "include_replay = true",
+            "include_replay = 1",
+            "invalid type: integer `1`, expected a boolean",
+        ),
     ];
     for (from, to, expected) in cases {
         let path = dir.join("bad.toml");
@@ -229,6 +207,18 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
     );
     let out = hiu(&["train", "--config", "no/such.toml"]);
     assert_one_line_error(&out, "cannot read config no/such.toml");
+    let out = hiu(&["train", "--resume", "no/such/run", "--seed", "3"]);
+    assert_one_line_error(
+        &out,
+        "the argument '--resume <RUN_DIR>' cannot be used with '--seed <SEED>'",
+    );
+    let out = hiu(&["train", "--quiet"]);
+    assert_one_line_error(
+        &out,
+        "the following required arguments were not provided: --config",
+    );
+    let out = hiu(&["train", "--resume", "no/such/run"]);
+    assert_one_line_error(&out, "cannot read config no/such/run/config.toml");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -409,8 +399,11 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
         for seed in ["1", "2", "3"] {
             let run = dir.join(format!("{algo}-{seed}"));
             train_nav(&run, &["--algo", algo, "--seed", seed, "--steps", "300"]);
-            // Every run draws its own curves at the end.
+            // Every run draws its own curves at the end, and its Q contours: a row per policy.
             assert!(run.join("plots/learning_curves.png").exists());
+            let rows = if algo == "sac" { 1 } else { 3 };
+            let contours = image::image_dimensions(run.join("plots/q_contours.png")).unwrap();
+            assert_eq!(contours.1, MARGIN_TOP + rows * PANEL.1);
             runs.push(run.to_str().unwrap().to_string());
         }
     }
@@ -444,4 +437,54 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
     let out = hiu(&["plot", &runs[0], "no/such/run"]);
     assert_eq!(out.status.code(), Some(1));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn q_contours_are_drawn_at_the_end_of_a_run_and_again_by_plot() {
+    let run = temp_dir("q-contours");
+    train_nav(&run, &["--steps", "300"]);
+    let png = run.join("plots/q_contours.png");
+    let picture = image::open(&png).unwrap().to_rgb8();
+    // One row per policy (compound, x, y), one column per position.
+    let size = (
+        MARGIN_LEFT + POSITIONS.len() as u32 * PANEL.0,
+        MARGIN_TOP + 3 * PANEL.1,
+    );
+    assert_eq!(picture.dimensions(), size);
+    let drawn = picture.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    let share = drawn as f64 / (size.0 * size.1) as f64;
+    assert!(
+        share > 0.5,
+        "only {:.0}% of the picture is drawn",
+        share * 100.0
+    );
+    // Heat maps: many colours; sampled actions: in every one of the 15 panels.
+    let colours: std::collections::HashSet<[u8; 3]> = picture.pixels().map(|p| p.0).collect();
+    assert!(colours.len() > 200, "only {} colours", colours.len());
+    let panels_with_samples = (0..3u32)
+        .flat_map(|r| (0..POSITIONS.len() as u32).map(move |c| (r, c)))
+        .filter(|&(r, c)| {
+            let (x0, y0) = (MARGIN_LEFT + c * PANEL.0, MARGIN_TOP + r * PANEL.1);
+            (x0..x0 + PANEL.0)
+                .flat_map(|x| (y0..y0 + PANEL.1).map(move |y| (x, y)))
+                .any(|(x, y)| {
+                    picture.get_pixel(x, y).0 == [SAMPLE_COLOUR.0, SAMPLE_COLOUR.1, SAMPLE_COLOUR.2]
+                })
+        })
+        .count();
+    assert_eq!(panels_with_samples, 15);
+
+    // `hiu plot` draws it again from the run's last checkpoint: the same picture, so the
+    // checkpoint holds the Q nets exactly.
+    let first = std::fs::read(&png).unwrap();
+    std::fs::remove_file(&png).unwrap();
+    let out = hiu(&["plot", run.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains(png.to_str().unwrap()));
+    assert_eq!(std::fs::read(&png).unwrap(), first);
+    std::fs::remove_dir_all(&run).unwrap();
 }

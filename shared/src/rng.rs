@@ -73,6 +73,28 @@ impl Rng {
     pub fn fork(&mut self) -> Rng {
         Rng::new(self.next_u64())
     }
+
+    /// The whole state as six words, for checkpoints: the four xoshiro words, then 1 and the
+    /// waiting normal's bits, or 0 and 0 when none waits.
+    pub fn to_words(&self) -> [u64; 6] {
+        let [a, b, c, d] = self.s;
+        match self.spare_normal {
+            Some(z) => [a, b, c, d, 1, z.to_bits()],
+            None => [a, b, c, d, 0, 0],
+        }
+    }
+
+    /// The generator `to_words` described; `None` for words no generator has (the all-zero
+    /// xoshiro state, which never leaves zero, or a bad flag).
+    pub fn from_words(words: [u64; 6]) -> Option<Rng> {
+        let s = [words[0], words[1], words[2], words[3]];
+        let spare_normal = match (words[4], words[5]) {
+            (0, 0) => None,
+            (1, bits) => Some(f64::from_bits(bits)),
+            _ => return None,
+        };
+        (s != [0; 4]).then_some(Rng { s, spare_normal })
+    }
 }
 
 #[cfg(test)]
@@ -108,6 +130,20 @@ mod tests {
             .collect();
         assert_eq!(a, b);
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn words_restore_the_stream_with_its_waiting_normal() {
+        let mut rng = Rng::new(5);
+        rng.normal(); // leaves the pair's second normal waiting
+        let mut copy = Rng::from_words(rng.to_words()).unwrap();
+        assert_eq!(rng.to_words()[4], 1);
+        assert_eq!(
+            [rng.normal(), rng.normal(), rng.uniform()],
+            [copy.normal(), copy.normal(), copy.uniform()]
+        );
+        assert_eq!(Rng::from_words([0, 0, 0, 0, 0, 0]), None);
+        assert_eq!(Rng::from_words([1, 2, 3, 4, 2, 0]), None);
     }
 
     #[test]

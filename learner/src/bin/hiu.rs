@@ -10,7 +10,12 @@ use hiu_learner::config::{Algo, Config, ConfigError};
 use hiu_learner::curves::plot_learning_curves;
 use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
-use hiu_learner::train::{build_policy, eval_spec, evaluate_tasks, train, Display, TrainError};
+use hiu_learner::q_contours::plot_run_q_contours;
+use hiu_learner::qnet::QNet;
+use hiu_learner::session::checkpoint_nets;
+use hiu_learner::train::{
+    build_policy, eval_spec, evaluate_tasks, resume, train, Display, TrainError,
+};
 use hiu_shared::Rng;
 
 #[derive(Parser)]
@@ -29,8 +34,11 @@ enum Command {
     /// Train a policy (in this process: one env step, then one gradient step).
     Train {
         /// The experiment's TOML config (see configs/).
-        #[arg(long)]
-        config: PathBuf,
+        #[arg(long, required_unless_present = "resume")]
+        config: Option<PathBuf>,
+        /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config).
+        #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "steps"])]
+        resume: Option<PathBuf>,
         /// Overrides run.algo of the config.
         #[arg(long, value_enum)]
         algo: Option<Algo>,
@@ -57,11 +65,13 @@ enum Command {
         /// Rollouts per task (default: the config's eval.episodes).
         #[arg(long)]
         episodes: Option<usize>,
-        /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors.
+        /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors: a policy file or
+        /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
         #[arg(long)]
         checkpoint: Option<PathBuf>,
     },
-    /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs.
+    /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs,
+    /// and each Navigation2D run's Q contours into RUN_DIR/plots/q_contours.png.
     Plot {
         /// Run folders; runs of the same algorithm are combined as seeds.
         #[arg(required = true)]
@@ -110,9 +120,20 @@ fn main() -> ExitCode {
                 [one] => one.join("plots").join("learning_curves.png"),
                 _ => PathBuf::from("learning_curves.png"),
             });
-            match plot_learning_curves(&run_dirs, &out) {
-                Ok(()) => {
+            let contours = || -> Result<Vec<PathBuf>, String> {
+                let drawn = run_dirs.iter().map(|run| plot_run_q_contours(run));
+                Ok(drawn
+                    .collect::<Result<Vec<_>, _>>()?
+                    .into_iter()
+                    .flatten()
+                    .collect())
+            };
+            match plot_learning_curves(&run_dirs, &out).and_then(|()| contours()) {
+                Ok(contours) => {
                     println!("{}", out.display());
+                    for path in contours {
+                        println!("{}", path.display());
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -153,6 +174,7 @@ fn main() -> ExitCode {
         },
         Command::Train {
             config,
+            resume: resumed,
             algo,
             task,
             seed,
@@ -160,12 +182,17 @@ fn main() -> ExitCode {
             steps,
             quiet,
         } => {
-            let result = resolve(&config, algo, task, seed, steps)
-                .map_err(TrainError::Config)
-                .and_then(|config| {
-                    let run_dir = run_dir.unwrap_or_else(|| default_run_dir(&config));
-                    train(&config, &run_dir, Display::for_stdout(quiet))
-                });
+            let display = Display::for_stdout(quiet);
+            let result = match (resumed, config) {
+                (Some(run_dir), _) => resume(&run_dir, display),
+                (None, Some(config)) => resolve(&config, algo, task, seed, steps)
+                    .map_err(TrainError::Config)
+                    .and_then(|config| {
+                        let run_dir = run_dir.unwrap_or_else(|| default_run_dir(&config));
+                        train(&config, &run_dir, display)
+                    }),
+                (None, None) => unreachable!("clap requires --config without --resume"),
+            };
             match result {
                 Ok(outcome) => {
                     if quiet {
@@ -201,7 +228,17 @@ fn evaluate_run(
     let spec = env.spec().clone();
     let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
     let weights = checkpoint.map_or_else(|| run.join(POLICY_FILE), Path::to_path_buf);
-    let params = load_policy(&weights, &policy)?;
+    let params = if weights.is_dir() {
+        let q = QNet::new(
+            policy.obs_dim,
+            policy.action_dim,
+            policy.hidden,
+            policy.n_tasks(),
+        );
+        checkpoint_nets(&weights, &policy, &q)?.0
+    } else {
+        load_policy(&weights, &policy)?
+    };
     let results = evaluate_tasks(
         env.as_mut(),
         &policy,

@@ -1,0 +1,446 @@
+//! Checkpoints and resuming: a run stopped at any checkpoint and resumed is the run done in
+//! one go, number for number; damaged checkpoints are refused by file; a kill while a
+//! checkpoint is written costs at most that checkpoint.
+
+mod common;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hiu_actor::Actor;
+use hiu_envs::make_env;
+use hiu_learner::checkpoint::{CHECKPOINTS_DIR, META_FILE};
+use hiu_learner::config::Config;
+use hiu_learner::session::{Session, REPLAY_FILE, STATE_FILE};
+use hiu_learner::train::{build_policy, in_process_actor, resume, run_in_process, train, Display};
+use hiu_shared::Rng;
+
+use common::{hiu, temp_dir, without_wall_time, workspace_root};
+
+fn config(file: &str) -> Config {
+    let mut config = Config::load(&workspace_root().join("configs").join(file)).unwrap();
+    // The tests of this file run side by side on the machine's cores.
+    config.train.learner_threads = 1;
+    config.checkpoint.every_iterations = 1;
+    config.checkpoint.keep_last = 100;
+    config
+}
+
+/// Six Navigation2D iterations of 100 env steps, a checkpoint after each.
+fn nav_config() -> Config {
+    let mut config = config("nav2d.toml");
+    config.run.seed = 7;
+    config.train.iterations = 6;
+    config
+}
+
+fn checkpoint_dir(run: &Path, name: &str) -> PathBuf {
+    run.join(CHECKPOINTS_DIR).join(name)
+}
+
+fn progress(run: &Path) -> Vec<String> {
+    without_wall_time(&fs::read_to_string(run.join("progress.csv")).unwrap())
+}
+
+/// The run's final checkpoint, byte for byte: every parameter, optimiser moment, random state,
+/// evaluation, the actor and the replay buffer (checkpoint.toml differs by its wall time).
+fn final_state(run: &Path, iterations: usize) -> [Vec<u8>; 2] {
+    let dir = checkpoint_dir(run, &format!("iter-{iterations:06}"));
+    [STATE_FILE, REPLAY_FILE].map(|f| fs::read(dir.join(f)).unwrap())
+}
+
+/// A copy of run `from` as a run stopped right after checkpoint `name` leaves it: the
+/// checkpoints after it gone, progress.csv with rows after it still there, no final files.
+fn stopped_copy(from: &Path, to: &Path, name: &str) {
+    let _ = fs::remove_dir_all(to);
+    fs::create_dir_all(to.join(CHECKPOINTS_DIR)).unwrap();
+    for file in ["config.toml", "progress.csv", "train.log"] {
+        fs::copy(from.join(file), to.join(file)).unwrap();
+    }
+    let target = checkpoint_dir(to, name);
+    fs::create_dir(&target).unwrap();
+    for entry in fs::read_dir(checkpoint_dir(from, name)).unwrap() {
+        let entry = entry.unwrap();
+        fs::copy(entry.path(), target.join(entry.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
+    for name in hiu_envs::ENV_NAMES {
+        // Short episodes, so that the state is taken mid-episode after several resets.
+        let env = || make_env(name, Some(37)).unwrap();
+        let spec = env().spec().clone();
+        let mut run_config = config("nav2d.toml");
+        run_config.network.hidden = 16;
+        let (policy, _) = build_policy(&run_config, &spec).unwrap();
+        let params: Vec<f32> = policy.init(&mut Rng::new(3));
+        let done = spec.compound_index();
+        let mut actor = Actor::new(env(), policy.clone(), done, 11);
+        let mut record = vec![0.0f32; actor.layout().record_len()];
+        for _ in 0..100 {
+            actor.step(&params, &mut record);
+        }
+        let state = actor.state();
+        assert!(state.episodes_finished >= 2, "{name}: {state:?}");
+        assert!(!state.episode_actions.is_empty(), "{name}: {state:?}");
+
+        // Another actor (another seed, fresh env) put into that state continues identically.
+        let mut copy = Actor::new(env(), policy.clone(), done, 99);
+        copy.restore(&state).unwrap();
+        assert_eq!(copy.state(), state);
+        let mut copy_record = record.clone();
+        for step in 0..60 {
+            actor.step(&params, &mut record);
+            copy.step(&params, &mut copy_record);
+            let bits = |r: &[f32]| r.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&record), bits(&copy_record), "{name}, step {step}");
+        }
+
+        // A state whose observation the replay does not reach is refused.
+        let mut wrong = state.clone();
+        wrong.obs[0] += 1e-3;
+        let err = Actor::new(env(), policy, done, 5)
+            .restore(&wrong)
+            .unwrap_err();
+        assert!(
+            err.contains("does not reach the recorded observation"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn resuming_at_any_checkpoint_reproduces_the_uninterrupted_run() {
+    let config = nav_config();
+    let whole = temp_dir("whole");
+    let outcome = train(&config, &whole, Display::Quiet).unwrap();
+    let rows = progress(&whole);
+    assert_eq!(rows.len(), 1 + 7, "header, row 0, six iterations");
+    let end = final_state(&whole, 6);
+    // Learning took place: the comparisons below are between runs that moved.
+    assert_eq!(outcome.grad_steps, 600 - 64);
+
+    // Stopped right after an iteration's checkpoint, later rows already written.
+    for k in [1, 3, 5] {
+        let run = temp_dir(&format!("stopped-{k}"));
+        stopped_copy(&whole, &run, &format!("iter-{k:06}"));
+        let resumed = resume(&run, Display::Quiet).unwrap();
+        assert_eq!(progress(&run), rows, "resumed after iteration {k}");
+        assert_eq!(final_state(&run, 6), end, "resumed after iteration {k}");
+        assert_eq!(resumed.evaluations, outcome.evaluations);
+        assert_eq!(resumed.grad_steps, outcome.grad_steps);
+        let log = fs::read_to_string(run.join("train.log")).unwrap();
+        assert!(
+            log.contains(&format!(
+                "resumed from {}",
+                checkpoint_dir(&run, &format!("iter-{k:06}")).display()
+            )),
+            "{log}"
+        );
+        fs::remove_dir_all(&run).unwrap();
+    }
+
+    // Stopped in the middle of an iteration (as at Ctrl-C), 250 env steps in, and checkpointed
+    // there: the checkpoint holds the iteration's loss sums and the actor mid-episode.
+    let run = temp_dir("mid-iteration");
+    let mut session = Session::create(&config, &run, Display::Quiet).unwrap();
+    let mut actor = in_process_actor(&session).unwrap();
+    let complete = run_in_process(&mut session, &mut actor, |s| s.env_steps == 250).unwrap();
+    assert!(!complete);
+    let path = session.checkpoint(&[actor.state()]).unwrap();
+    assert_eq!(path, checkpoint_dir(&run, "iter-000002-step-000000050"));
+    drop(session);
+    resume(&run, Display::Quiet).unwrap();
+    assert_eq!(progress(&run), rows);
+    assert_eq!(final_state(&run, 6), end);
+
+    for dir in [whole, run] {
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+#[test]
+fn resuming_a_rapier_run_mid_episode_reproduces_it() {
+    // Reacher, small: 150-step training episodes, so every checkpoint (each 200 env steps)
+    // finds the actor inside an episode that the restore replays on rapier.
+    let mut config = config("reacher.toml");
+    config.network.hidden = 16;
+    config.train.batch_size = 32;
+    config.train.iterations = 3;
+    config.train.steps_per_iteration = 200;
+    config.env.train_episode_length = 150;
+    config.eval.episodes = 1;
+    config.eval.horizon = 50;
+    let whole = temp_dir("reacher-whole");
+    train(&config, &whole, Display::Quiet).unwrap();
+    let run = temp_dir("reacher-stopped");
+    stopped_copy(&whole, &run, "iter-000001");
+    resume(&run, Display::Quiet).unwrap();
+    assert_eq!(progress(&run), progress(&whole));
+    assert_eq!(final_state(&run, 3), final_state(&whole, 3));
+    for dir in [whole, run] {
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+fn checkpoint_names(run: &Path) -> Vec<String> {
+    hiu_learner::checkpoint::list(&run.join(CHECKPOINTS_DIR))
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect()
+}
+
+#[test]
+fn checkpoints_are_written_when_the_config_says_and_the_last_ones_kept() {
+    // Gradient steps by iteration end: 36, 136, 236, 336 (learning starts after 64 env steps).
+    let mut config = nav_config();
+    config.train.iterations = 4;
+    config.checkpoint.every_iterations = 0;
+    config.checkpoint.every_grad_steps = 150;
+    let run = temp_dir("schedule");
+    train(&config, &run, Display::Quiet).unwrap();
+    // At 236 grad steps (the first iteration end 150 after none), and at the end.
+    assert_eq!(checkpoint_names(&run), ["iter-000004", "iter-000003"]);
+    fs::remove_dir_all(&run).unwrap();
+
+    config.checkpoint.every_iterations = 1;
+    config.checkpoint.every_grad_steps = 0;
+    config.checkpoint.keep_last = 2;
+    train(&config, &run, Display::Quiet).unwrap();
+    assert_eq!(checkpoint_names(&run), ["iter-000004", "iter-000003"]);
+    let log = fs::read_to_string(run.join("train.log")).unwrap();
+    assert_eq!(log.matches("checkpoint ").count(), 4, "{log}");
+    fs::remove_dir_all(&run).unwrap();
+
+    // Without the replay buffer a resume goes on, from an empty one, and says so.
+    config.checkpoint.include_replay = false;
+    train(&config, &run, Display::Quiet).unwrap();
+    assert!(!checkpoint_dir(&run, "iter-000004").join(REPLAY_FILE).exists());
+    let stopped = temp_dir("schedule-stopped");
+    stopped_copy(&run, &stopped, "iter-000003");
+    let outcome = resume(&stopped, Display::Quiet).unwrap();
+    assert_eq!(progress(&stopped).len(), 1 + 5);
+    // The last iteration refilled the replay from nothing: 100 - 64 gradient steps.
+    assert_eq!(outcome.grad_steps, 236 + 36);
+    let log = fs::read_to_string(stopped.join("train.log")).unwrap();
+    assert!(log.contains("warning: the checkpoint holds no replay buffer"), "{log}");
+    for dir in [run, stopped] {
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+/// `hiu train --resume run`, quietly; returns (success, stderr).
+fn resume_cli(run: &Path) -> (bool, String) {
+    let out = hiu(&["train", "--resume", run.to_str().unwrap(), "--quiet"]);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    (out.status.success(), stderr)
+}
+
+#[test]
+fn damaged_checkpoints_are_refused_by_file_and_resume_uses_the_newest_intact_one() {
+    let mut config = nav_config();
+    config.train.iterations = 5;
+    let whole = temp_dir("damaged-whole");
+    train(&config, &whole, Display::Quiet).unwrap();
+    let run = temp_dir("damaged");
+    stopped_copy(&whole, &run, "iter-000005");
+    for k in 1..5 {
+        let name = format!("iter-{k:06}");
+        let dir = checkpoint_dir(&run, &name);
+        fs::create_dir(&dir).unwrap();
+        for file in [STATE_FILE, REPLAY_FILE, META_FILE] {
+            fs::copy(checkpoint_dir(&whole, &name).join(file), dir.join(file)).unwrap();
+        }
+    }
+    // Newest: the state file cut short. Next: one byte flipped in the replay buffer. Next: one
+    // byte flipped in checkpoint.toml, in a number.
+    let state5 = checkpoint_dir(&run, "iter-000005").join(STATE_FILE);
+    let bytes = fs::read(&state5).unwrap();
+    fs::write(&state5, &bytes[..bytes.len() - 1000]).unwrap();
+    let replay4 = checkpoint_dir(&run, "iter-000004").join(REPLAY_FILE);
+    let mut bytes = fs::read(&replay4).unwrap();
+    let at = bytes.len() - 77;
+    bytes[at] ^= 0x10;
+    fs::write(&replay4, bytes).unwrap();
+    let meta3 = checkpoint_dir(&run, "iter-000003").join(META_FILE);
+    let text = fs::read_to_string(&meta3).unwrap();
+    fs::write(&meta3, text.replace("env_steps = 300", "env_steps = 301")).unwrap();
+
+    // Evaluating a damaged checkpoint is refused by file, too.
+    let out = hiu(&[
+        "eval",
+        run.to_str().unwrap(),
+        "--checkpoint",
+        checkpoint_dir(&run, "iter-000005").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.starts_with(&format!("error: {} is ", state5.display())),
+        "{stderr}"
+    );
+
+    let (ok, stderr) = resume_cli(&run);
+    assert!(ok, "{stderr}");
+    let expected = [
+        format!(
+            "{} is {} bytes, checkpoint.toml says {} (truncated?)",
+            state5.display(),
+            bytes_len(&whole, "iter-000005") - 1000,
+            bytes_len(&whole, "iter-000005")
+        ),
+        format!(
+            "{}: checksum mismatch (the file is damaged)",
+            replay4.display()
+        ),
+        format!(
+            "{}: checksum mismatch (the file is damaged)",
+            meta3.display()
+        ),
+        format!(
+            "resuming from the newest intact checkpoint, {}",
+            checkpoint_dir(&run, "iter-000002").display()
+        ),
+    ];
+    for line in &expected {
+        assert!(
+            stderr.contains(line.as_str()),
+            "expected '{line}' in:\n{stderr}"
+        );
+    }
+    assert_eq!(stderr.lines().count(), 4, "{stderr}");
+    // The refused ones are kept aside, the redone ones written anew; the run is the same.
+    for k in 3..=5 {
+        assert!(run
+            .join(CHECKPOINTS_DIR)
+            .join(format!("iter-{k:06}.refused"))
+            .is_dir());
+    }
+    assert_eq!(progress(&run), progress(&whole));
+    assert_eq!(final_state(&run, 5), final_state(&whole, 5));
+
+    // With nothing intact left, resume stops with one line.
+    for k in 1..=5 {
+        let meta = checkpoint_dir(&run, &format!("iter-{k:06}")).join(META_FILE);
+        if meta.exists() {
+            fs::write(&meta, "checksum = \"crc32:00000000\"\n").unwrap();
+        }
+    }
+    let (ok, stderr) = resume_cli(&run);
+    assert!(!ok);
+    assert!(
+        stderr
+            .lines()
+            .last()
+            .unwrap()
+            .starts_with("error: no intact checkpoint left in"),
+        "{stderr}"
+    );
+    for dir in [whole, run] {
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+fn bytes_len(run: &Path, name: &str) -> u64 {
+    fs::metadata(checkpoint_dir(run, name).join(STATE_FILE))
+        .unwrap()
+        .len()
+}
+
+#[test]
+fn a_kill_during_a_checkpoint_write_leaves_the_previous_checkpoint_loadable() {
+    // No gradient steps and big iterations: the replay (4.8 MB per iteration) makes a
+    // checkpoint write long enough to be killed inside.
+    let mut config = config("nav2d.toml");
+    config.train.iterations = 3;
+    config.train.steps_per_iteration = 100_000;
+    config.train.gradient_steps_per_env_step = 0;
+    config.checkpoint.keep_last = 2;
+    let dir = temp_dir("kill");
+    fs::create_dir_all(&dir).unwrap();
+    let config_path = dir.join("kill.toml");
+    fs::write(&config_path, config.to_toml()).unwrap();
+
+    // Kill while checkpoint 2 is being written: as soon as its temporary folder appears, and
+    // once each of its files has appeared in it.
+    let tmp = |run: &Path| run.join(CHECKPOINTS_DIR).join(".tmp-iter-000002");
+    type Watched = fn(&Path) -> PathBuf;
+    let points: [(&str, Watched); 4] = [
+        ("folder created", |t| t.to_path_buf()),
+        ("state file begun", |t| t.join(STATE_FILE)),
+        ("replay file begun", |t| t.join(REPLAY_FILE)),
+        ("checkpoint.toml begun", |t| t.join(META_FILE)),
+    ];
+    let mut inside = 0;
+    for (i, (point, watched)) in points.iter().enumerate() {
+        let run = dir.join(format!("run-{i}"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+            .args(["train", "--quiet", "--config"])
+            .arg(&config_path)
+            .arg("--run-dir")
+            .arg(&run)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let target = watched(&tmp(&run));
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while !target.exists() {
+            assert!(Instant::now() < deadline, "{point}: never seen");
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "{point}: hiu ended first"
+            );
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        if tmp(&run).exists() {
+            inside += 1;
+        }
+
+        // Checkpoint 1 is intact and loads; an interrupted checkpoint 2 is never listed.
+        let first = checkpoint_dir(&run, "iter-000001");
+        let out = hiu(&[
+            "eval",
+            run.to_str().unwrap(),
+            "--checkpoint",
+            first.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{point}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let (ok, stderr) = resume_cli(&run);
+        assert!(ok, "{point}: {stderr}");
+        assert_eq!(stderr, "", "{point}: nothing was refused");
+        // The resumed run continued the rows and the counters, and cleaned up.
+        let rows = progress(&run);
+        assert_eq!(rows.len(), 1 + 4, "{point}");
+        for (r, row) in rows[1..].iter().enumerate() {
+            assert!(
+                row.starts_with(&format!("{r},{},0,", r * 100_000)),
+                "{point}: {row}"
+            );
+        }
+        assert!(!tmp(&run).exists(), "{point}");
+        assert_eq!(
+            checkpoint_names(&run),
+            ["iter-000003", "iter-000002"],
+            "{point}"
+        );
+        let log = fs::read_to_string(run.join("train.log")).unwrap();
+        assert!(log.contains("resumed from"), "{log}");
+    }
+    // Most kills land inside the write (one may land just after its commit, which is fine too).
+    assert!(
+        inside >= 2,
+        "only {inside} of 4 kills hit a checkpoint write"
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,41 @@
+//! Helpers of the tests that run the `hiu` command.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn hiu(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(args)
+        .current_dir(workspace_root())
+        .output()
+        .expect("hiu runs")
+}
+
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hiu-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Every CSV line with its `wall_s` column (the only one that may differ) removed.
+pub fn without_wall_time(csv: &str) -> Vec<String> {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let wall = header
+        .iter()
+        .position(|&c| c == "wall_s")
+        .expect("wall_s column");
+    csv.lines()
+        .map(|line| {
+            let mut cells: Vec<&str> = line.split(',').collect();
+            cells.remove(wall);
+            cells.join(",")
+        })
+        .collect()
+}
