@@ -5,7 +5,7 @@ mod evaluate;
 mod remote;
 mod rollout;
 
-pub use actor::{Actor, EpisodeEnd};
+pub use actor::{Actor, ActorState, EpisodeEnd};
 pub use evaluate::{evaluate, EvalResult, EvalSpec};
 pub use remote::{
     actor_node_name, parse_actor_node_name, run_remote_actor, RemoteActorOptions,

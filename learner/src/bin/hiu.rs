@@ -11,7 +11,12 @@ use hiu_learner::curves::plot_learning_curves;
 use hiu_learner::distributed::{run_actor, ActorCommand};
 use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
-use hiu_learner::train::{build_policy, eval_spec, evaluate_tasks, train, Display, TrainError};
+use hiu_learner::q_contours::plot_run_q_contours;
+use hiu_learner::qnet::QNet;
+use hiu_learner::session::checkpoint_nets;
+use hiu_learner::train::{
+    build_policy, eval_spec, evaluate_tasks, resume, train, Display, TrainError,
+};
 use hiu_shared::Rng;
 
 #[derive(Parser)]
@@ -28,8 +33,12 @@ struct Cli {
 #[derive(clap::Args)]
 struct TrainArgs {
     /// The experiment's TOML config (see configs/).
-    #[arg(long)]
-    config: PathBuf,
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config;
+    /// in this process, as with --actors 0).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "steps", "actors", "utd"])]
+    resume: Option<PathBuf>,
     /// Overrides run.algo of the config.
     #[arg(long, value_enum)]
     algo: Option<Algo>,
@@ -86,11 +95,13 @@ enum Command {
         /// Rollouts per task (default: the config's eval.episodes).
         #[arg(long)]
         episodes: Option<usize>,
-        /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors.
+        /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors: a policy file or
+        /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
         #[arg(long)]
         checkpoint: Option<PathBuf>,
     },
-    /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs.
+    /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs,
+    /// and each Navigation2D run's Q contours into RUN_DIR/plots/q_contours.png.
     Plot {
         /// Run folders; runs of the same algorithm are combined as seeds.
         #[arg(required = true)]
@@ -139,9 +150,20 @@ fn main() -> ExitCode {
                 [one] => one.join("plots").join("learning_curves.png"),
                 _ => PathBuf::from("learning_curves.png"),
             });
-            match plot_learning_curves(&run_dirs, &out) {
-                Ok(()) => {
+            let contours = || -> Result<Vec<PathBuf>, String> {
+                let drawn = run_dirs.iter().map(|run| plot_run_q_contours(run));
+                Ok(drawn
+                    .collect::<Result<Vec<_>, _>>()?
+                    .into_iter()
+                    .flatten()
+                    .collect())
+            };
+            match plot_learning_curves(&run_dirs, &out).and_then(|()| contours()) {
+                Ok(contours) => {
                     println!("{}", out.display());
+                    for path in contours {
+                        println!("{}", path.display());
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -202,15 +224,19 @@ fn main() -> ExitCode {
         }
         Command::Train(args) => {
             let quiet = args.quiet;
-            let result = resolve(&args)
-                .map_err(TrainError::Config)
-                .and_then(|config| {
-                    let run_dir = args
-                        .run_dir
-                        .clone()
-                        .unwrap_or_else(|| default_run_dir(&config));
-                    train(&config, &run_dir, Display::for_stdout(quiet))
-                });
+            let display = Display::for_stdout(quiet);
+            let result = match &args.resume {
+                Some(run_dir) => resume(run_dir, display),
+                None => resolve(&args)
+                    .map_err(TrainError::Config)
+                    .and_then(|config| {
+                        let run_dir = args
+                            .run_dir
+                            .clone()
+                            .unwrap_or_else(|| default_run_dir(&config));
+                        train(&config, &run_dir, display)
+                    }),
+            };
             match result {
                 Ok(outcome) => {
                     if quiet {
@@ -246,7 +272,17 @@ fn evaluate_run(
     let spec = env.spec().clone();
     let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
     let weights = checkpoint.map_or_else(|| run.join(POLICY_FILE), Path::to_path_buf);
-    let params = load_policy(&weights, &policy)?;
+    let params = if weights.is_dir() {
+        let q = QNet::new(
+            policy.obs_dim,
+            policy.action_dim,
+            policy.hidden,
+            policy.n_tasks(),
+        );
+        checkpoint_nets(&weights, &policy, &q)?.0
+    } else {
+        load_policy(&weights, &policy)?
+    };
     let results = evaluate_tasks(
         env.as_mut(),
         &policy,
@@ -395,7 +431,11 @@ fn one_line(rendered: &str) -> String {
 
 /// The config file with the command line's overrides applied, checked.
 fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
-    let mut config = Config::load(&args.config)?;
+    let path = args
+        .config
+        .as_ref()
+        .expect("clap requires --config without --resume");
+    let mut config = Config::load(path)?;
     if let Some(algo) = args.algo {
         config.run.algo = algo;
         if algo != Algo::Sac {
