@@ -15,6 +15,7 @@ pub mod qnet;
 pub mod replay;
 pub mod run_log;
 pub mod session;
+pub mod stop_signal;
 pub mod train;
 
 pub use hiusac::{HiuSac, Hyper, UpdateStats};

@@ -172,9 +172,31 @@ fn train_in_process(
     run_dir: &Path,
     display: Display,
 ) -> Result<TrainOutcome, TrainError> {
-    let mut session = Session::create(config, run_dir, display)?;
-    let mut actor = in_process_actor(&session)?;
-    run_in_process(&mut session, &mut actor, |_| false)?;
+    let session = Session::create(config, run_dir, display)?;
+    let actor = in_process_actor(&session)?;
+    run_until_done_or_stopped(session, actor)
+}
+
+/// Runs the in-process loop to its end or, on Ctrl-C/SIGTERM, to the next env step, where it
+/// writes a checkpoint to resume from; then saves the results.
+fn run_until_done_or_stopped(
+    mut session: Session,
+    mut actor: Actor,
+) -> Result<TrainOutcome, TrainError> {
+    crate::stop_signal::install();
+    let done = run_in_process(&mut session, &mut actor, |_| {
+        crate::stop_signal::requested()
+    })?;
+    if !done {
+        let path = session.checkpoint(&[actor.state()])?;
+        let line = format!(
+            "stopped by a signal after {} env steps: checkpoint {}; continue with hiu train --resume {}",
+            session.env_steps,
+            path.display(),
+            session.run_dir.display()
+        );
+        session.log(&line);
+    }
     session.finish()
 }
 
@@ -190,8 +212,7 @@ pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainErr
             .map_err(|e| TrainError::Io(format!("cannot restore the actor: {e}")))?,
         None => session.log("the checkpoint holds no actor: the actor starts a new episode"),
     }
-    run_in_process(&mut session, &mut actor, |_| false)?;
-    session.finish()
+    run_until_done_or_stopped(session, actor)
 }
 
 /// The actor of the in-process loop, fresh from the session's actor seed.

@@ -137,6 +137,10 @@ pub fn train_with_actors(
         }
     }
     learner.report(&mut session);
+    if stop_reason != "finished" {
+        let path = session.checkpoint(&[])?;
+        session.log(&format!("checkpoint {}", path.display()));
+    }
     drop(learner);
     drop(node);
     transport.remove_dead_nodes();
@@ -222,6 +226,10 @@ impl Learner {
                     for record in payload.chunks_exact(header.record_len as usize) {
                         if session.insert(record).is_ok() && self.closes_iteration(session) {
                             session.end_iteration()?;
+                            if session.checkpoint_due() {
+                                // Remote actors' episodes are theirs: a resume starts new ones.
+                                session.checkpoint(&[])?;
+                            }
                         }
                     }
                 }
