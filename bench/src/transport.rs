@@ -81,13 +81,11 @@ pub fn publisher(args: &[String]) {
         .expect("status")
         .is_none_or(|s| s.user_header().stopping == 0)
     {
-        let mut sample = match ports.transitions.loan_slice(batch * RECORD) {
-            Ok(s) => s,
-            Err(_) => continue,
+        let Ok(sample) = ports.transitions.loan_slice_uninit(batch * RECORD) else {
+            continue;
         };
-        for (i, x) in sample.payload_mut().iter_mut().enumerate() {
-            *x = i as f32;
-        }
+        // Each value written once, in place (an actor writes its records the same way).
+        let mut sample = sample.write_from_fn(|i| i as f32);
         *sample.user_header_mut() = TransitionBatchHeader {
             format: WIRE_FORMAT,
             actor_id: id,

@@ -78,6 +78,41 @@ pub struct DataCounters {
     pub batches: Option<BatchCounters>,
 }
 
+impl DataCounters {
+    /// Words of `to_words`, as a checkpoint stores them.
+    pub const WORDS: usize = 9;
+
+    pub fn to_words(&self) -> [u64; Self::WORDS] {
+        let b = self.batches.clone().unwrap_or_default();
+        [
+            self.transitions_rejected,
+            self.batches.is_some() as u64,
+            b.received,
+            b.rejected,
+            b.missing,
+            b.actor_restarts,
+            b.lag_sum,
+            b.lag_count,
+            b.lag_max,
+        ]
+    }
+
+    pub fn from_words(w: &[u64]) -> Self {
+        DataCounters {
+            transitions_rejected: w[0],
+            batches: (w[1] != 0).then(|| BatchCounters {
+                received: w[2],
+                rejected: w[3],
+                missing: w[4],
+                actor_restarts: w[5],
+                lag_sum: w[6],
+                lag_count: w[7],
+                lag_max: w[8],
+            }),
+        }
+    }
+}
+
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BatchCounters {
     pub received: u64,

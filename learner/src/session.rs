@@ -96,6 +96,7 @@ struct Restored {
     stats: IterationStats,
     replay: Option<ReplayBuffer>,
     actors: Vec<ActorState>,
+    data: DataCounters,
 }
 
 /// The names of optimiser `net`'s tensors.
@@ -424,6 +425,7 @@ impl Session {
             rng_replay: self.replay_rng.to_words(),
             evaluations: self.evaluations.concat(),
             stats: self.stats.to_values(),
+            data: self.data.to_words(),
             actors: actors
                 .iter()
                 .map(|a| (a.rng, [a.episode_seed, a.episodes_finished]))
@@ -458,6 +460,10 @@ impl Session {
             (
                 "iteration_stats".into(),
                 Tensor::f64(&owned.stats, &[owned.stats.len()]),
+            ),
+            (
+                "data_counters".into(),
+                Tensor::u64(&owned.data, &[owned.data.len()]),
             ),
         ];
         for (net, adam) in ADAM_NETS.iter().zip(self.optimisers()) {
@@ -535,6 +541,8 @@ impl Session {
         let stats_values = state.f64("iteration_stats", &[4 + t])?;
         let stats = IterationStats::from_values(&stats_values)
             .ok_or("iteration_stats holds no iteration sums")?;
+        let data_words = state.u64("data_counters", &[DataCounters::WORDS])?;
+        let data = DataCounters::from_words(&data_words);
         let (o, a) = (self.spec.obs_dim, self.spec.action_dim());
         let actors = (0..counters.actors)
             .map(|i| {
@@ -590,6 +598,7 @@ impl Session {
             replay,
             actors,
             counters,
+            data,
         })
     }
 
@@ -611,6 +620,7 @@ impl Session {
         }
         self.evaluations = r.evaluations;
         self.stats = r.stats;
+        self.data = r.data;
         let c = r.counters;
         self.iteration = c.iteration;
         self.iteration_steps = c.iteration_steps;
@@ -777,6 +787,7 @@ struct StateWords {
     rng_replay: [u64; 6],
     evaluations: Vec<f64>,
     stats: Vec<f64>,
+    data: [u64; DataCounters::WORDS],
     actors: Vec<([u64; 6], [u64; 2])>,
 }
 

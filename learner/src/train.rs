@@ -200,11 +200,16 @@ fn run_until_done_or_stopped(
     session.finish()
 }
 
-/// Continues the in-process run in `run_dir` from its newest intact checkpoint to its end:
-/// progress.csv, the counters and (with the checkpoint's replay buffer and actor) every number
-/// come out as in an uninterrupted run.
+/// Continues the run in `run_dir` from its newest intact checkpoint to its end, in the run's
+/// mode. In-process, progress.csv, the counters and (with the checkpoint's replay buffer and
+/// actor) every number come out as in an uninterrupted run; with actor processes the actors
+/// start new episodes.
 pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainError> {
     let (mut session, actors) = Session::resume(run_dir, display)?;
+    if session.config.actors.count > 0 {
+        // Remote actors start new episodes; the learner's state continues exactly.
+        return crate::distributed::run_with_actors(session);
+    }
     let mut actor = in_process_actor(&session)?;
     match actors.first() {
         Some(state) => actor

@@ -35,8 +35,8 @@ struct TrainArgs {
     /// The experiment's TOML config (see configs/).
     #[arg(long, required_unless_present = "resume")]
     config: Option<PathBuf>,
-    /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config;
-    /// in this process, as with --actors 0).
+    /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config,
+    /// in its own mode: actor processes start new episodes).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "steps", "actors", "utd"])]
     resume: Option<PathBuf>,
     /// Overrides run.algo of the config.

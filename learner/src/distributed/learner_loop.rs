@@ -39,7 +39,14 @@ pub fn train_with_actors(
     run_dir: &Path,
     display: Display,
 ) -> Result<TrainOutcome, TrainError> {
-    let mut session = Session::create(config, run_dir, display)?;
+    run_with_actors(Session::create(config, run_dir, display)?)
+}
+
+/// Runs `session` (new or resumed) to its end with `actors.count` actor processes.
+pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError> {
+    let config = session.config.clone();
+    let run_dir = session.run_dir.clone();
+    let run_dir = run_dir.as_path();
     let a = config.actors.clone();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     // The learner's second lane spins while it waits: only worth it on a core of its own.
@@ -68,8 +75,17 @@ pub fn train_with_actors(
         tolerance: a.utd_tolerance as u64,
         total_iterations: config.train.iterations,
         steps_per_iteration: config.train.steps_per_iteration as u64,
+        missing_before: 0,
+        restarts_before: 0,
     };
-    session.data.batches = Some(BatchCounters::default());
+    // A resumed run's counters go on from its checkpoint.
+    let before = session
+        .data
+        .batches
+        .get_or_insert_with(BatchCounters::default)
+        .clone();
+    learner.missing_before = before.missing;
+    learner.restarts_before = before.actor_restarts;
     learner.publish_weights(&session)?;
     let mut launcher = Launcher::start(run_dir, a.count, a.max_restarts, config.run.seed ^ 0xAC70)
         .map_err(TrainError::Io)?;
@@ -193,6 +209,9 @@ struct Learner {
     tolerance: u64,
     total_iterations: usize,
     steps_per_iteration: u64,
+    /// Counts of the run before a resume.
+    missing_before: u64,
+    restarts_before: u64,
 }
 
 impl Learner {
@@ -264,7 +283,8 @@ impl Learner {
             }
         }
         if let Some(b) = &mut session.data.batches {
-            b.missing = self.ingress.streams.iter().map(|s| s.missing).sum();
+            b.missing =
+                self.missing_before + self.ingress.streams.iter().map(|s| s.missing).sum::<u64>();
         }
         Ok(taken)
     }
@@ -405,7 +425,7 @@ impl Learner {
             }
         }
         if let Some(b) = &mut session.data.batches {
-            b.actor_restarts = launcher.restarts;
+            b.actor_restarts = self.restarts_before + launcher.restarts;
         }
         let csv = session.run_dir.join("actors.csv");
         if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {

@@ -8,4 +8,4 @@ mod learner_loop;
 pub use actor_command::{run_actor, ActorCommand};
 pub use ingress::{Ingress, Rejection, Stream, StreamState};
 pub use launcher::{ActorExit, Launcher};
-pub use learner_loop::train_with_actors;
+pub use learner_loop::{run_with_actors, train_with_actors};
