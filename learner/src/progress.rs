@@ -210,6 +210,17 @@ pub fn progress_row(
     cells.join(",")
 }
 
+/// `name return` per env task, joined by `separator`.
+fn returns_by_task(spec: &EnvSpec, returns: &[f64], separator: &str) -> String {
+    let per_task: Vec<String> = spec
+        .task_names
+        .iter()
+        .zip(returns)
+        .map(|(name, r)| format!("{name} {r:.1}"))
+        .collect();
+    per_task.join(separator)
+}
+
 /// The live bar's second line: latest returns, temperatures, gradient-step rate.
 pub fn status_line(
     returns: &[f64],
@@ -219,12 +230,6 @@ pub fn status_line(
     grad_steps: u64,
     wall: f64,
 ) -> String {
-    let per_task: Vec<String> = spec
-        .task_names
-        .iter()
-        .zip(returns)
-        .map(|(n, r)| format!("{n} {r:.1}"))
-        .collect();
     let alphas: Vec<String> = tasks
         .labels
         .iter()
@@ -233,7 +238,7 @@ pub fn status_line(
         .collect();
     format!(
         "returns: {} | alpha: {} | {:.0} grad steps/s",
-        per_task.join(", "),
+        returns_by_task(spec, returns, ", "),
         alphas.join(", "),
         grad_steps as f64 / wall.max(1e-9)
     )
@@ -248,16 +253,10 @@ pub fn summary_line(
     spec: &EnvSpec,
     wall: f64,
 ) -> String {
-    let per_task: Vec<String> = spec
-        .task_names
-        .iter()
-        .zip(returns)
-        .map(|(name, r)| format!("{name} {r:.1}"))
-        .collect();
     format!(
         "iter {iteration:>4}/{} env {env_steps:>8} grad {grad_steps:>8} | {} | {:.0} grad steps/s",
         config.train.iterations,
-        per_task.join("  "),
+        returns_by_task(spec, returns, "  "),
         grad_steps as f64 / wall.max(1e-9)
     )
 }

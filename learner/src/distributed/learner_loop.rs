@@ -427,11 +427,15 @@ impl Learner {
         if let Some(b) = &mut session.data.batches {
             b.actor_restarts = self.restarts_before + launcher.restarts;
         }
+        self.write_actors_csv(session);
+        Ok(())
+    }
+
+    fn write_actors_csv(&self, session: &mut Session) {
         let csv = session.run_dir.join("actors.csv");
         if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
             session.log(&format!("cannot write {}: {e}", csv.display()));
         }
-        Ok(())
     }
 
     /// One log line per actor incarnation, and the final actors.csv.
@@ -451,9 +455,6 @@ impl Learner {
                 s.lag_max
             ));
         }
-        let csv = session.run_dir.join("actors.csv");
-        if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
-            session.log(&format!("cannot write {}: {e}", csv.display()));
-        }
+        self.write_actors_csv(session);
     }
 }
