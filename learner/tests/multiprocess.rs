@@ -228,11 +228,11 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         assert_eq!(num(row, "batches_missing"), 0.0);
     }
     // actors.csv also counts the batches that arrived while the actors stopped, after the
-    // last progress row: at most a few per actor.
+    // last progress row: at most the credit (2 x utd_tolerance = 8 batches) and one per actor.
     let received: f64 = a.iter().map(|r| num(r, "batches_received")).sum();
     let in_progress = num(last, "batches_received");
     assert!(
-        (in_progress..=in_progress + 8.0).contains(&received),
+        (in_progress..=in_progress + 12.0).contains(&received),
         "actors.csv {received}, progress.csv {in_progress}"
     );
     assert_clean_and_remove(&transport, &run);
