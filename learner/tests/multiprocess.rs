@@ -439,3 +439,47 @@ fn two_trainings_at_once_do_not_interfere() {
         assert_clean_and_remove(transport, run);
     }
 }
+
+#[test]
+fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("sigterm");
+    let transport = transport_of(&run);
+    let child = start_training(&run, &["--actors", "2", "--steps", "4000"]);
+    wait_for_env_steps(&run, 1000.0, Duration::from_secs(120));
+    let term = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(term.success());
+    finish(child, Duration::from_secs(60));
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("stopped by a signal"), "{log}");
+    let stopped_at = progress(&run).last().map(|r| num(r, "env_steps")).unwrap();
+    assert!(stopped_at < 4000.0);
+    // Every actor handed in its batches and left; nothing of the run is left in shared memory.
+    for row in actors(&run) {
+        assert_eq!(row["state"], "stopped", "{row:?}");
+        assert_eq!(num(&row, "batches_missing"), 0.0);
+    }
+    assert!(!transport.has_files());
+    assert!(std::fs::read_dir(run.join("checkpoints")).unwrap().count() > 0);
+
+    let out = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = progress(&run);
+    assert_eq!(rows.len(), 41, "one row per iteration, none duplicated");
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(num(row, "iteration"), i as f64);
+    }
+    assert_eq!(num(&rows[40], "env_steps"), 4000.0);
+    assert_clean_and_remove(&transport, &run);
+}
