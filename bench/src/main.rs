@@ -1,7 +1,7 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
 //! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`,
-//! `transport`, `--bench-all`).
+//! `transport [BATCH...]`, `--bench-all`).
 
 mod envs;
 mod gemm_rate;
@@ -35,7 +35,8 @@ fn main() {
         ran = true;
     }
     if all || which.contains(&"transport") {
-        transport::run();
+        let batches: Vec<usize> = which.iter().filter_map(|w| w.parse().ok()).collect();
+        transport::run(&batches);
         ran = true;
     }
     if !ran {

@@ -151,11 +151,17 @@ fn over_iceoryx2(actors: usize, batch: usize, pace_us: u64) -> (f64, Vec<u64>) {
     let start = Instant::now();
     let mut transitions = 0usize;
     while start.elapsed() < MEASURE {
-        if let Ok(Some(sample)) = ports.transitions.receive() {
-            let received = now_ns();
-            ring.push(sample.payload());
-            transitions += sample.user_header().count as usize;
-            latencies.push(received.saturating_sub(sample.user_header().policy_version));
+        match ports.transitions.receive() {
+            Ok(Some(sample)) => {
+                let received = now_ns();
+                ring.push(sample.payload());
+                transitions += sample.user_header().count as usize;
+                latencies.push(received.saturating_sub(sample.user_header().policy_version));
+            }
+            // Paced (latency): spin. Otherwise give the core to the publishers, as the learner
+            // does when it has nothing to take: on few cores a spinning receiver starves them.
+            _ if pace_us == 0 => std::thread::yield_now(),
+            _ => {}
         }
     }
     let rate = transitions as f64 / start.elapsed().as_secs_f64();
@@ -237,7 +243,8 @@ fn mb_per_s(transitions_per_s: f64) -> f64 {
     transitions_per_s * (RECORD * 4) as f64 / 1e6
 }
 
-pub fn run() {
+/// All batch sizes, or only those in `only`.
+pub fn run(only: &[usize]) {
     println!(
         "transport: {RECORD} floats ({} bytes) per transition, {} s per cell, receiver copies into a {} MB ring",
         RECORD * 4,
@@ -255,7 +262,10 @@ pub fn run() {
         "/memcpy",
         "/xbeam"
     );
-    for batch in BATCHES {
+    for batch in BATCHES
+        .into_iter()
+        .filter(|b| only.is_empty() || only.contains(b))
+    {
         let memcpy = memcpy_rate(batch);
         let crossbeam = over_crossbeam(batch);
         for actors in ACTORS {
