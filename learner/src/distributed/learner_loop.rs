@@ -87,7 +87,7 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     learner.missing_before = before.missing;
     learner.restarts_before = before.actor_restarts;
     learner.publish_weights(&session)?;
-    let mut launcher = Launcher::start(run_dir, a.count, a.max_restarts, config.run.seed ^ 0xAC70)
+    let mut launcher = Launcher::start(run_dir, a.count, a.max_restarts, actor_seed_base(&session))
         .map_err(TrainError::Io)?;
     session.log(&format!(
         "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \
@@ -168,6 +168,12 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         transport.remove_files();
     }
     session.finish()
+}
+
+/// The launcher's seed stream: from the run seed, and the env steps already taken so that a
+/// resumed run's actors do not repeat the first run's episodes.
+fn actor_seed_base(session: &Session) -> u64 {
+    session.config.run.seed ^ 0xAC70 ^ session.env_steps.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// Makes the run's iceoryx2 prefix ours: removes what a killed run left, and refuses to share
