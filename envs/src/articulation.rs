@@ -21,9 +21,20 @@
 //! 10 ms steps lands 0.7-1.4e-4 rad from a 0.25 ms solution with the average and 0.8-2.4e-4 rad
 //! without it, and on an undamped link under 1e-7 rad instead of 1.8e-4 rad.
 //!
+//! One rapier step per control period (`step_single`) makes rapier's own solver substeps the
+//! physics substeps: they integrate the chain like separate steps (a held torque: the same joint
+//! angles to 1e-7 rad after 1 s), while collision detection and most of rapier's per-step setup
+//! run once per period instead of once per substep. Rapier holds a user torque over its whole
+//! step, so the first substep's average becomes a generalised impulse dt (tau_prev - tau) / 2
+//! applied just before the step, which leaves the first substep with the average's velocity.
+//! Measured on the reference arm under random torques changing every period, 1 s of it lands
+//! 1.4e-5 rad from per-substep steps (1.9e-4 rad without the damping correction below, 3e-3 rad
+//! with no impulse at all).
+//!
 //! Each body's frame has its joint at the origin; the chain is described by the bodies' world
 //! poses at q = 0 and each joint's axis in its body's frame.
 
+use rapier3d::na::DVector;
 use rapier3d::prelude::*;
 
 /// One revolute joint and the body it moves.
@@ -57,6 +68,11 @@ pub(crate) struct Articulation {
     first_tau: Vec<f64>,
     /// A constant world force held on a body at a point of its frame: (body, point, force).
     load: Option<(usize, Vector, Vector)>,
+    /// Whether a step has run since the last state change, so that rapier holds a factorisation
+    /// of the joint-space inertia at (nearly) the current configuration.
+    factorised: bool,
+    /// The generalised velocity change of `step_single` (kept to allocate nothing per step).
+    kick: DVector<f32>,
 }
 
 impl Articulation {
@@ -118,6 +134,8 @@ impl Articulation {
             previous_tau: vec![0.0; joints.len()],
             first_tau: vec![0.0; joints.len()],
             load: None,
+            factorised: false,
+            kick: DVector::zeros(joints.len()),
         };
         let (mb, bodies) = articulation.multibody_mut();
         // Until its first forward kinematics the multibody treats its root as free (six extra
@@ -181,6 +199,7 @@ impl Articulation {
     /// held torque counts as zero.
     pub fn set_state(&mut self, q: &[f64], qdot: &[f64]) {
         self.previous_tau.fill(0.0);
+        self.factorised = false;
         let n = self.dof();
         let mut now = vec![0.0; n];
         self.positions(&mut now);
@@ -216,6 +235,57 @@ impl Articulation {
             self.world.step();
         }
         let n = self.dof();
+        self.previous_tau.copy_from_slice(&tau[..n]);
+        self.factorised = true;
+    }
+
+    /// As `step`, in one rapier step of `substeps` internal substeps of the same length (module
+    /// docs): for periods in which no contact can begin or change, since collisions are detected
+    /// only at its start. Falls back to `step` right after a state change, before rapier has
+    /// factored the joint-space inertia.
+    pub fn step_single(&mut self, tau: &[f64]) {
+        if !self.factorised {
+            return self.step(tau);
+        }
+        let n = self.dof();
+        let dt = self.world.integration_parameters.dt;
+        let handle = MultibodyJointHandle(self.bodies[1].0);
+        let mb = self
+            .world
+            .multibody_joints
+            .get_mut(handle)
+            .expect("the chain's first joint exists")
+            .0;
+        // The velocity change M^-1 dt (tau_prev - tau) / 2 with M the joint-space inertia.
+        // Rapier factored M + dt D (implicit damping) at the start of the last substep, in joint
+        // order since no link is kinematic; one fixed-point sweep takes dt D back out (under 1%
+        // of M), and the configuration left one substep old is a second-order effect.
+        let impulse = |i: usize| (0.5 * dt as f64 * (self.previous_tau[i] - tau[i])) as f32;
+        for i in 0..n {
+            self.kick[i] = impulse(i);
+        }
+        let lu = mb.inv_augmented_mass();
+        let mut solved = lu.solve_mut(&mut self.kick);
+        for i in 0..n {
+            self.kick[i] = impulse(i) + dt * mb.damping()[i] * self.kick[i];
+        }
+        solved &= lu.solve_mut(&mut self.kick);
+        if solved {
+            let mut v = mb.generalized_velocity_mut();
+            for i in 0..n {
+                v[i] += self.kick[i];
+            }
+        }
+
+        let params = &mut self.world.integration_parameters;
+        let iterations = params.num_solver_iterations;
+        params.dt = dt * self.substeps as f32;
+        params.num_solver_iterations = iterations * self.substeps;
+        self.apply_torques(tau);
+        self.world.step();
+        let params = &mut self.world.integration_parameters;
+        params.dt = dt;
+        params.num_solver_iterations = iterations;
         self.previous_tau.copy_from_slice(&tau[..n]);
     }
 

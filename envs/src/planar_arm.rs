@@ -36,11 +36,12 @@ pub const JOINT_DAMPING: f64 = 0.7;
 pub const SEGMENTS: [f64; 3] = [0.335, 0.27, 0.195];
 /// Physics steps per control period: 10 ms steps. Chosen by measurement: the halving check of
 /// `tests/planar_arm.rs` (1 s under fixed torques from rest) moves the joint angles by 0.28% of
-/// their motion from 10 ms to 5 ms steps, and already stays under 1% at 25 ms; what sets 10 ms is
-/// Pusher's light cylinder squeezed by the arm against the wall (`tests/pusher.rs`), which
-/// overlaps the wall by 20, 10, 4.2, 2.1 and 1.8 mm at 25, 16.7, 12.5, 10 and 5 ms steps. Each
-/// physics step costs about 10 us, so finer steps would also cost the arm its 20,000 control
-/// steps per second.
+/// their motion from 10 ms to 5 ms steps (the same in one rapier step per control step,
+/// `PlanarArm::step_single`), and already stays under 1% at 25 ms; what sets 10 ms is Pusher's
+/// light cylinder squeezed by the arm against the wall (`tests/pusher.rs`), which overlaps the
+/// wall by 20, 10, 4.2, 2.1 and 1.8 mm at 25, 16.7, 12.5, 10 and 5 ms steps. A rapier step of
+/// Pusher's scene costs about 14 us, half of it per-step work that `step_single` pays once per
+/// control step.
 pub const SUBSTEPS: usize = 5;
 
 /// Rapier solver iterations per physics step: joint limits and Pusher's light contacts converge
@@ -180,6 +181,19 @@ fn reference_shapes() -> Vec<(usize, SharedShape, Pose)> {
     ]
 }
 
+/// The reference collision shapes (`attach_reference_colliders`) as boxes in their bodies'
+/// frames: (moving body index from 1, [x_min, x_max, y_min, y_max] in m).
+pub fn reference_shape_boxes() -> Vec<(usize, [f64; 4])> {
+    reference_shapes()
+        .into_iter()
+        .map(|(body, shape, pose)| {
+            let aabb = shape.compute_aabb(&pose);
+            let (lo, hi) = (aabb.mins, aabb.maxs);
+            (body, [lo.x, hi.x, lo.y, hi.y].map(f64::from))
+        })
+        .collect()
+}
+
 /// A planar arm in its own rapier world: joint i at the end of link i - 1, all axes along z.
 pub struct PlanarArm {
     pub(crate) chain: Articulation,
@@ -280,6 +294,12 @@ impl PlanarArm {
     /// Holds joint torques `tau` (N m, not clipped here) for one control period.
     pub fn step(&mut self, tau: &[f64]) {
         self.chain.step(tau);
+    }
+
+    /// As `step`, in one rapier step with `substeps` internal substeps: the same integration,
+    /// with collisions detected only at the start of the period (see `articulation`).
+    pub fn step_single(&mut self, tau: &[f64]) {
+        self.chain.step_single(tau);
     }
 
     /// World position of the end of the last link, as the simulator has it.

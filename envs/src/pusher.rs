@@ -7,14 +7,31 @@
 //! Every collider has friction 1 (SPEC gives the cylinder's; rapier averages the pair's values,
 //! so 1 everywhere makes every pair exactly 1). With mu = 1 a cylinder as tall as it is wide sits
 //! at the tipping threshold of its own sliding friction (mu h / 2 = r): shoved, it trips onto its
-//! edge and rocks back rather than slides (`tests/pusher.rs` checks pure sliding at mu = 0.25). The arm does not collide with itself or the
-//! table (it never reaches it: its shapes stay within 0.045 m of its plane).
+//! edge and rocks back rather than slides (`tests/pusher.rs` checks pure sliding at mu = 0.25).
+//! The arm does not collide with itself or the table (it never reaches it: its shapes stay
+//! within 0.045 m of its plane).
 //!
 //! Action: joint torques in [-0.4, 0.4] N m held for the 50 ms control period, as Reacher.
 //! Observation (12), SPEC's choice of the paper's size: `[q (3), qdot (3), ee_xy (2),
 //! obj_xy (2), goal_xy (2)]` (rad, rad/s, m), absolute positions in the base frame. (The
 //! reference code's 10 = [q, qdot, obj - ee, goal - obj] drops one position; no measurement here
 //! favours it.) Rewards and dones are functions of the state after the step and the action.
+//!
+//! Stepping: 10 ms physics steps, five per control step (`planar_arm::SUBSTEPS`, set by the
+//! cylinder squeezed against the wall). A control step in which no contact can begin or change
+//! (`contact_possible`: the cylinder rests, and no arm shape can come within `CONTACT_MARGIN` of
+//! it or of the wall at the current joint speeds) runs as one rapier step of five internal 10 ms
+//! substeps (`PlanarArm::step_single`): the same integration (1.4e-5 rad off per-substep steps
+//! after 1 s of random torques) with one collision detection instead of five. A resting cylinder
+//! also sleeps until touched, which drops its table contact from the solver. Under random actions
+//! 92% of control steps are single rapier steps; `bench -- envs` measured Pusher at 1.2x
+//! Reacher's control steps per second, where it ran at 0.57x stepping every substep. Contacts
+//! keep their per-substep detection: over 400 random pushes and 400 random pinches against the
+//! wall, the overlaps' median, 95th percentile and mean stay as they were (arm into cylinder
+//! while pushing: 95th percentile 0.58 mm, was 0.62), and a single scripted contact such as those
+//! of `tests/pusher.rs` moves by about 1 mm either way under a 1e-5 rad change of the approach.
+//! Single rapier steps throughout were measured and rejected: with contacts detected once per
+//! 50 ms the fingers ran up to 12 mm into the cylinder, whatever the prediction distance.
 
 use hiu_shared::{EnvSpec, Rng};
 use rapier3d::parry::query;
@@ -22,7 +39,9 @@ use rapier3d::prelude::*;
 
 use crate::buffers::{copy_into, write_f32};
 use crate::env::{Env, Snapshot, Truncated};
-use crate::planar_arm::{clip_torque, PlanarArm, SEGMENTS, TAU_MAX};
+use crate::planar_arm::{
+    clip_torque, reference_shape_boxes, PlanarArm, CONTROL_DT, SEGMENTS, TAU_MAX,
+};
 use crate::reacher::{EE_X_MIN, MAX_DRAWS};
 
 /// Cylinder radius and half height (m), mass (kg).
@@ -39,6 +58,15 @@ pub const FRICTION: f64 = 1.0;
 pub const INSIDE_RADIUS: f64 = 0.03;
 /// A reset cylinder must keep this clearance from every arm shape (m).
 pub const RESET_CLEARANCE: f64 = 0.005;
+/// Distance (m) added to how far the arm's shapes can travel in one control period at their
+/// current joint speeds, within which a contact counts as possible: it covers the speed the torque
+/// adds within the period (under 2 mm of travel), rapier's contact prediction distance (2 mm) and
+/// the cylinder's creep at rest.
+pub const CONTACT_MARGIN: f64 = 0.01;
+/// Below these speeds (m/s, rad/s) the cylinder counts as resting on the table: it moves under
+/// 0.5 mm and turns under 0.005 rad in a control period.
+const REST_SPEED: f64 = 0.01;
+const REST_SPIN: f64 = 0.1;
 
 const ARM: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
@@ -73,6 +101,11 @@ pub struct Pusher {
     arm: PlanarArm,
     arm_colliders: Vec<ColliderHandle>,
     cylinder: RigidBodyHandle,
+    /// The arm's shapes as boxes in their bodies' frames (`reference_shape_boxes`).
+    arm_boxes: Vec<(usize, [f64; 4])>,
+    /// How far the arm's shapes reach from the base along the stretched chain (m): no point of
+    /// them moves faster than this times the sum of the joint speeds.
+    reach: f64,
     friction: f64,
     goal: [f64; 2],
     steps: usize,
@@ -90,6 +123,14 @@ impl Pusher {
     /// As `new` with friction coefficient `friction` on every collider instead of SPEC's 1.
     pub fn with_friction(max_episode_steps: usize, friction: f64) -> Self {
         let (arm, arm_colliders, cylinder) = Self::build([0.0; 3], [0.5, 0.25], friction);
+        let arm_boxes = reference_shape_boxes();
+        let reach = arm_boxes
+            .iter()
+            .map(|(body, b)| {
+                let corner = b[0].abs().max(b[1].abs()).hypot(b[2].abs().max(b[3].abs()));
+                SEGMENTS[..body - 1].iter().sum::<f64>() + corner
+            })
+            .fold(0.0, f64::max);
         Pusher {
             spec: EnvSpec {
                 id: Self::ID.to_string(),
@@ -103,6 +144,8 @@ impl Pusher {
             arm,
             arm_colliders,
             cylinder,
+            arm_boxes,
+            reach,
             friction,
             goal: [0.525, 0.15],
             steps: 0,
@@ -143,11 +186,14 @@ impl Pusher {
                 .collision_groups(scenery),
             None,
         );
-        let cylinder = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .translation(Self::cylinder_centre(obj))
-                .can_sleep(false),
-        );
+        let cylinder =
+            world.insert_body(RigidBodyBuilder::dynamic().translation(Self::cylinder_centre(obj)));
+        // A resting cylinder may sleep (rapier then skips it until something touches it) once
+        // its points have moved slower than 2 mm/s for 0.5 s: rapier's default 1 cm/s would
+        // freeze it while still rocking slowly on its edge.
+        world.bodies[cylinder]
+            .activation_mut()
+            .normalized_linear_threshold = 0.01;
         world.insert_collider(
             ColliderBuilder::new(Self::cylinder_shape())
                 .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
@@ -247,6 +293,36 @@ impl Pusher {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Whether a contact of the arm or the cylinder could begin or change within the next control
+    /// period: the cylinder is not resting, or the box of an arm shape comes within its possible
+    /// travel (plus `CONTACT_MARGIN`) of the cylinder or the wall.
+    pub fn contact_possible(&self) -> bool {
+        let world = &self.arm.chain.world;
+        let cylinder = &world.bodies[self.cylinder];
+        if cylinder.linvel().length() as f64 > REST_SPEED
+            || cylinder.angvel().length() as f64 > REST_SPIN
+        {
+            return true;
+        }
+        let mut qdot = [0.0; 3];
+        self.arm.velocities(&mut qdot);
+        let travel = CONTROL_DT * self.reach * qdot.iter().map(|v| v.abs()).sum::<f64>();
+        let margin = travel + CONTACT_MARGIN;
+        let centre = cylinder.translation();
+        self.arm_boxes.iter().any(|&(body, b)| {
+            let pose = self.arm.chain.body_pose(body);
+            let c = pose.inverse_transform_point(centre);
+            let dx = (b[0] - c.x as f64).max(c.x as f64 - b[1]).max(0.0);
+            let dy = (b[2] - c.y as f64).max(c.y as f64 - b[3]).max(0.0);
+            let corners = [[b[0], b[2]], [b[0], b[3]], [b[1], b[2]], [b[1], b[3]]];
+            dx.hypot(dy) < CYLINDER_RADIUS + margin
+                || corners.iter().any(|p| {
+                    let w = pose.transform_point(Vector::new(p[0] as f32, p[1] as f32, 0.0));
+                    (w.x as f64) < WALL_X + margin
+                })
+        })
+    }
+
     pub fn arm(&self) -> &PlanarArm {
         &self.arm
     }
@@ -338,7 +414,11 @@ impl Env for Pusher {
         done: &mut [bool],
     ) -> Truncated {
         let tau = [0, 1, 2].map(|i| clip_torque(action.get(i).copied().unwrap_or(0.0)));
-        self.arm.step(&tau);
+        if self.contact_possible() {
+            self.arm.step(&tau);
+        } else {
+            self.arm.step_single(&tau);
+        }
         let ee = self.end_effector();
         let obj = self.cylinder_position();
         let obj = [obj[0], obj[1]];

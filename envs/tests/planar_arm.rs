@@ -3,6 +3,7 @@
 use hiu_envs::planar_arm::{
     reference_links, LinkPart, PlanarArm, PlanarLink, CONTROL_DT, SEGMENTS, SUBSTEPS, TAU_MAX,
 };
+use hiu_shared::Rng;
 
 /// One link whose inertia about its joint is `0.01 + m 0.1^2 + extra`.
 fn one_link(extra_inertia: f64) -> Vec<PlanarLink> {
@@ -150,12 +151,18 @@ fn the_arm_stays_in_its_plane_over_an_episode() {
     assert!(drift < 1e-6, "out-of-plane drift {drift} m");
 }
 
-/// Joint angles after 1 s of fixed torques from a bent pose, with `substeps` per control step.
-fn one_second_rollout(substeps: usize) -> [f64; 3] {
+/// Joint angles after 1 s of fixed torques from a bent pose, with `substeps` per control step,
+/// in one rapier step per control step if `single` (`PlanarArm::step_single`).
+fn one_second_rollout(substeps: usize, single: bool) -> [f64; 3] {
     let mut arm = PlanarArm::new(&reference_links(), substeps, true).unwrap();
     arm.set_state(&[0.3, -0.5, 0.8], &[0.0; 3]);
     for _ in 0..ONE_SECOND {
-        arm.step(&[TAU_MAX, -0.75 * TAU_MAX, 0.5 * TAU_MAX]);
+        let tau = [TAU_MAX, -0.75 * TAU_MAX, 0.5 * TAU_MAX];
+        if single {
+            arm.step_single(&tau);
+        } else {
+            arm.step(&tau);
+        }
     }
     let mut q = [0.0; 3];
     arm.positions(&mut q);
@@ -165,17 +172,42 @@ fn one_second_rollout(substeps: usize) -> [f64; 3] {
 #[test]
 fn halving_the_physics_step_changes_one_second_angles_by_under_one_percent() {
     let start = [0.3, -0.5, 0.8];
-    let coarse = one_second_rollout(SUBSTEPS);
-    let fine = one_second_rollout(2 * SUBSTEPS);
-    for i in 0..3 {
-        // Relative to the motion itself (stricter than relative to the angle).
-        let moved = (fine[i] - start[i]).abs();
-        let rel = (coarse[i] - fine[i]).abs() / moved;
-        println!(
-            "joint {i}: moved {moved:.5} rad, dt {} ms vs half: rel change {rel:.2e}",
-            1e3 * CONTROL_DT / SUBSTEPS as f64
-        );
-        assert!(moved > 0.01, "joint {i} barely moved: {moved}");
-        assert!(rel < 0.01, "joint {i}: {coarse:?} vs {fine:?}");
+    for single in [false, true] {
+        let coarse = one_second_rollout(SUBSTEPS, single);
+        let fine = one_second_rollout(2 * SUBSTEPS, single);
+        for i in 0..3 {
+            // Relative to the motion itself (stricter than relative to the angle).
+            let moved = (fine[i] - start[i]).abs();
+            let rel = (coarse[i] - fine[i]).abs() / moved;
+            println!(
+                "joint {i} (single rapier step: {single}): moved {moved:.5} rad, dt {} ms vs half: \
+                 rel change {rel:.2e}",
+                1e3 * CONTROL_DT / SUBSTEPS as f64
+            );
+            assert!(moved > 0.01, "joint {i} barely moved: {moved}");
+            assert!(rel < 0.01, "joint {i}: {coarse:?} vs {fine:?}");
+        }
     }
+}
+
+#[test]
+fn one_rapier_step_per_control_step_integrates_like_one_per_substep() {
+    // Random torques, new every control step: each step's first substep gets the average.
+    let mut rng = Rng::new(3);
+    let mut per_substep = PlanarArm::reference();
+    let mut single = PlanarArm::reference();
+    let start = [0.3, -0.5, 0.8];
+    per_substep.set_state(&start, &[0.0; 3]);
+    single.set_state(&start, &[0.0; 3]);
+    for _ in 0..ONE_SECOND {
+        let tau = [0; 3].map(|_| rng.uniform_in(-TAU_MAX, TAU_MAX));
+        per_substep.step(&tau);
+        single.step_single(&tau);
+    }
+    let (mut a, mut b) = ([0.0; 3], [0.0; 3]);
+    per_substep.positions(&mut a);
+    single.positions(&mut b);
+    let worst = (0..3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max);
+    println!("1 s of random torques: one rapier step per control step is {worst:.1e} rad off");
+    assert!(worst < 1e-4, "{a:?} vs {b:?}");
 }

@@ -1,7 +1,7 @@
 //! Pusher against SPEC §7.2: contact and friction, no pass-through, rewards, dones, resets.
 
 use hiu_envs::planar_arm::{SEGMENTS, TAU_MAX};
-use hiu_envs::pusher::{pusher_dones, pusher_rewards, CYLINDER_RADIUS, WALL_X};
+use hiu_envs::pusher::{pusher_dones, pusher_rewards, CONTACT_MARGIN, CYLINDER_RADIUS, WALL_X};
 use hiu_envs::{make_env, Env, PlanarArm, Pusher};
 use hiu_shared::Rng;
 
@@ -214,6 +214,47 @@ fn the_wall_stops_the_arm_and_the_cylinder() {
         worst > -PENETRATION_TOL,
         "arm and cylinder interpenetrated by {}",
         -worst
+    );
+}
+
+#[test]
+fn contacts_that_may_begin_within_a_step_get_full_resolution_steps() {
+    let mut env = Pusher::new(Pusher::HORIZON);
+    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    // Stretched arm along x at rest, the cylinder 0.3 m to its side: nothing can touch.
+    env.set_state([0.0; 3], [0.5, 0.35], [0.52, 0.15]);
+    assert!(!env.contact_possible());
+    // The cylinder 5 mm from link 2's rod (radius 0.025 m).
+    env.set_state([0.0; 3], [0.47, 0.08], [0.52, 0.15]);
+    assert!(env.contact_possible());
+    // The arm turned to within 1 cm of the wall.
+    env.set_state([1.83, 0.0, 0.0], [0.5, 0.0], [0.52, 0.15]);
+    let gap = env.arm_min_x() - WALL_X;
+    assert!(gap > 0.0 && gap < CONTACT_MARGIN, "{gap}");
+    assert!(env.contact_possible());
+    // A sliding cylinder far from the arm.
+    env.set_state([0.0; 3], [0.5, 0.35], [0.52, 0.15]);
+    env.set_cylinder_velocity([0.0, 0.5]);
+    assert!(env.contact_possible());
+    // The arm sweeping into the cylinder: the margin grows with the joint speeds, so full
+    // resolution starts while the clearance still exceeds the fixed margin.
+    env.set_state([0.0; 3], [0.47, 0.25], [0.52, 0.15]);
+    let clearance_at_switch = (0..100)
+        .find_map(|_| {
+            let switch = env.contact_possible().then(|| env.arm_clearance());
+            env.step(
+                &[TAU_MAX as f32, 0.0, 0.0],
+                &mut obs,
+                &mut reward,
+                &mut done,
+            );
+            switch
+        })
+        .expect("the arm reaches the cylinder");
+    println!("full resolution from a clearance of {clearance_at_switch:.4} m");
+    assert!(
+        clearance_at_switch > CONTACT_MARGIN,
+        "{clearance_at_switch}"
     );
 }
 
