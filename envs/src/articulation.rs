@@ -137,7 +137,7 @@ impl Articulation {
             factorised: false,
             kick: DVector::zeros(joints.len()),
         };
-        let (mb, bodies) = articulation.multibody_mut();
+        let (mb, bodies) = Self::multibody_mut(&mut articulation.world, &articulation.bodies);
         // Until its first forward kinematics the multibody treats its root as free (six extra
         // coordinates); this turns the fixed base into a fixed root so joint i owns coordinate i.
         mb.forward_kinematics(bodies, true);
@@ -166,15 +166,18 @@ impl Articulation {
             .0
     }
 
-    fn multibody_mut(&mut self) -> (&mut Multibody, &mut RigidBodySet) {
-        let handle = MultibodyJointHandle(self.bodies[1].0);
-        let mb = self
-            .world
+    /// The chain's multibody and the rigid bodies, borrowing only `world` (so the articulation's
+    /// own buffers stay usable alongside); `bodies` are the chain's handles.
+    fn multibody_mut<'w>(
+        world: &'w mut PhysicsWorld,
+        bodies: &[RigidBodyHandle],
+    ) -> (&'w mut Multibody, &'w mut RigidBodySet) {
+        let mb = world
             .multibody_joints
-            .get_mut(handle)
+            .get_mut(MultibodyJointHandle(bodies[1].0))
             .expect("the chain's first joint exists")
             .0;
-        (mb, &mut self.world.bodies)
+        (mb, &mut world.bodies)
     }
 
     /// Joint angles q (rad).
@@ -204,7 +207,7 @@ impl Articulation {
         let mut now = vec![0.0; n];
         self.positions(&mut now);
         let disp: Vec<f32> = (0..n).map(|i| (q[i] - now[i]) as f32).collect();
-        let (mb, bodies) = self.multibody_mut();
+        let (mb, bodies) = Self::multibody_mut(&mut self.world, &self.bodies);
         mb.apply_displacements(&disp);
         for (i, v) in mb.generalized_velocity_mut().iter_mut().enumerate() {
             *v = qdot[i] as f32;
@@ -249,13 +252,7 @@ impl Articulation {
         }
         let n = self.dof();
         let dt = self.world.integration_parameters.dt;
-        let handle = MultibodyJointHandle(self.bodies[1].0);
-        let mb = self
-            .world
-            .multibody_joints
-            .get_mut(handle)
-            .expect("the chain's first joint exists")
-            .0;
+        let (mb, _) = Self::multibody_mut(&mut self.world, &self.bodies);
         // The velocity change M^-1 dt (tau_prev - tau) / 2 with M the joint-space inertia.
         // Rapier factored M + dt D (implicit damping) at the start of the last substep, in joint
         // order since no link is kinematic; one fixed-point sweep takes dt D back out (under 1%
