@@ -204,6 +204,19 @@ impl Launcher {
     }
 }
 
+/// A learner that ends on an error leaves no actor behind (their stale shared-memory files are
+/// removed by the next run on the same folder).
+impl Drop for Launcher {
+    fn drop(&mut self) {
+        for slot in &mut self.slots {
+            if let Some(child) = &mut slot.child {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}
+
 fn describe(status: std::process::ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
