@@ -91,8 +91,8 @@ impl Env for Navigation2D {
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         self.rng = Rng::new(seed);
         self.steps = 0;
-        for i in 0..2 {
-            self.position[i] = (START[i] + NOISE_STD * self.rng.normal()).clamp(-BOUND, BOUND);
+        for (p, start) in self.position.iter_mut().zip(START) {
+            *p = (start + NOISE_STD * self.rng.normal()).clamp(-BOUND, BOUND);
         }
         self.write_obs(obs);
     }
@@ -111,9 +111,8 @@ impl Env for Navigation2D {
         for (r, value) in reward.iter_mut().zip(Self::rewards(self.position, a)) {
             *r = value as f32;
         }
-        for i in 0..2 {
-            let moved = self.position[i] + a[i] + NOISE_STD * self.rng.normal();
-            self.position[i] = moved.clamp(-BOUND, BOUND);
+        for (p, a) in self.position.iter_mut().zip(a) {
+            *p = (*p + a + NOISE_STD * self.rng.normal()).clamp(-BOUND, BOUND);
         }
         done.copy_from_slice(&Self::dones(self.position));
         self.write_obs(next_obs);

@@ -411,7 +411,8 @@ impl<R: Real> HiuSac<R> {
 
 /// One half-batch's part of L_pi (rows of `obs`, the policy forward in `pi`), using Q1 at
 /// (s, a_j) per task in `buf`; with `grads`, writes its share of the policy gradient there.
-#[allow(clippy::too_many_arguments)]
+// Task index j runs over several per-task arrays at once, as in SPEC §4's sums.
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn actor_half_loss<R: Real>(
     q: &QNet,
     q1: &[R],

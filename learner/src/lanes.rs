@@ -146,7 +146,7 @@ fn worker_loop(shared: &Shared) {
                 return;
             }
             spins += 1;
-            if spins % 64 == 0 && awake_since.elapsed() > STAY_AWAKE {
+            if spins.is_multiple_of(64) && awake_since.elapsed() > STAY_AWAKE {
                 // Parks until `join` or `drop` unparks it (a stale unpark just loops once).
                 thread::park_timeout(Duration::from_millis(50));
                 awake_since = Instant::now();

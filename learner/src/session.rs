@@ -652,7 +652,7 @@ impl Session {
             return Err(e);
         }
         self.env_steps += 1;
-        if self.env_steps % 64 == 0 {
+        if self.env_steps.is_multiple_of(64) {
             self.log.progress(self.env_steps);
         }
         Ok(())

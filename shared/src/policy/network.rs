@@ -166,6 +166,8 @@ impl PolicyNet {
 
     /// Forward stage 2: the compound Gaussian from the activations and the composable means
     /// and stds in `buf` (constants for the gradient, SPEC §3). Nothing to do for SAC.
+    // k indexes the composable policies across activations, means and stds, as in eq. 1-2.
+    #[allow(clippy::needless_range_loop)]
     pub fn compose<R: Real>(&self, buf: &mut PolicyBuffers<R>) {
         let Some(composition) = self.composition else {
             return;
@@ -222,6 +224,8 @@ impl PolicyNet {
     /// Because the composition treats composable means and stds as constants, the compound
     /// task's gradient reaches only the activation head and the trunk, and composable task k's
     /// only head k and the trunk (SPEC §4, step 3).
+    // k indexes the composable policies across several gradient arrays at once.
+    #[allow(clippy::needless_range_loop)]
     pub fn backward<R: Real>(
         &self,
         params: &[R],
