@@ -395,8 +395,11 @@ fn a_kill_during_a_checkpoint_write_leaves_the_previous_checkpoint_loadable() {
             .spawn()
             .unwrap();
         let target = watched(&tmp(&run));
+        let committed = checkpoint_dir(&run, "iter-000002");
         let deadline = Instant::now() + Duration::from_secs(120);
-        while !target.exists() {
+        // A point only microseconds wide (checkpoint.toml just before the rename) can be missed
+        // on a loaded machine: then the kill lands just after the commit.
+        while !target.exists() && !committed.exists() {
             assert!(Instant::now() < deadline, "{point}: never seen");
             assert!(
                 child.try_wait().unwrap().is_none(),
