@@ -2,28 +2,20 @@
 //! input, isolation, and clean shared memory afterwards.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use common::{temp_dir, workspace_root};
 use hiu_shared::wire::{env_id_bytes, TransitionBatchHeader, Transport, WIRE_FORMAT};
+
+// Not every helper of the shared test module serves these tests.
+#[allow(dead_code)]
+mod common;
 
 /// The machine has few cores: these tests take turns (the isolation test runs two trainings).
 static MACHINE: Mutex<()> = Mutex::new(());
-
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hiu-mp-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 /// `hiu train` on Navigation2D into `run` with `args`, in the background.
 fn start_training(run: &Path, args: &[&str]) -> Child {

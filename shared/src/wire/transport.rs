@@ -190,25 +190,23 @@ impl Transport {
     /// a clean shutdown leaves (one management file) and what a killed run left. Only call it
     /// when no process of the run is alive. Returns how many files it removed.
     pub fn remove_files(&self) -> usize {
-        let root = self.config.global.root_path().to_string();
-        [
-            std::path::PathBuf::from("/dev/shm"),
-            std::path::PathBuf::from(root),
-        ]
-        .iter()
-        .map(|dir| remove_prefixed(dir, &self.prefix))
-        .sum()
+        self.file_dirs()
+            .iter()
+            .map(|dir| remove_prefixed(dir, &self.prefix))
+            .sum()
     }
 
     /// Whether any file of this run's prefix exists (tests check that none remain).
     pub fn has_files(&self) -> bool {
+        self.file_dirs()
+            .iter()
+            .any(|dir| !prefixed_entries(dir, &self.prefix).is_empty())
+    }
+
+    /// Where iceoryx2 puts the run's files: shared memory and its root folder.
+    fn file_dirs(&self) -> [std::path::PathBuf; 2] {
         let root = self.config.global.root_path().to_string();
-        [
-            std::path::PathBuf::from("/dev/shm"),
-            std::path::PathBuf::from(root),
-        ]
-        .iter()
-        .any(|dir| count_prefixed(dir, &self.prefix) > 0)
+        ["/dev/shm".into(), root.into()]
     }
 }
 
@@ -312,10 +310,6 @@ fn prefixed_entries(dir: &Path, prefix: &str) -> Vec<std::path::PathBuf> {
         }
     }
     found
-}
-
-fn count_prefixed(dir: &Path, prefix: &str) -> usize {
-    prefixed_entries(dir, prefix).len()
 }
 
 fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
