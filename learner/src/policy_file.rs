@@ -3,13 +3,12 @@
 //! One f32 tensor `policy` (the flat parameter vector) and metadata that names the network it
 //! belongs to, so a file is never loaded into a network of another shape.
 
-use std::collections::HashMap;
 use std::fs;
 use std::io::Write;
 use std::path::Path;
 
 use hiu_shared::policy::{Composition, PolicyNet};
-use safetensors::tensor::{Dtype, TensorView};
+use safetensors::tensor::Dtype;
 use safetensors::SafeTensors;
 
 pub const POLICY_FILE: &str = "policy.safetensors";
@@ -35,18 +34,40 @@ fn shape_metadata(policy: &PolicyNet) -> Vec<(&'static str, String)> {
 
 /// Writes the weights atomically: a temporary file, fsync, then rename over `path`.
 pub fn save_policy(path: &Path, policy: &PolicyNet, params: &[f32]) -> Result<(), String> {
-    let bytes: &[u8] = bytemuck::cast_slice(params);
-    let view = TensorView::new(Dtype::F32, vec![params.len()], bytes).map_err(|e| e.to_string())?;
-    let metadata: HashMap<String, String> = shape_metadata(policy)
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect();
-    let data =
-        safetensors::serialize([(TENSOR, view)], &Some(metadata)).map_err(|e| e.to_string())?;
+    let data = policy_bytes(&shape_metadata(policy), params);
     let tmp = path.with_extension("safetensors.tmp");
     write_synced(&tmp, &data)
         .and_then(|_| fs::rename(&tmp, path))
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The safetensors file of one f32 tensor, its header written here with the metadata keys in
+/// `metadata`'s order: `safetensors::serialize` takes a `HashMap` and writes it in an order that
+/// changes from process to process, so the same weights would not give the same bytes.
+fn policy_bytes(metadata: &[(&str, String)], params: &[f32]) -> Vec<u8> {
+    let entries: Vec<String> = metadata
+        .iter()
+        .map(|(key, value)| {
+            // Names and numbers only: nothing that JSON would need to escape.
+            debug_assert!(!key.contains(['"', '\\']) && !value.contains(['"', '\\']));
+            format!("\"{key}\":\"{value}\"")
+        })
+        .collect();
+    let data_len = std::mem::size_of_val(params);
+    let mut header = format!(
+        "{{\"__metadata__\":{{{}}},\"{TENSOR}\":{{\"dtype\":\"F32\",\"shape\":[{}],\"data_offsets\":[0,{data_len}]}}}}",
+        entries.join(","),
+        params.len()
+    );
+    // The format pads the header with spaces so that the data starts 8-byte aligned.
+    while header.len() % 8 != 0 {
+        header.push(' ');
+    }
+    let mut bytes = Vec::with_capacity(8 + header.len() + data_len);
+    bytes.extend_from_slice(&(header.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    bytes.extend_from_slice(bytemuck::cast_slice(params));
+    bytes
 }
 
 /// Writes `data` to `path` and waits until it is on disk.
@@ -101,6 +122,24 @@ mod tests {
         let params: Vec<f32> = net.init(&mut Rng::new(1));
         save_policy(&path, &net, &params).unwrap();
         assert_eq!(load_policy(&path, &net).unwrap(), params);
+        let first = fs::read(&path).unwrap();
+        save_policy(&path, &net, &params).unwrap();
+        assert_eq!(fs::read(&path).unwrap(), first, "same weights, same bytes");
+        // The header is what safetensors itself would write, apart from the metadata order.
+        let metadata: std::collections::HashMap<String, String> = shape_metadata(&net)
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
+        let view = safetensors::tensor::TensorView::new(
+            Dtype::F32,
+            vec![params.len()],
+            bytemuck::cast_slice(&params),
+        )
+        .unwrap();
+        let theirs = safetensors::serialize([(TENSOR, view)], &Some(metadata)).unwrap();
+        assert_eq!(theirs.len(), first.len());
+        assert_eq!(theirs[..8], first[..8]);
+        assert_eq!(theirs[theirs.len() - 4 * params.len()..], first[first.len() - 4 * params.len()..]);
 
         let other = PolicyNet::new(2, 2, 8, 2, Some(Composition::WeightedSum)).unwrap();
         let err = load_policy(&path, &other).unwrap_err();

@@ -13,6 +13,7 @@ use hiu_actor::Actor;
 use hiu_envs::make_env;
 use hiu_learner::checkpoint::{CHECKPOINTS_DIR, META_FILE};
 use hiu_learner::config::Config;
+use hiu_learner::policy_file::POLICY_FILE;
 use hiu_learner::session::{Session, REPLAY_FILE, STATE_FILE};
 use hiu_learner::train::{build_policy, in_process_actor, resume, run_in_process, train, Display};
 use hiu_shared::Rng;
@@ -47,10 +48,12 @@ fn progress(run: &Path) -> Vec<String> {
 }
 
 /// The run's final checkpoint, byte for byte: every parameter, optimiser moment, random state,
-/// evaluation, the actor and the replay buffer (checkpoint.toml differs by its wall time).
-fn final_state(run: &Path, iterations: usize) -> [Vec<u8>; 2] {
+/// evaluation, the actor and the replay buffer (checkpoint.toml differs by its wall time); and
+/// the policy file.
+fn final_state(run: &Path, iterations: usize) -> [Vec<u8>; 3] {
     let dir = checkpoint_dir(run, &format!("iter-{iterations:06}"));
-    [STATE_FILE, REPLAY_FILE].map(|f| fs::read(dir.join(f)).unwrap())
+    [dir.join(STATE_FILE), dir.join(REPLAY_FILE), run.join(POLICY_FILE)]
+        .map(|f| fs::read(f).unwrap())
 }
 
 /// A copy of run `from` as a run stopped right after checkpoint `name` leaves it: the
