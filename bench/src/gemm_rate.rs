@@ -98,6 +98,50 @@ pub fn compare() {
             ours / mm
         );
     }
+    subnormal_inputs();
+}
+
+/// Why a gradient step flushes subnormals (`hiu_shared::nn::FlushSubnormals`): the product
+/// at the Reacher size with a share of A's entries subnormal, as in a trained agent's backward
+/// passes, in the default floating-point mode and flushed, in the same run.
+fn subnormal_inputs() {
+    use hiu_shared::nn::{gemm_with, Epilogue, FlushSubnormals, Rows, RowsMut, Transpose};
+    let (m, k, n) = (256, 128, 128);
+    let b: Vec<f32> = (0..k * n).map(|i| (i % 17) as f32 / 17.0 - 0.5).collect();
+    let mut c = vec![0.0f32; m * n];
+    println!("\n## Subnormal inputs ({m} x {k} x {n}, one core, GFLOP/s)\n");
+    println!("| A subnormal | default | flushed | flushed / default |\n|---|---|---|---|");
+    for every in [0usize, 1000, 100, 10] {
+        let a: Vec<f32> = (0..m * k)
+            .map(|i| match every {
+                0 => (i % 13) as f32 / 13.0 - 0.5,
+                _ if i % every == 0 => 1e-39,
+                _ => (i % 13) as f32 / 13.0 - 0.5,
+            })
+            .collect();
+        let mut product = || {
+            gemm_with(
+                Rows::dense(&a, m, k),
+                Transpose::No,
+                Rows::dense(&b, k, n),
+                Transpose::No,
+                0.0,
+                RowsMut::dense(&mut c, m, n),
+                Epilogue::default(),
+            )
+        };
+        let gflops = |calls: f64| 2.0 * (m * k * n) as f64 * calls / 1e9;
+        let default = gflops(rate(0.5, &mut product));
+        let flushed = {
+            let _flush = FlushSubnormals::on_this_thread();
+            gflops(rate(0.5, &mut product))
+        };
+        let share = if every == 0 { 0.0 } else { 100.0 / every as f64 };
+        println!(
+            "| {share}% | {default:.1} | {flushed:.1} | {:.1} |",
+            flushed / default
+        );
+    }
 }
 
 #[derive(Clone, Copy)]

@@ -15,7 +15,7 @@
 //! Every buffer is allocated in `new`; a step allocates nothing. The two Q nets are
 //! independent work, so their forward and backward passes run side by side on two cores.
 
-use hiu_shared::nn::Rows;
+use hiu_shared::nn::{FlushSubnormals, Rows};
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
 
@@ -162,8 +162,11 @@ impl<R: Real> HiuSac<R> {
         self.log_alpha[task].exp()
     }
 
-    /// One gradient step on `batch` (B = `batch_size` rows).
+    /// One gradient step on `batch` (B = `batch_size` rows), with subnormal numbers flushed to
+    /// zero: they carry nothing the learning can use and make a trained agent's steps several
+    /// times slower (see `FlushSubnormals`).
     pub fn update(&mut self, batch: &Batch<R>) {
+        let _flush = FlushSubnormals::on_this_thread();
         assert_eq!(
             batch.rows, self.batch_size,
             "batch size differs from the one the learner was built for"

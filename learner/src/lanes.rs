@@ -14,6 +14,8 @@ use std::sync::Arc;
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
+use hiu_shared::nn::{float_mode, set_float_mode};
+
 /// How long the worker stays awake waiting for the next job before it parks.
 const STAY_AWAKE: Duration = Duration::from_micros(300);
 
@@ -82,7 +84,11 @@ impl Lanes {
         };
         let b_slot = std::sync::Mutex::new(Some(b));
         let rb_slot = std::sync::Mutex::new(None);
+        // The worker runs `b` in the caller's floating-point mode (subnormals flushed or not),
+        // so that results do not depend on the lane count.
+        let mode = float_mode();
         let job = || {
+            set_float_mode(mode);
             let b = b_slot
                 .lock()
                 .expect("job slot")

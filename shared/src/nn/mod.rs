@@ -7,9 +7,11 @@ mod init;
 mod layout;
 mod linear;
 mod matrix;
+mod subnormals;
 
 pub use head::{InputGrad, MlpHead};
 pub use init::{init_trunk_and_heads, xavier_uniform};
 pub use layout::ParamLayout;
 pub use linear::Linear;
 pub use matrix::{gemm_with, Epilogue, Rows, RowsMut, Transpose};
+pub use subnormals::{float_mode, set_float_mode, FlushSubnormals};
