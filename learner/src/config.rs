@@ -166,7 +166,8 @@ impl Default for ActorsConfig {
 pub struct CheckpointConfig {
     /// Every this many iterations (counted from the start of the run).
     pub every_iterations: usize,
-    /// At the first iteration end at least this many gradient steps after the last checkpoint.
+    /// Also this many gradient steps after the last checkpoint, wherever in an iteration that
+    /// falls (0: off).
     pub every_grad_steps: u64,
     /// Checkpoints kept; older ones are deleted once a new one is safely on disk.
     pub keep_last: usize,

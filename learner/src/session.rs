@@ -344,16 +344,17 @@ impl Session {
     }
 
     /// Whether the config asks for a checkpoint now: at an iteration's end that is a multiple
-    /// of `checkpoint.every_iterations`, or `every_grad_steps` after the last checkpoint, or the
-    /// run's last.
+    /// of `checkpoint.every_iterations` or the run's last, or anywhere once `every_grad_steps`
+    /// gradient steps have passed since the last checkpoint. Never twice at one point.
     pub fn checkpoint_due(&self) -> bool {
         let c = &self.config.checkpoint;
-        let at_end = self.iteration >= self.config.train.iterations;
-        let by_iterations = self.iteration.checked_rem(c.every_iterations) == Some(0);
+        let iteration_end = self.iteration_steps == 0;
+        let at_end = iteration_end && self.iteration >= self.config.train.iterations;
+        let by_iterations =
+            iteration_end && self.iteration.checked_rem(c.every_iterations) == Some(0);
         let by_grad_steps = c.every_grad_steps > 0
             && self.grad_steps >= self.checkpointed_grad_steps + c.every_grad_steps;
-        self.iteration_steps == 0
-            && self.checkpointed_at != Some((self.iteration, 0))
+        self.checkpointed_at != Some((self.iteration, self.iteration_steps))
             && (at_end || by_iterations || by_grad_steps)
     }
 

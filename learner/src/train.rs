@@ -253,6 +253,9 @@ pub fn run_in_process(
                     for _ in 0..gradient_steps {
                         session.gradient_step();
                     }
+                    if session.iteration_steps < steps && session.checkpoint_due() {
+                        session.checkpoint(&[actor.state()])?;
+                    }
                 }
                 Ok(()) => {}
                 Err(e) => {

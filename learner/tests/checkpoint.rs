@@ -207,9 +207,27 @@ fn checkpoints_are_written_when_the_config_says_and_the_last_ones_kept() {
     config.checkpoint.every_grad_steps = 150;
     let run = temp_dir("schedule");
     train(&config, &run, Display::Quiet).unwrap();
-    // At 236 grad steps (the first iteration end 150 after none), and at the end.
-    assert_eq!(checkpoint_names(&run), ["iter-000004", "iter-000003"]);
-    fs::remove_dir_all(&run).unwrap();
+    // At exactly 150 gradient steps (env step 214, 14 steps into iteration 3), 300 (env step
+    // 364), and at the end.
+    assert_eq!(
+        checkpoint_names(&run),
+        [
+            "iter-000004",
+            "iter-000003-step-000000064",
+            "iter-000002-step-000000014"
+        ]
+    );
+    let meta = fs::read_to_string(checkpoint_dir(&run, "iter-000003-step-000000064").join(META_FILE))
+        .unwrap();
+    assert!(meta.contains("grad_steps = 300"), "{meta}");
+    // A resume from one of them is the run done in one go.
+    let stopped = temp_dir("schedule-mid");
+    stopped_copy(&run, &stopped, "iter-000002-step-000000014");
+    resume(&stopped, Display::Quiet).unwrap();
+    assert_eq!(progress(&stopped), progress(&run));
+    for dir in [&run, &stopped] {
+        fs::remove_dir_all(dir).unwrap();
+    }
 
     config.checkpoint.every_iterations = 1;
     config.checkpoint.every_grad_steps = 0;

@@ -113,6 +113,9 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         while stepped < STEPS_PER_TURN && session.can_learn() && learner.may_step(&session) {
             session.gradient_step();
             stepped += 1;
+            if session.checkpoint_due() {
+                session.checkpoint(&[])?;
+            }
             if session.grad_steps.is_multiple_of(a.weights_every as u64) {
                 learner.publish_weights(&session)?;
             }
