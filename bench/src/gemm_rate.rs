@@ -136,7 +136,11 @@ fn subnormal_inputs() {
             let _flush = FlushSubnormals::on_this_thread();
             gflops(rate(0.5, &mut product))
         };
-        let share = if every == 0 { 0.0 } else { 100.0 / every as f64 };
+        let share = if every == 0 {
+            0.0
+        } else {
+            100.0 / every as f64
+        };
         println!(
             "| {share}% | {default:.1} | {flushed:.1} | {:.1} |",
             flushed / default

@@ -139,7 +139,10 @@ mod tests {
         let theirs = safetensors::serialize([(TENSOR, view)], &Some(metadata)).unwrap();
         assert_eq!(theirs.len(), first.len());
         assert_eq!(theirs[..8], first[..8]);
-        assert_eq!(theirs[theirs.len() - 4 * params.len()..], first[first.len() - 4 * params.len()..]);
+        assert_eq!(
+            theirs[theirs.len() - 4 * params.len()..],
+            first[first.len() - 4 * params.len()..]
+        );
 
         let other = PolicyNet::new(2, 2, 8, 2, Some(Composition::WeightedSum)).unwrap();
         let err = load_policy(&path, &other).unwrap_err();

@@ -52,8 +52,12 @@ fn progress(run: &Path) -> Vec<String> {
 /// the policy file.
 fn final_state(run: &Path, iterations: usize) -> [Vec<u8>; 3] {
     let dir = checkpoint_dir(run, &format!("iter-{iterations:06}"));
-    [dir.join(STATE_FILE), dir.join(REPLAY_FILE), run.join(POLICY_FILE)]
-        .map(|f| fs::read(f).unwrap())
+    [
+        dir.join(STATE_FILE),
+        dir.join(REPLAY_FILE),
+        run.join(POLICY_FILE),
+    ]
+    .map(|f| fs::read(f).unwrap())
 }
 
 /// A copy of run `from` as a run stopped right after checkpoint `name` leaves it: the
@@ -217,8 +221,9 @@ fn checkpoints_are_written_when_the_config_says_and_the_last_ones_kept() {
             "iter-000002-step-000000014"
         ]
     );
-    let meta = fs::read_to_string(checkpoint_dir(&run, "iter-000003-step-000000064").join(META_FILE))
-        .unwrap();
+    let meta =
+        fs::read_to_string(checkpoint_dir(&run, "iter-000003-step-000000064").join(META_FILE))
+            .unwrap();
     assert!(meta.contains("grad_steps = 300"), "{meta}");
     // A resume from one of them is the run done in one go.
     let stopped = temp_dir("schedule-mid");

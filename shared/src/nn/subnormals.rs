@@ -76,12 +76,19 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     fn subnormals_are_zero_inside_the_guard_and_return_after_it() {
         let tiny = f32::MIN_POSITIVE; // the smallest normal float
-        assert!(halve(tiny) > 0.0 && halve(tiny) < f32::MIN_POSITIVE, "subnormal by default");
+        assert!(
+            halve(tiny) > 0.0 && halve(tiny) < f32::MIN_POSITIVE,
+            "subnormal by default"
+        );
         let subnormal = std::hint::black_box(halve(tiny));
         {
             let _flush = FlushSubnormals::on_this_thread();
             assert_eq!(halve(tiny), 0.0, "FTZ: a subnormal result becomes zero");
-            assert_eq!(std::hint::black_box(subnormal) * 4.0, 0.0, "DAZ: a subnormal input counts as zero");
+            assert_eq!(
+                std::hint::black_box(subnormal) * 4.0,
+                0.0,
+                "DAZ: a subnormal input counts as zero"
+            );
             assert_eq!(halve(1.0), 0.5, "normal numbers are untouched");
         }
         assert!(halve(tiny) > 0.0, "the previous mode is back");
