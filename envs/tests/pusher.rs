@@ -32,6 +32,35 @@ fn rewards_match_hand_computed_values() {
     assert!(close(r[2], 0.5 * (-0.05f64).exp(), 1e-9), "{r:?}");
 }
 
+/// The goal term G pays only with the cylinder's centre within 3 cm of the end effector, so the
+/// cylinder must fit between the gripper's fingers; a trained policy that never gets there
+/// (100k steps of hiusac-2 stayed 13 cm away) must not be the geometry's fault.
+#[test]
+fn a_cylinder_between_the_fingers_touches_no_arm_shape_and_earns_the_goal_term() {
+    let (q, goal) = ([0.3, 0.5, 0.4], [0.52, 0.15]);
+    let mut env = Pusher::new(Pusher::HORIZON);
+    env.set_state(q, [0.5, 0.25], goal);
+    let ee = env.end_effector();
+    assert!(ee[0] > 0.3, "{ee:?}");
+    // The crossbar's face is 4.5 cm behind the end effector and the fingers' inner faces 6 cm
+    // to either side: a cylinder 1.5 cm out along the gripper's axis has 1 cm all round.
+    let axis = q.iter().sum::<f64>();
+    let obj = [ee[0] + 0.015 * axis.cos(), ee[1] + 0.015 * axis.sin()];
+    env.set_state(q, obj, goal);
+    assert!(!env.arm_touches(obj), "5 mm of clearance all round");
+    assert!(close(env.arm_clearance(), 0.01, 1e-4), "{}", env.arm_clearance());
+    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    for _ in 0..20 {
+        env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+    }
+    let (ee, obj) = (env.end_effector(), env.cylinder_position());
+    let reach = (obj[0] - ee[0]).hypot(obj[1] - ee[1]);
+    assert!(close(reach, 0.015, 1e-3), "still between the fingers after 1 s: {reach}");
+    let expected = pusher_rewards(ee, [obj[0], obj[1]], goal, [0.0; 3]);
+    assert!(expected[0] > 1.0, "G is paid: {expected:?}");
+    assert!(close(reward[0] as f64, expected[0], 1e-5), "{reward:?} {expected:?}");
+}
+
 #[test]
 fn dones_on_end_effector_or_cylinder_behind_the_base() {
     assert_eq!(pusher_dones([-0.10, 0.3], [0.5, 0.2]), [true; 3]);
