@@ -48,17 +48,27 @@ fn a_cylinder_between_the_fingers_touches_no_arm_shape_and_earns_the_goal_term()
     let obj = [ee[0] + 0.015 * axis.cos(), ee[1] + 0.015 * axis.sin()];
     env.set_state(q, obj, goal);
     assert!(!env.arm_touches(obj), "5 mm of clearance all round");
-    assert!(close(env.arm_clearance(), 0.01, 1e-4), "{}", env.arm_clearance());
+    assert!(
+        close(env.arm_clearance(), 0.01, 1e-4),
+        "{}",
+        env.arm_clearance()
+    );
     let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
     for _ in 0..20 {
         env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
     }
     let (ee, obj) = (env.end_effector(), env.cylinder_position());
     let reach = (obj[0] - ee[0]).hypot(obj[1] - ee[1]);
-    assert!(close(reach, 0.015, 1e-3), "still between the fingers after 1 s: {reach}");
+    assert!(
+        close(reach, 0.015, 1e-3),
+        "still between the fingers after 1 s: {reach}"
+    );
     let expected = pusher_rewards(ee, [obj[0], obj[1]], goal, [0.0; 3]);
     assert!(expected[0] > 1.0, "G is paid: {expected:?}");
-    assert!(close(reward[0] as f64, expected[0], 1e-5), "{reward:?} {expected:?}");
+    assert!(
+        close(reward[0] as f64, expected[0], 1e-5),
+        "{reward:?} {expected:?}"
+    );
 }
 
 #[test]
