@@ -4,7 +4,9 @@
 //! at 67,500 Reacher steps 12% of the policy's Adam first moments were subnormal. x86 cores
 //! take a slow path for every arithmetic operation that touches one. Our AVX-512 kernel at
 //! 256x128x128 measured 89 GFLOP/s on normal inputs, 34 with 1% of A subnormal and 5.6 with
-//! 10%, and Reacher's gradient steps slowed from 69 to 15 per second as training went on.
+//! 10%. A Reacher run at 67,500 steps made 15 gradient steps per second where the benchmark on
+//! fresh weights made 69 at the same time, and flushing halved a Pusher iteration at 30,000
+//! steps (256 s to 124 s, side by side).
 //! Flushing them (FTZ: results become zero; DAZ: inputs count as zero) loses nothing the
 //! learning could use: a subnormal weight or gradient moves no loss that f32 can represent.
 //!
@@ -27,14 +29,18 @@ pub fn float_mode() -> u32 {
     }
 }
 
-/// Sets the calling thread's floating-point control word to `mode` (from [`float_mode`]).
+/// Gives the calling thread the subnormal handling (flushed or not) of `mode`, a value from
+/// [`float_mode`]; every other bit of the thread's mode (rounding, exception masks) stays.
 pub fn set_float_mode(mode: u32) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: ldmxcsr reads 4 bytes from `mode`; every `mode` comes from `float_mode` with at
-    // most the FTZ and DAZ bits added, so no reserved bit is set (which would fault) and
-    // rounding and exception masks stay as Rust expects them.
-    unsafe {
-        std::arch::asm!("ldmxcsr [{}]", in(reg) &mode, options(nostack, readonly, preserves_flags));
+    {
+        let mode = (float_mode() & !FLUSH_BITS) | (mode & FLUSH_BITS);
+        // SAFETY: ldmxcsr reads 4 bytes from `mode`, which is the thread's current MXCSR with
+        // only FTZ and DAZ changed: no reserved bit is set (which would fault) and rounding
+        // and exception masks stay as Rust expects them.
+        unsafe {
+            std::arch::asm!("ldmxcsr [{}]", in(reg) &mode, options(nostack, readonly, preserves_flags));
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = mode;
