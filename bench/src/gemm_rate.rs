@@ -113,10 +113,12 @@ fn subnormal_inputs() {
     println!("| A subnormal | default | flushed | flushed / default |\n|---|---|---|---|");
     for every in [0usize, 1000, 100, 10] {
         let a: Vec<f32> = (0..m * k)
-            .map(|i| match every {
-                0 => (i % 13) as f32 / 13.0 - 0.5,
-                _ if i % every == 0 => 1e-39,
-                _ => (i % 13) as f32 / 13.0 - 0.5,
+            .map(|i| {
+                if every > 0 && i % every == 0 {
+                    1e-39
+                } else {
+                    (i % 13) as f32 / 13.0 - 0.5
+                }
             })
             .collect();
         let mut product = || {

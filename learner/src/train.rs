@@ -253,6 +253,7 @@ pub fn run_in_process(
                     for _ in 0..gradient_steps {
                         session.gradient_step();
                     }
+                    // At an iteration's last step the checkpoint waits for its evaluation row.
                     if session.iteration_steps < steps && session.checkpoint_due() {
                         session.checkpoint(&[actor.state()])?;
                     }

@@ -1,6 +1,6 @@
 //! Subnormal floats flushed to zero while a guard lives, on the thread that holds it.
 //!
-//! A trained agent's backward passes are full of subnormal numbers (below 1.2e-38 in f32):
+//! A trained agent's gradients are full of subnormal numbers (below 1.2e-38 in f32):
 //! at 67,500 Reacher steps 12% of the policy's Adam first moments were subnormal. x86 cores
 //! take a slow path for every arithmetic operation that touches one. Our AVX-512 kernel at
 //! 256x128x128 measured 89 GFLOP/s on normal inputs, 34 with 1% of A subnormal and 5.6 with
