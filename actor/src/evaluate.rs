@@ -1,4 +1,5 @@
-//! SPEC §6 evaluation: deterministic rollouts of one task's policy, scored on one reward.
+//! Evaluation (docs/evaluation.md): deterministic rollouts of one task's policy, scored on one
+//! reward, with the env's success measure and sparse-reward gate where it has them.
 
 use hiu_envs::Env;
 use hiu_shared::nn::Rows;
@@ -22,10 +23,16 @@ pub struct EvalResult {
     pub mean: f64,
     pub std: f64,
     pub episodes: usize,
+    /// The fraction of episodes whose end state is a success for the scored task (`Env::success`);
+    /// `None` where the env defines no success measure.
+    pub success: Option<f64>,
+    /// The fraction of the episodes' steps whose state opens the env's sparse-reward gate
+    /// (`Env::gate_open`; Pusher: the cylinder inside the gripper); `None` without a gate.
+    pub capture: Option<f64>,
 }
 
 /// Rolls out the deterministic action tanh(mean) of policy `task` and sums the env reward
-/// `reward_column` per episode.
+/// `reward_column` per episode; success is judged for task `reward_column` at each episode's end.
 pub fn evaluate(
     env: &mut dyn Env,
     policy: &PolicyNet,
@@ -41,6 +48,8 @@ pub fn evaluate(
     let mut buffers = PolicyBuffers::new(policy, 1);
     buffers.zero_noise(1);
     let mut returns = Vec::with_capacity(eval.episodes);
+    let mut successes = Tally::default();
+    let mut captures = Tally::default();
     for episode in 0..eval.episodes {
         env.reset(eval.seed.wrapping_add(episode as u64), &mut obs);
         let mut total = 0.0f64;
@@ -49,12 +58,14 @@ pub fn evaluate(
             spec.scale_action(&buffers.action[task][..spec.action_dim()], &mut env_action);
             env.step(&env_action, &mut next_obs, &mut reward, &mut done);
             total += reward[reward_column] as f64;
+            captures.add(env.gate_open(&next_obs));
             if !eval.ignore_done && done[reward_column] {
                 break;
             }
             std::mem::swap(&mut obs, &mut next_obs);
         }
         returns.push(total);
+        successes.add(env.success(reward_column));
     }
     let n = returns.len() as f64;
     let mean = returns.iter().sum::<f64>() / n;
@@ -63,5 +74,27 @@ pub fn evaluate(
         mean,
         std: var.sqrt(),
         episodes: returns.len(),
+        success: successes.fraction(),
+        capture: captures.fraction(),
+    }
+}
+
+/// Counts how often an optional yes/no measure said yes.
+#[derive(Default)]
+struct Tally {
+    yes: u64,
+    seen: u64,
+}
+
+impl Tally {
+    fn add(&mut self, answer: Option<bool>) {
+        if let Some(yes) = answer {
+            self.yes += yes as u64;
+            self.seen += 1;
+        }
+    }
+
+    fn fraction(&self) -> Option<f64> {
+        (self.seen > 0).then(|| self.yes as f64 / self.seen as f64)
     }
 }

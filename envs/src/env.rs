@@ -50,4 +50,18 @@ pub trait Env: Send {
     fn physics_substeps(&self) -> usize {
         0
     }
+
+    /// Whether the current state, at an episode's end, counts as success for task `task` (env
+    /// order); `None` where the env defines no success measure. Each env's module doc defines it.
+    fn success(&self, _task: usize) -> Option<bool> {
+        None
+    }
+
+    /// Whether the state an observation `obs` of this env shows pays a sparse reward term (Pusher:
+    /// the cylinder inside the gripper, which opens its goal term); `None` for envs without one.
+    /// A function of the observation alone, so that a learner can count it on transitions that
+    /// other processes stepped.
+    fn gate_open(&self, _obs: &[f32]) -> Option<bool> {
+        None
+    }
 }

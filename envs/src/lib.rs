@@ -9,6 +9,7 @@ pub mod planar_arm;
 pub mod pusher;
 mod reacher;
 mod registry;
+mod success;
 pub mod tray_balance;
 
 pub use env::{Env, Snapshot, Truncated};
@@ -16,5 +17,6 @@ pub use navigation2d::Navigation2D;
 pub use planar_arm::PlanarArm;
 pub use pusher::Pusher;
 pub use reacher::{distance_reward, Reacher};
-pub use registry::{make_env, UnknownEnv, ENV_NAMES};
+pub use registry::{build_env, make_env, EnvError, EnvOptions, ENV_NAMES};
+pub use success::{planar_success, SUCCESS_RADIUS};
 pub use tray_balance::TrayBalance;

@@ -1,21 +1,35 @@
-//! Pusher (SPEC §7.2): the planar 3-DoF arm must push a free cylinder on a table to a random
-//! goal; the composable tasks bring the cylinder to the goal's x and to its y.
+//! Pusher: the planar 3-DoF arm must push a free cylinder on a table to a random goal; the
+//! composable tasks bring the cylinder to the goal's x and to its y.
 //!
-//! Scene: the arm of `planar_arm` with the reference URDF's collision shapes moves in the plane
-//! z = 0; a table top at z = -0.05 carries the cylinder (radius 0.05, height 0.1, 0.01 kg) so
-//! that the arm's plane cuts it at mid-height; a static wall along y has its face at x = -0.3.
-//! Every collider has friction 1 (SPEC gives the cylinder's; rapier averages the pair's values,
-//! so 1 everywhere makes every pair exactly 1). With mu = 1 a cylinder as tall as it is wide sits
-//! at the tipping threshold of its own sliding friction (mu h / 2 = r): shoved, it trips onto its
-//! edge and rocks back rather than slides (`tests/pusher.rs` checks pure sliding at mu = 0.25).
-//! The arm does not collide with itself or the table (it never reaches it: its shapes stay
-//! within 0.045 m of its plane).
+//! Scene, as the authors' released code simulated it for the paper (their URDFs and env read fact
+//! by fact; `docs/environments.md` lists each difference from a first reading of the paper and
+//! what it did to learning):
+//! - the arm of `planar_arm`, with the reference URDF's collision shapes, moves in the plane z = 0;
+//!   the table top is `TABLE_TOP` = 3 cm below that plane, so the gripper (2.5 cm tall) spans 1.75
+//!   to 4.25 cm above the table and pushes the 10 cm cylinder below its centre; a static wall
+//!   along y has its face at x = -0.3;
+//! - the cylinder (radius 0.05, height 0.1, 0.01 kg) cannot rotate: the reference URDF gives it
+//!   zero inertia, which Bullet treats as infinite, so it slides like a puck and never tips, rocks
+//!   or spins; here its rotations are locked;
+//! - friction (`Friction::REFERENCE`): cylinder 1.0, table 1.0, arm and wall 0.5 (Bullet's
+//!   default), and a touching pair's coefficients MULTIPLY, as in Bullet (rapier averages by
+//!   default): cylinder-table 1.0, cylinder-arm 0.5, cylinder-wall 0.5;
+//! - the arm does not collide with itself or the table (its shapes stay within 4.5 cm of its
+//!   plane, above the table top).
 //!
 //! Action: joint torques in [-0.4, 0.4] N m held for the 50 ms control period, as Reacher.
-//! Observation (12), SPEC's choice of the paper's size: `[q (3), qdot (3), ee_xy (2),
-//! obj_xy (2), goal_xy (2)]` (rad, rad/s, m), absolute positions in the base frame. (The
-//! reference code's 10 = [q, qdot, obj - ee, goal - obj] drops one position; no measurement here
-//! favours it.) Rewards and dones are functions of the state after the step and the action.
+//!
+//! Observation (`ObsLayout`): by default the reference's 10 relative values
+//! `[q (3), qdot (3), obj_xy - ee_xy (2), goal_xy - obj_xy (2)]` (rad, rad/s, m): the approach
+//! term and the 3 cm gate depend only on obj - ee, so the network is handed the quantity it must
+//! drive to zero. `ObsLayout::Absolute` writes the 12 values `[q, qdot, ee_xy, obj_xy, goal_xy]`
+//! of the paper's text (absolute positions in the base frame). Rewards and dones are functions of
+//! the state after the step and of the action.
+//!
+//! Success (evaluation): the cylinder's centre within `SUCCESS_RADIUS` (5 cm) of the goal at the
+//! episode's end, on the task's own coordinate (x, y) or in the plane (compound). The gate
+//! (`Env::gate_open`): the cylinder's centre within `INSIDE_RADIUS` (3 cm) of the end effector,
+//! between the fingers, where the goal term pays.
 //!
 //! Stepping: 10 ms physics steps, five per control step (`planar_arm::SUBSTEPS`, set by the
 //! cylinder squeezed against the wall). A control step in which no contact can begin or change
@@ -23,15 +37,9 @@
 //! it or of the wall at the current joint speeds) runs as one rapier step of five internal 10 ms
 //! substeps (`PlanarArm::step_single`): the same integration (1.4e-5 rad off per-substep steps
 //! after 1 s of random torques) with one collision detection instead of five. A resting cylinder
-//! also sleeps until touched, which drops its table contact from the solver. Under random actions
-//! 92% of control steps are single rapier steps; `bench -- envs` measured Pusher at 1.2x
-//! Reacher's control steps per second, where it ran at 0.57x stepping every substep. Contacts
-//! keep their per-substep detection: over 400 random pushes and 400 random pinches against the
-//! wall, the overlaps' median, 95th percentile and mean stay as they were (arm into cylinder
-//! while pushing: 95th percentile 0.58 mm, was 0.62), and a single scripted contact such as those
-//! of `tests/pusher.rs` moves by about 1 mm either way under a 1e-5 rad change of the approach.
-//! Single rapier steps throughout were measured and rejected: with contacts detected once per
-//! 50 ms the fingers ran up to 12 mm into the cylinder, whatever the prediction distance.
+//! also sleeps until touched, which drops its table contact from the solver. Single rapier steps
+//! throughout were measured and rejected: with contacts detected once per 50 ms the fingers ran
+//! up to 12 mm into the cylinder, whatever the prediction distance.
 
 use hiu_shared::{EnvSpec, Rng};
 use rapier3d::parry::query;
@@ -43,17 +51,16 @@ use crate::planar_arm::{
     clip_torque, reference_shape_boxes, PlanarArm, CONTROL_DT, SEGMENTS, TAU_MAX,
 };
 use crate::reacher::{EE_X_MIN, MAX_DRAWS};
+use crate::success::planar_success;
 
 /// Cylinder radius and half height (m), mass (kg).
 pub const CYLINDER_RADIUS: f64 = 0.05;
 pub const CYLINDER_HALF_HEIGHT: f64 = 0.05;
 pub const CYLINDER_MASS: f64 = 0.01;
-/// Height of the table top (m): the cylinder's centre rests at z = 0, in the arm's plane.
-pub const TABLE_TOP: f64 = -0.05;
+/// Height of the table top (m), 3 cm below the arm's plane z = 0, as in the reference scene.
+pub const TABLE_TOP: f64 = -0.03;
 /// x of the wall's face (m).
 pub const WALL_X: f64 = -0.3;
-/// Friction coefficient of every collider (SPEC's).
-pub const FRICTION: f64 = 1.0;
 /// The cylinder is "inside" the gripper when its centre is this close to the end effector (m).
 pub const INSIDE_RADIUS: f64 = 0.03;
 /// A reset cylinder must keep this clearance from every arm shape (m).
@@ -67,6 +74,73 @@ pub const CONTACT_MARGIN: f64 = 0.01;
 /// 0.5 mm and turns under 0.005 rad in a control period.
 const REST_SPEED: f64 = 0.01;
 const REST_SPIN: f64 = 0.1;
+
+/// Friction coefficients of the scene's colliders; a touching pair's are multiplied.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Friction {
+    pub cylinder: f64,
+    pub table: f64,
+    pub arm: f64,
+    pub wall: f64,
+}
+
+impl Friction {
+    /// The reference scene's: cylinder and table 1.0, arm and wall 0.5 (Bullet's default).
+    pub const REFERENCE: Friction = Friction {
+        cylinder: 1.0,
+        table: 1.0,
+        arm: 0.5,
+        wall: 0.5,
+    };
+}
+
+/// Which observation a Pusher writes (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ObsLayout {
+    /// `[q, qdot, obj_xy - ee_xy, goal_xy - obj_xy]` (10 values), the reference code's.
+    #[default]
+    Relative,
+    /// `[q, qdot, ee_xy, obj_xy, goal_xy]` (12 values), the paper's text.
+    Absolute,
+}
+
+impl ObsLayout {
+    /// Every layout's name, as configs give it.
+    pub const NAMES: [&'static str; 2] = ["relative", "absolute"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsLayout::Relative => Self::NAMES[0],
+            ObsLayout::Absolute => Self::NAMES[1],
+        }
+    }
+
+    /// The layout called `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [ObsLayout::Relative, ObsLayout::Absolute]
+            .into_iter()
+            .find(|l| l.name() == name)
+    }
+
+    pub fn obs_dim(self) -> usize {
+        match self {
+            ObsLayout::Relative => 10,
+            ObsLayout::Absolute => 12,
+        }
+    }
+
+    /// obj_xy - ee_xy from an observation of this layout.
+    fn reach(self, obs: &[f32]) -> [f64; 2] {
+        let at = |i: usize| obs[i] as f64;
+        match self {
+            ObsLayout::Relative => [at(6), at(7)],
+            ObsLayout::Absolute => [at(8) - at(6), at(9) - at(7)],
+        }
+    }
+}
+
+/// Combines every collider's friction with its partner's by multiplication, as Bullet does.
+const COMBINE: CoefficientCombineRule = CoefficientCombineRule::Multiply;
 
 const ARM: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
@@ -106,7 +180,8 @@ pub struct Pusher {
     /// How far the arm's shapes reach from the base along the stretched chain (m): no point of
     /// them moves faster than this times the sum of the joint speeds.
     reach: f64,
-    friction: f64,
+    friction: Friction,
+    layout: ObsLayout,
     goal: [f64; 2],
     steps: usize,
 }
@@ -114,14 +189,19 @@ pub struct Pusher {
 impl Pusher {
     pub const ID: &'static str = "pusher";
     pub const HORIZON: usize = 1000;
-    pub const OBS_DIM: usize = 12;
 
+    /// The reference scene with the default (relative) observation.
     pub fn new(max_episode_steps: usize) -> Self {
-        Self::with_friction(max_episode_steps, FRICTION)
+        Self::with_layout(max_episode_steps, ObsLayout::default())
     }
 
-    /// As `new` with friction coefficient `friction` on every collider instead of SPEC's 1.
-    pub fn with_friction(max_episode_steps: usize, friction: f64) -> Self {
+    /// The reference scene writing observations of `layout`.
+    pub fn with_layout(max_episode_steps: usize, layout: ObsLayout) -> Self {
+        Self::with_friction(max_episode_steps, layout, Friction::REFERENCE)
+    }
+
+    /// As `with_layout` with friction coefficients `friction` instead of the reference's.
+    pub fn with_friction(max_episode_steps: usize, layout: ObsLayout, friction: Friction) -> Self {
         let (arm, arm_colliders, cylinder) = Self::build([0.0; 3], [0.5, 0.25], friction);
         let arm_boxes = reference_shape_boxes();
         let reach = arm_boxes
@@ -134,7 +214,7 @@ impl Pusher {
         Pusher {
             spec: EnvSpec {
                 id: Self::ID.to_string(),
-                obs_dim: Self::OBS_DIM,
+                obs_dim: layout.obs_dim(),
                 action_low: vec![-TAU_MAX as f32; 3],
                 action_high: vec![TAU_MAX as f32; 3],
                 task_names: vec!["x".into(), "y".into(), "compound".into()],
@@ -147,6 +227,7 @@ impl Pusher {
             arm_boxes,
             reach,
             friction,
+            layout,
             goal: [0.525, 0.15],
             steps: 0,
         }
@@ -156,14 +237,16 @@ impl Pusher {
     fn build(
         q: [f64; 3],
         obj: [f64; 2],
-        friction: f64,
+        friction: Friction,
     ) -> (PlanarArm, Vec<ColliderHandle>, RigidBodyHandle) {
-        let friction = friction as f32;
         let mut arm = PlanarArm::reference();
         arm.set_state(&q, &[0.0; 3]);
         let arm_groups = InteractionGroups::new(ARM, OBJECT | SCENERY, InteractionTestMode::And);
-        let arm_colliders = arm.attach_reference_colliders(arm_groups, friction);
+        let arm_colliders = arm.attach_reference_colliders(arm_groups, friction.arm as f32);
         let world = &mut arm.chain.world;
+        for &h in &arm_colliders {
+            world.colliders[h].set_friction_combine_rule(COMBINE);
+        }
         // Contact tolerances scaled to this 10 cm scene (allowed overlap 0.5 mm instead of 5 mm)
         // and 4 PGS sweeps per substep: measured in tests/pusher.rs, the cylinder squeezed by the
         // arm against the wall then overlaps it by 2 mm instead of 9 mm, at 10% of the speed.
@@ -174,7 +257,8 @@ impl Pusher {
         world.insert_collider(
             ColliderBuilder::cuboid(2.0, 2.0, 0.05)
                 .translation(Vector::new(0.0, 0.0, TABLE_TOP as f32 - 0.05))
-                .friction(friction)
+                .friction(friction.table as f32)
+                .friction_combine_rule(COMBINE)
                 .collision_groups(scenery),
             None,
         );
@@ -182,15 +266,20 @@ impl Pusher {
         world.insert_collider(
             ColliderBuilder::cuboid(0.05, 1.5, 0.1)
                 .translation(Vector::new(WALL_X as f32 - 0.05, 0.0, 0.05))
-                .friction(friction)
+                .friction(friction.wall as f32)
+                .friction_combine_rule(COMBINE)
                 .collision_groups(scenery),
             None,
         );
-        let cylinder =
-            world.insert_body(RigidBodyBuilder::dynamic().translation(Self::cylinder_centre(obj)));
+        // Locked rotations: the reference cylinder's zero inertia (module docs).
+        let cylinder = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Self::cylinder_centre(obj))
+                .lock_rotations(),
+        );
         // A resting cylinder may sleep (rapier then skips it until something touches it) once
-        // its points have moved slower than 2 mm/s for 0.5 s: rapier's default 1 cm/s would
-        // freeze it while still rocking slowly on its edge.
+        // its points have moved slower than 2 mm/s for 0.5 s, rather than rapier's 1 cm/s, so that
+        // the end of a slow slide is not cut short.
         world.bodies[cylinder]
             .activation_mut()
             .normalized_linear_threshold = 0.01;
@@ -198,7 +287,8 @@ impl Pusher {
             ColliderBuilder::new(Self::cylinder_shape())
                 .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
                 .mass(CYLINDER_MASS as f32)
-                .friction(friction)
+                .friction(friction.cylinder as f32)
+                .friction_combine_rule(COMBINE)
                 .collision_groups(InteractionGroups::new(
                     OBJECT,
                     ARM | SCENERY,
@@ -360,20 +450,52 @@ impl Pusher {
         body.set_linvel(Vector::new(v[0] as f32, v[1] as f32, 0.0), true);
     }
 
+    /// The cylinder's velocity (m/s), world frame.
+    pub fn cylinder_velocity(&self) -> [f64; 3] {
+        let v = self.arm.chain.world.bodies[self.cylinder].linvel();
+        [v.x as f64, v.y as f64, v.z as f64]
+    }
+
+    /// The angle (rad) between the cylinder's axis and the vertical (the body starts unrotated
+    /// with its collider's axis along z).
+    pub fn cylinder_tilt(&self) -> f64 {
+        let axis = self.arm.chain.world.bodies[self.cylinder].rotation() * Vector::Z;
+        (axis.z as f64).clamp(-1.0, 1.0).acos()
+    }
+
+    /// Sets the joint velocities (rad/s), keeping the joint angles, so a script can drive the arm
+    /// along a path (e.g. a straight approach of the gripper) while physics resolves contacts.
+    pub fn set_joint_velocities(&mut self, qdot: [f64; 3]) {
+        let mut q = [0.0; 3];
+        self.arm.positions(&mut q);
+        self.arm.set_state(&q, &qdot);
+    }
+
+    pub fn obs_layout(&self) -> ObsLayout {
+        self.layout
+    }
+
     pub fn end_effector(&self) -> [f64; 2] {
         let ee = self.arm.end_effector();
         [ee[0], ee[1]]
     }
 
-    /// Writes `[q, qdot, ee_xy, obj_xy, goal_xy]` (as much of it as `obs` holds).
+    /// Writes the observation of the env's layout (as much of it as `obs` holds).
     pub fn write_obs(&self, obs: &mut [f32]) {
-        debug_assert!(obs.len() >= Self::OBS_DIM);
+        debug_assert!(obs.len() >= self.layout.obs_dim());
         let (mut q, mut qdot) = ([0.0; 3], [0.0; 3]);
         self.arm.positions(&mut q);
         self.arm.velocities(&mut qdot);
         let ee = self.end_effector();
         let obj = self.cylinder_position();
-        write_f32(obs, [&q[..], &qdot, &ee, &obj[..2], &self.goal]);
+        match self.layout {
+            ObsLayout::Relative => {
+                let reach = [obj[0] - ee[0], obj[1] - ee[1]];
+                let to_goal = [self.goal[0] - obj[0], self.goal[1] - obj[1]];
+                write_f32(obs, [&q[..], &qdot, &reach, &to_goal]);
+            }
+            ObsLayout::Absolute => write_f32(obs, [&q[..], &qdot, &ee, &obj[..2], &self.goal]),
+        }
     }
 }
 
@@ -445,5 +567,15 @@ impl Env for Pusher {
 
     fn physics_substeps(&self) -> usize {
         self.arm().substeps()
+    }
+
+    fn success(&self, task: usize) -> Option<bool> {
+        let obj = self.cylinder_position();
+        Some(planar_success([obj[0], obj[1]], self.goal, task))
+    }
+
+    fn gate_open(&self, obs: &[f32]) -> Option<bool> {
+        let [dx, dy] = self.layout.reach(obs);
+        Some(dx.hypot(dy) < INSIDE_RADIUS)
     }
 }

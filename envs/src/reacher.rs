@@ -5,6 +5,8 @@
 //! held for the 50 ms control period; values outside are clipped and non-finite ones count as 0.
 //! Observation (8): `[q (3), qdot (3), goal_xy - ee_xy (2)]`, rad, rad/s and m.
 //! Rewards and dones are functions of the state after the step (s_{t+1}) and of the action.
+//! Success (evaluation): the end effector within `SUCCESS_RADIUS` (5 cm) of the goal at the
+//! episode's end, on the task's own coordinate (x, y) or in the plane (compound).
 //! The arm has no collision shapes here: there is nothing to touch, and the reference's
 //! self-collision between non-adjacent links is left out (link 3 comes within 5 cm of link 1 in
 //! 0.03% of uniform joint draws within the limits), as in Pusher.
@@ -14,6 +16,7 @@ use hiu_shared::{EnvSpec, Rng};
 use crate::buffers::{copy_into, write_f32};
 use crate::env::{Env, Snapshot, Truncated};
 use crate::planar_arm::{clip_torque, PlanarArm, JOINT_LIMIT, SEGMENTS, TAU_MAX};
+use crate::success::planar_success;
 
 /// An episode ends when the end effector crosses behind the base: ee_x <= this (m).
 pub const EE_X_MIN: f64 = -0.10;
@@ -176,5 +179,9 @@ impl Env for Reacher {
 
     fn physics_substeps(&self) -> usize {
         self.arm.substeps()
+    }
+
+    fn success(&self, task: usize) -> Option<bool> {
+        Some(planar_success(self.end_effector(), self.goal, task))
     }
 }

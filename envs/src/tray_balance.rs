@@ -35,6 +35,9 @@
 //! reach = tgt - ctrl, compound = bal + fall + tgt - ctrl.
 //! Dones (all tasks): the cylinder's centre more than `HEIGHT_BAND` above or below its nominal
 //! height, more than 0.20 m from the tray's centre, or the tray's centre out of `WORKSPACE`.
+//! Success (evaluation, at the episode's end): balance, the cylinder still on the tray (neither
+//! cylinder condition of the dones); reach, the tray's centre within `SUCCESS_RADIUS` (5 cm) of
+//! the target position; compound, both.
 
 use hiu_shared::{EnvSpec, Rng};
 use rapier3d::prelude::*;
@@ -42,6 +45,7 @@ use rapier3d::prelude::*;
 use crate::buffers::{copy_into, write_f32};
 use crate::env::{Env, Snapshot, Truncated};
 use crate::franka::{Franka, BASE_HEIGHT, DOF};
+use crate::success::SUCCESS_RADIUS;
 
 pub const CONTROL_DT: f64 = 0.01;
 /// Physics steps per control period (5 ms steps), chosen by measurement in
@@ -106,7 +110,19 @@ pub fn tray_rewards(e_tgt: [f64; 6], e_obj_z: f64, roll_pitch: [f64; 2], a: &[f6
 /// the tray's centre (m) and the tray centre's position in the base frame (m).
 pub fn tray_dones(e_obj_z: f64, cylinder_distance: f64, tray_in_base: [f64; 3]) -> [bool; 3] {
     let outside = (0..3).any(|i| !(WORKSPACE[i][0]..=WORKSPACE[i][1]).contains(&tray_in_base[i]));
-    [e_obj_z.abs() > HEIGHT_BAND || cylinder_distance > MAX_CYLINDER_DISTANCE || outside; 3]
+    [!cylinder_on_tray(e_obj_z, cylinder_distance) || outside; 3]
+}
+
+/// Whether the cylinder is still on the tray: its height error (m) within `HEIGHT_BAND` and its
+/// distance from the tray's centre (m) within `MAX_CYLINDER_DISTANCE`.
+pub fn cylinder_on_tray(e_obj_z: f64, cylinder_distance: f64) -> bool {
+    e_obj_z.abs() <= HEIGHT_BAND && cylinder_distance <= MAX_CYLINDER_DISTANCE
+}
+
+/// Success [balance, reach, compound] at an episode's end (module docs).
+pub fn tray_success(e_tgt: [f64; 6], on_tray: bool) -> [bool; 3] {
+    let reached = (e_tgt[0].powi(2) + e_tgt[1].powi(2) + e_tgt[2].powi(2)).sqrt() <= SUCCESS_RADIUS;
+    [on_tray, reached, on_tray && reached]
 }
 
 /// Rotation vector (axis times angle, angle in [0, pi]) of a unit quaternion.
@@ -332,9 +348,16 @@ impl TrayBalance {
     fn score(&self, a: &[f64]) -> ([f64; 3], [bool; 3]) {
         let rewards = tray_rewards(self.e_tgt, self.e_obj[2], self.cylinder_roll_pitch(), a);
         let tray = self.tray_pose().translation;
-        let distance = (self.cylinder_pose().translation - tray).length() as f64;
         let in_base = to_f64(tray - Vector::new(0.0, 0.0, BASE_HEIGHT as f32));
-        (rewards, tray_dones(self.e_obj[2], distance, in_base))
+        (
+            rewards,
+            tray_dones(self.e_obj[2], self.cylinder_distance(), in_base),
+        )
+    }
+
+    /// Distance (m) of the cylinder's centre from the tray's.
+    fn cylinder_distance(&self) -> f64 {
+        (self.cylinder_pose().translation - self.tray_pose().translation).length() as f64
     }
 }
 
@@ -397,5 +420,10 @@ impl Env for TrayBalance {
 
     fn physics_substeps(&self) -> usize {
         self.arm().substeps()
+    }
+
+    fn success(&self, task: usize) -> Option<bool> {
+        let on_tray = cylinder_on_tray(self.e_obj[2], self.cylinder_distance());
+        tray_success(self.e_tgt, on_tray).get(task).copied()
     }
 }

@@ -1,9 +1,18 @@
-//! Pusher against SPEC §7.2: contact and friction, no pass-through, rewards, dones, resets.
+//! Pusher against its definition (docs/environments.md): contact and friction, capture between
+//! the fingers, no pass-through, rewards, dones, resets, both observation layouts.
 
 use hiu_envs::planar_arm::{SEGMENTS, TAU_MAX};
-use hiu_envs::pusher::{pusher_dones, pusher_rewards, CONTACT_MARGIN, CYLINDER_RADIUS, WALL_X};
-use hiu_envs::{make_env, Env, PlanarArm, Pusher};
+use hiu_envs::pusher::{
+    pusher_dones, pusher_rewards, Friction, ObsLayout, CONTACT_MARGIN, CYLINDER_HALF_HEIGHT,
+    CYLINDER_RADIUS, INSIDE_RADIUS, TABLE_TOP, WALL_X,
+};
+use hiu_envs::{build_env, make_env, Env, EnvOptions, PlanarArm, Pusher};
 use hiu_shared::Rng;
+
+/// Observation size of the default (relative) layout.
+const OBS: usize = 10;
+/// Height of the resting cylinder's centre (m).
+const REST_Z: f64 = TABLE_TOP + CYLINDER_HALF_HEIGHT;
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
@@ -53,7 +62,7 @@ fn a_cylinder_between_the_fingers_touches_no_arm_shape_and_earns_the_goal_term()
         "{}",
         env.arm_clearance()
     );
-    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     for _ in 0..20 {
         env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
     }
@@ -79,8 +88,17 @@ fn dones_on_end_effector_or_cylinder_behind_the_base() {
 }
 
 #[test]
-fn observation_layout_on_a_hand_built_state() {
+fn observation_layouts_on_a_hand_built_state() {
     let mut env = Pusher::new(Pusher::HORIZON);
+    env.set_state([0.0; 3], [0.5, 0.25], [0.52, 0.15]);
+    let mut obs = [0.0f32; OBS];
+    env.write_obs(&mut obs);
+    // Stretched arm: the end effector at (0.8, 0); obj - ee, then goal - obj.
+    let expected = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.25, 0.02, -0.1];
+    for i in 0..OBS {
+        assert!(close(obs[i] as f64, expected[i], 1e-6), "{obs:?}");
+    }
+    let mut env = Pusher::with_layout(Pusher::HORIZON, ObsLayout::Absolute);
     env.set_state([0.0; 3], [0.5, 0.25], [0.52, 0.15]);
     let mut obs = [0.0f32; 12];
     env.write_obs(&mut obs);
@@ -90,22 +108,62 @@ fn observation_layout_on_a_hand_built_state() {
     for i in 0..12 {
         assert!(close(obs[i] as f64, expected[i], 1e-6), "{obs:?}");
     }
-    // The cylinder rests on the table with its centre in the arm's plane.
-    assert!(close(env.cylinder_position()[2], 0.0, 1e-6));
+    // The cylinder rests on the table top, 3 cm below the arm's plane: its centre 2 cm above it.
+    assert!(close(env.cylinder_position()[2], 0.02, 1e-6));
+}
+
+/// Both layouts show the same episode (the physics does not depend on the layout), and the gate
+/// each reads from its observation opens exactly when the goal term pays.
+#[test]
+fn both_layouts_step_the_same_episode_and_read_the_same_gate() {
+    let options = |layout| EnvOptions {
+        max_episode_steps: None,
+        obs_layout: Some(layout),
+    };
+    let mut rel = build_env("pusher", &options(ObsLayout::Relative)).unwrap();
+    let mut abs = build_env("pusher", &options(ObsLayout::Absolute)).unwrap();
+    assert_eq!((rel.spec().obs_dim, abs.spec().obs_dim), (10, 12));
+    let (mut o_rel, mut o_abs) = ([0.0f32; 10], [0.0f32; 12]);
+    let (mut r_rel, mut r_abs, mut done) = ([0.0f32; 3], [0.0f32; 3], [false; 3]);
+    rel.reset(3, &mut o_rel);
+    abs.reset(3, &mut o_abs);
+    let mut rng = Rng::new(3);
+    for _ in 0..300 {
+        let a = [0; 3].map(|_| rng.uniform_in(-0.4, 0.4) as f32);
+        rel.step(&a, &mut o_rel, &mut r_rel, &mut done);
+        abs.step(&a, &mut o_abs, &mut r_abs, &mut done);
+        assert_eq!(r_rel, r_abs);
+        assert_eq!(o_rel[..6], o_abs[..6]);
+        let obj_minus_ee = [o_abs[8] - o_abs[6], o_abs[9] - o_abs[7]];
+        assert!(close(o_rel[6] as f64, obj_minus_ee[0] as f64, 1e-6));
+        assert!(close(o_rel[7] as f64, obj_minus_ee[1] as f64, 1e-6));
+        assert_eq!(rel.gate_open(&o_rel), abs.gate_open(&o_abs));
+    }
+    assert_eq!(
+        make_env("reacher", None).unwrap().gate_open(&[0.0; 8]),
+        None
+    );
+    let err = build_env("reacher", &options(ObsLayout::Absolute))
+        .err()
+        .unwrap();
+    assert_eq!(
+        err.to_string(),
+        "environment 'reacher' has one observation layout; obs_layout applies to pusher only"
+    );
 }
 
 #[test]
 fn a_resting_cylinder_stays_put() {
     let mut env = Pusher::new(Pusher::HORIZON);
     env.set_state([0.0; 3], [0.45, 0.25], [0.52, 0.15]);
-    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     for _ in 0..20 {
         env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
     }
     // Settling into the soft contact moves it by micrometres within the first second...
     let p = env.cylinder_position();
     assert!(close(p[0], 0.45, 1e-4) && close(p[1], 0.25, 1e-4), "{p:?}");
-    assert!(close(p[2], 0.0, 1e-4), "{p:?}");
+    assert!(close(p[2], REST_Z, 1e-4), "{p:?}");
     // ...and then not at all over a whole episode.
     for _ in 0..980 {
         env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
@@ -116,46 +174,203 @@ fn a_resting_cylinder_stays_put() {
     }
 }
 
-/// How far a cylinder launched at 0.5 m/s along +y (away from the arm) slides on the table
-/// with friction `mu`, and where it is after 0.45 s and 0.5 s.
-fn slide(mu: f64) -> (f64, [f64; 3], [f64; 3]) {
-    let mut env = Pusher::with_friction(Pusher::HORIZON, mu);
+/// How far a cylinder launched at 0.5 m/s along +y (away from the arm) slides on a table of
+/// friction `mu` (the cylinder's is 1, and pairs multiply), where it is after 0.45 s and 0.5 s,
+/// and its largest tilt.
+fn slide(mu: f64) -> (f64, [f64; 3], [f64; 3], f64) {
+    let friction = Friction {
+        table: mu,
+        ..Friction::REFERENCE
+    };
+    let mut env = Pusher::with_friction(Pusher::HORIZON, ObsLayout::Relative, friction);
     env.set_state([0.0; 3], [0.45, 0.25], [0.52, 0.15]);
     env.set_cylinder_velocity([0.0, 0.5]);
-    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    let mut tilt: f64 = 0.0;
     for _ in 0..9 {
         env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+        tilt = tilt.max(env.cylinder_tilt());
     }
     let before = env.cylinder_position();
     env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
     let p = env.cylinder_position();
-    (p[1] - 0.25, before, p)
+    (p[1] - 0.25, before, p, tilt)
 }
 
 #[test]
-fn table_friction_stops_a_sliding_cylinder() {
-    // Coulomb friction: the slide is v^2 / (2 mu g) = 0.25 / (2 * 0.25 * 9.81) = 51.0 mm.
-    let (slid, before, p) = slide(0.25);
+fn table_friction_stops_a_sliding_cylinder_that_never_tips() {
+    // Coulomb friction: the slide is v^2 / (2 mu g) = 0.25 / (2 * 0.25 * 9.81) = 51.0 mm (10 ms
+    // steps of semi-implicit Euler stop it v dt / 2 = 2.5 mm sooner).
+    let (slid, before, p, tilt) = slide(0.25);
     assert!(
         (p[1] - before[1]).abs() < 1e-5,
         "still moving: {before:?} -> {p:?}"
     );
     println!("mu 0.25: slid {slid:.4} m (v^2 / 2 mu g = 0.0510 m)");
     assert!((slid - 0.050_97).abs() < 0.1 * 0.050_97, "slid {slid} m");
-    assert!(close(p[0], 0.45, 1e-3) && close(p[2], 0.0, 1e-3), "{p:?}");
+    assert!(
+        close(p[0], 0.45, 1e-3) && close(p[2], REST_Z, 1e-3),
+        "{p:?}"
+    );
+    assert_eq!(tilt, 0.0);
 
-    // SPEC's mu = 1 on a cylinder as tall as it is wide is the tipping threshold of sliding
-    // friction (mu h / 2 = r): the cylinder trips and rocks, so it stops sooner than the
-    // v^2 / (2 mu g) = 12.7 mm of pure sliding (it tips forward onto its edge and rocks back),
-    // but it does stop, upright on the table.
-    let (slid, before, p) = slide(1.0);
-    println!("mu 1: slid {slid:.4} m (pure sliding would be 0.0127 m)");
-    assert!(slid > 0.001 && slid < 0.012_74, "slid {slid} m");
+    // The reference's mu = 1 (cylinder 1 x table 1): the locked cylinder slides like a puck
+    // (12.7 mm, less the 2.5 mm of the discretisation) where a free one would trip on its edge.
+    let (slid, before, p, tilt) = slide(1.0);
+    println!("mu 1: slid {slid:.4} m (v^2 / 2 mu g = 0.0127 m)");
+    assert!(
+        (slid - (0.012_74 - 0.0025)).abs() < 0.15 * 0.012_74,
+        "slid {slid} m"
+    );
     assert!(
         (p[1] - before[1]).abs() < 1e-5,
         "still moving: {before:?} -> {p:?}"
     );
-    assert!(close(p[0], 0.45, 1e-3) && close(p[2], 0.0, 1e-3), "{p:?}");
+    assert!(
+        close(p[0], 0.45, 1e-3) && close(p[2], REST_Z, 1e-3),
+        "{p:?}"
+    );
+    assert_eq!(tilt, 0.0);
+}
+
+/// Joint angles of the planar arm with its end effector at `ee` and the gripper's axis along
+/// `heading` (rad), elbow down.
+fn inverse_kinematics(ee: [f64; 2], heading: f64) -> [f64; 3] {
+    let [l1, l2, l3] = SEGMENTS;
+    let wrist = [ee[0] - l3 * heading.cos(), ee[1] - l3 * heading.sin()];
+    let d2 = wrist[0] * wrist[0] + wrist[1] * wrist[1];
+    let q2 = ((d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let q1 = wrist[1].atan2(wrist[0]) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
+    [q1, q2, heading - q1 - q2]
+}
+
+/// Drives the gripper in a straight line along its axis: from `ee` at `heading`, `travel` m at
+/// `speed` m/s, then holds it still for 0.5 s. Each control step sets the joint velocities that
+/// reach the path's next point (resolved rates on exact inverse kinematics), so the physics
+/// resolves the contacts while the path stays straight. Returns the largest tilt of the cylinder.
+fn approach(env: &mut Pusher, ee: [f64; 2], heading: f64, travel: f64, speed: f64) -> f64 {
+    let dt = hiu_envs::planar_arm::CONTROL_DT;
+    let steps = (travel / speed / dt).round() as usize;
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    let mut tilt: f64 = 0.0;
+    for k in 1..=steps + 10 {
+        let s = speed * dt * k.min(steps) as f64;
+        let target = inverse_kinematics(
+            [ee[0] + s * heading.cos(), ee[1] + s * heading.sin()],
+            heading,
+        );
+        let mut q = [0.0; 3];
+        env.arm().positions(&mut q);
+        let qdot = if k <= steps {
+            [0, 1, 2].map(|i| (target[i] - q[i]) / dt)
+        } else {
+            [0.0; 3]
+        };
+        env.set_joint_velocities(qdot);
+        env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+        tilt = tilt.max(env.cylinder_tilt());
+    }
+    tilt
+}
+
+/// Where the pocket lets a cylinder in: the fingers' inner faces are 6 cm either side of the
+/// gripper's axis, so a cylinder of radius 5 cm enters untouched up to 1 cm off the axis. From
+/// there to 6 cm a fingertip's inner corner meets the cylinder on its outer side and pushes it
+/// towards the axis, along the contact normal at asin((6 - offset) / 5) from the axis: the corner
+/// slides around it and funnels it in, until it rests against the finger's inner face 1 cm off the
+/// axis. (Coulomb friction of 0.5 at that corner would hold the cylinder on the fingertip once
+/// the normal is within atan(0.5) of the axis, beyond 3.76 cm; rapier's contact of a multibody
+/// link resolves that friction too weakly to: measured, the arm's friction from 0 to 10 moves the
+/// boundary only between 5 and 6 cm. `docs/environments.md` notes it.) Past 6 cm the fingertip
+/// meets the cylinder head on or on its inner side and pushes it along outside the pocket.
+#[test]
+fn a_straight_approach_captures_the_cylinder_up_to_4_cm_off_the_axis_but_not_past_the_finger() {
+    let heading: f64 = 0.4;
+    let start = [0.40, 0.05];
+    let axis = [heading.cos(), heading.sin()];
+    let normal = [-axis[1], axis[0]];
+    let goal = [0.6, 0.3];
+    for (offset, captured) in [
+        (0.0, true),
+        (0.005, true),
+        (0.01, true),
+        (0.02, true),
+        (0.03, true),
+        (0.04, true),
+        (0.07, false),
+    ] {
+        let mut env = Pusher::new(Pusher::HORIZON);
+        // The cylinder 12 cm ahead of the end effector: 3 cm beyond the fingertips.
+        let obj = [0, 1].map(|i| start[i] + 0.12 * axis[i] + offset * normal[i]);
+        env.set_state(inverse_kinematics(start, heading), obj, goal);
+        let ee = env.end_effector();
+        assert!(close(ee[0], start[0], 1e-5) && close(ee[1], start[1], 1e-5));
+        let tilt = approach(&mut env, start, heading, 0.15, 0.1);
+        let (ee, p) = (env.end_effector(), env.cylinder_position());
+        let reach = (p[0] - ee[0]).hypot(p[1] - ee[1]);
+        let lateral = (p[0] - ee[0]) * normal[0] + (p[1] - ee[1]) * normal[1];
+        println!(
+            "offset {:.1} cm: cylinder {:.2} cm from the end effector ({:.2} cm off the axis)",
+            offset * 100.0,
+            reach * 100.0,
+            lateral * 100.0
+        );
+        assert_eq!(reach < INSIDE_RADIUS, captured, "offset {offset}: {reach}");
+        assert!(tilt < 1f64.to_radians(), "tilted {tilt} rad");
+        // The gate read from the observation and the goal term agree with the geometry.
+        let mut obs = [0.0f32; OBS];
+        env.write_obs(&mut obs);
+        assert_eq!(env.gate_open(&obs), Some(captured));
+        let r = pusher_rewards(ee, [p[0], p[1]], goal, [0.0; 3]);
+        let approach_term = 0.5 * (-reach / 0.6).exp();
+        assert_eq!(r[2] > approach_term + 0.1, captured, "{r:?}");
+    }
+}
+
+/// After a palm push the cylinder slides on alone and Coulomb friction decelerates it at
+/// mu g = 1.0 x 9.81 m/s^2 (cylinder 1 x table 1).
+#[test]
+fn a_palm_push_slides_the_cylinder_at_a_deceleration_of_mu_g() {
+    let heading = 0.0;
+    let start = [0.45, 0.0];
+    let mut env = Pusher::new(Pusher::HORIZON);
+    // The cylinder in the pocket, 1 cm in front of the palm (the palm is 4.5 cm behind the end
+    // effector, the cylinder's centre 5 cm in front of its face when they touch).
+    env.set_state(
+        inverse_kinematics(start, 0.0),
+        [start[0] + 0.015, 0.0],
+        [0.7, 0.0],
+    );
+    let dt = hiu_envs::planar_arm::CONTROL_DT;
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    // Push at 0.8 m/s for 3 control steps (12 cm), then stop the arm dead.
+    let speed = 0.8;
+    for k in 1..=3 {
+        let target = inverse_kinematics([start[0] + speed * dt * k as f64, 0.0], heading);
+        let mut q = [0.0; 3];
+        env.arm().positions(&mut q);
+        env.set_joint_velocities([0, 1, 2].map(|i| (target[i] - q[i]) / dt));
+        env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+    }
+    env.set_joint_velocities([0.0; 3]);
+    let v0 = env.cylinder_velocity();
+    env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+    let v1 = env.cylinder_velocity();
+    let speed = |v: [f64; 3]| v[0].hypot(v[1]);
+    let deceleration = (speed(v0) - speed(v1)) / dt;
+    println!("cylinder at {v0:.3?} m/s, then {v1:.3?} m/s: deceleration {deceleration:.3} m/s^2");
+    assert!(v0[0] > 0.6 && v1[0] > 0.1, "{v0:?} {v1:?}");
+    // Friction acts against the motion: the direction holds.
+    let turn = (v0[1].atan2(v0[0]) - v1[1].atan2(v1[0])).abs();
+    assert!(turn < 0.01, "turned by {turn} rad");
+    assert!(
+        (deceleration - 9.81).abs() < 0.03 * 9.81,
+        "{deceleration} m/s^2"
+    );
+    // Nothing touched it during that step: it left the palm, between the fingers.
+    assert!(env.arm_clearance() > 0.001, "{}", env.arm_clearance());
 }
 
 #[test]
@@ -163,7 +378,7 @@ fn the_sweeping_arm_pushes_the_cylinder_without_passing_through_it() {
     let mut env = Pusher::new(Pusher::HORIZON);
     // Stretched arm along x; the cylinder 0.1 m to its left, over link 2 (0.025 m clearance).
     env.set_state([0.0; 3], [0.47, 0.1], [0.52, 0.15]);
-    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     let mut worst: f64 = f64::INFINITY;
     let mut touched = false;
     for _ in 0..100 {
@@ -177,7 +392,7 @@ fn the_sweeping_arm_pushes_the_cylinder_without_passing_through_it() {
         worst = worst.min(clearance);
         touched |= clearance < 0.002;
         assert!(
-            close(env.cylinder_position()[2], 0.0, 0.005),
+            close(env.cylinder_position()[2], REST_Z, 0.005),
             "the cylinder left the table"
         );
     }
@@ -204,7 +419,7 @@ fn the_wall_stops_the_arm_and_the_cylinder() {
     // x = -0.3, which it would cross at a base angle of acos(-0.3 / 0.8) = 1.955 rad.
     let mut env = Pusher::new(Pusher::HORIZON);
     env.set_state([1.6, 0.0, 0.0], [0.6, 0.0], [0.52, 0.15]);
-    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     let mut min_x = f64::INFINITY;
     for _ in 0..160 {
         env.step(
@@ -259,7 +474,7 @@ fn the_wall_stops_the_arm_and_the_cylinder() {
 #[test]
 fn contacts_that_may_begin_within_a_step_get_full_resolution_steps() {
     let mut env = Pusher::new(Pusher::HORIZON);
-    let (mut obs, mut reward, mut done) = ([0.0f32; 12], [0.0f32; 3], [false; 3]);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     // Stretched arm along x at rest, the cylinder 0.3 m to its side: nothing can touch.
     env.set_state([0.0; 3], [0.5, 0.35], [0.52, 0.15]);
     assert!(!env.contact_possible());
@@ -300,7 +515,7 @@ fn contacts_that_may_begin_within_a_step_get_full_resolution_steps() {
 #[test]
 fn resets_stay_in_the_spec_ranges_over_1000_seeds() {
     let mut env = Pusher::new(Pusher::HORIZON);
-    let mut obs = [0.0f32; 12];
+    let mut obs = [0.0f32; OBS];
     for seed in 0..1000 {
         env.reset(seed, &mut obs);
         let mut q = [0.0; 3];
@@ -322,10 +537,11 @@ fn resets_stay_in_the_spec_ranges_over_1000_seeds() {
             "seed {seed}: arm touches the cylinder"
         );
         assert!(env.arm_clearance() > 0.004, "seed {seed}");
-        assert_eq!(
-            &obs[8..12],
-            &[p[0] as f32, p[1] as f32, g[0] as f32, g[1] as f32]
-        );
+        let ee = env.end_effector();
+        let expected = [p[0] - ee[0], p[1] - ee[1], g[0] - p[0], g[1] - p[1]];
+        for i in 0..4 {
+            assert!(close(obs[6 + i] as f64, expected[i], 1e-6), "seed {seed}");
+        }
     }
 }
 
@@ -352,7 +568,7 @@ fn cylinder_draws_follow_the_clipped_normal() {
 #[test]
 fn the_same_seed_gives_bit_identical_episodes() {
     let run = |env: &mut dyn Env, seed: u64| -> Vec<u32> {
-        let mut obs = [0.0f32; 12];
+        let mut obs = [0.0f32; OBS];
         env.reset(seed, &mut obs);
         let mut out: Vec<u32> = obs.iter().map(|x| x.to_bits()).collect();
         let mut rng = Rng::new(seed);
@@ -374,6 +590,6 @@ fn the_same_seed_gives_bit_identical_episodes() {
     let spec = a.spec();
     assert_eq!(
         (spec.obs_dim, spec.action_dim(), spec.horizon),
-        (12, 3, 1000)
+        (10, 3, 1000)
     );
 }

@@ -181,3 +181,24 @@ fn the_registry_builds_reacher_with_its_spec() {
         .collect();
     assert_eq!(truncated, [false, false, true]);
 }
+
+/// Success: the end effector within 5 cm of the goal at the episode's end, per task on its own
+/// coordinate (x, y) or in the plane (compound).
+#[test]
+fn success_is_the_end_effector_within_5_cm_on_each_task_s_coordinate() {
+    let mut env = Reacher::new(Reacher::HORIZON);
+    // Stretched arm: the end effector at (0.8, 0).
+    for (goal, expected) in [
+        ([0.8, 0.0], [true, true, true]),
+        ([0.83, 0.03], [true, true, true]),
+        ([0.86, 0.0], [false, true, false]),
+        ([0.8, -0.049], [true, true, true]),
+        ([0.8, 0.051], [true, false, false]),
+        ([0.84, 0.04], [true, true, false]),
+    ] {
+        env.set_state([0.0; 3], [0.0; 3], goal);
+        let got = [0, 1, 2].map(|task| env.success(task));
+        assert_eq!(got, expected.map(Some), "goal {goal:?}");
+    }
+    assert_eq!(make_env("navigation2d", None).unwrap().success(2), None);
+}

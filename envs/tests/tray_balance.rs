@@ -3,8 +3,8 @@
 
 use hiu_envs::franka::{Franka, BASE_HEIGHT, DOF, FLANGE_OFFSET};
 use hiu_envs::tray_balance::{
-    tray_dones, tray_rewards, CONTROL_DT, HOME, SUBSTEPS, TARGET_BOX, TARGET_DISTANCE, TARGET_YAW,
-    TRAY_REACH,
+    cylinder_on_tray, tray_dones, tray_rewards, tray_success, CONTROL_DT, HOME, SUBSTEPS,
+    TARGET_BOX, TARGET_DISTANCE, TARGET_YAW, TRAY_REACH,
 };
 use hiu_envs::{make_env, Env, TrayBalance};
 use hiu_shared::Rng;
@@ -314,4 +314,26 @@ fn the_same_seed_gives_bit_identical_episodes() {
         (38, 7, 1000)
     );
     assert_eq!(spec.task_names, ["balance", "reach", "compound"]);
+}
+
+/// Success at an episode's end: balance keeps the cylinder on the tray, reach brings the tray
+/// within 5 cm of the target, the compound task does both.
+#[test]
+fn success_is_the_cylinder_on_the_tray_and_the_tray_within_5_cm() {
+    let near = [0.03, -0.02, 0.03, 0.5, 0.0, 0.0]; // 4.7 cm; orientation does not count
+    let far = [0.03, -0.02, 0.04, 0.0, 0.0, 0.0]; // 5.4 cm
+    assert_eq!(tray_success(near, true), [true, true, true]);
+    assert_eq!(tray_success(far, true), [true, false, false]);
+    assert_eq!(tray_success(near, false), [false, true, false]);
+    assert!(cylinder_on_tray(0.049, 0.19));
+    assert!(!cylinder_on_tray(-0.051, 0.05));
+    assert!(!cylinder_on_tray(0.0, 0.21));
+    // A fresh episode: the cylinder rests on the tray, the target 0.2-0.6 m away.
+    let mut env = TrayBalance::new(TrayBalance::HORIZON);
+    let mut obs = [0.0f32; TrayBalance::OBS_DIM];
+    env.reset(4, &mut obs);
+    assert_eq!(
+        [0, 1, 2].map(|t| env.success(t)),
+        [Some(true), Some(false), Some(false)]
+    );
 }

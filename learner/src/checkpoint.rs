@@ -23,7 +23,7 @@ use crate::policy_file::write_synced;
 
 pub const CHECKPOINTS_DIR: &str = "checkpoints";
 pub const META_FILE: &str = "checkpoint.toml";
-const FORMAT: &str = "hiu-checkpoint-1";
+const FORMAT: &str = "hiu-checkpoint-2";
 const TMP_PREFIX: &str = ".tmp-";
 const CHECKSUM_PREFIX: &str = "checksum = \"crc32:";
 

@@ -6,6 +6,7 @@
 use std::fmt;
 use std::path::Path;
 
+use hiu_envs::pusher::ObsLayout;
 use serde::{Deserialize, Serialize};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
@@ -82,6 +83,56 @@ pub struct EnvConfig {
     pub name: String,
     /// Steps before a training episode is truncated (the reference uses its horizon + 1).
     pub train_episode_length: usize,
+    /// Pusher only: its observation, "relative" (default) or "absolute" (docs/environments.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_layout: Option<String>,
+}
+
+impl EnvConfig {
+    /// The env this section names, truncating episodes after `max_episode_steps` (its horizon
+    /// when `None`).
+    pub fn make(
+        &self,
+        max_episode_steps: Option<usize>,
+    ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        self.make_named(&self.name, max_episode_steps)
+    }
+
+    /// As `make` for the env `name` (an actor's `--env`), with this section's options where
+    /// they are this env's.
+    pub fn make_named(
+        &self,
+        name: &str,
+        max_episode_steps: Option<usize>,
+    ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        let obs_layout = self
+            .obs_layout
+            .as_deref()
+            .filter(|_| name == self.name)
+            .map(|l| ObsLayout::from_name(l).ok_or_else(|| obs_layout_error(l)))
+            .transpose()?;
+        let options = hiu_envs::EnvOptions {
+            max_episode_steps,
+            obs_layout,
+        };
+        hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
+    }
+
+    /// This section with every default made explicit, as a run folder records it.
+    pub fn resolved(&self) -> EnvConfig {
+        let mut env = self.clone();
+        if env.name == hiu_envs::Pusher::ID && env.obs_layout.is_none() {
+            env.obs_layout = Some(ObsLayout::default().name().to_string());
+        }
+        env
+    }
+}
+
+fn obs_layout_error(layout: &str) -> ConfigError {
+    ConfigError(format!(
+        "env.obs_layout = \"{layout}\": must be one of {}",
+        ObsLayout::NAMES.join(", ")
+    ))
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -262,6 +313,16 @@ impl Config {
             )));
         }
         at_least("env.train_episode_length", self.env.train_episode_length, 1)?;
+        if let Some(layout) = &self.env.obs_layout {
+            if self.env.name != hiu_envs::Pusher::ID {
+                return Err(ConfigError(format!(
+                    "env.obs_layout: applies to {} only, not {}",
+                    hiu_envs::Pusher::ID,
+                    self.env.name
+                )));
+            }
+            ObsLayout::from_name(layout).ok_or_else(|| obs_layout_error(layout))?;
+        }
         at_least("network.hidden", self.network.hidden, 1)?;
         at_least("train.iterations", self.train.iterations, 1)?;
         at_least(

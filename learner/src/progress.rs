@@ -1,13 +1,15 @@
 //! The rows of `progress.csv` (one per evaluation, columns documented in the README) and the
 //! matching log and status lines.
 
+use hiu_actor::EvalResult;
 use hiu_shared::EnvSpec;
 
 use crate::config::Config;
 use crate::train::TaskMap;
 use crate::HiuSac;
 
-/// Means of gradient-step statistics over one iteration.
+/// Means of gradient-step statistics over one iteration, and how often the iteration's inserted
+/// transitions opened the env's sparse-reward gate.
 #[derive(Default)]
 pub struct IterationStats {
     pub steps: usize,
@@ -15,6 +17,9 @@ pub struct IterationStats {
     policy_loss: f64,
     alpha_loss: f64,
     entropy: Vec<f64>,
+    /// Transitions whose next state opened the gate, and transitions the gate was asked of.
+    gate_open: u64,
+    gate_seen: u64,
 }
 
 impl IterationStats {
@@ -35,13 +40,39 @@ impl IterationStats {
         }
     }
 
-    /// The sums so far as numbers, for checkpoints: steps, the three losses, the entropies.
+    /// Counts one inserted transition's gate (`Env::gate_open` of its next state).
+    pub fn add_gate(&mut self, open: Option<bool>) {
+        if let Some(open) = open {
+            self.gate_open += open as u64;
+            self.gate_seen += 1;
+        }
+    }
+
+    /// The fraction of the iteration's transitions that opened the gate; NaN (an empty CSV cell)
+    /// for envs without one.
+    pub fn gate_open_fraction(&self) -> f64 {
+        if self.gate_seen == 0 {
+            f64::NAN
+        } else {
+            self.gate_open as f64 / self.gate_seen as f64
+        }
+    }
+
+    /// Values of `to_values` for `n_tasks` tasks.
+    pub fn values_len(n_tasks: usize) -> usize {
+        6 + n_tasks
+    }
+
+    /// The sums so far as numbers, for checkpoints: steps, the three losses, the gate counts,
+    /// the entropies (counts are exact in f64 below 2^53).
     pub fn to_values(&self) -> Vec<f64> {
         let mut values = vec![
             self.steps as f64,
             self.q_loss,
             self.policy_loss,
             self.alpha_loss,
+            self.gate_open as f64,
+            self.gate_seen as f64,
         ];
         values.extend(&self.entropy);
         values
@@ -49,13 +80,17 @@ impl IterationStats {
 
     /// The inverse of `to_values`; `None` for values that are no such sums.
     pub fn from_values(values: &[f64]) -> Option<Self> {
-        let (&[steps, q_loss, policy_loss, alpha_loss], entropy) = values.split_first_chunk()?;
-        (steps >= 0.0 && steps.fract() == 0.0).then(|| IterationStats {
-            steps: steps as usize,
+        let (&[steps, q_loss, policy_loss, alpha_loss, gate_open, gate_seen], entropy) =
+            values.split_first_chunk()?;
+        let count = |x: f64| (x >= 0.0 && x.fract() == 0.0).then_some(x);
+        Some(IterationStats {
+            steps: count(steps)? as usize,
             q_loss,
             policy_loss,
             alpha_loss,
             entropy: entropy.to_vec(),
+            gate_open: count(gate_open)? as u64,
+            gate_seen: count(gate_seen)? as u64,
         })
     }
 
@@ -149,8 +184,11 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
     let mut cols: Vec<String> = ["iteration", "env_steps", "grad_steps", "wall_s"]
         .map(String::from)
         .to_vec();
-    cols.push("return_compound".into());
-    cols.extend((0..spec.n_composable()).map(|k| format!("return_task_{k}")));
+    for measure in ["return", "success", "capture"] {
+        cols.push(format!("{measure}_compound"));
+        cols.extend((0..spec.n_composable()).map(|k| format!("{measure}_task_{k}")));
+    }
+    cols.push("gate_open_fraction".into());
     cols.extend(tasks.labels.iter().map(|l| format!("alpha_{l}")));
     cols.extend(tasks.labels.iter().map(|l| format!("entropy_{l}")));
     cols.extend(["loss_q", "loss_policy", "loss_alpha"].map(String::from));
@@ -175,20 +213,28 @@ pub fn progress_row(
     env_steps: u64,
     grad_steps: u64,
     wall_s: f64,
-    returns: &[f64],
+    results: &[EvalResult],
     agent: &HiuSac<f32>,
     stats: &IterationStats,
     data: &DataCounters,
 ) -> String {
-    let compound = returns.len() - 1;
+    let compound = results.len() - 1;
     let mut cells = vec![
         iteration.to_string(),
         env_steps.to_string(),
         grad_steps.to_string(),
         format!("{wall_s:.3}"),
     ];
-    cells.push(cell(returns[compound]));
-    cells.extend(returns[..compound].iter().map(|&r| cell(r)));
+    let measures: [fn(&EvalResult) -> f64; 3] = [
+        |r| r.mean,
+        |r| r.success.unwrap_or(f64::NAN),
+        |r| r.capture.unwrap_or(f64::NAN),
+    ];
+    for measure in measures {
+        cells.push(cell(measure(&results[compound])));
+        cells.extend(results[..compound].iter().map(|r| cell(measure(r))));
+    }
+    cells.push(cell(stats.gate_open_fraction()));
     cells.extend((0..agent.n_tasks()).map(|j| cell(agent.alpha(j) as f64)));
     cells.extend(stats.entropy.iter().map(|&e| cell(stats.mean(e))));
     cells.extend([stats.q_loss, stats.policy_loss, stats.alpha_loss].map(|x| cell(stats.mean(x))));
@@ -244,19 +290,42 @@ pub fn status_line(
     )
 }
 
+/// The per-iteration log line: counters, returns, and where the env has them the success of
+/// each task's evaluation and the fraction of the iteration's transitions that opened the gate.
+#[allow(clippy::too_many_arguments)] // one argument per part of the line
 pub fn summary_line(
     iteration: usize,
     config: &Config,
     env_steps: u64,
     grad_steps: u64,
-    returns: &[f64],
+    results: &[EvalResult],
+    stats: &IterationStats,
     spec: &EnvSpec,
     wall: f64,
 ) -> String {
-    format!(
-        "iter {iteration:>4}/{} env {env_steps:>8} grad {grad_steps:>8} | {} | {:.0} grad steps/s",
+    let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
+    let mut line = format!(
+        "iter {iteration:>4}/{} env {env_steps:>8} grad {grad_steps:>8} | {}",
         config.train.iterations,
-        returns_by_task(spec, returns, "  "),
+        returns_by_task(spec, &returns, "  "),
+    );
+    if results.iter().all(|r| r.success.is_some()) {
+        let success: Vec<f64> = results.iter().map(|r| r.success.unwrap_or(0.0)).collect();
+        let shown: Vec<String> = spec
+            .task_names
+            .iter()
+            .zip(&success)
+            .map(|(name, s)| format!("{name} {:.0}%", 100.0 * s))
+            .collect();
+        line.push_str(&format!(" | success {}", shown.join(" ")));
+    }
+    let gate = stats.gate_open_fraction();
+    if gate.is_finite() {
+        line.push_str(&format!(" | gate open {:.2}%", 100.0 * gate));
+    }
+    line.push_str(&format!(
+        " | {:.0} grad steps/s",
         grad_steps as f64 / wall.max(1e-9)
-    )
+    ));
+    line
 }

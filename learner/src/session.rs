@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use hiu_actor::{ActorState, EvalSpec};
-use hiu_envs::{make_env, Env, Navigation2D};
+use hiu_envs::{Env, Navigation2D};
 use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
@@ -108,10 +108,7 @@ const ADAM_NETS: [&str; 4] = ["policy", "q1", "q2", "log_alpha"];
 
 /// The env, the policy network and the task map a config describes.
 pub(crate) fn nets_of(config: &Config) -> Result<(EnvSpec, PolicyNet, TaskMap), ConfigError> {
-    let spec = make_env(&config.env.name, None)
-        .map_err(|e| ConfigError(format!("env.name: {e}")))?
-        .spec()
-        .clone();
+    let spec = config.env.make(None)?.spec().clone();
     let (policy, tasks) = build_policy(config, &spec)?;
     Ok((spec, policy, tasks))
 }
@@ -136,6 +133,7 @@ impl Session {
         fs::create_dir_all(run_dir).map_err(|e| io_error("create run dir", run_dir, e))?;
         let mut resolved = config.clone();
         resolved.run.version = Some(env!("CARGO_PKG_VERSION").to_string());
+        resolved.env = config.env.resolved();
         let config_path = run_dir.join("config.toml");
         fs::write(&config_path, resolved.to_toml())
             .map_err(|e| io_error("write", &config_path, e))?;
@@ -182,8 +180,7 @@ impl Session {
         agent.set_lanes(config.train.learner_threads);
         let actor_seed = seeds.next_u64();
         let replay_rng = seeds.fork();
-        let eval_env = make_env(&config.env.name, Some(config.eval.horizon))
-            .map_err(|e| ConfigError(e.to_string()))?;
+        let eval_env = config.env.make(Some(config.eval.horizon))?;
         let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
         Ok(Session {
             replay: ReplayBuffer::new(layout, config.train.replay_capacity),
@@ -539,7 +536,7 @@ impl Session {
             .chunks_exact(n_tasks)
             .map(<[f64]>::to_vec)
             .collect();
-        let stats_values = state.f64("iteration_stats", &[4 + t])?;
+        let stats_values = state.f64("iteration_stats", &[IterationStats::values_len(t)])?;
         let stats = IterationStats::from_values(&stats_values)
             .ok_or("iteration_stats holds no iteration sums")?;
         let data_words = state.u64("data_counters", &[DataCounters::WORDS])?;
@@ -652,6 +649,8 @@ impl Session {
             self.data.transitions_rejected += 1;
             return Err(e);
         }
+        let next_obs = &record[self.replay.layout().next_obs()];
+        self.stats.add_gate(self.eval_env.gate_open(next_obs));
         self.env_steps += 1;
         if self.env_steps.is_multiple_of(64) {
             self.log.progress(self.env_steps);
@@ -681,23 +680,21 @@ impl Session {
     }
 
     fn evaluate_and_record(&mut self) -> Result<(), TrainError> {
-        let returns: Vec<f64> = evaluate_tasks(
+        let results = evaluate_tasks(
             self.eval_env.as_mut(),
             &self.agent.policy,
             &self.agent.policy_params,
             &self.tasks,
             &self.eval,
-        )
-        .iter()
-        .map(|r| r.mean)
-        .collect();
+        );
+        let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
         let wall = self.wall();
         let row = progress_row(
             self.iteration,
             self.env_steps,
             self.grad_steps,
             wall,
-            &returns,
+            &results,
             &self.agent,
             &self.stats,
             &self.data,
@@ -708,7 +705,8 @@ impl Session {
             &self.config,
             self.env_steps,
             self.grad_steps,
-            &returns,
+            &results,
+            &self.stats,
             &self.spec,
             wall,
         );

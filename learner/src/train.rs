@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use hiu_actor::{evaluate, Actor, EvalSpec};
-use hiu_envs::make_env;
 use hiu_shared::policy::{Composition, PolicyNet};
 use hiu_shared::EnvSpec;
 
@@ -224,8 +223,7 @@ pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainErr
 pub fn in_process_actor(session: &Session) -> Result<Actor, TrainError> {
     let config = &session.config;
     let policy = session.agent.policy.clone();
-    let env = make_env(&config.env.name, Some(config.env.train_episode_length))
-        .map_err(|e| ConfigError(e.to_string()))?;
+    let env = config.env.make(Some(config.env.train_episode_length))?;
     let done_column = session.tasks.columns[policy.behaviour_task()];
     Ok(Actor::new(env, policy, done_column, session.actor_seed))
 }

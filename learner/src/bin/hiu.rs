@@ -5,7 +5,6 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use hiu_actor::{rollout, Driver};
-use hiu_envs::make_env;
 use hiu_learner::config::{Algo, Config, ConfigError};
 use hiu_learner::curves::plot_learning_curves;
 use hiu_learner::distributed::{run_actor, ActorCommand};
@@ -267,8 +266,10 @@ fn evaluate_run(
     if episodes == 0 {
         return Err("--episodes 0: must be at least 1".into());
     }
-    let mut env =
-        make_env(&config.env.name, Some(config.eval.horizon)).map_err(|e| e.to_string())?;
+    let mut env = config
+        .env
+        .make(Some(config.eval.horizon))
+        .map_err(|e| e.to_string())?;
     let spec = env.spec().clone();
     let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
     let weights = checkpoint.map_or_else(|| run.join(POLICY_FILE), Path::to_path_buf);
@@ -290,8 +291,9 @@ fn evaluate_run(
         &tasks,
         &eval_spec(&config, episodes),
     );
+    let optional = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
     let mut table = format!(
-        "{} on {}, seed {}, {}\n\n| task | policy | mean return | std | episodes |\n|---|---|---|---|---|\n",
+        "{} on {}, seed {}, {}\n\n| task | policy | mean return | std | success | capture | episodes |\n|---|---|---|---|---|---|---|\n",
         config.run.algo.name(),
         spec.id,
         config.run.seed,
@@ -311,10 +313,20 @@ fn evaluate_run(
         };
         let r = &results[column];
         table.push_str(&format!(
-            "| {} | {who} | {:.3} | {:.3} | {} |\n",
-            spec.task_names[column], r.mean, r.std, r.episodes
+            "| {} | {who} | {:.3} | {:.3} | {} | {} | {} |\n",
+            spec.task_names[column],
+            r.mean,
+            r.std,
+            optional(r.success),
+            optional(r.capture),
+            r.episodes
         ));
     }
+    table.push_str(
+        "\nsuccess: the fraction of episodes that end at the env's success measure; capture: the \
+         fraction of steps with the sparse-reward gate open (docs/environments.md); - where the env \
+         defines none.\n",
+    );
     Ok(table)
 }
 
@@ -327,8 +339,10 @@ fn record(
     png: Option<&Path>,
 ) -> Result<String, String> {
     let config = Config::load(config).map_err(|e| e.to_string())?;
-    let mut env =
-        make_env(&config.env.name, Some(config.eval.horizon)).map_err(|e| e.to_string())?;
+    let mut env = config
+        .env
+        .make(Some(config.eval.horizon))
+        .map_err(|e| e.to_string())?;
     let spec = env.spec().clone();
     let loaded = match run {
         Some(run) => {

@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 
 use hiu_actor::{run_remote_actor, Actor, RemoteActorOptions, RemoteActorReport};
-use hiu_envs::make_env;
 use hiu_shared::wire::Transport;
 
 use crate::config::{Config, ConfigError};
@@ -26,7 +25,9 @@ pub struct ActorCommand {
 pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError> {
     let config = Config::load(&command.run_dir.join("config.toml"))?;
     let env_name = command.env.as_deref().unwrap_or(&config.env.name);
-    let env = make_env(env_name, Some(config.env.train_episode_length))
+    let env = config
+        .env
+        .make_named(env_name, Some(config.env.train_episode_length))
         .map_err(|e| ConfigError(format!("--env {env_name}: {e}")))?;
     let (policy, tasks) = build_policy(&config, env.spec())?;
     let done_column = tasks.columns[policy.behaviour_task()];

@@ -1,0 +1,238 @@
+//! Success, capture and the sparse-reward gate as a run records them: progress.csv, train.log,
+//! `hiu eval`, and the Pusher's observation layouts in the config.
+
+#[allow(dead_code)] // not every test file uses every helper
+mod common;
+
+use std::path::Path;
+
+use common::{hiu, temp_dir};
+
+/// A small Pusher config: 2 iterations of 300 steps, 3 evaluation episodes of 100 steps.
+fn pusher_config(dir: &Path, env_extra: &str) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("pusher-small.toml");
+    let text = format!(
+        r#"
+[run]
+seed = 3
+algo = "hiusac-2"
+
+[env]
+name = "pusher"
+train_episode_length = 150
+{env_extra}
+
+[network]
+hidden = 16
+
+[train]
+iterations = 2
+steps_per_iteration = 300
+batch_size = 32
+replay_capacity = 10000
+learner_threads = 1
+
+[eval]
+episodes = 3
+horizon = 100
+ignore_done = false
+"#
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn columns(csv: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+/// The fraction of `records` whose next observation (relative layout: obj - ee at 6..8 of the
+/// next-obs block) has the cylinder within 3 cm of the end effector.
+fn gate_fraction(records: &[f32], record_len: usize, next_obs: usize) -> f64 {
+    let n = records.len() / record_len;
+    let open = records
+        .chunks_exact(record_len)
+        .filter(|r| (r[next_obs + 6] as f64).hypot(r[next_obs + 7] as f64) < 0.03)
+        .count();
+    open as f64 / n as f64
+}
+
+#[test]
+fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_them() {
+    let dir = temp_dir("success-pusher");
+    let config = pusher_config(&dir, "");
+    let run = dir.join("run");
+    let out = hiu(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--actors",
+        "0",
+        "--run-dir",
+        run.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(resolved.contains("obs_layout = \"relative\""), "{resolved}");
+
+    let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
+    let col = |name: &str| header.iter().position(|c| c == name).expect(name);
+    assert_eq!(rows.len(), 3);
+    for row in &rows {
+        for measure in ["success", "capture"] {
+            for task in ["compound", "task_0", "task_1"] {
+                let v: f64 = row[col(&format!("{measure}_{task}"))].parse().unwrap();
+                assert!((0.0..=1.0).contains(&v), "{measure}_{task} = {v}");
+                if measure == "success" {
+                    // A fraction of 3 episodes.
+                    assert!(((v * 3.0).round() - v * 3.0).abs() < 1e-5, "{v}");
+                }
+            }
+        }
+    }
+    // No transitions before training: the gate column starts empty.
+    assert_eq!(rows[0][col("gate_open_fraction")], "");
+
+    // The gate fraction of each iteration, computed again from the replay buffer's records
+    // (inserted in order: iteration 1 is records 0..300, iteration 2 is 300..600).
+    let bytes = std::fs::read(run.join("checkpoints/iter-000002/replay.safetensors")).unwrap();
+    let tensors = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let records = tensors.tensor("records").unwrap();
+    let values: Vec<f32> = records
+        .data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    // obs 10 | action 3 | reward 3 | done 3 | next_obs 10 | truncated 1.
+    let (record_len, next_obs) = (30, 19);
+    assert_eq!(records.shape(), &[600, record_len]);
+    for (iteration, row) in rows.iter().enumerate().skip(1) {
+        let chunk = &values[(iteration - 1) * 300 * record_len..iteration * 300 * record_len];
+        let expected = gate_fraction(chunk, record_len, next_obs);
+        let logged: f64 = row[col("gate_open_fraction")].parse().unwrap();
+        assert!((logged - expected).abs() < 1e-6, "{logged} vs {expected}");
+    }
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("| success x "), "{log}");
+    assert!(log.contains("| gate open "), "{log}");
+
+    // hiu eval with the run's episode count evaluates the same start states as the last row.
+    let out = hiu(&["eval", run.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    let last = rows.last().unwrap();
+    let percent = |v: &str| format!("{:.1}%", 100.0 * v.parse::<f64>().unwrap());
+    let compound_line = table
+        .lines()
+        .find(|l| l.starts_with("| compound |"))
+        .expect("a compound row");
+    assert!(
+        compound_line.contains(&format!(
+            "| {} | {} |",
+            percent(&last[col("success_compound")]),
+            percent(&last[col("capture_compound")])
+        )),
+        "{table}"
+    );
+}
+
+#[test]
+fn navigation2d_defines_no_success_so_its_cells_stay_empty() {
+    let run = temp_dir("success-nav");
+    let out = hiu(&[
+        "train",
+        "--config",
+        "configs/nav2d.toml",
+        "--actors",
+        "0",
+        "--quiet",
+        "--steps",
+        "200",
+        "--run-dir",
+        run.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
+    for row in &rows {
+        for (name, cell) in header.iter().zip(row) {
+            if name.starts_with("success_")
+                || name.starts_with("capture_")
+                || name == "gate_open_fraction"
+            {
+                assert_eq!(cell, "", "{name}");
+            }
+        }
+    }
+    let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "1"]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| - | - |"), "{table}");
+}
+
+#[test]
+fn observation_layouts_are_checked_by_name_and_env() {
+    let dir = temp_dir("success-layouts");
+    for (extra, expected) in [
+        (
+            "obs_layout = \"diagonal\"",
+            "env.obs_layout = \"diagonal\": must be one of relative, absolute",
+        ),
+        ("obs_layout = \"absolute\"", ""),
+    ] {
+        let config = pusher_config(&dir, extra);
+        let run = dir.join("layout-run");
+        let _ = std::fs::remove_dir_all(&run);
+        let out = hiu(&[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--actors",
+            "0",
+            "--quiet",
+            "--steps",
+            "300",
+            "--run-dir",
+            run.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        if expected.is_empty() {
+            assert!(out.status.success(), "{stderr}");
+            let (header, rows) =
+                columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
+            assert_eq!(rows.len(), 2, "{header:?}");
+        } else {
+            assert_eq!(out.status.code(), Some(2), "{stderr}");
+            assert!(stderr.contains(expected), "{stderr}");
+            assert!(!run.exists());
+        }
+    }
+    let reacher = std::fs::read_to_string("../configs/reacher.toml")
+        .unwrap()
+        .replace("[env]\n", "[env]\nobs_layout = \"absolute\"\n");
+    let path = dir.join("reacher-layout.toml");
+    std::fs::write(&path, reacher).unwrap();
+    let out = hiu(&["train", "--config", path.to_str().unwrap(), "--actors", "0"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("env.obs_layout: applies to pusher only, not reacher"),
+        "{stderr}"
+    );
+}
