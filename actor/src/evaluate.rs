@@ -1,4 +1,4 @@
-//! SPEC §6 evaluation: deterministic rollouts of one task's policy, scored on one reward.
+//! Evaluation (docs/evaluation.md): deterministic rollouts of a task's policy scored on one reward.
 
 use hiu_envs::Env;
 use hiu_shared::nn::Rows;

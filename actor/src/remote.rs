@@ -3,9 +3,10 @@
 //!
 //! Records are written straight into the loaned shared-memory sample: no serialisation and no
 //! intermediate copy. The actor streams only after it has received its first weights (the
-//! handshake of SPEC §9: the learner's subscriber is connected by then), throttles itself to
-//! the learner's update-to-data credit, and on a deliberate stop lingers until the learner has
-//! acknowledged its last batch (a publisher dropped earlier would discard its queued samples).
+//! handshake of docs/multiprocess.md, section 5: the learner's subscriber is connected by then),
+//! throttles itself to the learner's update-to-data credit, and on a deliberate stop lingers until
+//! the learner has acknowledged its last batch (a publisher dropped earlier would discard its
+//! queued samples).
 
 use std::time::{Duration, Instant};
 

@@ -1,4 +1,5 @@
-//! Gradient steps per second at the paper's network sizes, against the FLOP bound of SPEC §8.
+//! Gradient steps per second at the paper's network sizes, against the FLOP bound of
+//! docs/algorithm.md, section 9.
 
 use hiu_learner::{Batch, HiuSac, Hyper};
 use hiu_shared::policy::{Composition, PolicyNet};
@@ -39,7 +40,7 @@ const SIZES: [Size; 3] = [
     },
 ];
 
-/// FLOPs of one gradient step (SPEC §8): 2 (4P + 10Q) B.
+/// FLOPs of one gradient step (docs/algorithm.md, section 9): 2 (4P + 10Q) B.
 fn flops_per_step(s: &Size) -> f64 {
     let (o, a, h, k) = (s.obs as f64, s.action as f64, s.hidden as f64, K as f64);
     let p = o * h + k * (2.0 * h * h + 2.0 * h * a) + (2.0 * h * h + h * k * a);

@@ -2,7 +2,7 @@
 //! joint torques held constant over each control period (zero-order hold).
 //!
 //! Why multibody (reduced-coordinate) joints: the bodies move only along the joint coordinates,
-//! so a planar arm stays exactly in its plane and no joint drifts apart (SPEC §9). Rapier has no
+//! so a planar arm stays exactly in its plane and no joint drifts apart. Rapier has no
 //! generalised-force input, so a joint torque is applied as an equal and opposite pair of body
 //! torques about the joint axis, `+tau a` on the child and `-tau a` on the parent: through the
 //! multibody Jacobians the pair reaches joint i alone. User torques persist in rapier, so they

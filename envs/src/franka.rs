@@ -1,5 +1,5 @@
 //! The 7-DoF Franka Emika Panda arm on rapier3d multibody joints, the stand-in for the paper's
-//! CENTAURO arm (SPEC §7.3).
+//! CENTAURO arm (docs/environments.md, TrayBalance).
 //!
 //! Source: the Panda model of MuJoCo Menagerie (`google-deepmind/mujoco_menagerie`,
 //! `franka_emika_panda/panda_nohand.xml`, Apache-2.0). Its body offsets are Franka's published

@@ -1,5 +1,5 @@
-//! Navigation2D (SPEC §7.1): a point particle that must reach (-2, -2); the composable tasks
-//! reach x = -2 and y = -2 separately.
+//! Navigation2D (docs/environments.md): a point particle that must reach (-2, -2); the composable
+//! tasks reach x = -2 and y = -2 separately.
 
 use hiu_shared::{EnvSpec, Rng};
 

@@ -1,13 +1,13 @@
-//! The planar 3-DoF arm of Reacher and Pusher (SPEC §7.2), on rapier3d multibody joints.
+//! The planar 3-DoF arm of Reacher and Pusher (docs/environments.md), on rapier3d multibody joints.
 //!
 //! Morphology and inertias are those of the reference URDF (`pusher3dof.urdf` of the authors'
 //! `robolearn_envs`): three revolute joints about z with limits +-2.18 rad and damping
 //! 0.7 N m s/rad, joint-to-joint lengths 0.335 and 0.27 m and 0.195 m from the last joint to the
 //! gripper centre (the end effector). The URDF's "couplers" at joints 1 and 2 and its gripper
 //! each carry a dummy 1.0 kg m^2 inertia; they are rigidly fixed to the distal link, so this model
-//! keeps them exactly so, as body inertia of links 2 and 3. That is the "equivalent armature" of
-//! SPEC §7.2: it makes the arm as slow as the reference (a torque of 0.4 N m turns the wrist by
-//! about 0.2 rad/s^2), and unlike a joint-space armature it also reproduces the reference's
+//! keeps them exactly so, as body inertia of links 2 and 3. That stands in for the reference's
+//! rotor armature: it makes the arm as slow as the reference (a torque of 0.4 N m turns the wrist
+//! by about 0.2 rad/s^2), and unlike a joint-space armature it also reproduces the reference's
 //! coupling between the joints that the heavy distal inertias cause. No joint-space armature is
 //! added on top.
 //!
@@ -265,7 +265,7 @@ impl PlanarArm {
         })
     }
 
-    /// The reference arm of SPEC §7.2 with `SUBSTEPS` physics steps per control period.
+    /// The reference arm (docs/environments.md) with `SUBSTEPS` physics steps per control period.
     pub fn reference() -> Self {
         Self::new(&reference_links(), SUBSTEPS, true).expect("the reference arm has three links")
     }

@@ -1,5 +1,5 @@
-//! Reacher (SPEC §7.2): the planar 3-DoF arm must bring its end effector to a random goal; the
-//! composable tasks reach the goal's x and its y separately.
+//! Reacher (docs/environments.md): the planar 3-DoF arm must bring its end effector to a random
+//! goal; the composable tasks reach the goal's x and its y separately.
 //!
 //! Action: joint torques in [-`TAU_MAX`, `TAU_MAX`] N m (0.4 N m, see `planar_arm` for why),
 //! held for the 50 ms control period; values outside are clipped and non-finite ones count as 0.

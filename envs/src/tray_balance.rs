@@ -1,7 +1,7 @@
-//! Tray balance (SPEC §7.3, the paper's CENTAURO task) with a Franka Panda: carry a tray with a
-//! loose cylinder on it to a random pose without letting the cylinder tilt or fall. Composable
-//! tasks: "balance" (keep the cylinder level and on the tray) and "reach" (bring the tray to the
-//! target pose); the compound task wants both.
+//! Tray balance (docs/environments.md, the paper's CENTAURO task) with a Franka Panda: carry a tray
+//! with a loose cylinder on it to a random pose without letting the cylinder tilt or fall.
+//! Composable tasks: "balance" (keep the cylinder level and on the tray) and "reach" (bring the
+//! tray to the target pose); the compound task wants both.
 //!
 //! Scene (world frame, the arm's base `BASE_HEIGHT` = 0.8 m above the floor): the tray, a box
 //! 0.2 x 0.3 x 0.02 m of 0.1 kg, is fixed to link 7 with its centre `TRAY_REACH` = 0.15 m beyond
@@ -12,23 +12,23 @@
 //!
 //! Control: joint torques `a` in [-5, 5]^7 N m (non-finite read as 0), held for the 10 ms control
 //! period, on top of gravity compensation. The compensation switches gravity off for the links
-//! and the tray (SPEC's accepted equivalent of inverse dynamics at zero acceleration) and, like a
-//! Franka controller configured with its load, holds the nominal payload: an upward force equal
+//! and the tray (an equivalent of the reference's inverse dynamics at zero acceleration) and, like
+//! a Franka controller configured with its load, holds the nominal payload: an upward force equal
 //! to the cylinder's weight at the cylinder's nominal centre on the tray. Without it the resting
 //! cylinder's 0.49 N drops the tray by 10 cm within a second (measured).
 //!
 //! Target: the reference box [0.85, 0.95] x [-0.15, 0.05] x [0.87, 0.92] of the CENTAURO frame
 //! is adapted to the Panda's workspace as a box of the same size, `TARGET_BOX` in the base frame,
 //! to the home tray's left front (where turning the base joint also turns the tray by a yaw in
-//! SPEC's range); a draw is redone until |p_tgt - p_tray| is in [0.2, 0.6]. The target yaw (about
-//! world z, from the home orientation) is U(-0.05, 0.70).
+//! the reference's range); a draw is redone until |p_tgt - p_tray| is in [0.2, 0.6]. The target yaw
+//! (about world z, from the home orientation) is U(-0.05, 0.70).
 //!
 //! Observation (38): `[q (7), qdot (7), e_tgt (6), delta e_tgt (6), e_obj (6), delta e_obj (6)]`:
 //! e_tgt = (p_tgt - p_tray, rotation vector of R_tgt R_tray^T); e_obj = (p_cyl - p_des,
 //! rotation vector of R_cyl R_tray^T), with p_des the cylinder's nominal centre on the tray;
 //! positions in m in the world frame; deltas are the change over the last step (0 after a reset).
 //!
-//! Rewards on the state after the step (SPEC §7.3): bal = 0.3 exp(-5 |(roll, pitch)_cyl| / 0.8)
+//! Rewards on the state after the step: bal = 0.3 exp(-5 |(roll, pitch)_cyl| / 0.8)
 //! with the cylinder's world roll and pitch (level cylinder = level tray); fall =
 //! 0.6 exp(-50 |e_obj,z|); tgt = 15 (exp(-|(1, 1, 1.5) e_tgt,pos| / 0.4) +
 //! 0.01 exp(-|(1, 1, 5) e_tgt,ori| / 0.8)); ctrl = 0.005 |a|^2. Tasks: balance = bal + fall - ctrl,

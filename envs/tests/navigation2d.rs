@@ -1,4 +1,4 @@
-//! Navigation2D against hand-computed rewards, dones and dynamics (SPEC §7.1).
+//! Navigation2D against hand-computed rewards, dones and dynamics (docs/environments.md).
 
 use hiu_envs::{make_env, Env, Navigation2D};
 

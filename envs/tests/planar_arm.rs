@@ -1,4 +1,4 @@
-//! The planar arm's physics against analytic results (SPEC §7.2, issue 4 checks).
+//! The planar arm's physics against analytic results (docs/environments.md, issue 4 checks).
 
 use hiu_envs::planar_arm::{
     reference_links, LinkPart, PlanarArm, PlanarLink, CONTROL_DT, SEGMENTS, SUBSTEPS, TAU_MAX,

@@ -1,4 +1,4 @@
-//! Reacher against SPEC §7.2: rewards, dones, observation layout, resets and determinism.
+//! Reacher against docs/environments.md: rewards, dones, observation layout, resets, determinism.
 
 use hiu_envs::planar_arm::{JOINT_LIMIT, SEGMENTS, TAU_MAX};
 use hiu_envs::{distance_reward, make_env, Env, PlanarArm, Reacher};

@@ -1,4 +1,4 @@
-//! TrayBalance and its Franka Panda against SPEC §7.3: kinematics, gravity compensation,
+//! TrayBalance and its Franka Panda against docs/environments.md: kinematics, gravity compensation,
 //! rewards, dones, observation layout, resets and determinism.
 
 use hiu_envs::franka::{Franka, BASE_HEIGHT, DOF, FLANGE_OFFSET};

@@ -1,4 +1,5 @@
-//! One HIU-SAC gradient step (SPEC §4), in the order of the paper's Algorithm 1.
+//! One HIU-SAC gradient step (docs/algorithm.md, section 5), in the order of the paper's
+//! Algorithm 1.
 //!
 //! Tasks j = 0..T-1 are the K composable tasks then the compound task (T = K + 1); the SAC
 //! baseline is the same code with T = 1. `alpha_j = exp(log_alpha_j)`, B rows per batch.
@@ -24,7 +25,7 @@ use crate::lanes::Lanes;
 use crate::qnet::{HeadInput, QBuffers, QNet};
 use crate::replay::Batch;
 
-/// The scalars of SPEC §4-5 (the `[sac]` section of a config).
+/// The scalars of docs/algorithm.md, sections 5-6 (the `[sac]` section of a config).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Hyper {
@@ -35,7 +36,7 @@ pub struct Hyper {
     pub lr_alpha: f64,
     /// Coupled L2 on Q and policy parameters; none on the temperatures.
     pub weight_decay: f64,
-    /// The same target entropy for every task (SPEC §5).
+    /// The same target entropy for every task (docs/algorithm.md, section 8).
     pub target_entropy: f64,
     pub log_alpha_init: f64,
     pub log_alpha_min: f64,
@@ -104,8 +105,8 @@ pub struct HiuSac<R: Real> {
 }
 
 impl<R: Real> HiuSac<R> {
-    /// Builds the nets of SPEC §2 for `policy` (its tasks fix the Q heads) with fresh
-    /// parameters drawn from `rng`; target nets start as copies.
+    /// Builds the nets of docs/algorithm.md, section 2, for `policy` (its tasks fix the Q heads)
+    /// with fresh parameters drawn from `rng`; target nets start as copies.
     pub fn new(policy: PolicyNet, batch_size: usize, hyper: Hyper, rng: &mut Rng) -> Self {
         let t = policy.n_tasks();
         let q = QNet::new(policy.obs_dim, policy.action_dim, policy.hidden, t);
@@ -280,7 +281,7 @@ impl<R: Real> HiuSac<R> {
         let [t1, t2] = &mut self.q_target;
         // Each lane: loss and gradient, Adam step, then (step 5) the Polyak update of that net's
         // target while its parameters are still in cache. Nothing reads the target nets before
-        // the next step's soft targets, so this is SPEC's order in effect.
+        // the next step's soft targets, so this is the order of docs/algorithm.md in effect.
         let (l1, l2) = self.lanes.join(
             || {
                 let loss = critic_loss(q, p1, b1, y, rows, Some(g1));
@@ -414,7 +415,8 @@ impl<R: Real> HiuSac<R> {
 
 /// One half-batch's part of L_pi (rows of `obs`, the policy forward in `pi`), using Q1 at
 /// (s, a_j) per task in `buf`; with `grads`, writes its share of the policy gradient there.
-// Task index j runs over several per-task arrays at once, as in SPEC §4's sums.
+// Task index j runs over several per-task arrays at once, as in the sums of docs/algorithm.md,
+// section 5.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn actor_half_loss<R: Real>(
     q: &QNet,

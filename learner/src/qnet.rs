@@ -1,5 +1,5 @@
-//! The multi-task soft Q network (SPEC §2): a shared trunk on concat(obs, action) and one
-//! `Linear+ReLU, Linear+ReLU, Linear(H -> 1)` head per task.
+//! The multi-task soft Q network (docs/algorithm.md, section 2): a shared trunk on concat(obs,
+//! action) and one `Linear+ReLU, Linear+ReLU, Linear(H -> 1)` head per task.
 
 use hiu_shared::nn::{
     init_trunk_and_heads, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut,

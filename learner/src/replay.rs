@@ -1,5 +1,5 @@
 //! The replay buffer: transitions with reward and done VECTORS, uniform sampling with
-//! replacement (SPEC §4).
+//! replacement (docs/algorithm.md, section 5).
 //!
 //! Records are stored whole in the `TransitionLayout` actors write, so inserting is one copy.
 //! Memory grows with the data up to the capacity, then the oldest records are overwritten.

@@ -1,5 +1,5 @@
-//! The in-process training loop of the paper: one env step, then one gradient step, with a
-//! SPEC §6 evaluation before training and after every iteration.
+//! The in-process training loop of the paper: one env step, then one gradient step, with an
+//! evaluation (docs/evaluation.md) before training and after every iteration.
 
 use std::path::{Path, PathBuf};
 
@@ -107,8 +107,8 @@ fn resolve_task(task: Option<&str>, spec: &EnvSpec) -> Result<usize, ConfigError
     }
 }
 
-/// SPEC §6's evaluation protocol of `config` with `episodes` rollouts per task. The start
-/// states depend only on the run seed, so `hiu eval` reproduces a run's own evaluations.
+/// The evaluation protocol (docs/evaluation.md) of `config` with `episodes` rollouts per task. The
+/// start states depend only on the run seed, so `hiu eval` reproduces a run's own evaluations.
 pub fn eval_spec(config: &Config, episodes: usize) -> EvalSpec {
     EvalSpec {
         episodes,

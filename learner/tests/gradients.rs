@@ -1,4 +1,5 @@
-//! Every hand-derived gradient against central finite differences, in f64 (SPEC §3-4).
+//! Every hand-derived gradient against central finite differences, in f64 (docs/algorithm.md,
+//! sections 3-5).
 
 use hiu_learner::{Batch, HiuSac, Hyper};
 use hiu_shared::nn::Rows;
@@ -99,8 +100,8 @@ fn central_difference(params: &mut [f64], i: usize, mut loss: impl FnMut(&[f64])
 }
 
 /// The policy forward on s in which the composition reads the composable means and stds of
-/// the unperturbed parameters (`frozen`): the finite-difference image of SPEC §3's detach.
-/// The composable tasks themselves still see their live values.
+/// the unperturbed parameters (`frozen`): the finite-difference image of the composition's detach
+/// (docs/algorithm.md, section 3). The composable tasks themselves still see their live values.
 fn forward_with_detached_composition(
     agent: &mut HiuSac<f64>,
     batch: &Batch<f64>,

@@ -367,7 +367,8 @@ fn malformed_batches_are_rejected_and_counted_while_training_goes_on() {
             52,
             None,
         );
-        // Linger until the learner has taken all four (SPEC §9: a dropped publisher discards).
+        // Linger until the learner has taken all four (docs/multiprocess.md, section 7: a dropped
+        // publisher discards).
         let start = Instant::now();
         loop {
             let acked = ports.status.receive().unwrap().is_some_and(|s| {

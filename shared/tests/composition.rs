@@ -1,4 +1,5 @@
-//! The compound Gaussian of SPEC §3 on hand-computed cases, and HIUSAC-1 against Monte Carlo.
+//! The compound Gaussian (docs/algorithm.md, section 3) on hand-computed cases, and HIUSAC-1
+//! against Monte Carlo.
 
 use hiu_shared::nn::Rows;
 use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet};

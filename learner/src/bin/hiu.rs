@@ -88,7 +88,7 @@ enum Command {
         #[arg(long)]
         id: Option<u32>,
     },
-    /// Evaluate a trained run's policies (SPEC §6) and print a table.
+    /// Evaluate a trained run's policies (docs/evaluation.md) and print a table.
     Eval {
         /// The run folder (holds config.toml and policy.safetensors).
         run_dir: PathBuf,

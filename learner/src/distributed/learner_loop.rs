@@ -375,7 +375,8 @@ impl Learner {
             *sample.user_header_mut() = status;
             let _ = sample.write_from_slice(&self.acks).send();
         }
-        // Connect new actors to the weights history too (SPEC §9 handshake).
+        // Connect new actors to the weights history too (the handshake of docs/multiprocess.md,
+        // section 5).
         let _ = self.ports.weights.update_connections();
         self.last_status = Some((status, Instant::now()));
     }

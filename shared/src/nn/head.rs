@@ -27,7 +27,8 @@ impl MlpHead {
         }
     }
 
-    /// Xavier-uniform, gain sqrt 2 on the ReLU layers and 1 on the output (SPEC §2).
+    /// Xavier-uniform, gain sqrt 2 on the ReLU layers and 1 on the output (docs/algorithm.md,
+    /// section 2).
     pub fn init<R: Real>(&self, params: &mut [R], rng: &mut Rng) {
         xavier_uniform(&self.hidden1, 2f64.sqrt(), params, rng);
         xavier_uniform(&self.hidden2, 2f64.sqrt(), params, rng);

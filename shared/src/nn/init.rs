@@ -1,4 +1,5 @@
-//! Xavier-uniform initialisation (SPEC §2), matching `torch.nn.init.xavier_uniform_`.
+//! Xavier-uniform initialisation (docs/algorithm.md, section 2), matching
+//! `torch.nn.init.xavier_uniform_`.
 
 use super::{Linear, MlpHead};
 use crate::{Real, Rng};
@@ -16,8 +17,9 @@ pub fn xavier_uniform<R: Real>(layer: &Linear, gain: f64, params: &mut [R], rng:
         .for_each(|b| *b = R::zero());
 }
 
-/// Fresh parameters for a net of a ReLU trunk and heads (SPEC §2): Xavier-uniform with gain
-/// sqrt 2 on hidden layers and 1 on outputs, zero biases; drawn trunk first, heads in order.
+/// Fresh parameters for a net of a ReLU trunk and heads (docs/algorithm.md, section 2):
+/// Xavier-uniform with gain sqrt 2 on hidden layers and 1 on outputs, zero biases; drawn trunk
+/// first, heads in order.
 pub fn init_trunk_and_heads<R: Real>(
     trunk: &Linear,
     heads: &[MlpHead],

@@ -1,8 +1,8 @@
 //! The two ways of composing K Gaussians into one (paper eq. 1 and 2), per action dimension.
 //!
 //! Everything here acts on the K values of a single action dimension; the network gathers them.
-//! The composable means and standard deviations enter as constants (SPEC §3 detaches them), so
-//! the backward pass only produces the gradient with respect to the activations `w`.
+//! The composable means and standard deviations enter as constants (the reference detaches them),
+//! so the backward pass only produces the gradient with respect to the activations `w`.
 
 use crate::Real;
 

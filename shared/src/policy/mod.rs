@@ -1,5 +1,5 @@
 //! The hierarchical policy: K composable Gaussian heads, an activation head, and their
-//! composition into the compound Gaussian (SPEC §2-4).
+//! composition into the compound Gaussian (docs/algorithm.md, sections 2-4).
 
 mod buffers;
 mod composition;

@@ -1,4 +1,4 @@
-//! The hierarchical policy network (SPEC §2) and its hand-derived backward pass.
+//! The hierarchical policy (docs/algorithm.md, section 2) and its hand-derived backward pass.
 //!
 //! Layout: a shared trunk `Linear(O -> H) + ReLU`; K composable heads, each
 //! `Linear(H->H)+ReLU, Linear(H->H)+ReLU, Linear(H -> 2A)` giving [mean | log_std]; and an
@@ -9,10 +9,10 @@ use super::{log_prob_grads, tanh_gaussian_log_prob, Composition, PolicyBuffers, 
 use crate::nn::{init_trunk_and_heads, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut};
 use crate::{Real, Rng};
 
-/// log_std is clamped to [ln 0.001, 2], with zero gradient outside (SPEC §2).
+/// log_std is clamped to [ln 0.001, 2], with zero gradient outside (docs/algorithm.md, section 2).
 pub const LOG_STD_MIN: f64 = -6.907_755_278_982_137;
 pub const LOG_STD_MAX: f64 = 2.0;
-/// The compound sigma is clamped to [0.001, e^2] (SPEC §3).
+/// The compound sigma is clamped to [0.001, e^2] (docs/algorithm.md, section 3).
 const COMPOUND_STD_MIN: f64 = 0.001;
 const COMPOUND_STD_MAX: f64 = 7.389_056_098_930_65;
 
@@ -165,7 +165,8 @@ impl PolicyNet {
     }
 
     /// Forward stage 2: the compound Gaussian from the activations and the composable means
-    /// and stds in `buf` (constants for the gradient, SPEC §3). Nothing to do for SAC.
+    /// and stds in `buf` (constants for the gradient, docs/algorithm.md, section 3). Nothing to do
+    /// for SAC.
     // k indexes the composable policies across activations, means and stds, as in eq. 1-2.
     #[allow(clippy::needless_range_loop)]
     pub fn compose<R: Real>(&self, buf: &mut PolicyBuffers<R>) {
@@ -223,7 +224,7 @@ impl PolicyNet {
     ///
     /// Because the composition treats composable means and stds as constants, the compound
     /// task's gradient reaches only the activation head and the trunk, and composable task k's
-    /// only head k and the trunk (SPEC §4, step 3).
+    /// only head k and the trunk (docs/algorithm.md, section 5, step 3).
     // k indexes the composable policies across several gradient arrays at once.
     #[allow(clippy::needless_range_loop)]
     pub fn backward<R: Real>(

@@ -1,4 +1,4 @@
-//! The tanh-squashed Gaussian of SPEC §4, per action dimension.
+//! The tanh-squashed Gaussian (docs/algorithm.md, section 4), per action dimension.
 
 use crate::Real;
 
@@ -29,7 +29,7 @@ pub fn tanh_gaussian_log_prob<R: Real>(eps: R, sigma: R, u: R) -> R {
 
 /// Gradients `(d m, d sigma)` of one action dimension, given the loss gradients with respect to
 /// the action `a = tanh(u)` and to the summed log-probability. The clip in the correction acts
-/// on the value only; its gradient is taken as the identity (SPEC §4).
+/// on the value only; its gradient is taken as the identity (docs/algorithm.md, section 4).
 pub fn log_prob_grads<R: Real>(eps: R, sigma: R, u: R, d_a: R, d_log_prob: R) -> (R, R) {
     let a = u.tanh();
     let one_minus_a2 = one_minus_tanh_sq(u);

@@ -1,4 +1,5 @@
-//! The shared-memory wire between actor processes and the learner (iceoryx2, SPEC §9).
+//! The shared-memory wire between actor processes and the learner (iceoryx2), documented for other
+//! languages in docs/multiprocess.md.
 //!
 //! Three publish-subscribe services per run, all `#[repr(C)]` headers over `[f32]` or plain
 //! struct slices so that a process in another language can join:
