@@ -16,6 +16,7 @@ pub mod replay;
 pub mod run_log;
 pub mod session;
 pub mod stop_signal;
+pub mod sweep;
 pub mod train;
 
 pub use hiusac::{HiuSac, Hyper, UpdateStats};

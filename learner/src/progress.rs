@@ -260,3 +260,68 @@ pub fn summary_line(
         grad_steps as f64 / wall.max(1e-9)
     )
 }
+
+/// progress.csv read back: its header and its complete rows (a line still being written, without
+/// its newline, is not one yet), each cell a number or `None` where empty.
+pub struct ProgressTable {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<Option<f64>>>,
+}
+
+impl ProgressTable {
+    pub fn read(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let mut lines = text.split_inclusive('\n').filter(|l| l.ends_with('\n'));
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| format!("{} has no header line", path.display()))?
+            .trim_end()
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .enumerate()
+            .map(|(n, line)| {
+                let cells: Vec<&str> = line.trim_end().split(',').collect();
+                if cells.len() != header.len() {
+                    return Err(format!(
+                        "{} line {}: {} cells, the header has {}",
+                        path.display(),
+                        n + 2,
+                        cells.len(),
+                        header.len()
+                    ));
+                }
+                cells
+                    .iter()
+                    .map(|c| match c.is_empty() {
+                        true => Ok(None),
+                        false => c.parse().map(Some).map_err(|_| {
+                            format!("{} line {}: bad value \"{c}\"", path.display(), n + 2)
+                        }),
+                    })
+                    .collect()
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(ProgressTable { header, rows })
+    }
+
+    /// Column `name`'s values, if the table has it.
+    pub fn column(&self, name: &str) -> Option<Vec<Option<f64>>> {
+        let i = self.header.iter().position(|c| c == name)?;
+        Some(self.rows.iter().map(|row| row[i]).collect())
+    }
+
+    /// Column `name`'s values, each required to be a number.
+    pub fn numbers(&self, name: &str) -> Result<Vec<f64>, String> {
+        let column = self
+            .column(name)
+            .ok_or_else(|| format!("no {name} column"))?;
+        column
+            .iter()
+            .enumerate()
+            .map(|(row, v)| v.ok_or_else(|| format!("{name} is empty in row {}", row + 1)))
+            .collect()
+    }
+}

@@ -14,6 +14,7 @@ use hiu_learner::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::q_contours::plot_run_q_contours;
 use hiu_learner::qnet::QNet;
 use hiu_learner::session::checkpoint_nets;
+use hiu_learner::sweep::{run_sweep, SweepError};
 use hiu_learner::train::{
     build_policy, eval_spec, evaluate_tasks, resume, train, Display, TrainError,
 };
@@ -111,6 +112,18 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Run an experiment grid (env configs x methods x seeds x overrides), each run a child
+    /// `hiu train` in its own folder; again, it skips finished runs and resumes interrupted ones.
+    Sweep {
+        /// The sweep file (see configs/sweeps/).
+        file: PathBuf,
+        /// Runs at a time (default: the cores over each run's learner threads and actors).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Where the run folders go (default: runs/sweeps/FILE_STEM).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Record one episode: per-step joints, end effector, object, goal and rewards as CSV,
     /// and optionally a picture from above.
     Rollout {
@@ -145,6 +158,21 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
+            Ok(summary) => {
+                println!("{summary}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                let (code, text) = match e {
+                    SweepError::Refused(t) => (2, t),
+                    SweepError::Failed(t) => (1, t),
+                    SweepError::Stopped(t) => (130, t),
+                };
+                eprintln!("error: {text}");
+                ExitCode::from(code)
+            }
+        },
         Command::Plot { run_dirs, out } => {
             let out = out.unwrap_or_else(|| match run_dirs.as_slice() {
                 [one] => one.join("plots").join("learning_curves.png"),

@@ -1,0 +1,281 @@
+//! A sweep file: env configs x methods x seeds x overrides, expanded into one resolved config
+//! per run and checked whole, so that a mistake anywhere stops the sweep before any run.
+//!
+//! ```toml
+//! configs = ["../nav2d.toml"]                 # env configs, relative to this file
+//! methods = ["hiusac-1", "hiusac-2", "sac"]   # "sac": one run per env task; "sac:x": task x
+//! seeds = [610, 710, 810]
+//! steps = 15000            # optional overrides: one value for every run, or a list of values,
+//! actors = 0               # each a grid dimension that also names the run folders
+//! learner_threads = 1
+//! ```
+
+use std::path::Path;
+
+use hiu_envs::make_env;
+
+use crate::config::{Algo, Config, ConfigError};
+use crate::train::build_policy;
+
+/// The keys a sweep file may hold.
+const KEYS: [&str; 6] = [
+    "configs",
+    "methods",
+    "seeds",
+    "steps",
+    "actors",
+    "learner_threads",
+];
+
+/// One run of a sweep: its folder's name under the sweep's output folder and its config.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepRun {
+    pub name: String,
+    pub config: Config,
+}
+
+/// An override of the sweep file: its values and whether it was given as a list (then it is a
+/// grid dimension, and its value is part of each run folder's name).
+struct Override {
+    values: Vec<u64>,
+    listed: bool,
+}
+
+/// One method of `methods`: an algorithm, and for SAC the env task it learns (`None`: every
+/// task of the env, one run each).
+#[derive(Clone, Debug, PartialEq)]
+struct Method {
+    algo: Algo,
+    task: Option<String>,
+}
+
+fn error(file: &Path, text: String) -> ConfigError {
+    ConfigError(format!("sweep {}: {text}", file.display()))
+}
+
+/// Reads sweep file `file` and returns every run it describes, in file order (configs, then
+/// methods, seeds and overrides), each config resolved and validated.
+pub fn load_grid(file: &Path) -> Result<Vec<SweepRun>, ConfigError> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| ConfigError(format!("cannot read sweep {}: {e}", file.display())))?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| error(file, e.message().to_string()))?;
+    if let Some(key) = table.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        return Err(error(
+            file,
+            format!("unknown key \"{key}\": allowed are {}", KEYS.join(", ")),
+        ));
+    }
+    let configs = strings(file, &table, "configs")?;
+    let methods = strings(file, &table, "methods")?
+        .iter()
+        .enumerate()
+        .map(|(i, m)| parse_method(m).map_err(|e| error(file, format!("methods[{i}] = {e}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let seeds =
+        numbers(file, &table, "seeds")?.ok_or_else(|| error(file, "seeds: missing".into()))?;
+    if !seeds.listed || seeds.values.is_empty() {
+        return Err(error(file, "seeds: must be a non-empty list".into()));
+    }
+    let steps = numbers(file, &table, "steps")?;
+    let actors = numbers(file, &table, "actors")?;
+    let threads = numbers(file, &table, "learner_threads")?;
+    let base = file.parent().unwrap_or(Path::new("."));
+    let mut runs = Vec::new();
+    let mut envs: Vec<(String, &str)> = Vec::new();
+    for (i, path) in configs.iter().enumerate() {
+        let key = format!("configs[{i}] = \"{path}\"");
+        let config =
+            Config::load(&base.join(path)).map_err(|e| error(file, format!("{key}: {e}")))?;
+        if let Some((_, other)) = envs.iter().find(|(env, _)| *env == config.env.name) {
+            return Err(error(
+                file,
+                format!("{key}: {} again (also {other}); one config per env, as the report groups runs by env", config.env.name),
+            ));
+        }
+        envs.push((config.env.name.clone(), path));
+        let ctx = Context { file, key: &key };
+        for method in &methods {
+            for task in ctx.tasks_of(&config, method)? {
+                for &seed in &seeds.values {
+                    let one = Single {
+                        method,
+                        task: task.as_deref(),
+                        seed,
+                    };
+                    runs.extend(ctx.expand(&config, &one, [&steps, &actors, &threads])?);
+                }
+            }
+        }
+    }
+    if let Some(twice) = runs.iter().enumerate().find_map(|(i, r)| {
+        runs[..i]
+            .iter()
+            .any(|o| o.name == r.name)
+            .then_some(&r.name)
+    }) {
+        return Err(error(
+            file,
+            format!("run {twice} comes twice (a method or seed listed twice?)"),
+        ));
+    }
+    Ok(runs)
+}
+
+/// `key`'s value: a non-empty list of strings.
+fn strings(file: &Path, table: &toml::Table, key: &str) -> Result<Vec<String>, ConfigError> {
+    let bad = || error(file, format!("{key}: must be a non-empty list of strings"));
+    let Some(value) = table.get(key) else {
+        return Err(error(file, format!("{key}: missing")));
+    };
+    let list = value.as_array().filter(|l| !l.is_empty()).ok_or_else(bad)?;
+    list.iter()
+        .map(|v| v.as_str().map(str::to_string).ok_or_else(bad))
+        .collect()
+}
+
+/// `key`'s value, if present: a non-negative integer, or a list of them.
+fn numbers(file: &Path, table: &toml::Table, key: &str) -> Result<Option<Override>, ConfigError> {
+    let bad = || {
+        error(
+            file,
+            format!("{key}: must be an integer >= 0 or a list of them"),
+        )
+    };
+    let number = |v: &toml::Value| {
+        v.as_integer()
+            .and_then(|n| u64::try_from(n).ok())
+            .ok_or_else(bad)
+    };
+    match table.get(key) {
+        None => Ok(None),
+        Some(toml::Value::Array(list)) => Ok(Some(Override {
+            values: list.iter().map(number).collect::<Result<_, _>>()?,
+            listed: true,
+        })),
+        Some(v) => Ok(Some(Override {
+            values: vec![number(v)?],
+            listed: false,
+        })),
+    }
+}
+
+/// `hiusac-1`, `hiusac-2`, `sac` (every task) or `sac:TASK`.
+fn parse_method(text: &str) -> Result<Method, String> {
+    let (algo, task) = match text.split_once(':') {
+        Some(("sac", task)) => (Algo::Sac, Some(task.to_string())),
+        Some(_) => return Err(format!("\"{text}\": only sac takes a task (sac:TASK)")),
+        None => {
+            let algo = <Algo as clap::ValueEnum>::from_str(text, false).map_err(|_| {
+                format!("\"{text}\": must be hiusac-1, hiusac-2, sac (one run per env task) or sac:TASK")
+            })?;
+            (algo, None)
+        }
+    };
+    Ok(Method { algo, task })
+}
+
+/// Where in the sweep file a config comes from, for messages.
+struct Context<'a> {
+    file: &'a Path,
+    key: &'a str,
+}
+
+/// One point of the grid before the overrides.
+struct Single<'a> {
+    method: &'a Method,
+    task: Option<&'a str>,
+    seed: u64,
+}
+
+impl Context<'_> {
+    /// The env task names `method` trains on with `config`'s env: none for HIU-SAC (it trains
+    /// all), the named one or every one for SAC; an unknown task is an error.
+    fn tasks_of(
+        &self,
+        config: &Config,
+        method: &Method,
+    ) -> Result<Vec<Option<String>>, ConfigError> {
+        if method.algo != Algo::Sac {
+            return Ok(vec![None]);
+        }
+        let env = make_env(&config.env.name, None).map_err(|e| error(self.file, e.to_string()))?;
+        let names = &env.spec().task_names;
+        match &method.task {
+            None => Ok(names.iter().cloned().map(Some).collect()),
+            Some(task) => {
+                let mut probe = config.clone();
+                probe.run.algo = Algo::Sac;
+                probe.run.task = Some(task.clone());
+                let (_, tasks) = build_policy(&probe, env.spec()).map_err(|e| {
+                    error(
+                        self.file,
+                        format!(
+                            "methods: sac:{task} on {} ({}): {e}",
+                            config.env.name, self.key
+                        ),
+                    )
+                })?;
+                Ok(vec![Some(names[tasks.columns[0]].clone())])
+            }
+        }
+    }
+
+    /// The runs of one grid point, one per combination of the overrides' values.
+    fn expand(
+        &self,
+        config: &Config,
+        single: &Single,
+        overrides: [&Option<Override>; 3],
+    ) -> Result<Vec<SweepRun>, ConfigError> {
+        const NAMES: [&str; 3] = ["steps", "actors", "learner_threads"];
+        let mut combos: Vec<Vec<Option<u64>>> = vec![Vec::new()];
+        for o in overrides {
+            let values: Vec<Option<u64>> = match o {
+                Some(o) => o.values.iter().copied().map(Some).collect(),
+                None => vec![None],
+            };
+            combos = combos
+                .iter()
+                .flat_map(|c| values.iter().map(move |v| [c.clone(), vec![*v]].concat()))
+                .collect();
+        }
+        let mut runs = Vec::new();
+        for combo in combos {
+            let mut c = config.clone();
+            c.run.algo = single.method.algo;
+            c.run.task = single.task.map(str::to_string);
+            c.run.seed = single.seed;
+            c.run.version = None;
+            // A sweep's runs share the cores: the paper's in-process loop on one thread each,
+            // unless the sweep file says otherwise.
+            c.actors.count = combo[1].unwrap_or(0) as usize;
+            c.train.learner_threads = combo[2].unwrap_or(1) as usize;
+            if let Some(steps) = combo[0] {
+                let per = c.train.steps_per_iteration as u64;
+                if steps == 0 || steps % per != 0 {
+                    return Err(error(
+                        self.file,
+                        format!("steps = {steps}: must be a positive multiple of train.steps_per_iteration ({per}) of {}", self.key),
+                    ));
+                }
+                c.train.iterations = (steps / per) as usize;
+            }
+            c.validate()
+                .map_err(|e| error(self.file, format!("{} with these overrides: {e}", self.key)))?;
+            let mut name = format!("{}-{}", c.env.name, c.run.algo.name());
+            if let Some(task) = single.task {
+                name.push_str(&format!("-{task}"));
+            }
+            name.push_str(&format!("-s{}", single.seed));
+            for ((o, key), value) in overrides.iter().zip(NAMES).zip(&combo) {
+                if let (Some(Override { listed: true, .. }), Some(v)) = (o, value) {
+                    name.push_str(&format!("-{key}{v}"));
+                }
+            }
+            runs.push(SweepRun { name, config: c });
+        }
+        Ok(runs)
+    }
+}

@@ -1,0 +1,9 @@
+//! Experiment grids: `hiu sweep` (see the README's "Sweeps and reports").
+
+mod display;
+pub mod grid;
+pub mod run_state;
+mod runner;
+
+pub use grid::{load_grid, SweepRun};
+pub use runner::{run_sweep, SweepError, SWEEP_LOG};
