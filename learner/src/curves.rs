@@ -8,6 +8,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 
 use crate::config::Config;
+use crate::progress::ProgressTable;
 
 /// Where the text font is read from: Debian's fonts-dejavu-core, part of this project's
 /// machines (and of most Linux desktops).
@@ -39,49 +40,54 @@ struct RunCurves {
 fn read_run(dir: &Path) -> Result<RunCurves, String> {
     let config = Config::load(&dir.join("config.toml")).map_err(|e| e.to_string())?;
     let path = dir.join("progress.csv");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| format!("{} is empty", path.display()))?
-        .split(',')
-        .collect();
-    let column = |name: &str| header.iter().position(|&c| c == name);
-    let steps_col =
-        column("env_steps").ok_or_else(|| format!("{} has no env_steps column", path.display()))?;
-    let return_cols: Vec<(String, usize)> = header
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.starts_with("return_"))
-        .map(|(i, c)| (c.to_string(), i))
-        .collect();
-    let mut run = RunCurves {
+    let table = ProgressTable::read(&path)?;
+    let at = |e: String| format!("{}: {e}", path.display());
+    let mut returns = BTreeMap::new();
+    for name in table.header.iter().filter(|c| c.starts_with("return_")) {
+        returns.insert(name.clone(), table.numbers(name).map_err(at)?);
+    }
+    Ok(RunCurves {
         algo: config.run.algo.name().to_string(),
         env: config.env.name.clone(),
-        env_steps: Vec::new(),
-        returns: return_cols
-            .iter()
-            .map(|(c, _)| (c.clone(), Vec::new()))
-            .collect(),
-    };
-    for (n, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').collect();
-        let parse = |i: usize| -> Result<f64, String> {
-            cells
-                .get(i)
-                .and_then(|c| c.parse().ok())
-                .ok_or_else(|| format!("{} line {}: bad value", path.display(), n + 2))
-        };
-        run.env_steps.push(parse(steps_col)?);
-        for (name, i) in &return_cols {
-            run.returns
-                .get_mut(name)
-                .expect("column listed")
-                .push(parse(*i)?);
-        }
-    }
-    Ok(run)
+        env_steps: table.numbers("env_steps").map_err(at)?,
+        returns,
+    })
+}
+
+/// One run's values of one task against env steps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    pub env_steps: Vec<f64>,
+    pub values: Vec<f64>,
+}
+
+/// One method in a panel: its runs (seeds), drawn as their mean and 80% band.
+pub struct Series {
+    pub label: String,
+    pub colour: RGBColor,
+    pub runs: Vec<Curve>,
+}
+
+/// One task's panel.
+pub struct Panel {
+    pub title: String,
+    pub series: Vec<Series>,
+}
+
+/// Over the runs' common length, at the first run's env steps: (env steps, mean - h, mean + h)
+/// with h = 1.282 std / sqrt(n) (std over the n runs, population form), the paper's 80% band.
+pub fn band(runs: &[Curve]) -> Vec<(f64, f64, f64)> {
+    let len = runs.iter().map(|r| r.values.len()).min().unwrap_or(0);
+    let n = runs.len() as f64;
+    (0..len)
+        .map(|i| {
+            let values: Vec<f64> = runs.iter().map(|r| r.values[i]).collect();
+            let mean = values.iter().sum::<f64>() / n;
+            let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+            let half = 1.282 * std / n.sqrt();
+            (runs[0].env_steps[i], mean - half, mean + half)
+        })
+        .collect()
 }
 
 const COLOURS: [RGBColor; 4] = [
@@ -101,12 +107,12 @@ pub fn method_colour(algo: &str) -> RGBColor {
     }
 }
 
-/// Draws one panel per task (compound first) for the runs in `dirs` into `out`.
+/// Draws one panel per task (compound first) for the runs in `dirs` into `out`, the runs of
+/// each algorithm combined as seeds.
 pub fn plot_learning_curves(dirs: &[PathBuf], out: &Path) -> Result<(), String> {
     if dirs.is_empty() {
         return Err("no run folders given".into());
     }
-    font()?;
     let runs = dirs
         .iter()
         .map(|d| read_run(d))
@@ -123,81 +129,102 @@ pub fn plot_learning_curves(dirs: &[PathBuf], out: &Path) -> Result<(), String> 
     }
     let mut tasks: Vec<String> = runs[0].returns.keys().cloned().collect();
     tasks.sort_by_key(|t| (t != "return_compound", t.clone()));
+    let panels: Vec<Panel> = tasks
+        .iter()
+        .map(|task| Panel {
+            title: task.trim_start_matches("return_").replace('_', " "),
+            series: methods
+                .iter()
+                .map(|(algo, group)| Series {
+                    label: algo.to_string(),
+                    colour: method_colour(algo),
+                    runs: group
+                        .iter()
+                        .map(|r| Curve {
+                            env_steps: r.env_steps.clone(),
+                            values: r.returns[task].clone(),
+                        })
+                        .collect(),
+                })
+                .collect(),
+        })
+        .collect();
+    draw_panels(&panels, out)
+}
 
+/// Draws `panels` side by side into PNG `out`: per series its mean line and 80% band (`band`).
+pub fn draw_panels(panels: &[Panel], out: &Path) -> Result<(), String> {
+    font()?;
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
             .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     }
     let error = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", out.display());
-    let root = BitMapBackend::new(out, (560 * tasks.len() as u32, 460)).into_drawing_area();
+    let root = BitMapBackend::new(out, (560 * panels.len().max(1) as u32, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| error(&e))?;
-    for (panel, task) in root.split_evenly((1, tasks.len())).iter().zip(&tasks) {
-        // Per method: the common length of its runs, the mean and the 80% band.
-        let mut curves = Vec::new();
-        for (algo, group) in &methods {
-            let len = group.iter().map(|r| r.env_steps.len()).min().unwrap_or(0);
-            let n = group.len() as f64;
-            let points: Vec<(f64, f64, f64)> = (0..len)
-                .map(|i| {
-                    let values: Vec<f64> = group.iter().map(|r| r.returns[task][i]).collect();
-                    let mean = values.iter().sum::<f64>() / n;
-                    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
-                    let half = 1.282 * std / n.sqrt();
-                    (group[0].env_steps[i], mean - half, mean + half)
-                })
-                .collect();
-            curves.push((*algo, group.len(), points));
-        }
-        let all = curves.iter().flat_map(|(_, _, p)| p.iter());
-        let (mut x_max, mut y_min, mut y_max) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-        for &(x, lo, hi) in all {
-            x_max = x_max.max(x);
-            y_min = y_min.min(lo);
-            y_max = y_max.max(hi);
-        }
-        let pad = ((y_max - y_min) * 0.05).max(1e-6);
-        let title = task.trim_start_matches("return_").replace('_', " ");
-        let mut chart = ChartBuilder::on(panel)
-            .caption(title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))
-            .map_err(|e| error(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("env steps")
-            .y_desc("return")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .draw()
-            .map_err(|e| error(&e))?;
-        for (algo, n, points) in &curves {
-            let colour = method_colour(algo);
-            let band: Vec<(f64, f64)> = points
-                .iter()
-                .map(|&(x, lo, _)| (x, lo))
-                .chain(points.iter().rev().map(|&(x, _, hi)| (x, hi)))
-                .collect();
-            chart
-                .draw_series([Polygon::new(band, colour.mix(0.2).filled())])
-                .map_err(|e| error(&e))?;
-            let mean = points.iter().map(|&(x, lo, hi)| (x, (lo + hi) / 2.0));
-            chart
-                .draw_series(LineSeries::new(mean, colour.stroke_width(2)))
-                .map_err(|e| error(&e))?
-                .label(format!("{algo} ({n} runs)"))
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(|e| error(&e))?;
+    for (area, panel) in root.split_evenly((1, panels.len().max(1))).iter().zip(panels) {
+        draw_panel(area, panel).map_err(|e| error(&e))?;
     }
     root.present().map_err(|e| error(&e))
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+fn draw_panel(area: &Area, panel: &Panel) -> Result<(), String> {
+    let text = |e: &dyn std::fmt::Display| e.to_string();
+    let curves: Vec<(&Series, Vec<(f64, f64, f64)>)> = panel
+        .series
+        .iter()
+        .filter(|s| !s.runs.is_empty())
+        .map(|s| (s, band(&s.runs)))
+        .collect();
+    let (mut x_max, mut y_min, mut y_max) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, lo, hi) in curves.iter().flat_map(|(_, p)| p.iter()) {
+        x_max = x_max.max(x);
+        y_min = y_min.min(lo);
+        y_max = y_max.max(hi);
+    }
+    if !y_min.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    let pad = ((y_max - y_min) * 0.05).max(1e-6);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))
+        .map_err(|e| text(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc("return")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .draw()
+        .map_err(|e| text(&e))?;
+    for (series, points) in &curves {
+        let colour = series.colour;
+        let band: Vec<(f64, f64)> = points
+            .iter()
+            .map(|&(x, lo, _)| (x, lo))
+            .chain(points.iter().rev().map(|&(x, _, hi)| (x, hi)))
+            .collect();
+        chart
+            .draw_series([Polygon::new(band, colour.mix(0.2).filled())])
+            .map_err(|e| text(&e))?;
+        let mean = points.iter().map(|&(x, lo, hi)| (x, (lo + hi) / 2.0));
+        chart
+            .draw_series(LineSeries::new(mean, colour.stroke_width(2)))
+            .map_err(|e| text(&e))?
+            .label(format!("{} ({} runs)", series.label, series.runs.len()))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(|e| text(&e))
 }

@@ -13,6 +13,7 @@ pub mod progress;
 pub mod q_contours;
 pub mod qnet;
 pub mod replay;
+pub mod report;
 pub mod run_log;
 pub mod session;
 pub mod stop_signal;

@@ -13,6 +13,7 @@ use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::q_contours::plot_run_q_contours;
 use hiu_learner::qnet::QNet;
+use hiu_learner::report::write_report;
 use hiu_learner::session::checkpoint_nets;
 use hiu_learner::sweep::{run_sweep, SweepError};
 use hiu_learner::train::{
@@ -124,6 +125,14 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Write the learning-curve figures and the table of final returns of a sweep's runs.
+    Report {
+        /// The folder holding the run folders (a sweep's --out).
+        dir: PathBuf,
+        /// The markdown file (default: DIR/report.md); figures go into figures/ beside it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Record one episode: per-step joints, end effector, object, goal and rewards as CSV,
     /// and optionally a picture from above.
     Rollout {
@@ -158,6 +167,19 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Report { dir, out } => {
+            let out = out.unwrap_or_else(|| dir.join("report.md"));
+            match write_report(&dir, &out) {
+                Ok(()) => {
+                    println!("{}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
         Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
             Ok(summary) => {
                 println!("{summary}");

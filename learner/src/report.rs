@@ -1,0 +1,243 @@
+//! `hiu report DIR`: per env of a sweep's run folders the paper's learning-curve figure (one
+//! panel per task: HIUSAC-1, HIUSAC-2 and single-task SAC trained on that task) and its table
+//! of final returns. A pure function of each run's `config.toml` and `progress.csv`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use hiu_envs::make_env;
+use hiu_shared::EnvSpec;
+
+use crate::config::{Algo, Config};
+use crate::curves::{draw_panels, method_colour, Curve, Panel, Series};
+use crate::progress::ProgressTable;
+use crate::train::{build_policy, task_label};
+
+/// Evaluations at the end of a run that its final return averages.
+pub const FINAL_EVALUATIONS: usize = 10;
+
+/// One run folder as the report sees it.
+struct Run {
+    name: String,
+    config: Config,
+    spec: EnvSpec,
+    /// The env task SAC trained on (`None` for HIU-SAC).
+    sac_task: Option<usize>,
+    /// progress.csv, if the run has started.
+    table: Option<ProgressTable>,
+}
+
+impl Run {
+    fn read(dir: &Path, name: String) -> Result<Run, String> {
+        let config = Config::load(&dir.join("config.toml")).map_err(|e| e.to_string())?;
+        let spec = make_env(&config.env.name, None).map_err(|e| e.to_string())?.spec().clone();
+        let (_, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
+        let sac_task = (config.run.algo == Algo::Sac).then(|| tasks.columns[0]);
+        let csv = dir.join("progress.csv");
+        let table = csv.exists().then(|| ProgressTable::read(&csv)).transpose()?;
+        Ok(Run { name, config, spec, sac_task, table })
+    }
+
+    /// The iterations in progress.csv so far (`None`: not started).
+    fn iterations_done(&self) -> Option<usize> {
+        let last = self.table.as_ref()?.column("iteration")?.last().copied().flatten();
+        Some(last.map_or(0, |i| i as usize))
+    }
+
+    fn complete(&self) -> bool {
+        self.iterations_done() == Some(self.config.train.iterations)
+    }
+
+    /// Column `name` of a complete run, if it has it with every cell filled.
+    fn values(&self, name: &str) -> Option<Vec<f64>> {
+        let column = self.table.as_ref()?.column(name)?;
+        column.into_iter().collect()
+    }
+
+    fn env_steps(&self) -> Vec<f64> {
+        self.values("env_steps").unwrap_or_default()
+    }
+
+    fn wall_s(&self) -> Option<f64> {
+        self.table.as_ref()?.column("wall_s")?.last().copied().flatten()
+    }
+}
+
+/// The mean of a run's last `FINAL_EVALUATIONS` evaluations after training began (row 0, the
+/// untrained policy, is not one of them).
+pub fn final_value(column: &[f64]) -> f64 {
+    let trained = &column[1.min(column.len())..];
+    let last = &trained[trained.len().saturating_sub(FINAL_EVALUATIONS)..];
+    last.iter().sum::<f64>() / last.len() as f64
+}
+
+/// Mean and standard deviation (population form, as the figure's band) of `values`.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    (mean, (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt())
+}
+
+/// A method of the report's rows: HIU-SAC, or SAC trained on one env task.
+#[derive(Clone, Copy, PartialEq)]
+enum Method {
+    Hiu(Algo),
+    Sac,
+}
+
+/// Writes the report of the run folders in `dir` to `out`, its figures into `figures/` beside it.
+pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("cannot read {}: {e}", dir.display()))?
+        .filter_map(|e| Some(e.ok()?.path()))
+        .filter(|p| p.join("config.toml").is_file())
+        .collect();
+    entries.sort();
+    let mut sections: BTreeMap<(usize, usize), Vec<Run>> = BTreeMap::new();
+    let mut unreadable = Vec::new();
+    for path in entries {
+        let name = path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        match Run::read(&path, name.clone()) {
+            Ok(run) => {
+                let env = hiu_envs::ENV_NAMES.iter().position(|&e| e == run.config.env.name);
+                let key = (env.unwrap_or(usize::MAX), run.config.total_env_steps());
+                sections.entry(key).or_default().push(run);
+            }
+            Err(e) => unreadable.push(format!("- `{name}`: {e}")),
+        }
+    }
+    let mut text = format!(
+        "# Results of {}\n\nFinal return: per run the mean of its last {FINAL_EVALUATIONS} \
+         evaluations (iteration 1 on), then mean ± std over runs (seeds). Curves: mean over \
+         runs with the 80% band, mean ± 1.282 std / sqrt(n). The ratio divides by single-task \
+         SAC trained on that task; with negative returns a ratio above 1 is worse. The \
+         untrained row is every shown run's evaluation before training (iteration 0), not a \
+         random policy.\n",
+        dir.display()
+    );
+    let figures = out.parent().unwrap_or(Path::new("")).join("figures");
+    for runs in sections.values() {
+        text.push_str(&section(runs, &figures)?);
+    }
+    if !unreadable.is_empty() {
+        text.push_str(&format!("\n## Unreadable run folders\n\n{}\n", unreadable.join("\n")));
+    }
+    std::fs::write(out, text).map_err(|e| format!("cannot write {}: {e}", out.display()))
+}
+
+/// The report of one env at one budget: figure, table of final returns, runs.
+fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
+    let (spec, config) = (&runs[0].spec, &runs[0].config);
+    let steps = config.total_env_steps();
+    let mut text = format!("\n## {} ({steps} env steps)\n\n", spec.id);
+    let unfinished: Vec<&str> = runs.iter().filter(|r| !r.complete()).map(|r| r.name.as_str()).collect();
+    if !unfinished.is_empty() {
+        let list = unfinished.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
+        writeln!(text, "Not complete, left out of the figure and table: {list}.\n").unwrap();
+    }
+    let complete: Vec<&Run> = runs.iter().filter(|r| r.complete()).collect();
+    // Compound first, then each composable task, as in the paper's figures.
+    let order: Vec<usize> = std::iter::once(spec.compound_index()).chain(0..spec.compound_index()).collect();
+    let figure = format!("{}-{steps}.png", spec.id);
+    let panels = order.iter().map(|&task| panel(&complete, spec, task)).collect::<Vec<_>>();
+    if !complete.is_empty() {
+        draw_panels(&panels, &figures.join(&figure))?;
+        writeln!(text, "![{} learning curves](figures/{figure})\n", spec.id).unwrap();
+    }
+    text.push_str("| task | method | runs | final return | success | ratio to SAC |\n|---|---|---|---|---|---|\n");
+    for &task in &order {
+        text.push_str(&task_rows(&complete, spec, task));
+    }
+    text.push_str("\n| run | status | env steps | wall-clock (s) |\n|---|---|---|---|\n");
+    for run in runs {
+        let status = match run.iterations_done() {
+            None => "not started".to_string(),
+            Some(_) if run.complete() => "complete".to_string(),
+            Some(i) => format!("partial ({i}/{} iterations)", run.config.train.iterations),
+        };
+        let env_steps = run.env_steps().last().map_or("–".into(), |s| format!("{s:.0}"));
+        let wall = run.wall_s().map_or("–".into(), |w| format!("{w:.1}"));
+        writeln!(text, "| `{}` | {status} | {env_steps} | {wall} |", run.name).unwrap();
+    }
+    Ok(text)
+}
+
+/// The runs of `method` that learned env task `task` (all HIU-SAC runs of the algorithm).
+fn group<'a>(runs: &[&'a Run], method: Method, task: usize) -> Vec<&'a Run> {
+    let fits = |r: &Run| match method {
+        Method::Hiu(algo) => r.config.run.algo == algo,
+        Method::Sac => r.sac_task == Some(task),
+    };
+    runs.iter().copied().filter(|r| fits(r)).collect()
+}
+
+const METHODS: [Method; 3] = [Method::Hiu(Algo::HiuSac1), Method::Hiu(Algo::HiuSac2), Method::Sac];
+
+fn label(method: Method, spec: &EnvSpec, task: usize) -> String {
+    match method {
+        Method::Hiu(algo) => algo.name().to_string(),
+        Method::Sac => format!("sac (trained on {})", spec.task_names[task]),
+    }
+}
+
+fn panel(runs: &[&Run], spec: &EnvSpec, task: usize) -> Panel {
+    let column = format!("return_{}", task_label(spec, task));
+    let series = METHODS
+        .iter()
+        .map(|&method| Series {
+            label: label(method, spec, task),
+            colour: method_colour(match method {
+                Method::Hiu(algo) => algo.name(),
+                Method::Sac => "sac",
+            }),
+            runs: group(runs, method, task)
+                .iter()
+                .filter_map(|r| Some(Curve { env_steps: r.env_steps(), values: r.values(&column)? }))
+                .collect(),
+        })
+        .collect();
+    Panel { title: spec.task_names[task].clone(), series }
+}
+
+/// Per run of `runs` the final value of `column`; `None` unless every run has it filled.
+fn finals(runs: &[&Run], column: &str) -> Option<Vec<f64>> {
+    runs.iter().map(|r| r.values(column).map(|v| final_value(&v))).collect()
+}
+
+fn cell((mean, std): (f64, f64)) -> String {
+    format!("{mean:.2} ± {std:.2}")
+}
+
+/// The table rows of env task `task`: each method, then the untrained policies.
+fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize) -> String {
+    let name = &spec.task_names[task];
+    let returns = format!("return_{}", task_label(spec, task));
+    let success = format!("success_{}", task_label(spec, task));
+    let sac = finals(&group(runs, Method::Sac, task), &returns).filter(|v| !v.is_empty());
+    let mut text = String::new();
+    let mut shown = Vec::new();
+    for method in METHODS {
+        let members = group(runs, method, task);
+        let Some(values) = finals(&members, &returns).filter(|v| !v.is_empty()) else {
+            continue;
+        };
+        shown.extend(members.iter().copied());
+        let (mean, std) = mean_std(&values);
+        let success = finals(&members, &success).map_or("–".into(), |v| cell(mean_std(&v)));
+        let ratio = match (&sac, method) {
+            (Some(sac), Method::Hiu(_)) => format!("{:.3}", mean / mean_std(sac).0),
+            _ => "–".to_string(),
+        };
+        let label = label(method, spec, task);
+        let n = values.len();
+        writeln!(text, "| {name} | {label} | {n} | {} | {success} | {ratio} |", cell((mean, std))).unwrap();
+    }
+    let untrained: Option<Vec<f64>> = shown.iter().map(|r| r.values(&returns).map(|v| v[0])).collect();
+    if let Some(values) = untrained.filter(|v| !v.is_empty()) {
+        let n = values.len();
+        let value = cell(mean_std(&values));
+        writeln!(text, "| {name} | untrained (iteration 0) | {n} | {value} | – | – |").unwrap();
+    }
+    text
+}
