@@ -73,11 +73,11 @@ pub fn load_grid(file: &Path) -> Result<Vec<SweepRun>, ConfigError> {
         .enumerate()
         .map(|(i, m)| parse_method(m).map_err(|e| error(file, format!("methods[{i}] = {e}"))))
         .collect::<Result<Vec<_>, _>>()?;
-    let seeds =
-        numbers(file, &table, "seeds")?.ok_or_else(|| error(file, "seeds: missing".into()))?;
-    if !seeds.listed || seeds.values.is_empty() {
-        return Err(error(file, "seeds: must be a non-empty list".into()));
+    let seeds = match table.get("seeds") {
+        Some(toml::Value::Array(list)) if !list.is_empty() => numbers(file, &table, "seeds")?,
+        _ => None,
     }
+    .ok_or_else(|| error(file, "seeds: must be a non-empty list of integers >= 0".into()))?;
     let steps = numbers(file, &table, "steps")?;
     let actors = numbers(file, &table, "actors")?;
     let threads = numbers(file, &table, "learner_threads")?;
