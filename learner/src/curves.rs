@@ -162,7 +162,11 @@ pub fn draw_panels(panels: &[Panel], out: &Path) -> Result<(), String> {
     let error = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", out.display());
     let root = BitMapBackend::new(out, (560 * panels.len().max(1) as u32, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| error(&e))?;
-    for (area, panel) in root.split_evenly((1, panels.len().max(1))).iter().zip(panels) {
+    for (area, panel) in root
+        .split_evenly((1, panels.len().max(1)))
+        .iter()
+        .zip(panels)
+    {
         draw_panel(area, panel).map_err(|e| error(&e))?;
     }
     root.present().map_err(|e| error(&e))

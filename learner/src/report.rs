@@ -31,17 +31,35 @@ struct Run {
 impl Run {
     fn read(dir: &Path, name: String) -> Result<Run, String> {
         let config = Config::load(&dir.join("config.toml")).map_err(|e| e.to_string())?;
-        let spec = make_env(&config.env.name, None).map_err(|e| e.to_string())?.spec().clone();
+        let spec = make_env(&config.env.name, None)
+            .map_err(|e| e.to_string())?
+            .spec()
+            .clone();
         let (_, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
         let sac_task = (config.run.algo == Algo::Sac).then(|| tasks.columns[0]);
         let csv = dir.join("progress.csv");
-        let table = csv.exists().then(|| ProgressTable::read(&csv)).transpose()?;
-        Ok(Run { name, config, spec, sac_task, table })
+        let table = csv
+            .exists()
+            .then(|| ProgressTable::read(&csv))
+            .transpose()?;
+        Ok(Run {
+            name,
+            config,
+            spec,
+            sac_task,
+            table,
+        })
     }
 
     /// The iterations in progress.csv so far (`None`: not started).
     fn iterations_done(&self) -> Option<usize> {
-        let last = self.table.as_ref()?.column("iteration")?.last().copied().flatten();
+        let last = self
+            .table
+            .as_ref()?
+            .column("iteration")?
+            .last()
+            .copied()
+            .flatten();
         Some(last.map_or(0, |i| i as usize))
     }
 
@@ -60,7 +78,12 @@ impl Run {
     }
 
     fn wall_s(&self) -> Option<f64> {
-        self.table.as_ref()?.column("wall_s")?.last().copied().flatten()
+        self.table
+            .as_ref()?
+            .column("wall_s")?
+            .last()
+            .copied()
+            .flatten()
     }
 }
 
@@ -76,7 +99,10 @@ pub fn final_value(column: &[f64]) -> f64 {
 pub fn mean_std(values: &[f64]) -> (f64, f64) {
     let n = values.len() as f64;
     let mean = values.iter().sum::<f64>() / n;
-    (mean, (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt())
+    (
+        mean,
+        (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt(),
+    )
 }
 
 /// A method of the report's rows: HIU-SAC, or SAC trained on one env task.
@@ -97,10 +123,14 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
     let mut sections: BTreeMap<(usize, usize), Vec<Run>> = BTreeMap::new();
     let mut unreadable = Vec::new();
     for path in entries {
-        let name = path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let name = path
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned());
         match Run::read(&path, name.clone()) {
             Ok(run) => {
-                let env = hiu_envs::ENV_NAMES.iter().position(|&e| e == run.config.env.name);
+                let env = hiu_envs::ENV_NAMES
+                    .iter()
+                    .position(|&e| e == run.config.env.name);
                 let key = (env.unwrap_or(usize::MAX), run.config.total_env_steps());
                 sections.entry(key).or_default().push(run);
             }
@@ -121,7 +151,10 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
         text.push_str(&section(runs, &figures)?);
     }
     if !unreadable.is_empty() {
-        text.push_str(&format!("\n## Unreadable run folders\n\n{}\n", unreadable.join("\n")));
+        text.push_str(&format!(
+            "\n## Unreadable run folders\n\n{}\n",
+            unreadable.join("\n")
+        ));
     }
     std::fs::write(out, text).map_err(|e| format!("cannot write {}: {e}", out.display()))
 }
@@ -131,16 +164,33 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
     let (spec, config) = (&runs[0].spec, &runs[0].config);
     let steps = config.total_env_steps();
     let mut text = format!("\n## {} ({steps} env steps)\n\n", spec.id);
-    let unfinished: Vec<&str> = runs.iter().filter(|r| !r.complete()).map(|r| r.name.as_str()).collect();
+    let unfinished: Vec<&str> = runs
+        .iter()
+        .filter(|r| !r.complete())
+        .map(|r| r.name.as_str())
+        .collect();
     if !unfinished.is_empty() {
-        let list = unfinished.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
-        writeln!(text, "Not complete, left out of the figure and table: {list}.\n").unwrap();
+        let list = unfinished
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        writeln!(
+            text,
+            "Not complete, left out of the figure and table: {list}.\n"
+        )
+        .unwrap();
     }
     let complete: Vec<&Run> = runs.iter().filter(|r| r.complete()).collect();
     // Compound first, then each composable task, as in the paper's figures.
-    let order: Vec<usize> = std::iter::once(spec.compound_index()).chain(0..spec.compound_index()).collect();
+    let order: Vec<usize> = std::iter::once(spec.compound_index())
+        .chain(0..spec.compound_index())
+        .collect();
     let figure = format!("{}-{steps}.png", spec.id);
-    let panels = order.iter().map(|&task| panel(&complete, spec, task)).collect::<Vec<_>>();
+    let panels = order
+        .iter()
+        .map(|&task| panel(&complete, spec, task))
+        .collect::<Vec<_>>();
     if !complete.is_empty() {
         draw_panels(&panels, &figures.join(&figure))?;
         writeln!(text, "![{} learning curves](figures/{figure})\n", spec.id).unwrap();
@@ -156,7 +206,10 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
             Some(_) if run.complete() => "complete".to_string(),
             Some(i) => format!("partial ({i}/{} iterations)", run.config.train.iterations),
         };
-        let env_steps = run.env_steps().last().map_or("–".into(), |s| format!("{s:.0}"));
+        let env_steps = run
+            .env_steps()
+            .last()
+            .map_or("–".into(), |s| format!("{s:.0}"));
         let wall = run.wall_s().map_or("–".into(), |w| format!("{w:.1}"));
         writeln!(text, "| `{}` | {status} | {env_steps} | {wall} |", run.name).unwrap();
     }
@@ -172,7 +225,11 @@ fn group<'a>(runs: &[&'a Run], method: Method, task: usize) -> Vec<&'a Run> {
     runs.iter().copied().filter(|r| fits(r)).collect()
 }
 
-const METHODS: [Method; 3] = [Method::Hiu(Algo::HiuSac1), Method::Hiu(Algo::HiuSac2), Method::Sac];
+const METHODS: [Method; 3] = [
+    Method::Hiu(Algo::HiuSac1),
+    Method::Hiu(Algo::HiuSac2),
+    Method::Sac,
+];
 
 fn label(method: Method, spec: &EnvSpec, task: usize) -> String {
     match method {
@@ -193,16 +250,26 @@ fn panel(runs: &[&Run], spec: &EnvSpec, task: usize) -> Panel {
             }),
             runs: group(runs, method, task)
                 .iter()
-                .filter_map(|r| Some(Curve { env_steps: r.env_steps(), values: r.values(&column)? }))
+                .filter_map(|r| {
+                    Some(Curve {
+                        env_steps: r.env_steps(),
+                        values: r.values(&column)?,
+                    })
+                })
                 .collect(),
         })
         .collect();
-    Panel { title: spec.task_names[task].clone(), series }
+    Panel {
+        title: spec.task_names[task].clone(),
+        series,
+    }
 }
 
 /// Per run of `runs` the final value of `column`; `None` unless every run has it filled.
 fn finals(runs: &[&Run], column: &str) -> Option<Vec<f64>> {
-    runs.iter().map(|r| r.values(column).map(|v| final_value(&v))).collect()
+    runs.iter()
+        .map(|r| r.values(column).map(|v| final_value(&v)))
+        .collect()
 }
 
 fn cell((mean, std): (f64, f64)) -> String {
@@ -231,13 +298,25 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize) -> String {
         };
         let label = label(method, spec, task);
         let n = values.len();
-        writeln!(text, "| {name} | {label} | {n} | {} | {success} | {ratio} |", cell((mean, std))).unwrap();
+        writeln!(
+            text,
+            "| {name} | {label} | {n} | {} | {success} | {ratio} |",
+            cell((mean, std))
+        )
+        .unwrap();
     }
-    let untrained: Option<Vec<f64>> = shown.iter().map(|r| r.values(&returns).map(|v| v[0])).collect();
+    let untrained: Option<Vec<f64>> = shown
+        .iter()
+        .map(|r| r.values(&returns).map(|v| v[0]))
+        .collect();
     if let Some(values) = untrained.filter(|v| !v.is_empty()) {
         let n = values.len();
         let value = cell(mean_std(&values));
-        writeln!(text, "| {name} | untrained (iteration 0) | {n} | {value} | – | – |").unwrap();
+        writeln!(
+            text,
+            "| {name} | untrained (iteration 0) | {n} | {value} | – | – |"
+        )
+        .unwrap();
     }
     text
 }

@@ -11,12 +11,18 @@ use std::time::{Duration, Instant};
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
 
-/// A sweep file in `dir` over Navigation2D (the workspace's config) with `body` added.
+/// A sweep file in `dir` over Navigation2D (the workspace's config): `body` after the
+/// `configs` line, or with it in place of each `CONFIGS`.
 fn sweep_file(dir: &Path, body: &str) -> PathBuf {
     fs::create_dir_all(dir).unwrap();
     let nav = workspace_root().join("configs/nav2d.toml");
     let file = dir.join("sweep.toml");
-    fs::write(&file, format!("configs = [\"{}\"]\n{body}", nav.display())).unwrap();
+    let configs = format!("configs = [\"{}\"]", nav.display());
+    let text = match body.contains("CONFIGS") {
+        true => body.replace("CONFIGS", &configs),
+        false => format!("{configs}\n{body}"),
+    };
+    fs::write(&file, text).unwrap();
     file
 }
 
@@ -29,11 +35,22 @@ const RUNS: [&str; 4] = [
 ];
 
 fn sweep(file: &Path, out: &Path) -> Output {
-    hiu(&["sweep", file.to_str().unwrap(), "--jobs", "2", "--out", out.to_str().unwrap()])
+    hiu(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ])
 }
 
 fn stdout(out: &Output) -> String {
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
@@ -45,7 +62,10 @@ fn mtime(path: &Path) -> std::time::SystemTime {
 fn column(csv: &str, name: &str) -> Vec<f64> {
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let i = header.iter().position(|&c| c == name).unwrap();
-    csv.lines().skip(1).map(|l| l.split(',').nth(i).unwrap().parse().unwrap()).collect()
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
 }
 
 /// Mean of the last 10 evaluations after row 0, per run; then mean and population std.
@@ -53,7 +73,10 @@ fn final_mean_std(out: &Path, runs: &[&str], name: &str) -> (f64, f64) {
     let finals: Vec<f64> = runs
         .iter()
         .map(|run| {
-            let values = column(&fs::read_to_string(out.join(run).join("progress.csv")).unwrap(), name);
+            let values = column(
+                &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
+                name,
+            );
             let last = &values[1.max(values.len().saturating_sub(10))..];
             last.iter().sum::<f64>() / last.len() as f64
         })
@@ -73,11 +96,18 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     assert!(text.contains("4 of 4 runs finished"), "{text}");
     for run in RUNS {
         let csv = fs::read_to_string(out.join(run).join("progress.csv")).unwrap();
-        assert_eq!(csv.lines().count(), 1 + 3, "{run}: header, row 0, two iterations");
+        assert_eq!(
+            csv.lines().count(),
+            1 + 3,
+            "{run}: header, row 0, two iterations"
+        );
         assert!(text.contains(&format!("start {run}")), "{text}");
     }
     // Again: every run is found finished and left alone.
-    let before: Vec<_> = RUNS.iter().map(|r| mtime(&out.join(r).join("progress.csv"))).collect();
+    let before: Vec<_> = RUNS
+        .iter()
+        .map(|r| mtime(&out.join(r).join("progress.csv")))
+        .collect();
     let again = stdout(&sweep(&file, &out));
     for (run, time) in RUNS.iter().zip(before) {
         assert!(again.contains(&format!("skip {run}: finished")), "{again}");
@@ -87,7 +117,12 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
 
     // The report's table holds the numbers computed here from the CSVs.
     let report = dir.join("report.md");
-    stdout(&hiu(&["report", out.to_str().unwrap(), "--out", report.to_str().unwrap()]));
+    stdout(&hiu(&[
+        "report",
+        out.to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+    ]));
     let md = fs::read_to_string(&report).unwrap();
     assert!(dir.join("figures/navigation2d-200.png").is_file());
     let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
@@ -96,7 +131,11 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     let x_hiu = final_mean_std(&out, hiu1, "return_task_0");
     let x_sac = final_mean_std(&out, sac, "return_task_0");
     let rows = [
-        format!("| x | hiusac-1 | 2 | {} | – | {:.3} |", cell(x_hiu), x_hiu.0 / x_sac.0),
+        format!(
+            "| x | hiusac-1 | 2 | {} | – | {:.3} |",
+            cell(x_hiu),
+            x_hiu.0 / x_sac.0
+        ),
         format!("| x | sac (trained on x) | 2 | {} | – | – |", cell(x_sac)),
         format!(
             "| compound | hiusac-1 | 2 | {} | – | – |",
@@ -109,25 +148,72 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     // Untrained: row 0 of the four runs shown for task x.
     let row0: Vec<f64> = RUNS
         .iter()
-        .map(|r| column(&fs::read_to_string(out.join(r).join("progress.csv")).unwrap(), "return_task_0")[0])
+        .map(|r| {
+            column(
+                &fs::read_to_string(out.join(r).join("progress.csv")).unwrap(),
+                "return_task_0",
+            )[0]
+        })
         .collect();
     let mean = row0.iter().sum::<f64>() / 4.0;
     let std = (row0.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 4.0).sqrt();
-    let untrained = format!("| x | untrained (iteration 0) | 4 | {} | – | – |", cell((mean, std)));
-    assert!(md.lines().any(|l| l == untrained), "no line {untrained} in:\n{md}");
+    let untrained = format!(
+        "| x | untrained (iteration 0) | 4 | {} | – | – |",
+        cell((mean, std))
+    );
+    assert!(
+        md.lines().any(|l| l == untrained),
+        "no line {untrained} in:\n{md}"
+    );
     for run in RUNS {
-        let wall = column(&fs::read_to_string(out.join(run).join("progress.csv")).unwrap(), "wall_s");
+        let wall = column(
+            &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
+            "wall_s",
+        );
         let line = format!("| `{run}` | complete | 200 | {:.1} |", wall[2]);
         assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
     }
+
+    // A run that cannot go on is reported with its log; the others are still done.
+    let broken = out.join(RUNS[2]);
+    fs::remove_dir_all(broken.join("checkpoints")).unwrap();
+    fs::create_dir_all(broken.join("checkpoints/iter-000001")).unwrap();
+    let csv = fs::read_to_string(broken.join("progress.csv")).unwrap();
+    let cut: Vec<&str> = csv.lines().take(2).collect();
+    fs::write(broken.join("progress.csv"), cut.join("\n") + "\n").unwrap();
+    let failed = sweep(&file, &out);
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert_eq!(failed.status.code(), Some(1), "{stderr}");
+    let log = broken.join("sweep.log");
+    assert!(
+        stderr.contains(&format!("1 failed: {}", RUNS[2])),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!("log {}", log.display())),
+        "{stderr}"
+    );
+    assert!(fs::read_to_string(&log)
+        .unwrap()
+        .contains("no intact checkpoint"));
+    let text = String::from_utf8_lossy(&failed.stdout);
+    assert!(text.contains(&format!("resume {}", RUNS[2])), "{text}");
+    assert!(
+        text.contains(&format!("skip {}: finished", RUNS[3])),
+        "{text}"
+    );
     fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Run `dir`'s progress: rows so far, and whether `hiu train` finished it.
 fn run_progress(dir: &Path) -> (usize, bool) {
-    let rows = fs::read_to_string(dir.join("progress.csv")).map_or(0, |t| t.lines().count().saturating_sub(1));
+    let rows = fs::read_to_string(dir.join("progress.csv"))
+        .map_or(0, |t| t.lines().count().saturating_sub(1));
     let log = fs::read_to_string(dir.join("train.log")).unwrap_or_default();
-    (rows, rows == 31 && log.lines().last().is_some_and(|l| l.starts_with("done:")))
+    (
+        rows,
+        rows == 31 && log.lines().last().is_some_and(|l| l.starts_with("done:")),
+    )
 }
 
 #[test]
@@ -136,7 +222,14 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
     let file = sweep_file(&dir, &format!("{GRID}steps = 3000\n"));
     let out = dir.join("killed");
     let mut sweep_process = Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["sweep", file.to_str().unwrap(), "--jobs", "2", "--out", out.to_str().unwrap()])
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
@@ -145,7 +238,12 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
     let deadline = Instant::now() + Duration::from_secs(600);
     let (finished, interrupted) = loop {
         let states: Vec<(usize, bool)> = RUNS.iter().map(|r| run_progress(&out.join(r))).collect();
-        let finished: Vec<&str> = RUNS.iter().zip(&states).filter(|(_, s)| s.1).map(|(r, _)| *r).collect();
+        let finished: Vec<&str> = RUNS
+            .iter()
+            .zip(&states)
+            .filter(|(_, s)| s.1)
+            .map(|(r, _)| *r)
+            .collect();
         let under_way: Vec<&str> = RUNS
             .iter()
             .zip(&states)
@@ -157,16 +255,26 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
             sweep_process.wait().unwrap();
             break (finished, under_way);
         }
-        assert!(Instant::now() < deadline, "the sweep never reached the point to kill it");
+        assert!(
+            Instant::now() < deadline,
+            "the sweep never reached the point to kill it"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
-    let times: Vec<_> = finished.iter().map(|r| mtime(&out.join(r).join("progress.csv"))).collect();
+    let times: Vec<_> = finished
+        .iter()
+        .map(|r| mtime(&out.join(r).join("progress.csv")))
+        .collect();
 
     // The same command: it waits for the orphaned children to stop at their checkpoints.
     let text = stdout(&sweep(&file, &out));
     for (run, time) in finished.iter().zip(times) {
         assert!(text.contains(&format!("skip {run}: finished")), "{text}");
-        assert_eq!(mtime(&out.join(run).join("progress.csv")), time, "{run} was redone");
+        assert_eq!(
+            mtime(&out.join(run).join("progress.csv")),
+            time,
+            "{run} was redone"
+        );
     }
     for run in &interrupted {
         assert!(text.contains(&format!("resume {run}")), "{text}");
@@ -178,7 +286,9 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
     let whole = dir.join("whole");
     stdout(&sweep(&file, &whole));
     for run in RUNS {
-        let read = |d: &Path| without_wall_time(&fs::read_to_string(d.join(run).join("progress.csv")).unwrap());
+        let read = |d: &Path| {
+            without_wall_time(&fs::read_to_string(d.join(run).join("progress.csv")).unwrap())
+        };
         let rows = read(&out);
         assert_eq!(rows.len(), 1 + 31, "{run}");
         assert_eq!(rows, read(&whole), "{run}");
@@ -190,13 +300,42 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
 fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
     let dir = temp_dir("sweep-bad");
     let cases = [
-        ("methods = [\"hiusac-1\"]\nseeds = [1]\nseed = 3\n", "unknown key \"seed\""),
-        ("methods = [\"hiusac-1\", \"ppo\"]\nseeds = [1]\n", "methods[1] = \"ppo\""),
-        ("methods = [\"hiusac-1\", \"sac:z\"]\nseeds = [1]\n", "sac:z"),
-        ("methods = [\"hiusac-2\"]\nseeds = \"1\"\n", "seeds: must be a non-empty list"),
-        ("methods = [\"hiusac-2\"]\nseeds = [1]\nsteps = 150\n", "steps = 150: must be a positive multiple"),
-        ("methods = [\"hiusac-2\"]\nseeds = [1]\nactors = -1\n", "actors: must be an integer >= 0"),
-        ("methods = \"sac\"\nseeds = [1]\n", "methods: must be a non-empty list of strings"),
+        (
+            "methods = [\"hiusac-1\"]\nseeds = [1]\nseed = 3\n",
+            "seed: unknown key (allowed: configs, methods",
+        ),
+        (
+            "methods = [\"hiusac-1\", \"ppo\"]\nseeds = [1]\n",
+            "methods[1] = \"ppo\"",
+        ),
+        (
+            "methods = [\"hiusac-1\", \"sac:z\"]\nseeds = [1]\n",
+            "sac:z",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = \"1\"\n",
+            "seeds: must be a non-empty list",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = [1]\nsteps = 150\n",
+            "steps = 150: must be a positive multiple",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = [1]\nactors = -1\n",
+            "actors: must be an integer >= 0",
+        ),
+        (
+            "methods = \"sac\"\nseeds = [1]\n",
+            "methods: must be a non-empty list of strings",
+        ),
+        (
+            "[[grid]]\nCONFIGS\nmethods = [\"sac\"]\nseeds = [1]\n[[grid]]\nCONFIGS\nmethod = 1\n",
+            "grid[1].method: unknown key",
+        ),
+        (
+            "seeds = [1]\n[[grid]]\nmethods = [\"sac\"]\n",
+            "configs: unknown key beside [[grid]]",
+        ),
     ];
     for (body, expected) in cases {
         let file = sweep_file(&dir, body);
@@ -204,7 +343,10 @@ fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
         let result = sweep(&file, &out);
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert_eq!(result.status.code(), Some(2), "{body}: {stderr}");
-        assert!(stderr.contains(expected), "{body}: expected '{expected}' in {stderr}");
+        assert!(
+            stderr.contains(expected),
+            "{body}: expected '{expected}' in {stderr}"
+        );
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
         assert!(!out.exists(), "{body}: {} was created", out.display());
     }

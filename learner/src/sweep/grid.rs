@@ -53,60 +53,44 @@ fn error(file: &Path, text: String) -> ConfigError {
     ConfigError(format!("sweep {}: {text}", file.display()))
 }
 
-/// Reads sweep file `file` and returns every run it describes, in file order (configs, then
-/// methods, seeds and overrides), each config resolved and validated.
+/// Reads sweep file `file` and returns every run it describes, in file order (grids, configs,
+/// methods, seeds, overrides), each config resolved and validated.
 pub fn load_grid(file: &Path) -> Result<Vec<SweepRun>, ConfigError> {
     let text = std::fs::read_to_string(file)
         .map_err(|e| ConfigError(format!("cannot read sweep {}: {e}", file.display())))?;
     let table: toml::Table = text
         .parse()
         .map_err(|e: toml::de::Error| error(file, e.message().to_string()))?;
-    if let Some(key) = table.keys().find(|k| !KEYS.contains(&k.as_str())) {
-        return Err(error(
-            file,
-            format!("unknown key \"{key}\": allowed are {}", KEYS.join(", ")),
-        ));
-    }
-    let configs = strings(file, &table, "configs")?;
-    let methods = strings(file, &table, "methods")?
-        .iter()
-        .enumerate()
-        .map(|(i, m)| parse_method(m).map_err(|e| error(file, format!("methods[{i}] = {e}"))))
-        .collect::<Result<Vec<_>, _>>()?;
-    let seeds = match table.get("seeds") {
-        Some(toml::Value::Array(list)) if !list.is_empty() => numbers(file, &table, "seeds")?,
-        _ => None,
-    }
-    .ok_or_else(|| error(file, "seeds: must be a non-empty list of integers >= 0".into()))?;
-    let steps = numbers(file, &table, "steps")?;
-    let actors = numbers(file, &table, "actors")?;
-    let threads = numbers(file, &table, "learner_threads")?;
-    let base = file.parent().unwrap_or(Path::new("."));
     let mut runs = Vec::new();
-    let mut envs: Vec<(String, &str)> = Vec::new();
-    for (i, path) in configs.iter().enumerate() {
-        let key = format!("configs[{i}] = \"{path}\"");
-        let config =
-            Config::load(&base.join(path)).map_err(|e| error(file, format!("{key}: {e}")))?;
-        if let Some((_, other)) = envs.iter().find(|(env, _)| *env == config.env.name) {
-            return Err(error(
-                file,
-                format!("{key}: {} again (also {other}); one config per env, as the report groups runs by env", config.env.name),
-            ));
-        }
-        envs.push((config.env.name.clone(), path));
-        let ctx = Context { file, key: &key };
-        for method in &methods {
-            for task in ctx.tasks_of(&config, method)? {
-                for &seed in &seeds.values {
-                    let one = Single {
-                        method,
-                        task: task.as_deref(),
-                        seed,
-                    };
-                    runs.extend(ctx.expand(&config, &one, [&steps, &actors, &threads])?);
-                }
+    match table.get("grid") {
+        Some(grids) => {
+            if let Some(key) = table.keys().find(|k| *k != "grid") {
+                return Err(error(
+                    file,
+                    format!("{key}: unknown key beside [[grid]] (put it into each [[grid]])"),
+                ));
             }
+            let grids = grids
+                .as_array()
+                .filter(|g| g.iter().all(toml::Value::is_table));
+            let grids = grids.ok_or_else(|| error(file, "grid: must be [[grid]] tables".into()))?;
+            for (i, grid) in grids.iter().enumerate() {
+                let table = grid.as_table().expect("checked to be a table");
+                let keys = Keys {
+                    file,
+                    prefix: format!("grid[{i}]."),
+                    table,
+                };
+                runs.extend(keys.runs()?);
+            }
+        }
+        None => {
+            runs = Keys {
+                file,
+                prefix: String::new(),
+                table: &table,
+            }
+            .runs()?
         }
     }
     if let Some(twice) = runs.iter().enumerate().find_map(|(i, r)| {
@@ -123,41 +107,106 @@ pub fn load_grid(file: &Path) -> Result<Vec<SweepRun>, ConfigError> {
     Ok(runs)
 }
 
-/// `key`'s value: a non-empty list of strings.
-fn strings(file: &Path, table: &toml::Table, key: &str) -> Result<Vec<String>, ConfigError> {
-    let bad = || error(file, format!("{key}: must be a non-empty list of strings"));
-    let Some(value) = table.get(key) else {
-        return Err(error(file, format!("{key}: missing")));
-    };
-    let list = value.as_array().filter(|l| !l.is_empty()).ok_or_else(bad)?;
-    list.iter()
-        .map(|v| v.as_str().map(str::to_string).ok_or_else(bad))
-        .collect()
+/// One grid's table of a sweep file, and where it is, for messages.
+struct Keys<'a> {
+    file: &'a Path,
+    /// `grid[i].` for the i-th `[[grid]]`, empty for a file of one grid.
+    prefix: String,
+    table: &'a toml::Table,
 }
 
-/// `key`'s value, if present: a non-negative integer, or a list of them.
-fn numbers(file: &Path, table: &toml::Table, key: &str) -> Result<Option<Override>, ConfigError> {
-    let bad = || {
-        error(
-            file,
-            format!("{key}: must be an integer >= 0 or a list of them"),
-        )
-    };
-    let number = |v: &toml::Value| {
-        v.as_integer()
-            .and_then(|n| u64::try_from(n).ok())
-            .ok_or_else(bad)
-    };
-    match table.get(key) {
-        None => Ok(None),
-        Some(toml::Value::Array(list)) => Ok(Some(Override {
-            values: list.iter().map(number).collect::<Result<_, _>>()?,
-            listed: true,
-        })),
-        Some(v) => Ok(Some(Override {
-            values: vec![number(v)?],
-            listed: false,
-        })),
+impl Keys<'_> {
+    fn error(&self, text: String) -> ConfigError {
+        error(self.file, format!("{}{text}", self.prefix))
+    }
+
+    /// The grid's runs, in order: configs, methods, seeds, overrides.
+    fn runs(&self) -> Result<Vec<SweepRun>, ConfigError> {
+        if let Some(key) = self.table.keys().find(|k| !KEYS.contains(&k.as_str())) {
+            return Err(self.error(format!("{key}: unknown key (allowed: {})", KEYS.join(", "))));
+        }
+        let configs = self.strings("configs")?;
+        let methods = self
+            .strings("methods")?
+            .iter()
+            .enumerate()
+            .map(|(i, m)| parse_method(m).map_err(|e| self.error(format!("methods[{i}] = {e}"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let seeds = match self.table.get("seeds") {
+            Some(toml::Value::Array(list)) if !list.is_empty() => self.numbers("seeds")?,
+            _ => None,
+        }
+        .ok_or_else(|| self.error("seeds: must be a non-empty list of integers >= 0".into()))?;
+        let overrides = [
+            self.numbers("steps")?,
+            self.numbers("actors")?,
+            self.numbers("learner_threads")?,
+        ];
+        let base = self.file.parent().unwrap_or(Path::new("."));
+        let mut runs = Vec::new();
+        let mut envs: Vec<(String, &str)> = Vec::new();
+        for (i, path) in configs.iter().enumerate() {
+            let key = format!("{}configs[{i}] = \"{path}\"", self.prefix);
+            let config = Config::load(&base.join(path))
+                .map_err(|e| error(self.file, format!("{key}: {e}")))?;
+            if let Some((_, other)) = envs.iter().find(|(env, _)| *env == config.env.name) {
+                return Err(error(
+                    self.file,
+                    format!("{key}: {} again (also {other}); one config per env, as the report groups runs by env", config.env.name),
+                ));
+            }
+            envs.push((config.env.name.clone(), path));
+            let ctx = Context {
+                file: self.file,
+                key: &key,
+            };
+            for method in &methods {
+                for task in ctx.tasks_of(&config, method)? {
+                    for &seed in &seeds.values {
+                        let one = Single {
+                            method,
+                            task: task.as_deref(),
+                            seed,
+                        };
+                        runs.extend(ctx.expand(&config, &one, &overrides)?);
+                    }
+                }
+            }
+        }
+        Ok(runs)
+    }
+
+    /// `key`'s value: a non-empty list of strings.
+    fn strings(&self, key: &str) -> Result<Vec<String>, ConfigError> {
+        let bad = || self.error(format!("{key}: must be a non-empty list of strings"));
+        let Some(value) = self.table.get(key) else {
+            return Err(self.error(format!("{key}: missing")));
+        };
+        let list = value.as_array().filter(|l| !l.is_empty()).ok_or_else(bad)?;
+        list.iter()
+            .map(|v| v.as_str().map(str::to_string).ok_or_else(bad))
+            .collect()
+    }
+
+    /// `key`'s value, if present: a non-negative integer, or a list of them.
+    fn numbers(&self, key: &str) -> Result<Option<Override>, ConfigError> {
+        let bad = || self.error(format!("{key}: must be an integer >= 0 or a list of them"));
+        let number = |v: &toml::Value| {
+            v.as_integer()
+                .and_then(|n| u64::try_from(n).ok())
+                .ok_or_else(bad)
+        };
+        match self.table.get(key) {
+            None => Ok(None),
+            Some(toml::Value::Array(list)) => Ok(Some(Override {
+                values: list.iter().map(number).collect::<Result<_, _>>()?,
+                listed: true,
+            })),
+            Some(v) => Ok(Some(Override {
+                values: vec![number(v)?],
+                listed: false,
+            })),
+        }
     }
 }
 
@@ -227,11 +276,11 @@ impl Context<'_> {
         &self,
         config: &Config,
         single: &Single,
-        overrides: [&Option<Override>; 3],
+        overrides: &[Option<Override>; 3],
     ) -> Result<Vec<SweepRun>, ConfigError> {
         const NAMES: [&str; 3] = ["steps", "actors", "learner_threads"];
         let mut combos: Vec<Vec<Option<u64>>> = vec![Vec::new()];
-        for o in overrides {
+        for o in overrides.iter() {
             let values: Vec<Option<u64>> = match o {
                 Some(o) => o.values.iter().copied().map(Some).collect(),
                 None => vec![None],

@@ -171,7 +171,7 @@ impl Scheduler<'_> {
     fn stop_all(&mut self) {
         self.stopping = true;
         self.progress.line(&format!(
-            "stopping: {} running runs checkpoint and stop",
+            "stopping: asking the {} running runs to checkpoint and stop",
             self.running.len()
         ));
         for r in &self.running {
@@ -290,9 +290,9 @@ impl Scheduler<'_> {
     }
 
     fn fail(&mut self, index: usize, why: String) {
-        let line = format!("failed {}: {why}", self.runs[index].name);
-        self.progress.line(&line);
-        self.failed.push(line);
+        let entry = format!("{}: {why}", self.runs[index].name);
+        self.progress.line(&format!("failed {entry}"));
+        self.failed.push(entry);
     }
 }
 
