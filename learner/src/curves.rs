@@ -176,7 +176,7 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
 fn draw_panel(area: &Area, panel: &Panel) -> Result<(), String> {
     let text = |e: &dyn std::fmt::Display| e.to_string();
-    let curves: Vec<(&Series, Vec<(f64, f64, f64)>)> = panel
+    let curves: Vec<_> = panel
         .series
         .iter()
         .filter(|s| !s.runs.is_empty())

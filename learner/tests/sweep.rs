@@ -255,10 +255,11 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
             sweep_process.wait().unwrap();
             break (finished, under_way);
         }
-        assert!(
-            Instant::now() < deadline,
-            "the sweep never reached the point to kill it"
-        );
+        if Instant::now() > deadline || sweep_process.try_wait().unwrap().is_some() {
+            let _ = sweep_process.kill();
+            sweep_process.wait().unwrap();
+            panic!("the sweep ended or timed out before the point to kill it: {states:?}");
+        }
         std::thread::sleep(Duration::from_millis(20));
     };
     let times: Vec<_> = finished

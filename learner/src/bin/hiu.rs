@@ -15,7 +15,7 @@ use hiu_learner::q_contours::plot_run_q_contours;
 use hiu_learner::qnet::QNet;
 use hiu_learner::report::write_report;
 use hiu_learner::session::checkpoint_nets;
-use hiu_learner::sweep::{run_sweep, SweepError};
+use hiu_learner::sweep::run_sweep;
 use hiu_learner::train::{
     build_policy, eval_spec, evaluate_tasks, resume, train, Display, TrainError,
 };
@@ -186,13 +186,8 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                let (code, text) = match e {
-                    SweepError::Refused(t) => (2, t),
-                    SweepError::Failed(t) => (1, t),
-                    SweepError::Stopped(t) => (130, t),
-                };
-                eprintln!("error: {text}");
-                ExitCode::from(code)
+                eprintln!("error: {e}");
+                ExitCode::from(e.exit_code())
             }
         },
         Command::Plot { run_dirs, out } => {

@@ -29,6 +29,27 @@ pub enum SweepError {
     Stopped(String),
 }
 
+impl SweepError {
+    /// The exit code of `hiu sweep`: 2 refused, 1 failed runs, 130 stopped (as after SIGINT).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            SweepError::Refused(_) => 2,
+            SweepError::Failed(_) => 1,
+            SweepError::Stopped(_) => 130,
+        }
+    }
+}
+
+impl std::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweepError::Refused(t) | SweepError::Failed(t) | SweepError::Stopped(t) => {
+                f.write_str(t)
+            }
+        }
+    }
+}
+
 /// Runs sweep `file` into `out` (default `runs/sweeps/<file stem>`), `jobs` runs at a time
 /// (default: as many as the cores hold, given each run's learner threads and actors).
 pub fn run_sweep(
