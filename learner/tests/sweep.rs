@@ -353,3 +353,83 @@ fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
     }
     fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A run folder `name` in `dir` of `algo` (and SAC `task`) with 12 iterations, and, unless
+/// `rows` is 0, a progress.csv of its first `rows` rows: return_compound = scale x iteration,
+/// success_compound 1 from iteration 6 on when `success`.
+fn fake_run(
+    dir: &Path,
+    name: &str,
+    algo: &str,
+    task: Option<&str>,
+    rows: usize,
+    scale: f64,
+    success: bool,
+) {
+    let mut config =
+        hiu_learner::config::Config::load(&workspace_root().join("configs/nav2d.toml")).unwrap();
+    config.run.algo =
+        <hiu_learner::config::Algo as clap::ValueEnum>::from_str(algo, false).unwrap();
+    config.run.task = task.map(str::to_string);
+    config.train.iterations = 12;
+    let run = dir.join(name);
+    fs::create_dir_all(&run).unwrap();
+    fs::write(run.join("config.toml"), config.to_toml()).unwrap();
+    if rows == 0 {
+        return;
+    }
+    let mut csv =
+        String::from("iteration,env_steps,wall_s,return_compound,return_task_0,return_task_1");
+    csv.push_str(if success { ",success_compound\n" } else { "\n" });
+    for i in 0..rows {
+        let s = scale * i as f64;
+        csv.push_str(&format!(
+            "{i},{},{:.3},{s},{s},{s}",
+            i * 100,
+            i as f64 * 1.5
+        ));
+        csv.push_str(&if success {
+            format!(",{}\n", (i >= 6) as u8)
+        } else {
+            "\n".into()
+        });
+    }
+    fs::write(run.join("progress.csv"), csv).unwrap();
+}
+
+#[test]
+fn the_report_averages_the_last_ten_evaluations_and_lists_unfinished_runs() {
+    let dir = temp_dir("report");
+    fake_run(&dir, "a", "hiusac-2", None, 13, 1.0, true);
+    fake_run(&dir, "b", "hiusac-2", None, 13, 3.0, true);
+    fake_run(&dir, "c", "hiusac-2", None, 5, 1.0, true);
+    fake_run(&dir, "d", "hiusac-2", None, 0, 1.0, true);
+    fake_run(&dir, "e", "sac", Some("compound"), 13, 2.0, false);
+    let out = dir.join("report.md");
+    stdout(&hiu(&[
+        "report",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let md = fs::read_to_string(&out).unwrap();
+    // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5.
+    let expected = [
+        "| compound | hiusac-2 | 2 | 15.00 ± 7.50 | 0.70 ± 0.00 | 1.000 |",
+        "| compound | sac (trained on compound) | 1 | 15.00 ± 0.00 | – | – |",
+        "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – |",
+        "| x | hiusac-2 | 2 | 15.00 ± 7.50 | – | – |",
+        "| `c` | partial (4/12 iterations) | 400 | 6.0 |",
+        "| `d` | not started | – | – |",
+        "| `e` | complete | 1200 | 18.0 |",
+    ];
+    for line in expected {
+        assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
+    }
+    assert!(
+        md.contains("Not complete, left out of the figure and table: `c`, `d`."),
+        "{md}"
+    );
+    assert!(dir.join("figures/navigation2d-1200.png").is_file());
+    fs::remove_dir_all(&dir).unwrap();
+}
