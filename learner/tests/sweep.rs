@@ -115,7 +115,13 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     }
     assert!(!again.contains("start "), "{again}");
 
-    // The report's table holds the numbers computed here from the CSVs.
+    assert_report_holds_the_csvs_numbers(&dir, &out);
+    assert_a_broken_run_is_reported_and_the_others_done(&file, &out);
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `hiu report` on the tiny sweep in `out`: its table holds the numbers computed here from the CSVs.
+fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     let report = dir.join("report.md");
     stdout(&hiu(&[
         "report",
@@ -128,8 +134,8 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
     let hiu1 = &RUNS[..2];
     let sac = &RUNS[2..];
-    let x_hiu = final_mean_std(&out, hiu1, "return_task_0");
-    let x_sac = final_mean_std(&out, sac, "return_task_0");
+    let x_hiu = final_mean_std(out, hiu1, "return_task_0");
+    let x_sac = final_mean_std(out, sac, "return_task_0");
     let rows = [
         format!(
             "| x | hiusac-1 | 2 | {} | – | {:.3} |",
@@ -139,7 +145,7 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
         format!("| x | sac (trained on x) | 2 | {} | – | – |", cell(x_sac)),
         format!(
             "| compound | hiusac-1 | 2 | {} | – | – |",
-            cell(final_mean_std(&out, hiu1, "return_compound"))
+            cell(final_mean_std(out, hiu1, "return_compound"))
         ),
     ];
     for row in rows {
@@ -173,15 +179,17 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
         let line = format!("| `{run}` | complete | 200 | {:.1} |", wall[2]);
         assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
     }
+}
 
-    // A run that cannot go on is reported with its log; the others are still done.
+/// A run that cannot go on is reported with its log; the others are still done.
+fn assert_a_broken_run_is_reported_and_the_others_done(file: &Path, out: &Path) {
     let broken = out.join(RUNS[2]);
     fs::remove_dir_all(broken.join("checkpoints")).unwrap();
     fs::create_dir_all(broken.join("checkpoints/iter-000001")).unwrap();
     let csv = fs::read_to_string(broken.join("progress.csv")).unwrap();
     let cut: Vec<&str> = csv.lines().take(2).collect();
     fs::write(broken.join("progress.csv"), cut.join("\n") + "\n").unwrap();
-    let failed = sweep(&file, &out);
+    let failed = sweep(file, out);
     let stderr = String::from_utf8_lossy(&failed.stderr);
     assert_eq!(failed.status.code(), Some(1), "{stderr}");
     let log = broken.join("sweep.log");
@@ -202,7 +210,6 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
         text.contains(&format!("skip {}: finished", RUNS[3])),
         "{text}"
     );
-    fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Run `dir`'s progress: rows so far, and whether `hiu train` finished it.
