@@ -12,15 +12,18 @@ use std::time::{Duration, Instant};
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
 
 /// A sweep file in `dir` over Navigation2D (the workspace's config): `body` after the
-/// `configs` line, or with it in place of each `CONFIGS`.
+/// `configs` line, or with it in place of each `CONFIGS`, or alone if it has its own.
 fn sweep_file(dir: &Path, body: &str) -> PathBuf {
     fs::create_dir_all(dir).unwrap();
     let nav = workspace_root().join("configs/nav2d.toml");
     let file = dir.join("sweep.toml");
     let configs = format!("configs = [\"{}\"]", nav.display());
-    let text = match body.contains("CONFIGS") {
-        true => body.replace("CONFIGS", &configs),
-        false => format!("{configs}\n{body}"),
+    let text = if body.contains("CONFIGS") {
+        body.replace("CONFIGS", &configs)
+    } else if body.contains("configs =") {
+        body.to_string()
+    } else {
+        format!("{configs}\n{body}")
     };
     fs::write(&file, text).unwrap();
     file
@@ -335,6 +338,14 @@ fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
         (
             "methods = \"sac\"\nseeds = [1]\n",
             "methods: must be a non-empty list of strings",
+        ),
+        (
+            "configs = [\"nope.toml\"]\nmethods = [\"sac\"]\nseeds = [1]\n",
+            "configs[0] = \"nope.toml\": cannot read config",
+        ),
+        (
+            "methods = [\"sac\"]\nseeds = [1, 2\n",
+            "line 4: invalid array",
         ),
         (
             "[[grid]]\nCONFIGS\nmethods = [\"sac\"]\nseeds = [1]\n[[grid]]\nCONFIGS\nmethod = 1\n",

@@ -58,9 +58,12 @@ fn error(file: &Path, text: String) -> ConfigError {
 pub fn load_grid(file: &Path) -> Result<Vec<SweepRun>, ConfigError> {
     let text = std::fs::read_to_string(file)
         .map_err(|e| ConfigError(format!("cannot read sweep {}: {e}", file.display())))?;
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| error(file, e.message().to_string()))?;
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        let line = e.span().map_or(String::new(), |s| {
+            format!("line {}: ", text[..s.start].matches('\n').count() + 1)
+        });
+        error(file, format!("{line}{}", e.message()))
+    })?;
     let mut runs = Vec::new();
     match table.get("grid") {
         Some(grids) => {
