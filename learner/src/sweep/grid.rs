@@ -49,8 +49,10 @@ struct Method {
     task: Option<String>,
 }
 
+/// An error of sweep `file`, on one line (toml's messages may span several).
 fn error(file: &Path, text: String) -> ConfigError {
-    ConfigError(format!("sweep {}: {text}", file.display()))
+    let parts: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    ConfigError(format!("sweep {}: {}", file.display(), parts.join("; ")))
 }
 
 /// Reads sweep file `file` and returns every run it describes, in file order (grids, configs,
