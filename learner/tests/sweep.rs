@@ -451,3 +451,47 @@ fn the_report_averages_the_last_ten_evaluations_and_lists_unfinished_runs() {
     assert!(dir.join("figures/navigation2d-1200.png").is_file());
     fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
+    let dir = temp_dir("sweep-term");
+    let file = sweep_file(
+        &dir,
+        "methods = [\"hiusac-2\"]\nseeds = [3]\nsteps = 3000\n",
+    );
+    let out = dir.join("runs");
+    let run = out.join("navigation2d-hiusac-2-s3");
+    let sweep_process = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while run_progress(&run).0 < 3 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: a signal to our own child, not yet reaped.
+    unsafe { libc::kill(sweep_process.id() as libc::pid_t, libc::SIGTERM) };
+    let result = sweep_process.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("stopped by a signal: 0 of 1 runs finished"),
+        "{stderr}"
+    );
+    let text = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        text.contains("stopped navigation2d-hiusac-2-s3 at a checkpoint"),
+        "{text}"
+    );
+    let log = fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("stopped by a signal after"), "{log}");
+    assert!(!run_progress(&run).1);
+    fs::remove_dir_all(&dir).unwrap();
+}

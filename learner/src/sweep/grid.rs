@@ -51,7 +51,11 @@ struct Method {
 
 /// An error of sweep `file`, on one line (toml's messages may span several).
 fn error(file: &Path, text: String) -> ConfigError {
-    let parts: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    let parts: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
     ConfigError(format!("sweep {}: {}", file.display(), parts.join("; ")))
 }
 
