@@ -88,7 +88,7 @@ pub fn run_sweep(
     let exe =
         std::env::current_exe().map_err(|e| refuse(format!("cannot find the hiu binary: {e}")))?;
     let mut sweep = Scheduler {
-        progress: SweepDisplay::new(&runs, &out),
+        display: SweepDisplay::new(&runs, &out),
         pending: (0..runs.len()).collect(),
         runs: &runs,
         out: &out,
@@ -99,7 +99,7 @@ pub fn run_sweep(
         failed: Vec::new(),
         stopping: false,
     };
-    sweep.progress.line(&format!(
+    sweep.display.line(&format!(
         "sweep {}: {} runs into {} ({} finished, {} to resume, {} to start), {jobs} at a time",
         file.display(),
         runs.len(),
@@ -149,7 +149,7 @@ struct Scheduler<'a> {
     waiting: BTreeSet<usize>,
     failed: Vec<String>,
     stopping: bool,
-    progress: SweepDisplay,
+    display: SweepDisplay,
 }
 
 impl Scheduler<'_> {
@@ -162,15 +162,15 @@ impl Scheduler<'_> {
                 self.start_more();
             }
             self.reap();
-            self.progress
+            self.display
                 .update(&self.running.iter().map(|r| r.index).collect::<Vec<_>>());
             if self.running.is_empty() && (self.stopping || self.pending.is_empty()) {
                 break;
             }
             std::thread::sleep(Duration::from_millis(100));
         }
-        self.progress.finish();
-        let done = self.progress.finished_runs();
+        self.display.finish();
+        let done = self.display.finished_runs();
         let summary = format!("{done} of {} runs finished", self.runs.len());
         if self.stopping {
             Err(SweepError::Stopped(format!(
@@ -191,7 +191,7 @@ impl Scheduler<'_> {
     /// them already; SIGTERM again is harmless), no run starts any more.
     fn stop_all(&mut self) {
         self.stopping = true;
-        self.progress.line(&format!(
+        self.display.line(&format!(
             "stopping: asking the {} running runs to checkpoint and stop",
             self.running.len()
         ));
@@ -214,7 +214,7 @@ impl Scheduler<'_> {
                 Ok(Some(lock)) => self.start(index, lock),
                 Ok(None) => {
                     if self.waiting.insert(index) {
-                        self.progress.line(&format!(
+                        self.display.line(&format!(
                             "waiting for {}: a process of an earlier sweep still holds it",
                             self.runs[index].name
                         ));
@@ -238,7 +238,7 @@ impl Scheduler<'_> {
         };
         let verb = match state {
             RunState::Finished => {
-                self.progress
+                self.display
                     .finished(index, &format!("skip {}: finished", run.name));
                 return;
             }
@@ -254,7 +254,7 @@ impl Scheduler<'_> {
         }
         match spawn(&self.exe, &dir, state == RunState::Resume, &lock) {
             Ok(child) => {
-                self.progress.line(&format!("{verb} {}", run.name));
+                self.display.line(&format!("{verb} {}", run.name));
                 self.running.push(Running {
                     index,
                     child,
@@ -286,10 +286,10 @@ impl Scheduler<'_> {
             match (status, state) {
                 (Ok(s), Ok(RunState::Finished)) if s.success() => {
                     let line = format!("done {} in {took}", run.name);
-                    self.progress.finished(r.index, &line);
+                    self.display.finished(r.index, &line);
                 }
                 (_, Ok(_)) if self.stopping => {
-                    self.progress
+                    self.display
                         .line(&format!("stopped {} at a checkpoint", run.name));
                 }
                 (status, _) => {
@@ -312,7 +312,7 @@ impl Scheduler<'_> {
 
     fn fail(&mut self, index: usize, why: String) {
         let entry = format!("{}: {why}", self.runs[index].name);
-        self.progress.line(&format!("failed {entry}"));
+        self.display.line(&format!("failed {entry}"));
         self.failed.push(entry);
     }
 }
