@@ -13,9 +13,11 @@ pub mod progress;
 pub mod q_contours;
 pub mod qnet;
 pub mod replay;
+pub mod report;
 pub mod run_log;
 pub mod session;
 pub mod stop_signal;
+pub mod sweep;
 pub mod train;
 
 pub use hiusac::{HiuSac, Hyper, UpdateStats};

@@ -12,7 +12,9 @@ use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::q_contours::plot_run_q_contours;
 use hiu_learner::qnet::QNet;
+use hiu_learner::report::write_report;
 use hiu_learner::session::checkpoint_nets;
+use hiu_learner::sweep::run_sweep;
 use hiu_learner::train::{
     build_policy, eval_spec, evaluate_tasks, resume, train, Display, TrainError,
 };
@@ -110,6 +112,26 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Run an experiment grid (env configs x methods x seeds x overrides), each run a child
+    /// `hiu train` in its own folder; again, it skips finished runs and resumes interrupted ones.
+    Sweep {
+        /// The sweep file (see configs/sweeps/).
+        file: PathBuf,
+        /// Runs at a time (default: the cores over each run's learner threads and actors).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Where the run folders go (default: runs/sweeps/FILE_STEM).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Write the learning-curve figures and the table of final returns of a sweep's runs.
+    Report {
+        /// The folder holding the run folders (a sweep's --out).
+        dir: PathBuf,
+        /// The markdown file (default: DIR/report.md); figures go into figures/ beside it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Record one episode: per-step joints, end effector, object, goal and rewards as CSV,
     /// and optionally a picture from above.
     Rollout {
@@ -144,6 +166,29 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Report { dir, out } => {
+            let out = out.unwrap_or_else(|| dir.join("report.md"));
+            match write_report(&dir, &out) {
+                Ok(()) => {
+                    println!("{}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
+            Ok(summary) => {
+                println!("{summary}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(e.exit_code())
+            }
+        },
         Command::Plot { run_dirs, out } => {
             let out = out.unwrap_or_else(|| match run_dirs.as_slice() {
                 [one] => one.join("plots").join("learning_curves.png"),

@@ -1,0 +1,497 @@
+//! `hiu sweep` and `hiu report`: a grid runs to completion, a second invocation skips what is
+//! finished, a sweep killed with SIGKILL resumes to the uninterrupted result, a malformed
+//! sweep file is refused before any run, and the report's numbers are the CSVs'.
+
+mod common;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{hiu, temp_dir, without_wall_time, workspace_root};
+
+/// A sweep file in `dir` over Navigation2D (the workspace's config): `body` after the
+/// `configs` line, or with it in place of each `CONFIGS`, or alone if it has its own.
+fn sweep_file(dir: &Path, body: &str) -> PathBuf {
+    fs::create_dir_all(dir).unwrap();
+    let nav = workspace_root().join("configs/nav2d.toml");
+    let file = dir.join("sweep.toml");
+    let configs = format!("configs = [\"{}\"]", nav.display());
+    let text = if body.contains("CONFIGS") {
+        body.replace("CONFIGS", &configs)
+    } else if body.contains("configs =") {
+        body.to_string()
+    } else {
+        format!("{configs}\n{body}")
+    };
+    fs::write(&file, text).unwrap();
+    file
+}
+
+const GRID: &str = "methods = [\"hiusac-1\", \"sac:x\"]\nseeds = [1, 2]\n";
+const RUNS: [&str; 4] = [
+    "navigation2d-hiusac-1-s1",
+    "navigation2d-hiusac-1-s2",
+    "navigation2d-sac-x-s1",
+    "navigation2d-sac-x-s2",
+];
+
+fn sweep(file: &Path, out: &Path) -> Output {
+    hiu(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
+fn stdout(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn mtime(path: &Path) -> std::time::SystemTime {
+    fs::metadata(path).unwrap().modified().unwrap()
+}
+
+/// A CSV column by name.
+fn column(csv: &str, name: &str) -> Vec<f64> {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let i = header.iter().position(|&c| c == name).unwrap();
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Mean of the last 10 evaluations after row 0, per run; then mean and population std.
+fn final_mean_std(out: &Path, runs: &[&str], name: &str) -> (f64, f64) {
+    let finals: Vec<f64> = runs
+        .iter()
+        .map(|run| {
+            let values = column(
+                &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
+                name,
+            );
+            let last = &values[1.max(values.len().saturating_sub(10))..];
+            last.iter().sum::<f64>() / last.len() as f64
+        })
+        .collect();
+    let mean = finals.iter().sum::<f64>() / finals.len() as f64;
+    let var = finals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / finals.len() as f64;
+    (mean, var.sqrt())
+}
+
+#[test]
+fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers() {
+    let dir = temp_dir("sweep-tiny");
+    let file = sweep_file(&dir, &format!("{GRID}steps = 200\n"));
+    let out = dir.join("runs");
+    let text = stdout(&sweep(&file, &out));
+    assert!(text.contains("4 runs into"), "{text}");
+    assert!(text.contains("4 of 4 runs finished"), "{text}");
+    for run in RUNS {
+        let csv = fs::read_to_string(out.join(run).join("progress.csv")).unwrap();
+        assert_eq!(
+            csv.lines().count(),
+            1 + 3,
+            "{run}: header, row 0, two iterations"
+        );
+        assert!(text.contains(&format!("start {run}")), "{text}");
+    }
+    // Again: every run is found finished and left alone.
+    let before: Vec<_> = RUNS
+        .iter()
+        .map(|r| mtime(&out.join(r).join("progress.csv")))
+        .collect();
+    let again = stdout(&sweep(&file, &out));
+    for (run, time) in RUNS.iter().zip(before) {
+        assert!(again.contains(&format!("skip {run}: finished")), "{again}");
+        assert_eq!(mtime(&out.join(run).join("progress.csv")), time, "{run}");
+    }
+    assert!(!again.contains("start "), "{again}");
+
+    assert_report_holds_the_csvs_numbers(&dir, &out);
+    assert_a_broken_run_is_reported_and_the_others_done(&file, &out);
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `hiu report` on the tiny sweep in `out`: its table holds the numbers computed here from the CSVs.
+fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
+    let report = dir.join("report.md");
+    stdout(&hiu(&[
+        "report",
+        out.to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+    ]));
+    let md = fs::read_to_string(&report).unwrap();
+    assert!(dir.join("figures/navigation2d-200.png").is_file());
+    let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
+    let hiu1 = &RUNS[..2];
+    let sac = &RUNS[2..];
+    let x_hiu = final_mean_std(out, hiu1, "return_task_0");
+    let x_sac = final_mean_std(out, sac, "return_task_0");
+    let rows = [
+        format!(
+            "| x | hiusac-1 | 2 | {} | – | {:.3} |",
+            cell(x_hiu),
+            x_hiu.0 / x_sac.0
+        ),
+        format!("| x | sac (trained on x) | 2 | {} | – | – |", cell(x_sac)),
+        format!(
+            "| compound | hiusac-1 | 2 | {} | – | – |",
+            cell(final_mean_std(out, hiu1, "return_compound"))
+        ),
+    ];
+    for row in rows {
+        assert!(md.lines().any(|l| l == row), "no line {row} in:\n{md}");
+    }
+    // Untrained: row 0 of the four runs shown for task x.
+    let row0: Vec<f64> = RUNS
+        .iter()
+        .map(|r| {
+            column(
+                &fs::read_to_string(out.join(r).join("progress.csv")).unwrap(),
+                "return_task_0",
+            )[0]
+        })
+        .collect();
+    let mean = row0.iter().sum::<f64>() / 4.0;
+    let std = (row0.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 4.0).sqrt();
+    let untrained = format!(
+        "| x | untrained (iteration 0) | 4 | {} | – | – |",
+        cell((mean, std))
+    );
+    assert!(
+        md.lines().any(|l| l == untrained),
+        "no line {untrained} in:\n{md}"
+    );
+    for run in RUNS {
+        let wall = column(
+            &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
+            "wall_s",
+        );
+        let line = format!("| `{run}` | complete | 200 | {:.1} |", wall[2]);
+        assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
+    }
+}
+
+/// A run that cannot go on is reported with its log; the others are still done.
+fn assert_a_broken_run_is_reported_and_the_others_done(file: &Path, out: &Path) {
+    let broken = out.join(RUNS[2]);
+    fs::remove_dir_all(broken.join("checkpoints")).unwrap();
+    fs::create_dir_all(broken.join("checkpoints/iter-000001")).unwrap();
+    let csv = fs::read_to_string(broken.join("progress.csv")).unwrap();
+    let cut: Vec<&str> = csv.lines().take(2).collect();
+    fs::write(broken.join("progress.csv"), cut.join("\n") + "\n").unwrap();
+    let failed = sweep(file, out);
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert_eq!(failed.status.code(), Some(1), "{stderr}");
+    let log = broken.join("sweep.log");
+    assert!(
+        stderr.contains(&format!("1 failed: {}", RUNS[2])),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!("log {}", log.display())),
+        "{stderr}"
+    );
+    assert!(fs::read_to_string(&log)
+        .unwrap()
+        .contains("no intact checkpoint"));
+    let text = String::from_utf8_lossy(&failed.stdout);
+    assert!(text.contains(&format!("resume {}", RUNS[2])), "{text}");
+    assert!(
+        text.contains(&format!("skip {}: finished", RUNS[3])),
+        "{text}"
+    );
+}
+
+/// Run `dir`'s progress: rows so far, and whether `hiu train` finished it.
+fn run_progress(dir: &Path) -> (usize, bool) {
+    let rows = fs::read_to_string(dir.join("progress.csv"))
+        .map_or(0, |t| t.lines().count().saturating_sub(1));
+    let log = fs::read_to_string(dir.join("train.log")).unwrap_or_default();
+    (
+        rows,
+        rows == 31 && log.lines().last().is_some_and(|l| l.starts_with("done:")),
+    )
+}
+
+#[test]
+fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
+    let dir = temp_dir("sweep-kill");
+    let file = sweep_file(&dir, &format!("{GRID}steps = 3000\n"));
+    let out = dir.join("killed");
+    let mut sweep_process = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once a run is finished and another one is under way (past its first rows, so
+    // that its stop handler is in place).
+    let deadline = Instant::now() + Duration::from_secs(600);
+    let (finished, interrupted) = loop {
+        let states: Vec<(usize, bool)> = RUNS.iter().map(|r| run_progress(&out.join(r))).collect();
+        let finished: Vec<&str> = RUNS
+            .iter()
+            .zip(&states)
+            .filter(|(_, s)| s.1)
+            .map(|(r, _)| *r)
+            .collect();
+        let under_way: Vec<&str> = RUNS
+            .iter()
+            .zip(&states)
+            .filter(|(_, s)| !s.1 && (3..25).contains(&s.0))
+            .map(|(r, _)| *r)
+            .collect();
+        if !finished.is_empty() && !under_way.is_empty() {
+            sweep_process.kill().unwrap();
+            sweep_process.wait().unwrap();
+            break (finished, under_way);
+        }
+        if Instant::now() > deadline || sweep_process.try_wait().unwrap().is_some() {
+            let _ = sweep_process.kill();
+            sweep_process.wait().unwrap();
+            panic!("the sweep ended or timed out before the point to kill it: {states:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let times: Vec<_> = finished
+        .iter()
+        .map(|r| mtime(&out.join(r).join("progress.csv")))
+        .collect();
+
+    // The same command: it waits for the orphaned children to stop at their checkpoints.
+    let text = stdout(&sweep(&file, &out));
+    for (run, time) in finished.iter().zip(times) {
+        assert!(text.contains(&format!("skip {run}: finished")), "{text}");
+        assert_eq!(
+            mtime(&out.join(run).join("progress.csv")),
+            time,
+            "{run} was redone"
+        );
+    }
+    for run in &interrupted {
+        assert!(text.contains(&format!("resume {run}")), "{text}");
+        let log = fs::read_to_string(out.join(run).join("train.log")).unwrap();
+        assert!(log.contains("stopped by a signal"), "{run}: {log}");
+    }
+    assert!(text.contains("4 of 4 runs finished"), "{text}");
+
+    let whole = dir.join("whole");
+    stdout(&sweep(&file, &whole));
+    for run in RUNS {
+        let read = |d: &Path| {
+            without_wall_time(&fs::read_to_string(d.join(run).join("progress.csv")).unwrap())
+        };
+        let rows = read(&out);
+        assert_eq!(rows.len(), 1 + 31, "{run}");
+        assert_eq!(rows, read(&whole), "{run}");
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
+    let dir = temp_dir("sweep-bad");
+    let cases = [
+        (
+            "methods = [\"hiusac-1\"]\nseeds = [1]\nseed = 3\n",
+            "seed: unknown key (allowed: configs, methods",
+        ),
+        (
+            "methods = [\"hiusac-1\", \"ppo\"]\nseeds = [1]\n",
+            "methods[1] = \"ppo\"",
+        ),
+        (
+            "methods = [\"hiusac-1\", \"sac:z\"]\nseeds = [1]\n",
+            "sac:z",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = \"1\"\n",
+            "seeds: must be a non-empty list",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = [1]\nsteps = 150\n",
+            "steps = 150: must be a positive multiple",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = [1]\nactors = -1\n",
+            "actors: must be an integer >= 0",
+        ),
+        (
+            "methods = \"sac\"\nseeds = [1]\n",
+            "methods: must be a non-empty list of strings",
+        ),
+        (
+            "configs = [\"nope.toml\"]\nmethods = [\"sac\"]\nseeds = [1]\n",
+            "configs[0] = \"nope.toml\": cannot read config",
+        ),
+        (
+            "methods = [\"sac\"]\nseeds = [1, 2\n",
+            "line 4: invalid array",
+        ),
+        (
+            "[[grid]]\nCONFIGS\nmethods = [\"sac\"]\nseeds = [1]\n[[grid]]\nCONFIGS\nmethod = 1\n",
+            "grid[1].method: unknown key",
+        ),
+        (
+            "seeds = [1]\n[[grid]]\nmethods = [\"sac\"]\n",
+            "configs: unknown key beside [[grid]]",
+        ),
+    ];
+    for (body, expected) in cases {
+        let file = sweep_file(&dir, body);
+        let out = dir.join("runs");
+        let result = sweep(&file, &out);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{body}: {stderr}");
+        assert!(
+            stderr.contains(expected),
+            "{body}: expected '{expected}' in {stderr}"
+        );
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        assert!(!out.exists(), "{body}: {} was created", out.display());
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A run folder `name` in `dir` of `algo` (and SAC `task`) with 12 iterations, and, unless
+/// `rows` is 0, a progress.csv of its first `rows` rows: return_compound = scale x iteration,
+/// success_compound 1 from iteration 6 on when `success`.
+fn fake_run(
+    dir: &Path,
+    name: &str,
+    algo: &str,
+    task: Option<&str>,
+    rows: usize,
+    scale: f64,
+    success: bool,
+) {
+    let mut config =
+        hiu_learner::config::Config::load(&workspace_root().join("configs/nav2d.toml")).unwrap();
+    config.run.algo =
+        <hiu_learner::config::Algo as clap::ValueEnum>::from_str(algo, false).unwrap();
+    config.run.task = task.map(str::to_string);
+    config.train.iterations = 12;
+    let run = dir.join(name);
+    fs::create_dir_all(&run).unwrap();
+    fs::write(run.join("config.toml"), config.to_toml()).unwrap();
+    if rows == 0 {
+        return;
+    }
+    let mut csv =
+        String::from("iteration,env_steps,wall_s,return_compound,return_task_0,return_task_1");
+    csv.push_str(if success { ",success_compound\n" } else { "\n" });
+    for i in 0..rows {
+        let s = scale * i as f64;
+        csv.push_str(&format!(
+            "{i},{},{:.3},{s},{s},{s}",
+            i * 100,
+            i as f64 * 1.5
+        ));
+        csv.push_str(&if success {
+            format!(",{}\n", (i >= 6) as u8)
+        } else {
+            "\n".into()
+        });
+    }
+    fs::write(run.join("progress.csv"), csv).unwrap();
+}
+
+#[test]
+fn the_report_averages_the_last_ten_evaluations_and_lists_unfinished_runs() {
+    let dir = temp_dir("report");
+    fake_run(&dir, "a", "hiusac-2", None, 13, 1.0, true);
+    fake_run(&dir, "b", "hiusac-2", None, 13, 3.0, true);
+    fake_run(&dir, "c", "hiusac-2", None, 5, 1.0, true);
+    fake_run(&dir, "d", "hiusac-2", None, 0, 1.0, true);
+    fake_run(&dir, "e", "sac", Some("compound"), 13, 2.0, false);
+    let out = dir.join("report.md");
+    stdout(&hiu(&[
+        "report",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let md = fs::read_to_string(&out).unwrap();
+    // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5.
+    let expected = [
+        "| compound | hiusac-2 | 2 | 15.00 ± 7.50 | 0.70 ± 0.00 | 1.000 |",
+        "| compound | sac (trained on compound) | 1 | 15.00 ± 0.00 | – | – |",
+        "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – |",
+        "| x | hiusac-2 | 2 | 15.00 ± 7.50 | – | – |",
+        "| `c` | partial (4/12 iterations) | 400 | 6.0 |",
+        "| `d` | not started | – | – |",
+        "| `e` | complete | 1200 | 18.0 |",
+    ];
+    for line in expected {
+        assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
+    }
+    assert!(
+        md.contains("Not complete, left out of the figure and table: `c`, `d`."),
+        "{md}"
+    );
+    assert!(dir.join("figures/navigation2d-1200.png").is_file());
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
+    let dir = temp_dir("sweep-term");
+    let file = sweep_file(
+        &dir,
+        "methods = [\"hiusac-2\"]\nseeds = [3]\nsteps = 3000\n",
+    );
+    let out = dir.join("runs");
+    let run = out.join("navigation2d-hiusac-2-s3");
+    let sweep_process = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while run_progress(&run).0 < 3 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: a signal to our own child, not yet reaped.
+    unsafe { libc::kill(sweep_process.id() as libc::pid_t, libc::SIGTERM) };
+    let result = sweep_process.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("stopped by a signal: 0 of 1 runs finished"),
+        "{stderr}"
+    );
+    let text = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        text.contains("stopped navigation2d-hiusac-2-s3 at a checkpoint"),
+        "{text}"
+    );
+    let log = fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("stopped by a signal after"), "{log}");
+    assert!(!run_progress(&run).1);
+    fs::remove_dir_all(&dir).unwrap();
+}
