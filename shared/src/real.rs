@@ -119,6 +119,21 @@ impl Real for f32 {
         rsm: isize,
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
+        if let Some(kernel) = crate::nn::bf16::thread_kernel() {
+            if crate::nn::bf16::pays(kernel, m, k, n) {
+                let epilogue = crate::nn::avx512::Epilogue {
+                    bias,
+                    relu,
+                    mask,
+                    rsm,
+                };
+                crate::nn::bf16::sgemm(
+                    kernel, m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, epilogue,
+                );
+                return true;
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
         if k > 0 && crate::nn::avx512::available() {
             let epilogue = crate::nn::avx512::Epilogue {
                 bias,

@@ -1,7 +1,9 @@
-//! The products every layer goes through: the f32 kernel (AVX-512 where the CPU has it)
-//! against the same product computed in f64 by the definition, over the shapes, strides,
-//! transposes and fused epilogues the networks use, including ragged edges.
+//! The products every layer goes through: the f32 kernel (AVX-512 where the CPU has it) and
+//! the bf16 kernels (AMX, AVX512-BF16) against the same product computed in f64 by the
+//! definition, over the shapes, strides, transposes and fused epilogues the networks use,
+//! including ragged edges.
 
+use hiu_shared::nn::bf16::{self, Bf16Kernel};
 use hiu_shared::nn::{avx512, gemm_with, Epilogue, Rows, RowsMut, Transpose};
 use hiu_shared::Rng;
 
@@ -9,10 +11,24 @@ fn random(n: usize, rng: &mut Rng) -> Vec<f32> {
     (0..n).map(|_| rng.normal() as f32).collect()
 }
 
+/// `C = op(A) op(B) + beta C`, then the epilogue, computed by the kernel under test.
+type Product<'a> = &'a dyn Fn(
+    Rows<'_, f32>,
+    Transpose,
+    Rows<'_, f32>,
+    Transpose,
+    f32,
+    RowsMut<'_, f32>,
+    Epilogue<'_, f32>,
+);
+
+/// How far element C[i, j] may be from the f64 value `x` of the definition, given the
+/// inner dimension and `sum_p |a_ip| |b_pj|`.
+type Tolerance<'a> = &'a dyn Fn(usize, f64, f64) -> f64;
+
 #[test]
 fn fused_products_match_the_definition_on_every_shape_we_use() {
     eprintln!("AVX-512 kernel in use: {}", avx512::available());
-    let mut rng = Rng::new(1);
     let shapes = [
         (1, 2, 64),
         (64, 64, 64),
@@ -23,7 +39,132 @@ fn fused_products_match_the_definition_on_every_shape_we_use() {
         (256, 38, 256),
         (3, 64, 4),
     ];
-    for &(m, k, n) in &shapes {
+    let f32_product: Product = &|a, ta, b, tb, beta, c, e| gemm_with(a, ta, b, tb, beta, c, e);
+    check(
+        &shapes,
+        f32_product,
+        &|k, _, x| 1e-5 * (k as f64).sqrt() * (1.0 + x.abs()),
+        &|x| x,
+    );
+}
+
+/// Tile edges and non-multiples of them: every dimension from {1, 15, 16, 17, 31, 32, 33, 64,
+/// 100, 128, 256} appears in each of the three places.
+fn tile_edge_shapes() -> Vec<(usize, usize, usize)> {
+    const DIMS: [usize; 11] = [1, 15, 16, 17, 31, 32, 33, 64, 100, 128, 256];
+    (0..DIMS.len())
+        .flat_map(|i| {
+            [
+                (DIMS[i], DIMS[(i + 3) % 11], DIMS[(i + 7) % 11]),
+                (DIMS[(i + 5) % 11], DIMS[i], DIMS[(i + 2) % 11]),
+            ]
+        })
+        .chain([(256, 256, 256), (17, 33, 15), (128, 256, 128)])
+        .collect()
+}
+
+/// Each bf16 kernel against the f64 product of the f32 operands, within bf16 rounding:
+/// |error| <= 2^-7 sqrt(k) sum_p |a_ip b_pj| (the bound the kernels promise); and against the
+/// f64 product of the bf16-rounded operands within f32 accumulation (k 2^-23 sum |a b|), which
+/// catches a term dropped or counted twice.
+#[test]
+fn bf16_kernels_match_the_definition_within_bf16_rounding() {
+    let shapes = tile_edge_shapes();
+    for kernel in Bf16Kernel::ALL {
+        if let Err(why) = kernel.usable() {
+            eprintln!("SKIPPED the {} kernel: {why}", kernel.name());
+            continue;
+        }
+        eprintln!(
+            "testing the {} kernel on {} shapes",
+            kernel.name(),
+            shapes.len()
+        );
+        let product: Product =
+            &|a, ta, b, tb, beta, c, e| bf16_product(kernel, a, ta, b, tb, beta, c, e);
+        check(
+            &shapes,
+            product,
+            &|k, sum_abs, x| 2f64.powi(-7) * (k as f64).sqrt() * sum_abs + 1e-6 * (1.0 + x.abs()),
+            &|x| x,
+        );
+        check(
+            &shapes,
+            product,
+            &|k, sum_abs, x| k as f64 * 2f64.powi(-23) * sum_abs + 1e-6 * (1.0 + x.abs()),
+            &|x| bf16::from_bf16(bf16::to_bf16(x)),
+        );
+    }
+}
+
+/// Calls the kernel directly, whatever the shape (the per-shape choice of `gemm_with` would
+/// send small products to f32).
+#[allow(clippy::too_many_arguments)]
+fn bf16_product(
+    kernel: Bf16Kernel,
+    a: Rows<'_, f32>,
+    ta: Transpose,
+    b: Rows<'_, f32>,
+    tb: Transpose,
+    beta: f32,
+    mut c: RowsMut<'_, f32>,
+    e: Epilogue<'_, f32>,
+) {
+    let strides = |x: &Rows<'_, f32>, t: Transpose| {
+        let s = if x.rows() > 1 {
+            (x.row(1).as_ptr() as isize - x.row(0).as_ptr() as isize) / 4
+        } else {
+            x.cols() as isize
+        };
+        match t {
+            Transpose::No => (x.rows(), x.cols(), s, 1),
+            Transpose::Yes => (x.cols(), x.rows(), 1, s),
+        }
+    };
+    let (m, k, rsa, csa) = strides(&a, ta);
+    let (_, n, rsb, csb) = strides(&b, tb);
+    let rsc = c.cols() as isize;
+    let (mask, rsm) = e.mask.map_or((std::ptr::null(), 0), |h| {
+        (h.row(0).as_ptr(), h.cols() as isize)
+    });
+    let epilogue = avx512::Epilogue {
+        bias: e.bias.map_or(std::ptr::null(), |b| b.as_ptr()),
+        relu: e.relu,
+        mask,
+        rsm,
+    };
+    // SAFETY: the kernel is usable (checked by the caller); the views were bounds-checked for
+    // these shapes; C is dense (the test allocates it so) and distinct from A and B.
+    unsafe {
+        bf16::sgemm(
+            kernel,
+            m,
+            k,
+            n,
+            a.row(0).as_ptr(),
+            rsa,
+            csa,
+            b.row(0).as_ptr(),
+            rsb,
+            csb,
+            beta,
+            c.row_mut(0).as_mut_ptr(),
+            rsc,
+            epilogue,
+        )
+    }
+}
+
+/// Runs `product` on random operands of every shape, transpose and epilogue, and compares
+/// with the f64 definition computed on `round(operand)`.
+fn check(
+    shapes: &[(usize, usize, usize)],
+    product: Product,
+    tolerance: Tolerance,
+    round: &dyn Fn(f32) -> f32,
+) {
+    let mut rng = Rng::new(1);
+    for &(m, k, n) in shapes {
         for (ta, tb) in [
             (Transpose::No, Transpose::No),
             (Transpose::Yes, Transpose::No),
@@ -63,7 +204,7 @@ fn fused_products_match_the_definition_on_every_shape_we_use() {
                     relu,
                     mask: with_mask.then(|| Rows::dense(&mask, m, n)),
                 };
-                gemm_with(
+                product(
                     Rows::new(&a, ar, ac, ac + 3),
                     ta,
                     Rows::new(&b, br, bc, bc + 3),
@@ -74,7 +215,11 @@ fn fused_products_match_the_definition_on_every_shape_we_use() {
                 );
                 for i in 0..m {
                     for j in 0..n {
-                        let mut x: f64 = (0..k).map(|p| at(i, p) as f64 * bt(p, j) as f64).sum();
+                        let term = |p: usize| round(at(i, p)) as f64 * round(bt(p, j)) as f64;
+                        let mut x: f64 = (0..k).map(term).sum();
+                        let sum_abs: f64 = (0..k)
+                            .map(|p| (at(i, p) as f64 * bt(p, j) as f64).abs())
+                            .sum();
                         x += beta as f64 * c0[i * n + j] as f64;
                         if with_bias {
                             x += bias[j] as f64;
@@ -87,7 +232,7 @@ fn fused_products_match_the_definition_on_every_shape_we_use() {
                         }
                         let got = c[i * n + j] as f64;
                         assert!(
-                            (got - x).abs() <= 1e-5 * (k as f64).sqrt() * (1.0 + x.abs()),
+                            (got - x).abs() <= tolerance(k, sum_abs, x),
                             "{m}x{k}x{n} {ta:?}/{tb:?} beta {beta} bias {with_bias} relu {relu} mask {with_mask}: C[{i},{j}] = {got} vs {x}"
                         );
                     }

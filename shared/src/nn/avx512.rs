@@ -215,31 +215,53 @@ unsafe fn tile<const ROWS: usize>(
         }
     }
     for r in 0..ROWS {
-        let c_row = c.offset((i + r) as isize * rsc + j as isize);
-        let (mut out0, mut out1) = (acc0[r], acc1[r]);
-        if beta != 0.0 {
-            let bv = _mm512_set1_ps(beta);
-            out0 = _mm512_fmadd_ps(bv, _mm512_maskz_loadu_ps(mask0, c_row), out0);
-            out1 = _mm512_fmadd_ps(bv, _mm512_maskz_loadu_ps(mask1, c_row.add(16)), out1);
-        }
-        if !e.bias.is_null() {
-            out0 = _mm512_add_ps(out0, _mm512_maskz_loadu_ps(mask0, e.bias.add(j)));
-            out1 = _mm512_add_ps(out1, _mm512_maskz_loadu_ps(mask1, e.bias.add(j + 16)));
-        }
-        if e.relu {
-            out0 = _mm512_max_ps(out0, _mm512_setzero_ps());
-            out1 = _mm512_max_ps(out1, _mm512_setzero_ps());
-        }
-        if !e.mask.is_null() {
-            let h_row = e.mask.offset((i + r) as isize * e.rsm + j as isize);
-            let zero = _mm512_setzero_ps();
-            let live0 = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(_mm512_maskz_loadu_ps(mask0, h_row), zero);
-            let live1 =
-                _mm512_cmp_ps_mask::<_CMP_GT_OQ>(_mm512_maskz_loadu_ps(mask1, h_row.add(16)), zero);
-            out0 = _mm512_maskz_mov_ps(live0, out0);
-            out1 = _mm512_maskz_mov_ps(live1, out1);
-        }
-        _mm512_mask_storeu_ps(c_row, mask0, out0);
-        _mm512_mask_storeu_ps(c_row.add(16), mask1, out1);
+        finish(acc0[r], c, rsc, i + r, j, mask0, beta, &e);
+        finish(acc1[r], c, rsc, i + r, j + 16, mask1, beta, &e);
     }
+}
+
+/// Stores 16 finished outputs of row `row`, columns `j..j + 16` (lanes off in `cols` are
+/// neither read nor written): `acc + beta C`, then the epilogue. Every kernel that accumulates
+/// in zmm registers ends here, so all apply the epilogue in the same order.
+///
+/// # Safety
+/// AVX-512F must be available; C, bias and mask must be valid at the lanes on in `cols`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn finish(
+    acc: __m512,
+    c: *mut f32,
+    rsc: isize,
+    row: usize,
+    j: usize,
+    cols: __mmask16,
+    beta: f32,
+    e: &Epilogue,
+) {
+    let c_row = c.offset(row as isize * rsc + j as isize);
+    let mut out = acc;
+    if beta != 0.0 {
+        out = _mm512_fmadd_ps(
+            _mm512_set1_ps(beta),
+            _mm512_maskz_loadu_ps(cols, c_row),
+            out,
+        );
+    }
+    if !e.bias.is_null() {
+        out = _mm512_add_ps(out, _mm512_maskz_loadu_ps(cols, e.bias.add(j)));
+    }
+    if e.relu {
+        out = _mm512_max_ps(out, _mm512_setzero_ps());
+    }
+    if !e.mask.is_null() {
+        let h_row = e.mask.offset(row as isize * e.rsm + j as isize);
+        let live = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(
+            _mm512_maskz_loadu_ps(cols, h_row),
+            _mm512_setzero_ps(),
+        );
+        out = _mm512_maskz_mov_ps(live, out);
+    }
+    _mm512_mask_storeu_ps(c_row, cols, out);
 }

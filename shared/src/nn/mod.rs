@@ -2,6 +2,7 @@
 //! vector, and their hand-derived backward passes.
 
 pub mod avx512;
+pub mod bf16;
 mod head;
 mod init;
 mod layout;

@@ -1,0 +1,628 @@
+//! Mixed-precision products: operands rounded to bfloat16, products accumulated and returned
+//! in f32.
+//!
+//! bf16 keeps f32's 8-bit exponent and 8 bits of its mantissa, so a rounded operand is within
+//! 2^-9 of its value (relative) and a k-term dot product within about 2^-8 sqrt(k) of
+//! `sum |a| |b|`; accumulation stays f32. Two kernels, chosen once by what the CPU has and the
+//! OS allows (see [`Bf16Kernel::best`]):
+//!
+//! - AMX (`tdpbf16ps`, Sapphire Rapids and later): 16 x 16 f32 accumulator tiles, each step
+//!   consuming 16 x 32 bf16 of A and 32 x 16 of B; four accumulators (a 32 x 32 block of C)
+//!   fed by two A and two B tiles, the eight tile registers;
+//! - AVX512-BF16 (`vdpbf16ps`, also on AMD Zen 4): the layout of the f32 kernel in
+//!   `avx512.rs`, 8 x 32 outputs in 16 zmm accumulators, each instruction a pair of k terms.
+//!
+//! Both read the same packed operands, converted with round-to-nearest-even into per-thread
+//! scratch that grows once and is then reused: A row-major with its rows padded to 16 and k to
+//! 32, B in pairs of k rows interleaved per column (the "VNNI" layout both instructions take),
+//! columns padded to 16; padding is zero, so it adds nothing to any sum. The summation order is
+//! fixed by the shape, so results are deterministic.
+//!
+//! Which products run here is decided per shape by [`pays`], from measurements in
+//! `hiu-bench gemm`.
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+use std::cell::{Cell, RefCell};
+use std::sync::OnceLock;
+
+use super::avx512::Epilogue;
+
+/// A bf16 product kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bf16Kernel {
+    /// Intel AMX tiles (`tdpbf16ps`).
+    Amx,
+    /// AVX512-BF16 dot products (`vdpbf16ps`).
+    Avx512Bf16,
+}
+
+impl Bf16Kernel {
+    pub const ALL: [Bf16Kernel; 2] = [Bf16Kernel::Amx, Bf16Kernel::Avx512Bf16];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Bf16Kernel::Amx => "amx-bf16",
+            Bf16Kernel::Avx512Bf16 => "avx512-bf16",
+        }
+    }
+
+    /// Whether this kernel can run in this process, or why not.
+    pub fn usable(self) -> Result<(), String> {
+        match self {
+            Bf16Kernel::Amx => AMX.get_or_init(amx_usable).clone(),
+            Bf16Kernel::Avx512Bf16 => avx512_bf16_usable(),
+        }
+    }
+
+    /// The fastest kernel usable here: AMX, else AVX512-BF16, else none.
+    pub fn best() -> Option<Bf16Kernel> {
+        Self::ALL.into_iter().find(|k| k.usable().is_ok())
+    }
+}
+
+/// Whether AMX was granted, asked once per process (the grant is process-wide).
+static AMX: OnceLock<Result<(), String>> = OnceLock::new();
+
+fn avx512_bf16_usable() -> Result<(), String> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // avx512bw for the 16-bit permutes of the packing.
+        if std::is_x86_feature_detected!("avx512bf16") && std::is_x86_feature_detected!("avx512bw")
+        {
+            return Ok(());
+        }
+    }
+    Err("the CPU has no AVX512-BF16".into())
+}
+
+/// AMX needs the CPU's AMX-TILE and AMX-BF16, our packing's AVX512-BF16, and the kernel's
+/// permission for the 8 KiB tile state: Linux grants it on `arch_prctl(ARCH_REQ_XCOMP_PERM,
+/// XFEATURE_XTILEDATA)`; without it the first tile instruction faults.
+fn amx_usable() -> Result<(), String> {
+    #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+    {
+        // AVX512-BF16 first: it also tells that CPUID leaf 7 exists. Leaf 7, subleaf 0, EDX:
+        // bit 22 AMX-BF16, bit 24 AMX-TILE.
+        avx512_bf16_usable().map_err(|_| "the CPU has no AMX-BF16".to_string())?;
+        let edx = __cpuid_count(7, 0).edx;
+        if edx & (1 << 22) == 0 || edx & (1 << 24) == 0 {
+            return Err("the CPU has no AMX-BF16".into());
+        }
+        const ARCH_REQ_XCOMP_PERM: libc::c_long = 0x1023;
+        const XFEATURE_XTILEDATA: libc::c_long = 18;
+        // SAFETY: a plain system call with integer arguments.
+        let ret = unsafe {
+            libc::syscall(
+                libc::SYS_arch_prctl,
+                ARCH_REQ_XCOMP_PERM,
+                XFEATURE_XTILEDATA,
+            )
+        };
+        if ret != 0 {
+            return Err(format!(
+                "Linux refused the AMX tile state (arch_prctl ARCH_REQ_XCOMP_PERM: {})",
+                std::io::Error::last_os_error()
+            ));
+        }
+        Ok(())
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
+    {
+        Err("AMX is used only on x86-64 Linux".into())
+    }
+}
+
+thread_local! {
+    /// The kernel this thread's products use, or none (f32).
+    static THREAD_KERNEL: Cell<Option<Bf16Kernel>> = const { Cell::new(None) };
+    /// Packed A and B (see the module doc); grow once, then reused.
+    static PACKED: RefCell<(Vec<u16>, Vec<u16>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// The bf16 kernel of the calling thread's products (none: f32).
+pub fn thread_kernel() -> Option<Bf16Kernel> {
+    THREAD_KERNEL.with(Cell::get)
+}
+
+/// While alive, the calling thread's f32 products run on `kernel` where [`pays`] says so
+/// (`None`: all in f32); on drop the previous setting returns.
+pub struct Bf16Products {
+    saved: Option<Bf16Kernel>,
+}
+
+impl Bf16Products {
+    /// # Panics
+    /// If `kernel` is not usable here: the caller checks [`Bf16Kernel::usable`] first.
+    pub fn on_this_thread(kernel: Option<Bf16Kernel>) -> Self {
+        if let Some(k) = kernel {
+            if let Err(why) = k.usable() {
+                panic!("{} products requested, but {why}", k.name());
+            }
+        }
+        Bf16Products {
+            saved: THREAD_KERNEL.with(|t| t.replace(kernel)),
+        }
+    }
+}
+
+impl Drop for Bf16Products {
+    fn drop(&mut self) {
+        THREAD_KERNEL.with(|t| t.set(self.saved));
+    }
+}
+
+/// Whether an `m x k x n` product is worth converting to bf16.
+///
+/// Measured on one core of a Sapphire Rapids Xeon (`hiu-bench gemm`, machine shared, ratios
+/// from one run): packing costs about one pass over A and B, so bf16 pays once each operand is
+/// reused enough. The products that stay f32: `n < 16` (the `H -> 1` Q outputs and `H -> 2A`
+/// policy outputs, which would fill one tile column in 16), `k < 16` (the trunks' `O + A`
+/// inputs and the output layers' input gradients, padded to 32 at a loss), and `m < 16`
+/// (batch-1 actor forwards, padded to 16 rows).
+pub fn pays(_kernel: Bf16Kernel, m: usize, k: usize, n: usize) -> bool {
+    m >= 16 && k >= 16 && n >= 16
+}
+
+/// Rounds to the nearest bf16, ties to even, with subnormals flushed to zero as the
+/// hardware conversion (`vcvtneps2bf16`) does; NaN stays NaN.
+pub fn to_bf16(x: f32) -> u16 {
+    let bits = x.to_bits();
+    if x.is_nan() {
+        return ((bits >> 16) | 0x40) as u16;
+    }
+    if bits & 0x7f80_0000 == 0 {
+        return ((bits >> 16) & 0x8000) as u16;
+    }
+    let rounded = bits.wrapping_add(0x7fff + ((bits >> 16) & 1));
+    (rounded >> 16) as u16
+}
+
+pub fn from_bf16(x: u16) -> f32 {
+    f32::from_bits((x as u32) << 16)
+}
+
+/// `C = bf16(A) bf16(B) + beta C`, accumulated in f32, then the epilogue; C row-major (`rsc`
+/// apart, unit column stride). A and B may have any strides.
+///
+/// # Safety
+/// `kernel.usable()` must be Ok; the pointers and strides must address valid memory for the
+/// shapes, and C must not overlap A or B.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn sgemm(
+    kernel: Bf16Kernel,
+    m: usize,
+    k: usize,
+    n: usize,
+    a: *const f32,
+    rsa: isize,
+    csa: isize,
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    epilogue: Epilogue,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    let (m_pad, k_pad, n_pad) = (
+        m.next_multiple_of(16),
+        k.next_multiple_of(32),
+        n.next_multiple_of(16),
+    );
+    PACKED.with(|packed| {
+        let (pa, pb) = &mut *packed.borrow_mut();
+        if pa.len() < m_pad * k_pad {
+            pa.resize(m_pad * k_pad, 0);
+        }
+        if pb.len() < k_pad * n_pad {
+            pb.resize(k_pad * n_pad, 0);
+        }
+        pack_a(m, k, a, rsa, csa, m_pad, k_pad, pa.as_mut_ptr());
+        pack_b(k, n, b, rsb, csb, k_pad, n_pad, pb.as_mut_ptr());
+        let dims = Dims {
+            m,
+            n,
+            m_pad,
+            k_pad,
+            n_pad,
+        };
+        match kernel {
+            Bf16Kernel::Amx => amx(dims, pa.as_ptr(), pb.as_ptr(), beta, c, rsc, &epilogue),
+            Bf16Kernel::Avx512Bf16 => dot(dims, pa.as_ptr(), pb.as_ptr(), beta, c, rsc, &epilogue),
+        }
+    });
+}
+
+#[derive(Clone, Copy)]
+struct Dims {
+    m: usize,
+    n: usize,
+    m_pad: usize,
+    k_pad: usize,
+    n_pad: usize,
+}
+
+/// Lanes `0..count` of 16 (count may exceed 16).
+#[cfg(target_arch = "x86_64")]
+fn lanes(count: usize) -> __mmask16 {
+    if count >= 16 {
+        0xFFFF
+    } else {
+        ((1u32 << count) - 1) as u16
+    }
+}
+
+/// A into `out`, `m_pad x k_pad` bf16 row-major, zero outside `m x k`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn pack_a(
+    m: usize,
+    k: usize,
+    a: *const f32,
+    rsa: isize,
+    csa: isize,
+    m_pad: usize,
+    k_pad: usize,
+    out: *mut u16,
+) {
+    std::ptr::write_bytes(out, 0, m_pad * k_pad);
+    if csa == 1 {
+        for i in 0..m {
+            let row = a.offset(i as isize * rsa);
+            for p in (0..k).step_by(16) {
+                let x = _mm512_maskz_loadu_ps(lanes(k - p), row.add(p));
+                let h: __m256i = std::mem::transmute(_mm512_cvtneps_pbh(x));
+                _mm256_storeu_si256(out.add(i * k_pad + p) as *mut __m256i, h);
+            }
+        }
+    } else if rsa == 1 {
+        // A stored transposed (x^T of a weight gradient): a row of the storage is a column of A.
+        // Pairs of storage rows become the (p, p + 1) pairs of 16 rows of A, one scatter each.
+        let index = _mm512_mullo_epi32(
+            _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0),
+            _mm512_set1_epi32((k_pad / 2) as i32),
+        );
+        for p in (0..k).step_by(2) {
+            let row0 = a.offset(p as isize * csa);
+            let row1 = a.wrapping_offset((p + 1) as isize * csa);
+            for i in (0..m).step_by(16) {
+                let live = lanes(m - i);
+                let x0 = _mm512_maskz_loadu_ps(live, row0.add(i));
+                let x1 = if p + 1 < k {
+                    _mm512_maskz_loadu_ps(live, row1.add(i))
+                } else {
+                    _mm512_setzero_ps()
+                };
+                let pairs = interleave(x0, x1);
+                let base = out.add(i * k_pad + p) as *mut i32;
+                _mm512_mask_i32scatter_epi32::<4>(base, live, index, pairs);
+            }
+        }
+    } else {
+        for i in 0..m {
+            for p in 0..k {
+                *out.add(i * k_pad + p) = to_bf16(*a.offset(i as isize * rsa + p as isize * csa));
+            }
+        }
+    }
+}
+
+/// B into `out` in k pairs: element (p, j) at `(p / 2) * 2 n_pad + 2 j + p % 2`, zero outside
+/// `k x n`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn pack_b(
+    k: usize,
+    n: usize,
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    k_pad: usize,
+    n_pad: usize,
+    out: *mut u16,
+) {
+    std::ptr::write_bytes(out, 0, k_pad * n_pad);
+    if csb == 1 {
+        for p in (0..k).step_by(2) {
+            let row0 = b.offset(p as isize * rsb);
+            let row1 = b.wrapping_offset((p + 1) as isize * rsb);
+            for j in (0..n).step_by(16) {
+                let live = lanes(n - j);
+                let x0 = _mm512_maskz_loadu_ps(live, row0.add(j));
+                let x1 = if p + 1 < k {
+                    _mm512_maskz_loadu_ps(live, row1.add(j))
+                } else {
+                    _mm512_setzero_ps()
+                };
+                let dst = out.add(p * n_pad + 2 * j) as *mut i32;
+                _mm512_mask_storeu_epi32(dst, live, interleave(x0, x1));
+            }
+        }
+    } else if rsb == 1 {
+        // B stored transposed (W^T of an input gradient): column j of B is contiguous, its k
+        // pairs already adjacent; each converted pair goes to its own row of pairs.
+        let index = _mm512_mullo_epi32(
+            _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0),
+            _mm512_set1_epi32(n_pad as i32),
+        );
+        for j in 0..n {
+            let col = b.offset(j as isize * csb);
+            for p in (0..k).step_by(32) {
+                let lo = _mm512_maskz_loadu_ps(lanes(k - p), col.add(p));
+                let hi = _mm512_maskz_loadu_ps(
+                    lanes(k.saturating_sub(p + 16)),
+                    col.wrapping_add(p + 16),
+                );
+                let pairs: __m512i = std::mem::transmute(_mm512_cvtne2ps_pbh(hi, lo));
+                let live = lanes((k - p).div_ceil(2));
+                let base = out.add(p * n_pad + 2 * j) as *mut i32;
+                _mm512_mask_i32scatter_epi32::<4>(base, live, index, pairs);
+            }
+        }
+    } else {
+        for p in 0..k {
+            for j in 0..n {
+                *out.add((p / 2) * 2 * n_pad + 2 * j + p % 2) =
+                    to_bf16(*b.offset(p as isize * rsb + j as isize * csb));
+            }
+        }
+    }
+}
+
+/// bf16 pairs `(x0[l], x1[l])` in 32-bit lane l.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+#[inline]
+unsafe fn interleave(x0: __m512, x1: __m512) -> __m512i {
+    // cvtne2ps puts x0 in the 16-bit lanes 0..16 and x1 in 16..32; the permute interleaves.
+    let halves: __m512i = std::mem::transmute(_mm512_cvtne2ps_pbh(x1, x0));
+    let order = _mm512_set_epi16(
+        31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7, 22, 6, 21, 5, 20, 4,
+        19, 3, 18, 2, 17, 1, 16, 0,
+    );
+    _mm512_permutexvar_epi16(order, halves)
+}
+
+/// The 64-byte AMX tile configuration: palette 1, tiles 0..8 all 16 rows of 64 bytes.
+#[repr(C, align(64))]
+struct TileConfig([u8; 64]);
+
+impl TileConfig {
+    fn all_full() -> Self {
+        let mut cfg = [0u8; 64];
+        cfg[0] = 1;
+        for t in 0..8 {
+            cfg[16 + 2 * t] = 64; // bytes per row (little-endian u16)
+            cfg[48 + t] = 16; // rows
+        }
+        TileConfig(cfg)
+    }
+}
+
+/// One 16 x 16 f32 tile as stored from an accumulator.
+#[repr(C, align(64))]
+struct CTile([f32; 256]);
+
+/// The AMX product: tiles 0-3 accumulate a 32 x 32 block of C, 4-5 hold A, 6-7 hold B.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn amx(
+    d: Dims,
+    pa: *const u16,
+    pb: *const u16,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    e: &Epilogue,
+) {
+    use std::arch::asm;
+    let cfg = TileConfig::all_full();
+    asm!("ldtilecfg [{}]", in(reg) cfg.0.as_ptr(), options(nostack, readonly));
+    let (sa, sb) = (d.k_pad * 2, d.n_pad * 4); // tile row strides in bytes
+    let mut tiles = [
+        CTile([0.0; 256]),
+        CTile([0.0; 256]),
+        CTile([0.0; 256]),
+        CTile([0.0; 256]),
+    ];
+    let mut i = 0;
+    while i < d.m_pad {
+        let mut j = 0;
+        while j < d.n_pad {
+            let a0 = pa.add(i * d.k_pad);
+            let b0 = pb.add(2 * j);
+            if i + 32 <= d.m_pad && j + 32 <= d.n_pad {
+                let a1 = a0.add(16 * d.k_pad);
+                let b1 = b0.add(32);
+                asm!(
+                    "tilezero tmm0",
+                    "tilezero tmm1",
+                    "tilezero tmm2",
+                    "tilezero tmm3",
+                    options(nostack)
+                );
+                for kk in (0..d.k_pad).step_by(32) {
+                    asm!(
+                        "tileloadd tmm4, [{a0} + {sa}*1]",
+                        "tileloadd tmm6, [{b0} + {sb}*1]",
+                        "tileloadd tmm5, [{a1} + {sa}*1]",
+                        "tileloadd tmm7, [{b1} + {sb}*1]",
+                        "tdpbf16ps tmm0, tmm4, tmm6",
+                        "tdpbf16ps tmm1, tmm4, tmm7",
+                        "tdpbf16ps tmm2, tmm5, tmm6",
+                        "tdpbf16ps tmm3, tmm5, tmm7",
+                        a0 = in(reg) a0.add(kk),
+                        a1 = in(reg) a1.add(kk),
+                        b0 = in(reg) b0.add(kk * d.n_pad),
+                        b1 = in(reg) b1.add(kk * d.n_pad),
+                        sa = in(reg) sa,
+                        sb = in(reg) sb,
+                        options(nostack, readonly),
+                    );
+                }
+                asm!(
+                    "tilestored [{t0} + {s}*1], tmm0",
+                    "tilestored [{t1} + {s}*1], tmm1",
+                    "tilestored [{t2} + {s}*1], tmm2",
+                    "tilestored [{t3} + {s}*1], tmm3",
+                    t0 = in(reg) tiles[0].0.as_mut_ptr(),
+                    t1 = in(reg) tiles[1].0.as_mut_ptr(),
+                    t2 = in(reg) tiles[2].0.as_mut_ptr(),
+                    t3 = in(reg) tiles[3].0.as_mut_ptr(),
+                    s = in(reg) 64usize,
+                    options(nostack),
+                );
+                for (t, tile) in tiles.iter().enumerate() {
+                    store_tile(d, tile, i + 16 * (t / 2), j + 16 * (t % 2), beta, c, rsc, e);
+                }
+                j += 32;
+            } else {
+                // An edge: the 16 x 16 tiles of this block one at a time.
+                for (di, dj) in [(0, 0), (0, 16), (16, 0), (16, 16)] {
+                    let (ti, tj) = (i + di, j + dj);
+                    if ti >= d.m_pad || tj >= d.n_pad {
+                        continue;
+                    }
+                    let a = pa.add(ti * d.k_pad);
+                    let b = pb.add(2 * tj);
+                    asm!("tilezero tmm0", options(nostack));
+                    for kk in (0..d.k_pad).step_by(32) {
+                        asm!(
+                            "tileloadd tmm4, [{a} + {sa}*1]",
+                            "tileloadd tmm6, [{b} + {sb}*1]",
+                            "tdpbf16ps tmm0, tmm4, tmm6",
+                            a = in(reg) a.add(kk),
+                            b = in(reg) b.add(kk * d.n_pad),
+                            sa = in(reg) sa,
+                            sb = in(reg) sb,
+                            options(nostack, readonly),
+                        );
+                    }
+                    asm!(
+                        "tilestored [{t} + {s}*1], tmm0",
+                        t = in(reg) tiles[0].0.as_mut_ptr(),
+                        s = in(reg) 64usize,
+                        options(nostack),
+                    );
+                    store_tile(d, &tiles[0], ti, tj, beta, c, rsc, e);
+                }
+                j += 32;
+            }
+        }
+        i += 32;
+    }
+    // Gives the tile state back, so that the kernel need not save 8 KiB of it at switches.
+    asm!("tilerelease", options(nostack, nomem));
+}
+
+/// The rows and columns of a stored 16 x 16 tile at (i, j) that lie inside C.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+unsafe fn store_tile(
+    d: Dims,
+    tile: &CTile,
+    i: usize,
+    j: usize,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    e: &Epilogue,
+) {
+    if i >= d.m || j >= d.n {
+        return;
+    }
+    let cols = lanes(d.n - j);
+    for r in 0..16.min(d.m - i) {
+        let acc = _mm512_load_ps(tile.0.as_ptr().add(16 * r));
+        super::avx512::finish(acc, c, rsc, i + r, j, cols, beta, e);
+    }
+}
+
+/// Rows per output tile of the AVX512-BF16 kernel.
+const MR: usize = 8;
+
+/// The AVX512-BF16 product: 8 x 32 blocks of C, one k pair per `vdpbf16ps`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bf16")]
+unsafe fn dot(
+    d: Dims,
+    pa: *const u16,
+    pb: *const u16,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    e: &Epilogue,
+) {
+    let mut j = 0;
+    while j < d.n {
+        let mut i = 0;
+        while i < d.m {
+            let mut acc0 = [_mm512_setzero_ps(); MR];
+            let mut acc1 = [_mm512_setzero_ps(); MR];
+            let two = j + 16 < d.n_pad;
+            for q in 0..d.k_pad / 2 {
+                let b_row = pb.add(q * 2 * d.n_pad + 2 * j);
+                let b0: __m512bh = std::mem::transmute(_mm512_loadu_si512(b_row as *const __m512i));
+                let b1: __m512bh = if two {
+                    std::mem::transmute(_mm512_loadu_si512(b_row.add(32) as *const __m512i))
+                } else {
+                    std::mem::transmute(_mm512_setzero_si512())
+                };
+                let a_col = pa.add(i * d.k_pad + 2 * q) as *const i32;
+                for r in 0..MR {
+                    let av: __m512bh =
+                        std::mem::transmute(_mm512_set1_epi32(*a_col.add(r * d.k_pad / 2)));
+                    acc0[r] = _mm512_dpbf16_ps(acc0[r], av, b0);
+                    acc1[r] = _mm512_dpbf16_ps(acc1[r], av, b1);
+                }
+            }
+            for r in 0..MR.min(d.m - i) {
+                super::avx512::finish(acc0[r], c, rsc, i + r, j, lanes(d.n - j), beta, e);
+                if two {
+                    super::avx512::finish(
+                        acc1[r],
+                        c,
+                        rsc,
+                        i + r,
+                        j + 16,
+                        lanes(d.n - j - 16),
+                        beta,
+                        e,
+                    );
+                }
+            }
+            i += MR;
+        }
+        j += 32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounding_is_to_nearest_even() {
+        assert_eq!(to_bf16(1.0), 0x3f80);
+        // 1 + 2^-8 is halfway between 1 and 1 + 2^-7: ties go to the even mantissa (1.0).
+        assert_eq!(from_bf16(to_bf16(1.0 + 2f32.powi(-8))), 1.0);
+        // 1 + 3 2^-8 is halfway between 1 + 2^-7 and 1 + 2^-6: even is 1 + 2^-6.
+        assert_eq!(
+            from_bf16(to_bf16(1.0 + 3.0 * 2f32.powi(-8))),
+            1.0 + 2f32.powi(-6)
+        );
+        assert_eq!(from_bf16(to_bf16(-2.5)), -2.5);
+        assert_eq!(to_bf16(1e-39), 0);
+        assert!(from_bf16(to_bf16(f32::NAN)).is_nan());
+        assert_eq!(from_bf16(to_bf16(f32::INFINITY)), f32::INFINITY);
+    }
+}
