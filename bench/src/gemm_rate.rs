@@ -3,6 +3,8 @@
 
 use std::time::Instant;
 
+use hiu_shared::nn::bf16::Bf16Kernel;
+
 /// Runs `f` repeatedly for about `seconds` and returns the calls per second.
 pub fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
     f();
@@ -15,44 +17,19 @@ pub fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
     calls as f64 / start.elapsed().as_secs_f64()
 }
 
-fn matrixmultiply_product(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], c: &mut [f32]) {
-    // SAFETY: a is m x k, b is k x n, c is m x n, all row-major and distinct.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            k as isize,
-            1,
-            b.as_ptr(),
-            n as isize,
-            1,
-            0.0,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        )
-    }
-}
-
-/// GFLOP/s of one m x k x n product on the calling thread.
-pub fn single_core_gflops(m: usize, k: usize, n: usize, seconds: f64) -> f64 {
-    let a = vec![0.5f32; m * k];
-    let b = vec![0.25f32; k * n];
-    let mut c = vec![0.0f32; m * n];
-    2.0 * (m * k * n) as f64 * rate(seconds, || matrixmultiply_product(m, k, n, &a, &b, &mut c))
-        / 1e9
-}
-
-/// GFLOP/s of the whole machine: one large product per core, all cores at once.
-pub fn machine_gflops(size: usize, seconds: f64) -> f64 {
+/// GFLOP/s of the whole machine: one large product per core, all cores at once, in f32
+/// (matrixmultiply, the bound of SPEC §8) or, given a bf16 kernel, in bf16.
+pub fn machine_gflops(bf16: Option<Bf16Kernel>, size: usize, seconds: f64) -> f64 {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
+    let kernel = bf16.map_or(Kernel::Matrixmultiply, Kernel::Bf16);
     let handles: Vec<_> = (0..cores)
-        .map(|_| std::thread::spawn(move || single_core_gflops(size, size, size, seconds)))
+        .map(|_| {
+            std::thread::spawn(move || {
+                kernel_gflops(kernel, size, size, size, Layout::AB, seconds)
+            })
+        })
         .collect();
     handles
         .into_iter()
@@ -60,43 +37,70 @@ pub fn machine_gflops(size: usize, seconds: f64) -> f64 {
         .sum()
 }
 
+/// Products of one gradient step at the Navigation2D, Reacher and Tray sizes (SPEC §8 shapes:
+/// B or B/2 rows, H hidden, trunk inputs O + A, outputs 1 and 2A), as m x k x n.
+const STEP_SHAPES: [(usize, usize, usize); 16] = [
+    (32, 64, 64),
+    (64, 64, 64),
+    (64, 4, 64),
+    (64, 64, 1),
+    (128, 128, 128),
+    (256, 128, 128),
+    (128, 256, 128),
+    (768, 11, 128),
+    (11, 768, 128),
+    (128, 128, 6),
+    (256, 128, 1),
+    (128, 256, 256),
+    (256, 256, 256),
+    (256, 45, 256),
+    (256, 256, 14),
+    (1, 256, 256),
+];
+
 pub fn compare() {
-    println!("\n## GEMM crates at our shapes (one core, f32, GFLOP/s)\n");
-    let shapes = [
-        (64, 64, 64),
-        (256, 64, 64),
-        (64, 256, 64),
-        (64, 64, 256),
-        (64, 64, 32),
-        (64, 2, 64),
-        (256, 128, 128),
-        (256, 256, 256),
-        (256, 38, 256),
-        (128, 256, 128),
-        (1024, 1024, 1024),
-    ];
+    println!("\n## GEMM kernels at our shapes (one core, GFLOP/s, machine shared: ratios from this run)\n");
+    println!("Layouts: C = A B (forward), A^T B (weight gradient), A B^T (input gradient).\n");
     #[cfg(feature = "compare-gemm")]
-    println!("| m x k x n | matrixmultiply | gemm | gemm / mm | ours (AVX-512) | ours / mm | ours, A^T | ours, B^T |\n|---|---|---|---|---|---|---|---|");
-    #[cfg(not(feature = "compare-gemm"))]
-    println!("(build with --features compare-gemm to add the `gemm` crate's column)\n\n| m x k x n | matrixmultiply | ours (AVX-512) | ours / mm | ours, A^T | ours, B^T |\n|---|---|---|---|---|---|");
-    let avx512 = hiu_shared::nn::avx512::available();
-    for (m, k, n) in shapes {
-        let mm = single_core_gflops(m, k, n, 0.5);
-        let [ours, ours_at, ours_bt] = if avx512 {
-            [Transpose::No, Transpose::Yes, Transpose::Both].map(|t| ours_gflops(m, k, n, t, 0.5))
-        } else {
-            [f64::NAN; 3]
-        };
-        #[cfg(feature = "compare-gemm")]
-        {
-            let g = gemm_crate_gflops(m, k, n, 0.5);
-            println!("| {m} x {k} x {n} | {mm:.1} | {g:.1} | {:.2} | {ours:.1} | {:.2} | {ours_at:.1} | {ours_bt:.1} |", g / mm, ours / mm);
+    {
+        println!("| m x k x n | matrixmultiply | gemm | gemm / mm |\n|---|---|---|---|");
+        for (m, k, n) in STEP_SHAPES {
+            let mm = kernel_gflops(Kernel::Matrixmultiply, m, k, n, Layout::AB, 0.3);
+            let g = gemm_crate_gflops(m, k, n, 0.3);
+            println!("| {m} x {k} x {n} | {mm:.1} | {g:.1} | {:.2} |", g / mm);
         }
-        #[cfg(not(feature = "compare-gemm"))]
-        println!(
-            "| {m} x {k} x {n} | {mm:.1} | {ours:.1} | {:.2} | {ours_at:.1} | {ours_bt:.1} |",
-            ours / mm
-        );
+        println!();
+    }
+    let mut kernels = vec![Kernel::Matrixmultiply];
+    if hiu_shared::nn::avx512::available() {
+        kernels.push(Kernel::Avx512);
+    } else {
+        println!("(no AVX-512 here: our f32 kernel left out)");
+    }
+    for k in Bf16Kernel::ALL {
+        match k.usable() {
+            Ok(()) => kernels.push(Kernel::Bf16(k)),
+            Err(why) => println!("({} left out: {why})", k.name()),
+        }
+    }
+    let names: Vec<&str> = kernels.iter().map(|k| k.name()).collect();
+    println!("| m x k x n | layout | {} | best / matrixmultiply |", names.join(" | "));
+    println!("|---|---|{}---|", "---|".repeat(kernels.len()));
+    for (m, k, n) in STEP_SHAPES.into_iter().chain([(1024, 1024, 1024)]) {
+        for layout in [Layout::AB, Layout::AtB, Layout::ABt] {
+            let rates: Vec<f64> = kernels
+                .iter()
+                .map(|&kernel| kernel_gflops(kernel, m, k, n, layout, 0.2))
+                .collect();
+            let cells: Vec<String> = rates.iter().map(|r| format!("{r:.1}")).collect();
+            let best = rates.iter().copied().fold(0.0, f64::max);
+            println!(
+                "| {m} x {k} x {n} | {} | {} | {:.2} |",
+                layout.name(),
+                cells.join(" | "),
+                best / rates[0]
+            );
+        }
     }
     subnormal_inputs();
 }
@@ -151,43 +155,72 @@ fn subnormal_inputs() {
 }
 
 #[derive(Clone, Copy)]
-enum Transpose {
-    No,
+enum Layout {
+    AB,
     /// A read transposed (the dW = x^T dy of a backward pass).
-    Yes,
+    AtB,
     /// B read transposed (the dx = dy W^T of a backward pass).
-    Both,
+    ABt,
 }
 
-fn ours_gflops(m: usize, k: usize, n: usize, t: Transpose, seconds: f64) -> f64 {
-    let a = vec![0.5f32; m * k];
-    let b = vec![0.25f32; k * n];
+impl Layout {
+    fn name(self) -> &'static str {
+        match self {
+            Layout::AB => "A B",
+            Layout::AtB => "A^T B",
+            Layout::ABt => "A B^T",
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Kernel {
+    Matrixmultiply,
+    /// Our f32 AVX-512 kernel.
+    Avx512,
+    Bf16(Bf16Kernel),
+}
+
+impl Kernel {
+    fn name(self) -> &'static str {
+        match self {
+            Kernel::Matrixmultiply => "matrixmultiply",
+            Kernel::Avx512 => "ours f32 (AVX-512)",
+            Kernel::Bf16(k) => k.name(),
+        }
+    }
+}
+
+/// GFLOP/s of `kernel` on one m x k x n product in `layout` on the calling thread.
+fn kernel_gflops(kernel: Kernel, m: usize, k: usize, n: usize, layout: Layout, seconds: f64) -> f64 {
+    let a: Vec<f32> = (0..m * k).map(|i| (i % 13) as f32 / 13.0 - 0.5).collect();
+    let b: Vec<f32> = (0..k * n).map(|i| (i % 17) as f32 / 17.0 - 0.5).collect();
     let mut c = vec![0.0f32; m * n];
-    let (rsa, csa) = match t {
-        Transpose::Yes => (1, m as isize),
+    let (rsa, csa) = match layout {
+        Layout::AtB => (1, m as isize),
         _ => (k as isize, 1),
     };
-    let (rsb, csb) = match t {
-        Transpose::Both => (1, k as isize),
+    let (rsb, csb) = match layout {
+        Layout::ABt => (1, k as isize),
         _ => (n as isize, 1),
     };
+    let (pa, pb, pc) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
     let calls = rate(seconds, || unsafe {
-        // SAFETY: AVX-512 is available (checked by the caller); shapes match the buffers.
-        hiu_shared::nn::avx512::sgemm(
-            m,
-            k,
-            n,
-            a.as_ptr(),
-            rsa,
-            csa,
-            b.as_ptr(),
-            rsb,
-            csb,
-            0.0,
-            c.as_mut_ptr(),
-            n as isize,
-            hiu_shared::nn::avx512::Epilogue::NONE,
-        )
+        // SAFETY: the kernel is available (checked by the caller); the strides address the
+        // m x k, k x n and m x n buffers above, and C is distinct from A and B.
+        match kernel {
+            Kernel::Matrixmultiply => matrixmultiply::sgemm(
+                m, k, n, 1.0, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize, 1,
+            ),
+            Kernel::Avx512 => hiu_shared::nn::avx512::sgemm(
+                m, k, n, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize,
+                hiu_shared::nn::avx512::Epilogue::NONE,
+            ),
+            Kernel::Bf16(kernel) => hiu_shared::nn::bf16::sgemm(
+                kernel, m, k, n, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize,
+                hiu_shared::nn::avx512::Epilogue::NONE,
+            ),
+        }
     });
     2.0 * (m * k * n) as f64 * calls / 1e9
 }

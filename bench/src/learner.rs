@@ -1,6 +1,7 @@
 //! Gradient steps per second at the paper's network sizes, against the FLOP bound of SPEC §8.
 
 use hiu_learner::{Batch, HiuSac, Hyper};
+use hiu_shared::nn::bf16::Bf16Kernel;
 use hiu_shared::policy::{Composition, PolicyNet};
 use hiu_shared::Rng;
 
@@ -47,19 +48,21 @@ fn flops_per_step(s: &Size) -> f64 {
     2.0 * (4.0 * p + 10.0 * q) * s.batch as f64
 }
 
-/// An agent at size `s` with a random batch, stepping on `lanes` threads.
+/// An agent at size `s` with a random batch, stepping on `lanes` threads with its products on
+/// `products` (None: f32).
 struct Setup {
     agent: HiuSac<f32>,
     batch: Batch<f32>,
 }
 
 impl Setup {
-    fn new(s: &Size, lanes: usize) -> Self {
+    fn new(s: &Size, lanes: usize, products: Option<Bf16Kernel>) -> Self {
         let mut rng = Rng::new(1);
         let policy = PolicyNet::new(s.obs, s.action, s.hidden, K, Some(Composition::Product))
             .expect("policy");
         let mut agent = HiuSac::<f32>::new(policy, s.batch, Hyper::default(), &mut rng);
         agent.set_lanes(lanes);
+        agent.set_products(products);
         let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, K + 1);
         batch.fill_random(&mut rng, 0.0);
         Setup { agent, batch }
@@ -77,12 +80,25 @@ const TRIALS: usize = 5;
 
 /// Benchmarks every size, or only those whose name starts with one of `only` (case-insensitive).
 pub fn run(only: &[&str]) {
-    let machine = machine_gflops(1024, 1.0);
+    let bf16 = Bf16Kernel::best();
+    let machine = machine_gflops(None, 1024, 1.0);
+    let machine_bf16 = bf16.map_or(f64::NAN, |k| machine_gflops(Some(k), 1024, 1.0));
     println!("\n## Learner: HIU-SAC (hiusac-2, K = {K}) gradient steps per second\n");
-    println!("Best of {TRIALS} interleaved trials each. Bound: the machine's dense f32 GEMM rate (one 1024^3");
-    println!("matrixmultiply product per core, all cores at once), best of the same trials.\n");
-    println!("| size | O | A | H | B | MFLOP/step | steps/s 1 thread, matrixmultiply | steps/s 1 thread | steps/s 2 threads | 2/1 | GFLOP/s achieved | machine GFLOP/s | bound steps/s | achieved/bound |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("Best of {TRIALS} interleaved trials each; the machine may be shared, so compare within a row.");
+    println!("Bounds: the machine's dense GEMM rate (one 1024^3 product per core, all cores at once,");
+    println!("best of the same trials) in f32 (matrixmultiply) and in bf16 (the kernel below).");
+    match bf16 {
+        Some(k) => println!("bf16 products ran on {} (f32 accumulation).\n", k.name()),
+        None => {
+            let why: Vec<String> = Bf16Kernel::ALL
+                .iter()
+                .map(|k| format!("{}: {}", k.name(), k.usable().unwrap_err()))
+                .collect();
+            println!("No bf16 kernel here ({}): bf16 columns are empty.\n", why.join("; "));
+        }
+    }
+    println!("| size | MFLOP/step | f32 1 thread, matrixmultiply | f32 1 thread | f32 2 threads | bf16 1 thread | bf16 2 threads | bf16 / f32 | f32 GFLOP/s machine | bf16 GFLOP/s machine | f32 bound steps/s | best / f32 bound | best bf16 / bf16 bound |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let wanted = |s: &Size| {
         only.is_empty()
             || only
@@ -91,31 +107,42 @@ pub fn run(only: &[&str]) {
     };
     for s in SIZES.iter().filter(|s| wanted(s)) {
         let flops = flops_per_step(s);
-        let mut setups = [Setup::new(s, 1), Setup::new(s, 1), Setup::new(s, 2)];
-        let mut best = [0.0f64; 3];
-        let mut machine_best = 0.0f64;
+        // f32 with matrixmultiply only, f32, f32 on two lanes, bf16, bf16 on two lanes.
+        let configs = [(1, None), (1, None), (2, None), (1, bf16), (2, bf16)];
+        let mut setups: Vec<Setup> = configs.iter().map(|&(l, p)| Setup::new(s, l, p)).collect();
+        let mut best = [0.0f64; 5];
+        let (mut machine_best, mut machine_bf16_best) = (machine, machine_bf16);
         for _ in 0..TRIALS {
             for (i, setup) in setups.iter_mut().enumerate() {
+                if i >= 3 && bf16.is_none() {
+                    best[i] = f64::NAN;
+                    continue;
+                }
                 hiu_shared::nn::avx512::set_enabled(i != 0);
-                best[i] = best[i].max(setup.steps_per_second(0.4));
+                best[i] = best[i].max(setup.steps_per_second(0.3));
             }
-            machine_best = machine_best.max(machine_gflops(1024, 0.3));
+            hiu_shared::nn::avx512::set_enabled(true);
+            machine_best = machine_best.max(machine_gflops(None, 1024, 0.2));
+            if let Some(k) = bf16 {
+                machine_bf16_best = machine_bf16_best.max(machine_gflops(Some(k), 1024, 0.2));
+            }
         }
-        let machine = machine_best.max(machine);
-        let [fallback, one, two] = best;
-        let best = one.max(two);
-        let bound = machine * 1e9 / flops;
+        let [fallback, one, two, one_bf16, two_bf16] = best;
+        let best_f32 = one.max(two);
+        let best_bf16 = one_bf16.max(two_bf16);
+        let bound = machine_best * 1e9 / flops;
+        let bound_bf16 = machine_bf16_best * 1e9 / flops;
         println!(
-            "| {} | {} | {} | {} | {} | {:.1} | {fallback:.0} | {one:.0} | {two:.0} | {:.2} | {:.1} | {machine:.1} | {bound:.0} | {:.2} |",
+            "| {} (O {}, A {}, H {}, B {}) | {:.1} | {fallback:.0} | {one:.0} | {two:.0} | {one_bf16:.0} | {two_bf16:.0} | {:.2} | {machine_best:.0} | {machine_bf16_best:.0} | {bound:.0} | {:.2} | {:.2} |",
             s.name,
             s.obs,
             s.action,
             s.hidden,
             s.batch,
             flops / 1e6,
-            two / one,
-            best * flops / 1e9,
-            best / bound
+            best_bf16 / best_f32,
+            best_f32.max(best_bf16) / bound,
+            best_bf16 / bound_bf16,
         );
     }
 }

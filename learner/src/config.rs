@@ -6,6 +6,7 @@
 use std::fmt;
 use std::path::Path;
 
+use hiu_shared::nn::bf16::Bf16Kernel;
 use serde::{Deserialize, Serialize};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
@@ -63,6 +64,10 @@ pub struct RunConfig {
     /// The `hiu` version that wrote this file (informational).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub version: Option<String>,
+    /// The kernel the networks' products ran on (informational): "f32", "amx-bf16" or
+    /// "avx512-bf16".
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<String>,
 }
 
 impl Default for RunConfig {
@@ -72,6 +77,7 @@ impl Default for RunConfig {
             algo: Algo::HiuSac2,
             task: None,
             version: None,
+            kernel: None,
         }
     }
 }
@@ -104,6 +110,84 @@ pub struct TrainConfig {
     /// Results are the same either way.
     #[serde(default = "two")]
     pub learner_threads: usize,
+    /// The networks' matrix products: f32, or bf16 operands with f32 accumulation and results
+    /// (weights, optimiser, activations and losses stay f32), or bf16 where this CPU has a
+    /// bf16 kernel. The resolved config.toml says what ran.
+    #[serde(default)]
+    pub precision: Precision,
+}
+
+/// `train.precision`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Precision {
+    F32,
+    Bf16,
+    /// bf16 where a bf16 kernel is usable here, else f32.
+    #[default]
+    Auto,
+}
+
+impl Precision {
+    pub const NAMES: [&'static str; 3] = ["f32", "bf16", "auto"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::Bf16 => "bf16",
+            Precision::Auto => "auto",
+        }
+    }
+
+    /// The bf16 kernel this precision runs the products on here (None: f32), or why "bf16"
+    /// cannot run here.
+    pub fn kernel(self) -> Result<Option<Bf16Kernel>, ConfigError> {
+        match self {
+            Precision::F32 => Ok(None),
+            Precision::Auto => Ok(Bf16Kernel::best()),
+            Precision::Bf16 => Bf16Kernel::best().map(Some).ok_or_else(|| {
+                let why: Vec<String> = Bf16Kernel::ALL
+                    .iter()
+                    .map(|k| format!("{}: {}", k.name(), k.usable().unwrap_err()))
+                    .collect();
+                ConfigError(format!(
+                    "train.precision = \"bf16\": no bf16 kernel runs here ({}); use \"f32\" or \"auto\"",
+                    why.join("; ")
+                ))
+            }),
+        }
+    }
+
+    /// The precision that `kernel` means, for the resolved config.
+    pub fn of(kernel: Option<Bf16Kernel>) -> Precision {
+        if kernel.is_some() {
+            Precision::Bf16
+        } else {
+            Precision::F32
+        }
+    }
+}
+
+impl TryFrom<String> for Precision {
+    type Error = ConfigError;
+
+    fn try_from(name: String) -> Result<Self, ConfigError> {
+        [Precision::F32, Precision::Bf16, Precision::Auto]
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| {
+                ConfigError(format!(
+                    "train.precision = \"{name}\": must be one of {}",
+                    Precision::NAMES.join(", ")
+                ))
+            })
+    }
+}
+
+impl From<Precision> for String {
+    fn from(p: Precision) -> String {
+        p.name().to_string()
+    }
 }
 
 fn two() -> usize {

@@ -15,6 +15,7 @@
 //! Every buffer is allocated in `new`; a step allocates nothing. The two Q nets are
 //! independent work, so their forward and backward passes run side by side on two cores.
 
+use hiu_shared::nn::bf16::{Bf16Kernel, Bf16Products};
 use hiu_shared::nn::{FlushSubnormals, Rows};
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
@@ -101,6 +102,8 @@ pub struct HiuSac<R: Real> {
     soft_target: Vec<R>,
     /// Where the two halves of each parallel phase run.
     lanes: Lanes,
+    /// The bf16 kernel of the networks' products in `update` (None: f32).
+    products: Option<Bf16Kernel>,
 }
 
 impl<R: Real> HiuSac<R> {
@@ -141,6 +144,7 @@ impl<R: Real> HiuSac<R> {
             per_task: buffers(&q),
             soft_target: vec![R::zero(); batch_size * t],
             lanes: Lanes::new(1),
+            products: None,
             policy_params,
             q_params,
             hyper,
@@ -154,6 +158,16 @@ impl<R: Real> HiuSac<R> {
         self.lanes = Lanes::new(lanes);
     }
 
+    /// Runs the networks' products in `update` on a bf16 kernel (None: f32); everything else
+    /// stays f32. The caller checks that the kernel is usable here.
+    pub fn set_products(&mut self, kernel: Option<Bf16Kernel>) {
+        self.products = kernel;
+    }
+
+    pub fn products(&self) -> Option<Bf16Kernel> {
+        self.products
+    }
+
     pub fn n_tasks(&self) -> usize {
         self.policy.n_tasks()
     }
@@ -164,9 +178,10 @@ impl<R: Real> HiuSac<R> {
 
     /// One gradient step on `batch` (B = `batch_size` rows), with subnormal numbers flushed to
     /// zero: they carry nothing the learning can use and make a trained agent's steps several
-    /// times slower (see `FlushSubnormals`).
+    /// times slower (see `FlushSubnormals`); products in bf16 when `set_products` chose a kernel.
     pub fn update(&mut self, batch: &Batch<R>) {
         let _flush = FlushSubnormals::on_this_thread();
+        let _products = Bf16Products::on_this_thread(self.products);
         assert_eq!(
             batch.rows, self.batch_size,
             "batch size differs from the one the learner was built for"

@@ -14,6 +14,7 @@ use std::sync::Arc;
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
+use hiu_shared::nn::bf16::{self, Bf16Products};
 use hiu_shared::nn::{float_mode, set_float_mode};
 
 /// How long the worker stays awake waiting for the next job before it parks.
@@ -84,11 +85,13 @@ impl Lanes {
         };
         let b_slot = std::sync::Mutex::new(Some(b));
         let rb_slot = std::sync::Mutex::new(None);
-        // The worker runs `b` in the caller's floating-point mode (subnormals flushed or not),
-        // so that results do not depend on the lane count.
+        // The worker runs `b` in the caller's floating-point mode (subnormals flushed or not)
+        // and product precision, so that results do not depend on the lane count.
         let mode = float_mode();
+        let products = bf16::thread_kernel();
         let job = || {
             set_float_mode(mode);
+            let _products = Bf16Products::on_this_thread(products);
             let b = b_slot
                 .lock()
                 .expect("job slot")

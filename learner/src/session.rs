@@ -12,13 +12,14 @@ use std::time::Instant;
 
 use hiu_actor::{ActorState, EvalSpec};
 use hiu_envs::{make_env, Env, Navigation2D};
+use hiu_shared::nn::bf16::Bf16Kernel;
 use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
 
 use crate::adam::Adam;
 use crate::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
-use crate::config::{Config, ConfigError};
+use crate::config::{Config, ConfigError, Precision};
 use crate::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
 };
@@ -116,6 +117,21 @@ pub(crate) fn nets_of(config: &Config) -> Result<(EnvSpec, PolicyNet, TaskMap), 
     Ok((spec, policy, tasks))
 }
 
+/// The name of a products kernel, as config.toml records it.
+pub fn kernel_name(kernel: Option<Bf16Kernel>) -> &'static str {
+    kernel.map_or("f32", Bf16Kernel::name)
+}
+
+fn products_line(kernel: Option<Bf16Kernel>) -> String {
+    match kernel {
+        Some(k) => format!(
+            "matrix products: {} (bf16 operands, f32 accumulation and results)",
+            k.name()
+        ),
+        None => "matrix products: f32".to_string(),
+    }
+}
+
 impl Session {
     /// Validates `config`, creates `run_dir` (which must not hold a previous run) with its
     /// resolved config, log and progress.csv, and evaluates the untrained policies (row 0).
@@ -126,6 +142,7 @@ impl Session {
     ) -> Result<Session, TrainError> {
         config.validate()?;
         let (spec, policy, tasks) = nets_of(config)?;
+        let kernel = config.train.precision.kernel()?;
 
         if run_dir.join("progress.csv").exists() {
             return Err(TrainError::Io(format!(
@@ -136,6 +153,8 @@ impl Session {
         fs::create_dir_all(run_dir).map_err(|e| io_error("create run dir", run_dir, e))?;
         let mut resolved = config.clone();
         resolved.run.version = Some(env!("CARGO_PKG_VERSION").to_string());
+        resolved.train.precision = Precision::of(kernel);
+        resolved.run.kernel = Some(kernel_name(kernel).to_string());
         let config_path = run_dir.join("config.toml");
         fs::write(&config_path, resolved.to_toml())
             .map_err(|e| io_error("write", &config_path, e))?;
@@ -156,6 +175,7 @@ impl Session {
             config.train.steps_per_iteration,
             run_dir.display()
         ));
+        session.log(&products_line(kernel));
         session.start = Instant::now();
         session.evaluate_and_record()?;
         Ok(session)
@@ -180,6 +200,7 @@ impl Session {
             &mut seeds,
         );
         agent.set_lanes(config.train.learner_threads);
+        agent.set_products(config.train.precision.kernel()?);
         let actor_seed = seeds.next_u64();
         let replay_rng = seeds.fork();
         let eval_env = make_env(&config.env.name, Some(config.eval.horizon))
@@ -307,6 +328,17 @@ impl Session {
             session.env_steps,
             session.grad_steps
         ));
+        let kernel = session.agent.products();
+        session.log(&products_line(kernel));
+        if let Some(recorded) = config.run.kernel.as_deref() {
+            if recorded != kernel_name(kernel) {
+                session.log.warning(&format!(
+                    "the run's products ran on {recorded} and now run on {}: the resumed run \
+                     no longer matches an uninterrupted one bit for bit",
+                    kernel_name(kernel)
+                ));
+            }
+        }
         session.log.progress(session.env_steps);
         Ok((session, actors))
     }

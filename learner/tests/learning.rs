@@ -3,10 +3,13 @@
 //!
 //! A seed's score per task is the mean of its last 10 evaluations; the median over the five
 //! seeds is compared. Every seed's scores are printed (run with --nocapture to see them).
+//! Each method is checked with its products in f32 and in bf16 (skipped, saying why, where no
+//! bf16 kernel runs), at the same thresholds.
 
 use std::path::{Path, PathBuf};
 
-use hiu_learner::config::{Algo, Config};
+use hiu_learner::config::{Algo, Config, Precision};
+use hiu_shared::nn::bf16::Bf16Kernel;
 use hiu_learner::train::{train, Display};
 
 const SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
@@ -17,10 +20,11 @@ fn median(mut xs: Vec<f64>) -> f64 {
 }
 
 /// Per seed, the mean of the last 10 evaluations of each env task [x, y, compound].
-fn scores(algo: Algo) -> Vec<Vec<f64>> {
+fn scores(algo: Algo, precision: Precision) -> Vec<Vec<f64>> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let mut config = Config::load(&root.join("configs/nav2d.toml")).unwrap();
     config.run.algo = algo;
+    config.train.precision = precision;
     // The three tests run side by side on the machine's cores: one learner thread each
     // (results are identical to two).
     config.train.learner_threads = 1;
@@ -31,9 +35,10 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
         .map(|&seed| {
             config.run.seed = seed;
             let dir: PathBuf = std::env::temp_dir().join(format!(
-                "hiu-learning-{}-{}-{seed}",
+                "hiu-learning-{}-{}-{}-{seed}",
                 std::process::id(),
-                algo.name()
+                algo.name(),
+                precision.name()
             ));
             let outcome = train(&config, &dir, Display::Quiet).unwrap();
             std::fs::remove_dir_all(&dir).unwrap();
@@ -43,8 +48,9 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
                 .map(|t| last.iter().map(|e| e[t]).sum::<f64>() / 10.0)
                 .collect();
             eprintln!(
-                "{} seed {seed}: compound {:.1}, task x {:.1}, task y {:.1}",
+                "{} {} seed {seed}: compound {:.1}, task x {:.1}, task y {:.1}",
                 algo.name(),
+                precision.name(),
                 score[2],
                 score[0],
                 score[1]
@@ -54,8 +60,20 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn check_hiusac(algo: Algo) {
-    let s = scores(algo);
+/// Whether `precision` can run here; prints why not.
+fn runs_here(test: &str, precision: Precision) -> bool {
+    if precision == Precision::Bf16 && Bf16Kernel::best().is_none() {
+        eprintln!("SKIPPED {test}: no bf16 kernel runs on this machine");
+        return false;
+    }
+    true
+}
+
+fn check_hiusac(algo: Algo, precision: Precision) {
+    if !runs_here(algo.name(), precision) {
+        return;
+    }
+    let s = scores(algo, precision);
     let compound = median(s.iter().map(|x| x[2]).collect());
     let x = median(s.iter().map(|x| x[0]).collect());
     let y = median(s.iter().map(|x| x[1]).collect());
@@ -82,21 +100,44 @@ fn check_hiusac(algo: Algo) {
 
 #[test]
 fn hiusac1_learns_navigation2d() {
-    check_hiusac(Algo::HiuSac1);
+    check_hiusac(Algo::HiuSac1, Precision::F32);
 }
 
 #[test]
 fn hiusac2_learns_navigation2d() {
-    check_hiusac(Algo::HiuSac2);
+    check_hiusac(Algo::HiuSac2, Precision::F32);
 }
 
 #[test]
 fn sac_learns_the_navigation2d_compound_task() {
-    let s = scores(Algo::Sac);
+    check_sac(Precision::F32);
+}
+
+#[test]
+fn hiusac1_learns_navigation2d_in_bf16() {
+    check_hiusac(Algo::HiuSac1, Precision::Bf16);
+}
+
+#[test]
+fn hiusac2_learns_navigation2d_in_bf16() {
+    check_hiusac(Algo::HiuSac2, Precision::Bf16);
+}
+
+#[test]
+fn sac_learns_the_navigation2d_compound_task_in_bf16() {
+    check_sac(Precision::Bf16);
+}
+
+fn check_sac(precision: Precision) {
+    if !runs_here("sac", precision) {
+        return;
+    }
+    let s = scores(Algo::Sac, precision);
     let compound = median(s.iter().map(|x| x[2]).collect());
-    eprintln!("sac medians: compound {compound:.1}");
+    eprintln!("sac {} medians: compound {compound:.1}", precision.name());
     assert!(
         compound >= -195.0,
-        "sac: median compound score {compound:.1} < -195"
+        "sac {}: median compound score {compound:.1} < -195",
+        precision.name()
     );
 }

@@ -79,24 +79,7 @@ impl Real for f32 {
         rsc: isize,
         csc: isize,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if alpha == 1.0 && csc == 1 && k > 0 && crate::nn::avx512::available() {
-            return crate::nn::avx512::sgemm(
-                m,
-                k,
-                n,
-                a,
-                rsa,
-                csa,
-                b,
-                rsb,
-                csb,
-                beta,
-                c,
-                rsc,
-                crate::nn::avx512::Epilogue::NONE,
-            );
-        }
+        // Where a faster kernel exists, `gemm_fused` took the product already.
         matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
     }
 
@@ -120,7 +103,7 @@ impl Real for f32 {
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
         if let Some(kernel) = crate::nn::bf16::thread_kernel() {
-            if crate::nn::bf16::pays(kernel, m, k, n) {
+            if crate::nn::bf16::pays(kernel, m, k, n, rsa == 1 && csa != 1) {
                 let epilogue = crate::nn::avx512::Epilogue {
                     bias,
                     relu,
@@ -134,7 +117,7 @@ impl Real for f32 {
             }
         }
         #[cfg(target_arch = "x86_64")]
-        if k > 0 && crate::nn::avx512::available() {
+        if k > 0 && crate::nn::avx512::available() && crate::nn::avx512::pays(k, n, csb) {
             let epilogue = crate::nn::avx512::Epilogue {
                 bias,
                 relu,

@@ -43,6 +43,16 @@ pub fn available() -> bool {
     }
 }
 
+/// Whether this kernel beats `matrixmultiply` on a product with B `k x n` (column stride
+/// `csb`). Measured with `hiu-bench gemm` (one core of a shared Sapphire Rapids Xeon, one run):
+/// it wins where B is row-major and small (128x128x128 52 against 45 GFLOP/s, 64x64x64 46
+/// against 34), since it streams B once per 8 rows of C without packing; it loses where B is
+/// read transposed (its scalar repacking: 128x128x128 16 against 39) and where B outgrows
+/// 64Ki elements (256x256x256 30 against 49), which matrixmultiply's cache blocking handles.
+pub fn pays(k: usize, n: usize, csb: isize) -> bool {
+    csb == 1 && k * n < 1 << 16
+}
+
 /// What the kernel does to each output element after the product, fused into its store so
 /// that no layer makes a second pass over its output: `C = A B + beta C`, then `+ bias[j]`,
 /// then `max(., 0)` when `relu`, then zero where `mask[i, j] <= 0` (a ReLU's backward).

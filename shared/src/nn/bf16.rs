@@ -152,16 +152,25 @@ impl Drop for Bf16Products {
     }
 }
 
-/// Whether an `m x k x n` product is worth converting to bf16.
+/// Whether an `m x k x n` product is worth converting to bf16 (`a_transposed`: A is read
+/// down its storage columns, as in a weight gradient `x^T dy`).
 ///
-/// Measured on one core of a Sapphire Rapids Xeon (`hiu-bench gemm`, machine shared, ratios
-/// from one run): packing costs about one pass over A and B, so bf16 pays once each operand is
-/// reused enough. The products that stay f32: `n < 16` (the `H -> 1` Q outputs and `H -> 2A`
-/// policy outputs, which would fill one tile column in 16), `k < 16` (the trunks' `O + A`
-/// inputs and the output layers' input gradients, padded to 32 at a loss), and `m < 16`
-/// (batch-1 actor forwards, padded to 16 rows).
-pub fn pays(_kernel: Bf16Kernel, m: usize, k: usize, n: usize) -> bool {
-    m >= 16 && k >= 16 && n >= 16
+/// Measured with `hiu-bench gemm` on one core of a Sapphire Rapids Xeon shared with other
+/// work (so ratios, one run), AMX against the better f32 kernel: 128x128x128 159 against 52
+/// GFLOP/s, 256x128x128 109 against 29, 128x256x128 267 against 44, x^T dy at 128x256x128 78
+/// against 62, dy W^T at 256x128x128 161 against 43; even the `H -> 2A` and `H -> 1` outputs
+/// gain (128x128x6: 36 against 13), since the f32 kernels fill 1 or 6 of their 32 columns.
+/// Packing costs a pass over both operands, so the products that stay f32 are those with
+/// `k < 16` (the trunks' `O + A` inputs, the output layers' input gradients: 768x11x128 48
+/// against 52), `m < 16` (batch-1 actor forwards, 1x256x256 2.5 against 8.7; the trunks'
+/// weight gradients, 11x768x128 50 against 56), and weight gradients with `n < 16` (their
+/// transposed A is scattered into place; 256x256x14 8 against 26).
+///
+/// AVX512-BF16 takes the same shapes. On Sapphire Rapids `vdpbf16ps` runs at the f32 FMA's
+/// rate, so there it loses to f32 at every shape measured (AMX is chosen there anyway); on
+/// AMD Zen 4 it has twice the FMA's rate, which is why it is kept: unmeasured here.
+pub fn pays(_kernel: Bf16Kernel, m: usize, k: usize, n: usize, a_transposed: bool) -> bool {
+    m >= 16 && k >= 16 && (n >= 16 || !a_transposed)
 }
 
 /// Rounds to the nearest bf16, ties to even, with subnormals flushed to zero as the
