@@ -26,9 +26,7 @@ pub fn machine_gflops(bf16: Option<Bf16Kernel>, size: usize, seconds: f64) -> f6
     let kernel = bf16.map_or(Kernel::Matrixmultiply, Kernel::Bf16);
     let handles: Vec<_> = (0..cores)
         .map(|_| {
-            std::thread::spawn(move || {
-                kernel_gflops(kernel, size, size, size, Layout::AB, seconds)
-            })
+            std::thread::spawn(move || kernel_gflops(kernel, size, size, size, Layout::AB, seconds))
         })
         .collect();
     handles
@@ -84,7 +82,10 @@ pub fn compare() {
         }
     }
     let names: Vec<&str> = kernels.iter().map(|k| k.name()).collect();
-    println!("| m x k x n | layout | {} | best / matrixmultiply |", names.join(" | "));
+    println!(
+        "| m x k x n | layout | {} | best / matrixmultiply |",
+        names.join(" | ")
+    );
     println!("|---|---|{}---|", "---|".repeat(kernels.len()));
     for (m, k, n) in STEP_SHAPES.into_iter().chain([(1024, 1024, 1024)]) {
         for layout in [Layout::AB, Layout::AtB, Layout::ABt] {
@@ -192,7 +193,14 @@ impl Kernel {
 }
 
 /// GFLOP/s of `kernel` on one m x k x n product in `layout` on the calling thread.
-fn kernel_gflops(kernel: Kernel, m: usize, k: usize, n: usize, layout: Layout, seconds: f64) -> f64 {
+fn kernel_gflops(
+    kernel: Kernel,
+    m: usize,
+    k: usize,
+    n: usize,
+    layout: Layout,
+    seconds: f64,
+) -> f64 {
     let a: Vec<f32> = (0..m * k).map(|i| (i % 13) as f32 / 13.0 - 0.5).collect();
     let b: Vec<f32> = (0..k * n).map(|i| (i % 17) as f32 / 17.0 - 0.5).collect();
     let mut c = vec![0.0f32; m * n];
@@ -213,11 +221,34 @@ fn kernel_gflops(kernel: Kernel, m: usize, k: usize, n: usize, layout: Layout, s
                 m, k, n, 1.0, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize, 1,
             ),
             Kernel::Avx512 => hiu_shared::nn::avx512::sgemm(
-                m, k, n, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize,
+                m,
+                k,
+                n,
+                pa,
+                rsa,
+                csa,
+                pb,
+                rsb,
+                csb,
+                0.0,
+                pc,
+                n as isize,
                 hiu_shared::nn::avx512::Epilogue::NONE,
             ),
             Kernel::Bf16(kernel) => hiu_shared::nn::bf16::sgemm(
-                kernel, m, k, n, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize,
+                kernel,
+                m,
+                k,
+                n,
+                pa,
+                rsa,
+                csa,
+                pb,
+                rsb,
+                csb,
+                0.0,
+                pc,
+                n as isize,
                 hiu_shared::nn::avx512::Epilogue::NONE,
             ),
         }

@@ -85,7 +85,9 @@ pub fn run(only: &[&str]) {
     let machine_bf16 = bf16.map_or(f64::NAN, |k| machine_gflops(Some(k), 1024, 1.0));
     println!("\n## Learner: HIU-SAC (hiusac-2, K = {K}) gradient steps per second\n");
     println!("Best of {TRIALS} interleaved trials each; the machine may be shared, so compare within a row.");
-    println!("Bounds: the machine's dense GEMM rate (one 1024^3 product per core, all cores at once,");
+    println!(
+        "Bounds: the machine's dense GEMM rate (one 1024^3 product per core, all cores at once,"
+    );
     println!("best of the same trials) in f32 (matrixmultiply) and in bf16 (the kernel below).");
     match bf16 {
         Some(k) => println!("bf16 products ran on {} (f32 accumulation).\n", k.name()),
@@ -94,7 +96,10 @@ pub fn run(only: &[&str]) {
                 .iter()
                 .map(|k| format!("{}: {}", k.name(), k.usable().unwrap_err()))
                 .collect();
-            println!("No bf16 kernel here ({}): bf16 columns are empty.\n", why.join("; "));
+            println!(
+                "No bf16 kernel here ({}): bf16 columns are empty.\n",
+                why.join("; ")
+            );
         }
     }
     println!("| size | MFLOP/step | f32 1 thread, matrixmultiply | f32 1 thread | f32 2 threads | bf16 1 thread | bf16 2 threads | bf16 / f32 | f32 GFLOP/s machine | bf16 GFLOP/s machine | f32 bound steps/s | best / f32 bound | best bf16 / bf16 bound |");

@@ -9,8 +9,8 @@
 use std::path::{Path, PathBuf};
 
 use hiu_learner::config::{Algo, Config, Precision};
-use hiu_shared::nn::bf16::Bf16Kernel;
 use hiu_learner::train::{train, Display};
+use hiu_shared::nn::bf16::Bf16Kernel;
 
 const SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
 

@@ -54,9 +54,15 @@ fn bf16_gradients_point_where_the_f32_gradients_point() {
                 continue;
             }
             let got = gradients(size, &batch, Some(kernel));
-            for (net, (r, g)) in ["policy", "q1", "q2"].iter().zip(reference.iter().zip(&got)) {
+            for (net, (r, g)) in ["policy", "q1", "q2"]
+                .iter()
+                .zip(reference.iter().zip(&got))
+            {
                 let c = cosine(r, g);
-                eprintln!("{} at {size:?}: {net} gradient cosine {c:.6}", kernel.name());
+                eprintln!(
+                    "{} at {size:?}: {net} gradient cosine {c:.6}",
+                    kernel.name()
+                );
                 assert!(c > 0.99, "{} at {size:?}: {net} cosine {c}", kernel.name());
                 assert_ne!(r, g, "{}: the products did not run in bf16", kernel.name());
             }
@@ -93,7 +99,9 @@ fn a_run_records_its_precision_and_kernel_and_refuses_unknown_ones() {
         "train.log names the kernel: {log}"
     );
 
-    let text = config.to_toml().replace("precision = \"auto\"", "precision = \"f16\"");
+    let text = config
+        .to_toml()
+        .replace("precision = \"auto\"", "precision = \"f16\"");
     let path = std::env::temp_dir().join(format!("hiu-precision-{}.toml", std::process::id()));
     std::fs::write(&path, text).unwrap();
     let err = Config::load(&path).unwrap_err().to_string();

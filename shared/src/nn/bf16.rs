@@ -13,10 +13,11 @@
 //!   `avx512.rs`, 8 x 32 outputs in 16 zmm accumulators, each instruction a pair of k terms.
 //!
 //! Both read the same packed operands, converted with round-to-nearest-even into per-thread
-//! scratch that grows once and is then reused: A row-major with its rows padded to 16 and k to
-//! 32, B in pairs of k rows interleaved per column (the "VNNI" layout both instructions take),
-//! columns padded to 16; padding is zero, so it adds nothing to any sum. The summation order is
-//! fixed by the shape, so results are deterministic.
+//! scratch that grows once and is then reused: A in blocks of 16 rows x 32 k, B in blocks of
+//! 16 k pairs x 16 columns with each pair side by side (the "VNNI" layout both instructions
+//! take), every block one 1 KiB tile (see `a_at`, `b_at`); padding to whole blocks is zero, so
+//! it adds nothing to any sum. The summation order is fixed by the shape, so results are
+//! deterministic.
 //!
 //! Which products run here is decided per shape by [`pays`], from measurements in
 //! `hiu-bench gemm`.
@@ -266,7 +267,23 @@ fn lanes(count: usize) -> __mmask16 {
     }
 }
 
-/// A into `out`, `m_pad x k_pad` bf16 row-major, zero outside `m x k`.
+/// Where element (i, p) of A goes in its packed form: blocks of 16 rows x 32 k, one AMX tile
+/// (1 KiB) each, so that a tile load reads contiguous memory (rows 4 KiB apart would all fall
+/// in the same L1 set), row-major inside a block and block-row by block-row.
+#[inline]
+fn a_at(k_pad: usize, i: usize, p: usize) -> usize {
+    ((i / 16) * (k_pad / 32) + p / 32) * 512 + (i % 16) * 32 + p % 32
+}
+
+/// Where element (p, j) of B goes: the pair (p, p + 1) of column j side by side, in blocks of
+/// 16 pairs x 16 columns (one AMX tile each), block-row by block-row.
+#[inline]
+fn b_at(n_pad: usize, p: usize, j: usize) -> usize {
+    let q = p / 2;
+    ((q / 16) * (n_pad / 16) + j / 16) * 512 + (q % 16) * 32 + (j % 16) * 2 + p % 2
+}
+
+/// A into `out` at `a_at`, zero outside `m x k`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
 #[allow(clippy::too_many_arguments)]
@@ -287,16 +304,13 @@ unsafe fn pack_a(
             for p in (0..k).step_by(16) {
                 let x = _mm512_maskz_loadu_ps(lanes(k - p), row.add(p));
                 let h: __m256i = std::mem::transmute(_mm512_cvtneps_pbh(x));
-                _mm256_storeu_si256(out.add(i * k_pad + p) as *mut __m256i, h);
+                _mm256_storeu_si256(out.add(a_at(k_pad, i, p)) as *mut __m256i, h);
             }
         }
     } else if rsa == 1 {
         // A stored transposed (x^T of a weight gradient): a row of the storage is a column of A.
-        // Pairs of storage rows become the (p, p + 1) pairs of 16 rows of A, one scatter each.
-        let index = _mm512_mullo_epi32(
-            _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0),
-            _mm512_set1_epi32((k_pad / 2) as i32),
-        );
+        // Pairs of storage rows become the (p, p + 1) pairs of 16 rows of A, one scatter each
+        // (rows of a block are 16 pairs apart).
         for p in (0..k).step_by(2) {
             let row0 = a.offset(p as isize * csa);
             let row1 = a.wrapping_offset((p + 1) as isize * csa);
@@ -309,21 +323,21 @@ unsafe fn pack_a(
                     _mm512_setzero_ps()
                 };
                 let pairs = interleave(x0, x1);
-                let base = out.add(i * k_pad + p) as *mut i32;
-                _mm512_mask_i32scatter_epi32::<4>(base, live, index, pairs);
+                let base = out.add(a_at(k_pad, i, p)) as *mut i32;
+                _mm512_mask_i32scatter_epi32::<4>(base, live, block_rows(), pairs);
             }
         }
     } else {
         for i in 0..m {
             for p in 0..k {
-                *out.add(i * k_pad + p) = to_bf16(*a.offset(i as isize * rsa + p as isize * csa));
+                *out.add(a_at(k_pad, i, p)) =
+                    to_bf16(*a.offset(i as isize * rsa + p as isize * csa));
             }
         }
     }
 }
 
-/// B into `out` in k pairs: element (p, j) at `(p / 2) * 2 n_pad + 2 j + p % 2`, zero outside
-/// `k x n`.
+/// B into `out` at `b_at`, zero outside `k x n`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
 #[allow(clippy::too_many_arguments)]
@@ -350,17 +364,14 @@ unsafe fn pack_b(
                 } else {
                     _mm512_setzero_ps()
                 };
-                let dst = out.add(p * n_pad + 2 * j) as *mut i32;
+                let dst = out.add(b_at(n_pad, p, j)) as *mut i32;
                 _mm512_mask_storeu_epi32(dst, live, interleave(x0, x1));
             }
         }
     } else if rsb == 1 {
         // B stored transposed (W^T of an input gradient): column j of B is contiguous, its k
-        // pairs already adjacent; each converted pair goes to its own row of pairs.
-        let index = _mm512_mullo_epi32(
-            _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0),
-            _mm512_set1_epi32(n_pad as i32),
-        );
+        // pairs already adjacent; each converted pair goes to its own row of pairs (32 k
+        // values are the 16 pair rows of one block).
         for j in 0..n {
             let col = b.offset(j as isize * csb);
             for p in (0..k).step_by(32) {
@@ -371,18 +382,28 @@ unsafe fn pack_b(
                 );
                 let pairs: __m512i = std::mem::transmute(_mm512_cvtne2ps_pbh(hi, lo));
                 let live = lanes((k - p).div_ceil(2));
-                let base = out.add(p * n_pad + 2 * j) as *mut i32;
-                _mm512_mask_i32scatter_epi32::<4>(base, live, index, pairs);
+                let base = out.add(b_at(n_pad, p, j)) as *mut i32;
+                _mm512_mask_i32scatter_epi32::<4>(base, live, block_rows(), pairs);
             }
         }
     } else {
         for p in 0..k {
             for j in 0..n {
-                *out.add((p / 2) * 2 * n_pad + 2 * j + p % 2) =
+                *out.add(b_at(n_pad, p, j)) =
                     to_bf16(*b.offset(p as isize * rsb + j as isize * csb));
             }
         }
     }
+}
+
+/// 32-bit offsets of the 16 rows of a packed block: 64 bytes apart.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn block_rows() -> __m512i {
+    _mm512_set_epi32(
+        240, 224, 208, 192, 176, 160, 144, 128, 112, 96, 80, 64, 48, 32, 16, 0,
+    )
 }
 
 /// bf16 pairs `(x0[l], x1[l])` in 32-bit lane l.
@@ -434,7 +455,7 @@ unsafe fn amx(
     use std::arch::asm;
     let cfg = TileConfig::all_full();
     asm!("ldtilecfg [{}]", in(reg) cfg.0.as_ptr(), options(nostack, readonly));
-    let (sa, sb) = (d.k_pad * 2, d.n_pad * 4); // tile row strides in bytes
+    let stride = 64usize; // bytes between a packed tile's rows
     let mut tiles = [
         CTile([0.0; 256]),
         CTile([0.0; 256]),
@@ -445,11 +466,7 @@ unsafe fn amx(
     while i < d.m_pad {
         let mut j = 0;
         while j < d.n_pad {
-            let a0 = pa.add(i * d.k_pad);
-            let b0 = pb.add(2 * j);
             if i + 32 <= d.m_pad && j + 32 <= d.n_pad {
-                let a1 = a0.add(16 * d.k_pad);
-                let b1 = b0.add(32);
                 asm!(
                     "tilezero tmm0",
                     "tilezero tmm1",
@@ -467,12 +484,12 @@ unsafe fn amx(
                         "tdpbf16ps tmm1, tmm4, tmm7",
                         "tdpbf16ps tmm2, tmm5, tmm6",
                         "tdpbf16ps tmm3, tmm5, tmm7",
-                        a0 = in(reg) a0.add(kk),
-                        a1 = in(reg) a1.add(kk),
-                        b0 = in(reg) b0.add(kk * d.n_pad),
-                        b1 = in(reg) b1.add(kk * d.n_pad),
-                        sa = in(reg) sa,
-                        sb = in(reg) sb,
+                        a0 = in(reg) pa.add(a_at(d.k_pad, i, kk)),
+                        a1 = in(reg) pa.add(a_at(d.k_pad, i + 16, kk)),
+                        b0 = in(reg) pb.add(b_at(d.n_pad, kk, j)),
+                        b1 = in(reg) pb.add(b_at(d.n_pad, kk, j + 16)),
+                        sa = in(reg) stride,
+                        sb = in(reg) stride,
                         options(nostack, readonly),
                     );
                 }
@@ -499,18 +516,16 @@ unsafe fn amx(
                     if ti >= d.m_pad || tj >= d.n_pad {
                         continue;
                     }
-                    let a = pa.add(ti * d.k_pad);
-                    let b = pb.add(2 * tj);
                     asm!("tilezero tmm0", options(nostack));
                     for kk in (0..d.k_pad).step_by(32) {
                         asm!(
                             "tileloadd tmm4, [{a} + {sa}*1]",
                             "tileloadd tmm6, [{b} + {sb}*1]",
                             "tdpbf16ps tmm0, tmm4, tmm6",
-                            a = in(reg) a.add(kk),
-                            b = in(reg) b.add(kk * d.n_pad),
-                            sa = in(reg) sa,
-                            sb = in(reg) sb,
+                            a = in(reg) pa.add(a_at(d.k_pad, ti, kk)),
+                            b = in(reg) pb.add(b_at(d.n_pad, kk, tj)),
+                            sa = in(reg) stride,
+                            sb = in(reg) stride,
                             options(nostack, readonly),
                         );
                     }
@@ -579,17 +594,18 @@ unsafe fn dot(
             let mut acc1 = [_mm512_setzero_ps(); MR];
             let two = j + 16 < d.n_pad;
             for q in 0..d.k_pad / 2 {
-                let b_row = pb.add(q * 2 * d.n_pad + 2 * j);
+                let b_row = pb.add(b_at(d.n_pad, 2 * q, j));
                 let b0: __m512bh = std::mem::transmute(_mm512_loadu_si512(b_row as *const __m512i));
                 let b1: __m512bh = if two {
-                    std::mem::transmute(_mm512_loadu_si512(b_row.add(32) as *const __m512i))
+                    // The next 16 columns: the next block.
+                    std::mem::transmute(_mm512_loadu_si512(b_row.add(512) as *const __m512i))
                 } else {
                     std::mem::transmute(_mm512_setzero_si512())
                 };
-                let a_col = pa.add(i * d.k_pad + 2 * q) as *const i32;
+                // Rows i..i + 8 lie in one block, 32 values (16 pairs) apart.
+                let a_col = pa.add(a_at(d.k_pad, i, 2 * q)) as *const i32;
                 for r in 0..MR {
-                    let av: __m512bh =
-                        std::mem::transmute(_mm512_set1_epi32(*a_col.add(r * d.k_pad / 2)));
+                    let av: __m512bh = std::mem::transmute(_mm512_set1_epi32(*a_col.add(r * 16)));
                     acc0[r] = _mm512_dpbf16_ps(acc0[r], av, b0);
                     acc1[r] = _mm512_dpbf16_ps(acc1[r], av, b1);
                 }
