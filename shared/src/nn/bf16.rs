@@ -156,16 +156,17 @@ impl Drop for Bf16Products {
 /// Whether an `m x k x n` product is worth converting to bf16 (`a_transposed`: A is read
 /// down its storage columns, as in a weight gradient `x^T dy`).
 ///
-/// Measured with `hiu-bench gemm` on one core of a Sapphire Rapids Xeon shared with other
-/// work (so ratios, one run), AMX against the better f32 kernel: 128x128x128 159 against 52
-/// GFLOP/s, 256x128x128 109 against 29, 128x256x128 267 against 44, x^T dy at 128x256x128 78
-/// against 62, dy W^T at 256x128x128 161 against 43; even the `H -> 2A` and `H -> 1` outputs
-/// gain (128x128x6: 36 against 13), since the f32 kernels fill 1 or 6 of their 32 columns.
-/// Packing costs a pass over both operands, so the products that stay f32 are those with
-/// `k < 16` (the trunks' `O + A` inputs, the output layers' input gradients: 768x11x128 48
-/// against 52), `m < 16` (batch-1 actor forwards, 1x256x256 2.5 against 8.7; the trunks'
-/// weight gradients, 11x768x128 50 against 56), and weight gradients with `n < 16` (their
-/// transposed A is scattered into place; 256x256x14 8 against 26).
+/// Measured with `hiu-bench gemm` on one core of a Sapphire Rapids Xeon heavily shared with
+/// other work (so only the ratios within one run count), AMX against the better f32 kernel:
+/// 128x128x128 179 against 48 GFLOP/s, 256x128x128 147 against 24, the weight gradient
+/// x^T dy at 128x256x128 134 against 46, the input gradient dy W^T at 256x128x128 136 against
+/// 26; even the `H -> 2A` outputs gain (128x128x6: 18 against 10), as the f32 kernels fill 6
+/// of their 32 columns. Packing costs a pass over both operands, so the products that stay
+/// f32 are those with `k < 16` (the trunks' `O + A` inputs and the output layers' input
+/// gradients, padded to 32: 768x11x128 29 against 33), `m < 16` (batch-1 actor forwards,
+/// 1x256x256 2.7 against 10.6; the trunks' weight gradients, 11x768x128, gain nothing), and
+/// weight gradients with `n < 16` (their transposed A is scattered into place, and the
+/// `H -> 1` layers' fill one column in 16: 256x256x14 9 against 21).
 ///
 /// AVX512-BF16 takes the same shapes. On Sapphire Rapids `vdpbf16ps` runs at the f32 FMA's
 /// rate, so there it loses to f32 at every shape measured (AMX is chosen there anyway); on
