@@ -4,21 +4,29 @@
 //! four places where two independent pieces of work (Q1 beside Q2, the policy on s beside
 //! the policy on s') can run side by side. A thread pool whose idle workers go to sleep pays a
 //! wake-up at each of them; this worker instead stays awake for a short while after each job
-//! (spinning, then parking), so the next phase of the same step finds it ready. With one lane
-//! everything runs on the caller, in the same order, with the same results.
+//! (spinning, then parking), so the next phase of the same step finds it ready. How long it
+//! spins adapts: a wait that ended in parking (the learner was waiting for data, say) halves
+//! the next spin, one that a job ended doubles it, so that a learner fed by actor processes
+//! does not keep a core busy that the actors need. The caller, waiting for the worker's half,
+//! spins only briefly and then parks too: a worker that lost its core to another process
+//! finishes sooner when the caller gives its own up. With one lane everything runs on the
+//! caller, in the same order, with the same results.
 
 use std::cell::UnsafeCell;
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
-use std::thread::{self, JoinHandle};
+use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
 use hiu_shared::nn::bf16::{self, Bf16Products};
 use hiu_shared::nn::{float_mode, set_float_mode};
 
-/// How long the worker stays awake waiting for the next job before it parks.
-const STAY_AWAKE: Duration = Duration::from_micros(300);
+/// Bounds of how long the worker stays awake waiting for the next job before it parks.
+const STAY_AWAKE_MAX: Duration = Duration::from_micros(300);
+const STAY_AWAKE_MIN: Duration = Duration::from_micros(10);
+/// How long the caller spins for the worker's half before it parks.
+const CALLER_SPIN: Duration = Duration::from_micros(50);
 
 type Job = dyn Fn() + Sync;
 
@@ -30,13 +38,17 @@ struct Shared {
     /// The posted job; valid from `posted` until `finished` reaches it. Lifetime-erased: the
     /// caller waits for `finished` before the job's borrows end (see `join`).
     job: UnsafeCell<Option<*const Job>>,
+    /// The thread that posted the job, to wake when it parked waiting; written with `job`.
+    caller: UnsafeCell<Option<Thread>>,
+    /// Set by the caller while it parks waiting for `finished`.
+    caller_parked: AtomicBool,
     panicked: AtomicBool,
     shutdown: AtomicBool,
 }
 
-// SAFETY: `job` is written only by the caller while the worker waits for `posted` to move,
-// and read only by the worker between `posted` moving and `finished` catching up; the
-// acquire/release pairs on those counters order the accesses.
+// SAFETY: `job` and `caller` are written only by the caller while the worker waits for
+// `posted` to move, and read only by the worker between `posted` moving and `finished`
+// catching up; the acquire/release pairs on those counters order the accesses.
 unsafe impl Sync for Shared {}
 unsafe impl Send for Shared {}
 
@@ -54,6 +66,8 @@ impl Lanes {
             posted: AtomicU64::new(0),
             finished: AtomicU64::new(0),
             job: UnsafeCell::new(None),
+            caller: UnsafeCell::new(None),
+            caller_parked: AtomicBool::new(false),
             panicked: AtomicBool::new(false),
             shutdown: AtomicBool::new(false),
         });
@@ -108,6 +122,10 @@ impl Lanes {
             *shared.job.get() = Some(
                 std::mem::transmute::<&(dyn Fn() + Sync + '_), &'static Job>(job_ref) as *const Job,
             );
+            let caller = &mut *shared.caller.get();
+            if caller.as_ref().map(Thread::id) != Some(thread::current().id()) {
+                *caller = Some(thread::current());
+            }
         }
         shared.posted.store(number, Ordering::Release);
         handle.thread().unpark();
@@ -132,37 +150,53 @@ impl Lanes {
     }
 }
 
-/// Spins (then yields) until the worker has finished job `number`.
+/// Spins, then parks, until the worker has finished job `number`.
 fn wait(shared: &Shared, number: u64) {
+    let start = Instant::now();
     let mut spins = 0u32;
     while shared.finished.load(Ordering::Acquire) < number {
         spins += 1;
-        if spins < 1 << 16 {
+        if !spins.is_multiple_of(64) || start.elapsed() < CALLER_SPIN {
             std::hint::spin_loop();
-        } else {
-            thread::yield_now();
+            continue;
         }
+        // SeqCst on both sides (here: flag then `finished`; the worker: `finished` then flag)
+        // means that at least one of us sees the other's store: no wake-up is lost. A stale
+        // wake-up only makes a later park return at once; the loop checks again.
+        shared.caller_parked.store(true, Ordering::SeqCst);
+        if shared.finished.load(Ordering::SeqCst) < number {
+            thread::park_timeout(Duration::from_millis(10));
+        }
+        shared.caller_parked.store(false, Ordering::Relaxed);
     }
 }
 
 fn worker_loop(shared: &Shared) {
     let mut done = 0u64;
+    let mut stay_awake = STAY_AWAKE_MAX;
     loop {
         let mut awake_since = Instant::now();
         let mut spins = 0u32;
+        let mut parked = false;
         while shared.posted.load(Ordering::Acquire) == done {
             if shared.shutdown.load(Ordering::Acquire) {
                 return;
             }
             spins += 1;
-            if spins.is_multiple_of(64) && awake_since.elapsed() > STAY_AWAKE {
+            if spins.is_multiple_of(64) && awake_since.elapsed() > stay_awake {
                 // Parks until `join` or `drop` unparks it (a stale unpark just loops once).
                 thread::park_timeout(Duration::from_millis(50));
+                parked = true;
                 awake_since = Instant::now();
             } else {
                 std::hint::spin_loop();
             }
         }
+        stay_awake = if parked {
+            (stay_awake / 2).max(STAY_AWAKE_MIN)
+        } else {
+            (stay_awake * 2).min(STAY_AWAKE_MAX)
+        };
         // SAFETY: `posted` moved past `done`, so the caller stored a job and waits for it.
         let job = unsafe { (*shared.job.get()).expect("a posted job") };
         // SAFETY: the caller keeps the job alive until `finished` reaches this number.
@@ -170,8 +204,15 @@ fn worker_loop(shared: &Shared) {
         if result.is_err() {
             shared.panicked.store(true, Ordering::Release);
         }
+        // SAFETY: read before `finished` moves, while the caller cannot write it.
+        let caller = unsafe { (*shared.caller.get()).clone() };
         done += 1;
-        shared.finished.store(done, Ordering::Release);
+        shared.finished.store(done, Ordering::SeqCst);
+        if shared.caller_parked.load(Ordering::SeqCst) {
+            if let Some(caller) = caller {
+                caller.unpark();
+            }
+        }
     }
 }
 
@@ -209,6 +250,24 @@ mod tests {
                 assert_eq!((a, b), ((0..=round).sum(), 2 * (0..=round).sum::<u64>()));
             }
             assert_eq!(lanes.count(), count);
+        }
+    }
+
+    #[test]
+    fn a_slow_worker_wakes_the_parked_caller_and_long_gaps_park_the_worker() {
+        let lanes = Lanes::new(2);
+        for round in 0..20u64 {
+            // Longer than the caller's spin: it parks and must be woken by the worker.
+            let (a, b) = lanes.join(
+                || round,
+                || {
+                    thread::sleep(Duration::from_millis(1));
+                    round * 3
+                },
+            );
+            assert_eq!((a, b), (round, round * 3));
+            // Longer than the worker's spin: it parks and must be woken by the next join.
+            thread::sleep(Duration::from_millis(1));
         }
     }
 

@@ -49,7 +49,8 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let run_dir = run_dir.as_path();
     let a = config.actors.clone();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    // The learner's second lane spins while it waits: only worth it on a core of its own.
+    // Two lanes only where the learner has cores of its own: its second lane now parks when
+    // idle, but whether two lanes pay beside actors on fewer cores is still to be measured.
     let lanes = if cores >= a.count + 2 {
         config.train.learner_threads
     } else {
