@@ -572,6 +572,14 @@ unsafe fn store_tile(
     }
 }
 
+/// 32 bf16 values as the dot-product instruction takes them.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn bh(x: __m512i) -> __m512bh {
+    // SAFETY: both are 64 bytes of plain data.
+    unsafe { std::mem::transmute::<__m512i, __m512bh>(x) }
+}
+
 /// Rows per output tile of the AVX512-BF16 kernel.
 const MR: usize = 8;
 
@@ -596,17 +604,17 @@ unsafe fn dot(
             let two = j + 16 < d.n_pad;
             for q in 0..d.k_pad / 2 {
                 let b_row = pb.add(b_at(d.n_pad, 2 * q, j));
-                let b0: __m512bh = std::mem::transmute(_mm512_loadu_si512(b_row as *const __m512i));
-                let b1: __m512bh = if two {
+                let b0 = bh(_mm512_loadu_si512(b_row as *const __m512i));
+                let b1 = if two {
                     // The next 16 columns: the next block.
-                    std::mem::transmute(_mm512_loadu_si512(b_row.add(512) as *const __m512i))
+                    bh(_mm512_loadu_si512(b_row.add(512) as *const __m512i))
                 } else {
-                    std::mem::transmute(_mm512_setzero_si512())
+                    bh(_mm512_setzero_si512())
                 };
                 // Rows i..i + 8 lie in one block, 32 values (16 pairs) apart.
                 let a_col = pa.add(a_at(d.k_pad, i, 2 * q)) as *const i32;
                 for r in 0..MR {
-                    let av: __m512bh = std::mem::transmute(_mm512_set1_epi32(*a_col.add(r * 16)));
+                    let av = bh(_mm512_set1_epi32(*a_col.add(r * 16)));
                     acc0[r] = _mm512_dpbf16_ps(acc0[r], av, b0);
                     acc1[r] = _mm512_dpbf16_ps(acc1[r], av, b1);
                 }
