@@ -118,7 +118,7 @@ pub struct TrainConfig {
 }
 
 /// `train.precision`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(try_from = "String", into = "String")]
 pub enum Precision {
     F32,

@@ -7,6 +7,7 @@ use std::process::Output;
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
 use hiu_learner::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
+use hiu_shared::nn::bf16::Bf16Kernel;
 
 /// `hiu train` on Navigation2D into `run`, quietly, with `args` added; asserts it succeeded.
 fn train_nav(run: &Path, args: &[&str]) -> Output {
@@ -32,14 +33,34 @@ fn train_nav(run: &Path, args: &[&str]) -> Output {
 
 #[test]
 fn same_seed_gives_identical_progress_except_wall_time() {
+    same_seed_same_run("f32");
+    if Bf16Kernel::best().is_some() {
+        same_seed_same_run("bf16");
+    } else {
+        eprintln!("SKIPPED the bf16 runs: no bf16 kernel runs on this machine");
+    }
+}
+
+/// Two runs with one seed, products in `precision`, give the same progress; another seed
+/// another; and the resolved config of the first trains to the same progress again.
+fn same_seed_same_run(precision: &str) {
     let runs: Vec<PathBuf> = ["a", "b"]
         .iter()
-        .map(|n| temp_dir(&format!("same-seed-{n}")))
+        .map(|n| temp_dir(&format!("same-seed-{precision}-{n}")))
         .collect();
     for run in &runs {
         let out = train_nav(
             run,
-            &["--algo", "hiusac-1", "--seed", "7", "--steps", "1500"],
+            &[
+                "--algo",
+                "hiusac-1",
+                "--seed",
+                "7",
+                "--steps",
+                "1500",
+                "--precision",
+                precision,
+            ],
         );
         assert_eq!(
             String::from_utf8_lossy(&out.stdout).trim(),
@@ -58,10 +79,19 @@ fn same_seed_gives_identical_progress_except_wall_time() {
     );
     assert_eq!(rows, without_wall_time(&csv[1]));
     // A different seed gives a different run.
-    let other = temp_dir("other-seed");
+    let other = temp_dir(&format!("other-seed-{precision}"));
     train_nav(
         &other,
-        &["--algo", "hiusac-1", "--seed", "8", "--steps", "1500"],
+        &[
+            "--algo",
+            "hiusac-1",
+            "--seed",
+            "8",
+            "--steps",
+            "1500",
+            "--precision",
+            precision,
+        ],
     );
     assert_ne!(
         without_wall_time(&std::fs::read_to_string(other.join("progress.csv")).unwrap()),
@@ -69,7 +99,7 @@ fn same_seed_gives_identical_progress_except_wall_time() {
     );
 
     // The run folder reproduces the run: its resolved config trains to the same progress.
-    let again = temp_dir("from-run-config");
+    let again = temp_dir(&format!("from-run-config-{precision}"));
     let config = runs[0].join("config.toml");
     let out = hiu(&[
         "train",

@@ -1,6 +1,7 @@
 //! The float type the networks are written over.
 //!
-//! Training runs in `f32`; the finite-difference gradient checks run the very same code in `f64`.
+//! Training runs in `f32` (its products optionally in bf16, see `nn::bf16`); the
+//! finite-difference gradient checks run the very same code in `f64`.
 
 use num_traits::{Float, FromPrimitive};
 
@@ -30,7 +31,9 @@ pub trait Real: Float + FromPrimitive + Default + Send + Sync + std::fmt::Debug 
 
     /// `C = A B + beta C` with C row-major, then `+ bias`, ReLU, and the ReLU-backward mask
     /// `[mask > 0]`, all in the product's own store; returns false (having done nothing) where
-    /// this type has no such kernel here, and the caller then applies the steps itself.
+    /// this type has no such kernel here or `matrixmultiply` is faster at this shape, and the
+    /// caller then applies the steps itself. In f32 the product runs in bf16 where the calling
+    /// thread asked for it (`nn::bf16::Bf16Products`) and the shape pays.
     ///
     /// # Safety
     /// As for `gemm`; `bias` (n values) and `mask` (m x n, rows `rsm` apart) may be null.

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use hiu_actor::{rollout, Driver};
 use hiu_envs::make_env;
-use hiu_learner::config::{Algo, Config, ConfigError};
+use hiu_learner::config::{Algo, Config, ConfigError, Precision};
 use hiu_learner::curves::plot_learning_curves;
 use hiu_learner::distributed::{run_actor, ActorCommand};
 use hiu_learner::picture::draw_rollout;
@@ -37,7 +37,7 @@ struct TrainArgs {
     config: Option<PathBuf>,
     /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config,
     /// in its own mode: actor processes start new episodes).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "steps", "actors", "utd"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "steps", "actors", "utd", "precision"])]
     resume: Option<PathBuf>,
     /// Overrides run.algo of the config.
     #[arg(long, value_enum)]
@@ -60,6 +60,10 @@ struct TrainArgs {
     /// Gradient steps per inserted transition (overrides actors.utd); 0: free-running.
     #[arg(long)]
     utd: Option<f64>,
+    /// The learner's matrix products (overrides train.precision): f32, bf16, or auto (bf16
+    /// where the CPU has a bf16 kernel).
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
     /// Do not restart crashed actors (sets actors.max_restarts = 0).
     #[arg(long)]
     no_respawn: bool,
@@ -456,6 +460,9 @@ fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
     }
     if let Some(actors) = args.actors {
         config.actors.count = actors;
+    }
+    if let Some(precision) = args.precision {
+        config.train.precision = precision;
     }
     if let Some(utd) = args.utd {
         config.actors.utd = utd;
