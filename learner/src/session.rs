@@ -248,7 +248,12 @@ impl Session {
         run_dir: &Path,
         display: Display,
     ) -> Result<(Session, Vec<ActorState>), TrainError> {
-        let config = Config::load(&run_dir.join("config.toml"))?;
+        let mut config = Config::load(&run_dir.join("config.toml"))?;
+        if config.run.kernel.is_none() {
+            // Written before `train.precision` existed, when every product was f32: resume
+            // in f32, not in the default that came later.
+            config.train.precision = Precision::F32;
+        }
         let (spec, policy, tasks) = nets_of(&config)?;
         let dir = run_dir.join(CHECKPOINTS_DIR);
         let candidates = checkpoint::list(&dir);

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use hiu_actor::Actor;
 use hiu_envs::make_env;
 use hiu_learner::checkpoint::{CHECKPOINTS_DIR, META_FILE};
-use hiu_learner::config::Config;
+use hiu_learner::config::{Config, Precision};
 use hiu_learner::policy_file::POLICY_FILE;
 use hiu_learner::session::{Session, REPLAY_FILE, STATE_FILE};
 use hiu_learner::train::{build_policy, in_process_actor, resume, run_in_process, train, Display};
@@ -73,6 +73,34 @@ fn stopped_copy(from: &Path, to: &Path, name: &str) {
     for entry in fs::read_dir(checkpoint_dir(from, name)).unwrap() {
         let entry = entry.unwrap();
         fs::copy(entry.path(), target.join(entry.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn a_run_from_before_the_precision_setting_resumes_in_f32() {
+    let mut config = nav_config();
+    config.train.iterations = 4;
+    config.train.precision = Precision::F32;
+    let whole = temp_dir("whole-f32");
+    train(&config, &whole, Display::Quiet).unwrap();
+    let rows = progress(&whole);
+    // Its config.toml as an older `hiu` wrote it: neither train.precision nor run.kernel.
+    let run = temp_dir("older-version");
+    stopped_copy(&whole, &run, "iter-000002");
+    let text = fs::read_to_string(run.join("config.toml")).unwrap();
+    let old: String = text
+        .lines()
+        .filter(|l| !l.starts_with("precision =") && !l.starts_with("kernel ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(old.len() < text.len(), "both keys were written: {text}");
+    fs::write(run.join("config.toml"), old).unwrap();
+    resume(&run, Display::Quiet).unwrap();
+    assert_eq!(progress(&run), rows);
+    let log = fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("matrix products: f32"), "{log}");
+    for dir in [whole, run] {
+        fs::remove_dir_all(dir).unwrap();
     }
 }
 
