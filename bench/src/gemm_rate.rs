@@ -18,7 +18,7 @@ pub fn rate(seconds: f64, mut f: impl FnMut()) -> f64 {
 }
 
 /// GFLOP/s of the whole machine: one large product per core, all cores at once, in f32
-/// (matrixmultiply, the bound of SPEC §8) or, given a bf16 kernel, in bf16.
+/// (matrixmultiply: the learner benchmark's bound) or, given a bf16 kernel, in bf16.
 pub fn machine_gflops(bf16: Option<Bf16Kernel>, size: usize, seconds: f64) -> f64 {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -35,7 +35,7 @@ pub fn machine_gflops(bf16: Option<Bf16Kernel>, size: usize, seconds: f64) -> f6
         .sum()
 }
 
-/// Products of one gradient step at the Navigation2D, Reacher and Tray sizes (SPEC §8 shapes:
+/// Products of one gradient step at the Navigation2D, Reacher and Tray sizes (shapes:
 /// B or B/2 rows, H hidden, trunk inputs O + A, outputs 1 and 2A), as m x k x n.
 const STEP_SHAPES: [(usize, usize, usize); 16] = [
     (32, 64, 64),
