@@ -1,6 +1,7 @@
 //! The float type the networks are written over.
 //!
-//! Training runs in `f32`; the finite-difference gradient checks run the very same code in `f64`.
+//! Training runs in `f32` (its products optionally in bf16, see `nn::bf16`); the
+//! finite-difference gradient checks run the very same code in `f64`.
 
 use num_traits::{Float, FromPrimitive};
 
@@ -30,7 +31,9 @@ pub trait Real: Float + FromPrimitive + Default + Send + Sync + std::fmt::Debug 
 
     /// `C = A B + beta C` with C row-major, then `+ bias`, ReLU, and the ReLU-backward mask
     /// `[mask > 0]`, all in the product's own store; returns false (having done nothing) where
-    /// this type has no such kernel here, and the caller then applies the steps itself.
+    /// this type has no such kernel here or `matrixmultiply` is faster at this shape, and the
+    /// caller then applies the steps itself. In f32 the product runs in bf16 where the calling
+    /// thread asked for it (`nn::bf16::Bf16Products`) and the shape pays.
     ///
     /// # Safety
     /// As for `gemm`; `bias` (n values) and `mask` (m x n, rows `rsm` apart) may be null.
@@ -79,24 +82,7 @@ impl Real for f32 {
         rsc: isize,
         csc: isize,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if alpha == 1.0 && csc == 1 && k > 0 && crate::nn::avx512::available() {
-            return crate::nn::avx512::sgemm(
-                m,
-                k,
-                n,
-                a,
-                rsa,
-                csa,
-                b,
-                rsb,
-                csb,
-                beta,
-                c,
-                rsc,
-                crate::nn::avx512::Epilogue::NONE,
-            );
-        }
+        // Where a faster kernel exists, `gemm_fused` took the product already.
         matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
     }
 
@@ -119,7 +105,22 @@ impl Real for f32 {
         rsm: isize,
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if k > 0 && crate::nn::avx512::available() {
+        if let Some(kernel) = crate::nn::bf16::thread_kernel() {
+            if crate::nn::bf16::pays(kernel, m, k, n, rsa == 1 && csa != 1) {
+                let epilogue = crate::nn::avx512::Epilogue {
+                    bias,
+                    relu,
+                    mask,
+                    rsm,
+                };
+                crate::nn::bf16::sgemm(
+                    kernel, m, k, n, a, rsa, csa, b, rsb, csb, beta, c, rsc, epilogue,
+                );
+                return true;
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if k > 0 && crate::nn::avx512::available() && crate::nn::avx512::pays(k, n, csb) {
             let epilogue = crate::nn::avx512::Epilogue {
                 bias,
                 relu,
