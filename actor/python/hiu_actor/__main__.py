@@ -1,0 +1,69 @@
+"""`python -m hiu_actor --run RUN_DIR --env ENV`: one actor process attached to a running
+training (by hand, or started by the launcher), as `hiu actor` is."""
+
+import argparse
+import os
+import sys
+import time
+import tomllib
+
+from .actor import Actor, run_actor
+from .envs import make_env
+from .policy import policy_for
+from .wire import Transport, WireError
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m hiu_actor", description=__doc__)
+    parser.add_argument("--run", required=True, help="the running training's folder")
+    parser.add_argument(
+        "--env",
+        required=True,
+        help="gymnasium:ID (e.g. gymnasium:Reacher-v5) or module:Factory "
+        "(e.g. hiu_actor.envs:Navigation2D)",
+    )
+    parser.add_argument("--tasks", help="module:function giving the reward vectors of a gymnasium env")
+    parser.add_argument("--seed", type=int, help="default: from the clock and the pid")
+    parser.add_argument("--id", type=int, help="the actor's slot; default 1000 + pid %% 1000")
+    args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    except (OSError, ValueError, KeyError, WireError, tomllib.TOMLDecodeError) as e:
+        print(f"hiu_actor: {e}", file=sys.stderr)
+        return 1
+
+
+def _run(args):
+    with open(os.path.join(args.run, "config.toml"), "rb") as f:
+        config = tomllib.load(f)
+    run_env = config["env"]["name"]
+    episode = config["env"].get("train_episode_length")
+    env = make_env(args.env, max_episode_steps=episode, tasks=args.tasks)
+    spec = env.spec
+    run = config.get("run", {})
+    algo = run.get("algo", "hiusac-2")
+    policy = policy_for(algo, spec.obs_dim, spec.action_dim, spec.n_tasks, config["network"]["hidden"])
+    done_column = spec.n_tasks - 1 if algo != "sac" else _sac_task(run.get("task"), spec)
+    pid = os.getpid()
+    seed = args.seed if args.seed is not None else (time.time_ns() ^ (pid << 32)) % (1 << 64)
+    actor = Actor(env, policy, done_column, seed)
+    actor_id = args.id if args.id is not None else 1000 + pid % 1000
+    batch = config.get("actors", {}).get("batch_transitions", 32)
+    print(f"actor {actor_id} (pid {pid}) on {spec.id} (the run's env: {run_env}), seed {seed}, run {args.run}", flush=True)
+    run_actor(actor, Transport.for_run(args.run), actor_id, batch, log=lambda line: print(line, flush=True))
+    return 0
+
+
+def _sac_task(task, spec):
+    """SAC's task column: a task name or index; the compound task when not given."""
+    if task is None:
+        return spec.n_tasks - 1
+    if task in spec.task_names:
+        return spec.task_names.index(task)
+    if task.isdigit() and int(task) < spec.n_tasks:
+        return int(task)
+    raise ValueError(f"run.task = {task!r}: must be one of {', '.join(spec.task_names)} or an index")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

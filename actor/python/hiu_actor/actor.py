@@ -1,0 +1,243 @@
+"""An actor process: steps its env with the newest policy weights it has received and
+publishes batches of transitions to the learner, as `actor/src/remote.rs` does.
+
+Records are written straight into the loaned shared-memory sample through a numpy view (no
+copy). The actor streams only after its first weights (the learner's subscriber is connected
+by then: iceoryx2 may drop samples sent before), throttles itself to the learner's
+update-to-data credit, and on a deliberate stop lingers until the learner has acknowledged its
+last batch (a publisher that goes away earlier discards its queued samples).
+"""
+
+import ctypes
+import os
+import signal
+import time
+
+import numpy as np
+
+from . import wire
+
+# How long an actor waits for an unresponsive learner before it gives up.
+LEARNER_GONE_AFTER_S = 2.0
+# How long a stopping actor waits for the learner to acknowledge its last batch.
+LINGER_S = 10.0
+
+
+def actor_node_name(actor_id, pid):
+    """`hiu-actor-ID-PID`: the learner reads slot and incarnation from it."""
+    return f"hiu-actor-{actor_id}-{pid}"
+
+
+class Actor:
+    """One env and the sampling state of the policy acting in it."""
+
+    def __init__(self, env, policy, done_column, seed):
+        spec = env.spec
+        if policy.obs_dim != spec.obs_dim or policy.action_dim != spec.action_dim:
+            raise ValueError("policy and env disagree on the observation or action size")
+        self.env, self.policy, self.spec = env, policy, spec
+        self.done_column = done_column
+        self.rng = np.random.default_rng(seed)
+        o, a, t = spec.obs_dim, spec.action_dim, spec.n_tasks
+        # Offsets of the record `obs | action | reward (T) | done (T) | next_obs | truncated`.
+        self.fields = [(0, o), (o, o + a), (o + a, o + a + t), (o + a + t, o + a + 2 * t)]
+        self.fields.append((o + a + 2 * t, 2 * o + a + 2 * t))
+        self.record_len = 2 * o + a + 2 * t + 1
+        self.low = spec.action_low.astype(np.float32)
+        self.span = (spec.action_high - spec.action_low).astype(np.float32)
+        self.obs = self._reset()
+        self.episodes_finished = 0
+
+    def _reset(self):
+        return np.asarray(self.env.reset(int(self.rng.integers(0, 1 << 63))), np.float32)
+
+    def step(self, params, record):
+        """Samples a ~ pi(.|s) from the behaviour policy under `params` (None: uniform in the
+        action box), steps the env, writes the transition into `record` and starts a new
+        episode when this one ended."""
+        a_dim = self.spec.action_dim
+        eps = self.rng.standard_normal((1, a_dim)).astype(np.float32)
+        if params is None:
+            squashed = self.rng.uniform(-1.0, 1.0, a_dim).astype(np.float32)
+        else:
+            _, _, actions = self.policy.forward(params, self.obs[None, :], eps)
+            squashed = actions[self.policy.behaviour_task, 0]
+        # tanh rounds to +-1 at worst; the env receives low + (a + 1) / 2 (high - low).
+        squashed = np.clip(squashed, -1.0, 1.0)
+        next_obs, rewards, dones, truncated = self.env.step(self.low + (squashed + 1.0) * 0.5 * self.span)
+        (obs_f, act_f, rew_f, done_f, next_f) = self.fields
+        record[obs_f[0] : obs_f[1]] = self.obs
+        record[act_f[0] : act_f[1]] = squashed
+        record[rew_f[0] : rew_f[1]] = rewards
+        record[done_f[0] : done_f[1]] = dones
+        record[next_f[0] : next_f[1]] = next_obs
+        record[-1] = 1.0 if truncated else 0.0
+        if dones[self.done_column] or truncated:
+            self.episodes_finished += 1
+            self.obs = self._reset()
+        else:
+            self.obs = np.asarray(next_obs, np.float32)
+
+
+class _Stop:
+    """SIGINT and SIGTERM ask the actor to stop (after it has handed in its batches)."""
+
+    def __init__(self):
+        self.requested = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+
+class _LearnerWatch:
+    """Tells a busy learner (evaluating, say) from a gone one: after a silent spell the actor
+    looks for the learner's node."""
+
+    def __init__(self, transport):
+        self.transport = transport
+        self.last_heard = self.last_checked = time.monotonic()
+
+    def heard(self):
+        self.last_heard = time.monotonic()
+
+    def gone(self):
+        now = time.monotonic()
+        if now - self.last_heard < LEARNER_GONE_AFTER_S or now - self.last_checked < LEARNER_GONE_AFTER_S:
+            return False
+        self.last_checked = now
+        alive = wire.LEARNER_NODE in self.transport.alive_node_names()
+        if alive:
+            self.heard()
+        return not alive
+
+
+def run_actor(actor, transport, actor_id, batch_transitions, log=print):
+    """Runs until the learner says the run is over, the process is asked to stop, or the
+    learner is gone. Returns (batches sent, transitions sent, acknowledged, stop reason)."""
+    if batch_transitions < 1:
+        raise ValueError("batch_transitions must be at least 1")
+    stop = _Stop()
+    pid = os.getpid()
+    spec = actor.spec
+    node = transport.node(actor_node_name(actor_id, pid))
+    batch_floats = batch_transitions * actor.record_len
+    ports = transport.actor_ports(node, batch_floats)
+    header = wire.TransitionBatchHeader(
+        format=wire.WIRE_FORMAT,
+        actor_id=actor_id,
+        incarnation=pid,
+        obs_dim=spec.obs_dim,
+        action_dim=spec.action_dim,
+        n_tasks=spec.n_tasks,
+        record_len=actor.record_len,
+        count=batch_transitions,
+        env_id=wire.env_id_bytes(spec.id),
+    )
+    param_count = actor.policy.n_params
+    params = np.zeros(param_count, np.float32)
+    version, weights_fit = 0, True
+    status = wire.LearnerStatus()  # credit 0 until the learner has spoken
+    ack = wire.ActorAck()
+    sequence = transitions_sent = 0
+    learner = _LearnerWatch(transport)
+
+    def take_acks(sample):
+        nonlocal ack
+        acks = (wire.ActorAck * sample.header.number_of_elements).from_address(sample.payload_ptr)
+        for a in acks:
+            if a.actor_id == actor_id and a.incarnation == pid:
+                ack = wire.ActorAck(a.actor_id, a.incarnation, a.next_sequence, a.transitions)
+
+    while True:
+        if stop.requested:
+            reason = "termination signal"
+            break
+        # The newest weights, only if newer than those in use, of the expected size and finite.
+        while (sample := ports.weights.receive()) is not None:
+            learner.heard()
+            w = sample.user_header().contents
+            # The binding's `payload().len()` counts bytes; the header counts elements.
+            n = sample.header.number_of_elements
+            if w.version > version:
+                payload = np.ctypeslib.as_array((ctypes.c_float * n).from_address(sample.payload_ptr))
+                fits = n == param_count and w.param_count == n and bool(np.isfinite(payload).all())
+                if fits:
+                    params[:] = payload
+                elif weights_fit:
+                    log(
+                        f"the run's policy has {n} parameters (finite: {bool(np.isfinite(payload).all())}), "
+                        f"this env's ({spec.id}) needs {param_count}: acting at random"
+                    )
+                if version == 0:
+                    log(f"actor {actor_id} (pid {pid}) on {spec.id}: connected, weights version {w.version}")
+                weights_fit, version = fits, w.version
+            sample.delete()
+        while (sample := ports.status.receive()) is not None:
+            learner.heard()
+            s = sample.user_header().contents
+            status = wire.LearnerStatus(
+                s.insert_limit, s.inserted, s.grad_steps, s.policy_version, s.stopping, s.n_acks
+            )
+            take_acks(sample)
+            sample.delete()
+        if status.stopping:
+            reason = "the learner finished the run"
+            break
+        if learner.gone():
+            reason = "the learner is gone"
+            break
+        # The learner's credit is shared evenly by the live actors; an actor with nothing in
+        # flight may always send one batch while the credit covers it (so few actors never
+        # starve), which bounds the overshoot by one batch per actor.
+        unacked = transitions_sent - min(ack.transitions, transitions_sent)
+        credit = max(status.insert_limit - status.inserted, 0)
+        share = credit // max(status.n_acks, 1)
+        allowance = max(share, batch_transitions if credit >= batch_transitions else 0)
+        throttled = status.insert_limit != wire.U64_MAX and unacked + batch_transitions > allowance
+        # Handshake: stream only after the first weights.
+        if version == 0 or throttled:
+            time.sleep(0.0002)
+            continue
+
+        sample = ports.transitions.loan_slice_uninit(batch_floats)
+        records = np.ctypeslib.as_array(
+            (ctypes.c_float * batch_floats).from_address(sample.payload_ptr)
+        ).reshape(batch_transitions, actor.record_len)
+        for record in records:
+            actor.step(params if weights_fit else None, record)
+        bad = ~np.isfinite(records)
+        if bad.any():
+            # The learner would reject the whole batch: say which value, and stop.
+            r, i = np.argwhere(bad)[0]
+            sample.delete()
+            raise ValueError(f"env {spec.id} produced a non-finite value (record {r}, value {i}: {records[r, i]})")
+        h = sample.user_header().contents
+        ctypes.memmove(ctypes.addressof(h), ctypes.addressof(header), ctypes.sizeof(header))
+        h.sequence = sequence
+        h.policy_version = version if weights_fit else 0
+        sample.assume_init().send()
+        sequence += 1
+        transitions_sent += batch_transitions
+
+    # Linger until the learner has taken everything sent.
+    start = time.monotonic()
+    while True:
+        if ack.next_sequence >= sequence:
+            acknowledged = True
+            break
+        if time.monotonic() - start > LINGER_S or learner.gone():
+            acknowledged = False
+            break
+        while (sample := ports.status.receive()) is not None:
+            learner.heard()
+            take_acks(sample)
+            sample.delete()
+        time.sleep(0.001)
+    log(
+        f"actor {actor_id} (pid {pid}) stopped ({reason}): sent {sequence} batches "
+        f"({transitions_sent} transitions), "
+        f"{'all acknowledged' if acknowledged else 'not all acknowledged'}"
+    )
+    return sequence, transitions_sent, acknowledged, reason

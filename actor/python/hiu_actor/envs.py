@@ -1,0 +1,147 @@
+"""Environments an actor can step: what they promise, a Navigation2D port, and Gymnasium.
+
+An env has a `spec` (`EnvSpec`), `reset(seed) -> obs` and
+`step(action) -> (next_obs, rewards[T], dones[T], truncated)`, with T = K + 1 tasks ordered as
+everywhere in the project: the K composable tasks, then the compound task. `dones` holds
+termination only; `truncated` says the time limit cut the episode (the next state has value).
+"""
+
+import importlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .tasks import BUILTIN_TASKS, load_tasks
+
+
+@dataclass
+class EnvSpec:
+    """Sizes, action bounds and tasks; the learner accepts an actor whose id, obs and action
+    sizes and task count equal its own env's."""
+
+    id: str
+    obs_dim: int
+    action_low: np.ndarray
+    action_high: np.ndarray
+    task_names: list
+    horizon: int
+
+    @property
+    def action_dim(self):
+        return len(self.action_low)
+
+    @property
+    def n_tasks(self):
+        return len(self.task_names)
+
+
+class Navigation2D:
+    """A port of `envs/src/navigation2d.rs` (the same dynamics and rewards; its own noise):
+    a point at p in [-7, 7]^2 with velocity actions in [-1, 1]^2 must reach g = (-2, -2).
+    p' = clip(p + a + 0.1 N(0, I), -7, 7); p0 = clip((4, 4) + 0.1 N(0, I)). Rewards on the
+    state before the action, with d = |p - g| and f(d) = -d - 2 ln(1 + 10 d):
+    task x f(d_x) - 2.5 |a|^2, task y f(d_y) - 2.5 |a|^2, compound f(d) - 5 |a|^2. Done on the
+    next state when the distance (d_x, d_y, d) is at most 0.1."""
+
+    GOAL = np.array([-2.0, -2.0])
+    HORIZON = 30
+
+    def __init__(self, max_episode_steps=None):
+        self.spec = EnvSpec(
+            id="navigation2d",
+            obs_dim=2,
+            action_low=np.full(2, -1.0, np.float32),
+            action_high=np.full(2, 1.0, np.float32),
+            task_names=["x", "y", "compound"],
+            horizon=self.HORIZON,
+        )
+        self.max_episode_steps = max_episode_steps or self.HORIZON
+        self.rng = np.random.default_rng(0)
+        self.position = np.array([4.0, 4.0])
+        self.steps = 0
+
+    def reset(self, seed):
+        self.rng = np.random.default_rng(seed)
+        self.steps = 0
+        self.position = np.clip(np.array([4.0, 4.0]) + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
+        return self.position.astype(np.float32)
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
+        a_sq = float(a @ a)
+        dx, dy = np.abs(self.position - self.GOAL)
+        d = np.hypot(dx, dy)
+        shaped = lambda x: -x - 2.0 * np.log1p(10.0 * x)  # noqa: E731
+        rewards = np.array(
+            [shaped(dx) - 2.5 * a_sq, shaped(dy) - 2.5 * a_sq, shaped(d) - 5.0 * a_sq], np.float32
+        )
+        self.position = np.clip(self.position + a + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
+        dx, dy = np.abs(self.position - self.GOAL)
+        dones = np.array([dx <= 0.1, dy <= 0.1, np.hypot(dx, dy) <= 0.1])
+        self.steps += 1
+        return self.position.astype(np.float32), rewards, dones, self.steps >= self.max_episode_steps
+
+
+class GymEnv:
+    """A Gymnasium env whose scalar reward becomes the reward and done vectors of `tasks`
+    (`tasks(obs, action, next_obs, info) -> (rewards[K+1], dones[K+1])`, see `tasks.py`).
+    Episodes end on the env's termination or its time limit (Gymnasium's truncation)."""
+
+    def __init__(self, gym_id, tasks, task_names, max_episode_steps=None):
+        import gymnasium
+
+        kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
+        self.env = gymnasium.make(gym_id, **kwargs)
+        space = self.env.action_space
+        self.tasks = tasks
+        self.spec = EnvSpec(
+            id=f"gymnasium:{gym_id}",
+            obs_dim=int(np.prod(self.env.observation_space.shape)),
+            action_low=np.asarray(space.low, np.float32),
+            action_high=np.asarray(space.high, np.float32),
+            task_names=list(task_names),
+            horizon=self.env.spec.max_episode_steps or 1000,
+        )
+        self.obs = None
+
+    def reset(self, seed):
+        obs, _ = self.env.reset(seed=int(seed % (1 << 63)))
+        self.obs = np.asarray(obs, np.float32).ravel()
+        return self.obs
+
+    def step(self, action):
+        next_obs, _, terminated, truncated, info = self.env.step(action)
+        next_obs = np.asarray(next_obs, np.float32).ravel()
+        rewards, dones = self.tasks(self.obs, action, next_obs, info)
+        if terminated:
+            # The env's own termination ends the compound task whatever the tasks say.
+            dones = np.asarray(dones, bool).copy()
+            dones[-1] = True
+        self.obs = next_obs
+        return next_obs, np.asarray(rewards, np.float32), np.asarray(dones, bool), bool(truncated)
+
+
+def make_env(name, max_episode_steps=None, tasks=None):
+    """The env `name`: `gymnasium:ID` (with the built-in tasks of ID, or `tasks`, a
+    `module:function` returning `(tasks, task_names)`), or `module:Factory`, a callable taking
+    `max_episode_steps` (e.g. `hiu_actor.envs:Navigation2D`)."""
+    if name.startswith("gymnasium:"):
+        gym_id = name.split(":", 1)[1]
+        if tasks is not None:
+            fn, task_names = load_tasks(tasks)
+        elif gym_id in BUILTIN_TASKS:
+            fn, task_names = BUILTIN_TASKS[gym_id]
+        else:
+            raise ValueError(
+                f"--env {name}: no built-in tasks for {gym_id} (built in: "
+                f"{', '.join(BUILTIN_TASKS)}); give --tasks module:function"
+            )
+        return GymEnv(gym_id, fn, task_names)
+    module, sep, attr = name.partition(":")
+    if not sep:
+        raise ValueError(f"--env {name}: expected gymnasium:ID or module:Factory")
+    try:
+        factory = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as e:
+        raise ValueError(f"--env {name}: {e}") from e
+    return factory(max_episode_steps)

@@ -1,0 +1,45 @@
+"""Reward and done vectors from a scalar-reward env.
+
+HIU-SAC learns K composable tasks and their compound task from one stream of experience, so
+every step needs a reward per task. For an env that gives one scalar reward, the user writes
+
+    tasks(obs, action, next_obs, info) -> (rewards, dones)
+
+with `rewards` and `dones` of length K + 1 (the K composable tasks, then the compound task),
+and names the tasks. `dones` is termination only (never the time limit).
+"""
+
+import importlib
+
+import numpy as np
+
+
+def reacher_v5(obs, action, next_obs, info):
+    """Gymnasium's MuJoCo `Reacher-v5`: task x and task y are the fingertip-to-target
+    components of the observation after the step (entries 8 and 9, where the env measures its
+    distance reward), each with the env's control cost:
+    r_x = -|dx| + r_ctrl, r_y = -|dy| + r_ctrl; the compound task is the env's own reward,
+    r_dist + r_ctrl = -|(dx, dy)| - 0.1 |a|^2 (default weights). Reacher never terminates."""
+    ctrl = info["reward_ctrl"]
+    rewards = np.array(
+        [-abs(next_obs[8]) + ctrl, -abs(next_obs[9]) + ctrl, info["reward_dist"] + ctrl],
+        np.float32,
+    )
+    return rewards, np.zeros(3, bool)
+
+
+# Gymnasium ids with tasks built in: (tasks, task names).
+BUILTIN_TASKS = {"Reacher-v5": (reacher_v5, ["x", "y", "compound"])}
+
+
+def load_tasks(spec):
+    """`module:function`, where `function` is the tasks callable and has a `task_names` list
+    attribute (K composable names, then the compound task's)."""
+    module, sep, attr = spec.partition(":")
+    if not sep:
+        raise ValueError(f"--tasks {spec}: expected module:function")
+    fn = getattr(importlib.import_module(module), attr)
+    names = getattr(fn, "task_names", None)
+    if not names or len(names) < 2:
+        raise ValueError(f"--tasks {spec}: the function needs a task_names list of K + 1 >= 2 names")
+    return fn, list(names)

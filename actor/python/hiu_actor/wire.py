@@ -1,0 +1,206 @@
+"""The run's shared-memory wire, as `shared/src/wire/` defines it on the Rust side.
+
+Four `#[repr(C)]` headers whose fields are fixed-size integers (so ctypes lays them out
+exactly as Rust does, without padding) and three publish-subscribe services over slices:
+
+- ``hiu/transitions``: actors -> learner, a `TransitionBatchHeader` over `count` records of
+  `record_len` f32 (`obs | action | reward (T) | done (T) | next_obs | truncated`);
+- ``hiu/weights``: learner -> actors, a `PolicyWeightsHeader` over the policy's f32 parameters;
+- ``hiu/status``: learner -> actors, a `LearnerStatus` over one `ActorAck` per live actor.
+
+Services are opened with only their types: the learner creates them and owns their limits.
+"""
+
+import ctypes
+import os
+import time
+
+import iceoryx2 as iox2
+
+WIRE_FORMAT = 1
+ENV_ID_LEN = 32
+TRANSITIONS = "hiu/transitions"
+WEIGHTS = "hiu/weights"
+STATUS = "hiu/status"
+LEARNER_NODE = "hiu-learner"
+# How long an actor waits for the learner to create the run's services.
+OPEN_TIMEOUT_S = 30.0
+
+
+class TransitionBatchHeader(ctypes.Structure):
+    """Precedes `count * record_len` f32: `count` transition records."""
+
+    _fields_ = [
+        ("format", ctypes.c_uint32),
+        ("actor_id", ctypes.c_uint32),
+        # The actor process's id: a restarted actor is a new incarnation with its own sequence.
+        ("incarnation", ctypes.c_uint32),
+        ("obs_dim", ctypes.c_uint32),
+        ("action_dim", ctypes.c_uint32),
+        ("n_tasks", ctypes.c_uint32),
+        ("record_len", ctypes.c_uint32),
+        ("count", ctypes.c_uint32),
+        # The policy version whose weights chose the actions (0: random actions).
+        ("policy_version", ctypes.c_uint64),
+        # 0, 1, 2, ... per incarnation: a gap is a lost batch.
+        ("sequence", ctypes.c_uint64),
+        ("env_id", ctypes.c_uint8 * ENV_ID_LEN),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "HiuTransitionBatchHeader"
+
+
+class PolicyWeightsHeader(ctypes.Structure):
+    """Precedes the policy's `param_count` f32 parameters."""
+
+    _fields_ = [
+        # Increases with every broadcast, starting at 1.
+        ("version", ctypes.c_uint64),
+        ("grad_steps", ctypes.c_uint64),
+        ("param_count", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "HiuPolicyWeightsHeader"
+
+
+class LearnerStatus(ctypes.Structure):
+    """The learner's state as actors need it; followed by `n_acks` `ActorAck`s."""
+
+    _fields_ = [
+        # Actors may publish while inserted + their own unacknowledged transitions stay at or
+        # below this; 2^64 - 1 when free-running.
+        ("insert_limit", ctypes.c_uint64),
+        ("inserted", ctypes.c_uint64),
+        ("grad_steps", ctypes.c_uint64),
+        ("policy_version", ctypes.c_uint64),
+        # 1 once the run is over: actors stop.
+        ("stopping", ctypes.c_uint32),
+        ("n_acks", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "HiuLearnerStatus"
+
+
+class ActorAck(ctypes.Structure):
+    """How far the learner has handled one actor incarnation's stream."""
+
+    _fields_ = [
+        ("actor_id", ctypes.c_uint32),
+        ("incarnation", ctypes.c_uint32),
+        # Every batch with a smaller sequence number was received or counted missing.
+        ("next_sequence", ctypes.c_uint64),
+        # Transitions of this incarnation received so far (inserted or rejected).
+        ("transitions", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "HiuActorAck"
+
+
+U64_MAX = (1 << 64) - 1
+
+
+def env_id_bytes(name):
+    """`name` as a header's env id: UTF-8, truncated to 32 bytes, zero-padded."""
+    raw = name.encode("utf-8")[:ENV_ID_LEN]
+    return (ctypes.c_uint8 * ENV_ID_LEN)(*raw)
+
+
+def fnv1a64(data):
+    """FNV-1a, the stable hash the Rust side uses for the run folder's path."""
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & U64_MAX
+    return h
+
+
+def run_prefix(run_dir):
+    """The iceoryx2 file prefix of the run in `run_dir`: `hiu_<fnv1a64 of its canonical path>_`."""
+    canonical = os.path.realpath(run_dir)
+    if not os.path.isdir(canonical):
+        raise WireError(f"cannot resolve run dir {run_dir}: not a folder")
+    return f"hiu_{fnv1a64(canonical.encode('utf-8')):016x}_"
+
+
+class WireError(Exception):
+    """The run's services cannot be reached or used."""
+
+
+class Transport:
+    """The iceoryx2 configuration of one run (its own file prefix)."""
+
+    def __init__(self, prefix):
+        self.prefix = prefix
+        self.config = iox2.config.default()
+        self.config.global_cfg.prefix = iox2.FileName.new(prefix)
+
+    @staticmethod
+    def for_run(run_dir):
+        return Transport(run_prefix(run_dir))
+
+    def node(self, name):
+        # Termination signals are Python's to handle (the actor hands in its batches first).
+        return (
+            iox2.NodeBuilder.new()
+            .name(iox2.NodeName.new(name))
+            .config(self.config)
+            .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+            .create(iox2.ServiceType.Ipc)
+        )
+
+    def alive_node_names(self):
+        """Names of this run's live nodes."""
+        names = []
+        for state in iox2.Node.list(iox2.ServiceType.Ipc, self.config):
+            if isinstance(state, iox2.NodeState.Alive):
+                details = state[0].details
+                if details is not None:
+                    names.append(details.name.as_str())
+        return names
+
+    def actor_ports(self, node, max_batch_floats):
+        """Batches out, weights and status in, once the learner has created the services."""
+        start = time.monotonic()
+        while True:
+            try:
+                transitions = _open(node, TRANSITIONS, ctypes.c_float, TransitionBatchHeader)
+                weights = _open(node, WEIGHTS, ctypes.c_float, PolicyWeightsHeader)
+                status = _open(node, STATUS, ActorAck, LearnerStatus)
+                break
+            except Exception as e:  # the binding raises one exception class per failure kind
+                if time.monotonic() - start > OPEN_TIMEOUT_S:
+                    raise WireError(
+                        f"no learner after {OPEN_TIMEOUT_S:.0f} s (prefix {self.prefix}): {e!r}"
+                    ) from e
+                time.sleep(0.02)
+        return ActorPorts(
+            transitions=transitions.publisher_builder()
+            .initial_max_slice_len(max(max_batch_floats, 1))
+            .backpressure_strategy(iox2.BackpressureStrategy.RetryUntilDelivered)
+            .create(),
+            weights=weights.subscriber_builder().buffer_size(1).create(),
+            status=status.subscriber_builder().buffer_size(1).create(),
+        )
+
+
+class ActorPorts:
+    def __init__(self, transitions, weights, status):
+        self.transitions = transitions
+        self.weights = weights
+        self.status = status
+
+
+def _open(node, name, element, header):
+    return (
+        node.service_builder(iox2.ServiceName.new(name))
+        .publish_subscribe(iox2.Slice[element])
+        .user_header(header)
+        .open()
+    )
