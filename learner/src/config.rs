@@ -195,6 +195,11 @@ pub struct ActorsConfig {
     pub weights_every: usize,
     /// Restarts of one actor slot after crashes before the launcher gives up on it.
     pub max_restarts: usize,
+    /// The actor program and its first arguments, e.g. a Python actor's
+    /// `["python", "-m", "hiu_actor", "--env", "gymnasium:Reacher-v5"]`; the launcher appends
+    /// `--run RUN_DIR --id I --seed S`. Empty: this `hiu` binary's `actor` subcommand.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub command: Vec<String>,
 }
 
 impl Default for ActorsConfig {
@@ -206,6 +211,7 @@ impl Default for ActorsConfig {
             utd_tolerance: 128,
             weights_every: 20,
             max_restarts: 5,
+            command: Vec::new(),
         }
     }
 }
@@ -373,6 +379,11 @@ impl Config {
         at_least("actors.utd_tolerance", a.utd_tolerance, a.batch_transitions)
             .map_err(|e| ConfigError(format!("{e} (actors.batch_transitions, one batch)")))?;
         at_least("actors.weights_every", a.weights_every, 1)?;
+        if a.command.first().is_some_and(|program| program.is_empty()) {
+            return Err(ConfigError(
+                "actors.command = [\"\", ...]: the first entry must name the actor program".into(),
+            ));
+        }
         at_least("eval.horizon", self.eval.horizon, 1)?;
         let s = &self.sac;
         within("sac.gamma", s.gamma, 0.0, 1.0, "in [0, 1]")?;

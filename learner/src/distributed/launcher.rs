@@ -29,10 +29,12 @@ struct Slot {
     restart_at: Option<Instant>,
 }
 
-/// The actor processes of `hiu train`: `hiu actor --run RUN_DIR --id I --seed S`, each logging
-/// to `RUN_DIR/actors/actor-I.log`.
+/// The actor processes of `hiu train`: `hiu actor --run RUN_DIR --id I --seed S` (or the
+/// configured actor command with those arguments appended), each logging to
+/// `RUN_DIR/actors/actor-I.log`.
 pub struct Launcher {
-    exe: PathBuf,
+    /// The program and its first arguments.
+    command: Vec<std::ffi::OsString>,
     run_dir: PathBuf,
     slots: Vec<Slot>,
     max_restarts: usize,
@@ -42,18 +44,26 @@ pub struct Launcher {
 }
 
 impl Launcher {
+    /// Starts `count` actors: `command` (program, then its first arguments), or this `hiu`
+    /// binary's `actor` subcommand when `command` is empty.
     pub fn start(
         run_dir: &Path,
         count: usize,
+        command: &[String],
         max_restarts: usize,
         seed: u64,
     ) -> Result<Launcher, String> {
-        let exe =
-            std::env::current_exe().map_err(|e| format!("cannot find the hiu binary: {e}"))?;
+        let command = if command.is_empty() {
+            let exe =
+                std::env::current_exe().map_err(|e| format!("cannot find the hiu binary: {e}"))?;
+            vec![exe.into_os_string(), "actor".into()]
+        } else {
+            command.iter().map(Into::into).collect()
+        };
         let logs = run_dir.join("actors");
         fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
         let mut launcher = Launcher {
-            exe,
+            command,
             run_dir: run_dir.to_path_buf(),
             slots: (0..count as u32)
                 .map(|id| Slot {
@@ -84,8 +94,8 @@ impl Launcher {
         let err = log
             .try_clone()
             .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
-        let child = Command::new(&self.exe)
-            .arg("actor")
+        let child = Command::new(&self.command[0])
+            .args(&self.command[1..])
             .arg("--run")
             .arg(&self.run_dir)
             .args(["--id", &id.to_string()])
@@ -94,7 +104,12 @@ impl Launcher {
             .stdout(log)
             .stderr(err)
             .spawn()
-            .map_err(|e| format!("cannot start actor {id}: {e}"))?;
+            .map_err(|e| {
+                format!(
+                    "cannot start actor {id} ({}): {e}",
+                    self.command[0].to_string_lossy()
+                )
+            })?;
         self.slots[slot].child = Some(child);
         self.slots[slot].restart_at = None;
         Ok(())

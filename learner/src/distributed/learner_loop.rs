@@ -87,7 +87,13 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     learner.missing_before = before.missing;
     learner.restarts_before = before.actor_restarts;
     learner.publish_weights(&session)?;
-    let mut launcher = Launcher::start(run_dir, a.count, a.max_restarts, actor_seed_base(&session))
+    let mut launcher = Launcher::start(
+        run_dir,
+        a.count,
+        &a.command,
+        a.max_restarts,
+        actor_seed_base(&session),
+    )
         .map_err(TrainError::Io)?;
     session.log(&format!(
         "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \

@@ -1,0 +1,425 @@
+//! The Python actor (`actor/python`, package `hiu_actor`) against the Rust side: its numpy
+//! forward pass against `PolicyNet::forward` on the same weights, and Python actor processes
+//! feeding a Rust learner over shared memory (learning, joining by hand, SIGTERM, a wrong spec,
+//! `kill -9` and restarts).
+//!
+//! The Python side lives in a virtual environment: `HIU_PYTHON` names its interpreter, else
+//! `<workspace>/.venv/bin/python`, which `bash .ci/setup-python` creates.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use common::{temp_dir, workspace_root};
+use hiu_shared::nn::Rows;
+use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet, LOG_STD_MAX, LOG_STD_MIN};
+use hiu_shared::wire::Transport;
+use hiu_shared::Rng;
+
+// Not every helper of the shared test module serves these tests.
+#[allow(dead_code)]
+mod common;
+
+/// The machine has few cores: the trainings of these tests take turns.
+static MACHINE: Mutex<()> = Mutex::new(());
+
+/// The Python actor's `--env` for the Navigation2D port.
+const NAV2D_PORT: &str = "hiu_actor.envs:Navigation2D";
+
+/// The interpreter of the venv that holds `hiu_actor`.
+fn python() -> PathBuf {
+    let path = match std::env::var_os("HIU_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => workspace_root().join(".venv/bin/python"),
+    };
+    assert!(
+        path.exists(),
+        "no Python for the Python actor at {} (HIU_PYTHON or <workspace>/.venv): run `bash .ci/setup-python` first",
+        path.display()
+    );
+    path
+}
+
+fn as_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// Means, stds and actions of every task from the Rust forward and from numpy, for random
+/// observations and noise, on initial parameters; with `clamped`, the log-std biases of every
+/// Gaussian head are moved past both clamps (alternately +5 and -9 per action dimension), so
+/// the log-std clamp and, where the composition makes it, the compound std clamp act.
+fn both_forwards(
+    algo: &str,
+    composition: Option<Composition>,
+    clamped: bool,
+) -> (Vec<f32>, Vec<f32>) {
+    let (obs_dim, action_dim, hidden, rows) = (5, 3, 32, 16);
+    let n_composable = if composition.is_some() { 2 } else { 0 };
+    let net = PolicyNet::new(obs_dim, action_dim, hidden, n_composable, composition).unwrap();
+    let mut rng = Rng::new(17);
+    let mut params: Vec<f32> = net.init::<f32>(&mut rng);
+    if clamped {
+        for head in &net.heads()[..n_composable.max(1)] {
+            let bias = head.out.bias_mut(&mut params);
+            for (i, b) in bias[action_dim..].iter_mut().enumerate() {
+                *b = if i % 2 == 0 { 5.0 } else { -9.0 };
+            }
+        }
+    }
+    let obs: Vec<f32> = (0..rows * obs_dim)
+        .map(|_| rng.uniform_in(-3.0, 3.0) as f32)
+        .collect();
+    let mut buf = PolicyBuffers::new(&net, rows);
+    buf.sample_noise(&mut rng, rows);
+    net.forward(&params, Rows::dense(&obs, rows, obs_dim), &mut buf);
+    let tasks = net.n_tasks();
+    if clamped {
+        // Both clamps act on some entries.
+        let stds = &buf.std[0][..rows * action_dim];
+        for bound in [LOG_STD_MAX, LOG_STD_MIN] {
+            let clamped_std = (bound as f32).exp();
+            assert!(stds.contains(&clamped_std), "no std at {clamped_std}");
+        }
+    }
+    let mut rust = Vec::new();
+    for field in [&buf.mean, &buf.std, &buf.action] {
+        for task in field.iter().take(tasks) {
+            rust.extend_from_slice(&task[..rows * action_dim]);
+        }
+    }
+
+    let dir = temp_dir(&format!("forward-{algo}-{clamped}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut input = as_bytes(&params);
+    input.extend(as_bytes(&obs));
+    input.extend(as_bytes(&buf.eps[..rows * action_dim]));
+    std::fs::write(dir.join("in.f32"), input).unwrap();
+    let env_tasks = if composition.is_some() { 3 } else { 1 };
+    let out = Command::new(python())
+        .arg(workspace_root().join("actor/python/tests/forward.py"))
+        .args([algo, "5", "3", "32", &env_tasks.to_string(), "16"])
+        .arg(dir.join("in.f32"))
+        .arg(dir.join("out.f32"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let numpy: Vec<f32> = std::fs::read(dir.join("out.f32"))
+        .unwrap()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    std::fs::remove_dir_all(&dir).unwrap();
+    (rust, numpy)
+}
+
+#[test]
+fn the_numpy_forward_pass_matches_rust_to_1e_5() {
+    for (algo, composition) in [
+        ("hiusac-1", Some(Composition::WeightedSum)),
+        ("hiusac-2", Some(Composition::Product)),
+        ("sac", None),
+    ] {
+        for clamped in [false, true] {
+            let (rust, numpy) = both_forwards(algo, composition, clamped);
+            assert_eq!(rust.len(), numpy.len(), "{algo}");
+            let worst = rust
+                .iter()
+                .zip(&numpy)
+                .map(|(r, n)| (r - n).abs() / r.abs().max(1.0))
+                .fold(0.0f32, f32::max);
+            println!("{algo}, log-stds clamped: {clamped}: largest difference {worst:.2e}");
+            assert!(worst <= 1e-5, "{algo}, clamped {clamped}: {worst}");
+        }
+    }
+}
+
+/// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the
+/// Navigation2D port, with `args`, in the background.
+fn start_training(run: &Path, count: usize, args: &[&str]) -> Child {
+    std::fs::create_dir_all(run).unwrap();
+    let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    let config = format!(
+        "{base}\n[actors]\ncount = {count}\ncommand = [{:?}, \"-m\", \"hiu_actor\", \"--env\", {NAV2D_PORT:?}]\n",
+        python().to_string_lossy()
+    );
+    let config_path = run.with_extension("toml");
+    std::fs::write(&config_path, config).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config_path)
+        .arg("--run-dir")
+        .arg(run)
+        .args(args)
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("hiu runs")
+}
+
+fn finish(child: Child, timeout: Duration) {
+    let start = Instant::now();
+    let mut child = child;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let out = child.wait_with_output().unwrap();
+            assert!(
+                status.success(),
+                "hiu train failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            return;
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            panic!("hiu train did not finish in {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The rows of a CSV file another process may be writing: a partial last line is skipped.
+fn table(path: &Path) -> Vec<HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let mut lines = text.lines();
+    let Some(first) = lines.next() else {
+        return Vec::new();
+    };
+    let header: Vec<String> = first.split(',').map(String::from).collect();
+    lines
+        .filter(|l| l.split(',').count() == header.len())
+        .map(|l| header.iter().cloned().zip(l.split(',').map(String::from)).collect())
+        .collect()
+}
+
+fn num(row: &HashMap<String, String>, key: &str) -> f64 {
+    row[key]
+        .parse()
+        .unwrap_or_else(|_| panic!("{key} = {:?}", row[key]))
+}
+
+fn wait_for_env_steps(run: &Path, steps: f64, timeout: Duration) {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        let reached = table(&run.join("progress.csv"))
+            .last()
+            .is_some_and(|r| num(r, "env_steps") >= steps);
+        if reached && run.join("actors.csv").exists() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("the run never reached {steps} env steps");
+}
+
+fn transport_of(run: &Path) -> Transport {
+    std::fs::create_dir_all(run).unwrap();
+    Transport::for_run(run).unwrap()
+}
+
+/// Nothing of the run's prefix is left in shared memory; removes the run and its config.
+fn assert_clean_and_remove(transport: &Transport, run: &Path) {
+    assert!(
+        !transport.has_files(),
+        "iceoryx2 files of prefix {} remain",
+        transport.prefix()
+    );
+    std::fs::remove_dir_all(run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}
+
+/// The number after "sent " in an actor's stop line for `pid`, and whether it was acknowledged.
+fn sent_batches(log: &str, pid: &str) -> (f64, bool) {
+    let line = log
+        .lines()
+        .find(|l| l.contains(&format!("(pid {pid}) stopped")))
+        .unwrap_or_else(|| panic!("no stop line for pid {pid}: {log}"));
+    let n = line.split("sent ").nth(1).unwrap().split(' ').next().unwrap();
+    (n.parse().unwrap(), line.contains("all acknowledged"))
+}
+
+#[test]
+fn two_python_actors_learn_navigation2d_within_12000_env_steps() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-learn");
+    let transport = transport_of(&run);
+    finish(
+        start_training(&run, 2, &["--utd", "1", "--steps", "12000"]),
+        Duration::from_secs(600),
+    );
+    let rows = table(&run.join("progress.csv"));
+    assert_eq!(rows.len(), 121);
+    let last = &rows[120];
+    assert_eq!(num(last, "env_steps"), 12000.0);
+    // The thresholds of tests/multiprocess.rs (Rust actors): some 10 consecutive evaluations
+    // average above them.
+    let best_mean_of_10 = |key: &str| {
+        let v: Vec<f64> = rows.iter().map(|r| num(r, key)).collect();
+        v.windows(10)
+            .map(|w| w.iter().sum::<f64>() / 10.0)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let (compound, x, y) = (
+        best_mean_of_10("return_compound"),
+        best_mean_of_10("return_task_0"),
+        best_mean_of_10("return_task_1"),
+    );
+    println!("best mean of 10 evaluations: compound {compound:.1}, x {x:.1}, y {y:.1}");
+    assert!(compound >= -195.0, "compound {compound}");
+    assert!(x >= -140.0 && y >= -140.0, "x {x}, y {y}");
+    let grad = num(last, "grad_steps");
+    assert!((11000.0..=12000.0).contains(&grad), "grad steps {grad}");
+    assert_eq!(num(last, "batches_missing"), 0.0);
+    assert_eq!(num(last, "batches_rejected"), 0.0);
+    let actors = table(&run.join("actors.csv"));
+    assert_eq!(actors.len(), 2, "{actors:?}");
+    for row in &actors {
+        assert_eq!(row["env"], "navigation2d");
+        assert_eq!(row["state"], "stopped", "{row:?}");
+        // Every batch was taken with weights at most a few broadcasts old.
+        assert!(num(row, "policy_lag_max") <= 10.0, "{row:?}");
+        let log = std::fs::read_to_string(run.join(format!("actors/actor-{}.log", row["actor_id"])))
+            .unwrap();
+        let (sent, acknowledged) = sent_batches(&log, &row["pid"]);
+        assert!(acknowledged, "{log}");
+        assert_eq!(num(row, "batches_received"), sent, "{log}");
+    }
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec_is_rejected() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-join");
+    let transport = transport_of(&run);
+    let child = start_training(&run, 1, &["--steps", "6000"]);
+    wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
+    let join = |args: &[&str]| {
+        Command::new(python())
+            .args(["-m", "hiu_actor", "--run"])
+            .arg(&run)
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let joined = join(&["--env", NAV2D_PORT, "--id", "7", "--seed", "5"]);
+    // Gymnasium's MuJoCo Reacher through the built-in tasks: 10 observations, not the run's 2.
+    let foreign = join(&["--env", "gymnasium:Reacher-v5", "--id", "8"]);
+    std::thread::sleep(Duration::from_secs(4));
+    let sigterm = |c: &Child| {
+        assert!(Command::new("kill")
+            .args(["-TERM", &c.id().to_string()])
+            .status()
+            .unwrap()
+            .success())
+    };
+    sigterm(&joined);
+    let joined_pid = joined.id().to_string();
+    let out = joined.wait_with_output().unwrap();
+    let joined_log = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{joined_log}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(joined_log.contains("stopped (termination signal)"), "{joined_log}");
+    let (sent, acknowledged) = sent_batches(&joined_log, &joined_pid);
+    assert!(acknowledged, "{joined_log}");
+    assert!(sent > 0.0, "{joined_log}");
+    sigterm(&foreign);
+    let out = foreign.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    finish(child, Duration::from_secs(300));
+
+    let actors = table(&run.join("actors.csv"));
+    let seven = actors
+        .iter()
+        .find(|r| r["actor_id"] == "7")
+        .expect("actor 7 counted");
+    // Everything it sent before SIGTERM arrived: none lost, none rejected.
+    assert_eq!(num(seven, "batches_received"), sent, "{seven:?}");
+    assert_eq!(num(seven, "batches_missing"), 0.0);
+    assert_eq!(num(seven, "batches_rejected"), 0.0);
+    let eight = actors
+        .iter()
+        .find(|r| r["actor_id"] == "8")
+        .expect("actor 8 counted");
+    assert_eq!(eight["spec_mismatch"], "true");
+    assert_eq!(num(eight, "batches_received"), 0.0);
+    assert!(num(eight, "batches_rejected") > 0.0);
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    let mismatches: Vec<&str> = log.lines().filter(|l| l.contains("differs")).collect();
+    assert_eq!(mismatches.len(), 1, "{log}");
+    assert!(mismatches[0].contains("actor 8"), "{}", mismatches[0]);
+    assert!(
+        mismatches[0].contains("gymnasium:Reacher-v5 (obs 10, actions 2, tasks 3)"),
+        "{}",
+        mismatches[0]
+    );
+    assert!(
+        mismatches[0].contains("navigation2d (obs 2, actions 2, tasks 3)"),
+        "{}",
+        mismatches[0]
+    );
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_killed_python_actor_is_restarted_and_nothing_is_lost() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-kill");
+    let transport = transport_of(&run);
+    let child = start_training(&run, 2, &["--steps", "6000"]);
+    wait_for_env_steps(&run, 1000.0, Duration::from_secs(120));
+    let victim = table(&run.join("actors.csv"))
+        .into_iter()
+        .find(|r| r["actor_id"] == "0")
+        .expect("actor 0 has sent batches");
+    let pid = victim["pid"].clone();
+    assert!(Command::new("kill")
+        .args(["-9", &pid])
+        .status()
+        .unwrap()
+        .success());
+    finish(child, Duration::from_secs(300));
+
+    let rows = table(&run.join("progress.csv"));
+    let last = rows.last().unwrap();
+    assert_eq!(num(last, "env_steps"), 6000.0);
+    assert!(num(last, "actor_restarts") >= 1.0);
+    assert_eq!(num(last, "batches_missing"), 0.0);
+    let actors = table(&run.join("actors.csv"));
+    let killed = actors.iter().find(|r| r["pid"] == pid).unwrap();
+    assert_eq!(killed["state"], "died");
+    assert!(
+        actors
+            .iter()
+            .any(|r| r["actor_id"] == "0" && r["pid"] != pid && num(r, "batches_received") > 0.0),
+        "actor 0 was not restarted: {actors:?}"
+    );
+    // Every actor that stopped cleanly had all its batches received.
+    let logs = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap()
+        + &std::fs::read_to_string(run.join("actors/actor-1.log")).unwrap();
+    for row in actors.iter().filter(|r| r["state"] == "stopped") {
+        let (sent, acknowledged) = sent_batches(&logs, &row["pid"]);
+        assert!(acknowledged, "{logs}");
+        assert_eq!(
+            num(row, "batches_received") + num(row, "batches_rejected"),
+            sent
+        );
+        assert_eq!(num(row, "batches_missing"), 0.0);
+    }
+    assert_clean_and_remove(&transport, &run);
+}
