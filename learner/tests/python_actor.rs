@@ -139,6 +139,31 @@ fn the_numpy_forward_pass_matches_rust_to_1e_5() {
     }
 }
 
+#[test]
+fn the_python_package_tests_pass() {
+    // The reward-vector protocol on Gymnasium's Reacher-v5 (actor/python/tests).
+    let out = Command::new(python())
+        .args([
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "actor/python/tests",
+        ])
+        .current_dir(workspace_root())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    println!("{text}");
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("2 passed"), "{text}");
+}
+
 /// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the
 /// Navigation2D port, with `args`, in the background.
 fn start_training(run: &Path, count: usize, args: &[&str]) -> Child {
@@ -194,7 +219,13 @@ fn table(path: &Path) -> Vec<HashMap<String, String>> {
     let header: Vec<String> = first.split(',').map(String::from).collect();
     lines
         .filter(|l| l.split(',').count() == header.len())
-        .map(|l| header.iter().cloned().zip(l.split(',').map(String::from)).collect())
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
         .collect()
 }
 
@@ -240,7 +271,13 @@ fn sent_batches(log: &str, pid: &str) -> (f64, bool) {
         .lines()
         .find(|l| l.contains(&format!("(pid {pid}) stopped")))
         .unwrap_or_else(|| panic!("no stop line for pid {pid}: {log}"));
-    let n = line.split("sent ").nth(1).unwrap().split(' ').next().unwrap();
+    let n = line
+        .split("sent ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap();
     (n.parse().unwrap(), line.contains("all acknowledged"))
 }
 
@@ -284,8 +321,9 @@ fn two_python_actors_learn_navigation2d_within_12000_env_steps() {
         assert_eq!(row["state"], "stopped", "{row:?}");
         // Every batch was taken with weights at most a few broadcasts old.
         assert!(num(row, "policy_lag_max") <= 10.0, "{row:?}");
-        let log = std::fs::read_to_string(run.join(format!("actors/actor-{}.log", row["actor_id"])))
-            .unwrap();
+        let log =
+            std::fs::read_to_string(run.join(format!("actors/actor-{}.log", row["actor_id"])))
+                .unwrap();
         let (sent, acknowledged) = sent_batches(&log, &row["pid"]);
         assert!(acknowledged, "{log}");
         assert_eq!(num(row, "batches_received"), sent, "{log}");
@@ -330,7 +368,10 @@ fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec
         "{joined_log}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(joined_log.contains("stopped (termination signal)"), "{joined_log}");
+    assert!(
+        joined_log.contains("stopped (termination signal)"),
+        "{joined_log}"
+    );
     let (sent, acknowledged) = sent_batches(&joined_log, &joined_pid);
     assert!(acknowledged, "{joined_log}");
     assert!(sent > 0.0, "{joined_log}");

@@ -18,8 +18,9 @@ def reacher_v5(obs, action, next_obs, info):
     """Gymnasium's MuJoCo `Reacher-v5`: task x and task y are the fingertip-to-target
     components of the observation after the step (entries 8 and 9, where the env measures its
     distance reward), each with the env's control cost:
-    r_x = -|dx| + r_ctrl, r_y = -|dy| + r_ctrl; the compound task is the env's own reward,
-    r_dist + r_ctrl = -|(dx, dy)| - 0.1 |a|^2 (default weights). Reacher never terminates."""
+    r_x = -|dx| + r_ctrl, r_y = -|dy| + r_ctrl, with r_ctrl = -w |a|^2 the env's control cost
+    (its `reward_ctrl`); the compound task is the env's own reward, r_dist + r_ctrl with
+    r_dist = -|(dx, dy)|. Reacher never terminates."""
     ctrl = info["reward_ctrl"]
     rewards = np.array(
         [-abs(next_obs[8]) + ctrl, -abs(next_obs[9]) + ctrl, info["reward_dist"] + ctrl],

@@ -94,7 +94,7 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         a.max_restarts,
         actor_seed_base(&session),
     )
-        .map_err(TrainError::Io)?;
+    .map_err(TrainError::Io)?;
     session.log(&format!(
         "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \
          weights every {} gradient steps, learner on {lanes} thread(s), iceoryx2 prefix {}",

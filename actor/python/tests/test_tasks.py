@@ -1,0 +1,57 @@
+"""The reward-vector protocol on Gymnasium's Reacher-v5, and the Gymnasium adapter."""
+
+import numpy as np
+
+from hiu_actor.envs import make_env
+
+
+def test_reacher_v5_tasks_split_the_env_reward_into_x_and_y():
+    env = make_env("gymnasium:Reacher-v5")
+    spec = env.spec
+    assert (spec.id, spec.obs_dim, spec.action_dim, spec.task_names) == (
+        "gymnasium:Reacher-v5",
+        10,
+        2,
+        ["x", "y", "compound"],
+    )
+    assert spec.horizon == 50
+    # The adapter's own env, stepped alongside, gives the scalar reward to compare with.
+    env.reset(3)
+    rng = np.random.default_rng(0)
+    steps = 0
+    truncated = False
+    while not truncated:
+        action = rng.uniform(-1.0, 1.0, 2).astype(np.float32)
+        gym_env = env.env.unwrapped
+        next_obs, rewards, dones, truncated = env.step(action)
+        ctrl = -gym_env._reward_control_weight * float(action @ action)
+        fingertip_to_target = gym_env.get_body_com("fingertip") - gym_env.get_body_com("target")
+        np.testing.assert_allclose(next_obs[8:10], fingertip_to_target[:2], rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(
+            rewards,
+            [
+                -abs(next_obs[8]) + ctrl,
+                -abs(next_obs[9]) + ctrl,
+                -np.linalg.norm(fingertip_to_target) + ctrl,
+            ],
+            rtol=1e-5,
+            atol=1e-6,
+        )
+        assert not dones.any()
+        steps += 1
+    assert steps == 50
+
+
+def test_the_compound_reward_is_the_env_reward():
+    import gymnasium
+
+    ours = make_env("gymnasium:Reacher-v5")
+    plain = gymnasium.make("Reacher-v5")
+    ours.reset(11)
+    plain.reset(seed=11)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        action = rng.uniform(-1.0, 1.0, 2).astype(np.float32)
+        _, rewards, _, _ = ours.step(action)
+        _, reward, _, _, _ = plain.step(action)
+        assert abs(rewards[2] - reward) <= 1e-6 * max(1.0, abs(reward))
