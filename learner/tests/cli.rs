@@ -140,6 +140,11 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
             "include_replay = 1",
             "invalid type: integer `1`, expected a boolean",
         ),
+        (
+            "include_replay = true",
+            "include_replay = true\n[actors]\ncommand = [\"\"]\n#",
+            "actors.command = [\"\", ...]: the first entry must name the actor program",
+        ),
     ];
     for (from, to, expected) in cases {
         let path = dir.join("bad.toml");
