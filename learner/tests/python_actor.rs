@@ -464,3 +464,47 @@ fn a_killed_python_actor_is_restarted_and_nothing_is_lost() {
     }
     assert_clean_and_remove(&transport, &run);
 }
+
+#[test]
+fn a_python_actor_exits_when_the_learner_is_killed() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-orphan");
+    let transport = transport_of(&run);
+    let mut child = start_training(&run, 1, &["--steps", "20000"]);
+    wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let log_path = run.join("actors/actor-0.log");
+    let start = Instant::now();
+    let log = loop {
+        let log = std::fs::read_to_string(&log_path).unwrap();
+        if log.contains("stopped (the learner is gone)") {
+            break log;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the actor did not notice: {log}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    // And the process is gone (or a zombie waiting for whoever adopted it).
+    let pid = table(&run.join("actors.csv"))
+        .into_iter()
+        .find(|r| r["actor_id"] == "0")
+        .expect("actor 0 sent batches")["pid"]
+        .clone();
+    let stat = Path::new("/proc").join(&pid).join("stat");
+    let start = Instant::now();
+    while std::fs::read_to_string(&stat).is_ok_and(|s| !s.contains(") Z ")) {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "actor {pid} still runs after: {log}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // What the killed learner left is removed as the next run on the folder would.
+    std::thread::sleep(Duration::from_millis(500));
+    transport.remove_dead_nodes();
+    transport.remove_files();
+    assert_clean_and_remove(&transport, &run);
+}
