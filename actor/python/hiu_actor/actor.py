@@ -39,14 +39,14 @@ class Actor:
         self.done_column = done_column
         self.rng = np.random.default_rng(seed)
         o, a, t = spec.obs_dim, spec.action_dim, spec.n_tasks
-        # Offsets of the record `obs | action | reward (T) | done (T) | next_obs | truncated`.
-        self.fields = [(0, o), (o, o + a), (o + a, o + a + t), (o + a + t, o + a + 2 * t)]
-        self.fields.append((o + a + 2 * t, 2 * o + a + 2 * t))
+        # The record: `obs | action | reward (T) | done (T) | next_obs | truncated`.
+        self.obs_at, self.action_at = slice(0, o), slice(o, o + a)
+        self.reward_at, self.done_at = slice(o + a, o + a + t), slice(o + a + t, o + a + 2 * t)
+        self.next_obs_at = slice(o + a + 2 * t, 2 * o + a + 2 * t)
         self.record_len = 2 * o + a + 2 * t + 1
         self.low = spec.action_low.astype(np.float32)
         self.span = (spec.action_high - spec.action_low).astype(np.float32)
         self.obs = self._reset()
-        self.episodes_finished = 0
 
     def _reset(self):
         return np.asarray(self.env.reset(int(self.rng.integers(0, 1 << 63))), np.float32)
@@ -55,25 +55,28 @@ class Actor:
         """Samples a ~ pi(.|s) from the behaviour policy under `params` (None: uniform in the
         action box), steps the env, writes the transition into `record` and starts a new
         episode when this one ended."""
-        a_dim = self.spec.action_dim
-        eps = self.rng.standard_normal((1, a_dim)).astype(np.float32)
+        spec = self.spec
+        eps = self.rng.standard_normal((1, spec.action_dim)).astype(np.float32)
         if params is None:
-            squashed = self.rng.uniform(-1.0, 1.0, a_dim).astype(np.float32)
+            squashed = self.rng.uniform(-1.0, 1.0, spec.action_dim).astype(np.float32)
         else:
             _, _, actions = self.policy.forward(params, self.obs[None, :], eps)
             squashed = actions[self.policy.behaviour_task, 0]
         # tanh rounds to +-1 at worst; the env receives low + (a + 1) / 2 (high - low).
         squashed = np.clip(squashed, -1.0, 1.0)
         next_obs, rewards, dones, truncated = self.env.step(self.low + (squashed + 1.0) * 0.5 * self.span)
-        (obs_f, act_f, rew_f, done_f, next_f) = self.fields
-        record[obs_f[0] : obs_f[1]] = self.obs
-        record[act_f[0] : act_f[1]] = squashed
-        record[rew_f[0] : rew_f[1]] = rewards
-        record[done_f[0] : done_f[1]] = dones
-        record[next_f[0] : next_f[1]] = next_obs
+        if len(rewards) != spec.n_tasks or len(dones) != spec.n_tasks:
+            raise ValueError(
+                f"env {spec.id} gave {len(rewards)} rewards and {len(dones)} dones; its tasks "
+                f"{', '.join(spec.task_names)} need {spec.n_tasks} of each"
+            )
+        record[self.obs_at] = self.obs
+        record[self.action_at] = squashed
+        record[self.reward_at] = rewards
+        record[self.done_at] = dones
+        record[self.next_obs_at] = next_obs
         record[-1] = 1.0 if truncated else 0.0
         if dones[self.done_column] or truncated:
-            self.episodes_finished += 1
             self.obs = self._reset()
         else:
             self.obs = np.asarray(next_obs, np.float32)
@@ -213,10 +216,10 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
             r, i = np.argwhere(bad)[0]
             sample.delete()
             raise ValueError(f"env {spec.id} produced a non-finite value (record {r}, value {i}: {records[r, i]})")
-        h = sample.user_header().contents
-        ctypes.memmove(ctypes.addressof(h), ctypes.addressof(header), ctypes.sizeof(header))
-        h.sequence = sequence
-        h.policy_version = version if weights_fit else 0
+        h = sample.user_header()
+        h[0] = header  # a copy into the sample's header
+        h.contents.sequence = sequence
+        h.contents.policy_version = version if weights_fit else 0
         sample.assume_init().send()
         sequence += 1
         transitions_sent += batch_transitions
