@@ -88,7 +88,10 @@ class GymEnv:
     Episodes end on the env's termination or its time limit (Gymnasium's truncation)."""
 
     def __init__(self, gym_id, tasks, task_names, max_episode_steps=None):
-        import gymnasium
+        try:
+            import gymnasium
+        except ImportError as e:
+            raise ValueError(f"gymnasium:{gym_id} needs Gymnasium: pip install 'gymnasium[mujoco]' ({e})") from e
 
         kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
         self.env = gymnasium.make(gym_id, **kwargs)
