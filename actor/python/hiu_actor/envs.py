@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .tasks import BUILTIN_TASKS, load_tasks
+from .tasks import BUILTIN_TASKS, load_tasks, task_names_of
 
 
 @dataclass
@@ -94,7 +94,10 @@ class GymEnv:
             raise ValueError(f"gymnasium:{gym_id} needs Gymnasium: pip install 'gymnasium[mujoco]' ({e})") from e
 
         kwargs = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
-        self.env = gymnasium.make(gym_id, **kwargs)
+        try:
+            self.env = gymnasium.make(gym_id, **kwargs)
+        except gymnasium.error.Error as e:
+            raise ValueError(f"gymnasium:{gym_id}: {e}") from e
         space = self.env.action_space
         self.tasks = tasks
         self.spec = EnvSpec(
@@ -125,21 +128,21 @@ class GymEnv:
 
 
 def make_env(name, max_episode_steps=None, tasks=None):
-    """The env `name`: `gymnasium:ID` (with the built-in tasks of ID, or `tasks`, a
-    `module:function` returning `(tasks, task_names)`), or `module:Factory`, a callable taking
-    `max_episode_steps` (e.g. `hiu_actor.envs:Navigation2D`)."""
+    """The env `name`: `gymnasium:ID`, with the built-in tasks of ID or `tasks`, the
+    `module:function` of a tasks function that has a `task_names` attribute; or
+    `module:Factory`, a callable taking `max_episode_steps` (e.g. `hiu_actor.envs:Navigation2D`)."""
     if name.startswith("gymnasium:"):
         gym_id = name.split(":", 1)[1]
         if tasks is not None:
-            fn, task_names = load_tasks(tasks)
+            fn = load_tasks(tasks)
         elif gym_id in BUILTIN_TASKS:
-            fn, task_names = BUILTIN_TASKS[gym_id]
+            fn = BUILTIN_TASKS[gym_id]
         else:
             raise ValueError(
                 f"--env {name}: no built-in tasks for {gym_id} (built in: "
                 f"{', '.join(BUILTIN_TASKS)}); give --tasks module:function"
             )
-        return GymEnv(gym_id, fn, task_names)
+        return GymEnv(gym_id, fn, task_names_of(fn, f"--env {name}"))
     module, sep, attr = name.partition(":")
     if not sep:
         raise ValueError(f"--env {name}: expected gymnasium:ID or module:Factory")

@@ -29,18 +29,26 @@ def reacher_v5(obs, action, next_obs, info):
     return rewards, np.zeros(3, bool)
 
 
-# Gymnasium ids with tasks built in: (tasks, task names).
-BUILTIN_TASKS = {"Reacher-v5": (reacher_v5, ["x", "y", "compound"])}
+reacher_v5.task_names = ["x", "y", "compound"]
+
+# Gymnasium ids with tasks built in.
+BUILTIN_TASKS = {"Reacher-v5": reacher_v5}
+
+
+def task_names_of(fn, where):
+    """A tasks function's `task_names` attribute: K composable names, then the compound's."""
+    names = getattr(fn, "task_names", None)
+    if not names or len(names) < 2:
+        raise ValueError(f"{where}: the tasks function needs a task_names list of K + 1 >= 2 names")
+    return list(names)
 
 
 def load_tasks(spec):
-    """`module:function`, where `function` is the tasks callable and has a `task_names` list
-    attribute (K composable names, then the compound task's)."""
+    """The tasks function `module:function`."""
     module, sep, attr = spec.partition(":")
     if not sep:
         raise ValueError(f"--tasks {spec}: expected module:function")
-    fn = getattr(importlib.import_module(module), attr)
-    names = getattr(fn, "task_names", None)
-    if not names or len(names) < 2:
-        raise ValueError(f"--tasks {spec}: the function needs a task_names list of K + 1 >= 2 names")
-    return fn, list(names)
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as e:
+        raise ValueError(f"--tasks {spec}: {e}") from e
