@@ -336,7 +336,8 @@ fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("py-join");
     let transport = transport_of(&run);
-    let child = start_training(&run, 1, &["--steps", "6000"]);
+    // Long enough to outlast the joined actors: it is stopped by SIGTERM once they are done.
+    let child = start_training(&run, 1, &["--steps", "20000"]);
     wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
     let join = |args: &[&str]| {
         Command::new(python())
@@ -351,7 +352,24 @@ fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec
     let joined = join(&["--env", NAV2D_PORT, "--id", "7", "--seed", "5"]);
     // Gymnasium's MuJoCo Reacher through the built-in tasks: 10 observations, not the run's 2.
     let foreign = join(&["--env", "gymnasium:Reacher-v5", "--id", "8"]);
-    std::thread::sleep(Duration::from_secs(4));
+    // Both are streaming (the learner has counted batches of each) before they are stopped.
+    let start = Instant::now();
+    loop {
+        let actors = table(&run.join("actors.csv"));
+        let counted = |id: &str, column: &str| {
+            actors
+                .iter()
+                .any(|r| r["actor_id"] == id && num(r, column) > 0.0)
+        };
+        if counted("7", "batches_received") && counted("8", "batches_rejected") {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the joined actors never streamed: {actors:?}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
     let sigterm = |c: &Child| {
         assert!(Command::new("kill")
             .args(["-TERM", &c.id().to_string()])
@@ -382,7 +400,8 @@ fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    finish(child, Duration::from_secs(300));
+    sigterm(&child);
+    finish(child, Duration::from_secs(60));
 
     let actors = table(&run.join("actors.csv"));
     let seven = actors
