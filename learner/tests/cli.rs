@@ -170,6 +170,11 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
             "include_replay = 1",
             "invalid type: integer `1`, expected a boolean",
         ),
+        (
+            "include_replay = true",
+            "include_replay = true\n[actors]\ncommand = [\"\"]\n#",
+            "actors.command = [\"\", ...]: the first entry must name the actor program",
+        ),
     ];
     for (from, to, expected) in cases {
         let path = dir.join("bad.toml");
@@ -405,7 +410,8 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
                 (mean - value).abs() < 1e-3,
                 "{algo} {task}: eval {mean} vs progress.csv {value}\n{table}"
             );
-            assert_eq!(cells[5], "3");
+            // | task | policy | mean return | std | success | capture | episodes |
+            assert_eq!(cells[7], "3");
         }
         // More episodes are a different (larger) sample.
         let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "5"]);

@@ -88,8 +88,14 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     learner.missing_before = before.missing;
     learner.restarts_before = before.actor_restarts;
     learner.publish_weights(&session)?;
-    let mut launcher = Launcher::start(run_dir, a.count, a.max_restarts, actor_seed_base(&session))
-        .map_err(TrainError::Io)?;
+    let mut launcher = Launcher::start(
+        run_dir,
+        a.count,
+        &a.command,
+        a.max_restarts,
+        actor_seed_base(&session),
+    )
+    .map_err(TrainError::Io)?;
     session.log(&format!(
         "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \
          weights every {} gradient steps, learner on {lanes} thread(s), iceoryx2 prefix {}",
