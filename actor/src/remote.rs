@@ -10,8 +10,10 @@
 use std::time::{Duration, Instant};
 
 use hiu_shared::wire::{
-    env_id_bytes, ActorAck, LearnerStatus, TransitionBatchHeader, Transport, WIRE_FORMAT,
+    env_id_bytes, ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader, Transport,
+    WIRE_FORMAT,
 };
+use iceoryx2::service::header::payload_header::PayloadHeader;
 
 use crate::Actor;
 
@@ -22,6 +24,8 @@ pub const LEARNER_NODE: &str = "hiu-learner";
 const LEARNER_GONE_AFTER: Duration = Duration::from_secs(2);
 /// How long a stopping actor waits for the learner to acknowledge its last batch.
 const LINGER: Duration = Duration::from_secs(10);
+/// Refused weights or status samples logged before the log goes quiet.
+const REFUSALS_LOGGED: u32 = 5;
 
 /// How an actor process identifies itself and shapes its batches.
 #[derive(Clone, Copy, Debug)]
@@ -71,6 +75,18 @@ pub fn run_remote_actor(
     let record_len = actor.layout().record_len();
     let batch_floats = options.batch_transitions * record_len;
     let ports = transport.actor_ports(&node, batch_floats)?;
+    let publisher = ports.transitions.id().value();
+    // Weights and status are taken from the learner's node only (a second learner is refused
+    // by the learner itself, so the name is unique while one runs).
+    let learner_node = transport.live_node_id(LEARNER_NODE);
+    let from_learner = |sender: u128| learner_node.is_some_and(|id| id == sender);
+    let mut refusals = 0u32;
+    let mut refused = |why: String, log: &mut dyn FnMut(&str)| {
+        refusals += 1;
+        if refusals <= REFUSALS_LOGGED {
+            log(&why);
+        }
+    };
     let header = TransitionBatchHeader {
         format: WIRE_FORMAT,
         actor_id: options.actor_id,
@@ -103,8 +119,16 @@ pub fn run_remote_actor(
             .receive()
             .map_err(|e| format!("weights: {e:?}"))?
         {
-            learner.heard();
             let w = sample.user_header();
+            let sender = sample.header().node_id().value();
+            if let Err(why) = acceptable(w, sample.payload(), version, from_learner(sender)) {
+                refused(
+                    format!("ignoring weights version {}: {why}", w.version),
+                    log,
+                );
+                continue;
+            }
+            learner.heard();
             let fits = sample.payload().len() == params.len();
             if fits {
                 params.copy_from_slice(sample.payload());
@@ -130,13 +154,22 @@ pub fn run_remote_actor(
             .receive()
             .map_err(|e| format!("status: {e:?}"))?
         {
+            let sender = sample.header().node_id().value();
+            if !from_learner(sender) {
+                let stop = if sample.user_header().stopping != 0 {
+                    " (a stop)"
+                } else {
+                    ""
+                };
+                refused(
+                    format!("ignoring a status{stop} from node {sender:x}, not the learner's"),
+                    log,
+                );
+                continue;
+            }
             learner.heard();
             status = *sample.user_header();
-            if let Some(a) = sample
-                .payload()
-                .iter()
-                .find(|a| a.actor_id == options.actor_id && a.incarnation == pid)
-            {
+            if let Some(a) = sample.payload().iter().find(|a| a.is_for(publisher)) {
                 ack = *a;
             }
         }
@@ -187,19 +220,19 @@ pub fn run_remote_actor(
     // Linger until the learner has taken everything sent.
     let linger_start = Instant::now();
     let acknowledged = loop {
-        if ack.next_sequence >= sequence {
+        // Every batch inserted (or rejected: those leave `next_sequence` behind).
+        if ack.next_sequence >= sequence || ack.transitions >= transitions_sent {
             break true;
         }
         if linger_start.elapsed() > LINGER || learner.gone() {
             break false;
         }
         while let Ok(Some(sample)) = ports.status.receive() {
+            if !from_learner(sample.header().node_id().value()) {
+                continue;
+            }
             learner.heard();
-            if let Some(a) = sample
-                .payload()
-                .iter()
-                .find(|a| a.actor_id == options.actor_id && a.incarnation == pid)
-            {
+            if let Some(a) = sample.payload().iter().find(|a| a.is_for(publisher)) {
                 ack = *a;
             }
         }
@@ -224,6 +257,35 @@ pub fn run_remote_actor(
         }
     ));
     Ok(report)
+}
+
+/// Whether a weights sample may replace version `current`: from the learner's node, newer,
+/// its header's parameter count that of its payload, and every value finite. (A count other
+/// than this env's policy is acceptable: the actor then acts at random, for the learner to
+/// reject its env.)
+fn acceptable(
+    w: &PolicyWeightsHeader,
+    payload: &[f32],
+    current: u64,
+    from_learner: bool,
+) -> Result<(), String> {
+    if !from_learner {
+        return Err("not from the learner's node".into());
+    }
+    if w.version <= current {
+        return Err(format!("not newer than version {current}"));
+    }
+    if w.param_count != payload.len() as u64 {
+        return Err(format!(
+            "the header says {} parameters, the payload has {}",
+            w.param_count,
+            payload.len()
+        ));
+    }
+    match payload.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(format!("parameter {i} is {}", payload[i])),
+        None => Ok(()),
+    }
 }
 
 /// Tells a learner that is busy (evaluating, say) from one that is gone: silence alone is not
@@ -261,5 +323,35 @@ impl<'a> LearnerWatch<'a> {
             self.heard();
         }
         !alive
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_are_taken_only_newer_whole_and_finite_from_the_learner() {
+        let w = |version, param_count| PolicyWeightsHeader {
+            version,
+            grad_steps: 0,
+            param_count,
+        };
+        let good = [0.5f32, -0.25, 1.0];
+        assert_eq!(acceptable(&w(3, 3), &good, 2, true), Ok(()));
+        let refusal = |h, payload: &[f32], from| acceptable(&h, payload, 2, from).unwrap_err();
+        assert_eq!(
+            refusal(w(3, 3), &good, false),
+            "not from the learner's node"
+        );
+        assert_eq!(refusal(w(2, 3), &good, true), "not newer than version 2");
+        assert_eq!(
+            refusal(w(3, 4), &good, true),
+            "the header says 4 parameters, the payload has 3"
+        );
+        assert_eq!(
+            refusal(w(3, 3), &[0.5, f32::NAN, 1.0], true),
+            "parameter 1 is NaN"
+        );
     }
 }

@@ -114,7 +114,7 @@ fn over_iceoryx2(actors: usize, batch: usize, pace_us: u64) -> (f64, Vec<u64>) {
     let prefix = format!("hiubench_{}_{actors}_{batch}_", std::process::id());
     let transport = Transport::with_prefix(&prefix).expect("prefix");
     let node = transport.node("hiu-learner").expect("node");
-    let ports = transport.learner_ports(&node, 1).expect("ports");
+    let ports = transport.learner_ports(&node, 1, None).expect("ports");
     let exe = std::env::current_exe().expect("exe");
     let mut children: Vec<Child> = (0..actors)
         .map(|id| {

@@ -47,6 +47,8 @@ pub struct Config {
     #[serde(default)]
     pub actors: ActorsConfig,
     #[serde(default)]
+    pub ingress: IngressConfig,
+    #[serde(default)]
     pub sac: crate::Hyper,
     #[serde(default)]
     pub checkpoint: CheckpointConfig,
@@ -144,6 +146,9 @@ pub struct ActorsConfig {
     pub weights_every: usize,
     /// Restarts of one actor slot after crashes before the launcher gives up on it.
     pub max_restarts: usize,
+    /// Seconds without a batch while the learner waits for data before it checkpoints and
+    /// stops the run with an error (stuck or stopped actors).
+    pub stall_timeout_s: f64,
 }
 
 impl Default for ActorsConfig {
@@ -155,6 +160,41 @@ impl Default for ActorsConfig {
             utd_tolerance: 128,
             weights_every: 20,
             max_restarts: 5,
+            stall_timeout_s: 30.0,
+        }
+    }
+}
+
+/// What the learner admits from actor processes, checked once per record on arrival.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IngressConfig {
+    /// Bound on |x| of observation entries: no env comes near 1e6; a batch with a larger one
+    /// is rejected whole.
+    pub max_abs_obs: f64,
+    /// Bound on |r| of reward entries (default 1e6, far beyond any env's).
+    pub max_abs_reward: f64,
+    /// Publish every admitted batch again on `hiu/tap` for observers (lossy for them, never
+    /// for the learner); costs one copy per batch.
+    pub tap: bool,
+}
+
+impl Default for IngressConfig {
+    fn default() -> Self {
+        let limits = crate::replay::RecordLimits::default();
+        IngressConfig {
+            max_abs_obs: limits.max_abs_obs as f64,
+            max_abs_reward: limits.max_abs_reward as f64,
+            tap: false,
+        }
+    }
+}
+
+impl IngressConfig {
+    pub fn limits(&self) -> crate::replay::RecordLimits {
+        crate::replay::RecordLimits {
+            max_abs_obs: self.max_abs_obs as f32,
+            max_abs_reward: self.max_abs_reward as f32,
         }
     }
 }
@@ -312,6 +352,14 @@ impl Config {
         at_least("actors.utd_tolerance", a.utd_tolerance, a.batch_transitions)
             .map_err(|e| ConfigError(format!("{e} (actors.batch_transitions, one batch)")))?;
         at_least("actors.weights_every", a.weights_every, 1)?;
+        positive("actors.stall_timeout_s", a.stall_timeout_s)?;
+        let f32_max = f32::MAX as f64;
+        for (key, value) in [
+            ("ingress.max_abs_obs", self.ingress.max_abs_obs),
+            ("ingress.max_abs_reward", self.ingress.max_abs_reward),
+        ] {
+            within(key, value, f64::MIN_POSITIVE, f32_max, "in (0, 3.4e38]")?;
+        }
         at_least("eval.horizon", self.eval.horizon, 1)?;
         let s = &self.sac;
         within("sac.gamma", s.gamma, 0.0, 1.0, "in [0, 1]")?;

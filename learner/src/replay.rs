@@ -12,11 +12,52 @@ use hiu_shared::{Real, Rng};
 /// Why a transition was refused. Nothing of a refused transition enters the buffer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum InvalidTransition {
-    WrongLength { expected: usize, got: usize },
-    NotFinite { field: &'static str, index: usize },
-    DoneNotBinary { index: usize, value: f32 },
-    TruncatedNotBinary { value: f32 },
+    WrongLength {
+        expected: usize,
+        got: usize,
+    },
+    NotFinite {
+        field: &'static str,
+        index: usize,
+    },
+    /// Finite, but beyond the bound of `RecordLimits` (or, for actions, the action box).
+    OutOfBounds {
+        field: &'static str,
+        index: usize,
+        value: f32,
+        bound: f32,
+    },
+    DoneNotBinary {
+        index: usize,
+        value: f32,
+    },
+    TruncatedNotBinary {
+        value: f32,
+    },
 }
+
+/// Magnitudes a record's values may have beyond being finite. No env comes near the defaults;
+/// a value past them is an actor's bug and would overflow the losses (a reward of 1e38
+/// squared is infinite in f32).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RecordLimits {
+    /// Bound on |x| of every observation and next-observation entry.
+    pub max_abs_obs: f32,
+    /// Bound on |r| of every reward entry.
+    pub max_abs_reward: f32,
+}
+
+impl Default for RecordLimits {
+    fn default() -> Self {
+        RecordLimits {
+            max_abs_obs: 1e6,
+            max_abs_reward: 1e6,
+        }
+    }
+}
+
+/// Records hold actions squashed into [-1, 1] (tanh); this much past it is still rounding.
+pub const ACTION_TOLERANCE: f32 = 1e-4;
 
 impl fmt::Display for InvalidTransition {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -30,6 +71,15 @@ impl fmt::Display for InvalidTransition {
             InvalidTransition::NotFinite { field, index } => {
                 write!(f, "{field}[{index}] is NaN or infinite")
             }
+            InvalidTransition::OutOfBounds {
+                field,
+                index,
+                value,
+                bound,
+            } => write!(
+                f,
+                "{field}[{index}] = {value:e}, beyond the bound {bound:e}"
+            ),
             InvalidTransition::DoneNotBinary { index, value } => {
                 write!(f, "done[{index}] = {value}, must be 0 or 1")
             }
@@ -93,6 +143,7 @@ impl<R: Real> Batch<R> {
 
 pub struct ReplayBuffer {
     layout: TransitionLayout,
+    limits: RecordLimits,
     capacity: usize,
     records: Vec<f32>,
     /// Where the next record goes once the buffer is full.
@@ -105,6 +156,7 @@ impl ReplayBuffer {
         assert!(capacity > 0, "replay capacity must be positive");
         ReplayBuffer {
             layout,
+            limits: RecordLimits::default(),
             capacity,
             records: Vec::new(),
             next: 0,
@@ -128,7 +180,16 @@ impl ReplayBuffer {
         self.layout
     }
 
-    /// Checks a record without storing it.
+    pub fn limits(&self) -> RecordLimits {
+        self.limits
+    }
+
+    pub fn set_limits(&mut self, limits: RecordLimits) {
+        self.limits = limits;
+    }
+
+    /// Checks a record without storing it: every value finite and within its bound, flags 0
+    /// or 1.
     pub fn validate(&self, record: &[f32]) -> Result<(), InvalidTransition> {
         let l = &self.layout;
         if record.len() != l.record_len() {
@@ -137,15 +198,25 @@ impl ReplayBuffer {
                 got: record.len(),
             });
         }
+        let (obs, reward) = (self.limits.max_abs_obs, self.limits.max_abs_reward);
         let fields = [
-            ("obs", l.obs()),
-            ("action", l.action()),
-            ("reward", l.reward()),
-            ("next_obs", l.next_obs()),
+            ("obs", l.obs(), obs),
+            ("action", l.action(), 1.0 + ACTION_TOLERANCE),
+            ("reward", l.reward(), reward),
+            ("next_obs", l.next_obs(), obs),
         ];
-        for (field, range) in fields {
-            if let Some(index) = record[range].iter().position(|x| !x.is_finite()) {
+        for (field, range, bound) in fields {
+            let values = &record[range];
+            if let Some(index) = values.iter().position(|x| !x.is_finite()) {
                 return Err(InvalidTransition::NotFinite { field, index });
+            }
+            if let Some(index) = values.iter().position(|x| x.abs() > bound) {
+                return Err(InvalidTransition::OutOfBounds {
+                    field,
+                    index,
+                    value: values[index],
+                    bound,
+                });
             }
         }
         if let Some(index) = record[l.done()].iter().position(|&d| d != 0.0 && d != 1.0) {
@@ -164,6 +235,12 @@ impl ReplayBuffer {
     /// Validates and stores one record, overwriting the oldest when full.
     pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
         self.validate(record)?;
+        self.insert_valid(record);
+        Ok(())
+    }
+
+    /// Stores one record that `validate` accepted (ingress validates a batch once, whole).
+    pub fn insert_valid(&mut self, record: &[f32]) {
         let n = self.layout.record_len();
         if self.len < self.capacity {
             self.records.extend_from_slice(record);
@@ -172,7 +249,6 @@ impl ReplayBuffer {
             self.records[self.next * n..(self.next + 1) * n].copy_from_slice(record);
         }
         self.next = (self.next + 1) % self.capacity;
-        Ok(())
     }
 
     /// A buffer holding `records` (whole records in slot order, at most `capacity`) whose next
@@ -198,6 +274,7 @@ impl ReplayBuffer {
         }
         Ok(ReplayBuffer {
             layout,
+            limits: RecordLimits::default(),
             capacity,
             records,
             next,

@@ -6,7 +6,7 @@
 //! (`checkpoint`), from which `resume` rebuilds the session exactly.
 
 use std::fs::{self, File, OpenOptions};
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -71,7 +71,13 @@ pub struct Session {
     /// The point (iteration, iteration_steps) and gradient steps of the last checkpoint.
     checkpointed_at: Option<(usize, usize)>,
     checkpointed_grad_steps: u64,
+    /// Rollbacks to a checkpoint after non-finite values, by this process.
+    pub rollbacks: u64,
 }
+
+/// Rollbacks one process does before it stops the run: data that poisons the networks once
+/// mostly poisons them again.
+const MAX_ROLLBACKS: u64 = 3;
 
 /// Why a checkpoint was not loaded.
 enum Refusal {
@@ -185,8 +191,10 @@ impl Session {
         let eval_env = make_env(&config.env.name, Some(config.eval.horizon))
             .map_err(|e| ConfigError(e.to_string()))?;
         let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
+        let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
+        replay.set_limits(config.ingress.limits());
         Ok(Session {
-            replay: ReplayBuffer::new(layout, config.train.replay_capacity),
+            replay,
             batch: Batch::new(
                 config.train.batch_size,
                 spec.obs_dim,
@@ -209,6 +217,7 @@ impl Session {
             evaluations: Vec::new(),
             checkpointed_at: None,
             checkpointed_grad_steps: 0,
+            rollbacks: 0,
             spec,
             tasks,
             agent,
@@ -230,8 +239,7 @@ impl Session {
         let config = Config::load(&run_dir.join("config.toml"))?;
         let (spec, policy, tasks) = nets_of(&config)?;
         let dir = run_dir.join(CHECKPOINTS_DIR);
-        let candidates = checkpoint::list(&dir);
-        if candidates.is_empty() {
+        if checkpoint::list(&dir).is_empty() {
             return Err(TrainError::Io(format!(
                 "{} holds no checkpoint to resume from",
                 dir.display()
@@ -252,45 +260,7 @@ impl Session {
             .map_err(|e| io_error("open", &csv_path, e))?;
         let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, csv)?;
 
-        let mut refused = 0;
-        let mut chosen = None;
-        for candidate in candidates {
-            match session.read_checkpoint(&candidate) {
-                Ok(restored) => {
-                    chosen = Some((candidate, restored));
-                    break;
-                }
-                Err(Refusal::Damaged(why)) => {
-                    refused += 1;
-                    let mut aside = candidate.clone().into_os_string();
-                    aside.push(".refused");
-                    let moved = match fs::rename(&candidate, &aside) {
-                        Ok(()) => format!("; moved to {}", Path::new(&aside).display()),
-                        Err(_) => String::new(),
-                    };
-                    session.log.warning(&format!(
-                        "refusing checkpoint {}: {why}{moved}",
-                        candidate.display()
-                    ));
-                }
-                Err(Refusal::Incompatible(why)) => {
-                    return Err(TrainError::Io(format!(
-                        "checkpoint {} does not fit {}: {why}",
-                        candidate.display(),
-                        run_dir.join("config.toml").display()
-                    )))
-                }
-            }
-        }
-        let (path, restored) = chosen.ok_or_else(|| {
-            TrainError::Io(format!("no intact checkpoint left in {}", dir.display()))
-        })?;
-        if refused > 0 {
-            session.log.warning(&format!(
-                "resuming from the newest intact checkpoint, {}",
-                path.display()
-            ));
-        }
+        let (path, restored) = session.newest_checkpoint("resuming from")?;
         session.truncate_progress(restored.evaluations.len())?;
         if restored.replay.is_none() {
             session.log.warning(
@@ -309,6 +279,114 @@ impl Session {
         ));
         session.log.progress(session.env_steps);
         Ok((session, actors))
+    }
+
+    /// The newest intact checkpoint of the run, decoded. Damaged ones are reported by file,
+    /// moved aside (`NAME.refused`) and skipped; one that is intact but does not fit the run's
+    /// config is an error.
+    fn newest_checkpoint(&mut self, purpose: &str) -> Result<(PathBuf, Restored), TrainError> {
+        let dir = self.run_dir.join(CHECKPOINTS_DIR);
+        let mut refused = 0;
+        let mut chosen = None;
+        for candidate in checkpoint::list(&dir) {
+            match self.read_checkpoint(&candidate) {
+                Ok(restored) => {
+                    chosen = Some((candidate, restored));
+                    break;
+                }
+                Err(Refusal::Damaged(why)) => {
+                    refused += 1;
+                    let mut aside = candidate.clone().into_os_string();
+                    aside.push(".refused");
+                    let moved = match fs::rename(&candidate, &aside) {
+                        Ok(()) => format!("; moved to {}", Path::new(&aside).display()),
+                        Err(_) => String::new(),
+                    };
+                    self.log.warning(&format!(
+                        "refusing checkpoint {}: {why}{moved}",
+                        candidate.display()
+                    ));
+                }
+                Err(Refusal::Incompatible(why)) => {
+                    return Err(TrainError::Io(format!(
+                        "checkpoint {} does not fit {}: {why}",
+                        candidate.display(),
+                        self.run_dir.join("config.toml").display()
+                    )))
+                }
+            }
+        }
+        let (path, restored) = chosen.ok_or_else(|| {
+            TrainError::Io(format!("no intact checkpoint left in {}", dir.display()))
+        })?;
+        if refused > 0 {
+            self.log.warning(&format!(
+                "{purpose} the newest intact checkpoint, {}",
+                path.display()
+            ));
+        }
+        Ok((path, restored))
+    }
+
+    /// After a gradient step whose loss or parameters are not finite (`why`, naming the
+    /// network): logs one line, and goes back to the newest checkpoint (its networks, replay
+    /// and progress rows; the data counters go on) so that the bad values are never trained
+    /// on, saved or broadcast. Returns the checkpoint's in-process actor states. Without a
+    /// checkpoint, or after `MAX_ROLLBACKS` (the same data would fail the same way), the run
+    /// stops with an error.
+    pub fn roll_back(&mut self, why: &str) -> Result<Vec<ActorState>, TrainError> {
+        self.rollbacks = self.rollbacks.saturating_add(1);
+        let at = format!(
+            "iteration {} (gradient step {}): {why}",
+            self.iteration, self.grad_steps
+        );
+        let dir = self.run_dir.join(CHECKPOINTS_DIR);
+        if self.rollbacks > MAX_ROLLBACKS || checkpoint::list(&dir).is_empty() {
+            let reason = if self.rollbacks > MAX_ROLLBACKS {
+                format!("{MAX_ROLLBACKS} rollbacks already")
+            } else {
+                "no checkpoint to roll back to".to_string()
+            };
+            let line = format!("{at}; {reason}: stopping the run");
+            self.log(&line);
+            return Err(TrainError::Io(line));
+        }
+        let (path, restored) = self.newest_checkpoint("rolling back to")?;
+        self.log(&format!(
+            "{at}; rollback {} to checkpoint {}",
+            self.rollbacks,
+            path.display()
+        ));
+        self.csv
+            .flush()
+            .map_err(|e| io_error("write", &self.csv_path, e))?;
+        self.truncate_progress(restored.evaluations.len())?;
+        // A new run's file is not in append mode: rows go on where the file now ends.
+        self.csv
+            .get_mut()
+            .seek(SeekFrom::End(0))
+            .map_err(|e| io_error("seek", &self.csv_path, e))?;
+        let data = self.data.clone();
+        let actors = self.apply(restored);
+        self.data = data;
+        Ok(actors)
+    }
+
+    /// Why the networks are unusable, if they are: the first NaN or infinite parameter.
+    pub fn non_finite_parameters(&self) -> Option<String> {
+        let a = &self.agent;
+        let nets: [(&str, &[f32]); 6] = [
+            ("policy", &a.policy_params),
+            ("Q1", &a.q_params[0]),
+            ("Q2", &a.q_params[1]),
+            ("Q1 target", &a.q_target[0]),
+            ("Q2 target", &a.q_target[1]),
+            ("temperature", &a.log_alpha),
+        ];
+        nets.iter().find_map(|(net, params)| {
+            let i = params.iter().position(|x| !x.is_finite())?;
+            Some(format!("{net} network: parameter {i} is {}", params[i]))
+        })
     }
 
     /// Cuts progress.csv back to its header and `rows` rows: rows written after the
@@ -362,6 +440,9 @@ impl Session {
     /// states (none when the actors are other processes), and keeps the newest
     /// `checkpoint.keep_last`. Any point works: between iterations, or between two steps of one.
     pub fn checkpoint(&mut self, actors: &[ActorState]) -> Result<PathBuf, TrainError> {
+        if let Some(why) = self.non_finite_parameters() {
+            return Err(TrainError::Io(format!("not saving a checkpoint: {why}")));
+        }
         let started = Instant::now();
         let dir = self.run_dir.join(CHECKPOINTS_DIR);
         let name = checkpoint::name(self.iteration, self.iteration_steps);
@@ -616,7 +697,8 @@ impl Session {
         agent.q_adam = [q1_adam, q2_adam];
         agent.alpha_adam = alpha_adam;
         self.replay_rng = r.replay_rng;
-        if let Some(replay) = r.replay {
+        if let Some(mut replay) = r.replay {
+            replay.set_limits(self.replay.limits());
             self.replay = replay;
         }
         self.evaluations = r.evaluations;
@@ -647,16 +729,23 @@ impl Session {
     /// Inserts one transition record (the env's `TransitionLayout`); a refused one is counted
     /// and leaves the replay untouched.
     pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
-        self.iteration_steps += 1;
-        if let Err(e) = self.replay.insert(record) {
-            self.data.transitions_rejected += 1;
+        if let Err(e) = self.replay.validate(record) {
+            self.iteration_steps += 1;
+            self.data.transitions_rejected = self.data.transitions_rejected.saturating_add(1);
             return Err(e);
         }
+        self.insert_admitted(record);
+        Ok(())
+    }
+
+    /// Inserts one record that ingress has validated already (with its whole batch).
+    pub fn insert_admitted(&mut self, record: &[f32]) {
+        self.iteration_steps += 1;
+        self.replay.insert_valid(record);
         self.env_steps += 1;
         if self.env_steps.is_multiple_of(64) {
             self.log.progress(self.env_steps);
         }
-        Ok(())
     }
 
     /// Whether the replay holds enough transitions for a gradient step (more than one batch).
@@ -664,13 +753,26 @@ impl Session {
         self.replay.len() > self.config.train.batch_size
     }
 
-    /// One HIU-SAC gradient step on a uniformly sampled mini-batch.
-    pub fn gradient_step(&mut self) {
+    /// One HIU-SAC gradient step on a uniformly sampled mini-batch. A NaN or infinite loss
+    /// is an error naming the network (its parameters are then unusable: see `roll_back`),
+    /// and the step is not counted.
+    pub fn gradient_step(&mut self) -> Result<(), String> {
         self.replay
             .sample(&mut self.replay_rng, &self.tasks.columns, &mut self.batch);
         self.agent.update(&self.batch);
+        let s = &self.agent.stats;
+        for (net, loss) in [
+            ("Q", s.q_loss),
+            ("policy", s.policy_loss),
+            ("temperature", s.alpha_loss),
+        ] {
+            if !loss.is_finite() {
+                return Err(format!("{net} network: loss is {loss}"));
+            }
+        }
         self.grad_steps += 1;
         self.stats.add(&self.agent.stats);
+        Ok(())
     }
 
     /// Closes an iteration: evaluates every task and appends its progress.csv row.

@@ -251,7 +251,14 @@ pub fn run_in_process(
             match session.insert(&record) {
                 Ok(()) if session.can_learn() => {
                     for _ in 0..gradient_steps {
-                        session.gradient_step();
+                        if let Err(why) = session.gradient_step() {
+                            if let Some(state) = session.roll_back(&why)?.first() {
+                                actor.restore(state).map_err(|e| {
+                                    TrainError::Io(format!("cannot restore the actor: {e}"))
+                                })?;
+                            }
+                            break;
+                        }
                     }
                     // At an iteration's last step the checkpoint waits for its evaluation row.
                     if session.iteration_steps < steps && session.checkpoint_due() {

@@ -1,5 +1,6 @@
 //! Training with real actor processes over iceoryx2: learning, crashes, joining, malformed
-//! input, isolation, and clean shared memory afterwards.
+//! input, isolation, foreign processes (observers, spoofers, squatters), watchdogs, and clean
+//! shared memory afterwards.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -7,8 +8,11 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{temp_dir, workspace_root};
-use hiu_shared::wire::{env_id_bytes, TransitionBatchHeader, Transport, WIRE_FORMAT};
+use common::{hiu, temp_dir, workspace_root};
+use hiu_shared::wire::{
+    env_id_bytes, ActorPorts, TransitionBatchHeader, Transport, TRANSITION_QUEUE, WIRE_FORMAT,
+};
+use iceoryx2::prelude::*;
 
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
@@ -19,14 +23,23 @@ static MACHINE: Mutex<()> = Mutex::new(());
 
 /// `hiu train` on Navigation2D into `run` with `args`, in the background.
 fn start_training(run: &Path, args: &[&str]) -> Child {
+    start_training_with(&workspace_root().join("configs/nav2d.toml"), run, args)
+}
+
+/// `configs/nav2d.toml` with `extra` TOML tables appended, written next to `run`.
+fn nav2d_config_with(run: &Path, extra: &str) -> std::path::PathBuf {
+    let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    let path = run.with_extension("toml");
+    std::fs::write(&path, format!("{base}\n{extra}\n")).unwrap();
+    path
+}
+
+/// `hiu train --config CONFIG` into `run` with `args`, in the background.
+fn start_training_with(config: &Path, run: &Path, args: &[&str]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args([
-            "train",
-            "--config",
-            "configs/nav2d.toml",
-            "--quiet",
-            "--run-dir",
-        ])
+        .args(["train", "--quiet", "--config"])
+        .arg(config)
+        .arg("--run-dir")
         .arg(run)
         .args(args)
         .current_dir(workspace_root())
@@ -37,14 +50,31 @@ fn start_training(run: &Path, args: &[&str]) -> Child {
 }
 
 fn finish(child: Child, timeout: Duration) -> String {
+    let (success, stderr) = wait_for(child, timeout);
+    assert!(success, "hiu train failed: {stderr}");
+    stderr
+}
+
+/// Waits for a run that must fail; returns its stderr.
+fn finish_failing(child: Child, timeout: Duration) -> String {
+    let (success, stderr) = wait_for(child, timeout);
+    assert!(!success, "hiu train succeeded: {stderr}");
+    stderr
+}
+
+/// Whether the process exited with success, and its stderr.
+fn wait_for(child: Child, timeout: Duration) -> (bool, String) {
     let start = Instant::now();
     let mut child = child;
     loop {
         if let Some(status) = child.try_wait().unwrap() {
             let out = child.wait_with_output().unwrap();
             let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-            assert!(status.success(), "hiu train failed: {stderr}");
-            return stderr;
+            println!(
+                "hiu train ended after {:.1} s",
+                start.elapsed().as_secs_f64()
+            );
+            return (status.success(), stderr);
         }
         if start.elapsed() > timeout {
             let _ = child.kill();
@@ -398,11 +428,11 @@ fn malformed_batches_are_rejected_and_counted_while_training_goes_on() {
     assert_eq!(num(foreign, "batches_missing"), 0.0);
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     for expected in [
-        "rejected batch 0 of actor 99 (pid 1): wire format 7, expected 1",
-        "rejected batch 1 of actor 99 (pid 1): record 1: reward[0] is NaN or infinite",
-        "rejected batch 2 of actor 99 (pid 1): header says 4 records of 13 values, the payload has 39 values",
+        format!("rejected batch 0 of actor 99 (pid 1): wire format 7, expected {WIRE_FORMAT}"),
+        "rejected batch 1 of actor 99 (pid 1): record 1: reward[0] is NaN or infinite".to_string(),
+        "rejected batch 2 of actor 99 (pid 1): header says 4 records of 13 values, the payload has 39 values".to_string(),
     ] {
-        assert!(log.contains(expected), "missing {expected:?} in\n{log}");
+        assert!(log.contains(&expected), "missing {expected:?} in\n{log}");
     }
     assert_clean_and_remove(&transport, &run);
 }
@@ -473,5 +503,444 @@ fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
         assert_eq!(num(row, "iteration"), i as f64);
     }
     assert_eq!(num(&rows[40], "env_steps"), 4000.0);
+    assert_clean_and_remove(&transport, &run);
+}
+
+/// Not a test: the body of a foreign process that other tests start from this test binary
+/// (with `HIU_FOREIGN_RUN` set), so that they can `kill -9` it. It creates a node and, with
+/// `HIU_FOREIGN_SUBSCRIBE`, subscribes to the run's tap and weights; then it says "ready" and
+/// never reads.
+#[test]
+fn foreign_observer_process() {
+    let Ok(run) = std::env::var("HIU_FOREIGN_RUN") else {
+        return;
+    };
+    let transport = Transport::for_run(Path::new(&run)).unwrap();
+    let node = transport.node("hiu-observer").unwrap();
+    let ports = std::env::var("HIU_FOREIGN_SUBSCRIBE").is_ok().then(|| {
+        (
+            transport.tap_subscriber(&node).unwrap(),
+            transport.actor_ports(&node, 1).unwrap(),
+        )
+    });
+    println!("ready");
+    std::thread::sleep(Duration::from_secs(600));
+    drop(ports);
+}
+
+/// Starts `foreign_observer_process` on `run` and waits until it is ready.
+fn start_observer(run: &Path, subscribe: bool) -> Child {
+    let mut command = Command::new(std::env::current_exe().unwrap());
+    command
+        .args(["foreign_observer_process", "--exact", "--nocapture"])
+        .env("HIU_FOREIGN_RUN", run)
+        .stdout(Stdio::piped());
+    if subscribe {
+        command.env("HIU_FOREIGN_SUBSCRIBE", "1");
+    }
+    let mut observer = command.spawn().unwrap();
+    let mut out = std::io::BufReader::new(observer.stdout.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("ready") {
+        line.clear();
+        let read = std::io::BufRead::read_line(&mut out, &mut line).unwrap();
+        assert!(read > 0, "the observer process ended");
+    }
+    observer
+}
+
+fn signal(pid: &str, signal: &str) {
+    assert!(Command::new("kill")
+        .args([signal, pid])
+        .status()
+        .unwrap()
+        .success());
+}
+
+/// A foreign publisher's handshake: its ports once the learner's first weights arrived.
+fn foreign_ports(transport: &Transport, node: &Node<ipc::Service>) -> ActorPorts {
+    let ports = transport.actor_ports(node, 16 * 13).unwrap();
+    let start = Instant::now();
+    while ports.weights.receive().unwrap().is_none() {
+        assert!(start.elapsed() < Duration::from_secs(10), "no weights");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    ports
+}
+
+/// A well-formed Navigation2D record: obs | action | reward (3) | done (3) | next_obs | truncated.
+const NAV2D_RECORD: [f32; 13] = [
+    0.1, 0.2, 0.3, -0.3, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.0,
+];
+
+/// Sends `count` copies of `record` with `header` (count and record length filled in).
+fn send_batch(ports: &ActorPorts, header: TransitionBatchHeader, record: &[f32], count: usize) {
+    let mut sample = ports.transitions.loan_slice(count * record.len()).unwrap();
+    for (x, v) in sample.payload_mut().iter_mut().zip(record.iter().cycle()) {
+        *x = *v;
+    }
+    *sample.user_header_mut() = TransitionBatchHeader {
+        count: count as u32,
+        record_len: record.len() as u32,
+        ..header
+    };
+    sample.send().unwrap();
+}
+
+/// Waits until the learner acknowledges `next_sequence` for `ports`' publisher (a dropped
+/// publisher discards what the learner has not taken yet).
+fn wait_for_ack(ports: &ActorPorts, next_sequence: u64) {
+    let publisher = ports.transitions.id().value();
+    let start = Instant::now();
+    loop {
+        let acked = ports.status.receive().unwrap().is_some_and(|s| {
+            s.payload()
+                .iter()
+                .any(|a| a.is_for(publisher) && a.next_sequence >= next_sequence)
+        });
+        if acked {
+            return;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "never acknowledged"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn nav2d_header(actor_id: u32, pid: u32, sequence: u64) -> TransitionBatchHeader {
+    TransitionBatchHeader {
+        format: WIRE_FORMAT,
+        actor_id,
+        incarnation: pid,
+        obs_dim: 2,
+        action_dim: 2,
+        n_tasks: 3,
+        record_len: 13,
+        count: 1,
+        policy_version: 1,
+        sequence,
+        env_id: env_id_bytes("navigation2d"),
+    }
+}
+
+#[test]
+fn an_observer_reads_the_tap_and_neither_a_stuck_nor_a_killed_one_stalls_the_run() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("observer");
+    let transport = transport_of(&run);
+    let config = nav2d_config_with(&run, "[ingress]\ntap = true");
+    let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "4000"]);
+    wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
+    let node = transport.node("hiu-watcher").unwrap();
+    // The learner is the only subscriber of the transitions: an observer is refused.
+    let transitions = node
+        .service_builder(&ServiceName::new("hiu/transitions").unwrap())
+        .publish_subscribe::<[f32]>()
+        .user_header::<TransitionBatchHeader>()
+        .open()
+        .unwrap();
+    let refused = transitions.subscriber_builder().create().unwrap_err();
+    assert!(
+        format!("{refused:?}").contains("ExceedsMaxSupportedSubscribers"),
+        "{refused:?}"
+    );
+    // The tap shows admitted batches; this observer reads one, then never again.
+    let tap = transport.tap_subscriber(&node).unwrap();
+    let start = Instant::now();
+    let sample = loop {
+        if let Some(sample) = tap.receive().unwrap() {
+            break sample;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "nothing on the tap"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let header = *sample.user_header();
+    assert_eq!(header.record_len, 13);
+    assert_eq!(sample.payload().len(), 13 * header.count as usize);
+    drop(sample);
+    // A second observer, in its own process, holds the tap and the weights and is killed.
+    let mut observer = start_observer(&run, true);
+    observer.kill().unwrap();
+    observer.wait().unwrap();
+    wait_for_env_steps(&run, 2000.0, Duration::from_secs(120));
+    drop(tap);
+    drop(transitions);
+    drop(node);
+    finish(child, Duration::from_secs(180));
+
+    let last = progress(&run).pop().unwrap();
+    assert_eq!(num(&last, "env_steps"), 4000.0);
+    assert_eq!(num(&last, "batches_rejected"), 0.0);
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.lines()
+            .any(|l| l.contains("removed stale iceoryx2 resources") && l.contains("hiu-observer")),
+        "{log}"
+    );
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn extreme_values_and_spoofed_sequences_are_rejected_and_lock_no_actor_out() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("spoof");
+    let transport = transport_of(&run);
+    let child = start_training(&run, &["--actors", "1", "--steps", "3000"]);
+    wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
+    let victim: u32 = actors(&run)[0]["pid"].parse().unwrap();
+    {
+        // Another process claiming actor 0's id and pid.
+        let node = transport.node("spoofer").unwrap();
+        let ports = foreign_ports(&transport, &node);
+        let h = |sequence| nav2d_header(0, victim, sequence);
+        let with = |i: usize, v: f32| {
+            let mut r = NAV2D_RECORD;
+            r[i] = v;
+            r
+        };
+        send_batch(&ports, h(u64::MAX - 1), &NAV2D_RECORD, 4);
+        send_batch(&ports, h(0), &with(4, 3e38), 4);
+        send_batch(&ports, h(1), &with(0, 1e30), 4);
+        send_batch(&ports, h(2), &with(2, 5.0), 4);
+        send_batch(&ports, h(3), &with(3, -1.5), 4);
+        // In order after four rejections: nothing missing.
+        send_batch(&ports, h(4), &NAV2D_RECORD, 4);
+        // Ten skipped: missing, within what a queue could lose.
+        send_batch(&ports, h(15), &NAV2D_RECORD, 4);
+        wait_for_ack(&ports, 16);
+        // A record one value longer than the run's: the message names the record length.
+        let odd = foreign_ports(&transport, &node);
+        let mut long = NAV2D_RECORD.to_vec();
+        long.push(0.0);
+        send_batch(&odd, h(0), &long, 1);
+        let start = Instant::now();
+        while !std::fs::read_to_string(run.join("train.log"))
+            .unwrap()
+            .contains("record length 14")
+        {
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "no mismatch line"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    finish(child, Duration::from_secs(180));
+
+    let last = progress(&run).pop().unwrap();
+    assert_eq!(num(&last, "env_steps"), 3000.0, "the real actor went on");
+    assert_eq!(num(&last, "batches_rejected"), 6.0);
+    assert_eq!(num(&last, "batches_missing"), 10.0);
+    let a = actors(&run);
+    let claiming: Vec<_> = a
+        .iter()
+        .filter(|r| r["pid"] == victim.to_string())
+        .collect();
+    assert_eq!(claiming.len(), 3, "three publishers, three streams: {a:?}");
+    let real = claiming
+        .iter()
+        .find(|r| num(r, "batches_rejected") == 0.0)
+        .expect("the real actor's stream");
+    assert_eq!(num(real, "batches_missing"), 0.0);
+    assert!(num(real, "batches_received") >= 2500.0 / 32.0);
+    let spoof = claiming
+        .iter()
+        .find(|r| num(r, "batches_rejected") == 5.0)
+        .expect("the spoofer's stream");
+    assert_eq!(num(spoof, "batches_received"), 2.0);
+    assert_eq!(num(spoof, "batches_missing"), 10.0);
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    let max = u64::MAX - 1;
+    for expected in [
+        format!(
+            "rejected batch {max} of actor 0 (pid {victim}): sequence {max}, expected 0: a jump \
+             past the {TRANSITION_QUEUE} batches a publisher queues"
+        ),
+        format!("rejected batch 0 of actor 0 (pid {victim}): record 0: reward[0] = 3e38, beyond the bound 1e6"),
+        format!("rejected batch 1 of actor 0 (pid {victim}): record 0: obs[0] = 1e30, beyond the bound 1e6"),
+        format!("rejected batch 2 of actor 0 (pid {victim}): record 0: action[0] = 5e0, beyond the bound 1.0001e0"),
+        format!("rejected batch 3 of actor 0 (pid {victim}): record 0: action[1] = -1.5e0, beyond the bound 1.0001e0"),
+        "differs from the run's navigation2d (obs 2, actions 2, tasks 3) in record length 14 (the run's 13)".to_string(),
+    ] {
+        assert!(log.contains(&expected), "missing {expected:?} in\n{log}");
+    }
+    assert_clean_and_remove(&transport, &run);
+}
+
+/// Sends `batches` batches of 16 records whose rewards are 3e38 (finite, and admitted by a
+/// config that allows them): the Q loss overflows.
+fn poison(transport: &Transport, batches: u64) {
+    let node = transport.node("poisoner").unwrap();
+    let ports = foreign_ports(transport, &node);
+    let mut record = NAV2D_RECORD;
+    record[4..7].fill(3e38);
+    for sequence in 0..batches {
+        send_batch(&ports, nav2d_header(77, 1, sequence), &record, 16);
+    }
+    wait_for_ack(&ports, batches);
+}
+
+const ADMIT_ANYTHING_FINITE: &str = "[ingress]\nmax_abs_obs = 3.4e38\nmax_abs_reward = 3.4e38";
+
+#[test]
+fn non_finite_losses_roll_back_to_the_newest_checkpoint_or_stop_the_run() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    // After the first checkpoint (iteration 10): rolled back, and the run finishes.
+    let run = temp_dir("poison");
+    let transport = transport_of(&run);
+    let config = nav2d_config_with(&run, ADMIT_ANYTHING_FINITE);
+    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "2500"]);
+    wait_for_env_steps(&run, 1100.0, Duration::from_secs(120));
+    poison(&transport, 4);
+    finish(child, Duration::from_secs(180));
+    let rows = progress(&run);
+    assert_eq!(rows.len(), 26, "one row per iteration, none duplicated");
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(num(row, "iteration"), i as f64);
+        assert!(num(row, "return_compound").is_finite(), "{row:?}");
+    }
+    assert_eq!(num(&rows[25], "env_steps"), 2500.0);
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    let line = log
+        .lines()
+        .find(|l| l.contains("rollback 1 to checkpoint"))
+        .unwrap_or_else(|| panic!("no rollback in\n{log}"));
+    assert!(
+        line.contains("iteration 1") && line.contains("network"),
+        "{line}"
+    );
+    assert!(
+        log.contains("1 rollback(s) after non-finite values"),
+        "{log}"
+    );
+    assert_clean_and_remove(&transport, &run);
+
+    // Before any checkpoint: the run stops with an error, and saves nothing poisoned.
+    let run = temp_dir("poison-early");
+    let transport = transport_of(&run);
+    let config = nav2d_config_with(&run, ADMIT_ANYTHING_FINITE);
+    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "2500"]);
+    wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
+    poison(&transport, 4);
+    let stderr = finish_failing(child, Duration::from_secs(60));
+    assert!(
+        stderr.contains("network")
+            && stderr.contains("no checkpoint to roll back to: stopping the run"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        !run.join("checkpoints").exists()
+            || std::fs::read_dir(run.join("checkpoints")).unwrap().count() == 0
+    );
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_stalled_run_and_a_run_without_actors_stop_with_an_error() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    // Both actors frozen (SIGSTOP): no batch for stall_timeout_s.
+    let run = temp_dir("stall");
+    let transport = transport_of(&run);
+    let config = nav2d_config_with(&run, "[actors]\nstall_timeout_s = 3");
+    let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "20000"]);
+    wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
+    for row in actors(&run) {
+        signal(&row["pid"], "-STOP");
+    }
+    let stderr = finish_failing(child, Duration::from_secs(60));
+    assert!(
+        stderr.contains(
+            "no batch arrived for 3 s while the learner waited for data (actors.stall_timeout_s)"
+        ),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("continue with hiu train --resume"),
+        "{stderr}"
+    );
+    assert!(std::fs::read_dir(run.join("checkpoints")).unwrap().count() > 0);
+    assert_clean_and_remove(&transport, &run);
+
+    // The only actor killed, and no restarts allowed.
+    let run = temp_dir("orphan");
+    let transport = transport_of(&run);
+    let child = start_training(&run, &["--actors", "1", "--steps", "20000", "--no-respawn"]);
+    wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
+    signal(&actors(&run)[0]["pid"], "-9");
+    let stderr = finish_failing(child, Duration::from_secs(60));
+    assert!(
+        stderr.contains("no actor is alive and none can be restarted"),
+        "{stderr}"
+    );
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_squatted_service_refuses_the_start_and_hiu_clean_removes_a_killed_runs_files() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("squat");
+    let transport = transport_of(&run);
+    {
+        // A live process that created the run's weights service with room for a second
+        // publisher.
+        let node = transport.node("squatter").unwrap();
+        let _weights = node
+            .service_builder(&ServiceName::new("hiu/weights").unwrap())
+            .publish_subscribe::<[f32]>()
+            .user_header::<hiu_shared::wire::PolicyWeightsHeader>()
+            .max_publishers(2)
+            .create()
+            .unwrap();
+        let child = start_training(&run, &["--actors", "1", "--steps", "2000"]);
+        let stderr = finish_failing(child, Duration::from_secs(60));
+        let line = format!(
+            "service hiu/weights of this run (iceoryx2 prefix {}) already exists and live \
+             node(s) squatter (pid {}) hold it",
+            transport.prefix(),
+            std::process::id()
+        );
+        assert!(stderr.contains(&line), "{stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    }
+    // What a killed process leaves: removed by `hiu clean`, which says so.
+    let mut observer = start_observer(&run, false);
+    observer.kill().unwrap();
+    observer.wait().unwrap();
+    assert!(transport.has_files());
+    let out = hiu(&["clean"]);
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.contains(transport.prefix()))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(
+        line.starts_with("removed ") && line.contains("hiu-observer"),
+        "{line}"
+    );
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn free_running_actors_each_deliver_at_least_half_their_fair_share() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("fair");
+    let transport = transport_of(&run);
+    let child = start_training(&run, &["--actors", "2", "--utd", "0", "--steps", "20000"]);
+    finish(child, Duration::from_secs(180));
+    let a = actors(&run);
+    let received: Vec<f64> = a.iter().map(|r| num(r, "batches_received")).collect();
+    let total: f64 = received.iter().sum();
+    println!("batches per actor: {received:?}");
+    assert_eq!(a.len(), 2, "{a:?}");
+    for r in &received {
+        assert!(*r >= 0.5 * total / 2.0, "{received:?}");
+    }
     assert_clean_and_remove(&transport, &run);
 }

@@ -8,7 +8,7 @@ use hiu_actor::{rollout, Driver};
 use hiu_envs::make_env;
 use hiu_learner::config::{Algo, Config, ConfigError};
 use hiu_learner::curves::plot_learning_curves;
-use hiu_learner::distributed::{run_actor, ActorCommand};
+use hiu_learner::distributed::{clean_leftovers, run_actor, ActorCommand};
 use hiu_learner::picture::draw_rollout;
 use hiu_learner::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::q_contours::plot_run_q_contours;
@@ -88,6 +88,9 @@ enum Command {
         #[arg(long)]
         id: Option<u32>,
     },
+    /// Remove the shared-memory files of runs whose processes are all gone (what a killed
+    /// learner leaves in /dev/shm); runs with a live process are left alone.
+    Clean,
     /// Evaluate a trained run's policies (SPEC §6) and print a table.
     Eval {
         /// The run folder (holds config.toml and policy.safetensors).
@@ -145,6 +148,16 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Clean => {
+            let lines = clean_leftovers();
+            if lines.is_empty() {
+                println!("no leftovers of hiu runs");
+            }
+            for line in lines {
+                println!("{line}");
+            }
+            ExitCode::SUCCESS
+        }
         Command::Plot { run_dirs, out } => {
             let out = out.unwrap_or_else(|| match run_dirs.as_slice() {
                 [one] => one.join("plots").join("learning_curves.png"),

@@ -1,9 +1,15 @@
 //! Admission of received batches: header, env spec, sequence numbers and every record are
-//! checked before anything enters the replay; every batch is counted per actor incarnation.
+//! checked once, before anything enters the replay; every batch is counted per stream.
+//!
+//! A stream is one publisher port on `hiu/transitions`, told apart by iceoryx2's unique
+//! publisher id, which a process cannot choose: the header's actor id and pid only label it,
+//! so a batch claiming another actor's identity cannot move that actor's sequence.
 
 use std::fmt;
 
-use hiu_shared::wire::{env_id_str, ActorAck, TransitionBatchHeader, WIRE_FORMAT};
+use hiu_shared::wire::{
+    env_id_str, ActorAck, TransitionBatchHeader, TRANSITION_QUEUE, WIRE_FORMAT,
+};
 use hiu_shared::EnvSpec;
 
 use crate::replay::{InvalidTransition, ReplayBuffer};
@@ -28,9 +34,12 @@ impl StreamState {
     }
 }
 
-/// One actor incarnation's stream, as the learner has seen it.
+/// One publisher port's stream, as the learner has seen it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stream {
+    /// iceoryx2's unique id of the publisher port.
+    pub publisher: u128,
+    /// The actor id and pid its first batch claimed.
     pub actor_id: u32,
     pub incarnation: u32,
     /// The env id its first batch claimed.
@@ -43,7 +52,13 @@ pub struct Stream {
     pub missing: u64,
     /// Transitions received (inserted or rejected).
     pub transitions: u64,
+    /// One past the newest inserted batch's sequence number.
     pub next_sequence: u64,
+    /// One past the newest sequence number seen in order: rejected batches within the queue
+    /// move it (so a run of bad batches cannot lock the stream out), wilder ones do not.
+    frontier: u64,
+    /// Rejected batches between `next_sequence` and `frontier`: not missing.
+    rejected_ahead: u64,
     pub lag_sum: u64,
     pub lag_max: u64,
 }
@@ -63,6 +78,8 @@ impl Stream {
             incarnation: self.incarnation,
             next_sequence: self.next_sequence,
             transitions: self.transitions,
+            publisher_low: self.publisher as u64,
+            publisher_high: (self.publisher >> 64) as u64,
         }
     }
 }
@@ -71,10 +88,17 @@ impl Stream {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Rejection {
     Format(u32),
-    /// The actor's env spec differs from the run's (described as text, both sides).
+    /// The actor's env spec differs from the run's (described as text, both sides, and
+    /// what differs).
     SpecMismatch {
         actor: String,
         run: String,
+        differs: String,
+    },
+    /// The header's actor id or pid is not the one the stream's first batch gave.
+    Identity {
+        actor_id: u32,
+        incarnation: u32,
     },
     Length {
         count: u32,
@@ -82,6 +106,11 @@ pub enum Rejection {
         floats: usize,
     },
     SequenceBack {
+        sequence: u64,
+        expected: u64,
+    },
+    /// Further ahead than the publisher's queue could have lost.
+    SequenceJump {
         sequence: u64,
         expected: u64,
     },
@@ -95,9 +124,22 @@ impl fmt::Display for Rejection {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Rejection::Format(v) => write!(f, "wire format {v}, expected {WIRE_FORMAT}"),
-            Rejection::SpecMismatch { actor, run } => {
-                write!(f, "its env spec {actor} differs from the run's {run}")
-            }
+            Rejection::SpecMismatch {
+                actor,
+                run,
+                differs,
+            } => write!(
+                f,
+                "its env spec {actor} differs from the run's {run} in {differs}"
+            ),
+            Rejection::Identity {
+                actor_id,
+                incarnation,
+            } => write!(
+                f,
+                "it claims actor {actor_id} (pid {incarnation}), its publisher's first batch \
+                 another"
+            ),
             Rejection::Length {
                 count,
                 record_len,
@@ -110,6 +152,11 @@ impl fmt::Display for Rejection {
                 f,
                 "sequence {sequence} after {}: a duplicate or replayed batch",
                 expected.saturating_sub(1)
+            ),
+            Rejection::SequenceJump { sequence, expected } => write!(
+                f,
+                "sequence {sequence}, expected {expected}: a jump past the {TRANSITION_QUEUE} \
+                 batches a publisher queues"
             ),
             Rejection::Record { index, reason } => write!(f, "record {index}: {reason}"),
         }
@@ -142,35 +189,46 @@ impl Ingress {
         format!("{env} (obs {obs}, actions {action}, tasks {tasks})")
     }
 
-    /// Checks one batch. On success returns the stream's index; the caller inserts the records
-    /// and then calls `accepted`. On refusal the batch has been counted against its stream;
-    /// the flag says whether this is the stream's first spec mismatch (worth one log line).
+    /// Checks one batch from publisher port `publisher`. On success returns the stream's
+    /// index; the caller inserts the records and then calls `accepted`. On refusal the batch
+    /// has been counted against its stream (whose index comes with it); the flag says whether
+    /// this is the stream's first spec mismatch (worth one log line).
     pub fn admit(
         &mut self,
         h: &TransitionBatchHeader,
+        publisher: u128,
         payload: &[f32],
         replay: &ReplayBuffer,
-    ) -> Result<usize, (Rejection, bool)> {
-        let s = self.stream_index(h);
+    ) -> Result<usize, (usize, Rejection, bool)> {
+        let s = self.stream_index(h, publisher);
         let outcome = self.check(s, h, payload, replay);
         let stream = &mut self.streams[s];
-        // A refused batch still consumes its sequence number, so that it is not also counted
-        // missing; a batch from the past changes nothing.
-        if h.sequence >= stream.next_sequence {
-            stream.missing += h.sequence - stream.next_sequence;
-            stream.next_sequence = h.sequence.saturating_add(1);
-        }
         match outcome {
-            Ok(()) => Ok(s),
+            Ok(()) => {
+                // What was skipped since the last inserted batch, less what was rejected.
+                let gap = h.sequence - stream.next_sequence;
+                let lost = gap.saturating_sub(stream.rejected_ahead);
+                stream.missing = stream.missing.saturating_add(lost);
+                stream.next_sequence = h.sequence.saturating_add(1);
+                stream.frontier = stream.next_sequence;
+                stream.rejected_ahead = 0;
+                Ok(s)
+            }
             Err(rejection) => {
-                stream.rejected += 1;
-                stream.transitions += h.count as u64;
-                let first_mismatch =
-                    matches!(rejection, Rejection::SpecMismatch { .. }) && !stream.spec_mismatch;
-                if let Rejection::SpecMismatch { .. } = rejection {
-                    stream.spec_mismatch = true;
+                stream.rejected = stream.rejected.saturating_add(1);
+                stream.transitions = stream.transitions.saturating_add(h.count as u64);
+                let in_order = !matches!(
+                    rejection,
+                    Rejection::SequenceBack { .. } | Rejection::SequenceJump { .. }
+                ) && h.sequence >= stream.frontier;
+                if in_order {
+                    stream.frontier = h.sequence.saturating_add(1);
+                    stream.rejected_ahead = stream.rejected_ahead.saturating_add(1);
                 }
-                Err((rejection, first_mismatch))
+                let mismatch = matches!(rejection, Rejection::SpecMismatch { .. });
+                let first_mismatch = mismatch && !stream.spec_mismatch;
+                stream.spec_mismatch |= mismatch;
+                Err((s, rejection, first_mismatch))
             }
         }
     }
@@ -185,16 +243,33 @@ impl Ingress {
         if h.format != WIRE_FORMAT {
             return Err(Rejection::Format(h.format));
         }
+        let stream = &self.streams[s];
+        if (h.actor_id, h.incarnation) != (stream.actor_id, stream.incarnation) {
+            return Err(Rejection::Identity {
+                actor_id: h.actor_id,
+                incarnation: h.incarnation,
+            });
+        }
         let env = env_id_str(&h.env_id);
-        if env != self.env_id
-            || h.obs_dim != self.obs_dim
-            || h.action_dim != self.action_dim
-            || h.n_tasks != self.n_tasks
-            || h.record_len != self.record_len
-        {
+        let fields = [
+            ("obs", h.obs_dim, self.obs_dim),
+            ("actions", h.action_dim, self.action_dim),
+            ("tasks", h.n_tasks, self.n_tasks),
+            ("record length", h.record_len, self.record_len),
+        ];
+        let mut differs: Vec<String> = fields
+            .iter()
+            .filter(|(_, actor, run)| actor != run)
+            .map(|(name, actor, run)| format!("{name} {actor} (the run's {run})"))
+            .collect();
+        if env != self.env_id {
+            differs.insert(0, format!("env id {env:?} (the run's {:?})", self.env_id));
+        }
+        if !differs.is_empty() {
             return Err(Rejection::SpecMismatch {
                 actor: Self::describe(&env, h.obs_dim, h.action_dim, h.n_tasks),
                 run: Self::describe(&self.env_id, self.obs_dim, self.action_dim, self.n_tasks),
+                differs: differs.join(", "),
             });
         }
         if h.count as usize * h.record_len as usize != payload.len() || h.count == 0 {
@@ -204,11 +279,16 @@ impl Ingress {
                 floats: payload.len(),
             });
         }
-        let stream = &self.streams[s];
-        if h.sequence < stream.next_sequence {
+        if h.sequence < stream.frontier {
             return Err(Rejection::SequenceBack {
                 sequence: h.sequence,
-                expected: stream.next_sequence,
+                expected: stream.frontier,
+            });
+        }
+        if h.sequence - stream.frontier > TRANSITION_QUEUE as u64 {
+            return Err(Rejection::SequenceJump {
+                sequence: h.sequence,
+                expected: stream.frontier,
             });
         }
         for (index, record) in payload.chunks_exact(h.record_len as usize).enumerate() {
@@ -222,21 +302,18 @@ impl Ingress {
     /// Counts an admitted batch whose records were inserted, with its policy lag.
     pub fn accepted(&mut self, s: usize, count: u32, lag: u64) {
         let stream = &mut self.streams[s];
-        stream.received += 1;
-        stream.transitions += count as u64;
-        stream.lag_sum += lag;
+        stream.received = stream.received.saturating_add(1);
+        stream.transitions = stream.transitions.saturating_add(count as u64);
+        stream.lag_sum = stream.lag_sum.saturating_add(lag);
         stream.lag_max = stream.lag_max.max(lag);
     }
 
-    fn stream_index(&mut self, h: &TransitionBatchHeader) -> usize {
-        if let Some(i) = self
-            .streams
-            .iter()
-            .position(|s| s.actor_id == h.actor_id && s.incarnation == h.incarnation)
-        {
+    fn stream_index(&mut self, h: &TransitionBatchHeader, publisher: u128) -> usize {
+        if let Some(i) = self.streams.iter().position(|s| s.publisher == publisher) {
             return i;
         }
         self.streams.push(Stream {
+            publisher,
             actor_id: h.actor_id,
             incarnation: h.incarnation,
             env: env_id_str(&h.env_id),
@@ -247,6 +324,8 @@ impl Ingress {
             missing: 0,
             transitions: 0,
             next_sequence: 0,
+            frontier: 0,
+            rejected_ahead: 0,
             lag_sum: 0,
             lag_max: 0,
         });
@@ -276,15 +355,15 @@ impl Ingress {
         );
     }
 
-    /// `actors.csv`: one row per actor incarnation.
+    /// `actors.csv`: one row per stream (actor incarnation).
     pub fn csv(&self) -> String {
         let mut text = String::from(
-            "actor_id,pid,env,state,spec_mismatch,batches_received,batches_rejected,batches_missing,transitions,policy_lag_mean,policy_lag_max\n",
+            "actor_id,pid,env,state,spec_mismatch,batches_received,batches_rejected,batches_missing,transitions,policy_lag_mean,policy_lag_max,publisher\n",
         );
         for s in &self.streams {
             let lag = s.lag_mean();
             text.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{:032x}\n",
                 s.actor_id,
                 s.incarnation,
                 s.env,
@@ -299,7 +378,8 @@ impl Ingress {
                 } else {
                     String::new()
                 },
-                s.lag_max
+                s.lag_max,
+                s.publisher
             ));
         }
         text

@@ -195,6 +195,14 @@ impl Launcher {
         exits
     }
 
+    /// Whether no actor runs and none is due to restart (all stopped, or crashed past the
+    /// restart limit).
+    pub fn exhausted(&self) -> bool {
+        self.slots
+            .iter()
+            .all(|s| s.child.is_none() && s.restart_at.is_none())
+    }
+
     /// The pids of the running actors, by slot.
     pub fn pids(&self) -> Vec<(u32, u32)> {
         self.slots

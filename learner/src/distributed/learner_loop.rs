@@ -7,9 +7,11 @@ use std::time::{Duration, Instant};
 
 use hiu_actor::{parse_actor_node_name, LEARNER_NODE};
 use hiu_shared::wire::{
-    ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader, Transport, MAX_ACTORS,
+    ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader, TransitionSample, Transport,
+    MAX_ACTORS,
 };
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::ReceiveError;
 use iceoryx2::prelude::NodeState;
 
 use super::ingress::{Ingress, StreamState};
@@ -60,13 +62,19 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
     claim_prefix(&transport, &mut session)?;
     let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
-    let ports = transport
-        .learner_ports(&node, session.agent.policy_params.len())
-        .map_err(TrainError::Io)?;
     let record_len = session.replay.layout().record_len();
+    let tap_floats = config
+        .ingress
+        .tap
+        .then_some(a.batch_transitions * record_len);
+    let ports = transport
+        .learner_ports(&node, session.agent.policy_params.len(), tap_floats)
+        .map_err(TrainError::Io)?;
     let mut learner = Learner {
         ingress: Ingress::new(&session.spec, record_len),
         ports,
+        round: Vec::with_capacity(MAX_ACTORS + 4),
+        weights_every: a.weights_every as u64,
         version: 0,
         stopping: false,
         acks: Vec::with_capacity(MAX_ACTORS),
@@ -101,34 +109,76 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         transport.prefix()
     ));
 
-    let mut stop_reason = "finished";
+    let mut stop_reason = "finished".to_string();
+    // Set when the run cannot go on: the actors are stopped and the shared memory cleaned
+    // as after any run, then the run ends with this error.
+    let mut failure: Option<TrainError> = None;
+    // A watchdog's stop is worth a checkpoint to resume from; an error's is not.
+    let mut watchdog = false;
     let mut last_housekeeping = Instant::now();
-    while session.iteration < config.train.iterations {
+    let stall_timeout = Duration::from_secs_f64(a.stall_timeout_s);
+    // Since when the learner has waited for data with nothing else to do.
+    let mut idle_since: Option<Instant> = None;
+    'run: while session.iteration < config.train.iterations {
         if node.wait(Duration::ZERO).is_err() {
-            stop_reason = "stopped by a signal";
+            stop_reason = "stopped by a signal".to_string();
             break;
         }
-        let received = learner.drain(&mut session, DRAIN_PER_TURN)?;
+        let received = match learner.drain(&mut session, DRAIN_PER_TURN) {
+            Ok(n) => n,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        };
         let mut stepped = 0;
         while stepped < STEPS_PER_TURN && session.can_learn() && learner.may_step(&session) {
-            session.gradient_step();
+            if let Err(e) = learner.learn(&mut session) {
+                failure = Some(e);
+                break 'run;
+            }
             stepped += 1;
-            if session.checkpoint_due() {
-                session.checkpoint(&[])?;
-            }
-            if session.grad_steps.is_multiple_of(a.weights_every as u64) {
-                learner.publish_weights(&session)?;
-            }
         }
         learner.publish_status(&session, false);
         if last_housekeeping.elapsed() >= HOUSEKEEPING_EVERY {
             last_housekeeping = Instant::now();
             let exits = launcher.poll(&mut |line| session.log(&line));
-            learner.housekeeping(&mut session, &transport, &launcher, &exits)?;
+            if let Err(e) = learner.housekeeping(&mut session, &transport, &launcher, &exits) {
+                failure = Some(e);
+                break;
+            }
+            let live = learner
+                .ingress
+                .streams
+                .iter()
+                .any(|s| s.state == StreamState::Live);
+            if !live && launcher.exhausted() {
+                watchdog = true;
+                failure = Some(TrainError::Io(
+                    "no actor is alive and none can be restarted (actors.max_restarts reached)"
+                        .to_string(),
+                ));
+                break;
+            }
         }
         if received == 0 && stepped == 0 {
+            let since = *idle_since.get_or_insert_with(Instant::now);
+            if since.elapsed() >= stall_timeout {
+                watchdog = true;
+                failure = Some(TrainError::Io(format!(
+                    "no batch arrived for {} s while the learner waited for data \
+                     (actors.stall_timeout_s)",
+                    a.stall_timeout_s
+                )));
+                break;
+            }
             std::thread::sleep(Duration::from_micros(50));
+        } else {
+            idle_since = None;
         }
+    }
+    if let Some(e) = &failure {
+        stop_reason = e.to_string();
     }
 
     // Shut down: actors stop and hand in what they sent; the learner keeps answering.
@@ -138,14 +188,14 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     ));
     learner.stopping = true;
     learner.publish_status(&session, true);
-    let mut failure = None;
+    let mut drain_error = None;
     let exits = launcher.stop(STOP_GRACE, &mut || {
         if let Err(e) = learner.drain(&mut session, DRAIN_PER_TURN) {
-            failure.get_or_insert(e);
+            drain_error.get_or_insert(e);
         }
         learner.publish_status(&session, false);
     });
-    if let Some(e) = failure {
+    if let Some(e) = drain_error {
         return Err(e);
     }
     learner.drain(&mut session, usize::MAX)?;
@@ -156,9 +206,16 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         }
     }
     learner.report(&mut session);
-    if stop_reason != "finished" {
-        let path = session.checkpoint(&[])?;
-        session.log(&format!("checkpoint {}", path.display()));
+    let mut resumable = false;
+    if stop_reason != "finished" && (failure.is_none() || watchdog) {
+        match session.non_finite_parameters() {
+            Some(why) => session.log(&format!("no checkpoint of unusable networks: {why}")),
+            None => {
+                let path = session.checkpoint(&[])?;
+                session.log(&format!("checkpoint {}", path.display()));
+                resumable = true;
+            }
+        }
     }
     drop(learner);
     drop(node);
@@ -170,7 +227,14 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     {
         transport.remove_files();
     }
-    session.finish()
+    match failure {
+        Some(e) if resumable => Err(TrainError::Io(format!(
+            "{e}: the run stopped; continue with hiu train --resume {}",
+            run_dir.display()
+        ))),
+        Some(e) => Err(e),
+        None => session.finish(),
+    }
 }
 
 /// The launcher's seed stream: from the run seed, and the env steps already taken so that a
@@ -210,6 +274,9 @@ fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), Trai
 struct Learner {
     ingress: Ingress,
     ports: LearnerPorts,
+    /// The samples of one draining round, one per publisher (kept for its capacity).
+    round: Vec<TransitionSample>,
+    weights_every: u64,
     version: u64,
     stopping: bool,
     acks: Vec<ActorAck>,
@@ -224,78 +291,145 @@ struct Learner {
 }
 
 impl Learner {
-    /// Takes up to `limit` batches: each is admitted whole or refused whole, and its records
-    /// are inserted one by one so that iterations close exactly at their env-step boundary.
+    /// Takes up to `limit` batches, in rounds of one batch from each actor that has one (so
+    /// a busy actor's queue cannot starve another's). Each batch is admitted whole or
+    /// refused whole, and its records are inserted one by one so that iterations close
+    /// exactly at their env-step boundary.
     fn drain(&mut self, session: &mut Session, limit: usize) -> Result<usize, TrainError> {
         let mut taken = 0;
+        let mut round = std::mem::take(&mut self.round);
         while taken < limit {
-            let sample = match self.ports.transitions.receive() {
-                Ok(Some(sample)) => sample,
-                Ok(None) => break,
-                Err(e) => {
-                    session.log(&format!("receiving transitions failed: {e:?}"));
-                    break;
-                }
-            };
-            taken += 1;
-            let header = *sample.user_header();
-            let payload = sample.payload();
-            let counters = session
-                .data
-                .batches
-                .as_mut()
-                .expect("multi-process counters");
-            match self.ingress.admit(&header, payload, &session.replay) {
-                Ok(s) => {
-                    let lag = self.version.saturating_sub(header.policy_version);
-                    self.ingress.accepted(s, header.count, lag);
-                    counters.received += 1;
-                    counters.add_lag(lag);
-                    for record in payload.chunks_exact(header.record_len as usize) {
-                        if session.insert(record).is_ok() && self.closes_iteration(session) {
-                            session.end_iteration()?;
-                            if session.checkpoint_due() {
-                                // Remote actors' episodes are theirs: a resume starts new ones.
-                                session.checkpoint(&[])?;
-                            }
-                        }
-                    }
-                }
-                Err((rejection, first_mismatch)) => {
-                    counters.rejected += 1;
-                    session.data.transitions_rejected += header.count as u64;
-                    let stream = self
-                        .ingress
-                        .streams
-                        .iter()
-                        .find(|s| {
-                            s.actor_id == header.actor_id && s.incarnation == header.incarnation
-                        })
-                        .expect("admit registers the stream");
-                    let line = format!(
-                        "rejected batch {} of actor {} (pid {}): {rejection}{}",
-                        header.sequence,
-                        header.actor_id,
-                        header.incarnation,
-                        if first_mismatch {
-                            "; none of its batches will enter the replay"
-                        } else {
-                            ""
-                        }
-                    );
-                    if first_mismatch
-                        || (!stream.spec_mismatch && stream.rejected <= REJECTIONS_LOGGED)
-                    {
-                        session.log(&line);
+            // The subscriber holds at most one sample per publisher: while this round's are
+            // held, `receive` goes on to the next publisher with data.
+            while taken + round.len() < limit {
+                match self.ports.transitions.receive() {
+                    Ok(Some(sample)) => round.push(sample),
+                    Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => break,
+                    Err(e) => {
+                        session.log(&format!("receiving transitions failed: {e:?}"));
+                        break;
                     }
                 }
             }
+            if round.is_empty() {
+                break;
+            }
+            taken += round.len();
+            let outcome = round
+                .drain(..)
+                .try_for_each(|sample| self.take(session, &sample));
+            if let Err(e) = outcome {
+                self.round = round;
+                return Err(e);
+            }
         }
+        self.round = round;
         if let Some(b) = &mut session.data.batches {
-            b.missing =
-                self.missing_before + self.ingress.streams.iter().map(|s| s.missing).sum::<u64>();
+            let missing = self.ingress.streams.iter().map(|s| s.missing);
+            b.missing = missing.fold(self.missing_before, u64::saturating_add);
         }
         Ok(taken)
+    }
+
+    /// Admits or refuses one batch, inserts an admitted one, and shows it on the tap.
+    fn take(&mut self, session: &mut Session, sample: &TransitionSample) -> Result<(), TrainError> {
+        let header = *sample.user_header();
+        let payload = sample.payload();
+        let publisher = sample.header().publisher_id().value();
+        let counters = session
+            .data
+            .batches
+            .as_mut()
+            .expect("multi-process counters");
+        match self
+            .ingress
+            .admit(&header, publisher, payload, &session.replay)
+        {
+            Ok(s) => {
+                let lag = self.version.saturating_sub(header.policy_version);
+                self.ingress.accepted(s, header.count, lag);
+                counters.received = counters.received.saturating_add(1);
+                counters.add_lag(lag);
+                if let Some(tap) = &self.ports.tap {
+                    // Lossy by design: no room for the observer is no reason to wait.
+                    if let Ok(out) = tap.loan_slice_uninit(payload.len()) {
+                        let mut out = out.write_from_slice(payload);
+                        *out.user_header_mut() = header;
+                        let _ = out.send();
+                    }
+                }
+                for record in payload.chunks_exact(header.record_len as usize) {
+                    session.insert_admitted(record);
+                    if self.closes_iteration(session) {
+                        session.end_iteration()?;
+                        if session.checkpoint_due() {
+                            // Remote actors' episodes are theirs: a resume starts new ones.
+                            self.checkpoint(session)?;
+                        }
+                    }
+                }
+            }
+            Err((s, rejection, first_mismatch)) => {
+                counters.rejected = counters.rejected.saturating_add(1);
+                session.data.transitions_rejected = session
+                    .data
+                    .transitions_rejected
+                    .saturating_add(header.count as u64);
+                let stream = &self.ingress.streams[s];
+                let line = format!(
+                    "rejected batch {} of actor {} (pid {}): {rejection}{}",
+                    header.sequence,
+                    header.actor_id,
+                    header.incarnation,
+                    if first_mismatch {
+                        "; none of its batches will enter the replay"
+                    } else {
+                        ""
+                    }
+                );
+                if first_mismatch || (!stream.spec_mismatch && stream.rejected <= REJECTIONS_LOGGED)
+                {
+                    session.log(&line);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One gradient step, then the checkpoint and the weights broadcast when due. A NaN or
+    /// infinite loss, or parameters about to be saved or broadcast that are, roll the session
+    /// back to its newest checkpoint, whose weights go out at once.
+    fn learn(&mut self, session: &mut Session) -> Result<(), TrainError> {
+        let broadcast_due = |s: &Session| s.grad_steps.is_multiple_of(self.weights_every);
+        let checked = session.gradient_step().and_then(|()| {
+            let due = session.checkpoint_due() || broadcast_due(session);
+            match session.non_finite_parameters().filter(|_| due) {
+                Some(why) => Err(why),
+                None => Ok(()),
+            }
+        });
+        if let Err(why) = checked {
+            session.roll_back(&why)?;
+            return self.publish_weights(session);
+        }
+        if session.checkpoint_due() {
+            session.checkpoint(&[])?;
+        }
+        if broadcast_due(session) {
+            self.publish_weights(session)?;
+        }
+        Ok(())
+    }
+
+    /// A checkpoint, unless the networks are not finite: then the rollback.
+    fn checkpoint(&mut self, session: &mut Session) -> Result<(), TrainError> {
+        match session.non_finite_parameters() {
+            Some(why) => {
+                session.roll_back(&why)?;
+                self.publish_weights(session)
+            }
+            None => session.checkpoint(&[]).map(|_| ()),
+        }
     }
 
     fn closes_iteration(&self, session: &Session) -> bool {
@@ -400,15 +534,14 @@ impl Learner {
         let mut alive = Vec::new();
         let mut dead = false;
         for (name, state) in transport.nodes() {
+            // Any dead node is cleaned up (a killed observer's ports too), actors' or not.
+            dead |= matches!(state, NodeState::Dead(_));
             let Some((id, pid)) = parse_actor_node_name(&name) else {
                 continue;
             };
             match state {
                 NodeState::Alive(_) => alive.push((id, pid)),
-                NodeState::Dead(_) => {
-                    dead = true;
-                    self.ingress.set_state(id, pid, StreamState::Died);
-                }
+                NodeState::Dead(_) => self.ingress.set_state(id, pid, StreamState::Died),
                 _ => {}
             }
         }
@@ -447,8 +580,13 @@ impl Learner {
         }
     }
 
-    /// One log line per actor incarnation, and the final actors.csv.
+    /// One log line per actor incarnation (and the rollbacks, if any), and the final
+    /// actors.csv.
     fn report(&self, session: &mut Session) {
+        if session.rollbacks > 0 {
+            let line = format!("{} rollback(s) after non-finite values", session.rollbacks);
+            session.log(&line);
+        }
         for s in &self.ingress.streams {
             session.log(&format!(
                 "actor {} (pid {}, {}, {}): {} batches received, {} rejected, {} missing, {} transitions, policy lag mean {:.1} max {}",

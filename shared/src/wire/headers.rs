@@ -5,7 +5,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the layouts below; a batch carrying another value is rejected.
-pub const WIRE_FORMAT: u32 = 1;
+pub const WIRE_FORMAT: u32 = 2;
 
 /// Bytes of the env id in a batch header (UTF-8, zero-padded).
 pub const ENV_ID_LEN: usize = 32;
@@ -18,9 +18,10 @@ pub struct TransitionBatchHeader {
     /// `WIRE_FORMAT`.
     pub format: u32,
     /// The actor's slot, chosen by whoever started it (the launcher numbers its actors 0..N).
+    /// A label for logs and actors.csv: the learner tells streams apart by their publisher port.
     pub actor_id: u32,
-    /// The actor process's id: a restarted actor is a new incarnation of the same slot, with
-    /// its own sequence numbers.
+    /// The actor process's id (a label too): a restarted actor is a new incarnation of the
+    /// same slot, with a new publisher port and its own sequence numbers.
     pub incarnation: u32,
     pub obs_dim: u32,
     pub action_dim: u32,
@@ -32,7 +33,8 @@ pub struct TransitionBatchHeader {
     pub count: u32,
     /// The policy version whose weights chose the actions (0: random actions).
     pub policy_version: u64,
-    /// 0, 1, 2, ... per incarnation: a gap is a lost batch.
+    /// 0, 1, 2, ... per publisher port: a gap is a lost batch; a jump of more than the
+    /// publisher's queue (64 batches) is refused.
     pub sequence: u64,
     /// The env's id (`EnvSpec::id`), UTF-8, zero-padded.
     pub env_id: [u8; ENV_ID_LEN],
@@ -87,18 +89,29 @@ pub struct LearnerStatus {
     pub n_acks: u32,
 }
 
-/// How far the learner has handled one actor incarnation's stream.
+/// How far the learner has handled one publisher port's stream.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[type_name("HiuActorAck")]
 pub struct ActorAck {
     pub actor_id: u32,
     pub incarnation: u32,
-    /// Every batch with a smaller sequence number was received (inserted or rejected) or
-    /// counted missing.
+    /// One past the newest inserted batch's sequence number: every batch before it was
+    /// inserted, rejected or counted missing. A rejected batch does not move it.
     pub next_sequence: u64,
-    /// Transitions of this incarnation received so far (inserted or rejected).
+    /// Transitions of this stream received so far (inserted or rejected).
     pub transitions: u64,
+    /// The stream's publisher port on `hiu/transitions` (iceoryx2's unique publisher id,
+    /// `Publisher::id().value()`): its low and high 64 bits. An actor finds its own ack by it.
+    pub publisher_low: u64,
+    pub publisher_high: u64,
+}
+
+impl ActorAck {
+    /// Whether this ack is for the publisher port with unique id `publisher`.
+    pub fn is_for(&self, publisher: u128) -> bool {
+        self.publisher_low == publisher as u64 && self.publisher_high == (publisher >> 64) as u64
+    }
 }
 
 /// `name` as a header's env id (truncated to `ENV_ID_LEN` bytes).
@@ -125,7 +138,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<TransitionBatchHeader>(), 80);
         assert_eq!(std::mem::size_of::<PolicyWeightsHeader>(), 24);
         assert_eq!(std::mem::size_of::<LearnerStatus>(), 40);
-        assert_eq!(std::mem::size_of::<ActorAck>(), 24);
+        assert_eq!(std::mem::size_of::<ActorAck>(), 40);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! - `transitions`: actors -> learner, a `TransitionBatchHeader` over `count` transition records
 //!   (`hiu_shared::transition::TransitionLayout`), written in place in the shared sample;
 //! - `weights`: learner -> actors, the newest policy parameters (history 1, safe overflow);
-//! - `status`: learner -> actors, throttling credit and per-actor acknowledgements.
+//! - `status`: learner -> actors, throttling credit and per-actor acknowledgements;
+//! - `tap` (optional): learner -> observers, the admitted batches again, lossy.
 
 mod headers;
 mod transport;
@@ -17,5 +18,5 @@ pub use headers::{
 pub use transport::{
     ActorPorts, LearnerPorts, StatusPublisher, StatusSubscriber, TransitionPublisher,
     TransitionSample, TransitionSubscriber, Transport, WeightsPublisher, WeightsSubscriber,
-    MAX_ACTORS,
+    MAX_ACTORS, TRANSITION_QUEUE,
 };

@@ -8,6 +8,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::BackpressureAction;
@@ -28,8 +29,9 @@ pub type StatusSubscriber = Subscriber<Ipc, [ActorAck], LearnerStatus>;
 
 /// Actor processes one run can hold at once (publishers on `transitions`).
 pub const MAX_ACTORS: usize = 64;
-/// Batches queued from one actor before its `send` waits for the learner (backpressure).
-const TRANSITION_QUEUE: usize = 64;
+/// Batches queued from one actor before its `send` waits for the learner (backpressure); a
+/// sequence number further ahead than this is refused.
+pub const TRANSITION_QUEUE: usize = 64;
 /// Extra nodes and publishers beyond the actors: the learner, observers, benchmarks.
 const SPARE_PORTS: usize = 4;
 /// How long an actor waits for the learner to create the run's services.
@@ -38,6 +40,12 @@ const OPEN_TIMEOUT: Duration = Duration::from_secs(30);
 const TRANSITIONS: &str = "hiu/transitions";
 const WEIGHTS: &str = "hiu/weights";
 const STATUS: &str = "hiu/status";
+const TAP: &str = "hiu/tap";
+/// Batches an observer's tap subscriber queues before the oldest is overwritten.
+const TAP_QUEUE: usize = 16;
+/// How long the learner waits for live nodes to release a service of its run (actors of a
+/// killed learner leave within 2 s) before it refuses to start.
+const HOLDER_WAIT: Duration = Duration::from_secs(5);
 
 /// The iceoryx2 configuration and names of one run.
 #[derive(Clone, Debug)]
@@ -81,15 +89,37 @@ impl Transport {
             .map_err(|e| format!("cannot create iceoryx2 node {name}: {e:?}"))
     }
 
-    /// The learner's ports: it creates the services (removing what a killed run left first).
+    /// The learner's ports. It creates every service itself: a service that already exists
+    /// belongs to someone else (a squatter could have chosen its limits) or to a run that
+    /// crashed; dead nodes' resources are removed, and a service held by live nodes for longer
+    /// than `HOLDER_WAIT` refuses the start, naming them. `tap_floats`: publish admitted
+    /// batches (up to that many values each, larger ones grow the pool) on `hiu/tap`.
     pub fn learner_ports(
         &self,
         node: &Node<Ipc>,
         param_count: usize,
+        tap_floats: Option<usize>,
     ) -> Result<LearnerPorts, String> {
-        let transitions = transitions_service(node, true)?;
-        let weights = broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, true)?;
-        let status = broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, true)?;
+        let transitions = self.created(node, TRANSITIONS, || {
+            transitions_service(node, Access::Create)
+        })?;
+        let weights = self.created(node, WEIGHTS, || {
+            broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, Access::Create)
+        })?;
+        let status = self.created(node, STATUS, || {
+            broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, Access::Create)
+        })?;
+        let tap = match tap_floats {
+            Some(floats) => Some(
+                self.created(node, TAP, || tap_service(node, Access::Create))?
+                    .publisher_builder()
+                    .initial_max_slice_len(floats.max(1))
+                    .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                    .create()
+                    .map_err(|e| format!("cannot publish {TAP}: {e:?}"))?,
+            ),
+            None => None,
+        };
         Ok(LearnerPorts {
             transitions: transitions
                 .subscriber_builder()
@@ -106,7 +136,63 @@ impl Transport {
                 .initial_max_slice_len(MAX_ACTORS)
                 .create()
                 .map_err(|e| format!("cannot publish {STATUS}: {e:?}"))?,
+            tap,
         })
+    }
+
+    /// `make()`'s new service, waiting while live nodes hold an existing one of that name.
+    fn created<S>(
+        &self,
+        node: &Node<Ipc>,
+        name: &str,
+        make: impl Fn() -> Result<S, ServiceError>,
+    ) -> Result<S, String> {
+        let start = Instant::now();
+        loop {
+            let holders = match make() {
+                Ok(service) => return Ok(service),
+                Err(ServiceError::Exists) => {
+                    self.remove_dead_nodes();
+                    self.live_nodes_except(node)
+                }
+                Err(ServiceError::Other(e)) => return Err(e),
+            };
+            if start.elapsed() > HOLDER_WAIT {
+                return Err(if holders.is_empty() {
+                    format!(
+                        "service {name} of this run (iceoryx2 prefix {}) already exists with no \
+                         live node: `hiu clean` removes it",
+                        self.prefix
+                    )
+                } else {
+                    format!(
+                        "service {name} of this run (iceoryx2 prefix {}) already exists and live \
+                         node(s) {} hold it: stop them first",
+                        self.prefix,
+                        holders.join(", ")
+                    )
+                });
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// "NAME (pid P)" of every live node of this run but `node`.
+    fn live_nodes_except(&self, node: &Node<Ipc>) -> Vec<String> {
+        let mut live = Vec::new();
+        let _ = Node::<Ipc>::list(&self.config, |state| {
+            if let NodeState::Alive(view) = &state {
+                if view.id() != node.id() {
+                    let pid = view
+                        .id()
+                        .pid::<Ipc>()
+                        .map_or("?".to_string(), |p| p.value().to_string());
+                    live.push(format!("{} (pid {pid})", node_name(view)));
+                }
+            }
+            CallbackProgression::Continue
+        });
+        live
     }
 
     /// An actor's ports, once the learner has created the services (waits up to 30 s).
@@ -118,11 +204,11 @@ impl Transport {
     ) -> Result<ActorPorts, String> {
         let start = Instant::now();
         let (transitions, weights, status) = loop {
-            let opened = transitions_service(node, false).and_then(|t| {
+            let opened = transitions_service(node, Access::Open).and_then(|t| {
                 Ok((
                     t,
-                    broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, false)?,
-                    broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, false)?,
+                    broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, Access::Open)?,
+                    broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, Access::Open)?,
                 ))
             });
             match opened {
@@ -156,6 +242,48 @@ impl Transport {
                 .create()
                 .map_err(|e| format!("cannot subscribe to {STATUS}: {e:?}"))?,
         })
+    }
+
+    /// An observer's subscriber to `hiu/tap`: the batches the learner admitted, lossy (the
+    /// oldest queued one is overwritten when the observer falls behind), so it never slows the
+    /// run. Exists only while a learner with `ingress.tap = true` runs.
+    pub fn tap_subscriber(&self, node: &Node<Ipc>) -> Result<TransitionSubscriber, String> {
+        tap_service(node, Access::Open)
+            .map_err(|e| format!("cannot open {TAP} (is `ingress.tap` on?): {e}"))?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| format!("cannot subscribe to {TAP}: {e:?}"))
+    }
+
+    /// The unique id of the live node named `name`, if there is one.
+    pub fn live_node_id(&self, name: &str) -> Option<u128> {
+        self.nodes().iter().find_map(|(n, state)| match state {
+            NodeState::Alive(view) if n == name => Some(view.id().value()),
+            _ => None,
+        })
+    }
+
+    /// The runs whose files are in /dev/shm or iceoryx2's folder, by prefix (`hiu clean`).
+    pub fn runs_with_files() -> Vec<Transport> {
+        let mut prefixes: Vec<String> = Transport::with_prefix("hiu_")
+            .map(|t| t.file_dirs().to_vec())
+            .unwrap_or_default()
+            .iter()
+            .flat_map(|dir| prefixed_entries(dir, "hiu_"))
+            .filter_map(|path| {
+                let name = path.file_name()?.to_string_lossy().into_owned();
+                let hash = name.strip_prefix("hiu_")?.get(..17)?;
+                let is_run =
+                    hash.ends_with('_') && hash[..16].bytes().all(|b| b.is_ascii_hexdigit());
+                is_run.then(|| format!("hiu_{hash}"))
+            })
+            .collect();
+        prefixes.sort();
+        prefixes.dedup();
+        prefixes
+            .iter()
+            .filter_map(|p| Transport::with_prefix(p).ok())
+            .collect()
     }
 
     /// Names and states of this run's nodes.
@@ -210,11 +338,12 @@ impl Transport {
     }
 }
 
-/// What the learner holds: batches in, weights and status out.
+/// What the learner holds: batches in, weights and status out, and the optional tap.
 pub struct LearnerPorts {
     pub transitions: TransitionSubscriber,
     pub weights: WeightsPublisher,
     pub status: StatusPublisher,
+    pub tap: Option<TransitionPublisher>,
 }
 
 /// What an actor holds: batches out, weights and status in.
@@ -224,41 +353,104 @@ pub struct ActorPorts {
     pub status: StatusSubscriber,
 }
 
+/// Whether a process creates a service (the learner) or opens the learner's.
+#[derive(Clone, Copy)]
+enum Access {
+    Create,
+    Open,
+}
+
+enum ServiceError {
+    /// Creating: a service of that name exists already.
+    Exists,
+    Other(String),
+}
+
+impl std::fmt::Display for ServiceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ServiceError::Exists => f.write_str("it exists already"),
+            ServiceError::Other(e) => f.write_str(e),
+        }
+    }
+}
+
+/// Creates or opens the service `builder` describes.
+fn access<T, H>(
+    builder: iceoryx2::service::builder::publish_subscribe::Builder<[T], H, Ipc>,
+    name: &str,
+    access: Access,
+) -> Result<PortFactory<Ipc, [T], H>, ServiceError>
+where
+    T: std::fmt::Debug + ZeroCopySend + 'static,
+    H: std::fmt::Debug + ZeroCopySend + 'static,
+{
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError;
+    match access {
+        Access::Create => builder.create().map_err(|e| match e {
+            PublishSubscribeCreateError::AlreadyExists => ServiceError::Exists,
+            e => ServiceError::Other(format!("cannot create service {name}: {e}")),
+        }),
+        Access::Open => builder
+            .open()
+            .map_err(|e| ServiceError::Other(format!("cannot open service {name}: {e}"))),
+    }
+}
+
 fn transitions_service(
     node: &Node<Ipc>,
-    create: bool,
-) -> Result<PortFactory<Ipc, [f32], TransitionBatchHeader>, String> {
+    how: Access,
+) -> Result<PortFactory<Ipc, [f32], TransitionBatchHeader>, ServiceError> {
     let builder = node
-        .service_builder(&service_name(TRANSITIONS)?)
+        .service_builder(&service_name(TRANSITIONS).map_err(ServiceError::Other)?)
         .publish_subscribe::<[f32]>()
         .user_header::<TransitionBatchHeader>()
         .max_publishers(MAX_ACTORS + SPARE_PORTS)
-        .max_subscribers(SPARE_PORTS)
+        // The learner alone: a subscriber that stops reading would block every actor (their
+        // sends wait until delivered). Observers read `hiu/tap`.
+        .max_subscribers(1)
+        // One held sample per publisher makes `receive` skip a publisher whose sample the
+        // learner holds: receiving until `None` takes one batch from each actor in turn.
+        .subscriber_max_borrowed_samples(1)
         .max_nodes(MAX_ACTORS + SPARE_PORTS)
         .subscriber_max_buffer_size(TRANSITION_QUEUE)
         .history_size(0)
         // Nothing is ever overwritten: a full queue makes the actor wait (backpressure).
         .enable_safe_overflow(false);
-    if create {
-        builder.open_or_create().map_err(|e| e.to_string())
-    } else {
-        builder.open().map_err(|e| e.to_string())
-    }
-    .map_err(|e| format!("cannot open service {TRANSITIONS}: {e}"))
+    access(builder, TRANSITIONS, how)
+}
+
+/// The admitted batches again, for observers: overwriting (safe overflow), so a slow or
+/// stuck observer loses batches and never blocks the learner.
+fn tap_service(
+    node: &Node<Ipc>,
+    how: Access,
+) -> Result<PortFactory<Ipc, [f32], TransitionBatchHeader>, ServiceError> {
+    let builder = node
+        .service_builder(&service_name(TAP).map_err(ServiceError::Other)?)
+        .publish_subscribe::<[f32]>()
+        .user_header::<TransitionBatchHeader>()
+        .max_publishers(1)
+        .max_subscribers(SPARE_PORTS)
+        .max_nodes(MAX_ACTORS + SPARE_PORTS)
+        .subscriber_max_buffer_size(TAP_QUEUE)
+        .history_size(0)
+        .enable_safe_overflow(true);
+    access(builder, TAP, how)
 }
 
 /// A latest-value service: one publisher, a late subscriber still gets the newest sample.
 fn broadcast_service<T, H>(
     node: &Node<Ipc>,
     name: &str,
-    create: bool,
-) -> Result<PortFactory<Ipc, [T], H>, String>
+    how: Access,
+) -> Result<PortFactory<Ipc, [T], H>, ServiceError>
 where
     T: std::fmt::Debug + ZeroCopySend + 'static,
     H: std::fmt::Debug + ZeroCopySend + Default + 'static,
 {
     let builder = node
-        .service_builder(&service_name(name)?)
+        .service_builder(&service_name(name).map_err(ServiceError::Other)?)
         .publish_subscribe::<[T]>()
         .user_header::<H>()
         .max_publishers(1)
@@ -267,19 +459,14 @@ where
         .history_size(1)
         .subscriber_max_buffer_size(1)
         .enable_safe_overflow(true);
-    if create {
-        builder.open_or_create().map_err(|e| e.to_string())
-    } else {
-        builder.open().map_err(|e| e.to_string())
-    }
-    .map_err(|e| format!("cannot open service {name}: {e}"))
+    access(builder, name, how)
 }
 
 fn service_name(name: &str) -> Result<ServiceName, String> {
     ServiceName::new(name).map_err(|e| format!("service name {name:?}: {e:?}"))
 }
 
-fn node_name(view: &impl iceoryx2::node::NodeView) -> String {
+fn node_name(view: &impl NodeView) -> String {
     view.details()
         .as_ref()
         .map(|d| d.name().to_string())
