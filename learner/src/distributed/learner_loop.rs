@@ -155,7 +155,8 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
             if !live && launcher.exhausted() {
                 watchdog = true;
                 failure = Some(TrainError::Io(
-                    "no actor is alive and none can be restarted (actors.max_restarts reached)"
+                    "no actor is alive and none can be restarted (all stopped, or crashed past \
+                     actors.max_restarts)"
                         .to_string(),
                 ));
                 break;
