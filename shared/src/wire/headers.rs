@@ -84,7 +84,7 @@ pub struct LearnerStatus {
     pub grad_steps: u64,
     /// The newest broadcast policy version.
     pub policy_version: u64,
-    /// 1 once the run is over: actors stop.
+    /// 1 once the run is over: actors stop (heeded only from the learner's node).
     pub stopping: u32,
     pub n_acks: u32,
 }
