@@ -374,6 +374,54 @@ mod tests {
     }
 
     #[test]
+    fn refuses_values_beyond_their_bounds_and_accepts_them_at_the_bounds() {
+        let layout = TransitionLayout::new(2, 2, 3);
+        let mut replay = ReplayBuffer::new(layout, 10);
+        replay.set_limits(RecordLimits {
+            max_abs_obs: 100.0,
+            max_abs_reward: 10.0,
+        });
+        let mut at = record(&layout, 2.0);
+        at[layout.reward()][2] = -10.0;
+        at[layout.obs()][0] = 100.0;
+        assert_eq!(replay.validate(&at), Ok(()));
+        // Rewards x, 2x, 3x.
+        assert_eq!(
+            replay.validate(&record(&layout, 4.0)),
+            Err(InvalidTransition::OutOfBounds {
+                field: "reward",
+                index: 2,
+                value: 12.0,
+                bound: 10.0
+            })
+        );
+        let mut far = record(&layout, 0.0);
+        far[layout.next_obs()][1] = -100.5;
+        assert_eq!(
+            replay.validate(&far),
+            Err(InvalidTransition::OutOfBounds {
+                field: "next_obs",
+                index: 1,
+                value: -100.5,
+                bound: 100.0
+            })
+        );
+        let mut action = record(&layout, 0.0);
+        action[layout.action()][1] = -(1.0 + ACTION_TOLERANCE);
+        assert_eq!(replay.validate(&action), Ok(()));
+        action[layout.action()][1] = -1.001;
+        assert!(matches!(
+            replay.validate(&action),
+            Err(InvalidTransition::OutOfBounds {
+                field: "action",
+                index: 1,
+                ..
+            })
+        ));
+        assert!(replay.is_empty());
+    }
+
+    #[test]
     fn refuses_nan_reward_wrong_length_and_non_binary_done_without_storing() {
         let layout = TransitionLayout::new(2, 2, 3);
         let mut replay = ReplayBuffer::new(layout, 10);
