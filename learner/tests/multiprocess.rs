@@ -136,7 +136,8 @@ fn wait_for_env_steps(run: &Path, steps: f64, timeout: Duration) {
     panic!("the run never reached {steps} env steps");
 }
 
-/// Nothing of the run's prefix is left in /dev/shm or iceoryx2's folder; removes the run.
+/// Nothing of the run's prefix is left in /dev/shm or iceoryx2's folder; removes the run
+/// (and its config).
 fn assert_clean_and_remove(transport: &Transport, run: &Path) {
     assert!(
         !transport.has_files(),
@@ -144,6 +145,8 @@ fn assert_clean_and_remove(transport: &Transport, run: &Path) {
         transport.prefix()
     );
     std::fs::remove_dir_all(run).unwrap();
+    // A config written by `nav2d_config_with`.
+    let _ = std::fs::remove_file(run.with_extension("toml"));
 }
 
 fn transport_of(run: &Path) -> Transport {
