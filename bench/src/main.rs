@@ -1,11 +1,12 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
 //! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`,
-//! `transport [BATCH...]`, `--bench-all`).
+//! `system`, `transport [BATCH...]`, `--bench-all`).
 
 mod envs;
 mod gemm_rate;
 mod learner;
+mod system;
 mod transport;
 
 fn main() {
@@ -21,7 +22,9 @@ fn main() {
         let sizes: Vec<&str> = which
             .iter()
             .copied()
-            .filter(|w| !["learner", "envs", "gemm", "transport", "--bench-all"].contains(w))
+            .filter(|w| {
+                !["learner", "envs", "gemm", "system", "transport", "--bench-all"].contains(w)
+            })
             .collect();
         learner::run(&sizes);
         ran = true;
@@ -34,6 +37,10 @@ fn main() {
         gemm_rate::compare();
         ran = true;
     }
+    if all || which.contains(&"system") {
+        system::run();
+        ran = true;
+    }
     if all || which.contains(&"transport") {
         let batches: Vec<usize> = which.iter().filter_map(|w| w.parse().ok()).collect();
         transport::run(&batches);
@@ -41,7 +48,7 @@ fn main() {
     }
     if !ran {
         eprintln!(
-            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | transport | --bench-all)"
+            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | system | transport | --bench-all)"
         );
         std::process::exit(2);
     }

@@ -1,0 +1,182 @@
+//! `system`: the whole training system end to end, the learner with 1, 2 and 4 actor processes
+//! beside the in-process loop, at utd 1 (the paper's one gradient step per env step) and utd 0
+//! (actors and learner run free), on Navigation2D and Reacher.
+//!
+//! Each row is one `hiu train` (the binary next to this one) on the env's config with
+//! evaluations cut to one step of one episode, so their cost stays out of the rates; the rates
+//! are taken between the first and the last `progress.csv` row (start-up and the first
+//! iteration excluded). The learner's CPU time is read from `/proc/PID/stat` (its own threads,
+//! not its actor processes) over its whole life: CPU-seconds per wall-second below its thread
+//! count is time it spent waiting (blocked or parked), for data or for actors' credit.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hiu_learner::config::Config;
+
+/// (label, config file, total env steps) per env.
+const ENVS: [(&str, &str, usize); 2] = [
+    ("navigation2d", "configs/nav2d.toml", 6000),
+    ("reacher", "configs/reacher.toml", 9000),
+];
+const ACTORS: [usize; 4] = [0, 1, 2, 4];
+
+struct Measured {
+    env_rate: f64,
+    grad_rate: f64,
+    learner_cpu_share: f64,
+    threads: String,
+}
+
+pub fn run() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let hiu = std::env::current_exe()
+        .expect("exe")
+        .with_file_name("hiu");
+    if !hiu.exists() {
+        eprintln!(
+            "bench system needs the hiu binary next to this one: cargo build --release -p hiu-learner --bin hiu"
+        );
+        std::process::exit(2);
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "\n## system: learner and actor processes end to end ({cores} cores; evaluations excluded)\n"
+    );
+    println!("| env | utd | actors | env steps/s | grad steps/s | vs in-process (grad) | learner CPU/wall | learner threads |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let scratch = std::env::temp_dir().join(format!("hiu-bench-system-{}", std::process::id()));
+    for (env, file, steps) in ENVS {
+        let config = Config::load(&root.join(file)).expect("a shipped config loads");
+        let mut in_process_grad = f64::NAN;
+        for utd in [1.0, 0.0] {
+            for actors in ACTORS {
+                if actors == 0 && utd == 0.0 {
+                    continue; // the in-process loop always takes one step per env step
+                }
+                let run = scratch.join(format!("{env}-utd{utd}-a{actors}"));
+                let m = measure(&hiu, root, &config, &run, steps, actors, utd);
+                if actors == 0 {
+                    in_process_grad = m.grad_rate;
+                }
+                println!(
+                    "| {env} | {utd} | {} | {:.0} | {:.0} | {:.2} | {:.2} | {} |",
+                    if actors == 0 {
+                        "in-process".to_string()
+                    } else {
+                        actors.to_string()
+                    },
+                    m.env_rate,
+                    m.grad_rate,
+                    m.grad_rate / in_process_grad,
+                    m.learner_cpu_share,
+                    m.threads
+                );
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+}
+
+/// One `hiu train` of `steps` env steps with `actors` actor processes at `utd`.
+fn measure(
+    hiu: &Path,
+    root: &Path,
+    base: &Config,
+    run: &Path,
+    steps: usize,
+    actors: usize,
+    utd: f64,
+) -> Measured {
+    let _ = std::fs::remove_dir_all(run);
+    std::fs::create_dir_all(run.parent().unwrap()).expect("scratch folder");
+    let mut config = base.clone();
+    config.eval.episodes = 1;
+    config.eval.horizon = 1;
+    config.checkpoint.every_iterations = 0;
+    let per_iteration = config.train.steps_per_iteration;
+    config.train.iterations = steps.div_ceil(per_iteration);
+    let config_path = run.with_extension("toml");
+    std::fs::write(&config_path, config.to_toml()).expect("write config");
+    let mut child = Command::new(hiu)
+        .args(["train", "--quiet", "--config"])
+        .arg(&config_path)
+        .args(["--actors", &actors.to_string(), "--utd", &utd.to_string()])
+        .arg("--run-dir")
+        .arg(run)
+        .current_dir(root)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hiu train starts");
+    let (cpu, lifetime) = cpu_seconds_until_exit(&mut child);
+    let (env_rate, grad_rate) = rates(&run.join("progress.csv"));
+    let threads = std::fs::read_to_string(run.join("train.log"))
+        .ok()
+        .and_then(|log| lanes_of(&log))
+        .unwrap_or_else(|| "?".into());
+    Measured {
+        env_rate,
+        grad_rate,
+        learner_cpu_share: cpu / lifetime,
+        threads,
+    }
+}
+
+/// The learner's own CPU time (utime + stime of all its threads, from /proc) at its last sample
+/// before it exits, polled every 50 ms, and its lifetime (s).
+fn cpu_seconds_until_exit(child: &mut Child) -> (f64, f64) {
+    let stat = PathBuf::from(format!("/proc/{}/stat", child.id()));
+    let ticks = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    let mut last = 0.0;
+    let started = Instant::now();
+    loop {
+        if let Ok(Some(status)) = child.try_wait() {
+            assert!(status.success(), "hiu train failed: {status}");
+            return (last, started.elapsed().as_secs_f64());
+        }
+        if let Some(seconds) = std::fs::read_to_string(&stat)
+            .ok()
+            .and_then(|s| process_cpu_ticks(&s))
+            .map(|t| t / ticks)
+        {
+            last = seconds;
+        }
+        assert!(started.elapsed() < Duration::from_secs(1800), "hiu train hangs");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// utime + stime (fields 14 and 15) of a /proc/PID/stat line; the command name in parentheses
+/// may hold spaces, so fields are counted after its closing parenthesis.
+fn process_cpu_ticks(stat: &str) -> Option<f64> {
+    let after = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = after.split(' ').collect();
+    // After the name, field 3 (state) is index 0: utime is field 14, stime 15.
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    Some(utime + stime)
+}
+
+/// Env and gradient steps per second between the first and the last iteration's row.
+fn rates(progress: &Path) -> (f64, f64) {
+    let csv = std::fs::read_to_string(progress).expect("the run wrote progress.csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let col = |name: &str| header.iter().position(|&c| c == name).expect(name);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    let (first, last) = (&rows[1], rows.last().expect("rows"));
+    let wall = last[col("wall_s")] - first[col("wall_s")];
+    let per_s = |name: &str| (last[col(name)] - first[col(name)]) / wall;
+    (per_s("env_steps"), per_s("grad_steps"))
+}
+
+/// The learner's lane count from its log line, if it printed one.
+fn lanes_of(log: &str) -> Option<String> {
+    log.lines()
+        .find_map(|l| l.split("learner threads: ").nth(1))
+        .map(|rest| rest.split_whitespace().next().unwrap_or("?").to_string())
+}
