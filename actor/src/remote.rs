@@ -30,6 +30,8 @@ pub struct RemoteActorOptions {
     pub actor_id: u32,
     /// Transitions per published batch.
     pub batch_transitions: usize,
+    /// Uniformly random actions until the learner has inserted this many transitions.
+    pub random_steps: u64,
 }
 
 /// Why an actor process stopped, and what it sent.
@@ -166,7 +168,7 @@ pub fn run_remote_actor(
             .loan_slice(batch_floats)
             .map_err(|e| format!("cannot loan a batch sample: {e:?}"))?;
         for record in sample.payload_mut().chunks_exact_mut(record_len) {
-            if weights_fit {
+            if weights_fit && status.inserted >= options.random_steps {
                 actor.step(&params, record);
             } else {
                 actor.step_random(record);

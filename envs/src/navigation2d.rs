@@ -15,6 +15,8 @@ const GOAL_TOLERANCE: f64 = 0.1;
 pub struct Navigation2D {
     spec: EnvSpec,
     max_episode_steps: usize,
+    /// Episodes start anywhere in the box instead of near (4, 4) (see `with_uniform_start`).
+    uniform_start: bool,
     position: [f64; 2],
     steps: usize,
     rng: Rng,
@@ -36,10 +38,20 @@ impl Navigation2D {
                 horizon: Self::HORIZON,
             },
             max_episode_steps,
+            uniform_start: false,
             position: START,
             steps: 0,
             rng: Rng::new(0),
         }
+    }
+
+    /// Starts every episode at a position drawn uniformly from [-7, 7]^2, for training: the
+    /// composable policies learn from the compound policy's experience alone, and from (4, 4)
+    /// that experience is the diagonal path to the goal, where neither task's critic can tell
+    /// its own coordinate and action from the other's (docs/reproduction/hiusac1_asymmetry.md).
+    pub fn with_uniform_start(mut self) -> Self {
+        self.uniform_start = true;
+        self
     }
 
     /// The current position (for tests and rollouts).
@@ -92,7 +104,11 @@ impl Env for Navigation2D {
         self.rng = Rng::new(seed);
         self.steps = 0;
         for (p, start) in self.position.iter_mut().zip(START) {
-            *p = (start + NOISE_STD * self.rng.normal()).clamp(-BOUND, BOUND);
+            *p = if self.uniform_start {
+                self.rng.uniform_in(-BOUND, BOUND)
+            } else {
+                (start + NOISE_STD * self.rng.normal()).clamp(-BOUND, BOUND)
+            };
         }
         self.write_obs(obs);
     }

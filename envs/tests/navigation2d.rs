@@ -148,3 +148,40 @@ fn unknown_env_name_is_a_clear_error() {
         "unknown environment 'navigation3d' (known: navigation2d, reacher, pusher, tray)"
     );
 }
+
+#[test]
+fn uniform_start_covers_the_box_and_the_default_start_stays_near_4_4() {
+    let starts = |mut env: Navigation2D| -> Vec<[f32; 2]> {
+        let mut obs = [0.0f32; 2];
+        (0..4000)
+            .map(|seed| {
+                env.reset(seed, &mut obs);
+                obs
+            })
+            .collect()
+    };
+    let uniform = starts(Navigation2D::new(31).with_uniform_start());
+    let n = uniform.len() as f64;
+    for axis in 0..2 {
+        let xs: Vec<f64> = uniform.iter().map(|p| p[axis] as f64).collect();
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        assert!(xs.iter().all(|x| x.abs() <= 7.0));
+        // U(-7, 7): mean 0, variance 14^2 / 12 = 16.33; standard errors 0.06 and 0.3.
+        assert!(mean.abs() < 0.3, "axis {axis}: mean {mean}");
+        assert!(
+            (var - 196.0 / 12.0).abs() < 1.5,
+            "axis {axis}: variance {var}"
+        );
+    }
+    // Off the diagonal the compound policy's path from (4, 4) follows: x - y > 2 is a triangle
+    // with legs 12 in the 14 x 14 box.
+    let off_diagonal = uniform.iter().filter(|p| p[0] - p[1] > 2.0).count() as f64 / n;
+    assert!((off_diagonal - 72.0 / 196.0).abs() < 0.03, "{off_diagonal}");
+    for p in starts(Navigation2D::new(31)) {
+        assert!(
+            (p[0] - 4.0).abs() < 0.6 && (p[1] - 4.0).abs() < 0.6,
+            "{p:?}"
+        );
+    }
+}

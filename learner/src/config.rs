@@ -6,6 +6,7 @@
 use std::fmt;
 use std::path::Path;
 
+use hiu_envs::Navigation2D;
 use serde::{Deserialize, Serialize};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
@@ -82,6 +83,10 @@ pub struct EnvConfig {
     pub name: String,
     /// Steps before a training episode is truncated (the reference uses its horizon + 1).
     pub train_episode_length: usize,
+    /// Training episodes start uniformly anywhere in the state box (Navigation2D only);
+    /// evaluations keep the env's own start. Default false, the paper's set-up.
+    #[serde(default)]
+    pub uniform_start: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -104,6 +109,10 @@ pub struct TrainConfig {
     /// Results are the same either way.
     #[serde(default = "two")]
     pub learner_threads: usize,
+    /// Env steps of uniformly random actions at the start of training, before the policy acts
+    /// (the paper has none: default 0).
+    #[serde(default)]
+    pub random_steps: usize,
 }
 
 fn two() -> usize {
@@ -347,6 +356,13 @@ impl Config {
             s.log_alpha_max,
             "within [sac.log_alpha_min, sac.log_alpha_max]",
         )?;
+        if self.env.uniform_start && self.env.name != Navigation2D::ID {
+            return Err(ConfigError(format!(
+                "env.uniform_start = true: only {} has a uniform start, not {}",
+                Navigation2D::ID,
+                self.env.name
+            )));
+        }
         if self.run.task.is_some() && self.run.algo != Algo::Sac {
             return Err(ConfigError(format!(
                 "run.task = \"{}\": only sac trains on a single task; {} trains all of them",

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use hiu_actor::{evaluate, Actor, EvalSpec};
-use hiu_envs::make_env;
+use hiu_envs::{make_env, Env, Navigation2D};
 use hiu_shared::policy::{Composition, PolicyNet};
 use hiu_shared::EnvSpec;
 
@@ -220,12 +220,25 @@ pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainErr
     run_until_done_or_stopped(session, actor)
 }
 
+/// The env training episodes run in: `name` (the run's env, or an actor's `--env`), truncated
+/// after `env.train_episode_length` steps, started anywhere in its box with `env.uniform_start`.
+pub fn make_train_env(config: &Config, name: &str) -> Result<Box<dyn Env>, ConfigError> {
+    let length = config.env.train_episode_length;
+    match (config.env.uniform_start, name) {
+        (false, _) => make_env(name, Some(length)).map_err(|e| ConfigError(e.to_string())),
+        (true, Navigation2D::ID) => Ok(Box::new(Navigation2D::new(length).with_uniform_start())),
+        (true, other) => Err(ConfigError(format!(
+            "env.uniform_start: {other} has no uniform start (only {})",
+            Navigation2D::ID
+        ))),
+    }
+}
+
 /// The actor of the in-process loop, fresh from the session's actor seed.
 pub fn in_process_actor(session: &Session) -> Result<Actor, TrainError> {
     let config = &session.config;
     let policy = session.agent.policy.clone();
-    let env = make_env(&config.env.name, Some(config.env.train_episode_length))
-        .map_err(|e| ConfigError(e.to_string()))?;
+    let env = make_train_env(config, &config.env.name)?;
     let done_column = session.tasks.columns[policy.behaviour_task()];
     Ok(Actor::new(env, policy, done_column, session.actor_seed))
 }
@@ -247,7 +260,11 @@ pub fn run_in_process(
     let mut record = vec![0.0f32; actor.layout().record_len()];
     while session.iteration < iterations {
         while session.iteration_steps < steps {
-            actor.step(&session.agent.policy_params, &mut record);
+            if session.env_steps < session.config.train.random_steps as u64 {
+                actor.step_random(&mut record);
+            } else {
+                actor.step(&session.agent.policy_params, &mut record);
+            }
             match session.insert(&record) {
                 Ok(()) if session.can_learn() => {
                     for _ in 0..gradient_steps {

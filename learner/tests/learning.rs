@@ -1,15 +1,22 @@
-//! Learning itself: Navigation2D with the paper's settings (100 iterations of 100 env steps)
-//! over the paper's seeds must reach the return thresholds of the foundation issue.
+//! Learning itself: Navigation2D with `configs/nav2d.toml` (the paper's 100 iterations of 100
+//! env steps, training from uniform starts after 1000 random steps) must reach the return
+//! thresholds of the foundation issue: compound >= -195, each composable task >= -140.
 //!
-//! A seed's score per task is the mean of its last 10 evaluations; the median over the five
-//! seeds is compared. Every seed's scores are printed (run with --nocapture to see them).
+//! A seed's score per task is the mean of its last 10 evaluations. HIU-SAC must meet all three
+//! thresholds on at least 9 of 10 seeds (101-110): a composable task failing on one seed in
+//! three, as HIUSAC-1's did from the paper's start alone (docs/reproduction/hiusac1_asymmetry.md),
+//! fails this. SAC's compound task is judged by the median over the paper's five seeds. Every
+//! seed's scores are printed (run with --nocapture to see them).
 
 use std::path::{Path, PathBuf};
 
 use hiu_learner::config::{Algo, Config};
 use hiu_learner::train::{train, Display};
 
-const SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
+const PAPER_SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
+const CHECK_SEEDS: [u64; 10] = [101, 102, 103, 104, 105, 106, 107, 108, 109, 110];
+const COMPOUND_MIN: f64 = -195.0;
+const COMPOSABLE_MIN: f64 = -140.0;
 
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -17,7 +24,7 @@ fn median(mut xs: Vec<f64>) -> f64 {
 }
 
 /// Per seed, the mean of the last 10 evaluations of each env task [x, y, compound].
-fn scores(algo: Algo) -> Vec<Vec<f64>> {
+fn scores(algo: Algo, seeds: &[u64]) -> Vec<Vec<f64>> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let mut config = Config::load(&root.join("configs/nav2d.toml")).unwrap();
     config.run.algo = algo;
@@ -26,7 +33,7 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
     config.train.learner_threads = 1;
     // The deterministic in-process loop; tests/multiprocess.rs trains with actor processes.
     config.actors.count = 0;
-    SEEDS
+    seeds
         .iter()
         .map(|&seed| {
             config.run.seed = seed;
@@ -55,27 +62,22 @@ fn scores(algo: Algo) -> Vec<Vec<f64>> {
 }
 
 fn check_hiusac(algo: Algo) {
-    let s = scores(algo);
-    let compound = median(s.iter().map(|x| x[2]).collect());
-    let x = median(s.iter().map(|x| x[0]).collect());
-    let y = median(s.iter().map(|x| x[1]).collect());
+    let s = scores(algo, &CHECK_SEEDS);
+    let failing: Vec<u64> = CHECK_SEEDS
+        .iter()
+        .zip(&s)
+        .filter(|(_, x)| x[2] < COMPOUND_MIN || x[0] < COMPOSABLE_MIN || x[1] < COMPOSABLE_MIN)
+        .map(|(&seed, _)| seed)
+        .collect();
     eprintln!(
-        "{} medians: compound {compound:.1}, task x {x:.1}, task y {y:.1}",
-        algo.name()
+        "{}: {} of {} seeds meet the thresholds",
+        algo.name(),
+        CHECK_SEEDS.len() - failing.len(),
+        CHECK_SEEDS.len()
     );
     assert!(
-        compound >= -195.0,
-        "{}: median compound score {compound:.1} < -195",
-        algo.name()
-    );
-    assert!(
-        x >= -140.0,
-        "{}: median task-x score {x:.1} < -140",
-        algo.name()
-    );
-    assert!(
-        y >= -140.0,
-        "{}: median task-y score {y:.1} < -140",
+        failing.len() <= 1,
+        "{}: seeds {failing:?} miss compound >= {COMPOUND_MIN} or a composable task >= {COMPOSABLE_MIN}",
         algo.name()
     );
 }
@@ -92,11 +94,11 @@ fn hiusac2_learns_navigation2d() {
 
 #[test]
 fn sac_learns_the_navigation2d_compound_task() {
-    let s = scores(Algo::Sac);
+    let s = scores(Algo::Sac, &PAPER_SEEDS);
     let compound = median(s.iter().map(|x| x[2]).collect());
     eprintln!("sac medians: compound {compound:.1}");
     assert!(
-        compound >= -195.0,
-        "sac: median compound score {compound:.1} < -195"
+        compound >= COMPOUND_MIN,
+        "sac: median compound score {compound:.1} < {COMPOUND_MIN}"
     );
 }

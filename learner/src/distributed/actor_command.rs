@@ -3,11 +3,10 @@
 use std::path::PathBuf;
 
 use hiu_actor::{run_remote_actor, Actor, RemoteActorOptions, RemoteActorReport};
-use hiu_envs::make_env;
 use hiu_shared::wire::Transport;
 
 use crate::config::{Config, ConfigError};
-use crate::train::{build_policy, TrainError};
+use crate::train::{build_policy, make_train_env, TrainError};
 
 /// What `hiu actor` was asked to do.
 #[derive(Clone, Debug)]
@@ -26,8 +25,8 @@ pub struct ActorCommand {
 pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError> {
     let config = Config::load(&command.run_dir.join("config.toml"))?;
     let env_name = command.env.as_deref().unwrap_or(&config.env.name);
-    let env = make_env(env_name, Some(config.env.train_episode_length))
-        .map_err(|e| ConfigError(format!("--env {env_name}: {e}")))?;
+    let env = make_train_env(&config, env_name)
+        .map_err(|e| ConfigError(format!("--env {env_name}: {}", e.0)))?;
     let (policy, tasks) = build_policy(&config, env.spec())?;
     let done_column = tasks.columns[policy.behaviour_task()];
     let pid = std::process::id();
@@ -42,6 +41,7 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
     let options = RemoteActorOptions {
         actor_id: command.id.unwrap_or(1000 + pid % 1000),
         batch_transitions: config.actors.batch_transitions,
+        random_steps: config.train.random_steps as u64,
     };
     println!(
         "actor {} (pid {pid}) on {env_name}, seed {seed}, run {}",
