@@ -221,17 +221,15 @@ pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainErr
 }
 
 /// The env training episodes run in: `name` (the run's env, or an actor's `--env`), truncated
-/// after `env.train_episode_length` steps, started anywhere in its box with `env.uniform_start`.
+/// after `env.train_episode_length` steps, started anywhere in its box with `env.uniform_start`
+/// (Navigation2D only: the config refuses it for other envs, and an actor's other `--env` is
+/// built as usual, for the learner to reject by its spec).
 pub fn make_train_env(config: &Config, name: &str) -> Result<Box<dyn Env>, ConfigError> {
     let length = config.env.train_episode_length;
-    match (config.env.uniform_start, name) {
-        (false, _) => make_env(name, Some(length)).map_err(|e| ConfigError(e.to_string())),
-        (true, Navigation2D::ID) => Ok(Box::new(Navigation2D::new(length).with_uniform_start())),
-        (true, other) => Err(ConfigError(format!(
-            "env.uniform_start: {other} has no uniform start (only {})",
-            Navigation2D::ID
-        ))),
+    if config.env.uniform_start && name == Navigation2D::ID {
+        return Ok(Box::new(Navigation2D::new(length).with_uniform_start()));
     }
+    make_env(name, Some(length)).map_err(|e| ConfigError(e.to_string()))
 }
 
 /// The actor of the in-process loop, fresh from the session's actor seed.
