@@ -23,7 +23,15 @@ fn main() {
             .iter()
             .copied()
             .filter(|w| {
-                !["learner", "envs", "gemm", "system", "transport", "--bench-all"].contains(w)
+                ![
+                    "learner",
+                    "envs",
+                    "gemm",
+                    "system",
+                    "transport",
+                    "--bench-all",
+                ]
+                .contains(w)
             })
             .collect();
         learner::run(&sizes);

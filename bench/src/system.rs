@@ -15,10 +15,10 @@ use std::time::{Duration, Instant};
 
 use hiu_learner::config::Config;
 
-/// (label, config file, total env steps) per env.
+/// (label, config file, total env steps) per env: Reacher runs 3 of its iterations.
 const ENVS: [(&str, &str, usize); 2] = [
     ("navigation2d", "configs/nav2d.toml", 6000),
-    ("reacher", "configs/reacher.toml", 9000),
+    ("reacher", "configs/reacher.toml", 6750),
 ];
 const ACTORS: [usize; 4] = [0, 1, 2, 4];
 
@@ -31,9 +31,7 @@ struct Measured {
 
 pub fn run() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let hiu = std::env::current_exe()
-        .expect("exe")
-        .with_file_name("hiu");
+    let hiu = std::env::current_exe().expect("exe").with_file_name("hiu");
     if !hiu.exists() {
         eprintln!(
             "bench system needs the hiu binary next to this one: cargo build --release -p hiu-learner --bin hiu"
@@ -112,10 +110,15 @@ fn measure(
         .expect("hiu train starts");
     let (cpu, lifetime) = cpu_seconds_until_exit(&mut child);
     let (env_rate, grad_rate) = rates(&run.join("progress.csv"));
-    let threads = std::fs::read_to_string(run.join("train.log"))
-        .ok()
-        .and_then(|log| lanes_of(&log))
-        .unwrap_or_else(|| "?".into());
+    // In process the config's threads; with actors the learner logs what it chose.
+    let threads = if actors == 0 {
+        Some(config.train.learner_threads.to_string())
+    } else {
+        std::fs::read_to_string(run.join("train.log"))
+            .ok()
+            .and_then(|log| lanes_of(&log))
+    }
+    .unwrap_or_else(|| "?".into());
     Measured {
         env_rate,
         grad_rate,
@@ -143,7 +146,10 @@ fn cpu_seconds_until_exit(child: &mut Child) -> (f64, f64) {
         {
             last = seconds;
         }
-        assert!(started.elapsed() < Duration::from_secs(1800), "hiu train hangs");
+        assert!(
+            started.elapsed() < Duration::from_secs(1800),
+            "hiu train hangs"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 }
@@ -166,7 +172,11 @@ fn rates(progress: &Path) -> (f64, f64) {
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
     let col = |name: &str| header.iter().position(|&c| c == name).expect(name);
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     let (first, last) = (&rows[1], rows.last().expect("rows"));
     let wall = last[col("wall_s")] - first[col("wall_s")];

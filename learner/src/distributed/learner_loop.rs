@@ -59,6 +59,10 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         1
     };
     session.agent.set_lanes(lanes);
+    session.log(&format!(
+        "learner threads: {lanes} ({} actor processes, {cores} cores)",
+        a.count
+    ));
 
     let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
     claim_prefix(&transport, &mut session)?;
