@@ -153,6 +153,8 @@ fn every_header_table_gives_the_struct_fields_offsets_sizes_and_types() {
                 incarnation,
                 next_sequence,
                 transitions,
+                publisher_low,
+                publisher_high,
             }),
         ),
     ];
@@ -251,13 +253,15 @@ fn services_settings_and_constants_are_the_transports() {
         transport_const("TRANSITIONS"),
         transport_const("WEIGHTS"),
         transport_const("STATUS"),
+        transport_const("TAP"),
     ];
     assert_eq!(names, code);
-    let elements = ["f32", "f32", iceoryx2_name::<ActorAck>()];
+    let elements = ["f32", "f32", iceoryx2_name::<ActorAck>(), "f32"];
     let user_headers = [
         iceoryx2_name::<TransitionBatchHeader>(),
         iceoryx2_name::<PolicyWeightsHeader>(),
         iceoryx2_name::<LearnerStatus>(),
+        iceoryx2_name::<TransitionBatchHeader>(),
     ];
     for (i, row) in services.rows.iter().enumerate() {
         assert_eq!(
@@ -272,18 +276,41 @@ fn services_settings_and_constants_are_the_transports() {
         .expect("the services' settings table");
     let spare: usize = number(transport_const("SPARE_PORTS"));
     let queue: usize = number(transport_const("TRANSITION_QUEUE"));
+    let tap_queue: usize = number(transport_const("TAP_QUEUE"));
     let ports = MAX_ACTORS + spare;
-    // max publishers, max subscribers, max nodes, history, subscriber max buffer.
+    // max publishers, max subscribers, max nodes, history, subscriber max buffer, subscriber
+    // max borrowed samples ("-": iceoryx2's default), safe overflow.
     let expected = [
-        [ports, spare, ports, 0, queue],
+        [ports, 1, ports, 0, queue],
         [1, ports, ports, 1, 1],
         [1, ports, ports, 1, 1],
+        [1, spare, ports, 0, tap_queue],
     ];
-    for (row, want) in settings.rows.iter().zip(expected) {
+    let borrowed = ["1", "-", "-", "-"];
+    let overflow = ["off", "on", "on", "on"];
+    for (i, (row, want)) in settings.rows.iter().zip(expected).enumerate() {
         let got: Vec<usize> = row[1..6].iter().map(|c| number(c)).collect();
         assert_eq!(got, want, "settings of {}", row[0]);
+        assert_eq!(row[6], borrowed[i], "borrowed samples of {}", row[0]);
+        assert!(
+            row[7].starts_with(overflow[i]),
+            "safe overflow of {}: {}",
+            row[0],
+            row[7]
+        );
     }
-    assert_eq!(settings.rows.len(), 3);
+    assert_eq!(settings.rows.len(), 4);
+    // The values above are those the transport's builders set.
+    for setting in [
+        ".max_subscribers(1)",
+        ".subscriber_max_borrowed_samples(1)",
+        ".subscriber_max_buffer_size(TRANSITION_QUEUE)",
+        ".subscriber_max_buffer_size(TAP_QUEUE)",
+        ".max_subscribers(SPARE_PORTS)",
+        ".max_publishers(MAX_ACTORS + SPARE_PORTS)",
+    ] {
+        assert!(TRANSPORT.contains(setting), "transport.rs sets {setting}");
+    }
 
     let constants = table(&all, None, "constant");
     let values: Vec<(String, usize)> = constants
