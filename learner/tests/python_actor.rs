@@ -141,7 +141,8 @@ fn the_numpy_forward_pass_matches_rust_to_1e_5() {
 
 #[test]
 fn the_python_package_tests_pass() {
-    // The reward-vector protocol on Gymnasium's Reacher-v5 (actor/python/tests).
+    // The reward-vector protocol on Gymnasium's Reacher-v5, and the ctypes headers against
+    // docs/multiprocess.md (actor/python/tests).
     let out = Command::new(python())
         .args([
             "-m",
@@ -161,7 +162,7 @@ fn the_python_package_tests_pass() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("2 passed"), "{text}");
+    assert!(text.contains("4 passed"), "{text}");
 }
 
 /// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the

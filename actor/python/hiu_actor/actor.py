@@ -5,7 +5,8 @@ Records are written straight into the loaned shared-memory sample through a nump
 copy). The actor streams only after its first weights (the learner's subscriber is connected
 by then: iceoryx2 may drop samples sent before), throttles itself to the learner's
 update-to-data credit, and on a deliberate stop lingers until the learner has acknowledged its
-last batch (a publisher that goes away earlier discards its queued samples).
+last batch (a publisher that goes away earlier discards its queued samples). Weights and status
+count only from the learner's node: any other process may open those services too.
 """
 
 import ctypes
@@ -21,6 +22,8 @@ from . import wire
 LEARNER_GONE_AFTER_S = 2.0
 # How long a stopping actor waits for the learner to acknowledge its last batch.
 LINGER_S = 10.0
+# Refused weights or status samples logged before the log goes quiet.
+REFUSALS_LOGGED = 5
 
 
 def actor_node_name(actor_id, pid):
@@ -110,7 +113,7 @@ class _LearnerWatch:
         if now - self.last_heard < LEARNER_GONE_AFTER_S or now - self.last_checked < LEARNER_GONE_AFTER_S:
             return False
         self.last_checked = now
-        alive = wire.LEARNER_NODE in self.transport.alive_node_names()
+        alive = self.transport.live_node_id(wire.LEARNER_NODE) is not None
         if alive:
             self.heard()
         return not alive
@@ -127,6 +130,22 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
     node = transport.node(actor_node_name(actor_id, pid))
     batch_floats = batch_transitions * actor.record_len
     ports = transport.actor_ports(node, batch_floats)
+    # The learner finds this actor's ack by its publisher port's unique id.
+    publisher = ports.transitions.id.value
+    # Weights and status are taken from the learner's node only (a second learner is refused
+    # by the learner itself, so the name is unique while one runs).
+    learner_node = transport.live_node_id(wire.LEARNER_NODE)
+    refusals = 0
+
+    def from_learner(sample, what):
+        nonlocal refusals
+        sender = sample.header.node_id.value
+        if learner_node is not None and sender == learner_node:
+            return True
+        refusals += 1
+        if refusals <= REFUSALS_LOGGED:
+            log(f"ignoring {what} from node {sender:x}, not the learner's")
+        return False
     header = wire.TransitionBatchHeader(
         format=wire.WIRE_FORMAT,
         actor_id=actor_id,
@@ -150,8 +169,8 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
         nonlocal ack
         acks = (wire.ActorAck * sample.header.number_of_elements).from_address(sample.payload_ptr)
         for a in acks:
-            if a.actor_id == actor_id and a.incarnation == pid:
-                ack = wire.ActorAck(a.actor_id, a.incarnation, a.next_sequence, a.transitions)
+            if a.is_for(publisher):
+                ack = wire.ActorAck.from_buffer_copy(a)
 
     while True:
         if stop.requested:
@@ -159,6 +178,9 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
             break
         # The newest weights, only if newer than those in use, of the expected size and finite.
         while (sample := ports.weights.receive()) is not None:
+            if not from_learner(sample, "weights"):
+                sample.delete()
+                continue
             learner.heard()
             w = sample.user_header().contents
             # The binding's `payload().len()` counts bytes; the header counts elements.
@@ -178,6 +200,10 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
                 weights_fit, version = fits, w.version
             sample.delete()
         while (sample := ports.status.receive()) is not None:
+            stop_note = " (a stop)" if sample.user_header().contents.stopping else ""
+            if not from_learner(sample, f"a status{stop_note}"):
+                sample.delete()
+                continue
             learner.heard()
             s = sample.user_header().contents
             status = wire.LearnerStatus(
@@ -224,18 +250,20 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
         sequence += 1
         transitions_sent += batch_transitions
 
-    # Linger until the learner has taken everything sent.
+    # Linger until the learner has taken everything sent: every batch inserted, or every
+    # transition received (rejected batches leave `next_sequence` behind).
     start = time.monotonic()
     while True:
-        if ack.next_sequence >= sequence:
+        if ack.next_sequence >= sequence or ack.transitions >= transitions_sent:
             acknowledged = True
             break
         if time.monotonic() - start > LINGER_S or learner.gone():
             acknowledged = False
             break
         while (sample := ports.status.receive()) is not None:
-            learner.heard()
-            take_acks(sample)
+            if from_learner(sample, "a status"):
+                learner.heard()
+                take_acks(sample)
             sample.delete()
         time.sleep(0.001)
     log(

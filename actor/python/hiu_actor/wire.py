@@ -6,9 +6,11 @@ exactly as Rust does, without padding) and three publish-subscribe services over
 - ``hiu/transitions``: actors -> learner, a `TransitionBatchHeader` over `count` records of
   `record_len` f32 (`obs | action | reward (T) | done (T) | next_obs | truncated`);
 - ``hiu/weights``: learner -> actors, a `PolicyWeightsHeader` over the policy's f32 parameters;
-- ``hiu/status``: learner -> actors, a `LearnerStatus` over one `ActorAck` per live actor.
+- ``hiu/status``: learner -> actors, a `LearnerStatus` over one `ActorAck` per live actor
+  (its publisher port's stream, found by the port's unique id).
 
-Services are opened with only their types: the learner creates them and owns their limits.
+Services are opened with only their types: the learner alone creates them and owns their
+limits, and weights and status count only from its node (docs/multiprocess.md).
 """
 
 import ctypes
@@ -17,7 +19,7 @@ import time
 
 import iceoryx2 as iox2
 
-WIRE_FORMAT = 1
+WIRE_FORMAT = 2
 ENV_ID_LEN = 32
 TRANSITIONS = "hiu/transitions"
 WEIGHTS = "hiu/weights"
@@ -33,7 +35,8 @@ class TransitionBatchHeader(ctypes.Structure):
     _fields_ = [
         ("format", ctypes.c_uint32),
         ("actor_id", ctypes.c_uint32),
-        # The actor process's id: a restarted actor is a new incarnation with its own sequence.
+        # The actor process's id: a restarted actor is a new incarnation, with a new publisher
+        # port and its own sequence. Actor id and pid must stay the same on one port.
         ("incarnation", ctypes.c_uint32),
         ("obs_dim", ctypes.c_uint32),
         ("action_dim", ctypes.c_uint32),
@@ -42,7 +45,8 @@ class TransitionBatchHeader(ctypes.Structure):
         ("count", ctypes.c_uint32),
         # The policy version whose weights chose the actions (0: random actions).
         ("policy_version", ctypes.c_uint64),
-        # 0, 1, 2, ... per incarnation: a gap is a lost batch.
+        # 0, 1, 2, ... per publisher port: a gap is a lost batch, going back a duplicate, a
+        # jump of more than the 64 batches a publisher queues is refused.
         ("sequence", ctypes.c_uint64),
         ("env_id", ctypes.c_uint8 * ENV_ID_LEN),
     ]
@@ -88,16 +92,24 @@ class LearnerStatus(ctypes.Structure):
 
 
 class ActorAck(ctypes.Structure):
-    """How far the learner has handled one actor incarnation's stream."""
+    """How far the learner has handled one publisher port's stream."""
 
     _fields_ = [
         ("actor_id", ctypes.c_uint32),
         ("incarnation", ctypes.c_uint32),
-        # Every batch with a smaller sequence number was received or counted missing.
+        # One past the newest inserted batch's sequence number (rejected batches leave it
+        # behind).
         ("next_sequence", ctypes.c_uint64),
-        # Transitions of this incarnation received so far (inserted or rejected).
+        # Transitions of this stream received so far (inserted or rejected).
         ("transitions", ctypes.c_uint64),
+        # The stream's publisher port on hiu/transitions (its unique id): low and high 64 bits.
+        ("publisher_low", ctypes.c_uint64),
+        ("publisher_high", ctypes.c_uint64),
     ]
+
+    def is_for(self, publisher):
+        """Whether this ack is for the publisher port with unique id `publisher` (an int)."""
+        return self.publisher_low == publisher & U64_MAX and self.publisher_high == publisher >> 64
 
     @staticmethod
     def type_name():
@@ -155,15 +167,15 @@ class Transport:
             .create(iox2.ServiceType.Ipc)
         )
 
-    def alive_node_names(self):
-        """Names of this run's live nodes."""
-        names = []
+    def live_node_id(self, name):
+        """The unique id (an int) of this run's live node named `name`, or None."""
         for state in iox2.Node.list(iox2.ServiceType.Ipc, self.config):
             if isinstance(state, iox2.NodeState.Alive):
-                details = state[0].details
-                if details is not None:
-                    names.append(details.name.as_str())
-        return names
+                view = state[0]
+                details = view.details
+                if details is not None and details.name.as_str() == name:
+                    return view.id.value
+        return None
 
     def actor_ports(self, node, max_batch_floats):
         """Batches out, weights and status in, once the learner has created the services."""
