@@ -17,6 +17,8 @@ use iceoryx2::prelude::*;
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
+#[path = "common/squatted.rs"]
+mod squatted;
 
 /// The machine has few cores: these tests take turns (the isolation test runs two trainings).
 static MACHINE: Mutex<()> = Mutex::new(());
@@ -959,132 +961,11 @@ fn an_actor_takes_weights_and_a_stop_only_from_the_learners_node() {
         run.join("config.toml"),
     )
     .unwrap();
-    // A stand-in learner whose weights and status services have room for a second publisher,
-    // as if squatted; the spoofer publishes on both from another node.
-    let ports = hiu_shared::wire::MAX_ACTORS + 4;
-    let learner = transport.node("hiu-learner").unwrap();
-    let spoofer = transport.node("spoofer").unwrap();
-    let name = |n: &str| ServiceName::new(n).unwrap();
-    let _transitions = learner
-        .service_builder(&name("hiu/transitions"))
-        .publish_subscribe::<[f32]>()
-        .user_header::<TransitionBatchHeader>()
-        .max_publishers(ports)
-        .max_subscribers(1)
-        .subscriber_max_borrowed_samples(1)
-        .max_nodes(ports)
-        .subscriber_max_buffer_size(TRANSITION_QUEUE)
-        .history_size(0)
-        .enable_safe_overflow(false)
-        .create()
-        .unwrap();
-    let weights = |node: &Node<ipc::Service>| {
-        node.service_builder(&name("hiu/weights"))
-            .publish_subscribe::<[f32]>()
-            .user_header::<hiu_shared::wire::PolicyWeightsHeader>()
-            .max_publishers(2)
-            .max_subscribers(ports)
-            .max_nodes(ports)
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap()
-    };
-    let status = |node: &Node<ipc::Service>| {
-        node.service_builder(&name("hiu/status"))
-            .publish_subscribe::<[hiu_shared::wire::ActorAck]>()
-            .user_header::<hiu_shared::wire::LearnerStatus>()
-            .max_publishers(2)
-            .max_subscribers(ports)
-            .max_nodes(ports)
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap()
-    };
-    let (learner_weights, learner_status) = (weights(&learner), status(&learner));
-    let (spoofed_weights, spoofed_status) = (weights(&spoofer), status(&spoofer));
-    let actor = Command::new(env!("CARGO_BIN_EXE_hiu"))
+    let mut actor = Command::new(env!("CARGO_BIN_EXE_hiu"));
+    actor
         .args(["actor", "--run"])
         .arg(&run)
-        .args(["--id", "5", "--seed", "1"])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let send_weights = |publisher: &iceoryx2::port::publisher::Publisher<
-        ipc::Service,
-        [f32],
-        hiu_shared::wire::PolicyWeightsHeader,
-    >,
-                        version| {
-        use iceoryx2::port::update_connections::UpdateConnections;
-        publisher.update_connections().unwrap();
-        let mut sample = publisher.loan_slice_uninit(1).unwrap();
-        *sample.user_header_mut() = hiu_shared::wire::PolicyWeightsHeader {
-            version,
-            grad_steps: 0,
-            param_count: 1,
-        };
-        sample.write_from_slice(&[0.0]).send().unwrap();
-    };
-    let send_stop = |publisher: &iceoryx2::port::publisher::Publisher<
-        ipc::Service,
-        [hiu_shared::wire::ActorAck],
-        hiu_shared::wire::LearnerStatus,
-    >| {
-        use iceoryx2::port::update_connections::UpdateConnections;
-        publisher.update_connections().unwrap();
-        let mut sample = publisher.loan_slice_uninit(0).unwrap();
-        *sample.user_header_mut() = hiu_shared::wire::LearnerStatus {
-            stopping: 1,
-            ..Default::default()
-        };
-        sample.write_from_slice(&[]).send().unwrap();
-    };
-    let start = Instant::now();
-    let mut actor = actor;
-    while start.elapsed() < Duration::from_secs(3) {
-        send_weights(&spoofed_weights, 9);
-        send_weights(&learner_weights, 1);
-        send_stop(&spoofed_status);
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert!(
-        actor.try_wait().unwrap().is_none(),
-        "a spoofed stop stopped the actor"
-    );
-    send_stop(&learner_status);
-    let out = actor.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}");
-    let spoofer_id = format!("{:x}", spoofer.id().value());
-    for expected in [
-        "ignoring weights version 9: not from the learner's node".to_string(),
-        format!("ignoring a status (a stop) from node {spoofer_id}, not the learner's"),
-        "connected, weights version 1".to_string(),
-        "stopped (the learner finished the run)".to_string(),
-    ] {
-        assert!(
-            stdout.contains(&expected),
-            "missing {expected:?} in\n{stdout}"
-        );
-    }
-    drop((
-        learner_weights,
-        learner_status,
-        spoofed_weights,
-        spoofed_status,
-    ));
-    drop((_transitions, learner, spoofer));
-    // What the stand-in learner leaves, it removes (as the real one does).
-    transport.remove_files();
+        .args(["--id", "5", "--seed", "1"]);
+    squatted::an_actor_heeds_only_the_learners_node(&run, actor);
     assert_clean_and_remove(&transport, &run);
 }

@@ -1,7 +1,7 @@
 //! The Python actor (`actor/python`, package `hiu_actor`) against the Rust side: its numpy
 //! forward pass against `PolicyNet::forward` on the same weights, and Python actor processes
 //! feeding a Rust learner over shared memory (learning, joining by hand, SIGTERM, a wrong spec,
-//! `kill -9` and restarts).
+//! `kill -9` and restarts, weights and stops from a node other than the learner's).
 //!
 //! The Python side lives in a virtual environment: `HIU_PYTHON` names its interpreter, else
 //! `<workspace>/.venv/bin/python`, which `bash .ci/setup-python` creates.
@@ -21,6 +21,8 @@ use hiu_shared::Rng;
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
+#[path = "common/squatted.rs"]
+mod squatted;
 
 /// The machine has few cores: the trainings of these tests take turns.
 static MACHINE: Mutex<()> = Mutex::new(());
@@ -526,5 +528,24 @@ fn a_python_actor_exits_when_the_learner_is_killed() {
     std::thread::sleep(Duration::from_millis(500));
     transport.remove_dead_nodes();
     transport.remove_files();
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_python_actor_takes_weights_and_a_stop_only_from_the_learners_node() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-fake-learner");
+    let transport = transport_of(&run);
+    std::fs::copy(
+        workspace_root().join("configs/nav2d.toml"),
+        run.join("config.toml"),
+    )
+    .unwrap();
+    let mut actor = Command::new(python());
+    actor
+        .args(["-m", "hiu_actor", "--run"])
+        .arg(&run)
+        .args(["--env", NAV2D_PORT, "--id", "5", "--seed", "1"]);
+    squatted::an_actor_heeds_only_the_learners_node(&run, actor);
     assert_clean_and_remove(&transport, &run);
 }

@@ -137,14 +137,21 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
     learner_node = transport.live_node_id(wire.LEARNER_NODE)
     refusals = 0
 
-    def from_learner(sample, what):
+    def from_learner(sample, service):
+        """Whether a `service` ("weights" or "status") sample's sender is the learner's node;
+        the first refusals are logged (in the Rust actor's words)."""
         nonlocal refusals
         sender = sample.header.node_id.value
         if learner_node is not None and sender == learner_node:
             return True
         refusals += 1
         if refusals <= REFUSALS_LOGGED:
-            log(f"ignoring {what} from node {sender:x}, not the learner's")
+            h = sample.user_header().contents
+            if service == "weights":
+                log(f"ignoring weights version {h.version}: not from the learner's node")
+            else:
+                stop = " (a stop)" if h.stopping else ""
+                log(f"ignoring a status{stop} from node {sender:x}, not the learner's")
         return False
     header = wire.TransitionBatchHeader(
         format=wire.WIRE_FORMAT,
@@ -200,8 +207,7 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
                 weights_fit, version = fits, w.version
             sample.delete()
         while (sample := ports.status.receive()) is not None:
-            stop_note = " (a stop)" if sample.user_header().contents.stopping else ""
-            if not from_learner(sample, f"a status{stop_note}"):
+            if not from_learner(sample, "status"):
                 sample.delete()
                 continue
             learner.heard()
@@ -261,7 +267,7 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
             acknowledged = False
             break
         while (sample := ports.status.receive()) is not None:
-            if from_learner(sample, "a status"):
+            if from_learner(sample, "status"):
                 learner.heard()
                 take_acks(sample)
             sample.delete()

@@ -1,0 +1,132 @@
+//! A stand-in learner on squatted services, for any actor program: weights and a stop from
+//! another node must be ignored, the learner's heeded (`docs/multiprocess.md`, section 5).
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hiu_shared::wire::{
+    ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader, Transport, MAX_ACTORS,
+    TRANSITION_QUEUE,
+};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+
+type Ipc = ipc::Service;
+
+/// Runs `actor` (an actor process of the run in `run`, which holds its config.toml) against
+/// a stand-in `hiu-learner` node whose weights and status services have room for a second
+/// publisher, as if squatted, and a spoofer node publishing weights version 9 and a stop on
+/// both. Asserts that the actor outlives the spoofed stop for 3 s, logs both refusals, connects
+/// with the learner's version 1 and stops on the learner's stop; removes the services' files.
+pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
+    let transport = Transport::for_run(run).unwrap();
+    let ports = MAX_ACTORS + 4;
+    let learner = transport.node("hiu-learner").unwrap();
+    let spoofer = transport.node("spoofer").unwrap();
+    let name = |n: &str| ServiceName::new(n).unwrap();
+    let transitions = learner
+        .service_builder(&name("hiu/transitions"))
+        .publish_subscribe::<[f32]>()
+        .user_header::<TransitionBatchHeader>()
+        .max_publishers(ports)
+        .max_subscribers(1)
+        .subscriber_max_borrowed_samples(1)
+        .max_nodes(ports)
+        .subscriber_max_buffer_size(TRANSITION_QUEUE)
+        .history_size(0)
+        .enable_safe_overflow(false)
+        .create()
+        .unwrap();
+    let weights = |node: &Node<Ipc>| {
+        node.service_builder(&name("hiu/weights"))
+            .publish_subscribe::<[f32]>()
+            .user_header::<PolicyWeightsHeader>()
+            .max_publishers(2)
+            .max_subscribers(ports)
+            .max_nodes(ports)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .unwrap()
+            .publisher_builder()
+            .create()
+            .unwrap()
+    };
+    let status = |node: &Node<Ipc>| {
+        node.service_builder(&name("hiu/status"))
+            .publish_subscribe::<[ActorAck]>()
+            .user_header::<LearnerStatus>()
+            .max_publishers(2)
+            .max_subscribers(ports)
+            .max_nodes(ports)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .unwrap()
+            .publisher_builder()
+            .create()
+            .unwrap()
+    };
+    let (learner_weights, learner_status) = (weights(&learner), status(&learner));
+    let (spoofed_weights, spoofed_status) = (weights(&spoofer), status(&spoofer));
+    let mut actor = actor.stdout(Stdio::piped()).spawn().unwrap();
+    let send_weights = |publisher: &Publisher<Ipc, [f32], PolicyWeightsHeader>, version| {
+        publisher.update_connections().unwrap();
+        let mut sample = publisher.loan_slice_uninit(1).unwrap();
+        *sample.user_header_mut() = PolicyWeightsHeader {
+            version,
+            grad_steps: 0,
+            param_count: 1,
+        };
+        sample.write_from_slice(&[0.0]).send().unwrap();
+    };
+    let send_stop = |publisher: &Publisher<Ipc, [ActorAck], LearnerStatus>| {
+        publisher.update_connections().unwrap();
+        let mut sample = publisher.loan_slice_uninit(0).unwrap();
+        *sample.user_header_mut() = LearnerStatus {
+            stopping: 1,
+            ..Default::default()
+        };
+        sample.write_from_slice(&[]).send().unwrap();
+    };
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(3) {
+        send_weights(&spoofed_weights, 9);
+        send_weights(&learner_weights, 1);
+        send_stop(&spoofed_status);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        actor.try_wait().unwrap().is_none(),
+        "a spoofed stop stopped the actor"
+    );
+    send_stop(&learner_status);
+    let out = actor.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let spoofer_id = format!("{:x}", spoofer.id().value());
+    for expected in [
+        "ignoring weights version 9: not from the learner's node".to_string(),
+        format!("ignoring a status (a stop) from node {spoofer_id}, not the learner's"),
+        "connected, weights version 1".to_string(),
+        "stopped (the learner finished the run)".to_string(),
+    ] {
+        assert!(
+            stdout.contains(&expected),
+            "missing {expected:?} in\n{stdout}"
+        );
+    }
+    drop((
+        learner_weights,
+        learner_status,
+        spoofed_weights,
+        spoofed_status,
+    ));
+    drop((transitions, learner, spoofer));
+    // What the stand-in learner leaves, it removes (as the real one does).
+    transport.remove_files();
+}
