@@ -179,6 +179,11 @@ pub struct TrainConfig {
     pub random_steps: usize,
 }
 
+/// The name of a products kernel, as config.toml records it.
+pub fn kernel_name(kernel: Option<Bf16Kernel>) -> &'static str {
+    kernel.map_or("f32", Bf16Kernel::name)
+}
+
 /// `train.precision`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(try_from = "String", into = "String")]
@@ -407,6 +412,18 @@ impl Config {
         })?;
         config.validate()?;
         Ok(config)
+    }
+
+    /// This config with every default a run decides made explicit, as its run folder records
+    /// it (apart from `run.version`): the env's options, the precision "auto" resolved to what
+    /// runs on this machine, and the kernel's name. Resolving twice changes nothing.
+    pub fn resolved(&self) -> Result<Config, ConfigError> {
+        let mut resolved = self.clone();
+        resolved.env = self.env.resolved();
+        let kernel = self.train.precision.kernel()?;
+        resolved.train.precision = Precision::of(kernel);
+        resolved.run.kernel = Some(kernel_name(kernel).to_string());
+        Ok(resolved)
     }
 
     /// The file form of this config.

@@ -19,7 +19,7 @@ use hiu_shared::{EnvSpec, Rng};
 
 use crate::adam::Adam;
 use crate::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
-use crate::config::{Config, ConfigError, Precision};
+use crate::config::{kernel_name, Config, ConfigError, Precision};
 use crate::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
 };
@@ -120,11 +120,6 @@ pub(crate) fn nets_of(config: &Config) -> Result<(EnvSpec, PolicyNet, TaskMap), 
     Ok((spec, policy, tasks))
 }
 
-/// The name of a products kernel, as config.toml records it.
-pub fn kernel_name(kernel: Option<Bf16Kernel>) -> &'static str {
-    kernel.map_or("f32", Bf16Kernel::name)
-}
-
 fn products_line(kernel: Option<Bf16Kernel>) -> String {
     match kernel {
         Some(k) => format!(
@@ -154,11 +149,8 @@ impl Session {
             )));
         }
         fs::create_dir_all(run_dir).map_err(|e| io_error("create run dir", run_dir, e))?;
-        let mut resolved = config.clone();
+        let mut resolved = config.resolved()?;
         resolved.run.version = Some(env!("CARGO_PKG_VERSION").to_string());
-        resolved.env = config.env.resolved();
-        resolved.train.precision = Precision::of(kernel);
-        resolved.run.kernel = Some(kernel_name(kernel).to_string());
         let config_path = run_dir.join("config.toml");
         fs::write(&config_path, resolved.to_toml())
             .map_err(|e| io_error("write", &config_path, e))?;

@@ -29,9 +29,14 @@ pub fn inspect(dir: &Path, config: &Config) -> Result<RunState, String> {
     if !config_path.exists() {
         return Ok(RunState::Fresh);
     }
-    let mut there = Config::load(&config_path).map_err(|e| e.to_string())?;
-    there.run.version = None;
-    if let Some(diff) = first_difference(&there, config) {
+    // Compared as the run records them: a run folder holds its resolved config.
+    let resolve = |c: &Config| {
+        let mut c = c.resolved().map_err(|e| e.to_string())?;
+        c.run.version = None;
+        Ok::<Config, String>(c)
+    };
+    let there = resolve(&Config::load(&config_path).map_err(|e| e.to_string())?)?;
+    if let Some(diff) = first_difference(&there, &resolve(config)?) {
         return Err(format!(
             "{} holds another run than the sweep file asks for ({diff}): move it away or choose another --out",
             dir.display()
