@@ -148,6 +148,7 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         )),
         "{table}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -184,6 +185,7 @@ fn navigation2d_defines_no_success_so_its_cells_stay_empty() {
     let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "1"]);
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("| - | - |"), "{table}");
+    std::fs::remove_dir_all(&run).unwrap();
 }
 
 #[test]
@@ -235,4 +237,5 @@ fn observation_layouts_are_checked_by_name_and_env() {
         stderr.contains("env.obs_layout: applies to pusher only, not reacher"),
         "{stderr}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -39,6 +39,8 @@ def _run(args):
     run_env = config["env"]["name"]
     episode = config["env"].get("train_episode_length")
     env = make_env(args.env, max_episode_steps=episode, tasks=args.tasks)
+    if config["env"].get("uniform_start") and hasattr(env, "uniform_start"):
+        env.uniform_start = True
     spec = env.spec
     run = config.get("run", {})
     algo = run.get("algo", "hiusac-2")
@@ -50,7 +52,15 @@ def _run(args):
     actor_id = args.id if args.id is not None else 1000 + pid % 1000
     batch = config.get("actors", {}).get("batch_transitions", 32)
     print(f"actor {actor_id} (pid {pid}) on {spec.id} (the run's env: {run_env}), seed {seed}, run {args.run}", flush=True)
-    run_actor(actor, Transport.for_run(args.run), actor_id, batch, log=lambda line: print(line, flush=True))
+    random_steps = config.get("train", {}).get("random_steps", 0)
+    run_actor(
+        actor,
+        Transport.for_run(args.run),
+        actor_id,
+        batch,
+        log=lambda line: print(line, flush=True),
+        random_steps=random_steps,
+    )
     return 0
 
 

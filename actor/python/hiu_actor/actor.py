@@ -119,7 +119,7 @@ class _LearnerWatch:
         return not alive
 
 
-def run_actor(actor, transport, actor_id, batch_transitions, log=print):
+def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_steps=0):
     """Runs until the learner says the run is over, the process is asked to stop, or the
     learner is gone. Returns (batches sent, transitions sent, acknowledged, stop reason)."""
     if batch_transitions < 1:
@@ -240,8 +240,10 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print):
         records = np.ctypeslib.as_array(
             (ctypes.c_float * batch_floats).from_address(sample.payload_ptr)
         ).reshape(batch_transitions, actor.record_len)
+        # Random actions until the learner has inserted the run's `train.random_steps`.
+        acting = weights_fit and status.inserted >= random_steps
         for record in records:
-            actor.step(params if weights_fit else None, record)
+            actor.step(params if acting else None, record)
         bad = ~np.isfinite(records)
         if bad.any():
             # The learner would reject the whole batch: say which value, and stop.

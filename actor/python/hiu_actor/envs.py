@@ -41,12 +41,14 @@ class Navigation2D:
     p' = clip(p + a + 0.1 N(0, I), -7, 7); p0 = clip((4, 4) + 0.1 N(0, I)). Rewards on the
     state before the action, with d = |p - g| and f(d) = -d - 2 ln(1 + 10 d):
     task x f(d_x) - 2.5 |a|^2, task y f(d_y) - 2.5 |a|^2, compound f(d) - 5 |a|^2. Done on the
-    next state when the distance (d_x, d_y, d) is at most 0.1."""
+    next state when the distance (d_x, d_y, d) is at most 0.1. With `uniform_start` (the run's
+    `env.uniform_start`) episodes start uniformly anywhere in [-7, 7]^2."""
 
     GOAL = np.array([-2.0, -2.0])
     HORIZON = 30
 
-    def __init__(self, max_episode_steps=None):
+    def __init__(self, max_episode_steps=None, uniform_start=False):
+        self.uniform_start = uniform_start
         self.spec = EnvSpec(
             id="navigation2d",
             obs_dim=2,
@@ -63,7 +65,10 @@ class Navigation2D:
     def reset(self, seed):
         self.rng = np.random.default_rng(seed)
         self.steps = 0
-        self.position = np.clip(np.array([4.0, 4.0]) + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
+        if self.uniform_start:
+            self.position = self.rng.uniform(-7.0, 7.0, 2)
+        else:
+            self.position = np.clip(np.array([4.0, 4.0]) + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
         return self.position.astype(np.float32)
 
     def step(self, action):
