@@ -13,10 +13,13 @@ use hiu_shared::wire::{
     env_id_bytes, ActorPorts, TransitionBatchHeader, Transport, TRANSITION_QUEUE, WIRE_FORMAT,
 };
 use iceoryx2::prelude::*;
+use run_tables::{num, table, wait_for_env_steps};
 
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
+#[path = "common/run_tables.rs"]
+mod run_tables;
 #[path = "common/squatted.rs"]
 mod squatted;
 
@@ -88,54 +91,11 @@ fn wait_for(child: Child, timeout: Duration) -> (bool, String) {
 
 /// The progress.csv columns by name.
 fn progress(run: &Path) -> Vec<HashMap<String, String>> {
-    table(&std::fs::read_to_string(run.join("progress.csv")).unwrap())
+    table(&run.join("progress.csv"))
 }
 
 fn actors(run: &Path) -> Vec<HashMap<String, String>> {
-    table(&std::fs::read_to_string(run.join("actors.csv")).unwrap())
-}
-
-/// The rows of a CSV file another process may be writing: a partial last line is skipped.
-fn table(text: &str) -> Vec<HashMap<String, String>> {
-    let mut lines = text.lines();
-    let Some(first) = lines.next() else {
-        return Vec::new();
-    };
-    let header: Vec<String> = first.split(',').map(String::from).collect();
-    lines
-        .filter(|l| l.split(',').count() == header.len())
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(l.split(',').map(String::from))
-                .collect()
-        })
-        .collect()
-}
-
-fn num(row: &HashMap<String, String>, key: &str) -> f64 {
-    row[key]
-        .parse()
-        .unwrap_or_else(|_| panic!("{key} = {:?}", row[key]))
-}
-
-/// Waits until the run has inserted `steps` env steps (per its latest progress row).
-fn wait_for_env_steps(run: &Path, steps: f64, timeout: Duration) {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        if let Ok(text) = std::fs::read_to_string(run.join("progress.csv")) {
-            let reached = table(&text)
-                .last()
-                .and_then(|r| r["env_steps"].parse::<f64>().ok())
-                .is_some_and(|s| s >= steps);
-            if reached && run.join("actors.csv").exists() {
-                return;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    panic!("the run never reached {steps} env steps");
+    table(&run.join("actors.csv"))
 }
 
 /// Nothing of the run's prefix is left in /dev/shm or iceoryx2's folder; removes the run

@@ -6,7 +6,6 @@
 //! The Python side lives in a virtual environment: `HIU_PYTHON` names its interpreter, else
 //! `<workspace>/.venv/bin/python`, which `bash .ci/setup-python` creates.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
@@ -17,10 +16,13 @@ use hiu_shared::nn::Rows;
 use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet, LOG_STD_MAX, LOG_STD_MIN};
 use hiu_shared::wire::Transport;
 use hiu_shared::Rng;
+use run_tables::{num, table, wait_for_env_steps};
 
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
+#[path = "common/run_tables.rs"]
+mod run_tables;
 #[path = "common/squatted.rs"]
 mod squatted;
 
@@ -210,46 +212,6 @@ fn finish(child: Child, timeout: Duration) {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-}
-
-/// The rows of a CSV file another process may be writing: a partial last line is skipped.
-fn table(path: &Path) -> Vec<HashMap<String, String>> {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let mut lines = text.lines();
-    let Some(first) = lines.next() else {
-        return Vec::new();
-    };
-    let header: Vec<String> = first.split(',').map(String::from).collect();
-    lines
-        .filter(|l| l.split(',').count() == header.len())
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(l.split(',').map(String::from))
-                .collect()
-        })
-        .collect()
-}
-
-fn num(row: &HashMap<String, String>, key: &str) -> f64 {
-    row[key]
-        .parse()
-        .unwrap_or_else(|_| panic!("{key} = {:?}", row[key]))
-}
-
-fn wait_for_env_steps(run: &Path, steps: f64, timeout: Duration) {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        let reached = table(&run.join("progress.csv"))
-            .last()
-            .is_some_and(|r| num(r, "env_steps") >= steps);
-        if reached && run.join("actors.csv").exists() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    panic!("the run never reached {steps} env steps");
 }
 
 fn transport_of(run: &Path) -> Transport {
