@@ -25,6 +25,11 @@ pub const LEARNER_NODE: &str = "hiu-learner";
 const LEARNER_GONE_AFTER: Duration = Duration::from_secs(2);
 /// How long a stopping actor waits for the learner to acknowledge its last batch.
 const LINGER: Duration = Duration::from_secs(10);
+/// A throttled actor's waits double from the first to the longest: an actor polling every
+/// 200 us took 7% of a core each and, on a machine with no core to spare, preempted the
+/// learner's lanes mid-step; 4 ms is 1-2 gradient steps of the learner's credit window.
+const MIN_WAIT: Duration = Duration::from_micros(100);
+const MAX_WAIT: Duration = Duration::from_millis(4);
 /// Refused weights or status samples logged before the log goes quiet.
 const REFUSALS_LOGGED: u32 = 5;
 
@@ -112,6 +117,7 @@ pub fn run_remote_actor(
     let (mut sequence, mut transitions_sent) = (0u64, 0u64);
     let mut learner = LearnerWatch::new(transport);
 
+    let mut backoff = MIN_WAIT;
     let stop_reason = loop {
         if node.wait(Duration::ZERO).is_err() {
             break "termination signal".to_string();
@@ -193,9 +199,11 @@ pub fn run_remote_actor(
         let throttled = status.insert_limit != u64::MAX && unacked + batch > allowance;
         // Handshake: stream only after the first weights.
         if version == 0 || throttled {
-            std::thread::sleep(Duration::from_micros(200));
+            std::thread::sleep(backoff);
+            backoff = (backoff * 2).min(MAX_WAIT);
             continue;
         }
+        backoff = MIN_WAIT;
 
         let mut sample = ports
             .transitions

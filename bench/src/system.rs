@@ -21,6 +21,8 @@ const ENVS: [(&str, &str, usize); 2] = [
     ("reacher", "configs/reacher.toml", 6750),
 ];
 const ACTORS: [usize; 4] = [0, 1, 2, 4];
+/// Trials of every row; a row shows its fastest.
+const TRIALS: usize = 2;
 
 struct Measured {
     env_rate: f64,
@@ -40,38 +42,46 @@ pub fn run() {
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!(
-        "\n## system: learner and actor processes end to end ({cores} cores; evaluations excluded)\n"
+        "\n## system: learner and actor processes end to end ({cores} cores; evaluations excluded; best of {TRIALS} interleaved trials)\n"
     );
     println!("| env | utd | actors | env steps/s | grad steps/s | vs in-process (grad) | learner CPU/wall | learner threads |");
     println!("|---|---|---|---|---|---|---|---|");
     let scratch = std::env::temp_dir().join(format!("hiu-bench-system-{}", std::process::id()));
     for (env, file, steps) in ENVS {
         let config = Config::load(&root.join(file)).expect("a shipped config loads");
-        let mut in_process_grad = f64::NAN;
-        for utd in [1.0, 0.0] {
-            for actors in ACTORS {
-                if actors == 0 && utd == 0.0 {
-                    continue; // the in-process loop always takes one step per env step
-                }
+        let rows: Vec<(f64, usize)> = [1.0, 0.0]
+            .into_iter()
+            .flat_map(|utd| ACTORS.map(|actors| (utd, actors)))
+            // The in-process loop always takes one step per env step.
+            .filter(|&(utd, actors)| !(actors == 0 && utd == 0.0))
+            .collect();
+        // Trials interleaved over the rows, so that a slow minute of a shared machine costs one
+        // trial of every row rather than all trials of one; each row keeps its fastest.
+        let mut best: Vec<Option<Measured>> = rows.iter().map(|_| None).collect();
+        for _ in 0..TRIALS {
+            for (slot, &(utd, actors)) in best.iter_mut().zip(&rows) {
                 let run = scratch.join(format!("{env}-utd{utd}-a{actors}"));
                 let m = measure(&hiu, root, &config, &run, steps, actors, utd);
-                if actors == 0 {
-                    in_process_grad = m.grad_rate;
+                if slot.as_ref().is_none_or(|b| m.grad_rate > b.grad_rate) {
+                    *slot = Some(m);
                 }
-                println!(
-                    "| {env} | {utd} | {} | {:.0} | {:.0} | {:.2} | {:.2} | {} |",
-                    if actors == 0 {
-                        "in-process".to_string()
-                    } else {
-                        actors.to_string()
-                    },
-                    m.env_rate,
-                    m.grad_rate,
-                    m.grad_rate / in_process_grad,
-                    m.learner_cpu_share,
-                    m.threads
-                );
             }
+        }
+        let in_process_grad = best[0].as_ref().map_or(f64::NAN, |m| m.grad_rate);
+        for (m, &(utd, actors)) in best.iter().flatten().zip(&rows) {
+            println!(
+                "| {env} | {utd} | {} | {:.0} | {:.0} | {:.2} | {:.2} | {} |",
+                if actors == 0 {
+                    "in-process".to_string()
+                } else {
+                    actors.to_string()
+                },
+                m.env_rate,
+                m.grad_rate,
+                m.grad_rate / in_process_grad,
+                m.learner_cpu_share,
+                m.threads
+            );
         }
     }
     let _ = std::fs::remove_dir_all(&scratch);

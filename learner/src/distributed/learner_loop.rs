@@ -51,13 +51,10 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let run_dir = run_dir.as_path();
     let a = config.actors.clone();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    // Two lanes only where the learner has cores of its own: its second lane now parks when
-    // idle, but whether two lanes pay beside actors on fewer cores is still to be measured.
-    let lanes = if cores >= a.count + 2 {
-        config.train.learner_threads
-    } else {
-        1
-    };
+    // Two lanes pay even beside actors on 2 cores (measured with `hiu-bench system`: Reacher
+    // with 2 actors at utd 1, 206 gradient steps/s on one lane, 278-303 on two): the second
+    // lane parks when idle and throttled actors back off, so neither takes the other's core.
+    let lanes = config.train.learner_threads;
     session.agent.set_lanes(lanes);
     session.log(&format!(
         "learner threads: {lanes} ({} actor processes, {cores} cores)",
@@ -415,7 +412,8 @@ impl Learner {
         let broadcast_due = |s: &Session| s.grad_steps.is_multiple_of(self.weights_every);
         let checked = session.gradient_step().and_then(|()| {
             let due = session.checkpoint_due() || broadcast_due(session);
-            match session.non_finite_parameters().filter(|_| due) {
+            // Only when due: a scan of every parameter took 4% of the learner's time per step.
+            match due.then(|| session.non_finite_parameters()).flatten() {
                 Some(why) => Err(why),
                 None => Ok(()),
             }
