@@ -24,6 +24,10 @@ LEARNER_GONE_AFTER_S = 2.0
 LINGER_S = 10.0
 # Refused weights or status samples logged before the log goes quiet.
 REFUSALS_LOGGED = 5
+# A throttled actor's waits double from the first to the longest, as the Rust actor's do
+# (docs/multiprocess.md, rate control).
+MIN_WAIT_S = 0.0001
+MAX_WAIT_S = 0.004
 
 
 def actor_node_name(actor_id, pid):
@@ -179,6 +183,7 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
             if a.is_for(publisher):
                 ack = wire.ActorAck.from_buffer_copy(a)
 
+    backoff = MIN_WAIT_S
     while True:
         if stop.requested:
             reason = "termination signal"
@@ -233,8 +238,10 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
         throttled = status.insert_limit != wire.U64_MAX and unacked + batch_transitions > allowance
         # Handshake: stream only after the first weights.
         if version == 0 or throttled:
-            time.sleep(0.0002)
+            time.sleep(backoff)
+            backoff = min(2 * backoff, MAX_WAIT_S)
             continue
+        backoff = MIN_WAIT_S
 
         sample = ports.transitions.loan_slice_uninit(batch_floats)
         records = np.ctypeslib.as_array(
