@@ -1,14 +1,7 @@
-//! The actor side: stepping an environment with the behaviour policy, and evaluating policies.
+//! The actor process: steps its env with the newest policy weights the learner broadcast and
+//! publishes batches of transitions through shared memory. What steps the env
+//! (`hiu_envs::acting::Actor`) is shared with the learner's in-process mode.
 
-mod actor;
-mod evaluate;
 mod remote;
-mod rollout;
 
-pub use actor::{Actor, ActorState, EpisodeEnd};
-pub use evaluate::{evaluate, EvalResult, EvalSpec};
-pub use remote::{
-    actor_node_name, parse_actor_node_name, run_remote_actor, RemoteActorOptions,
-    RemoteActorReport, LEARNER_NODE,
-};
-pub use rollout::{rollout, Driver, RecordedStep};
+pub use remote::{run_remote_actor, RemoteActorOptions, RemoteActorReport};

@@ -10,16 +10,12 @@
 
 use std::time::{Duration, Instant};
 
+use hiu_envs::acting::Actor;
 use hiu_shared::wire::{
-    env_id_bytes, ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader, Transport,
-    WIRE_FORMAT,
+    actor_node_name, env_id_bytes, ActorAck, LearnerStatus, PolicyWeightsHeader,
+    TransitionBatchHeader, Transport, LEARNER_NODE, WIRE_FORMAT,
 };
 use iceoryx2::service::header::payload_header::PayloadHeader;
-
-use crate::Actor;
-
-/// The learner node's name, which actors watch to tell a busy learner from a gone one.
-pub const LEARNER_NODE: &str = "hiu-learner";
 
 /// How long an actor waits for an unresponsive learner before it gives up.
 const LEARNER_GONE_AFTER: Duration = Duration::from_secs(2);
@@ -52,18 +48,6 @@ pub struct RemoteActorReport {
     /// The learner acknowledged every batch sent.
     pub acknowledged: bool,
     pub stop_reason: String,
-}
-
-/// The node name of an actor incarnation: `hiu-actor-ID-PID`.
-pub fn actor_node_name(actor_id: u32, pid: u32) -> String {
-    format!("hiu-actor-{actor_id}-{pid}")
-}
-
-/// The (actor id, pid) of an actor node name.
-pub fn parse_actor_node_name(name: &str) -> Option<(u32, u32)> {
-    let rest = name.strip_prefix("hiu-actor-")?;
-    let (id, pid) = rest.split_once('-')?;
-    Some((id.parse().ok()?, pid.parse().ok()?))
 }
 
 /// Runs until the learner says the run is over, the process is asked to terminate, or the

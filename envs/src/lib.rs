@@ -1,5 +1,6 @@
 //! Environments that return a reward VECTOR: one reward per composable task, then the compound's.
 
+pub mod acting;
 mod articulation;
 mod buffers;
 mod env;

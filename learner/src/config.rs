@@ -336,7 +336,7 @@ pub struct IngressConfig {
 
 impl Default for IngressConfig {
     fn default() -> Self {
-        let limits = crate::replay::RecordLimits::default();
+        let limits = crate::algo::replay::RecordLimits::default();
         IngressConfig {
             max_abs_obs: limits.max_abs_obs as f64,
             max_abs_reward: limits.max_abs_reward as f64,
@@ -346,8 +346,8 @@ impl Default for IngressConfig {
 }
 
 impl IngressConfig {
-    pub fn limits(&self) -> crate::replay::RecordLimits {
-        crate::replay::RecordLimits {
+    pub fn limits(&self) -> crate::algo::replay::RecordLimits {
+        crate::algo::replay::RecordLimits {
             max_abs_obs: self.max_abs_obs as f32,
             max_abs_reward: self.max_abs_reward as f32,
         }

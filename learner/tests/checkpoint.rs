@@ -9,13 +9,15 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hiu_actor::Actor;
+use hiu_envs::acting::Actor;
 use hiu_envs::make_env;
-use hiu_learner::checkpoint::{CHECKPOINTS_DIR, META_FILE};
+use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, Precision};
-use hiu_learner::policy_file::POLICY_FILE;
-use hiu_learner::session::{Session, REPLAY_FILE, STATE_FILE};
-use hiu_learner::train::{build_policy, in_process_actor, resume, run_in_process, train, Display};
+use hiu_learner::run::checkpoint::{CHECKPOINTS_DIR, META_FILE};
+use hiu_learner::run::policy_file::POLICY_FILE;
+use hiu_learner::run::session::Session;
+use hiu_learner::run::state::{REPLAY_FILE, STATE_FILE};
+use hiu_learner::train::{in_process_actor, resume, run_in_process, train, Display};
 use hiu_shared::Rng;
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
@@ -224,7 +226,7 @@ fn resuming_a_rapier_run_mid_episode_reproduces_it() {
 }
 
 fn checkpoint_names(run: &Path) -> Vec<String> {
-    hiu_learner::checkpoint::list(&run.join(CHECKPOINTS_DIR))
+    hiu_learner::run::checkpoint::list(&run.join(CHECKPOINTS_DIR))
         .iter()
         .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
         .collect()

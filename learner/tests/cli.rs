@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
-use hiu_learner::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
+use hiu_learner::plots::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
 use hiu_shared::nn::bf16::Bf16Kernel;
 
 /// `hiu train` on Navigation2D into `run`, quietly, with `args` added; asserts it succeeded.
@@ -467,7 +467,7 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
     assert!(drawn > 20_000, "only {drawn} non-white pixels");
     // Each method's mean line is drawn in its own colour.
     for algo in ["hiusac-1", "hiusac-2", "sac"] {
-        let c = hiu_learner::curves::method_colour(algo);
+        let c = hiu_learner::plots::curves::method_colour(algo);
         assert!(
             picture.pixels().any(|p| p.0 == [c.0, c.1, c.2]),
             "{algo}'s curve is missing"

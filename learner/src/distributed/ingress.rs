@@ -12,7 +12,7 @@ use hiu_shared::wire::{
 };
 use hiu_shared::EnvSpec;
 
-use crate::replay::{InvalidTransition, ReplayBuffer};
+use crate::algo::replay::{InvalidTransition, ReplayBuffer};
 
 /// What became of an actor incarnation's process.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

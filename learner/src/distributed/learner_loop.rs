@@ -2,13 +2,11 @@
 //! replay, takes gradient steps under update-to-data control, broadcasts weights, and keeps
 //! the actor processes running.
 
-use std::path::Path;
 use std::time::{Duration, Instant};
 
-use hiu_actor::{parse_actor_node_name, LEARNER_NODE};
 use hiu_shared::wire::{
-    ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader, TransitionSample, Transport,
-    MAX_ACTORS,
+    parse_actor_node_name, ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader,
+    TransitionSample, Transport, LEARNER_NODE, MAX_ACTORS,
 };
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::port::ReceiveError;
@@ -16,11 +14,11 @@ use iceoryx2::prelude::NodeState;
 
 use super::ingress::{Ingress, StreamState};
 use super::launcher::{ActorExit, Launcher};
-use crate::config::Config;
-use crate::progress::BatchCounters;
-use crate::run_log::Display;
-use crate::session::Session;
-use crate::train::{TrainError, TrainOutcome};
+use crate::plots::run_end::draw_run_end;
+use crate::run::error::TrainError;
+use crate::run::progress::BatchCounters;
+use crate::run::session::Session;
+use crate::run::session::TrainOutcome;
 
 /// Batches taken per loop turn before the learner looks at its other duties.
 const DRAIN_PER_TURN: usize = 64;
@@ -34,15 +32,6 @@ const HOUSEKEEPING_EVERY: Duration = Duration::from_millis(100);
 const STOP_GRACE: Duration = Duration::from_secs(10);
 /// Rejections logged per actor incarnation before the log goes quiet (all are counted).
 const REJECTIONS_LOGGED: u64 = 5;
-
-/// Trains per `config` into `run_dir` with `config.actors.count` actor processes.
-pub fn train_with_actors(
-    config: &Config,
-    run_dir: &Path,
-    display: Display,
-) -> Result<TrainOutcome, TrainError> {
-    run_with_actors(Session::create(config, run_dir, display)?)
-}
 
 /// Runs `session` (new or resumed) to its end with `actors.count` actor processes.
 pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError> {
@@ -242,7 +231,7 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
             run_dir.display()
         ))),
         Some(e) => Err(e),
-        None => session.finish(),
+        None => session.finish(draw_run_end),
     }
 }
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::grid::SweepRun;
-use crate::progress::ProgressTable;
+use crate::run::progress::ProgressTable;
 
 pub struct SweepDisplay {
     /// Per run: its folder, total env steps, env steps done, whether finished.

@@ -14,8 +14,8 @@ use std::path::Path;
 
 use hiu_envs::make_env;
 
+use crate::algo::tasks::build_policy;
 use crate::config::{Algo, Config, ConfigError};
-use crate::train::build_policy;
 
 /// The keys a sweep file may hold.
 const KEYS: [&str; 6] = [

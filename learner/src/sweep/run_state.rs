@@ -4,9 +4,9 @@ use std::fs::{File, OpenOptions};
 use std::os::fd::AsRawFd;
 use std::path::Path;
 
-use crate::checkpoint::{self, CHECKPOINTS_DIR};
 use crate::config::Config;
-use crate::progress::ProgressTable;
+use crate::run::checkpoint::{self, CHECKPOINTS_DIR};
+use crate::run::progress::ProgressTable;
 
 /// The line `hiu train` logs last, after the final policy file and plots.
 const DONE_LINE: &str = "done: results in ";

@@ -108,7 +108,7 @@ pub fn run_sweep(
         count(RunState::Resume),
         count(RunState::Fresh)
     ));
-    crate::stop_signal::install();
+    crate::run::stop_signal::install();
     sweep.run()
 }
 
@@ -155,7 +155,7 @@ struct Scheduler<'a> {
 impl Scheduler<'_> {
     fn run(&mut self) -> Result<String, SweepError> {
         loop {
-            if !self.stopping && crate::stop_signal::requested() {
+            if !self.stopping && crate::run::stop_signal::requested() {
                 self.stop_all();
             }
             if !self.stopping {

@@ -10,12 +10,14 @@
 //! - `tap` (optional): learner -> observers, the admitted batches again, lossy.
 
 mod headers;
+mod nodes;
 mod transport;
 
 pub use headers::{
     env_id_bytes, env_id_str, ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader,
     ENV_ID_LEN, WIRE_FORMAT,
 };
+pub use nodes::{actor_node_name, parse_actor_node_name, LEARNER_NODE};
 pub use transport::{
     ActorPorts, LearnerPorts, StatusPublisher, StatusSubscriber, TransitionPublisher,
     TransitionSample, TransitionSubscriber, Transport, WeightsPublisher, WeightsSubscriber,

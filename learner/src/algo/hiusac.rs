@@ -21,10 +21,10 @@ use hiu_shared::nn::{FlushSubnormals, Rows};
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
 
-use crate::adam::Adam;
-use crate::lanes::Lanes;
-use crate::qnet::{HeadInput, QBuffers, QNet};
-use crate::replay::Batch;
+use crate::algo::adam::Adam;
+use crate::algo::lanes::Lanes;
+use crate::algo::qnet::{HeadInput, QBuffers, QNet};
+use crate::algo::replay::Batch;
 
 /// The scalars of docs/algorithm.md, sections 5-6 (the `[sac]` section of a config).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

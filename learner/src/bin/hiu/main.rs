@@ -4,21 +4,27 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hiu_actor::{rollout, Driver};
-use hiu_learner::config::{Algo, Config, ConfigError, Precision};
-use hiu_learner::curves::plot_learning_curves;
-use hiu_learner::distributed::{clean_leftovers, run_actor, ActorCommand};
-use hiu_learner::picture::draw_rollout;
-use hiu_learner::policy_file::{load_policy, POLICY_FILE};
-use hiu_learner::q_contours::plot_run_q_contours;
-use hiu_learner::qnet::QNet;
-use hiu_learner::report::write_report;
-use hiu_learner::session::checkpoint_nets;
+use hiu_learner::algo::qnet::QNet;
+use hiu_learner::algo::tasks::build_policy;
+use hiu_learner::config::{Algo, Config, Precision};
+use hiu_learner::distributed::clean_leftovers;
+use hiu_learner::eval::{eval_spec, evaluate_tasks, results_table};
+use hiu_learner::plots::curves::plot_learning_curves;
+use hiu_learner::plots::q_contours::plot_run_q_contours;
+use hiu_learner::plots::report::write_report;
+use hiu_learner::run::error::TrainError;
+use hiu_learner::run::policy_file::{load_policy, POLICY_FILE};
+use hiu_learner::run::state::checkpoint_nets;
 use hiu_learner::sweep::run_sweep;
-use hiu_learner::train::{
-    build_policy, eval_spec, evaluate_tasks, resume, train, Display, TrainError,
-};
-use hiu_shared::Rng;
+use hiu_learner::train::{resume, train, Display};
+
+mod actor_command;
+mod rollout_command;
+mod train_command;
+
+use actor_command::{run_actor, ActorCommand};
+use rollout_command::record;
+use train_command::{default_run_dir, resolve};
 
 #[derive(Parser)]
 #[command(
@@ -353,144 +359,14 @@ fn evaluate_run(
         &tasks,
         &eval_spec(&config, episodes),
     );
-    let optional = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
-    let mut table = format!(
-        "{} on {}, seed {}, {}\n\n| task | policy | mean return | std | success | capture | episodes |\n|---|---|---|---|---|---|---|\n",
+    let title = format!(
+        "{} on {}, seed {}, {}",
         config.run.algo.name(),
         spec.id,
         config.run.seed,
         weights.display()
     );
-    // Compound first, as in progress.csv.
-    let order = std::iter::once(spec.compound_index()).chain(0..spec.compound_index());
-    for column in order {
-        let learner_task = tasks.columns.iter().position(|&c| c == column);
-        let who = match learner_task {
-            Some(_) if column == spec.compound_index() && policy.composition.is_some() => {
-                "compound".to_string()
-            }
-            Some(_) if policy.composition.is_some() => format!("composable {column}"),
-            Some(_) => "sac".to_string(),
-            None => format!("sac (trained on {})", spec.task_names[tasks.columns[0]]),
-        };
-        let r = &results[column];
-        table.push_str(&format!(
-            "| {} | {who} | {:.3} | {:.3} | {} | {} | {} |\n",
-            spec.task_names[column],
-            r.mean,
-            r.std,
-            optional(r.success),
-            optional(r.capture),
-            r.episodes
-        ));
-    }
-    table.push_str(
-        "\nsuccess: the fraction of episodes that end at the env's success measure; capture: the \
-         fraction of steps with the sparse-reward gate open (docs/environments.md); - where the env \
-         defines none.\n",
-    );
-    Ok(table)
-}
-
-/// `hiu rollout`: one episode to CSV (and PNG); returns what was written.
-fn record(
-    config: &Path,
-    run: Option<&Path>,
-    seed: u64,
-    out: &Path,
-    png: Option<&Path>,
-) -> Result<String, String> {
-    let config = Config::load(config).map_err(|e| e.to_string())?;
-    let mut env = config
-        .env
-        .make(Some(config.eval.horizon))
-        .map_err(|e| e.to_string())?;
-    let spec = env.spec().clone();
-    let loaded = match run {
-        Some(run) => {
-            let run_config = Config::load(&run.join("config.toml")).map_err(|e| e.to_string())?;
-            if run_config.env.name != config.env.name {
-                return Err(format!(
-                    "{} trained on {}, the config is for {}",
-                    run.display(),
-                    run_config.env.name,
-                    config.env.name
-                ));
-            }
-            let (policy, _) = build_policy(&run_config, &spec).map_err(|e| e.to_string())?;
-            let params = load_policy(&run.join(POLICY_FILE), &policy)?;
-            Some((policy, params))
-        }
-        None => None,
-    };
-    let driver = match &loaded {
-        Some((policy, params)) => Driver::Policy {
-            policy,
-            params,
-            task: policy.behaviour_task(),
-        },
-        None => Driver::Random(Rng::new(seed)),
-    };
-    let stop = (!config.eval.ignore_done).then_some(spec.compound_index());
-    let (steps, last) = rollout(env.as_mut(), driver, seed, config.eval.horizon, stop);
-
-    let mut csv = String::new();
-    let first = steps.first().map(|s| &s.before).unwrap_or(&last);
-    let mut header = vec!["step".to_string()];
-    header.extend((0..first.joints.len()).map(|i| format!("q_{i}")));
-    header.extend(
-        [
-            "effector_x",
-            "effector_y",
-            "object_x",
-            "object_y",
-            "goal_x",
-            "goal_y",
-        ]
-        .map(String::from),
-    );
-    header.extend((0..spec.action_dim()).map(|i| format!("action_{i}")));
-    header.extend(spec.task_names.iter().map(|t| format!("reward_{t}")));
-    header.push("done_compound".into());
-    csv.push_str(&header.join(","));
-    csv.push('\n');
-    let pair = |p: Option<[f64; 2]>| {
-        p.map_or([String::new(), String::new()], |p| {
-            [p[0].to_string(), p[1].to_string()]
-        })
-    };
-    for (t, step) in steps.iter().enumerate() {
-        let s = &step.before;
-        let mut cells = vec![t.to_string()];
-        cells.extend(s.joints.iter().map(|q| q.to_string()));
-        cells.extend(pair(s.arm.last().copied()));
-        cells.extend(pair(s.object));
-        cells.extend(pair(s.goal));
-        cells.extend(step.action.iter().map(|a| a.to_string()));
-        cells.extend(step.reward.iter().map(|r| r.to_string()));
-        cells.push((step.done[spec.compound_index()] as u8).to_string());
-        csv.push_str(&cells.join(","));
-        csv.push('\n');
-    }
-    std::fs::write(out, csv).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
-    if let Some(png) = png {
-        draw_rollout(png, &steps, &last)?;
-    }
-    let total: f64 = steps
-        .iter()
-        .map(|s| s.reward[spec.compound_index()] as f64)
-        .sum();
-    let who = if loaded.is_some() {
-        "compound policy"
-    } else {
-        "random actions"
-    };
-    Ok(format!(
-        "{} steps of {} ({who}), compound return {total:.2}: {}",
-        steps.len(),
-        spec.id,
-        out.display()
-    ))
+    Ok(results_table(&title, &spec, &policy, &tasks, &results))
 }
 
 /// clap's multi-line usage error as one line: what was wrong and what is allowed.
@@ -503,89 +379,4 @@ fn one_line(rendered: &str) -> String {
         })
         .collect::<Vec<_>>()
         .join(" ")
-}
-
-/// The config file with the command line's overrides applied, checked.
-fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
-    let path = args
-        .config
-        .as_ref()
-        .expect("clap requires --config without --resume");
-    let mut config = Config::load(path)?;
-    if let Some(algo) = args.algo {
-        config.run.algo = algo;
-        if algo != Algo::Sac {
-            config.run.task = None;
-        }
-    }
-    if let Some(task) = args.task.clone() {
-        if config.run.algo != Algo::Sac {
-            return Err(ConfigError(format!(
-                "--task {task}: only --algo sac trains on a single task; {} trains all of them",
-                config.run.algo.name()
-            )));
-        }
-        config.run.task = Some(task);
-    }
-    if let Some(seed) = args.seed {
-        config.run.seed = seed;
-    }
-    if let Some(actors) = args.actors {
-        config.actors.count = actors;
-    }
-    if let Some(precision) = args.precision {
-        config.train.precision = precision;
-    }
-    if let Some(utd) = args.utd {
-        config.actors.utd = utd;
-    }
-    if args.no_respawn {
-        config.actors.max_restarts = 0;
-    }
-    if let Some(steps) = args.steps {
-        let per = config.train.steps_per_iteration;
-        if steps == 0 || steps % per != 0 {
-            return Err(ConfigError(format!(
-                "--steps {steps}: must be a positive multiple of train.steps_per_iteration ({per})"
-            )));
-        }
-        config.train.iterations = steps / per;
-    }
-    config.validate()?;
-    Ok(config)
-}
-
-fn default_run_dir(config: &Config) -> PathBuf {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    PathBuf::from("runs").join(format!(
-        "{}-{}-s{}-{}",
-        config.env.name,
-        config.run.algo.name(),
-        config.run.seed,
-        utc_timestamp(secs)
-    ))
-}
-
-/// `YYYYmmdd-HHMMSS` in UTC (civil-from-days, H. Hinnant), to avoid a date crate for one name.
-fn utc_timestamp(secs: u64) -> String {
-    let days = (secs / 86_400) as i64;
-    let rem = secs % 86_400;
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + (month <= 2) as i64;
-    format!(
-        "{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
 }

@@ -1,23 +1,13 @@
 //! Evaluation (docs/evaluation.md): deterministic rollouts of one task's policy, scored on one
 //! reward, with the env's success measure and sparse-reward gate where it has them.
 
+use hiu_envs::acting::Stepper;
 use hiu_envs::Env;
-use hiu_shared::nn::Rows;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 
-/// How evaluation episodes run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct EvalSpec {
-    pub episodes: usize,
-    /// Steps per episode.
-    pub horizon: usize,
-    /// Navigation2D's protocol: always run the full horizon, ignoring termination.
-    pub ignore_done: bool,
-    /// Episode e starts from env seed `seed + e`: every evaluation (every iteration, every task)
-    /// sees the same start states, so curves compare policies, not luck.
-    pub seed: u64,
-}
+use super::EvalSpec;
 
+/// One task's scores over an evaluation's episodes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EvalResult {
     pub mean: f64,
@@ -42,27 +32,23 @@ pub fn evaluate(
     eval: &EvalSpec,
 ) -> EvalResult {
     let spec = env.spec().clone();
-    let (mut obs, mut next_obs) = (vec![0.0; spec.obs_dim], vec![0.0; spec.obs_dim]);
-    let mut env_action = vec![0.0; spec.action_dim()];
-    let (mut reward, mut done) = (vec![0.0; spec.n_tasks()], vec![false; spec.n_tasks()]);
+    let mut s = Stepper::new(&spec);
     let mut buffers = PolicyBuffers::new(policy, 1);
-    buffers.zero_noise(1);
     let mut returns = Vec::with_capacity(eval.episodes);
     let mut successes = Tally::default();
     let mut captures = Tally::default();
     for episode in 0..eval.episodes {
-        env.reset(eval.seed.wrapping_add(episode as u64), &mut obs);
+        env.reset(eval.seed.wrapping_add(episode as u64), &mut s.obs);
         let mut total = 0.0f64;
         for _ in 0..eval.horizon {
-            policy.forward(params, Rows::dense(&obs, 1, spec.obs_dim), &mut buffers);
-            spec.scale_action(&buffers.action[task][..spec.action_dim()], &mut env_action);
-            env.step(&env_action, &mut next_obs, &mut reward, &mut done);
-            total += reward[reward_column] as f64;
-            captures.add(env.gate_open(&next_obs));
-            if !eval.ignore_done && done[reward_column] {
+            s.choose(&spec, (policy, params), task, &mut buffers, None);
+            s.step(env);
+            total += s.reward[reward_column] as f64;
+            captures.add(env.gate_open(&s.next_obs));
+            if !eval.ignore_done && s.done[reward_column] {
                 break;
             }
-            std::mem::swap(&mut obs, &mut next_obs);
+            s.advance();
         }
         returns.push(total);
         successes.add(env.success(reward_column));

@@ -2,11 +2,13 @@
 
 use std::path::PathBuf;
 
-use hiu_actor::{run_remote_actor, Actor, RemoteActorOptions, RemoteActorReport};
+use hiu_actor::{run_remote_actor, RemoteActorOptions, RemoteActorReport};
+use hiu_envs::acting::Actor;
+use hiu_learner::algo::tasks::build_policy;
+use hiu_learner::config::{Config, ConfigError};
+use hiu_learner::run::error::TrainError;
+use hiu_learner::train::make_train_env;
 use hiu_shared::wire::Transport;
-
-use crate::config::{Config, ConfigError};
-use crate::train::{build_policy, make_train_env, TrainError};
 
 /// What `hiu actor` was asked to do.
 #[derive(Clone, Debug)]

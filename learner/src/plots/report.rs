@@ -9,10 +9,10 @@ use std::path::{Path, PathBuf};
 use hiu_envs::make_env;
 use hiu_shared::EnvSpec;
 
+use crate::algo::tasks::{build_policy, task_label};
 use crate::config::{Algo, Config};
-use crate::curves::{draw_panels, method_colour, Curve, Panel, Series};
-use crate::progress::ProgressTable;
-use crate::train::{build_policy, task_label};
+use crate::plots::curves::{draw_panels, method_colour, Curve, Panel, Series};
+use crate::run::progress::ProgressTable;
 
 /// Evaluations at the end of a run that its final return averages.
 pub const FINAL_EVALUATIONS: usize = 10;

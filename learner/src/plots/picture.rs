@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use hiu_actor::RecordedStep;
+use hiu_envs::acting::RecordedStep;
 use hiu_envs::Snapshot;
 use plotters::prelude::*;
 

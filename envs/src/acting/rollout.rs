@@ -1,9 +1,10 @@
 //! One recorded episode, for logs and pictures (`hiu rollout`).
 
-use hiu_envs::{Env, Snapshot};
-use hiu_shared::nn::Rows;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::Rng;
+
+use super::Stepper;
+use crate::{Env, Snapshot};
 
 /// Who acts in a rollout.
 pub enum Driver<'a> {
@@ -36,47 +37,37 @@ pub fn rollout(
     stop_on_done: Option<usize>,
 ) -> (Vec<RecordedStep>, Snapshot) {
     let spec = env.spec().clone();
-    let (mut obs, mut next_obs) = (vec![0.0; spec.obs_dim], vec![0.0; spec.obs_dim]);
-    let (mut reward, mut done) = (vec![0.0; spec.n_tasks()], vec![false; spec.n_tasks()]);
-    let mut action = vec![0.0; spec.action_dim()];
-    let mut buffers = match &driver {
-        Driver::Policy { policy, .. } => Some(PolicyBuffers::new(policy, 1)),
-        Driver::Random(_) => None,
-    };
-    env.reset(seed, &mut obs);
+    let mut s = Stepper::new(&spec);
+    let mut buffers = None;
+    env.reset(seed, &mut s.obs);
     let mut steps = Vec::with_capacity(horizon);
     for _ in 0..horizon {
         let before = env.snapshot();
-        match (&mut driver, buffers.as_mut()) {
-            (
-                Driver::Policy {
-                    policy,
-                    params,
-                    task,
-                },
-                Some(buf),
-            ) => {
-                buf.zero_noise(1);
-                policy.forward(params, Rows::dense(&obs, 1, spec.obs_dim), buf);
-                spec.scale_action(&buf.action[*task][..spec.action_dim()], &mut action);
+        match &mut driver {
+            Driver::Policy {
+                policy,
+                params,
+                task,
+            } => {
+                let buffers = buffers.get_or_insert_with(|| PolicyBuffers::new(policy, 1));
+                s.choose(&spec, (policy, params), *task, buffers, None);
             }
-            (Driver::Random(rng), _) => {
-                for (i, a) in action.iter_mut().enumerate() {
+            Driver::Random(rng) => {
+                for (i, a) in s.env_action.iter_mut().enumerate() {
                     *a = rng.uniform_in(spec.action_low[i] as f64, spec.action_high[i] as f64)
                         as f32;
                 }
             }
-            (Driver::Policy { .. }, None) => unreachable!("policy drivers get buffers"),
         }
-        env.step(&action, &mut next_obs, &mut reward, &mut done);
+        s.step(env);
         steps.push(RecordedStep {
             before,
-            action: action.clone(),
-            reward: reward.clone(),
-            done: done.clone(),
+            action: s.env_action.clone(),
+            reward: s.reward.clone(),
+            done: s.done.clone(),
         });
-        std::mem::swap(&mut obs, &mut next_obs);
-        if stop_on_done.is_some_and(|task| done[task]) {
+        s.advance();
+        if stop_on_done.is_some_and(|task| s.done[task]) {
             break;
         }
     }

@@ -2,7 +2,7 @@
 
 use hiu_shared::Real;
 
-use crate::lanes::Lanes;
+use crate::algo::lanes::Lanes;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Adam<R> {

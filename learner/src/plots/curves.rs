@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 
 use crate::config::Config;
-use crate::progress::ProgressTable;
+use crate::run::progress::ProgressTable;
 
 /// Where the text font is read from: Debian's fonts-dejavu-core, part of this project's
 /// machines (and of most Linux desktops).

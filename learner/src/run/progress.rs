@@ -1,12 +1,12 @@
 //! The rows of `progress.csv` (one per evaluation, columns documented in the README) and the
 //! matching log and status lines.
 
-use hiu_actor::EvalResult;
+use crate::eval::EvalResult;
 use hiu_shared::EnvSpec;
 
+use crate::algo::hiusac::HiuSac;
+use crate::algo::tasks::TaskMap;
 use crate::config::Config;
-use crate::train::TaskMap;
-use crate::HiuSac;
 
 /// Means of gradient-step statistics over one iteration, and how often the iteration's inserted
 /// transitions opened the env's sparse-reward gate.
@@ -30,7 +30,7 @@ impl IterationStats {
         }
     }
 
-    pub fn add(&mut self, s: &crate::UpdateStats) {
+    pub fn add(&mut self, s: &crate::algo::hiusac::UpdateStats) {
         self.steps += 1;
         self.q_loss += s.q_loss;
         self.policy_loss += s.policy_loss;

@@ -15,10 +15,10 @@ use hiu_shared::{EnvSpec, Rng};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::algo::qnet::{HeadInput, QNet};
+use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
-use crate::qnet::{HeadInput, QNet};
-use crate::session::{nets_of, newest_checkpoint_nets, Q_CONTOURS_FILE};
-use crate::train::TaskMap;
+use crate::run::state::newest_checkpoint_nets;
 
 pub const POSITIONS: [[f32; 2]; 5] = [
     [4.0, 4.0],
@@ -27,6 +27,9 @@ pub const POSITIONS: [[f32; 2]; 5] = [
     [-2.0, -2.0],
     [-7.0, -7.0],
 ];
+/// The Q-value contours of Navigation2D (paper Fig. 4b), drawn at the end of a run.
+pub const Q_CONTOURS_FILE: &str = "q_contours.png";
+
 /// Grid points per action axis: a step of 0.05 over [-1, 1], as the authors' figure.
 const GRID: usize = 41;
 const SAMPLES: usize = 100;
@@ -99,7 +102,7 @@ pub fn plot_q_contours(
     spec: &EnvSpec,
     tasks: &TaskMap,
 ) -> Result<(), String> {
-    crate::curves::font()?;
+    crate::plots::curves::font()?;
     let t = policy.n_tasks();
     // Compound (the last task) first, as in progress.csv and the paper.
     let rows: Vec<usize> = std::iter::once(t - 1).chain(0..t - 1).collect();

@@ -1,10 +1,11 @@
 //! Steps one environment with the compound (behaviour) policy and writes transitions.
 
-use hiu_envs::Env;
-use hiu_shared::nn::Rows;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::transition::TransitionLayout;
-use hiu_shared::Rng;
+use hiu_shared::{EnvSpec, Rng};
+
+use super::Stepper;
+use crate::Env;
 
 /// How the last step ended its episode, if it did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,13 +46,7 @@ pub struct Actor {
     done_column: usize,
     buffers: PolicyBuffers<f32>,
     rng: Rng,
-    obs: Vec<f32>,
-    next_obs: Vec<f32>,
-    /// The action in [-1, 1]^A, as the transition records it.
-    squashed: Vec<f32>,
-    env_action: Vec<f32>,
-    reward: Vec<f32>,
-    done: Vec<bool>,
+    stepper: Stepper,
     pub episodes_finished: u64,
     episode_seed: u64,
     /// Grows to the longest episode once, then keeps its capacity: steps allocate nothing.
@@ -73,9 +68,9 @@ impl Actor {
             "policy and env disagree on the action size"
         );
         let mut rng = Rng::new(seed);
-        let mut obs = vec![0.0; spec.obs_dim];
+        let mut stepper = Stepper::new(&spec);
         let episode_seed = rng.next_u64();
-        env.reset(episode_seed, &mut obs);
+        env.reset(episode_seed, &mut stepper.obs);
         Actor {
             episode_seed,
             episode_actions: Vec::with_capacity(spec.horizon * spec.action_dim()),
@@ -83,12 +78,7 @@ impl Actor {
             done_column,
             buffers: PolicyBuffers::new(&policy, 1),
             rng,
-            next_obs: vec![0.0; spec.obs_dim],
-            squashed: vec![0.0; spec.action_dim()],
-            env_action: vec![0.0; spec.action_dim()],
-            reward: vec![0.0; spec.n_tasks()],
-            done: vec![false; spec.n_tasks()],
-            obs,
+            stepper,
             env,
             policy,
             episodes_finished: 0,
@@ -103,29 +93,26 @@ impl Actor {
     /// transition into `record` (`layout().record_len()` values) and starts a new episode when
     /// this one ended.
     pub fn step(&mut self, params: &[f32], record: &mut [f32]) -> EpisodeEnd {
-        self.buffers.sample_noise(&mut self.rng, 1);
-        self.policy.forward(
-            params,
-            Rows::dense(&self.obs, 1, self.obs.len()),
-            &mut self.buffers,
-        );
-        let a_dim = self.squashed.len();
-        self.squashed
-            .copy_from_slice(&self.buffers.action[self.policy.behaviour_task()][..a_dim]);
+        let task = self.policy.behaviour_task();
+        let (policy, buffers) = ((&self.policy, params), &mut self.buffers);
+        let explore = Some(&mut self.rng);
+        self.stepper
+            .choose(self.env.spec(), policy, task, buffers, explore);
         self.act(record)
     }
 
     /// Like `step`, with an action drawn uniformly from the action box: for an actor that has
     /// no policy weights fitting its env.
     pub fn step_random(&mut self, record: &mut [f32]) -> EpisodeEnd {
-        for a in &mut self.squashed {
+        for a in &mut self.stepper.squashed {
             *a = self.rng.uniform_in(-1.0, 1.0) as f32;
         }
+        self.stepper.scale(self.env.spec());
         self.act(record)
     }
 
     /// The env's spec.
-    pub fn spec(&self) -> &hiu_shared::EnvSpec {
+    pub fn spec(&self) -> &EnvSpec {
         self.env.spec()
     }
 
@@ -134,27 +121,23 @@ impl Actor {
         self.policy.n_params()
     }
 
+    /// Steps the env with the chosen action, records the transition, and moves on or starts
+    /// a new episode.
     fn act(&mut self, record: &mut [f32]) -> EpisodeEnd {
-        let spec = self.env.spec();
-        spec.scale_action(&self.squashed, &mut self.env_action);
-        self.episode_actions.extend_from_slice(&self.env_action);
-        let truncated = self.env.step(
-            &self.env_action,
-            &mut self.next_obs,
-            &mut self.reward,
-            &mut self.done,
-        );
+        let s = &mut self.stepper;
+        self.episode_actions.extend_from_slice(&s.env_action);
+        let truncated = s.step(self.env.as_mut());
         self.layout.write(
             record,
-            &self.obs,
-            &self.squashed,
-            &self.reward,
-            &self.done,
-            &self.next_obs,
+            &s.obs,
+            &s.squashed,
+            &s.reward,
+            &s.done,
+            &s.next_obs,
             truncated,
         );
 
-        let end = if self.done[self.done_column] {
+        let end = if s.done[self.done_column] {
             EpisodeEnd::Terminated
         } else if truncated {
             EpisodeEnd::Truncated
@@ -162,11 +145,11 @@ impl Actor {
             EpisodeEnd::Running
         };
         if end == EpisodeEnd::Running {
-            std::mem::swap(&mut self.obs, &mut self.next_obs);
+            s.advance();
         } else {
             self.episodes_finished += 1;
             self.episode_seed = self.rng.next_u64();
-            self.env.reset(self.episode_seed, &mut self.obs);
+            self.env.reset(self.episode_seed, &mut s.obs);
             self.episode_actions.clear();
         }
         end
@@ -178,7 +161,7 @@ impl Actor {
             episodes_finished: self.episodes_finished,
             episode_seed: self.episode_seed,
             episode_actions: self.episode_actions.clone(),
-            obs: self.obs.clone(),
+            obs: self.stepper.obs.clone(),
         }
     }
 
@@ -187,26 +170,27 @@ impl Actor {
     /// at the recorded observation (another env, or a build whose physics differ); after such
     /// an error the actor is mid-replay and must be rebuilt.
     pub fn restore(&mut self, state: &ActorState) -> Result<(), String> {
-        let a_dim = self.env_action.len();
+        let s = &mut self.stepper;
+        let a_dim = s.env_action.len();
         let rng = Rng::from_words(state.rng).ok_or("the actor's random state is invalid")?;
         let actions = state.episode_actions.chunks_exact(a_dim);
-        if state.obs.len() != self.obs.len() || !actions.remainder().is_empty() {
+        if state.obs.len() != s.obs.len() || !actions.remainder().is_empty() {
             return Err(format!(
                 "the actor state holds an observation of {} values and {} action values; this env \
                  needs {} per observation and {a_dim} per action",
                 state.obs.len(),
                 state.episode_actions.len(),
-                self.obs.len()
+                s.obs.len()
             ));
         }
-        self.env.reset(state.episode_seed, &mut self.obs);
+        self.env.reset(state.episode_seed, &mut s.obs);
         for action in actions {
-            self.env
-                .step(action, &mut self.next_obs, &mut self.reward, &mut self.done);
-            std::mem::swap(&mut self.obs, &mut self.next_obs);
+            s.env_action.copy_from_slice(action);
+            s.step(self.env.as_mut());
+            s.advance();
         }
         let same = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
-        if !same(&self.obs, &state.obs) {
+        if !same(&s.obs, &state.obs) {
             return Err(format!(
                 "replaying the episode's {} actions does not reach the recorded observation (another build of the env?)",
                 state.episode_actions.len() / a_dim

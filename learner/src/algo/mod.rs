@@ -1,0 +1,8 @@
+//! The algorithm: HIU-SAC's update and what it is made of, and the task map of a policy.
+
+pub mod adam;
+pub mod hiusac;
+pub mod lanes;
+pub mod qnet;
+pub mod replay;
+pub mod tasks;

@@ -1,0 +1,30 @@
+//! The evaluation protocol of a run: how many episodes, how long, from which start states.
+
+use crate::config::Config;
+
+/// Constant mixed into the run seed for the evaluation start states.
+const EVAL_SEED_SALT: u64 = 0x5EED_E7A1;
+
+/// How evaluation episodes run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EvalSpec {
+    pub episodes: usize,
+    /// Steps per episode.
+    pub horizon: usize,
+    /// Navigation2D's protocol: always run the full horizon, ignoring termination.
+    pub ignore_done: bool,
+    /// Episode e starts from env seed `seed + e`: every evaluation (every iteration, every task)
+    /// sees the same start states, so curves compare policies, not luck.
+    pub seed: u64,
+}
+
+/// The evaluation protocol (docs/evaluation.md) of `config` with `episodes` rollouts per task. The
+/// start states depend only on the run seed, so `hiu eval` reproduces a run's own evaluations.
+pub fn eval_spec(config: &Config, episodes: usize) -> EvalSpec {
+    EvalSpec {
+        episodes,
+        horizon: config.eval.horizon,
+        ignore_done: config.eval.ignore_done,
+        seed: config.run.seed ^ EVAL_SEED_SALT,
+    }
+}

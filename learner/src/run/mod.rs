@@ -1,0 +1,12 @@
+//! A run on disk and in memory: its folder, the learner's session, checkpoints, progress.csv,
+//! the log and the policy file.
+
+pub mod checkpoint;
+pub mod error;
+pub mod policy_file;
+pub mod progress;
+mod resume;
+pub mod run_log;
+pub mod session;
+pub mod state;
+pub mod stop_signal;

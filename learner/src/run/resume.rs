@@ -1,0 +1,215 @@
+//! Resuming a run from its newest intact checkpoint, and rolling back to it after non-finite
+//! values: damaged checkpoints are moved aside, progress.csv is cut back to the checkpoint's rows.
+
+use std::fs::{self, OpenOptions};
+use std::io::{Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+use hiu_envs::acting::ActorState;
+
+use super::checkpoint::{self, CHECKPOINTS_DIR};
+use super::error::{io_error, TrainError};
+use super::progress::progress_header;
+use super::run_log::{Display, RunLog};
+use super::session::Session;
+use super::state::{Refusal, Restored};
+use crate::algo::tasks::nets_of;
+use crate::config::{kernel_name, Config, Precision};
+
+/// Rollbacks one process does before it stops the run: data that poisons the networks once
+/// mostly poisons them again.
+const MAX_ROLLBACKS: u64 = 3;
+
+impl Session {
+    /// Rebuilds the session of the run in `run_dir` from its newest intact checkpoint, with
+    /// progress.csv cut back to the checkpoint's rows; also returns the in-process actors'
+    /// states it holds. Damaged checkpoints are reported by file, moved aside (`NAME.refused`)
+    /// and skipped; one that is intact but does not fit the run's config stops the resume.
+    pub fn resume(
+        run_dir: &Path,
+        display: Display,
+    ) -> Result<(Session, Vec<ActorState>), TrainError> {
+        let mut config = Config::load(&run_dir.join("config.toml"))?;
+        if config.run.kernel.is_none() {
+            // Written before `train.precision` existed, when every product was f32: resume
+            // in f32, not in the default that came later.
+            config.train.precision = Precision::F32;
+        }
+        let (spec, policy, tasks) = nets_of(&config)?;
+        let dir = run_dir.join(CHECKPOINTS_DIR);
+        if checkpoint::list(&dir).is_empty() {
+            return Err(TrainError::Io(format!(
+                "{} holds no checkpoint to resume from",
+                dir.display()
+            )));
+        }
+        let log_path = run_dir.join("train.log");
+        let log_file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| io_error("open", &log_path, e))?;
+        let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
+        let csv_path = run_dir.join("progress.csv");
+        // Appends go to the end of the file even after the truncation below.
+        let csv = OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| io_error("open", &csv_path, e))?;
+        let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, csv)?;
+
+        let (path, restored) = session.newest_checkpoint("resuming from")?;
+        session.truncate_progress(restored.evaluations.len())?;
+        if restored.replay.is_none() {
+            session.log.warning(
+                "the checkpoint holds no replay buffer (checkpoint.include_replay = false): \
+                 training goes on from an empty one, unlike an uninterrupted run",
+            );
+        }
+        let actors = session.apply(restored);
+        session.log(&format!(
+            "resumed from {} at iteration {} (+{} env steps), {} env steps, {} grad steps",
+            path.display(),
+            session.iteration,
+            session.iteration_steps,
+            session.env_steps,
+            session.grad_steps
+        ));
+        let kernel = session.agent.products();
+        session.log(&super::session::products_line(kernel));
+        if let Some(recorded) = config.run.kernel.as_deref() {
+            if recorded != kernel_name(kernel) {
+                session.log.warning(&format!(
+                    "the run's products ran on {recorded} and now run on {}: the resumed run \
+                     no longer matches an uninterrupted one bit for bit",
+                    kernel_name(kernel)
+                ));
+            }
+        }
+        session.log.progress(session.env_steps);
+        Ok((session, actors))
+    }
+
+    /// The newest intact checkpoint of the run, decoded. Damaged ones are reported by file,
+    /// moved aside (`NAME.refused`) and skipped; one that is intact but does not fit the run's
+    /// config is an error.
+    fn newest_checkpoint(&mut self, purpose: &str) -> Result<(PathBuf, Restored), TrainError> {
+        let dir = self.run_dir.join(CHECKPOINTS_DIR);
+        let mut refused = 0;
+        let mut chosen = None;
+        for candidate in checkpoint::list(&dir) {
+            match self.read_checkpoint(&candidate) {
+                Ok(restored) => {
+                    chosen = Some((candidate, restored));
+                    break;
+                }
+                Err(Refusal::Damaged(why)) => {
+                    refused += 1;
+                    let mut aside = candidate.clone().into_os_string();
+                    aside.push(".refused");
+                    let moved = match fs::rename(&candidate, &aside) {
+                        Ok(()) => format!("; moved to {}", Path::new(&aside).display()),
+                        Err(_) => String::new(),
+                    };
+                    self.log.warning(&format!(
+                        "refusing checkpoint {}: {why}{moved}",
+                        candidate.display()
+                    ));
+                }
+                Err(Refusal::Incompatible(why)) => {
+                    return Err(TrainError::Io(format!(
+                        "checkpoint {} does not fit {}: {why}",
+                        candidate.display(),
+                        self.run_dir.join("config.toml").display()
+                    )))
+                }
+            }
+        }
+        let (path, restored) = chosen.ok_or_else(|| {
+            TrainError::Io(format!("no intact checkpoint left in {}", dir.display()))
+        })?;
+        if refused > 0 {
+            self.log.warning(&format!(
+                "{purpose} the newest intact checkpoint, {}",
+                path.display()
+            ));
+        }
+        Ok((path, restored))
+    }
+
+    /// After a gradient step whose loss or parameters are not finite (`why`, naming the
+    /// network): logs one line, and goes back to the newest checkpoint (its networks, replay
+    /// and progress rows; the data counters go on) so that the bad values are never trained
+    /// on, saved or broadcast. Returns the checkpoint's in-process actor states. Without a
+    /// checkpoint, or after `MAX_ROLLBACKS` (the same data would fail the same way), the run
+    /// stops with an error.
+    pub fn roll_back(&mut self, why: &str) -> Result<Vec<ActorState>, TrainError> {
+        self.rollbacks = self.rollbacks.saturating_add(1);
+        let at = format!(
+            "iteration {} (gradient step {}): {why}",
+            self.iteration, self.grad_steps
+        );
+        let dir = self.run_dir.join(CHECKPOINTS_DIR);
+        if self.rollbacks > MAX_ROLLBACKS || checkpoint::list(&dir).is_empty() {
+            let reason = if self.rollbacks > MAX_ROLLBACKS {
+                format!("{MAX_ROLLBACKS} rollbacks already")
+            } else {
+                "no checkpoint to roll back to".to_string()
+            };
+            let line = format!("{at}; {reason}: stopping the run");
+            self.log(&line);
+            return Err(TrainError::Io(line));
+        }
+        let (path, restored) = self.newest_checkpoint("rolling back to")?;
+        self.log(&format!(
+            "{at}; rollback {} to checkpoint {}",
+            self.rollbacks,
+            path.display()
+        ));
+        self.csv
+            .flush()
+            .map_err(|e| io_error("write", &self.csv_path, e))?;
+        self.truncate_progress(restored.evaluations.len())?;
+        // A new run's file is not in append mode: rows go on where the file now ends.
+        self.csv
+            .get_mut()
+            .seek(SeekFrom::End(0))
+            .map_err(|e| io_error("seek", &self.csv_path, e))?;
+        let data = self.data.clone();
+        let actors = self.apply(restored);
+        self.data = data;
+        Ok(actors)
+    }
+
+    /// Cuts progress.csv back to its header and `rows` rows: rows written after the
+    /// checkpoint are redone.
+    fn truncate_progress(&self, rows: usize) -> Result<(), TrainError> {
+        let path = &self.csv_path;
+        let text = fs::read_to_string(path).map_err(|e| io_error("read", path, e))?;
+        let header = progress_header(&self.spec, &self.tasks);
+        if text.lines().next() != Some(header.as_str()) {
+            return Err(TrainError::Io(format!(
+                "{}: the header is not the one this run's config writes",
+                path.display()
+            )));
+        }
+        let kept: Vec<&str> = text
+            .split_inclusive('\n')
+            .take(rows + 1)
+            .filter(|l| l.ends_with('\n'))
+            .collect();
+        if kept.len() < rows + 1 {
+            return Err(TrainError::Io(format!(
+                "{} has {} complete rows, the checkpoint was taken after {rows}",
+                path.display(),
+                kept.len().saturating_sub(1)
+            )));
+        }
+        let bytes: usize = kept.iter().map(|l| l.len()).sum();
+        OpenOptions::new()
+            .write(true)
+            .open(path)
+            .and_then(|f| f.set_len(bytes as u64))
+            .map_err(|e| io_error("truncate", path, e))
+    }
+}

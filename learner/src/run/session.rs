@@ -1,0 +1,364 @@
+//! The learner's side of a run, whatever feeds it: the run folder and its files, the agent,
+//! the replay buffer, the counters, and the evaluation after every iteration.
+//!
+//! The in-process loop (`train`) and the multi-process learner both drive a `Session`: they
+//! insert transitions, take gradient steps and close iterations here, write checkpoints
+//! (`state`), from which `resume` rebuilds the session exactly.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use hiu_envs::Env;
+use hiu_shared::nn::bf16::Bf16Kernel;
+use hiu_shared::policy::PolicyNet;
+use hiu_shared::transition::TransitionLayout;
+use hiu_shared::{EnvSpec, Rng};
+
+use super::error::{io_error, TrainError};
+use super::progress::{
+    progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
+};
+use super::run_log::{Display, RunLog};
+use crate::algo::hiusac::HiuSac;
+use crate::algo::replay::{Batch, InvalidTransition, ReplayBuffer};
+use crate::algo::tasks::{nets_of, TaskMap};
+use crate::config::Config;
+use crate::eval::{eval_spec, evaluate_tasks, EvalSpec};
+
+pub struct Session {
+    pub config: Config,
+    pub spec: EnvSpec,
+    pub tasks: TaskMap,
+    pub agent: HiuSac<f32>,
+    pub replay: ReplayBuffer,
+    /// The seed of the in-process actor, forked from the run seed between the agent's and the
+    /// replay's streams.
+    pub actor_seed: u64,
+    pub run_dir: PathBuf,
+    /// Transitions inserted into the replay buffer.
+    pub env_steps: u64,
+    pub grad_steps: u64,
+    /// Iterations closed so far (row 0 of progress.csv is the evaluation before training).
+    pub iteration: usize,
+    pub data: DataCounters,
+    /// Transitions offered since the last iteration closed, refused ones included: where the
+    /// feeding loop stands in the current iteration.
+    pub iteration_steps: usize,
+    pub(super) replay_rng: Rng,
+    pub(super) batch: Batch<f32>,
+    pub(super) eval: EvalSpec,
+    pub(super) eval_env: Box<dyn Env>,
+    pub(super) log: RunLog,
+    pub(super) csv: BufWriter<File>,
+    pub(super) csv_path: PathBuf,
+    pub(super) start: Instant,
+    /// Seconds of training before this process took over (a resumed run's clock goes on).
+    pub(super) wall_offset: f64,
+    pub(super) stats: IterationStats,
+    pub(super) evaluations: Vec<Vec<f64>>,
+    /// The point (iteration, iteration_steps) and gradient steps of the last checkpoint.
+    pub(super) checkpointed_at: Option<(usize, usize)>,
+    pub(super) checkpointed_grad_steps: u64,
+    /// Rollbacks to a checkpoint after non-finite values, by this process.
+    pub rollbacks: u64,
+}
+
+/// The log line naming the learner's matrix products.
+pub(super) fn products_line(kernel: Option<Bf16Kernel>) -> String {
+    match kernel {
+        Some(k) => format!(
+            "matrix products: {} (bf16 operands, f32 accumulation and results)",
+            k.name()
+        ),
+        None => "matrix products: f32".to_string(),
+    }
+}
+
+impl Session {
+    /// Validates `config`, creates `run_dir` (which must not hold a previous run) with its
+    /// resolved config, log and progress.csv, and evaluates the untrained policies (row 0).
+    pub fn create(
+        config: &Config,
+        run_dir: &Path,
+        display: Display,
+    ) -> Result<Session, TrainError> {
+        config.validate()?;
+        let (spec, policy, tasks) = nets_of(config)?;
+        let kernel = config.train.precision.kernel()?;
+
+        if run_dir.join("progress.csv").exists() {
+            return Err(TrainError::Io(format!(
+                "{} already holds a run (progress.csv exists): choose another --run-dir",
+                run_dir.display()
+            )));
+        }
+        fs::create_dir_all(run_dir).map_err(|e| io_error("create run dir", run_dir, e))?;
+        let mut resolved = config.resolved()?;
+        resolved.run.version = Some(env!("CARGO_PKG_VERSION").to_string());
+        let config_path = run_dir.join("config.toml");
+        fs::write(&config_path, resolved.to_toml())
+            .map_err(|e| io_error("write", &config_path, e))?;
+        let log_path = run_dir.join("train.log");
+        let log_file = File::create(&log_path).map_err(|e| io_error("create", &log_path, e))?;
+        let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
+        let csv_path = run_dir.join("progress.csv");
+        let csv_file = File::create(&csv_path).map_err(|e| io_error("create", &csv_path, e))?;
+        let mut session = Session::assemble(config, spec, policy, tasks, run_dir, log, csv_file)?;
+        let header = progress_header(&session.spec, &session.tasks);
+        session.write_csv_line(&header)?;
+        session.log(&format!(
+            "training {} on {} (seed {}), {} iterations x {} env steps, run dir {}",
+            config.run.algo.name(),
+            session.spec.id,
+            config.run.seed,
+            config.train.iterations,
+            config.train.steps_per_iteration,
+            run_dir.display()
+        ));
+        session.log(&products_line(kernel));
+        session.start = Instant::now();
+        session.evaluate_and_record()?;
+        Ok(session)
+    }
+
+    /// A fresh session of `config` writing to `log` and `csv`: every random stream is forked
+    /// from the run seed in a fixed order.
+    pub(super) fn assemble(
+        config: &Config,
+        spec: EnvSpec,
+        policy: PolicyNet,
+        tasks: TaskMap,
+        run_dir: &Path,
+        log: RunLog,
+        csv: File,
+    ) -> Result<Session, TrainError> {
+        let mut seeds = Rng::new(config.run.seed);
+        let mut agent = HiuSac::<f32>::new(
+            policy,
+            config.train.batch_size,
+            config.sac.clone(),
+            &mut seeds,
+        );
+        agent.set_lanes(config.train.learner_threads);
+        agent.set_products(config.train.precision.kernel()?);
+        let actor_seed = seeds.next_u64();
+        let replay_rng = seeds.fork();
+        let eval_env = config.env.make(Some(config.eval.horizon))?;
+        let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
+        let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
+        replay.set_limits(config.ingress.limits());
+        Ok(Session {
+            replay,
+            batch: Batch::new(
+                config.train.batch_size,
+                spec.obs_dim,
+                spec.action_dim(),
+                tasks.columns.len(),
+            ),
+            eval: eval_spec(config, config.eval.episodes),
+            stats: IterationStats::new(tasks.columns.len()),
+            config: config.clone(),
+            run_dir: run_dir.to_path_buf(),
+            csv: BufWriter::new(csv),
+            csv_path: run_dir.join("progress.csv"),
+            start: Instant::now(),
+            wall_offset: 0.0,
+            env_steps: 0,
+            grad_steps: 0,
+            iteration: 0,
+            iteration_steps: 0,
+            data: DataCounters::default(),
+            evaluations: Vec::new(),
+            checkpointed_at: None,
+            checkpointed_grad_steps: 0,
+            rollbacks: 0,
+            spec,
+            tasks,
+            agent,
+            actor_seed,
+            replay_rng,
+            eval_env,
+            log,
+        })
+    }
+
+    /// Why the networks are unusable, if they are: the first NaN or infinite parameter.
+    pub fn non_finite_parameters(&self) -> Option<String> {
+        let a = &self.agent;
+        let nets: [(&str, &[f32]); 6] = [
+            ("policy", &a.policy_params),
+            ("Q1", &a.q_params[0]),
+            ("Q2", &a.q_params[1]),
+            ("Q1 target", &a.q_target[0]),
+            ("Q2 target", &a.q_target[1]),
+            ("temperature", &a.log_alpha),
+        ];
+        nets.iter().find_map(|(net, params)| {
+            let i = params.iter().position(|x| !x.is_finite())?;
+            Some(format!("{net} network: parameter {i} is {}", params[i]))
+        })
+    }
+
+    /// progress.csv's `wall_s`: seconds of training, across resumes.
+    pub(super) fn wall(&self) -> f64 {
+        self.wall_offset + self.start.elapsed().as_secs_f64()
+    }
+
+    /// Writes a line to train.log and shows it per the run's display.
+    pub fn log(&mut self, text: &str) {
+        self.log.line(text);
+    }
+
+    /// Inserts one transition record (the env's `TransitionLayout`); a refused one is counted
+    /// and leaves the replay untouched.
+    pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
+        if let Err(e) = self.replay.validate(record) {
+            self.iteration_steps += 1;
+            self.data.transitions_rejected = self.data.transitions_rejected.saturating_add(1);
+            return Err(e);
+        }
+        self.insert_admitted(record);
+        Ok(())
+    }
+
+    /// Inserts one record that ingress has validated already (with its whole batch).
+    pub fn insert_admitted(&mut self, record: &[f32]) {
+        self.iteration_steps += 1;
+        self.replay.insert_valid(record);
+        let next_obs = &record[self.replay.layout().next_obs()];
+        self.stats.add_gate(self.eval_env.gate_open(next_obs));
+        self.env_steps += 1;
+        if self.env_steps.is_multiple_of(64) {
+            self.log.progress(self.env_steps);
+        }
+    }
+
+    /// Whether the replay holds enough transitions for a gradient step (more than one batch).
+    pub fn can_learn(&self) -> bool {
+        self.replay.len() > self.config.train.batch_size
+    }
+
+    /// One HIU-SAC gradient step on a uniformly sampled mini-batch. A NaN or infinite loss
+    /// is an error naming the network (its parameters are then unusable: see `roll_back`),
+    /// and the step is not counted.
+    pub fn gradient_step(&mut self) -> Result<(), String> {
+        self.replay
+            .sample(&mut self.replay_rng, &self.tasks.columns, &mut self.batch);
+        self.agent.update(&self.batch);
+        let s = &self.agent.stats;
+        for (net, loss) in [
+            ("Q", s.q_loss),
+            ("policy", s.policy_loss),
+            ("temperature", s.alpha_loss),
+        ] {
+            if !loss.is_finite() {
+                return Err(format!("{net} network: loss is {loss}"));
+            }
+        }
+        self.grad_steps += 1;
+        self.stats.add(&self.agent.stats);
+        Ok(())
+    }
+
+    /// Closes an iteration: evaluates every task and appends its progress.csv row.
+    pub fn end_iteration(&mut self) -> Result<(), TrainError> {
+        self.iteration += 1;
+        self.iteration_steps = 0;
+        self.evaluate_and_record()
+    }
+
+    fn evaluate_and_record(&mut self) -> Result<(), TrainError> {
+        let results = evaluate_tasks(
+            self.eval_env.as_mut(),
+            &self.agent.policy,
+            &self.agent.policy_params,
+            &self.tasks,
+            &self.eval,
+        );
+        let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
+        let wall = self.wall();
+        let row = progress_row(
+            self.iteration,
+            self.env_steps,
+            self.grad_steps,
+            wall,
+            &results,
+            &self.agent,
+            &self.stats,
+            &self.data,
+        );
+        self.write_csv_line(&row)?;
+        let summary = summary_line(
+            self.iteration,
+            &self.config,
+            self.env_steps,
+            self.grad_steps,
+            &results,
+            &self.stats,
+            &self.spec,
+            wall,
+        );
+        self.log.line(&summary);
+        self.log.progress(self.env_steps);
+        self.log.status(status_line(
+            &returns,
+            &self.spec,
+            &self.agent,
+            &self.tasks,
+            self.grad_steps,
+            wall,
+        ));
+        self.stats = IterationStats::new(self.tasks.columns.len());
+        if let Some(b) = &mut self.data.batches {
+            b.reset_lag();
+        }
+        self.evaluations.push(returns);
+        Ok(())
+    }
+
+    fn write_csv_line(&mut self, line: &str) -> Result<(), TrainError> {
+        writeln!(self.csv, "{line}")
+            .and_then(|_| self.csv.flush())
+            .map_err(|e| io_error("write", &self.csv_path, e))
+    }
+
+    /// Saves the final policy and draws the run's `pictures` (which return what to log of the
+    /// ones they could not draw).
+    pub fn finish(
+        mut self,
+        pictures: impl FnOnce(&Session) -> Vec<String>,
+    ) -> Result<TrainOutcome, TrainError> {
+        self.log.finish();
+        let policy_path = self.run_dir.join(crate::run::policy_file::POLICY_FILE);
+        crate::run::policy_file::save_policy(
+            &policy_path,
+            &self.agent.policy,
+            &self.agent.policy_params,
+        )
+        .map_err(TrainError::Io)?;
+        for line in pictures(&self) {
+            self.log.line(&line);
+        }
+        let done = format!("done: results in {}", self.run_dir.display());
+        self.log.line(&done);
+        Ok(TrainOutcome {
+            run_dir: self.run_dir,
+            evaluations: self.evaluations,
+            env_steps: self.env_steps,
+            grad_steps: self.grad_steps,
+        })
+    }
+}
+
+/// What a finished run measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainOutcome {
+    pub run_dir: PathBuf,
+    /// Per evaluation (row 0 before training), the mean return of every env task
+    /// in env order (composable tasks, then compound).
+    pub evaluations: Vec<Vec<f64>>,
+    pub env_steps: u64,
+    pub grad_steps: u64,
+}

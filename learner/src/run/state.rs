@@ -1,0 +1,396 @@
+//! A checkpoint's state file: every tensor the session's future depends on, encoded and
+//! decoded by the same names, and checked against the run's networks before it is applied.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use hiu_envs::acting::ActorState;
+use hiu_shared::policy::PolicyNet;
+use hiu_shared::Rng;
+
+use super::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
+use super::error::TrainError;
+use super::progress::{DataCounters, IterationStats};
+use super::session::Session;
+use crate::algo::adam::Adam;
+use crate::algo::qnet::QNet;
+use crate::algo::replay::ReplayBuffer;
+
+/// A checkpoint's networks, optimiser states, random states, evaluations and actors.
+pub const STATE_FILE: &str = "state.safetensors";
+/// A checkpoint's replay buffer (absent with `checkpoint.include_replay = false`).
+pub const REPLAY_FILE: &str = "replay.safetensors";
+
+/// Why a checkpoint was not loaded.
+pub(super) enum Refusal {
+    /// Its files are not what was written (truncated, damaged, missing): try the previous one.
+    Damaged(String),
+    /// It is intact but not for this run's config: so is every older one.
+    Incompatible(String),
+}
+
+/// Everything a checkpoint holds, decoded and checked before any of it replaces the session's.
+pub(super) struct Restored {
+    pub(super) counters: Counters,
+    policy: Vec<f32>,
+    q: [Vec<f32>; 2],
+    q_target: [Vec<f32>; 2],
+    /// Policy, Q1, Q2, temperatures.
+    adams: [Adam<f32>; 4],
+    log_alpha: Vec<f32>,
+    agent_rng: Rng,
+    replay_rng: Rng,
+    pub(super) evaluations: Vec<Vec<f64>>,
+    stats: IterationStats,
+    pub(super) replay: Option<ReplayBuffer>,
+    actors: Vec<ActorState>,
+    data: DataCounters,
+}
+
+/// The names of optimiser `net`'s tensors.
+fn adam_names(net: &str) -> [String; 3] {
+    ["m", "v", "v_max"].map(|part| format!("{net}_adam_{part}"))
+}
+
+const ADAM_NETS: [&str; 4] = ["policy", "q1", "q2", "log_alpha"];
+
+impl Session {
+    /// Whether the config asks for a checkpoint now: at an iteration's end that is a multiple
+    /// of `checkpoint.every_iterations` or the run's last, or anywhere once `every_grad_steps`
+    /// gradient steps have passed since the last checkpoint. Never twice at one point.
+    pub fn checkpoint_due(&self) -> bool {
+        let c = &self.config.checkpoint;
+        let iteration_end = self.iteration_steps == 0;
+        let at_end = iteration_end && self.iteration >= self.config.train.iterations;
+        let by_iterations =
+            iteration_end && self.iteration.checked_rem(c.every_iterations) == Some(0);
+        let by_grad_steps = c.every_grad_steps > 0
+            && self.grad_steps >= self.checkpointed_grad_steps + c.every_grad_steps;
+        self.checkpointed_at != Some((self.iteration, self.iteration_steps))
+            && (at_end || by_iterations || by_grad_steps)
+    }
+
+    /// Writes a checkpoint of the run as it stands, with the in-process actors' `actors`
+    /// states (none when the actors are other processes), and keeps the newest
+    /// `checkpoint.keep_last`. Any point works: between iterations, or between two steps of one.
+    pub fn checkpoint(&mut self, actors: &[ActorState]) -> Result<PathBuf, TrainError> {
+        if let Some(why) = self.non_finite_parameters() {
+            return Err(TrainError::Io(format!("not saving a checkpoint: {why}")));
+        }
+        let started = Instant::now();
+        let dir = self.run_dir.join(CHECKPOINTS_DIR);
+        let name = checkpoint::name(self.iteration, self.iteration_steps);
+        let mut writer = checkpoint::Writer::begin(&dir, &name).map_err(TrainError::Io)?;
+        let owned = self.state_words(actors);
+        writer
+            .file(STATE_FILE, &self.state_tensors(&owned, actors))
+            .map_err(TrainError::Io)?;
+        if self.config.checkpoint.include_replay {
+            let n = self.replay.layout().record_len();
+            let next = [self.replay.next_slot() as u64];
+            let tensors = [
+                (
+                    "records".to_string(),
+                    Tensor::f32(self.replay.records(), &[self.replay.len(), n]),
+                ),
+                ("next".to_string(), Tensor::u64(&next, &[1])),
+            ];
+            writer.file(REPLAY_FILE, &tensors).map_err(TrainError::Io)?;
+        }
+        let counters = Counters {
+            iteration: self.iteration,
+            iteration_steps: self.iteration_steps,
+            env_steps: self.env_steps,
+            grad_steps: self.grad_steps,
+            wall_s: self.wall(),
+            actors: actors.len(),
+        };
+        let (path, bytes) = writer
+            .commit(counters, self.config.checkpoint.keep_last)
+            .map_err(TrainError::Io)?;
+        self.checkpointed_at = Some((self.iteration, self.iteration_steps));
+        self.checkpointed_grad_steps = self.grad_steps;
+        self.log(&format!(
+            "checkpoint {}: {:.2} MB in {:.0} ms",
+            path.display(),
+            bytes as f64 / 1e6,
+            started.elapsed().as_secs_f64() * 1e3
+        ));
+        Ok(path)
+    }
+
+    /// The agent's optimisers, in the order of `ADAM_NETS`.
+    fn optimisers(&self) -> [&Adam<f32>; 4] {
+        let agent = &self.agent;
+        [
+            &agent.policy_adam,
+            &agent.q_adam[0],
+            &agent.q_adam[1],
+            &agent.alpha_adam,
+        ]
+    }
+
+    /// The small values of the state file, owned here so that tensors can borrow them: the
+    /// optimisers' step counts, the random states, the evaluations, the iteration's sums, and
+    /// per actor its random state and (episode seed, episodes finished).
+    fn state_words(&self, actors: &[ActorState]) -> StateWords {
+        let agent = &self.agent;
+        StateWords {
+            adam_steps: self.optimisers().map(|adam| adam.steps),
+            rng_agent: agent.rng.to_words(),
+            rng_replay: self.replay_rng.to_words(),
+            evaluations: self.evaluations.concat(),
+            stats: self.stats.to_values(),
+            data: self.data.to_words(),
+            actors: actors
+                .iter()
+                .map(|a| (a.rng, [a.episode_seed, a.episodes_finished]))
+                .collect(),
+        }
+    }
+
+    fn state_tensors<'a>(
+        &'a self,
+        owned: &'a StateWords,
+        actors: &'a [ActorState],
+    ) -> Vec<(String, Tensor<'a>)> {
+        let agent = &self.agent;
+        let vector = |name: &str, v: &'a [f32]| (name.to_string(), Tensor::f32(v, &[v.len()]));
+        let mut tensors = vec![
+            vector("policy", &agent.policy_params),
+            vector("q1", &agent.q_params[0]),
+            vector("q2", &agent.q_params[1]),
+            vector("q1_target", &agent.q_target[0]),
+            vector("q2_target", &agent.q_target[1]),
+            vector("log_alpha", &agent.log_alpha),
+            ("adam_steps".into(), Tensor::u64(&owned.adam_steps, &[4])),
+            ("rng_agent".into(), Tensor::u64(&owned.rng_agent, &[6])),
+            ("rng_replay".into(), Tensor::u64(&owned.rng_replay, &[6])),
+            (
+                "evaluations".into(),
+                Tensor::f64(
+                    &owned.evaluations,
+                    &[self.evaluations.len(), self.spec.n_tasks()],
+                ),
+            ),
+            (
+                "iteration_stats".into(),
+                Tensor::f64(&owned.stats, &[owned.stats.len()]),
+            ),
+            (
+                "data_counters".into(),
+                Tensor::u64(&owned.data, &[owned.data.len()]),
+            ),
+        ];
+        for (net, adam) in ADAM_NETS.iter().zip(self.optimisers()) {
+            let [m, v, v_max] = adam_names(net);
+            tensors.extend([
+                vector(&m, &adam.m),
+                vector(&v, &adam.v),
+                vector(&v_max, &adam.v_max),
+            ]);
+        }
+        let a_dim = self.spec.action_dim();
+        for (i, (actor, (rng, counters))) in actors.iter().zip(&owned.actors).enumerate() {
+            let steps = actor.episode_actions.len() / a_dim;
+            tensors.extend([
+                (format!("actor{i}_rng"), Tensor::u64(rng, &[6])),
+                (format!("actor{i}_counters"), Tensor::u64(counters, &[2])),
+                vector(&format!("actor{i}_obs"), &actor.obs),
+                (
+                    format!("actor{i}_actions"),
+                    Tensor::f32(&actor.episode_actions, &[steps, a_dim]),
+                ),
+            ]);
+        }
+        tensors
+    }
+
+    /// Reads and decodes checkpoint `dir` completely, checking every shape against this
+    /// session's networks; nothing of the session changes.
+    pub(super) fn read_checkpoint(&self, dir: &Path) -> Result<Restored, Refusal> {
+        let ckpt = Checkpoint::open(dir).map_err(Refusal::Damaged)?;
+        let state = ckpt.read(STATE_FILE).map_err(Refusal::Damaged)?;
+        let replay = if ckpt.has(REPLAY_FILE) {
+            Some(ckpt.read(REPLAY_FILE).map_err(Refusal::Damaged)?)
+        } else {
+            None
+        };
+        self.decode(ckpt.meta.counters, &state, replay.as_ref())
+            .map_err(Refusal::Incompatible)
+    }
+
+    fn decode(
+        &self,
+        counters: Counters,
+        state: &Tensors,
+        replay: Option<&Tensors>,
+    ) -> Result<Restored, String> {
+        let agent = &self.agent;
+        let (n_policy, n_q, t) = (
+            agent.policy_params.len(),
+            agent.q_params[0].len(),
+            agent.log_alpha.len(),
+        );
+        let rng = |name: &str| -> Result<Rng, String> {
+            let words = state.u64(name, &[6])?;
+            Rng::from_words(words.try_into().expect("six words"))
+                .ok_or_else(|| format!("{name} is no random state"))
+        };
+        let adam_steps = state.u64("adam_steps", &[4])?;
+        let mut adams = self.optimisers().map(Adam::clone);
+        for ((adam, net), steps) in adams.iter_mut().zip(ADAM_NETS).zip(adam_steps) {
+            let [m, v, v_max] = adam_names(net);
+            let n = adam.m.len();
+            adam.m = state.f32(&m, &[n])?;
+            adam.v = state.f32(&v, &[n])?;
+            adam.v_max = state.f32(&v_max, &[n])?;
+            adam.steps = steps;
+        }
+        let n_tasks = self.spec.n_tasks();
+        let rows = counters.iteration + 1;
+        let evaluations = state
+            .f64("evaluations", &[rows, n_tasks])?
+            .chunks_exact(n_tasks)
+            .map(<[f64]>::to_vec)
+            .collect();
+        let stats_values = state.f64("iteration_stats", &[IterationStats::values_len(t)])?;
+        let stats = IterationStats::from_values(&stats_values)
+            .ok_or("iteration_stats holds no iteration sums")?;
+        let data_words = state.u64("data_counters", &[DataCounters::WORDS])?;
+        let data = DataCounters::from_words(&data_words);
+        let (o, a) = (self.spec.obs_dim, self.spec.action_dim());
+        let actors = (0..counters.actors)
+            .map(|i| {
+                let actions = format!("actor{i}_actions");
+                let steps = state.rows(&actions)?;
+                let [episode_seed, episodes_finished] = state
+                    .u64(&format!("actor{i}_counters"), &[2])?
+                    .try_into()
+                    .expect("two counters");
+                Ok(ActorState {
+                    rng: state
+                        .u64(&format!("actor{i}_rng"), &[6])?
+                        .try_into()
+                        .expect("six words"),
+                    episodes_finished,
+                    episode_seed,
+                    episode_actions: state.f32(&actions, &[steps, a])?,
+                    obs: state.f32(&format!("actor{i}_obs"), &[o])?,
+                })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        let replay = replay
+            .map(|r| {
+                let layout = self.replay.layout();
+                let n = layout.record_len();
+                let len = r.rows("records")?;
+                let next = r.u64("next", &[1])?[0] as usize;
+                ReplayBuffer::from_records(
+                    layout,
+                    self.config.train.replay_capacity,
+                    r.f32("records", &[len, n])?,
+                    next,
+                )
+            })
+            .transpose()?;
+        let params = |name: &str, n: usize| -> Result<Vec<f32>, String> {
+            let values = state.f32(name, &[n])?;
+            match values.iter().position(|x| !x.is_finite()) {
+                Some(i) => Err(format!("{name}[{i}] is NaN or infinite")),
+                None => Ok(values),
+            }
+        };
+        Ok(Restored {
+            policy: params("policy", n_policy)?,
+            q: [params("q1", n_q)?, params("q2", n_q)?],
+            q_target: [params("q1_target", n_q)?, params("q2_target", n_q)?],
+            log_alpha: params("log_alpha", t)?,
+            agent_rng: rng("rng_agent")?,
+            replay_rng: rng("rng_replay")?,
+            adams,
+            evaluations,
+            stats,
+            replay,
+            actors,
+            counters,
+            data,
+        })
+    }
+
+    /// Replaces the session's state with a checkpoint's; returns its actors' states.
+    pub(super) fn apply(&mut self, r: Restored) -> Vec<ActorState> {
+        let agent = &mut self.agent;
+        agent.policy_params = r.policy;
+        agent.q_params = r.q;
+        agent.q_target = r.q_target;
+        agent.log_alpha = r.log_alpha;
+        agent.rng = r.agent_rng;
+        let [policy_adam, q1_adam, q2_adam, alpha_adam] = r.adams;
+        agent.policy_adam = policy_adam;
+        agent.q_adam = [q1_adam, q2_adam];
+        agent.alpha_adam = alpha_adam;
+        self.replay_rng = r.replay_rng;
+        if let Some(mut replay) = r.replay {
+            replay.set_limits(self.replay.limits());
+            self.replay = replay;
+        }
+        self.evaluations = r.evaluations;
+        self.stats = r.stats;
+        self.data = r.data;
+        let c = r.counters;
+        self.iteration = c.iteration;
+        self.iteration_steps = c.iteration_steps;
+        self.env_steps = c.env_steps;
+        self.grad_steps = c.grad_steps;
+        self.wall_offset = c.wall_s;
+        self.start = Instant::now();
+        self.checkpointed_at = Some((c.iteration, c.iteration_steps));
+        self.checkpointed_grad_steps = c.grad_steps;
+        r.actors
+    }
+}
+
+/// The owned small values a checkpoint's state file borrows (see `Session::state_words`).
+struct StateWords {
+    adam_steps: [u64; 4],
+    rng_agent: [u64; 6],
+    rng_replay: [u64; 6],
+    evaluations: Vec<f64>,
+    stats: Vec<f64>,
+    data: [u64; DataCounters::WORDS],
+    actors: Vec<([u64; 6], [u64; 2])>,
+}
+
+/// The policy and Q1, Q2 parameters of checkpoint `dir`, checked against `policy` and `q`.
+pub fn checkpoint_nets(
+    dir: &Path,
+    policy: &PolicyNet,
+    q: &QNet,
+) -> Result<(Vec<f32>, [Vec<f32>; 2]), String> {
+    let state = Checkpoint::open(dir)?.read(STATE_FILE)?;
+    let (n_policy, n_q) = (policy.n_params(), q.n_params());
+    Ok((
+        state.f32("policy", &[n_policy])?,
+        [state.f32("q1", &[n_q])?, state.f32("q2", &[n_q])?],
+    ))
+}
+
+/// `checkpoint_nets` of the newest checkpoint of run `run_dir` that has them intact, and
+/// that checkpoint; or why there is none.
+#[allow(clippy::type_complexity)]
+pub fn newest_checkpoint_nets(
+    run_dir: &Path,
+    policy: &PolicyNet,
+    q: &QNet,
+) -> Result<(PathBuf, Vec<f32>, [Vec<f32>; 2]), String> {
+    let dir = run_dir.join(CHECKPOINTS_DIR);
+    let mut why = format!("{} holds no checkpoint", dir.display());
+    for candidate in checkpoint::list(&dir) {
+        match checkpoint_nets(&candidate, policy, q) {
+            Ok((p, q)) => return Ok((candidate, p, q)),
+            Err(e) => why = e,
+        }
+    }
+    Err(why)
+}

@@ -1,0 +1,90 @@
+//! The in-process training loop of the paper: one env step, then one gradient step, with an
+//! evaluation (docs/evaluation.md) before training and after every iteration.
+
+use hiu_envs::acting::Actor;
+use hiu_envs::{Env, Navigation2D};
+
+use crate::config::{Config, ConfigError};
+use crate::run::error::TrainError;
+use crate::run::session::Session;
+
+/// The env training episodes run in: `name` (the run's env, or an actor's `--env`), truncated
+/// after `env.train_episode_length` steps, started anywhere in its box with `env.uniform_start`
+/// (Navigation2D only: the config refuses it for other envs, and an actor's other `--env` is
+/// built as usual, for the learner to reject by its spec).
+pub fn make_train_env(config: &Config, name: &str) -> Result<Box<dyn Env>, ConfigError> {
+    let length = config.env.train_episode_length;
+    if config.env.uniform_start && name == Navigation2D::ID {
+        return Ok(Box::new(Navigation2D::new(length).with_uniform_start()));
+    }
+    config.env.make_named(name, Some(length))
+}
+
+/// The actor of the in-process loop, fresh from the session's actor seed.
+pub fn in_process_actor(session: &Session) -> Result<Actor, TrainError> {
+    let config = &session.config;
+    let policy = session.agent.policy.clone();
+    let env = make_train_env(config, &config.env.name)?;
+    let done_column = session.tasks.columns[policy.behaviour_task()];
+    Ok(Actor::new(env, policy, done_column, session.actor_seed))
+}
+
+/// The paper's loop from wherever `session` and `actor` stand: an env step, then the gradient
+/// steps; an evaluation and, when due, a checkpoint at each iteration's end. Returns true when
+/// the run is complete, false when `stop` (asked after every env step) ended it early; the
+/// caller may then write a checkpoint (`session.checkpoint(&[actor.state()])`) to resume from.
+pub fn run_in_process(
+    session: &mut Session,
+    actor: &mut Actor,
+    mut stop: impl FnMut(&Session) -> bool,
+) -> Result<bool, TrainError> {
+    let (iterations, steps) = (
+        session.config.train.iterations,
+        session.config.train.steps_per_iteration,
+    );
+    let gradient_steps = session.config.train.gradient_steps_per_env_step;
+    let mut record = vec![0.0f32; actor.layout().record_len()];
+    while session.iteration < iterations {
+        while session.iteration_steps < steps {
+            if session.env_steps < session.config.train.random_steps as u64 {
+                actor.step_random(&mut record);
+            } else {
+                actor.step(&session.agent.policy_params, &mut record);
+            }
+            match session.insert(&record) {
+                Ok(()) if session.can_learn() => {
+                    for _ in 0..gradient_steps {
+                        if let Err(why) = session.gradient_step() {
+                            if let Some(state) = session.roll_back(&why)?.first() {
+                                actor.restore(state).map_err(|e| {
+                                    TrainError::Io(format!("cannot restore the actor: {e}"))
+                                })?;
+                            }
+                            break;
+                        }
+                    }
+                    // At an iteration's last step the checkpoint waits for its evaluation row.
+                    if session.iteration_steps < steps && session.checkpoint_due() {
+                        session.checkpoint(&[actor.state()])?;
+                    }
+                }
+                Ok(()) => {}
+                Err(e) => {
+                    let line = format!(
+                        "rejected transition after {} env steps: {e}",
+                        session.env_steps
+                    );
+                    session.log(&line);
+                }
+            }
+            if stop(session) {
+                return Ok(false);
+            }
+        }
+        session.end_iteration()?;
+        if session.checkpoint_due() {
+            session.checkpoint(&[actor.state()])?;
+        }
+    }
+    Ok(true)
+}
