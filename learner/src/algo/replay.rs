@@ -141,6 +141,36 @@ impl<R: Real> Batch<R> {
     }
 }
 
+/// One transition record that `ReplayBuffer::validate` accepted: the only way to make one, so
+/// the replay stores it without checking again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValidRecord<'a>(&'a [f32]);
+
+impl<'a> ValidRecord<'a> {
+    pub fn values(&self) -> &'a [f32] {
+        self.0
+    }
+}
+
+/// Whole records that `ReplayBuffer::validate_all` accepted.
+#[derive(Clone, Copy, Debug)]
+pub struct ValidRecords<'a> {
+    records: &'a [f32],
+    /// Values per record.
+    n: usize,
+}
+
+impl<'a> ValidRecords<'a> {
+    pub fn iter(&self) -> impl Iterator<Item = ValidRecord<'a>> {
+        self.records.chunks_exact(self.n).map(ValidRecord)
+    }
+
+    /// All the records' values, back to back.
+    pub fn values(&self) -> &'a [f32] {
+        self.records
+    }
+}
+
 pub struct ReplayBuffer {
     layout: TransitionLayout,
     limits: RecordLimits,
@@ -189,8 +219,8 @@ impl ReplayBuffer {
     }
 
     /// Checks a record without storing it: every value finite and within its bound, flags 0
-    /// or 1.
-    pub fn validate(&self, record: &[f32]) -> Result<(), InvalidTransition> {
+    /// or 1. What passes is a `ValidRecord`, which `insert` stores without checking again.
+    pub fn validate<'a>(&self, record: &'a [f32]) -> Result<ValidRecord<'a>, InvalidTransition> {
         let l = &self.layout;
         if record.len() != l.record_len() {
             return Err(InvalidTransition::WrongLength {
@@ -229,18 +259,25 @@ impl ReplayBuffer {
         if truncated != 0.0 && truncated != 1.0 {
             return Err(InvalidTransition::TruncatedNotBinary { value: truncated });
         }
-        Ok(())
+        Ok(ValidRecord(record))
     }
 
-    /// Validates and stores one record, overwriting the oldest when full.
-    pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
-        self.validate(record)?;
-        self.insert_valid(record);
-        Ok(())
+    /// `validate` of every record of `records` (whole records): all of them valid, or the
+    /// index of the first that is not and why.
+    pub fn validate_all<'a>(
+        &self,
+        records: &'a [f32],
+    ) -> Result<ValidRecords<'a>, (usize, InvalidTransition)> {
+        let n = self.layout.record_len();
+        for (index, record) in records.chunks_exact(n).enumerate() {
+            self.validate(record).map_err(|reason| (index, reason))?;
+        }
+        Ok(ValidRecords { records, n })
     }
 
-    /// Stores one record that `validate` accepted (ingress validates a batch once, whole).
-    pub fn insert_valid(&mut self, record: &[f32]) {
+    /// Stores one validated record, overwriting the oldest when full.
+    pub fn insert(&mut self, record: ValidRecord<'_>) {
+        let record = record.0;
         let n = self.layout.record_len();
         if self.len < self.capacity {
             self.records.extend_from_slice(record);
@@ -350,7 +387,8 @@ mod tests {
         let layout = TransitionLayout::new(2, 2, 3);
         let mut replay = ReplayBuffer::new(layout, 3);
         for x in 0..5 {
-            replay.insert(&record(&layout, x as f32)).unwrap();
+            let r = record(&layout, x as f32);
+            replay.insert(replay.validate(&r).unwrap());
         }
         assert_eq!(replay.len(), 3);
         // Slots hold 3, 4, 2 after wrapping.
@@ -384,7 +422,7 @@ mod tests {
         let mut at = record(&layout, 2.0);
         at[layout.reward()][2] = -10.0;
         at[layout.obs()][0] = 100.0;
-        assert_eq!(replay.validate(&at), Ok(()));
+        assert!(replay.validate(&at).is_ok());
         // Rewards x, 2x, 3x.
         assert_eq!(
             replay.validate(&record(&layout, 4.0)),
@@ -408,7 +446,7 @@ mod tests {
         );
         let mut action = record(&layout, 0.0);
         action[layout.action()][1] = -(1.0 + ACTION_TOLERANCE);
-        assert_eq!(replay.validate(&action), Ok(()));
+        assert!(replay.validate(&action).is_ok());
         action[layout.action()][1] = -1.001;
         assert!(matches!(
             replay.validate(&action),
@@ -428,14 +466,14 @@ mod tests {
         let mut bad = record(&layout, 1.0);
         bad[layout.reward().start + 1] = f32::NAN;
         assert_eq!(
-            replay.insert(&bad),
+            replay.validate(&bad).map(|r| replay.insert(r)),
             Err(InvalidTransition::NotFinite {
                 field: "reward",
                 index: 1
             })
         );
         assert_eq!(
-            replay.insert(&bad[1..]),
+            replay.validate(&bad[1..]).map(|r| replay.insert(r)),
             Err(InvalidTransition::WrongLength {
                 expected: layout.record_len(),
                 got: layout.record_len() - 1
@@ -444,7 +482,7 @@ mod tests {
         let mut bad = record(&layout, 1.0);
         bad[layout.done().start] = 0.5;
         assert_eq!(
-            replay.insert(&bad),
+            replay.validate(&bad).map(|r| replay.insert(r)),
             Err(InvalidTransition::DoneNotBinary {
                 index: 0,
                 value: 0.5
@@ -453,7 +491,7 @@ mod tests {
         let mut bad = record(&layout, 1.0);
         bad[layout.truncated()] = -1.0;
         assert_eq!(
-            replay.insert(&bad),
+            replay.validate(&bad).map(|r| replay.insert(r)),
             Err(InvalidTransition::TruncatedNotBinary { value: -1.0 })
         );
         assert!(replay.is_empty());

@@ -12,7 +12,7 @@ use hiu_shared::wire::{
 };
 use hiu_shared::EnvSpec;
 
-use crate::algo::replay::{InvalidTransition, ReplayBuffer};
+use crate::algo::replay::{InvalidTransition, ReplayBuffer, ValidRecords};
 
 /// What became of an actor incarnation's process.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -163,6 +163,14 @@ impl fmt::Display for Rejection {
     }
 }
 
+/// A batch that passed admission: its stream, and its records, which the replay stores without
+/// checking again.
+pub struct AdmittedBatch<'a> {
+    /// The index of its stream in `Ingress::streams`.
+    pub stream: usize,
+    pub records: ValidRecords<'a>,
+}
+
 /// The run's expected batch shape and every stream seen.
 pub struct Ingress {
     env_id: String,
@@ -189,22 +197,22 @@ impl Ingress {
         format!("{env} (obs {obs}, actions {action}, tasks {tasks})")
     }
 
-    /// Checks one batch from publisher port `publisher`. On success returns the stream's
-    /// index; the caller inserts the records and then calls `accepted`. On refusal the batch
-    /// has been counted against its stream (whose index comes with it); the flag says whether
-    /// this is the stream's first spec mismatch (worth one log line).
-    pub fn admit(
+    /// Checks one batch from publisher port `publisher`. On success returns it admitted; the
+    /// caller inserts its records and then calls `accepted`. On refusal the batch has been
+    /// counted against its stream (whose index comes with it); the flag says whether this is
+    /// the stream's first spec mismatch (worth one log line).
+    pub fn admit<'a>(
         &mut self,
         h: &TransitionBatchHeader,
         publisher: u128,
-        payload: &[f32],
+        payload: &'a [f32],
         replay: &ReplayBuffer,
-    ) -> Result<usize, (usize, Rejection, bool)> {
+    ) -> Result<AdmittedBatch<'a>, (usize, Rejection, bool)> {
         let s = self.stream_index(h, publisher);
         let outcome = self.check(s, h, payload, replay);
         let stream = &mut self.streams[s];
         match outcome {
-            Ok(()) => {
+            Ok(records) => {
                 // What was skipped since the last inserted batch, less what was rejected.
                 let gap = h.sequence - stream.next_sequence;
                 let lost = gap.saturating_sub(stream.rejected_ahead);
@@ -212,7 +220,7 @@ impl Ingress {
                 stream.next_sequence = h.sequence.saturating_add(1);
                 stream.frontier = stream.next_sequence;
                 stream.rejected_ahead = 0;
-                Ok(s)
+                Ok(AdmittedBatch { stream: s, records })
             }
             Err(rejection) => {
                 stream.rejected = stream.rejected.saturating_add(1);
@@ -233,13 +241,13 @@ impl Ingress {
         }
     }
 
-    fn check(
+    fn check<'a>(
         &self,
         s: usize,
         h: &TransitionBatchHeader,
-        payload: &[f32],
+        payload: &'a [f32],
         replay: &ReplayBuffer,
-    ) -> Result<(), Rejection> {
+    ) -> Result<ValidRecords<'a>, Rejection> {
         if h.format != WIRE_FORMAT {
             return Err(Rejection::Format(h.format));
         }
@@ -291,12 +299,9 @@ impl Ingress {
                 expected: stream.frontier,
             });
         }
-        for (index, record) in payload.chunks_exact(h.record_len as usize).enumerate() {
-            replay
-                .validate(record)
-                .map_err(|reason| Rejection::Record { index, reason })?;
-        }
-        Ok(())
+        replay
+            .validate_all(payload)
+            .map_err(|(index, reason)| Rejection::Record { index, reason })
     }
 
     /// Counts an admitted batch whose records were inserted, with its policy lag.

@@ -343,9 +343,9 @@ impl Learner {
             .ingress
             .admit(&header, publisher, payload, &session.replay)
         {
-            Ok(s) => {
+            Ok(batch) => {
                 let lag = self.version.saturating_sub(header.policy_version);
-                self.ingress.accepted(s, header.count, lag);
+                self.ingress.accepted(batch.stream, header.count, lag);
                 counters.received = counters.received.saturating_add(1);
                 counters.add_lag(lag);
                 if let Some(tap) = &self.ports.tap {
@@ -356,8 +356,8 @@ impl Learner {
                         let _ = out.send();
                     }
                 }
-                for record in payload.chunks_exact(header.record_len as usize) {
-                    session.insert_admitted(record);
+                for record in batch.records.iter() {
+                    session.insert_valid(record);
                     if self.closes_iteration(session) {
                         session.end_iteration()?;
                         if session.checkpoint_due() {

@@ -22,7 +22,7 @@ use super::progress::{
 };
 use super::run_log::{Display, RunLog};
 use crate::algo::hiusac::HiuSac;
-use crate::algo::replay::{Batch, InvalidTransition, ReplayBuffer};
+use crate::algo::replay::{Batch, InvalidTransition, ReplayBuffer, ValidRecord};
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
 use crate::eval::{eval_spec, evaluate_tasks, EvalSpec};
@@ -211,23 +211,27 @@ impl Session {
         self.log.line(text);
     }
 
-    /// Inserts one transition record (the env's `TransitionLayout`); a refused one is counted
-    /// and leaves the replay untouched.
+    /// Inserts one transition record (the env's `TransitionLayout`) from the in-process actor;
+    /// a refused one is counted and leaves the replay untouched.
     pub fn insert(&mut self, record: &[f32]) -> Result<(), InvalidTransition> {
-        if let Err(e) = self.replay.validate(record) {
-            self.iteration_steps += 1;
-            self.data.transitions_rejected = self.data.transitions_rejected.saturating_add(1);
-            return Err(e);
+        match self.replay.validate(record) {
+            Ok(record) => {
+                self.insert_valid(record);
+                Ok(())
+            }
+            Err(e) => {
+                self.iteration_steps += 1;
+                self.data.transitions_rejected = self.data.transitions_rejected.saturating_add(1);
+                Err(e)
+            }
         }
-        self.insert_admitted(record);
-        Ok(())
     }
 
-    /// Inserts one record that ingress has validated already (with its whole batch).
-    pub fn insert_admitted(&mut self, record: &[f32]) {
+    /// Inserts one record validated already (with its whole batch, by ingress).
+    pub fn insert_valid(&mut self, record: ValidRecord<'_>) {
         self.iteration_steps += 1;
-        self.replay.insert_valid(record);
-        let next_obs = &record[self.replay.layout().next_obs()];
+        self.replay.insert(record);
+        let next_obs = &record.values()[self.replay.layout().next_obs()];
         self.stats.add_gate(self.eval_env.gate_open(next_obs));
         self.env_steps += 1;
         if self.env_steps.is_multiple_of(64) {
