@@ -1,221 +1,71 @@
 //! `hiu train` with actor processes: the learner drains batches from shared memory into its
 //! replay, takes gradient steps under update-to-data control, broadcasts weights, and keeps
-//! the actor processes running.
+//! the actor processes running; at the end it stops them, takes what they sent last, and
+//! cleans the shared memory.
 
 use std::time::{Duration, Instant};
 
-use hiu_shared::wire::{
-    parse_actor_node_name, ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader,
-    TransitionSample, Transport, LEARNER_NODE, MAX_ACTORS,
-};
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::port::ReceiveError;
-use iceoryx2::prelude::NodeState;
+use hiu_shared::wire::{Transport, LEARNER_NODE};
+use iceoryx2::node::Node;
+use iceoryx2::prelude::{ipc, NodeState};
 
-use super::ingress::{Ingress, StreamState};
-use super::launcher::{ActorExit, Launcher};
+use super::feed::ActorFeed;
+use super::ingress::StreamState;
+use super::launcher::Launcher;
 use crate::plots::run_end::draw_run_end;
 use crate::run::error::TrainError;
-use crate::run::progress::BatchCounters;
-use crate::run::session::Session;
-use crate::run::session::TrainOutcome;
+use crate::run::session::{Session, TrainOutcome};
 
 /// Batches taken per loop turn before the learner looks at its other duties.
 const DRAIN_PER_TURN: usize = 64;
 /// Gradient steps per loop turn, between drains.
 const STEPS_PER_TURN: usize = 8;
-/// The status broadcast repeats at least this often, so late joiners and waiting actors hear.
-const STATUS_EVERY: Duration = Duration::from_millis(20);
 /// Process and node checks (crashes, dead nodes, clean exits).
 const HOUSEKEEPING_EVERY: Duration = Duration::from_millis(100);
 /// How long stopping actors get to hand in their last batches.
 const STOP_GRACE: Duration = Duration::from_secs(10);
-/// Rejections logged per actor incarnation before the log goes quiet (all are counted).
-const REJECTIONS_LOGGED: u64 = 5;
+
+/// Why the loop ended.
+struct Ending {
+    reason: String,
+    /// Set when the run cannot go on: the actors are stopped and the shared memory cleaned
+    /// as after any run, then the run ends with this error.
+    failure: Option<TrainError>,
+    /// A watchdog's stop is worth a checkpoint to resume from; an error's is not.
+    watchdog: bool,
+}
+
+impl Ending {
+    fn failed(e: TrainError, watchdog: bool) -> Self {
+        Ending {
+            reason: e.to_string(),
+            failure: Some(e),
+            watchdog,
+        }
+    }
+}
 
 /// Runs `session` (new or resumed) to its end with `actors.count` actor processes.
 pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError> {
-    let config = session.config.clone();
-    let run_dir = session.run_dir.clone();
-    let run_dir = run_dir.as_path();
-    let a = config.actors.clone();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     // Two lanes pay even beside actors on 2 cores (measured with `hiu-bench system`: Reacher
     // with 2 actors at utd 1, 206 gradient steps/s on one lane, 278-303 on two): the second
     // lane parks when idle and throttled actors back off, so neither takes the other's core.
-    let lanes = config.train.learner_threads;
+    let lanes = session.config.train.learner_threads;
     session.agent.set_lanes(lanes);
     session.log(&format!(
         "learner threads: {lanes} ({} actor processes, {cores} cores)",
-        a.count
+        session.config.actors.count
     ));
 
-    let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
+    let transport = Transport::for_run(&session.run_dir).map_err(TrainError::Io)?;
     claim_prefix(&transport, &mut session)?;
     let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
-    let record_len = session.replay.layout().record_len();
-    let tap_floats = config
-        .ingress
-        .tap
-        .then_some(a.batch_transitions * record_len);
-    let ports = transport
-        .learner_ports(&node, session.agent.policy_params.len(), tap_floats)
-        .map_err(TrainError::Io)?;
-    let mut learner = Learner {
-        ingress: Ingress::new(&session.spec, record_len),
-        ports,
-        round: Vec::with_capacity(MAX_ACTORS + 4),
-        weights_every: a.weights_every as u64,
-        version: 0,
-        stopping: false,
-        acks: Vec::with_capacity(MAX_ACTORS),
-        last_status: None,
-        utd: a.utd,
-        tolerance: a.utd_tolerance as u64,
-        total_iterations: config.train.iterations,
-        steps_per_iteration: config.train.steps_per_iteration as u64,
-        missing_before: 0,
-        restarts_before: 0,
-    };
-    // A resumed run's counters go on from its checkpoint.
-    let before = session
-        .data
-        .batches
-        .get_or_insert_with(BatchCounters::default)
-        .clone();
-    learner.missing_before = before.missing;
-    learner.restarts_before = before.actor_restarts;
-    learner.publish_weights(&session)?;
-    let mut launcher = Launcher::start(
-        run_dir,
-        a.count,
-        &a.command,
-        a.max_restarts,
-        actor_seed_base(&session),
-    )
-    .map_err(TrainError::Io)?;
-    session.log(&format!(
-        "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \
-         weights every {} gradient steps, learner on {lanes} thread(s), iceoryx2 prefix {}",
-        a.count,
-        run_dir.join("actors").display(),
-        a.batch_transitions,
-        a.utd,
-        a.utd_tolerance,
-        a.weights_every,
-        transport.prefix()
-    ));
-
-    let mut stop_reason = "finished".to_string();
-    // Set when the run cannot go on: the actors are stopped and the shared memory cleaned
-    // as after any run, then the run ends with this error.
-    let mut failure: Option<TrainError> = None;
-    // A watchdog's stop is worth a checkpoint to resume from; an error's is not.
-    let mut watchdog = false;
-    let mut last_housekeeping = Instant::now();
-    let stall_timeout = Duration::from_secs_f64(a.stall_timeout_s);
-    // Since when the learner has waited for data with nothing else to do.
-    let mut idle_since: Option<Instant> = None;
-    'run: while session.iteration < config.train.iterations {
-        if node.wait(Duration::ZERO).is_err() {
-            stop_reason = "stopped by a signal".to_string();
-            break;
-        }
-        let received = match learner.drain(&mut session, DRAIN_PER_TURN) {
-            Ok(n) => n,
-            Err(e) => {
-                failure = Some(e);
-                break;
-            }
-        };
-        let mut stepped = 0;
-        while stepped < STEPS_PER_TURN && session.can_learn() && learner.may_step(&session) {
-            if let Err(e) = learner.learn(&mut session) {
-                failure = Some(e);
-                break 'run;
-            }
-            stepped += 1;
-        }
-        learner.publish_status(&session, false);
-        if last_housekeeping.elapsed() >= HOUSEKEEPING_EVERY {
-            last_housekeeping = Instant::now();
-            let exits = launcher.poll(&mut |line| session.log(&line));
-            if let Err(e) = learner.housekeeping(&mut session, &transport, &launcher, &exits) {
-                failure = Some(e);
-                break;
-            }
-            let live = learner
-                .ingress
-                .streams
-                .iter()
-                .any(|s| s.state == StreamState::Live);
-            if !live && launcher.exhausted() {
-                watchdog = true;
-                failure = Some(TrainError::Io(
-                    "no actor is alive and none can be restarted (all stopped, or crashed past \
-                     actors.max_restarts)"
-                        .to_string(),
-                ));
-                break;
-            }
-        }
-        if received == 0 && stepped == 0 {
-            let since = *idle_since.get_or_insert_with(Instant::now);
-            if since.elapsed() >= stall_timeout {
-                watchdog = true;
-                failure = Some(TrainError::Io(format!(
-                    "no batch arrived for {} s while the learner waited for data \
-                     (actors.stall_timeout_s)",
-                    a.stall_timeout_s
-                )));
-                break;
-            }
-            std::thread::sleep(Duration::from_micros(50));
-        } else {
-            idle_since = None;
-        }
-    }
-    if let Some(e) = &failure {
-        stop_reason = e.to_string();
-    }
-
-    // Shut down: actors stop and hand in what they sent; the learner keeps answering.
-    session.log(&format!(
-        "{stop_reason} after {} env steps and {} gradient steps: stopping the actors",
-        session.env_steps, session.grad_steps
-    ));
-    learner.stopping = true;
-    learner.publish_status(&session, true);
-    let mut drain_error = None;
-    let exits = launcher.stop(STOP_GRACE, &mut || {
-        if let Err(e) = learner.drain(&mut session, DRAIN_PER_TURN) {
-            drain_error.get_or_insert(e);
-        }
-        learner.publish_status(&session, false);
-    });
-    if let Some(e) = drain_error {
-        return Err(e);
-    }
-    learner.drain(&mut session, usize::MAX)?;
-    learner.housekeeping(&mut session, &transport, &launcher, &exits)?;
-    for stream in &mut learner.ingress.streams {
-        if stream.state == StreamState::Live {
-            stream.state = StreamState::Stopped;
-        }
-    }
-    learner.report(&mut session);
-    let mut resumable = false;
-    if stop_reason != "finished" && (failure.is_none() || watchdog) {
-        match session.non_finite_parameters() {
-            Some(why) => session.log(&format!("no checkpoint of unusable networks: {why}")),
-            None => {
-                let path = session.checkpoint(&[])?;
-                session.log(&format!("checkpoint {}", path.display()));
-                resumable = true;
-            }
-        }
-    }
-    drop(learner);
+    let mut feed = ActorFeed::open(&mut session, &transport, &node)?;
+    let mut launcher = start_actors(&mut session, &transport)?;
+    let ending = run_loop(&mut session, &mut feed, &node, &transport, &mut launcher);
+    let resumable = stop_actors(&mut session, &mut feed, &transport, &mut launcher, &ending)?;
+    drop(feed);
     drop(node);
     transport.remove_dead_nodes();
     if !transport
@@ -225,13 +75,157 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     {
         transport.remove_files();
     }
-    match failure {
+    match ending.failure {
         Some(e) if resumable => Err(TrainError::Io(format!(
             "{e}: the run stopped; continue with hiu train --resume {}",
-            run_dir.display()
+            session.run_dir.display()
         ))),
         Some(e) => Err(e),
         None => session.finish(draw_run_end),
+    }
+}
+
+/// Starts the actor processes, seeded so that a resumed run's do not repeat the first run's.
+fn start_actors(session: &mut Session, transport: &Transport) -> Result<Launcher, TrainError> {
+    let a = session.config.actors.clone();
+    let launcher = Launcher::start(
+        &session.run_dir,
+        a.count,
+        &a.command,
+        a.max_restarts,
+        actor_seed_base(session),
+    )
+    .map_err(TrainError::Io)?;
+    session.log(&format!(
+        "{} actor processes (logs in {}), {} transitions per batch, utd {} (tolerance {}), \
+         weights every {} gradient steps, learner on {} thread(s), iceoryx2 prefix {}",
+        a.count,
+        session.run_dir.join("actors").display(),
+        a.batch_transitions,
+        a.utd,
+        a.utd_tolerance,
+        a.weights_every,
+        session.config.train.learner_threads,
+        transport.prefix()
+    ));
+    Ok(launcher)
+}
+
+/// Drains, learns and keeps house until the last iteration closes, a signal arrives, an
+/// error occurs, or a watchdog sees no actor alive or no data coming.
+fn run_loop(
+    session: &mut Session,
+    feed: &mut ActorFeed,
+    node: &Node<ipc::Service>,
+    transport: &Transport,
+    launcher: &mut Launcher,
+) -> Ending {
+    let mut last_housekeeping = Instant::now();
+    let stall_timeout_s = session.config.actors.stall_timeout_s;
+    let stall_timeout = Duration::from_secs_f64(stall_timeout_s);
+    // Since when the learner has waited for data with nothing else to do.
+    let mut idle_since: Option<Instant> = None;
+    while session.iteration < session.config.train.iterations {
+        if node.wait(Duration::ZERO).is_err() {
+            return Ending {
+                reason: "stopped by a signal".to_string(),
+                failure: None,
+                watchdog: false,
+            };
+        }
+        let received = match feed.drain(session, DRAIN_PER_TURN) {
+            Ok(n) => n,
+            Err(e) => return Ending::failed(e, false),
+        };
+        let mut stepped = 0;
+        while stepped < STEPS_PER_TURN && session.can_learn() && feed.may_step(session) {
+            if let Err(e) = feed.learn(session) {
+                return Ending::failed(e, false);
+            }
+            stepped += 1;
+        }
+        feed.publish_status(session, false);
+        if last_housekeeping.elapsed() >= HOUSEKEEPING_EVERY {
+            last_housekeeping = Instant::now();
+            let exits = launcher.poll(&mut |line| session.log(&line));
+            if let Err(e) = feed.housekeeping(session, transport, launcher, &exits) {
+                return Ending::failed(e, false);
+            }
+            if !feed.any_live() && launcher.exhausted() {
+                let why = "no actor is alive and none can be restarted (all stopped, or crashed \
+                           past actors.max_restarts)";
+                return Ending::failed(TrainError::Io(why.to_string()), true);
+            }
+        }
+        if received == 0 && stepped == 0 {
+            let since = *idle_since.get_or_insert_with(Instant::now);
+            if since.elapsed() >= stall_timeout {
+                let why = format!(
+                    "no batch arrived for {stall_timeout_s} s while the learner waited for data \
+                     (actors.stall_timeout_s)"
+                );
+                return Ending::failed(TrainError::Io(why), true);
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        } else {
+            idle_since = None;
+        }
+    }
+    Ending {
+        reason: "finished".to_string(),
+        failure: None,
+        watchdog: false,
+    }
+}
+
+/// Stops the actors: they hand in what they sent while the learner keeps answering; then the
+/// last counts, the report, and a checkpoint to resume from when the run was cut short by a
+/// signal or a watchdog. Returns whether that checkpoint was written.
+fn stop_actors(
+    session: &mut Session,
+    feed: &mut ActorFeed,
+    transport: &Transport,
+    launcher: &mut Launcher,
+    ending: &Ending,
+) -> Result<bool, TrainError> {
+    session.log(&format!(
+        "{} after {} env steps and {} gradient steps: stopping the actors",
+        ending.reason, session.env_steps, session.grad_steps
+    ));
+    feed.stopping = true;
+    feed.publish_status(session, true);
+    let mut drain_error = None;
+    let exits = launcher.stop(STOP_GRACE, &mut || {
+        if let Err(e) = feed.drain(session, DRAIN_PER_TURN) {
+            drain_error.get_or_insert(e);
+        }
+        feed.publish_status(session, false);
+    });
+    if let Some(e) = drain_error {
+        return Err(e);
+    }
+    feed.drain(session, usize::MAX)?;
+    feed.housekeeping(session, transport, launcher, &exits)?;
+    for stream in &mut feed.ingress.streams {
+        if stream.state == StreamState::Live {
+            stream.state = StreamState::Stopped;
+        }
+    }
+    feed.report(session);
+    let cut_short = ending.reason != "finished" && (ending.failure.is_none() || ending.watchdog);
+    if !cut_short {
+        return Ok(false);
+    }
+    match session.non_finite_parameters() {
+        Some(why) => {
+            session.log(&format!("no checkpoint of unusable networks: {why}"));
+            Ok(false)
+        }
+        None => {
+            let path = session.checkpoint(&[])?;
+            session.log(&format!("checkpoint {}", path.display()));
+            Ok(true)
+        }
     }
 }
 
@@ -267,341 +261,4 @@ fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), Trai
         transport.remove_files();
     }
     Ok(())
-}
-
-struct Learner {
-    ingress: Ingress,
-    ports: LearnerPorts,
-    /// The samples of one draining round, one per publisher (kept for its capacity).
-    round: Vec<TransitionSample>,
-    weights_every: u64,
-    version: u64,
-    stopping: bool,
-    acks: Vec<ActorAck>,
-    last_status: Option<(LearnerStatus, Instant)>,
-    utd: f64,
-    tolerance: u64,
-    total_iterations: usize,
-    steps_per_iteration: u64,
-    /// Counts of the run before a resume.
-    missing_before: u64,
-    restarts_before: u64,
-}
-
-impl Learner {
-    /// Takes up to `limit` batches, in rounds of one batch from each actor that has one (so
-    /// a busy actor's queue cannot starve another's). Each batch is admitted whole or
-    /// refused whole, and its records are inserted one by one so that iterations close
-    /// exactly at their env-step boundary.
-    fn drain(&mut self, session: &mut Session, limit: usize) -> Result<usize, TrainError> {
-        let mut taken = 0;
-        let mut round = std::mem::take(&mut self.round);
-        while taken < limit {
-            // The subscriber holds at most one sample per publisher: while this round's are
-            // held, `receive` goes on to the next publisher with data.
-            while taken + round.len() < limit {
-                match self.ports.transitions.receive() {
-                    Ok(Some(sample)) => round.push(sample),
-                    Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => break,
-                    Err(e) => {
-                        session.log(&format!("receiving transitions failed: {e:?}"));
-                        break;
-                    }
-                }
-            }
-            if round.is_empty() {
-                break;
-            }
-            taken += round.len();
-            let outcome = round
-                .drain(..)
-                .try_for_each(|sample| self.take(session, &sample));
-            if let Err(e) = outcome {
-                self.round = round;
-                return Err(e);
-            }
-        }
-        self.round = round;
-        if let Some(b) = &mut session.data.batches {
-            let missing = self.ingress.streams.iter().map(|s| s.missing);
-            b.missing = missing.fold(self.missing_before, u64::saturating_add);
-        }
-        Ok(taken)
-    }
-
-    /// Admits or refuses one batch, inserts an admitted one, and shows it on the tap.
-    fn take(&mut self, session: &mut Session, sample: &TransitionSample) -> Result<(), TrainError> {
-        let header = *sample.user_header();
-        let payload = sample.payload();
-        let publisher = sample.header().publisher_id().value();
-        let counters = session
-            .data
-            .batches
-            .as_mut()
-            .expect("multi-process counters");
-        match self
-            .ingress
-            .admit(&header, publisher, payload, &session.replay)
-        {
-            Ok(batch) => {
-                let lag = self.version.saturating_sub(header.policy_version);
-                self.ingress.accepted(batch.stream, header.count, lag);
-                counters.received = counters.received.saturating_add(1);
-                counters.add_lag(lag);
-                if let Some(tap) = &self.ports.tap {
-                    // Lossy by design: no room for the observer is no reason to wait.
-                    if let Ok(out) = tap.loan_slice_uninit(payload.len()) {
-                        let mut out = out.write_from_slice(payload);
-                        *out.user_header_mut() = header;
-                        let _ = out.send();
-                    }
-                }
-                for record in batch.records.iter() {
-                    session.insert_valid(record);
-                    if self.closes_iteration(session) {
-                        session.end_iteration()?;
-                        if session.checkpoint_due() {
-                            // Remote actors' episodes are theirs: a resume starts new ones.
-                            self.checkpoint(session)?;
-                        }
-                    }
-                }
-            }
-            Err((s, rejection, first_mismatch)) => {
-                counters.rejected = counters.rejected.saturating_add(1);
-                session.data.transitions_rejected = session
-                    .data
-                    .transitions_rejected
-                    .saturating_add(header.count as u64);
-                let stream = &self.ingress.streams[s];
-                let line = format!(
-                    "rejected batch {} of actor {} (pid {}): {rejection}{}",
-                    header.sequence,
-                    header.actor_id,
-                    header.incarnation,
-                    if first_mismatch {
-                        "; none of its batches will enter the replay"
-                    } else {
-                        ""
-                    }
-                );
-                if first_mismatch || (!stream.spec_mismatch && stream.rejected <= REJECTIONS_LOGGED)
-                {
-                    session.log(&line);
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// One gradient step, then the checkpoint and the weights broadcast when due. A NaN or
-    /// infinite loss, or parameters about to be saved or broadcast that are, roll the session
-    /// back to its newest checkpoint, whose weights go out at once.
-    fn learn(&mut self, session: &mut Session) -> Result<(), TrainError> {
-        let broadcast_due = |s: &Session| s.grad_steps.is_multiple_of(self.weights_every);
-        let checked = session.gradient_step().and_then(|()| {
-            let due = session.checkpoint_due() || broadcast_due(session);
-            // Only when due: a scan of every parameter took 4% of the learner's time per step.
-            match due.then(|| session.non_finite_parameters()).flatten() {
-                Some(why) => Err(why),
-                None => Ok(()),
-            }
-        });
-        if let Err(why) = checked {
-            session.roll_back(&why)?;
-            return self.publish_weights(session);
-        }
-        if session.checkpoint_due() {
-            session.checkpoint(&[])?;
-        }
-        if broadcast_due(session) {
-            self.publish_weights(session)?;
-        }
-        Ok(())
-    }
-
-    /// A checkpoint, unless the networks are not finite: then the rollback.
-    fn checkpoint(&mut self, session: &mut Session) -> Result<(), TrainError> {
-        match session.non_finite_parameters() {
-            Some(why) => {
-                session.roll_back(&why)?;
-                self.publish_weights(session)
-            }
-            None => session.checkpoint(&[]).map(|_| ()),
-        }
-    }
-
-    fn closes_iteration(&self, session: &Session) -> bool {
-        session.iteration < self.total_iterations
-            && session.env_steps == (session.iteration as u64 + 1) * self.steps_per_iteration
-    }
-
-    /// Transitions that count toward the update-to-data ratio: gradient steps start once the
-    /// replay holds more than one batch, as in the in-process loop.
-    fn learnable(&self, session: &Session) -> u64 {
-        session
-            .env_steps
-            .saturating_sub(session.config.train.batch_size as u64)
-    }
-
-    /// Whether a gradient step keeps the learner within the tolerance of `utd` x data.
-    fn may_step(&self, session: &Session) -> bool {
-        self.utd == 0.0
-            || ((session.grad_steps + 1) as f64)
-                <= self.utd * (self.learnable(session) + self.tolerance) as f64
-    }
-
-    /// The data actors may have handed in before they wait for the learner.
-    fn insert_limit(&self, session: &Session) -> u64 {
-        if self.utd == 0.0 {
-            return u64::MAX;
-        }
-        session.config.train.batch_size as u64
-            + (session.grad_steps as f64 / self.utd) as u64
-            + self.tolerance
-    }
-
-    fn publish_weights(&mut self, session: &Session) -> Result<(), TrainError> {
-        let params = &session.agent.policy_params;
-        // New actors get the history sample only once the publisher has seen them.
-        let _ = self.ports.weights.update_connections();
-        let mut sample = self
-            .ports
-            .weights
-            .loan_slice_uninit(params.len())
-            .map_err(|e| TrainError::Io(format!("cannot loan a weights sample: {e:?}")))?;
-        self.version += 1;
-        *sample.user_header_mut() = PolicyWeightsHeader {
-            version: self.version,
-            grad_steps: session.grad_steps,
-            param_count: params.len() as u64,
-        };
-        sample
-            .write_from_slice(params)
-            .send()
-            .map_err(|e| TrainError::Io(format!("cannot broadcast weights: {e:?}")))?;
-        Ok(())
-    }
-
-    /// Broadcasts the throttle credit and acknowledgements when they changed (or `force`).
-    fn publish_status(&mut self, session: &Session, force: bool) {
-        self.ingress.acks(&mut self.acks);
-        self.acks.truncate(MAX_ACTORS);
-        let status = LearnerStatus {
-            insert_limit: self.insert_limit(session),
-            inserted: session.env_steps,
-            grad_steps: session.grad_steps,
-            policy_version: self.version,
-            stopping: self.stopping as u32,
-            n_acks: self.acks.len() as u32,
-        };
-        if let Some((last, at)) = &self.last_status {
-            let unchanged = last.insert_limit == status.insert_limit
-                && last.stopping == status.stopping
-                && last.inserted == status.inserted;
-            if !force && unchanged && at.elapsed() < STATUS_EVERY {
-                return;
-            }
-        }
-        let _ = self.ports.status.update_connections();
-        if let Ok(mut sample) = self.ports.status.loan_slice_uninit(self.acks.len()) {
-            *sample.user_header_mut() = status;
-            let _ = sample.write_from_slice(&self.acks).send();
-        }
-        // Connect new actors to the weights history too (the handshake of docs/multiprocess.md,
-        // section 5).
-        let _ = self.ports.weights.update_connections();
-        self.last_status = Some((status, Instant::now()));
-    }
-
-    /// Marks ended actors (launcher exits, dead and vanished nodes), removes dead nodes'
-    /// resources once their sent batches are drained, and updates the counters.
-    fn housekeeping(
-        &mut self,
-        session: &mut Session,
-        transport: &Transport,
-        launcher: &Launcher,
-        exits: &[ActorExit],
-    ) -> Result<(), TrainError> {
-        for exit in exits {
-            let state = if exit.clean {
-                StreamState::Stopped
-            } else {
-                StreamState::Died
-            };
-            self.ingress.set_state(exit.actor_id, exit.pid, state);
-        }
-        let mut alive = Vec::new();
-        let mut dead = false;
-        for (name, state) in transport.nodes() {
-            // Any dead node is cleaned up (a killed observer's ports too), actors' or not.
-            dead |= matches!(state, NodeState::Dead(_));
-            let Some((id, pid)) = parse_actor_node_name(&name) else {
-                continue;
-            };
-            match state {
-                NodeState::Alive(_) => alive.push((id, pid)),
-                NodeState::Dead(_) => self.ingress.set_state(id, pid, StreamState::Died),
-                _ => {}
-            }
-        }
-        let launched = launcher.pids();
-        for stream in &mut self.ingress.streams {
-            let key = (stream.actor_id, stream.incarnation);
-            if stream.state == StreamState::Live
-                && !alive.contains(&key)
-                && !launched.contains(&key)
-            {
-                stream.state = StreamState::Stopped;
-            }
-        }
-        if dead {
-            // What a killed actor sent before it died is still readable: take it first.
-            self.drain(session, usize::MAX)?;
-            let removed = transport.remove_dead_nodes();
-            if !removed.is_empty() {
-                session.log(&format!(
-                    "removed stale iceoryx2 resources of dead node(s): {}",
-                    removed.join(", ")
-                ));
-            }
-        }
-        if let Some(b) = &mut session.data.batches {
-            b.actor_restarts = self.restarts_before + launcher.restarts;
-        }
-        self.write_actors_csv(session);
-        Ok(())
-    }
-
-    fn write_actors_csv(&self, session: &mut Session) {
-        let csv = session.run_dir.join("actors.csv");
-        if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
-            session.log(&format!("cannot write {}: {e}", csv.display()));
-        }
-    }
-
-    /// One log line per actor incarnation (and the rollbacks, if any), and the final
-    /// actors.csv.
-    fn report(&self, session: &mut Session) {
-        if session.rollbacks > 0 {
-            let line = format!("{} rollback(s) after non-finite values", session.rollbacks);
-            session.log(&line);
-        }
-        for s in &self.ingress.streams {
-            session.log(&format!(
-                "actor {} (pid {}, {}, {}): {} batches received, {} rejected, {} missing, {} transitions, policy lag mean {:.1} max {}",
-                s.actor_id,
-                s.incarnation,
-                s.env,
-                s.state.name(),
-                s.received,
-                s.rejected,
-                s.missing,
-                s.transitions,
-                s.lag_mean(),
-                s.lag_max
-            ));
-        }
-        self.write_actors_csv(session);
-    }
 }

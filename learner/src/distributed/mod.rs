@@ -1,6 +1,7 @@
 //! The multi-process mode: actor processes feed the learner through iceoryx2 shared memory.
 
 mod clean;
+mod feed;
 mod ingress;
 mod launcher;
 mod learner_loop;

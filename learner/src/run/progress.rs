@@ -132,6 +132,12 @@ impl DataCounters {
         ]
     }
 
+    /// The batch counters of a run with actor processes, there from their first use (a
+    /// resumed run's go on from its checkpoint).
+    pub fn batches_mut(&mut self) -> &mut BatchCounters {
+        self.batches.get_or_insert_with(BatchCounters::default)
+    }
+
     pub fn from_words(w: &[u64]) -> Self {
         DataCounters {
             transitions_rejected: w[0],

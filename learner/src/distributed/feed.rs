@@ -1,0 +1,399 @@
+//! The learner's side of the actor processes: batches drained and admitted into the replay,
+//! gradient steps under the update-to-data ratio, weights and status broadcast, and the
+//! bookkeeping of which actors live.
+
+use std::time::{Duration, Instant};
+
+use hiu_shared::wire::{
+    parse_actor_node_name, ActorAck, LearnerPorts, LearnerStatus, PolicyWeightsHeader,
+    TransitionSample, Transport, MAX_ACTORS,
+};
+use iceoryx2::node::Node;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::ReceiveError;
+use iceoryx2::prelude::{ipc, NodeState};
+
+use super::ingress::{Ingress, StreamState};
+use super::launcher::{ActorExit, Launcher};
+use crate::run::error::TrainError;
+use crate::run::session::Session;
+
+/// The status broadcast repeats at least this often, so late joiners and waiting actors hear.
+const STATUS_EVERY: Duration = Duration::from_millis(20);
+/// Rejections logged per actor incarnation before the log goes quiet (all are counted).
+const REJECTIONS_LOGGED: u64 = 5;
+
+/// The learner's side of the actor processes' feed: its ports, the admission of batches, the
+/// update-to-data throttle, and the weights and status it broadcasts.
+pub struct ActorFeed {
+    pub ingress: Ingress,
+    ports: LearnerPorts,
+    /// The samples of one draining round, one per publisher (kept for its capacity).
+    round: Vec<TransitionSample>,
+    weights_every: u64,
+    version: u64,
+    /// The run is over: the status tells the actors to stop.
+    pub stopping: bool,
+    acks: Vec<ActorAck>,
+    last_status: Option<(LearnerStatus, Instant)>,
+    utd: f64,
+    tolerance: u64,
+    total_iterations: usize,
+    steps_per_iteration: u64,
+    /// Counts of the run before a resume.
+    missing_before: u64,
+    restarts_before: u64,
+}
+
+impl ActorFeed {
+    /// Opens the learner's ports on `node` and broadcasts the first weights (the actors'
+    /// handshake); a resumed run's counters go on from its checkpoint.
+    pub fn open(
+        session: &mut Session,
+        transport: &Transport,
+        node: &Node<ipc::Service>,
+    ) -> Result<Self, TrainError> {
+        let a = &session.config.actors;
+        let record_len = session.replay.layout().record_len();
+        let tap_floats = (session.config.ingress.tap).then_some(a.batch_transitions * record_len);
+        let ports = transport
+            .learner_ports(node, session.agent.policy_params.len(), tap_floats)
+            .map_err(TrainError::Io)?;
+        let mut feed = ActorFeed {
+            ingress: Ingress::new(&session.spec, record_len),
+            ports,
+            round: Vec::with_capacity(MAX_ACTORS + 4),
+            weights_every: a.weights_every as u64,
+            version: 0,
+            stopping: false,
+            acks: Vec::with_capacity(MAX_ACTORS),
+            last_status: None,
+            utd: a.utd,
+            tolerance: a.utd_tolerance as u64,
+            total_iterations: session.config.train.iterations,
+            steps_per_iteration: session.config.train.steps_per_iteration as u64,
+            missing_before: 0,
+            restarts_before: 0,
+        };
+        let before = session.data.batches_mut();
+        feed.missing_before = before.missing;
+        feed.restarts_before = before.actor_restarts;
+        feed.publish_weights(session)?;
+        Ok(feed)
+    }
+
+    /// Whether any actor's stream is live.
+    pub fn any_live(&self) -> bool {
+        let mut streams = self.ingress.streams.iter();
+        streams.any(|s| s.state == StreamState::Live)
+    }
+
+    /// Takes up to `limit` batches, in rounds of one batch from each actor that has one (so
+    /// a busy actor's queue cannot starve another's). Each batch is admitted whole or
+    /// refused whole, and its records are inserted one by one so that iterations close
+    /// exactly at their env-step boundary.
+    pub fn drain(&mut self, session: &mut Session, limit: usize) -> Result<usize, TrainError> {
+        let mut taken = 0;
+        let mut round = std::mem::take(&mut self.round);
+        while taken < limit {
+            // The subscriber holds at most one sample per publisher: while this round's are
+            // held, `receive` goes on to the next publisher with data.
+            while taken + round.len() < limit {
+                match self.ports.transitions.receive() {
+                    Ok(Some(sample)) => round.push(sample),
+                    Ok(None) | Err(ReceiveError::ExceedsMaxBorrows) => break,
+                    Err(e) => {
+                        session.log(&format!("receiving transitions failed: {e:?}"));
+                        break;
+                    }
+                }
+            }
+            if round.is_empty() {
+                break;
+            }
+            taken += round.len();
+            let outcome = round
+                .drain(..)
+                .try_for_each(|sample| self.take(session, &sample));
+            if let Err(e) = outcome {
+                self.round = round;
+                return Err(e);
+            }
+        }
+        self.round = round;
+        let missing = self.ingress.streams.iter().map(|s| s.missing);
+        session.data.batches_mut().missing = missing.fold(self.missing_before, u64::saturating_add);
+        Ok(taken)
+    }
+
+    /// Admits or refuses one batch, inserts an admitted one, and shows it on the tap.
+    fn take(&mut self, session: &mut Session, sample: &TransitionSample) -> Result<(), TrainError> {
+        let header = *sample.user_header();
+        let payload = sample.payload();
+        let publisher = sample.header().publisher_id().value();
+        match self
+            .ingress
+            .admit(&header, publisher, payload, &session.replay)
+        {
+            Ok(batch) => {
+                let lag = self.version.saturating_sub(header.policy_version);
+                self.ingress.accepted(batch.stream, header.count, lag);
+                let counters = session.data.batches_mut();
+                counters.received = counters.received.saturating_add(1);
+                counters.add_lag(lag);
+                if let Some(tap) = &self.ports.tap {
+                    // Lossy by design: no room for the observer is no reason to wait.
+                    if let Ok(out) = tap.loan_slice_uninit(payload.len()) {
+                        let mut out = out.write_from_slice(payload);
+                        *out.user_header_mut() = header;
+                        let _ = out.send();
+                    }
+                }
+                for record in batch.records.iter() {
+                    session.insert_valid(record);
+                    if self.closes_iteration(session) {
+                        session.end_iteration()?;
+                        if session.checkpoint_due() {
+                            // Remote actors' episodes are theirs: a resume starts new ones.
+                            self.checkpoint(session)?;
+                        }
+                    }
+                }
+            }
+            Err((s, rejection, first_mismatch)) => {
+                let counters = session.data.batches_mut();
+                counters.rejected = counters.rejected.saturating_add(1);
+                session.data.transitions_rejected = session
+                    .data
+                    .transitions_rejected
+                    .saturating_add(header.count as u64);
+                let stream = &self.ingress.streams[s];
+                let line = format!(
+                    "rejected batch {} of actor {} (pid {}): {rejection}{}",
+                    header.sequence,
+                    header.actor_id,
+                    header.incarnation,
+                    if first_mismatch {
+                        "; none of its batches will enter the replay"
+                    } else {
+                        ""
+                    }
+                );
+                if first_mismatch || (!stream.spec_mismatch && stream.rejected <= REJECTIONS_LOGGED)
+                {
+                    session.log(&line);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One gradient step, then the checkpoint and the weights broadcast when due. A NaN or
+    /// infinite loss, or parameters about to be saved or broadcast that are, roll the session
+    /// back to its newest checkpoint, whose weights go out at once.
+    pub fn learn(&mut self, session: &mut Session) -> Result<(), TrainError> {
+        let broadcast_due = |s: &Session| s.grad_steps.is_multiple_of(self.weights_every);
+        let checked = session.gradient_step().and_then(|()| {
+            let due = session.checkpoint_due() || broadcast_due(session);
+            // Only when due: a scan of every parameter took 4% of the learner's time per step.
+            match due.then(|| session.non_finite_parameters()).flatten() {
+                Some(why) => Err(why),
+                None => Ok(()),
+            }
+        });
+        if let Err(why) = checked {
+            session.roll_back(&why)?;
+            return self.publish_weights(session);
+        }
+        if session.checkpoint_due() {
+            session.checkpoint(&[])?;
+        }
+        if broadcast_due(session) {
+            self.publish_weights(session)?;
+        }
+        Ok(())
+    }
+
+    /// A checkpoint, unless the networks are not finite: then the rollback.
+    fn checkpoint(&mut self, session: &mut Session) -> Result<(), TrainError> {
+        match session.non_finite_parameters() {
+            Some(why) => {
+                session.roll_back(&why)?;
+                self.publish_weights(session)
+            }
+            None => session.checkpoint(&[]).map(|_| ()),
+        }
+    }
+
+    fn closes_iteration(&self, session: &Session) -> bool {
+        session.iteration < self.total_iterations
+            && session.env_steps == (session.iteration as u64 + 1) * self.steps_per_iteration
+    }
+
+    /// Transitions that count toward the update-to-data ratio: gradient steps start once the
+    /// replay holds more than one batch, as in the in-process loop.
+    fn learnable(&self, session: &Session) -> u64 {
+        session
+            .env_steps
+            .saturating_sub(session.config.train.batch_size as u64)
+    }
+
+    /// Whether a gradient step keeps the learner within the tolerance of `utd` x data.
+    pub fn may_step(&self, session: &Session) -> bool {
+        self.utd == 0.0
+            || ((session.grad_steps + 1) as f64)
+                <= self.utd * (self.learnable(session) + self.tolerance) as f64
+    }
+
+    /// The data actors may have handed in before they wait for the learner.
+    fn insert_limit(&self, session: &Session) -> u64 {
+        if self.utd == 0.0 {
+            return u64::MAX;
+        }
+        session.config.train.batch_size as u64
+            + (session.grad_steps as f64 / self.utd) as u64
+            + self.tolerance
+    }
+
+    pub fn publish_weights(&mut self, session: &Session) -> Result<(), TrainError> {
+        let params = &session.agent.policy_params;
+        // New actors get the history sample only once the publisher has seen them.
+        let _ = self.ports.weights.update_connections();
+        let mut sample = self
+            .ports
+            .weights
+            .loan_slice_uninit(params.len())
+            .map_err(|e| TrainError::Io(format!("cannot loan a weights sample: {e:?}")))?;
+        self.version += 1;
+        *sample.user_header_mut() = PolicyWeightsHeader {
+            version: self.version,
+            grad_steps: session.grad_steps,
+            param_count: params.len() as u64,
+        };
+        sample
+            .write_from_slice(params)
+            .send()
+            .map_err(|e| TrainError::Io(format!("cannot broadcast weights: {e:?}")))?;
+        Ok(())
+    }
+
+    /// Broadcasts the throttle credit and acknowledgements when they changed (or `force`).
+    pub fn publish_status(&mut self, session: &Session, force: bool) {
+        self.ingress.acks(&mut self.acks);
+        self.acks.truncate(MAX_ACTORS);
+        let status = LearnerStatus {
+            insert_limit: self.insert_limit(session),
+            inserted: session.env_steps,
+            grad_steps: session.grad_steps,
+            policy_version: self.version,
+            stopping: self.stopping as u32,
+            n_acks: self.acks.len() as u32,
+        };
+        if let Some((last, at)) = &self.last_status {
+            let unchanged = last.insert_limit == status.insert_limit
+                && last.stopping == status.stopping
+                && last.inserted == status.inserted;
+            if !force && unchanged && at.elapsed() < STATUS_EVERY {
+                return;
+            }
+        }
+        let _ = self.ports.status.update_connections();
+        if let Ok(mut sample) = self.ports.status.loan_slice_uninit(self.acks.len()) {
+            *sample.user_header_mut() = status;
+            let _ = sample.write_from_slice(&self.acks).send();
+        }
+        // Connect new actors to the weights history too (the handshake of docs/multiprocess.md,
+        // section 5).
+        let _ = self.ports.weights.update_connections();
+        self.last_status = Some((status, Instant::now()));
+    }
+
+    /// Marks ended actors (launcher exits, dead and vanished nodes), removes dead nodes'
+    /// resources once their sent batches are drained, and updates the counters.
+    pub fn housekeeping(
+        &mut self,
+        session: &mut Session,
+        transport: &Transport,
+        launcher: &Launcher,
+        exits: &[ActorExit],
+    ) -> Result<(), TrainError> {
+        for exit in exits {
+            let state = if exit.clean {
+                StreamState::Stopped
+            } else {
+                StreamState::Died
+            };
+            self.ingress.set_state(exit.actor_id, exit.pid, state);
+        }
+        let mut alive = Vec::new();
+        let mut dead = false;
+        for (name, state) in transport.nodes() {
+            // Any dead node is cleaned up (a killed observer's ports too), actors' or not.
+            dead |= matches!(state, NodeState::Dead(_));
+            let Some((id, pid)) = parse_actor_node_name(&name) else {
+                continue;
+            };
+            match state {
+                NodeState::Alive(_) => alive.push((id, pid)),
+                NodeState::Dead(_) => self.ingress.set_state(id, pid, StreamState::Died),
+                _ => {}
+            }
+        }
+        let launched = launcher.pids();
+        for stream in &mut self.ingress.streams {
+            let key = (stream.actor_id, stream.incarnation);
+            if stream.state == StreamState::Live
+                && !alive.contains(&key)
+                && !launched.contains(&key)
+            {
+                stream.state = StreamState::Stopped;
+            }
+        }
+        if dead {
+            // What a killed actor sent before it died is still readable: take it first.
+            self.drain(session, usize::MAX)?;
+            let removed = transport.remove_dead_nodes();
+            if !removed.is_empty() {
+                session.log(&format!(
+                    "removed stale iceoryx2 resources of dead node(s): {}",
+                    removed.join(", ")
+                ));
+            }
+        }
+        session.data.batches_mut().actor_restarts = self.restarts_before + launcher.restarts;
+        self.write_actors_csv(session);
+        Ok(())
+    }
+
+    fn write_actors_csv(&self, session: &mut Session) {
+        let csv = session.run_dir.join("actors.csv");
+        if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
+            session.log(&format!("cannot write {}: {e}", csv.display()));
+        }
+    }
+
+    /// One log line per actor incarnation (and the rollbacks, if any), and the final
+    /// actors.csv.
+    pub fn report(&self, session: &mut Session) {
+        if session.rollbacks > 0 {
+            let line = format!("{} rollback(s) after non-finite values", session.rollbacks);
+            session.log(&line);
+        }
+        for s in &self.ingress.streams {
+            session.log(&format!(
+                "actor {} (pid {}, {}, {}): {} batches received, {} rejected, {} missing, {} transitions, policy lag mean {:.1} max {}",
+                s.actor_id,
+                s.incarnation,
+                s.env,
+                s.state.name(),
+                s.received,
+                s.rejected,
+                s.missing,
+                s.transitions,
+                s.lag_mean(),
+                s.lag_max
+            ));
+        }
+        self.write_actors_csv(session);
+    }
+}
