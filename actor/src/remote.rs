@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use hiu_envs::acting::Actor;
 use hiu_shared::wire::{
-    actor_node_name, env_id_bytes, ActorAck, LearnerStatus, PolicyWeightsHeader,
+    actor_node_name, env_id_bytes, ActorAck, ActorPorts, LearnerStatus, PolicyWeightsHeader,
     TransitionBatchHeader, Transport, LEARNER_NODE, WIRE_FORMAT,
 };
 use iceoryx2::service::header::payload_header::PayloadHeader;
@@ -63,179 +63,52 @@ pub fn run_remote_actor(
     }
     let pid = std::process::id();
     let node = transport.node(&actor_node_name(options.actor_id, pid))?;
-    let spec = actor.spec().clone();
-    let record_len = actor.layout().record_len();
-    let batch_floats = options.batch_transitions * record_len;
-    let ports = transport.actor_ports(&node, batch_floats)?;
-    let publisher = ports.transitions.id().value();
-    // Weights and status are taken from the learner's node only (a second learner is refused
-    // by the learner itself, so the name is unique while one runs).
-    let learner_node = transport.live_node_id(LEARNER_NODE);
-    let from_learner = |sender: u128| learner_node.is_some_and(|id| id == sender);
-    let mut refusals = 0u32;
-    let mut refused = |why: String, log: &mut dyn FnMut(&str)| {
-        refusals += 1;
-        if refusals <= REFUSALS_LOGGED {
-            log(&why);
-        }
-    };
-    let header = TransitionBatchHeader {
-        format: WIRE_FORMAT,
-        actor_id: options.actor_id,
-        incarnation: pid,
-        obs_dim: spec.obs_dim as u32,
-        action_dim: spec.action_dim() as u32,
-        n_tasks: spec.n_tasks() as u32,
-        record_len: record_len as u32,
-        count: options.batch_transitions as u32,
-        policy_version: 0,
+    let batch_floats = options.batch_transitions * actor.layout().record_len();
+    let mut link = Link {
+        ports: transport.actor_ports(&node, batch_floats)?,
+        // Weights and status are taken from the learner's node only (a second learner is
+        // refused by the learner itself, so the name is unique while one runs).
+        learner_node: transport.live_node_id(LEARNER_NODE),
+        learner: LearnerWatch::new(transport),
+        params: vec![0.0f32; actor.param_count()],
+        version: 0,
+        weights_fit: true,
+        status: LearnerStatus::default(),
+        ack: ActorAck::default(),
         sequence: 0,
-        env_id: env_id_bytes(&spec.id),
+        transitions_sent: 0,
+        refusals: 0,
+        options,
+        pid,
     };
-
-    let mut params = vec![0.0f32; actor.param_count()];
-    let mut version = 0u64;
-    let mut weights_fit = true;
-    let mut status = LearnerStatus::default();
-    let mut ack = ActorAck::default();
-    let (mut sequence, mut transitions_sent) = (0u64, 0u64);
-    let mut learner = LearnerWatch::new(transport);
-
     let mut backoff = MIN_WAIT;
     let stop_reason = loop {
         if node.wait(Duration::ZERO).is_err() {
             break "termination signal".to_string();
         }
-        // The newest weights: older samples still queued are skipped.
-        while let Some(sample) = ports
-            .weights
-            .receive()
-            .map_err(|e| format!("weights: {e:?}"))?
-        {
-            let w = sample.user_header();
-            let sender = sample.header().node_id().value();
-            if let Err(why) = acceptable(w, sample.payload(), version, from_learner(sender)) {
-                refused(
-                    format!("ignoring weights version {}: {why}", w.version),
-                    log,
-                );
-                continue;
-            }
-            learner.heard();
-            let fits = sample.payload().len() == params.len();
-            if fits {
-                params.copy_from_slice(sample.payload());
-            } else if weights_fit {
-                log(&format!(
-                    "the run's policy has {} parameters, this env's ({}) needs {}: acting at random",
-                    sample.payload().len(),
-                    spec.id,
-                    params.len()
-                ));
-            }
-            if version == 0 {
-                log(&format!(
-                    "actor {} (pid {pid}) on {}: connected, weights version {}",
-                    options.actor_id, spec.id, w.version
-                ));
-            }
-            weights_fit = fits;
-            version = w.version;
-        }
-        while let Some(sample) = ports
-            .status
-            .receive()
-            .map_err(|e| format!("status: {e:?}"))?
-        {
-            let sender = sample.header().node_id().value();
-            if !from_learner(sender) {
-                let stop = if sample.user_header().stopping != 0 {
-                    " (a stop)"
-                } else {
-                    ""
-                };
-                refused(
-                    format!("ignoring a status{stop} from node {sender:x}, not the learner's"),
-                    log,
-                );
-                continue;
-            }
-            learner.heard();
-            status = *sample.user_header();
-            if let Some(a) = sample.payload().iter().find(|a| a.is_for(publisher)) {
-                ack = *a;
-            }
-        }
-        if status.stopping != 0 {
+        link.receive_weights(actor, log)?;
+        link.receive_status(log)?;
+        if link.status.stopping != 0 {
             break "the learner finished the run".to_string();
         }
-        if learner.gone() {
+        if link.learner.gone() {
             break "the learner is gone".to_string();
         }
-        // The learner's credit is shared evenly by the live actors; an actor with nothing in
-        // flight may always send one batch while the credit covers it (so few actors never
-        // starve), which bounds the overshoot by one batch per actor.
-        let batch = options.batch_transitions as u64;
-        let unacked = transitions_sent - ack.transitions.min(transitions_sent);
-        let credit = status.insert_limit.saturating_sub(status.inserted);
-        let share = credit / status.n_acks.max(1) as u64;
-        let allowance = share.max(if credit >= batch { batch } else { 0 });
-        let throttled = status.insert_limit != u64::MAX && unacked + batch > allowance;
         // Handshake: stream only after the first weights.
-        if version == 0 || throttled {
+        if link.version == 0 || link.throttled() {
             std::thread::sleep(backoff);
             backoff = (backoff * 2).min(MAX_WAIT);
             continue;
         }
         backoff = MIN_WAIT;
-
-        let mut sample = ports
-            .transitions
-            .loan_slice(batch_floats)
-            .map_err(|e| format!("cannot loan a batch sample: {e:?}"))?;
-        for record in sample.payload_mut().chunks_exact_mut(record_len) {
-            if weights_fit && status.inserted >= options.random_steps {
-                actor.step(&params, record);
-            } else {
-                actor.step_random(record);
-            }
+        if let Err(e) = link.send_batch(actor)? {
+            break e;
         }
-        *sample.user_header_mut() = TransitionBatchHeader {
-            sequence,
-            policy_version: if weights_fit { version } else { 0 },
-            ..header
-        };
-        if let Err(e) = sample.send() {
-            break format!("send failed: {e:?}");
-        }
-        sequence += 1;
-        transitions_sent += options.batch_transitions as u64;
     };
-
-    // Linger until the learner has taken everything sent.
-    let linger_start = Instant::now();
-    let acknowledged = loop {
-        // Every batch inserted (or rejected: those leave `next_sequence` behind).
-        if ack.next_sequence >= sequence || ack.transitions >= transitions_sent {
-            break true;
-        }
-        if linger_start.elapsed() > LINGER || learner.gone() {
-            break false;
-        }
-        while let Ok(Some(sample)) = ports.status.receive() {
-            if !from_learner(sample.header().node_id().value()) {
-                continue;
-            }
-            learner.heard();
-            if let Some(a) = sample.payload().iter().find(|a| a.is_for(publisher)) {
-                ack = *a;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    };
+    let acknowledged = link.linger();
     let report = RemoteActorReport {
-        batches_sent: sequence,
-        transitions_sent,
+        batches_sent: link.sequence,
+        transitions_sent: link.transitions_sent,
         acknowledged,
         stop_reason,
     };
@@ -252,6 +125,200 @@ pub fn run_remote_actor(
         }
     ));
     Ok(report)
+}
+
+/// An actor process's side of the wire, and what it has heard from the learner.
+struct Link<'a> {
+    ports: ActorPorts,
+    learner_node: Option<u128>,
+    learner: LearnerWatch<'a>,
+    /// The newest weights taken, and their version (0: none yet).
+    params: Vec<f32>,
+    version: u64,
+    /// Whether the learner's policy fits this env (else the actor acts at random).
+    weights_fit: bool,
+    status: LearnerStatus,
+    /// The learner's acknowledgement of this actor's publisher.
+    ack: ActorAck,
+    /// Batches and transitions sent.
+    sequence: u64,
+    transitions_sent: u64,
+    /// Refused weights or status samples so far.
+    refusals: u32,
+    options: RemoteActorOptions,
+    pid: u32,
+}
+
+impl Link<'_> {
+    fn is_learner(&self, sender: u128) -> bool {
+        self.learner_node.is_some_and(|id| id == sender)
+    }
+
+    fn publisher(&self) -> u128 {
+        self.ports.transitions.id().value()
+    }
+
+    fn refused(&mut self, why: String, log: &mut dyn FnMut(&str)) {
+        self.refusals += 1;
+        if self.refusals <= REFUSALS_LOGGED {
+            log(&why);
+        }
+    }
+
+    /// Takes the newest acceptable weights: older samples still queued are skipped.
+    fn receive_weights(&mut self, actor: &Actor, log: &mut dyn FnMut(&str)) -> Result<(), String> {
+        while let Some(sample) = self
+            .ports
+            .weights
+            .receive()
+            .map_err(|e| format!("weights: {e:?}"))?
+        {
+            let w = sample.user_header();
+            let from_learner = self.is_learner(sample.header().node_id().value());
+            if let Err(why) = acceptable(w, sample.payload(), self.version, from_learner) {
+                self.refused(
+                    format!("ignoring weights version {}: {why}", w.version),
+                    log,
+                );
+                continue;
+            }
+            self.learner.heard();
+            let fits = sample.payload().len() == self.params.len();
+            if fits {
+                self.params.copy_from_slice(sample.payload());
+            } else if self.weights_fit {
+                log(&format!(
+                    "the run's policy has {} parameters, this env's ({}) needs {}: acting at random",
+                    sample.payload().len(),
+                    actor.spec().id,
+                    self.params.len()
+                ));
+            }
+            if self.version == 0 {
+                log(&format!(
+                    "actor {} (pid {}) on {}: connected, weights version {}",
+                    self.options.actor_id,
+                    self.pid,
+                    actor.spec().id,
+                    w.version
+                ));
+            }
+            self.weights_fit = fits;
+            self.version = w.version;
+        }
+        Ok(())
+    }
+
+    /// Takes the learner's status samples: its credit, and this actor's acknowledgement.
+    fn receive_status(&mut self, log: &mut dyn FnMut(&str)) -> Result<(), String> {
+        while let Some(sample) = self
+            .ports
+            .status
+            .receive()
+            .map_err(|e| format!("status: {e:?}"))?
+        {
+            let sender = sample.header().node_id().value();
+            if !self.is_learner(sender) {
+                let stop = if sample.user_header().stopping != 0 {
+                    " (a stop)"
+                } else {
+                    ""
+                };
+                let why =
+                    format!("ignoring a status{stop} from node {sender:x}, not the learner's");
+                self.refused(why, log);
+                continue;
+            }
+            self.learner.heard();
+            self.status = *sample.user_header();
+            let publisher = self.publisher();
+            if let Some(a) = sample.payload().iter().find(|a| a.is_for(publisher)) {
+                self.ack = *a;
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the learner's credit is used up for this actor. The credit is shared evenly by
+    /// the live actors; an actor with nothing in flight may always send one batch while the
+    /// credit covers it (so few actors never starve), which bounds the overshoot by one batch
+    /// per actor.
+    fn throttled(&self) -> bool {
+        let (status, sent) = (&self.status, self.transitions_sent);
+        let batch = self.options.batch_transitions as u64;
+        let unacked = sent - self.ack.transitions.min(sent);
+        let credit = status.insert_limit.saturating_sub(status.inserted);
+        let share = credit / status.n_acks.max(1) as u64;
+        let allowance = share.max(if credit >= batch { batch } else { 0 });
+        status.insert_limit != u64::MAX && unacked + batch > allowance
+    }
+
+    /// Steps the env into a loaned batch sample and sends it. The outer error stops the
+    /// actor with an error; the inner one is a failed send, which ends its run.
+    fn send_batch(&mut self, actor: &mut Actor) -> Result<Result<(), String>, String> {
+        let spec = actor.spec();
+        let record_len = actor.layout().record_len();
+        let header = TransitionBatchHeader {
+            format: WIRE_FORMAT,
+            actor_id: self.options.actor_id,
+            incarnation: self.pid,
+            obs_dim: spec.obs_dim as u32,
+            action_dim: spec.action_dim() as u32,
+            n_tasks: spec.n_tasks() as u32,
+            record_len: record_len as u32,
+            count: self.options.batch_transitions as u32,
+            policy_version: if self.weights_fit { self.version } else { 0 },
+            sequence: self.sequence,
+            env_id: env_id_bytes(&spec.id),
+        };
+        let mut sample = self
+            .ports
+            .transitions
+            .loan_slice(self.options.batch_transitions * record_len)
+            .map_err(|e| format!("cannot loan a batch sample: {e:?}"))?;
+        let learned = self.weights_fit && self.status.inserted >= self.options.random_steps;
+        for record in sample.payload_mut().chunks_exact_mut(record_len) {
+            if learned {
+                actor.step(&self.params, record);
+            } else {
+                actor.step_random(record);
+            }
+        }
+        *sample.user_header_mut() = header;
+        if let Err(e) = sample.send() {
+            return Ok(Err(format!("send failed: {e:?}")));
+        }
+        self.sequence += 1;
+        self.transitions_sent += self.options.batch_transitions as u64;
+        Ok(Ok(()))
+    }
+
+    /// Lingers until the learner has taken everything sent (inserted, or rejected: those leave
+    /// `next_sequence` behind); false if it did not in time or is gone.
+    fn linger(&mut self) -> bool {
+        let start = Instant::now();
+        loop {
+            if self.ack.next_sequence >= self.sequence
+                || self.ack.transitions >= self.transitions_sent
+            {
+                return true;
+            }
+            if start.elapsed() > LINGER || self.learner.gone() {
+                return false;
+            }
+            while let Ok(Some(sample)) = self.ports.status.receive() {
+                if !self.is_learner(sample.header().node_id().value()) {
+                    continue;
+                }
+                self.learner.heard();
+                let publisher = self.publisher();
+                if let Some(a) = sample.payload().iter().find(|a| a.is_for(publisher)) {
+                    self.ack = *a;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
 }
 
 /// Whether a weights sample may replace version `current`: from the learner's node, newer,

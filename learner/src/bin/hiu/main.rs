@@ -181,22 +181,11 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Report { dir, out } => {
             let out = out.unwrap_or_else(|| dir.join("report.md"));
-            match write_report(&dir, &out) {
-                Ok(()) => {
-                    println!("{}", out.display());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(1)
-                }
-            }
+            let written = write_report(&dir, &out).map(|()| format!("{}\n", out.display()));
+            print_or_fail(written)
         }
         Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
-            Ok(summary) => {
-                println!("{summary}");
-                ExitCode::SUCCESS
-            }
+            Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(e.exit_code())
@@ -212,63 +201,22 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Command::Plot { run_dirs, out } => {
-            let out = out.unwrap_or_else(|| match run_dirs.as_slice() {
-                [one] => one.join("plots").join("learning_curves.png"),
-                _ => PathBuf::from("learning_curves.png"),
-            });
-            let contours = || -> Result<Vec<PathBuf>, String> {
-                let drawn = run_dirs.iter().map(|run| plot_run_q_contours(run));
-                Ok(drawn
-                    .collect::<Result<Vec<_>, _>>()?
-                    .into_iter()
-                    .flatten()
-                    .collect())
-            };
-            match plot_learning_curves(&run_dirs, &out).and_then(|()| contours()) {
-                Ok(contours) => {
-                    println!("{}", out.display());
-                    for path in contours {
-                        println!("{}", path.display());
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(1)
-                }
-            }
-        }
+        Command::Plot { run_dirs, out } => print_or_fail(plot(&run_dirs, out)),
         Command::Eval {
             run_dir,
             episodes,
             checkpoint,
-        } => match evaluate_run(&run_dir, episodes, checkpoint.as_deref()) {
-            Ok(table) => {
-                print!("{table}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(1)
-            }
-        },
+        } => print_or_fail(evaluate_run(&run_dir, episodes, checkpoint.as_deref())),
         Command::Rollout {
             config,
             policy,
             seed,
             out,
             png,
-        } => match record(&config, policy.as_deref(), seed, &out, png.as_deref()) {
-            Ok(summary) => {
-                println!("{summary}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(1)
-            }
-        },
+        } => {
+            let recorded = record(&config, policy.as_deref(), seed, &out, png.as_deref());
+            print_or_fail(recorded.map(|summary| format!("{summary}\n")))
+        }
         Command::Actor {
             run_dir,
             env,
@@ -281,46 +229,74 @@ fn main() -> ExitCode {
                 seed,
                 id,
             };
-            match run_actor(&command) {
-                Ok(_) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(1)
-                }
-            }
+            let ran = run_actor(&command).map(|_| String::new());
+            print_or_fail(ran.map_err(|e| e.to_string()))
         }
-        Command::Train(args) => {
-            let quiet = args.quiet;
-            let display = Display::for_stdout(quiet);
-            let result = match &args.resume {
-                Some(run_dir) => resume(run_dir, display),
-                None => resolve(&args)
-                    .map_err(TrainError::Config)
-                    .and_then(|config| {
-                        let run_dir = args
-                            .run_dir
-                            .clone()
-                            .unwrap_or_else(|| default_run_dir(&config));
-                        train(&config, &run_dir, display)
-                    }),
-            };
-            match result {
-                Ok(outcome) => {
-                    if quiet {
-                        println!("{}", outcome.run_dir.display());
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(match e {
-                        TrainError::Config(_) => 2,
-                        TrainError::Io(_) => 1,
-                    })
-                }
-            }
+        Command::Train(args) => train_command(&args),
+    }
+}
+
+/// Prints a command's output, or its error with exit code 1.
+fn print_or_fail(result: Result<String, String>) -> ExitCode {
+    match result {
+        Ok(text) => {
+            print!("{text}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
         }
     }
+}
+
+/// `hiu train`: a new run or a resumed one; exit code 2 for a config error, 1 for others.
+fn train_command(args: &TrainArgs) -> ExitCode {
+    let display = Display::for_stdout(args.quiet);
+    let result = match &args.resume {
+        Some(run_dir) => resume(run_dir, display),
+        None => resolve(args)
+            .map_err(TrainError::Config)
+            .and_then(|config| {
+                let run_dir = args
+                    .run_dir
+                    .clone()
+                    .unwrap_or_else(|| default_run_dir(&config));
+                train(&config, &run_dir, display)
+            }),
+    };
+    match result {
+        Ok(outcome) => {
+            if args.quiet {
+                println!("{}", outcome.run_dir.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(match e {
+                TrainError::Config(_) => 2,
+                TrainError::Io(_) => 1,
+            })
+        }
+    }
+}
+
+/// `hiu plot`: the learning curves of `run_dirs`, and each Navigation2D run's Q contours;
+/// returns the pictures written, one a line.
+fn plot(run_dirs: &[PathBuf], out: Option<PathBuf>) -> Result<String, String> {
+    let out = out.unwrap_or_else(|| match run_dirs {
+        [one] => one.join("plots").join("learning_curves.png"),
+        _ => PathBuf::from("learning_curves.png"),
+    });
+    plot_learning_curves(run_dirs, &out)?;
+    let mut written = format!("{}\n", out.display());
+    for run in run_dirs {
+        if let Some(path) = plot_run_q_contours(run)? {
+            written.push_str(&format!("{}\n", path.display()));
+        }
+    }
+    Ok(written)
 }
 
 /// `hiu eval`: every task's evaluation as a table.

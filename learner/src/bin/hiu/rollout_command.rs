@@ -2,12 +2,13 @@
 
 use std::path::Path;
 
-use hiu_envs::acting::{rollout, Driver};
+use hiu_envs::acting::{rollout, Driver, RecordedStep};
+use hiu_envs::Snapshot;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::Config;
 use hiu_learner::plots::picture::draw_rollout;
 use hiu_learner::run::policy_file::{load_policy, POLICY_FILE};
-use hiu_shared::Rng;
+use hiu_shared::{EnvSpec, Rng};
 
 /// `hiu rollout`: one episode to CSV (and PNG); returns what was written.
 pub fn record(
@@ -51,8 +52,33 @@ pub fn record(
     let stop = (!config.eval.ignore_done).then_some(spec.compound_index());
     let (steps, last) = rollout(env.as_mut(), driver, seed, config.eval.horizon, stop);
 
+    let csv = episode_csv(&spec, &steps, &last);
+    std::fs::write(out, csv).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    if let Some(png) = png {
+        draw_rollout(png, &steps, &last)?;
+    }
+    let total: f64 = steps
+        .iter()
+        .map(|s| s.reward[spec.compound_index()] as f64)
+        .sum();
+    let who = if loaded.is_some() {
+        "compound policy"
+    } else {
+        "random actions"
+    };
+    Ok(format!(
+        "{} steps of {} ({who}), compound return {total:.2}: {}",
+        steps.len(),
+        spec.id,
+        out.display()
+    ))
+}
+
+/// The episode's CSV: per step the joints, end effector, object and goal before it, the
+/// action, the rewards and the compound task's done flag.
+fn episode_csv(spec: &EnvSpec, steps: &[RecordedStep], last: &Snapshot) -> String {
     let mut csv = String::new();
-    let first = steps.first().map(|s| &s.before).unwrap_or(&last);
+    let first = steps.first().map(|s| &s.before).unwrap_or(last);
     let mut header = vec!["step".to_string()];
     header.extend((0..first.joints.len()).map(|i| format!("q_{i}")));
     header.extend(
@@ -89,23 +115,5 @@ pub fn record(
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }
-    std::fs::write(out, csv).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
-    if let Some(png) = png {
-        draw_rollout(png, &steps, &last)?;
-    }
-    let total: f64 = steps
-        .iter()
-        .map(|s| s.reward[spec.compound_index()] as f64)
-        .sum();
-    let who = if loaded.is_some() {
-        "compound policy"
-    } else {
-        "random actions"
-    };
-    Ok(format!(
-        "{} steps of {} ({who}), compound return {total:.2}: {}",
-        steps.len(),
-        spec.id,
-        out.display()
-    ))
+    csv
 }
