@@ -1,15 +1,14 @@
-//! The training configuration: a TOML file (see `configs/`), checked value by value.
+//! The training configuration's sections, as a TOML file (see `configs/`) spells them.
 //!
 //! What a run used is written back, fully resolved, to `RUN_DIR/config.toml`; training with that
 //! file reproduces the run.
 
-use std::fmt;
 use std::path::Path;
 
 use hiu_envs::pusher::ObsLayout;
-use hiu_envs::Navigation2D;
-use hiu_shared::nn::bf16::Bf16Kernel;
 use serde::{Deserialize, Serialize};
+
+use super::{kernel_name, ConfigError, Precision};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -141,7 +140,7 @@ impl EnvConfig {
     }
 }
 
-fn obs_layout_error(layout: &str) -> ConfigError {
+pub(super) fn obs_layout_error(layout: &str) -> ConfigError {
     ConfigError(format!(
         "env.obs_layout = \"{layout}\": must be one of {}",
         ObsLayout::NAMES.join(", ")
@@ -177,84 +176,6 @@ pub struct TrainConfig {
     /// (the paper has none: default 0).
     #[serde(default)]
     pub random_steps: usize,
-}
-
-/// The name of a products kernel, as config.toml records it.
-pub fn kernel_name(kernel: Option<Bf16Kernel>) -> &'static str {
-    kernel.map_or("f32", Bf16Kernel::name)
-}
-
-/// `train.precision`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(try_from = "String", into = "String")]
-pub enum Precision {
-    F32,
-    Bf16,
-    /// bf16 where a bf16 kernel is usable here, else f32.
-    #[default]
-    Auto,
-}
-
-impl Precision {
-    pub const NAMES: [&'static str; 3] = ["f32", "bf16", "auto"];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Precision::F32 => "f32",
-            Precision::Bf16 => "bf16",
-            Precision::Auto => "auto",
-        }
-    }
-
-    /// The bf16 kernel this precision runs the products on here (None: f32), or why "bf16"
-    /// cannot run here.
-    pub fn kernel(self) -> Result<Option<Bf16Kernel>, ConfigError> {
-        match self {
-            Precision::F32 => Ok(None),
-            Precision::Auto => Ok(Bf16Kernel::best()),
-            Precision::Bf16 => Bf16Kernel::best().map(Some).ok_or_else(|| {
-                let why: Vec<String> = Bf16Kernel::ALL
-                    .iter()
-                    .map(|k| format!("{}: {}", k.name(), k.usable().unwrap_err()))
-                    .collect();
-                ConfigError(format!(
-                    "train.precision = \"bf16\": no bf16 kernel runs here ({}); use \"f32\" or \"auto\"",
-                    why.join("; ")
-                ))
-            }),
-        }
-    }
-
-    /// The precision that `kernel` means, for the resolved config.
-    pub fn of(kernel: Option<Bf16Kernel>) -> Precision {
-        if kernel.is_some() {
-            Precision::Bf16
-        } else {
-            Precision::F32
-        }
-    }
-}
-
-impl TryFrom<String> for Precision {
-    type Error = ConfigError;
-
-    fn try_from(name: String) -> Result<Self, ConfigError> {
-        [Precision::F32, Precision::Bf16, Precision::Auto]
-            .into_iter()
-            .find(|p| p.name() == name)
-            .ok_or_else(|| {
-                ConfigError(format!(
-                    "train.precision = \"{name}\": must be one of {}",
-                    Precision::NAMES.join(", ")
-                ))
-            })
-    }
-}
-
-impl From<Precision> for String {
-    fn from(p: Precision) -> String {
-        p.name().to_string()
-    }
 }
 
 fn two() -> usize {
@@ -382,18 +303,6 @@ impl Default for CheckpointConfig {
     }
 }
 
-/// A config that cannot be used, with the key, the value and what is allowed.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ConfigError(pub String);
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for ConfigError {}
-
 impl Config {
     /// Reads and checks a config file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
@@ -429,169 +338,6 @@ impl Config {
     /// The file form of this config.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a config always serialises")
-    }
-
-    /// Checks every value against what the algorithm accepts.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        fn at_least(key: &str, value: usize, min: usize) -> Result<(), ConfigError> {
-            if value < min {
-                return Err(ConfigError(format!(
-                    "{key} = {value}: must be at least {min}"
-                )));
-            }
-            Ok(())
-        }
-        fn within(
-            key: &str,
-            value: f64,
-            lo: f64,
-            hi: f64,
-            allowed: &str,
-        ) -> Result<(), ConfigError> {
-            if !(value.is_finite() && value >= lo && value <= hi) {
-                return Err(ConfigError(format!("{key} = {value}: must be {allowed}")));
-            }
-            Ok(())
-        }
-        fn positive(key: &str, value: f64) -> Result<(), ConfigError> {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(ConfigError(format!(
-                    "{key} = {value}: must be a positive number"
-                )));
-            }
-            Ok(())
-        }
-        if !hiu_envs::ENV_NAMES.contains(&self.env.name.as_str()) {
-            return Err(ConfigError(format!(
-                "env.name = \"{}\": must be one of {}",
-                self.env.name,
-                hiu_envs::ENV_NAMES.join(", ")
-            )));
-        }
-        at_least("env.train_episode_length", self.env.train_episode_length, 1)?;
-        if let Some(layout) = &self.env.obs_layout {
-            if self.env.name != hiu_envs::Pusher::ID {
-                return Err(ConfigError(format!(
-                    "env.obs_layout: applies to {} only, not {}",
-                    hiu_envs::Pusher::ID,
-                    self.env.name
-                )));
-            }
-            ObsLayout::from_name(layout).ok_or_else(|| obs_layout_error(layout))?;
-        }
-        at_least("network.hidden", self.network.hidden, 1)?;
-        at_least("train.iterations", self.train.iterations, 1)?;
-        at_least(
-            "train.steps_per_iteration",
-            self.train.steps_per_iteration,
-            1,
-        )?;
-        at_least("train.batch_size", self.train.batch_size, 1)?;
-        at_least(
-            "train.replay_capacity",
-            self.train.replay_capacity,
-            self.train.batch_size + 1,
-        )
-        .map_err(|e| {
-            ConfigError(format!(
-                "{e} (train.batch_size + 1, so a batch can be drawn)"
-            ))
-        })?;
-        at_least(
-            "train.gradient_steps_per_env_step",
-            self.train.gradient_steps_per_env_step,
-            0,
-        )?;
-        if !(1..=2).contains(&self.train.learner_threads) {
-            return Err(ConfigError(format!(
-                "train.learner_threads = {}: must be 1 or 2",
-                self.train.learner_threads
-            )));
-        }
-        at_least("checkpoint.keep_last", self.checkpoint.keep_last, 1)?;
-        at_least("eval.episodes", self.eval.episodes, 1)?;
-        let a = &self.actors;
-        if a.count > hiu_shared::wire::MAX_ACTORS {
-            return Err(ConfigError(format!(
-                "actors.count = {}: must be at most {}",
-                a.count,
-                hiu_shared::wire::MAX_ACTORS
-            )));
-        }
-        at_least("actors.batch_transitions", a.batch_transitions, 1)?;
-        within(
-            "actors.utd",
-            a.utd,
-            0.0,
-            1e6,
-            "a number >= 0 (0: free-running)",
-        )?;
-        at_least("actors.utd_tolerance", a.utd_tolerance, a.batch_transitions)
-            .map_err(|e| ConfigError(format!("{e} (actors.batch_transitions, one batch)")))?;
-        at_least("actors.weights_every", a.weights_every, 1)?;
-        if a.command.first().is_some_and(|program| program.is_empty()) {
-            return Err(ConfigError(
-                "actors.command = [\"\", ...]: the first entry must name the actor program".into(),
-            ));
-        }
-        positive("actors.stall_timeout_s", a.stall_timeout_s)?;
-        let f32_max = f32::MAX as f64;
-        for (key, value) in [
-            ("ingress.max_abs_obs", self.ingress.max_abs_obs),
-            ("ingress.max_abs_reward", self.ingress.max_abs_reward),
-        ] {
-            within(key, value, f64::MIN_POSITIVE, f32_max, "in (0, 3.4e38]")?;
-        }
-        at_least("eval.horizon", self.eval.horizon, 1)?;
-        let s = &self.sac;
-        within("sac.gamma", s.gamma, 0.0, 1.0, "in [0, 1]")?;
-        within("sac.tau", s.tau, f64::MIN_POSITIVE, 1.0, "in (0, 1]")?;
-        positive("sac.lr_q", s.lr_q)?;
-        positive("sac.lr_policy", s.lr_policy)?;
-        positive("sac.lr_alpha", s.lr_alpha)?;
-        within(
-            "sac.weight_decay",
-            s.weight_decay,
-            0.0,
-            f64::MAX,
-            "a finite number >= 0",
-        )?;
-        within(
-            "sac.target_entropy",
-            s.target_entropy,
-            f64::MIN,
-            f64::MAX,
-            "a finite number",
-        )?;
-        within(
-            "sac.log_alpha_min",
-            s.log_alpha_min,
-            f64::MIN,
-            s.log_alpha_max,
-            "finite and <= sac.log_alpha_max",
-        )?;
-        within(
-            "sac.log_alpha_init",
-            s.log_alpha_init,
-            s.log_alpha_min,
-            s.log_alpha_max,
-            "within [sac.log_alpha_min, sac.log_alpha_max]",
-        )?;
-        if self.env.uniform_start && self.env.name != Navigation2D::ID {
-            return Err(ConfigError(format!(
-                "env.uniform_start = true: only {} has a uniform start, not {}",
-                Navigation2D::ID,
-                self.env.name
-            )));
-        }
-        if self.run.task.is_some() && self.run.algo != Algo::Sac {
-            return Err(ConfigError(format!(
-                "run.task = \"{}\": only sac trains on a single task; {} trains all of them",
-                self.run.task.as_deref().unwrap_or_default(),
-                self.run.algo.name()
-            )));
-        }
-        Ok(())
     }
 
     /// Total env steps of the run.

@@ -1,0 +1,16 @@
+//! The training configuration: a TOML file (see `configs/`), checked value by value.
+//!
+//! What a run used is written back, fully resolved, to `RUN_DIR/config.toml`; training with that
+//! file reproduces the run.
+
+mod error;
+mod precision;
+mod sections;
+mod validate;
+
+pub use error::ConfigError;
+pub use precision::{kernel_name, Precision};
+pub use sections::{
+    ActorsConfig, Algo, CheckpointConfig, Config, EnvConfig, EvalConfig, IngressConfig,
+    NetworkConfig, RunConfig, TrainConfig,
+};
