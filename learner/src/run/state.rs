@@ -13,6 +13,7 @@ use super::error::TrainError;
 use super::progress::{DataCounters, IterationStats};
 use super::session::Session;
 use crate::algo::adam::Adam;
+use crate::algo::hiusac::HiuSac;
 use crate::algo::qnet::QNet;
 use crate::algo::replay::ReplayBuffer;
 
@@ -47,12 +48,44 @@ pub(super) struct Restored {
     data: DataCounters,
 }
 
-/// The names of optimiser `net`'s tensors.
-fn adam_names(net: &str) -> [String; 3] {
-    ["m", "v", "v_max"].map(|part| format!("{net}_adam_{part}"))
+/// The state file's tensor names, one spelling for writing and for reading.
+mod name {
+    /// The networks' parameters, in the order of `nets`.
+    pub const NETS: [&str; 6] = ["policy", "q1", "q2", "q1_target", "q2_target", "log_alpha"];
+    /// The optimisers, in the order of `Session::optimisers`.
+    pub const ADAM_NETS: [&str; 4] = ["policy", "q1", "q2", "log_alpha"];
+    pub const ADAM_STEPS: &str = "adam_steps";
+    pub const RNG_AGENT: &str = "rng_agent";
+    pub const RNG_REPLAY: &str = "rng_replay";
+    pub const EVALUATIONS: &str = "evaluations";
+    pub const ITERATION_STATS: &str = "iteration_stats";
+    pub const DATA_COUNTERS: &str = "data_counters";
+    /// The replay file's.
+    pub const RECORDS: &str = "records";
+    pub const NEXT: &str = "next";
+
+    /// The names of optimiser `net`'s tensors.
+    pub fn adam(net: &str) -> [String; 3] {
+        ["m", "v", "v_max"].map(|part| format!("{net}_adam_{part}"))
+    }
+
+    /// The names of in-process actor `i`'s random state, counters, observation and actions.
+    pub fn actor(i: usize) -> [String; 4] {
+        ["rng", "counters", "obs", "actions"].map(|part| format!("actor{i}_{part}"))
+    }
 }
 
-const ADAM_NETS: [&str; 4] = ["policy", "q1", "q2", "log_alpha"];
+/// The agent's parameters, in the order of `name::NETS`.
+fn nets(agent: &HiuSac<f32>) -> [&[f32]; 6] {
+    [
+        &agent.policy_params,
+        &agent.q_params[0],
+        &agent.q_params[1],
+        &agent.q_target[0],
+        &agent.q_target[1],
+        &agent.log_alpha,
+    ]
+}
 
 impl Session {
     /// Whether the config asks for a checkpoint now: at an iteration's end that is a multiple
@@ -90,10 +123,10 @@ impl Session {
             let next = [self.replay.next_slot() as u64];
             let tensors = [
                 (
-                    "records".to_string(),
+                    name::RECORDS.to_string(),
                     Tensor::f32(self.replay.records(), &[self.replay.len(), n]),
                 ),
-                ("next".to_string(), Tensor::u64(&next, &[1])),
+                (name::NEXT.to_string(), Tensor::u64(&next, &[1])),
             ];
             writer.file(REPLAY_FILE, &tensors).map_err(TrainError::Io)?;
         }
@@ -156,34 +189,37 @@ impl Session {
     ) -> Vec<(String, Tensor<'a>)> {
         let agent = &self.agent;
         let vector = |name: &str, v: &'a [f32]| (name.to_string(), Tensor::f32(v, &[v.len()]));
-        let mut tensors = vec![
-            vector("policy", &agent.policy_params),
-            vector("q1", &agent.q_params[0]),
-            vector("q2", &agent.q_params[1]),
-            vector("q1_target", &agent.q_target[0]),
-            vector("q2_target", &agent.q_target[1]),
-            vector("log_alpha", &agent.log_alpha),
-            ("adam_steps".into(), Tensor::u64(&owned.adam_steps, &[4])),
-            ("rng_agent".into(), Tensor::u64(&owned.rng_agent, &[6])),
-            ("rng_replay".into(), Tensor::u64(&owned.rng_replay, &[6])),
+        let mut tensors: Vec<_> = (name::NETS.iter().zip(nets(agent)))
+            .map(|(net, params)| vector(net, params))
+            .collect();
+        tensors.extend([
             (
-                "evaluations".into(),
+                name::ADAM_STEPS.into(),
+                Tensor::u64(&owned.adam_steps, &[4]),
+            ),
+            (name::RNG_AGENT.into(), Tensor::u64(&owned.rng_agent, &[6])),
+            (
+                name::RNG_REPLAY.into(),
+                Tensor::u64(&owned.rng_replay, &[6]),
+            ),
+            (
+                name::EVALUATIONS.into(),
                 Tensor::f64(
                     &owned.evaluations,
                     &[self.evaluations.len(), self.spec.n_tasks()],
                 ),
             ),
             (
-                "iteration_stats".into(),
+                name::ITERATION_STATS.into(),
                 Tensor::f64(&owned.stats, &[owned.stats.len()]),
             ),
             (
-                "data_counters".into(),
+                name::DATA_COUNTERS.into(),
                 Tensor::u64(&owned.data, &[owned.data.len()]),
             ),
-        ];
-        for (net, adam) in ADAM_NETS.iter().zip(self.optimisers()) {
-            let [m, v, v_max] = adam_names(net);
+        ]);
+        for (net, adam) in name::ADAM_NETS.iter().zip(self.optimisers()) {
+            let [m, v, v_max] = name::adam(net);
             tensors.extend([
                 vector(&m, &adam.m),
                 vector(&v, &adam.v),
@@ -193,12 +229,13 @@ impl Session {
         let a_dim = self.spec.action_dim();
         for (i, (actor, (rng, counters))) in actors.iter().zip(&owned.actors).enumerate() {
             let steps = actor.episode_actions.len() / a_dim;
+            let [rng_name, counters_name, obs_name, actions_name] = name::actor(i);
             tensors.extend([
-                (format!("actor{i}_rng"), Tensor::u64(rng, &[6])),
-                (format!("actor{i}_counters"), Tensor::u64(counters, &[2])),
-                vector(&format!("actor{i}_obs"), &actor.obs),
+                (rng_name, Tensor::u64(rng, &[6])),
+                (counters_name, Tensor::u64(counters, &[2])),
+                vector(&obs_name, &actor.obs),
                 (
-                    format!("actor{i}_actions"),
+                    actions_name,
                     Tensor::f32(&actor.episode_actions, &[steps, a_dim]),
                 ),
             ]);
@@ -220,94 +257,53 @@ impl Session {
             .map_err(Refusal::Incompatible)
     }
 
+    /// Decodes a checkpoint's state (and replay) files for this session's networks.
     fn decode(
         &self,
         counters: Counters,
         state: &Tensors,
         replay: Option<&Tensors>,
     ) -> Result<Restored, String> {
-        let agent = &self.agent;
-        let (n_policy, n_q, t) = (
-            agent.policy_params.len(),
-            agent.q_params[0].len(),
-            agent.log_alpha.len(),
-        );
         let rng = |name: &str| -> Result<Rng, String> {
             let words = state.u64(name, &[6])?;
             Rng::from_words(words.try_into().expect("six words"))
                 .ok_or_else(|| format!("{name} is no random state"))
         };
-        let adam_steps = state.u64("adam_steps", &[4])?;
-        let mut adams = self.optimisers().map(Adam::clone);
-        for ((adam, net), steps) in adams.iter_mut().zip(ADAM_NETS).zip(adam_steps) {
-            let [m, v, v_max] = adam_names(net);
-            let n = adam.m.len();
-            adam.m = state.f32(&m, &[n])?;
-            adam.v = state.f32(&v, &[n])?;
-            adam.v_max = state.f32(&v_max, &[n])?;
-            adam.steps = steps;
-        }
+        let adams = self.decode_optimisers(state)?;
         let n_tasks = self.spec.n_tasks();
         let rows = counters.iteration + 1;
         let evaluations = state
-            .f64("evaluations", &[rows, n_tasks])?
+            .f64(name::EVALUATIONS, &[rows, n_tasks])?
             .chunks_exact(n_tasks)
             .map(<[f64]>::to_vec)
             .collect();
-        let stats_values = state.f64("iteration_stats", &[IterationStats::values_len(t)])?;
+        let t = self.agent.log_alpha.len();
+        let stats_values = state.f64(name::ITERATION_STATS, &[IterationStats::values_len(t)])?;
         let stats = IterationStats::from_values(&stats_values)
             .ok_or("iteration_stats holds no iteration sums")?;
-        let data_words = state.u64("data_counters", &[DataCounters::WORDS])?;
+        let data_words = state.u64(name::DATA_COUNTERS, &[DataCounters::WORDS])?;
         let data = DataCounters::from_words(&data_words);
-        let (o, a) = (self.spec.obs_dim, self.spec.action_dim());
         let actors = (0..counters.actors)
-            .map(|i| {
-                let actions = format!("actor{i}_actions");
-                let steps = state.rows(&actions)?;
-                let [episode_seed, episodes_finished] = state
-                    .u64(&format!("actor{i}_counters"), &[2])?
-                    .try_into()
-                    .expect("two counters");
-                Ok(ActorState {
-                    rng: state
-                        .u64(&format!("actor{i}_rng"), &[6])?
-                        .try_into()
-                        .expect("six words"),
-                    episodes_finished,
-                    episode_seed,
-                    episode_actions: state.f32(&actions, &[steps, a])?,
-                    obs: state.f32(&format!("actor{i}_obs"), &[o])?,
-                })
-            })
+            .map(|i| self.decode_actor(state, i))
             .collect::<Result<Vec<_>, String>>()?;
-        let replay = replay
-            .map(|r| {
-                let layout = self.replay.layout();
-                let n = layout.record_len();
-                let len = r.rows("records")?;
-                let next = r.u64("next", &[1])?[0] as usize;
-                ReplayBuffer::from_records(
-                    layout,
-                    self.config.train.replay_capacity,
-                    r.f32("records", &[len, n])?,
-                    next,
-                )
-            })
-            .transpose()?;
-        let params = |name: &str, n: usize| -> Result<Vec<f32>, String> {
-            let values = state.f32(name, &[n])?;
-            match values.iter().position(|x| !x.is_finite()) {
-                Some(i) => Err(format!("{name}[{i}] is NaN or infinite")),
-                None => Ok(values),
+        let replay = replay.map(|r| self.decode_replay(r)).transpose()?;
+        let mut params = Vec::with_capacity(name::NETS.len());
+        for (net, current) in name::NETS.iter().zip(nets(&self.agent)) {
+            let values = state.f32(net, &[current.len()])?;
+            if let Some(i) = values.iter().position(|x| !x.is_finite()) {
+                return Err(format!("{net}[{i}] is NaN or infinite"));
             }
-        };
+            params.push(values);
+        }
+        let [policy, q1, q2, q1_target, q2_target, log_alpha]: [Vec<f32>; 6] =
+            params.try_into().expect("one vector per network");
         Ok(Restored {
-            policy: params("policy", n_policy)?,
-            q: [params("q1", n_q)?, params("q2", n_q)?],
-            q_target: [params("q1_target", n_q)?, params("q2_target", n_q)?],
-            log_alpha: params("log_alpha", t)?,
-            agent_rng: rng("rng_agent")?,
-            replay_rng: rng("rng_replay")?,
+            policy,
+            q: [q1, q2],
+            q_target: [q1_target, q2_target],
+            log_alpha,
+            agent_rng: rng(name::RNG_AGENT)?,
+            replay_rng: rng(name::RNG_REPLAY)?,
             adams,
             evaluations,
             stats,
@@ -316,6 +312,53 @@ impl Session {
             counters,
             data,
         })
+    }
+
+    /// The optimisers' states, shaped like this session's.
+    fn decode_optimisers(&self, state: &Tensors) -> Result<[Adam<f32>; 4], String> {
+        let adam_steps = state.u64(name::ADAM_STEPS, &[4])?;
+        let mut adams = self.optimisers().map(Adam::clone);
+        for ((adam, net), steps) in adams.iter_mut().zip(name::ADAM_NETS).zip(adam_steps) {
+            let [m, v, v_max] = name::adam(net);
+            let n = adam.m.len();
+            adam.m = state.f32(&m, &[n])?;
+            adam.v = state.f32(&v, &[n])?;
+            adam.v_max = state.f32(&v_max, &[n])?;
+            adam.steps = steps;
+        }
+        Ok(adams)
+    }
+
+    /// In-process actor `i`'s state.
+    fn decode_actor(&self, state: &Tensors, i: usize) -> Result<ActorState, String> {
+        let (o, a) = (self.spec.obs_dim, self.spec.action_dim());
+        let [rng, counters, obs, actions] = name::actor(i);
+        let steps = state.rows(&actions)?;
+        let [episode_seed, episodes_finished] = state
+            .u64(&counters, &[2])?
+            .try_into()
+            .expect("two counters");
+        Ok(ActorState {
+            rng: state.u64(&rng, &[6])?.try_into().expect("six words"),
+            episodes_finished,
+            episode_seed,
+            episode_actions: state.f32(&actions, &[steps, a])?,
+            obs: state.f32(&obs, &[o])?,
+        })
+    }
+
+    /// The replay buffer of a checkpoint's replay file.
+    fn decode_replay(&self, r: &Tensors) -> Result<ReplayBuffer, String> {
+        let layout = self.replay.layout();
+        let n = layout.record_len();
+        let len = r.rows(name::RECORDS)?;
+        let next = r.u64(name::NEXT, &[1])?[0] as usize;
+        ReplayBuffer::from_records(
+            layout,
+            self.config.train.replay_capacity,
+            r.f32(name::RECORDS, &[len, n])?,
+            next,
+        )
     }
 
     /// Replaces the session's state with a checkpoint's; returns its actors' states.
@@ -370,9 +413,10 @@ pub fn checkpoint_nets(
 ) -> Result<(Vec<f32>, [Vec<f32>; 2]), String> {
     let state = Checkpoint::open(dir)?.read(STATE_FILE)?;
     let (n_policy, n_q) = (policy.n_params(), q.n_params());
+    let [policy_name, q1_name, q2_name, ..] = name::NETS;
     Ok((
-        state.f32("policy", &[n_policy])?,
-        [state.f32("q1", &[n_q])?, state.f32("q2", &[n_q])?],
+        state.f32(policy_name, &[n_policy])?,
+        [state.f32(q1_name, &[n_q])?, state.f32(q2_name, &[n_q])?],
     ))
 }
 
