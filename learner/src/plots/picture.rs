@@ -10,26 +10,11 @@ use plotters::prelude::*;
 /// How many faded poses of the arm to draw along the episode.
 const POSES: usize = 12;
 
+/// Draws the episode of `steps`, ending in `last`, into the PNG `path`.
 pub fn draw_rollout(path: &Path, steps: &[RecordedStep], last: &Snapshot) -> Result<(), String> {
     let mut states: Vec<&Snapshot> = steps.iter().map(|s| &s.before).collect();
     states.push(last);
-    let points = states
-        .iter()
-        .flat_map(|s| s.arm.iter().chain(s.object.iter()).chain(s.goal.iter()));
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in points {
-        for i in 0..2 {
-            lo[i] = lo[i].min(p[i]);
-            hi[i] = hi[i].max(p[i]);
-        }
-    }
-    // A square view with a margin, so distances look as they are.
-    let half = (0..2).map(|i| hi[i] - lo[i]).fold(0.1f64, f64::max) * 0.55;
-    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
-    let (x_range, y_range) = (
-        centre[0] - half..centre[0] + half,
-        centre[1] - half..centre[1] + half,
-    );
+    let (x_range, y_range) = square_view(&states);
 
     let error = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
     let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
@@ -90,4 +75,24 @@ pub fn draw_rollout(path: &Path, steps: &[RecordedStep], last: &Snapshot) -> Res
             .map_err(|e| error(&e))?;
     }
     root.present().map_err(|e| error(&e))
+}
+
+/// A square view of everything the states show, with a margin, so distances look as they are.
+fn square_view(states: &[&Snapshot]) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let points = states
+        .iter()
+        .flat_map(|s| s.arm.iter().chain(s.object.iter()).chain(s.goal.iter()));
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for i in 0..2 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let half = (0..2).map(|i| hi[i] - lo[i]).fold(0.1f64, f64::max) * 0.55;
+    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    (
+        centre[0] - half..centre[0] + half,
+        centre[1] - half..centre[1] + half,
+    )
 }

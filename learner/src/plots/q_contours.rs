@@ -92,25 +92,17 @@ fn contour_segments(values: &[f64], level: f64) -> Vec<[(f64, f64); 2]> {
     segments
 }
 
-/// Draws the figure for a Navigation2D policy and its two Q nets into `out`; `tasks` maps the
-/// learner's tasks to the env's (`spec`) for the row labels.
-pub fn plot_q_contours(
-    out: &Path,
+/// One position's panels: per task the grid of min(Q1, Q2) over actions, and per task the
+/// actions sampled from the policy there.
+type PanelValues = (Vec<Vec<f64>>, Vec<Vec<f32>>);
+
+/// The panels of every position.
+fn panel_values(
     policy: &PolicyNet,
     q: &QNet,
     (policy_params, q_params): (&[f32], [&[f32]; 2]),
-    spec: &EnvSpec,
-    tasks: &TaskMap,
-) -> Result<(), String> {
-    crate::plots::curves::font()?;
+) -> Vec<PanelValues> {
     let t = policy.n_tasks();
-    // Compound (the last task) first, as in progress.csv and the paper.
-    let rows: Vec<usize> = std::iter::once(t - 1).chain(0..t - 1).collect();
-    let label = |j: usize| match tasks.columns[j] {
-        c if c == spec.compound_index() => "compound".to_string(),
-        c => format!("task {}", spec.task_names[c]),
-    };
-
     let rows_per_pass = GRID * GRID;
     let mut actions = Vec::with_capacity(rows_per_pass * 2);
     for ix in 0..GRID {
@@ -121,7 +113,6 @@ pub fn plot_q_contours(
     let mut q_buf = q.buffers::<f32>(rows_per_pass);
     let mut pi_buf = PolicyBuffers::<f32>::new(policy, SAMPLES);
     let mut rng = Rng::new(SAMPLE_SEED);
-    // Per position: per task the grid of min(Q1, Q2), and the sampled actions.
     let mut panels = Vec::new();
     for p in POSITIONS {
         let obs: Vec<f32> = p.iter().copied().cycle().take(2 * rows_per_pass).collect();
@@ -143,6 +134,84 @@ pub fn plot_q_contours(
         );
         panels.push((values, pi_buf.action.clone()));
     }
+    panels
+}
+
+/// One panel: the heat map of `values` over the action grid, its contours, and the `sampled`
+/// actions (`a` values each) on top.
+fn draw_panel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    values: &[f64],
+    sampled: &[f32],
+    a: usize,
+) -> Result<(), String> {
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    let span = (hi - lo).max(1e-9);
+    let mut chart = ChartBuilder::on(area)
+        .margin(6)
+        .caption(format!("Q from {lo:.1} to {hi:.1}"), ("sans-serif", 13))
+        .x_label_area_size(26)
+        .y_label_area_size(34)
+        .build_cartesian_2d(-1.1f64..1.1, -1.1f64..1.1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(5)
+        .y_labels(5)
+        .x_desc("a_x")
+        .y_desc("a_y")
+        .label_style(("sans-serif", 11))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let half = 1.0 / (GRID - 1) as f64;
+    let heat = (0..GRID * GRID).map(|k| {
+        let (x, y) = (grid_action(k / GRID), grid_action(k % GRID));
+        let colour = palette((values[k] - lo) / span);
+        Rectangle::new(
+            [(x - half, y - half), (x + half, y + half)],
+            colour.filled(),
+        )
+    });
+    chart.draw_series(heat).map_err(|e| e.to_string())?;
+    for level in 1..CONTOUR_LEVELS {
+        let value = lo + span * level as f64 / CONTOUR_LEVELS as f64;
+        let lines = contour_segments(values, value)
+            .into_iter()
+            .map(|s| PathElement::new(s.to_vec(), CONTOUR_COLOUR));
+        chart.draw_series(lines).map_err(|e| e.to_string())?;
+    }
+    let dots = sampled[..SAMPLES * a]
+        .chunks_exact(a)
+        .map(|s| Circle::new((s[0] as f64, s[1] as f64), 3, SAMPLE_COLOUR.filled()));
+    chart.draw_series(dots).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Draws the figure for a Navigation2D policy and its two Q nets into `out`; `tasks` maps the
+/// learner's tasks to the env's (`spec`) for the row labels.
+pub fn plot_q_contours(
+    out: &Path,
+    policy: &PolicyNet,
+    q: &QNet,
+    (policy_params, q_params): (&[f32], [&[f32]; 2]),
+    spec: &EnvSpec,
+    tasks: &TaskMap,
+) -> Result<(), String> {
+    crate::plots::curves::font()?;
+    let t = policy.n_tasks();
+    // Compound (the last task) first, as in progress.csv and the paper.
+    let rows: Vec<usize> = std::iter::once(t - 1).chain(0..t - 1).collect();
+    let label = |j: usize| match tasks.columns[j] {
+        c if c == spec.compound_index() => "compound".to_string(),
+        c => format!("task {}", spec.task_names[c]),
+    };
+
+    let panels = panel_values(policy, q, (policy_params, q_params));
 
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
@@ -187,52 +256,8 @@ pub fn plot_q_contours(
     let cells = grid.split_evenly((rows.len(), POSITIONS.len()));
     for (r, &j) in rows.iter().enumerate() {
         for (c, (values, sampled)) in panels.iter().enumerate() {
-            let values = &values[j];
-            let (lo, hi) = values
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-                    (l.min(v), h.max(v))
-                });
-            let span = (hi - lo).max(1e-9);
-            let mut chart = ChartBuilder::on(&cells[r * POSITIONS.len() + c])
-                .margin(6)
-                .caption(format!("Q from {lo:.1} to {hi:.1}"), ("sans-serif", 13))
-                .x_label_area_size(26)
-                .y_label_area_size(34)
-                .build_cartesian_2d(-1.1f64..1.1, -1.1f64..1.1)
-                .map_err(|e| error(&e))?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_labels(5)
-                .y_labels(5)
-                .x_desc("a_x")
-                .y_desc("a_y")
-                .label_style(("sans-serif", 11))
-                .draw()
-                .map_err(|e| error(&e))?;
-            let half = 1.0 / (GRID - 1) as f64;
-            let heat = (0..GRID * GRID).map(|k| {
-                let (x, y) = (grid_action(k / GRID), grid_action(k % GRID));
-                let colour = palette((values[k] - lo) / span);
-                Rectangle::new(
-                    [(x - half, y - half), (x + half, y + half)],
-                    colour.filled(),
-                )
-            });
-            chart.draw_series(heat).map_err(|e| error(&e))?;
-            for level in 1..CONTOUR_LEVELS {
-                let value = lo + span * level as f64 / CONTOUR_LEVELS as f64;
-                let lines = contour_segments(values, value)
-                    .into_iter()
-                    .map(|s| PathElement::new(s.to_vec(), CONTOUR_COLOUR));
-                chart.draw_series(lines).map_err(|e| error(&e))?;
-            }
-            let a = policy.action_dim;
-            let dots = sampled[j][..SAMPLES * a]
-                .chunks_exact(a)
-                .map(|s| Circle::new((s[0] as f64, s[1] as f64), 3, SAMPLE_COLOUR.filled()));
-            chart.draw_series(dots).map_err(|e| error(&e))?;
+            let area = &cells[r * POSITIONS.len() + c];
+            draw_panel(area, &values[j], &sampled[j], policy.action_dim).map_err(|e| error(&e))?;
         }
     }
     root.present().map_err(|e| error(&e))
