@@ -11,5 +11,6 @@ pub mod run;
 pub mod sweep;
 pub mod train;
 
-pub use algo::hiusac::{HiuSac, Hyper, UpdateStats};
+pub use algo::hiusac::{HiuSac, UpdateStats};
+pub use algo::hyper::Hyper;
 pub use algo::replay::{Batch, ReplayBuffer};

@@ -2,6 +2,7 @@
 
 pub mod adam;
 pub mod hiusac;
+pub mod hyper;
 pub mod lanes;
 pub mod qnet;
 pub mod replay;
