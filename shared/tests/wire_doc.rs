@@ -15,7 +15,7 @@ use hiu_shared::wire::{
 use iceoryx2::prelude::ZeroCopySend;
 
 const DOC: &str = include_str!("../../docs/multiprocess.md");
-const TRANSPORT: &str = include_str!("../src/wire/transport.rs");
+const TRANSPORT: &str = include_str!("../src/wire/services.rs");
 
 /// One Markdown table: the heading above it, its header cells and its rows (backticks removed).
 struct Table {
@@ -234,11 +234,11 @@ fn type_names_sizes_and_alignments_are_those_iceoryx2_sees() {
     assert_eq!(code[0].0, "HiuTransitionBatchHeader");
 }
 
-/// The value of `const NAME: TYPE = VALUE;` in transport.rs.
+/// The value of `const NAME: TYPE = VALUE;` in services.rs.
 fn transport_const(name: &str) -> &'static str {
     let start = TRANSPORT
         .find(&format!("const {name}:"))
-        .unwrap_or_else(|| panic!("transport.rs declares no {name}"));
+        .unwrap_or_else(|| panic!("services.rs declares no {name}"));
     let line = TRANSPORT[start..].lines().next().expect("a line");
     let value = line.split('=').nth(1).expect("an initialiser");
     value.trim().trim_end_matches(';').trim_matches('"')
@@ -309,7 +309,7 @@ fn services_settings_and_constants_are_the_transports() {
         ".max_subscribers(SPARE_PORTS)",
         ".max_publishers(MAX_ACTORS + SPARE_PORTS)",
     ] {
-        assert!(TRANSPORT.contains(setting), "transport.rs sets {setting}");
+        assert!(TRANSPORT.contains(setting), "services.rs sets {setting}");
     }
 
     let constants = table(&all, None, "constant");

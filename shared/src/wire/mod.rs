@@ -11,6 +11,7 @@
 
 mod headers;
 mod nodes;
+mod services;
 mod transport;
 
 pub use headers::{
@@ -18,8 +19,8 @@ pub use headers::{
     ENV_ID_LEN, WIRE_FORMAT,
 };
 pub use nodes::{actor_node_name, parse_actor_node_name, LEARNER_NODE};
+pub use services::{MAX_ACTORS, TRANSITION_QUEUE};
 pub use transport::{
     ActorPorts, LearnerPorts, StatusPublisher, StatusSubscriber, TransitionPublisher,
     TransitionSample, TransitionSubscriber, Transport, WeightsPublisher, WeightsSubscriber,
-    MAX_ACTORS, TRANSITION_QUEUE,
 };
