@@ -225,8 +225,6 @@ impl PolicyNet {
     /// Because the composition treats composable means and stds as constants, the compound
     /// task's gradient reaches only the activation head and the trunk, and composable task k's
     /// only head k and the trunk (docs/algorithm.md, section 5, step 3).
-    // k indexes the composable policies across several gradient arrays at once.
-    #[allow(clippy::needless_range_loop)]
     pub fn backward<R: Real>(
         &self,
         params: &[R],
@@ -240,84 +238,11 @@ impl PolicyNet {
             rows,
             "backward must see the observations of the forward pass"
         );
-        let (a_dim, h) = (self.action_dim, self.hidden);
-        let (ls_min, ls_max) = (R::lit(LOG_STD_MIN), R::lit(LOG_STD_MAX));
-
-        // Composable heads: d mean, and d log_std = d sigma * sigma inside the clamp.
-        for k in 0..self.n_gaussian {
-            for r in 0..rows {
-                let d_log_prob = buf.d_log_prob[k][r];
-                for i in 0..a_dim {
-                    let x = r * a_dim + i;
-                    let (eps, sigma) = (buf.eps[x], buf.std[k][x]);
-                    let u = buf.mean[k][x] + sigma * eps;
-                    let (d_mean, d_std) =
-                        log_prob_grads(eps, sigma, u, buf.d_action[k][x], d_log_prob);
-                    let raw_log_std = buf.head_out[k][r * 2 * a_dim + a_dim + i];
-                    let inside = raw_log_std >= ls_min && raw_log_std <= ls_max;
-                    buf.d_head_out[k][r * 2 * a_dim + i] = d_mean;
-                    buf.d_head_out[k][r * 2 * a_dim + a_dim + i] = if inside {
-                        d_std * buf.std[k][x]
-                    } else {
-                        R::zero()
-                    };
-                }
-            }
-        }
-
-        // Compound: d mean and d variance -> d activations -> d logits.
+        self.composable_head_grads(buf);
         if let Some(composition) = self.composition {
-            let k_count = self.n_gaussian;
-            let compound = k_count;
-            let (mut w, mut d_w, mut d_logits) = (
-                [R::zero(); MAX_COMPOSABLE],
-                [R::zero(); MAX_COMPOSABLE],
-                [R::zero(); MAX_COMPOSABLE],
-            );
-            let (mut means, mut stds) = ([R::zero(); MAX_COMPOSABLE], [R::zero(); MAX_COMPOSABLE]);
-            for r in 0..rows {
-                let d_log_prob = buf.d_log_prob[compound][r];
-                for i in 0..a_dim {
-                    let x = r * a_dim + i;
-                    let (eps, sigma) = (buf.eps[x], buf.std[compound][x]);
-                    let u = buf.mean[compound][x] + sigma * eps;
-                    let (d_mean, d_std) =
-                        log_prob_grads(eps, sigma, u, buf.d_action[compound][x], d_log_prob);
-                    let c = buf.variance[x];
-                    let root = c.sqrt();
-                    let inside =
-                        root >= R::lit(COMPOUND_STD_MIN) && root <= R::lit(COMPOUND_STD_MAX);
-                    let d_c = if inside {
-                        d_std / (R::lit(2.0) * root)
-                    } else {
-                        R::zero()
-                    };
-                    for k in 0..k_count {
-                        w[k] = buf.activation[r * k_count * a_dim + k * a_dim + i];
-                        means[k] = buf.mean[k][x];
-                        stds[k] = buf.std[k][x];
-                    }
-                    composition.compose_backward(
-                        &w[..k_count],
-                        &means[..k_count],
-                        &stds[..k_count],
-                        buf.mean[compound][x],
-                        c,
-                        d_mean,
-                        d_c,
-                        &mut d_w[..k_count],
-                    );
-                    composition.activate_backward(
-                        &w[..k_count],
-                        &d_w[..k_count],
-                        &mut d_logits[..k_count],
-                    );
-                    for k in 0..k_count {
-                        buf.d_head_out[compound][r * k_count * a_dim + k * a_dim + i] = d_logits[k];
-                    }
-                }
-            }
+            self.compound_head_grads(composition, buf);
         }
+        let h = self.hidden;
 
         // Heads, then the trunk they share.
         for (i, head) in self.heads.iter().enumerate() {
@@ -340,5 +265,90 @@ impl PolicyNet {
         }
         self.trunk
             .backward_params(obs, Rows::dense(&buf.d_trunk[..rows * h], rows, h), grads);
+    }
+
+    /// Composable heads' output gradients: d mean, and d log_std = d sigma * sigma inside the
+    /// clamp.
+    fn composable_head_grads<R: Real>(&self, buf: &mut PolicyBuffers<R>) {
+        let (rows, a_dim) = (buf.rows, self.action_dim);
+        let (ls_min, ls_max) = (R::lit(LOG_STD_MIN), R::lit(LOG_STD_MAX));
+
+        for k in 0..self.n_gaussian {
+            for r in 0..rows {
+                let d_log_prob = buf.d_log_prob[k][r];
+                for i in 0..a_dim {
+                    let x = r * a_dim + i;
+                    let (eps, sigma) = (buf.eps[x], buf.std[k][x]);
+                    let u = buf.mean[k][x] + sigma * eps;
+                    let (d_mean, d_std) =
+                        log_prob_grads(eps, sigma, u, buf.d_action[k][x], d_log_prob);
+                    let raw_log_std = buf.head_out[k][r * 2 * a_dim + a_dim + i];
+                    let inside = raw_log_std >= ls_min && raw_log_std <= ls_max;
+                    buf.d_head_out[k][r * 2 * a_dim + i] = d_mean;
+                    buf.d_head_out[k][r * 2 * a_dim + a_dim + i] = if inside {
+                        d_std * buf.std[k][x]
+                    } else {
+                        R::zero()
+                    };
+                }
+            }
+        }
+    }
+
+    /// The compound head's output gradients: d mean and d variance -> d activations ->
+    /// d logits.
+    // k indexes the composable policies across several arrays at once.
+    #[allow(clippy::needless_range_loop)]
+    fn compound_head_grads<R: Real>(&self, composition: Composition, buf: &mut PolicyBuffers<R>) {
+        let (rows, a_dim) = (buf.rows, self.action_dim);
+        let k_count = self.n_gaussian;
+        let compound = k_count;
+        let (mut w, mut d_w, mut d_logits) = (
+            [R::zero(); MAX_COMPOSABLE],
+            [R::zero(); MAX_COMPOSABLE],
+            [R::zero(); MAX_COMPOSABLE],
+        );
+        let (mut means, mut stds) = ([R::zero(); MAX_COMPOSABLE], [R::zero(); MAX_COMPOSABLE]);
+        for r in 0..rows {
+            let d_log_prob = buf.d_log_prob[compound][r];
+            for i in 0..a_dim {
+                let x = r * a_dim + i;
+                let (eps, sigma) = (buf.eps[x], buf.std[compound][x]);
+                let u = buf.mean[compound][x] + sigma * eps;
+                let (d_mean, d_std) =
+                    log_prob_grads(eps, sigma, u, buf.d_action[compound][x], d_log_prob);
+                let c = buf.variance[x];
+                let root = c.sqrt();
+                let inside = root >= R::lit(COMPOUND_STD_MIN) && root <= R::lit(COMPOUND_STD_MAX);
+                let d_c = if inside {
+                    d_std / (R::lit(2.0) * root)
+                } else {
+                    R::zero()
+                };
+                for k in 0..k_count {
+                    w[k] = buf.activation[r * k_count * a_dim + k * a_dim + i];
+                    means[k] = buf.mean[k][x];
+                    stds[k] = buf.std[k][x];
+                }
+                composition.compose_backward(
+                    &w[..k_count],
+                    &means[..k_count],
+                    &stds[..k_count],
+                    buf.mean[compound][x],
+                    c,
+                    d_mean,
+                    d_c,
+                    &mut d_w[..k_count],
+                );
+                composition.activate_backward(
+                    &w[..k_count],
+                    &d_w[..k_count],
+                    &mut d_logits[..k_count],
+                );
+                for k in 0..k_count {
+                    buf.d_head_out[compound][r * k_count * a_dim + k * a_dim + i] = d_logits[k];
+                }
+            }
+        }
     }
 }
