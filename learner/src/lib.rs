@@ -12,5 +12,5 @@ pub mod sweep;
 pub mod train;
 
 pub use algo::hiusac::{HiuSac, UpdateStats};
-pub use algo::hyper::Hyper;
 pub use algo::replay::{Batch, ReplayBuffer};
+pub use config::Hyper;

@@ -21,11 +21,11 @@ use hiu_shared::nn::{FlushSubnormals, Rows};
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
 
-use super::hyper::Hyper;
 use crate::algo::adam::Adam;
 use crate::algo::lanes::Lanes;
 use crate::algo::qnet::{HeadInput, QBuffers, QNet};
 use crate::algo::replay::Batch;
+use crate::config::Hyper;
 
 /// What the last step measured, for the progress log.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -2,7 +2,6 @@
 
 pub mod adam;
 pub mod hiusac;
-pub mod hyper;
 pub mod lanes;
 pub mod qnet;
 pub mod replay;

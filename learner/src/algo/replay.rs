@@ -9,6 +9,8 @@ use std::fmt;
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{Real, Rng};
 
+use crate::config::IngressConfig;
+
 /// Why a transition was refused. Nothing of a refused transition enters the buffer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum InvalidTransition {
@@ -48,10 +50,17 @@ pub struct RecordLimits {
 }
 
 impl Default for RecordLimits {
+    /// The config's defaults (`[ingress]`).
     fn default() -> Self {
+        RecordLimits::from(&IngressConfig::default())
+    }
+}
+
+impl From<&IngressConfig> for RecordLimits {
+    fn from(ingress: &IngressConfig) -> Self {
         RecordLimits {
-            max_abs_obs: 1e6,
-            max_abs_reward: 1e6,
+            max_abs_obs: ingress.max_abs_obs as f32,
+            max_abs_reward: ingress.max_abs_reward as f32,
         }
     }
 }

@@ -4,11 +4,13 @@
 //! file reproduces the run.
 
 mod error;
+mod hyper;
 mod precision;
 mod sections;
 mod validate;
 
 pub use error::ConfigError;
+pub use hyper::Hyper;
 pub use precision::{kernel_name, Precision};
 pub use sections::{
     ActorsConfig, Algo, CheckpointConfig, Config, EnvConfig, EvalConfig, IngressConfig,

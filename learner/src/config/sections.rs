@@ -8,7 +8,7 @@ use std::path::Path;
 use hiu_envs::pusher::ObsLayout;
 use serde::{Deserialize, Serialize};
 
-use super::{kernel_name, ConfigError, Precision};
+use super::{kernel_name, ConfigError, Hyper, Precision};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -51,7 +51,7 @@ pub struct Config {
     #[serde(default)]
     pub ingress: IngressConfig,
     #[serde(default)]
-    pub sac: crate::Hyper,
+    pub sac: Hyper,
     #[serde(default)]
     pub checkpoint: CheckpointConfig,
 }
@@ -257,20 +257,10 @@ pub struct IngressConfig {
 
 impl Default for IngressConfig {
     fn default() -> Self {
-        let limits = crate::algo::replay::RecordLimits::default();
         IngressConfig {
-            max_abs_obs: limits.max_abs_obs as f64,
-            max_abs_reward: limits.max_abs_reward as f64,
+            max_abs_obs: 1e6,
+            max_abs_reward: 1e6,
             tap: false,
-        }
-    }
-}
-
-impl IngressConfig {
-    pub fn limits(&self) -> crate::algo::replay::RecordLimits {
-        crate::algo::replay::RecordLimits {
-            max_abs_obs: self.max_abs_obs as f32,
-            max_abs_reward: self.max_abs_reward as f32,
         }
     }
 }

@@ -22,7 +22,7 @@ use super::progress::{
 };
 use super::run_log::{Display, RunLog};
 use crate::algo::hiusac::HiuSac;
-use crate::algo::replay::{Batch, InvalidTransition, ReplayBuffer, ValidRecord};
+use crate::algo::replay::{Batch, InvalidTransition, RecordLimits, ReplayBuffer, ValidRecord};
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
 use crate::eval::{eval_spec, evaluate_tasks, EvalSpec};
@@ -148,7 +148,7 @@ impl Session {
         let eval_env = config.env.make(Some(config.eval.horizon))?;
         let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
         let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
-        replay.set_limits(config.ingress.limits());
+        replay.set_limits(RecordLimits::from(&config.ingress));
         Ok(Session {
             replay,
             batch: Batch::new(

@@ -1,4 +1,4 @@
-//! HIU-SAC's hyper-parameters.
+//! HIU-SAC's hyper-parameters: the `[sac]` section of a config.
 
 /// The scalars of docs/algorithm.md, sections 5-6 (the `[sac]` section of a config).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
