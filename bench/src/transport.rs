@@ -11,7 +11,10 @@
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use hiu_shared::wire::{PolicyWeightsHeader, TransitionBatchHeader, Transport, WIRE_FORMAT};
+use hiu_shared::wire::{
+    actor_node_name, PolicyWeightsHeader, TransitionBatchHeader, Transport, LEARNER_NODE,
+    WIRE_FORMAT,
+};
 
 /// Floats per transition: a Reacher record (obs 8, action 3, 3 tasks).
 const RECORD: usize = 8 + 3 + 3 + 3 + 8 + 1;
@@ -67,7 +70,7 @@ pub fn publisher(args: &[String]) {
     let pace = Duration::from_micros(pace.parse().expect("pace"));
     let transport = Transport::with_prefix(prefix).expect("prefix");
     let node = transport
-        .node(&format!("hiu-actor-{id}-{}", std::process::id()))
+        .node(&actor_node_name(id, std::process::id()))
         .expect("node");
     let ports = transport.actor_ports(&node, batch * RECORD).expect("ports");
     // Handshake, as actors do: stream after the first weights.
@@ -113,7 +116,7 @@ pub fn publisher(args: &[String]) {
 fn over_iceoryx2(actors: usize, batch: usize, pace_us: u64) -> (f64, Vec<u64>) {
     let prefix = format!("hiubench_{}_{actors}_{batch}_", std::process::id());
     let transport = Transport::with_prefix(&prefix).expect("prefix");
-    let node = transport.node("hiu-learner").expect("node");
+    let node = transport.node(LEARNER_NODE).expect("node");
     let ports = transport.learner_ports(&node, 1, None).expect("ports");
     let exe = std::env::current_exe().expect("exe");
     let mut children: Vec<Child> = (0..actors)

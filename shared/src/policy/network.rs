@@ -278,10 +278,7 @@ impl PolicyNet {
                 let d_log_prob = buf.d_log_prob[k][r];
                 for i in 0..a_dim {
                     let x = r * a_dim + i;
-                    let (eps, sigma) = (buf.eps[x], buf.std[k][x]);
-                    let u = buf.mean[k][x] + sigma * eps;
-                    let (d_mean, d_std) =
-                        log_prob_grads(eps, sigma, u, buf.d_action[k][x], d_log_prob);
+                    let (d_mean, d_std) = gaussian_grads(buf, k, x, d_log_prob);
                     let raw_log_std = buf.head_out[k][r * 2 * a_dim + a_dim + i];
                     let inside = raw_log_std >= ls_min && raw_log_std <= ls_max;
                     buf.d_head_out[k][r * 2 * a_dim + i] = d_mean;
@@ -313,10 +310,7 @@ impl PolicyNet {
             let d_log_prob = buf.d_log_prob[compound][r];
             for i in 0..a_dim {
                 let x = r * a_dim + i;
-                let (eps, sigma) = (buf.eps[x], buf.std[compound][x]);
-                let u = buf.mean[compound][x] + sigma * eps;
-                let (d_mean, d_std) =
-                    log_prob_grads(eps, sigma, u, buf.d_action[compound][x], d_log_prob);
+                let (d_mean, d_std) = gaussian_grads(buf, compound, x, d_log_prob);
                 let c = buf.variance[x];
                 let root = c.sqrt();
                 let inside = root >= R::lit(COMPOUND_STD_MIN) && root <= R::lit(COMPOUND_STD_MAX);
@@ -351,4 +345,12 @@ impl PolicyNet {
             }
         }
     }
+}
+
+/// Task `task`'s gradient of its action (`d_action`) and log-probability (`d_log_prob`) at
+/// action entry `x`, with respect to its Gaussian's mean and std.
+fn gaussian_grads<R: Real>(buf: &PolicyBuffers<R>, task: usize, x: usize, d_log_prob: R) -> (R, R) {
+    let (eps, sigma) = (buf.eps[x], buf.std[task][x]);
+    let u = buf.mean[task][x] + sigma * eps;
+    log_prob_grads(eps, sigma, u, buf.d_action[task][x], d_log_prob)
 }
