@@ -11,6 +11,7 @@ pub mod run;
 pub mod sweep;
 pub mod train;
 
+pub use algo::batch::Batch;
 pub use algo::hiusac::{HiuSac, UpdateStats};
-pub use algo::replay::{Batch, ReplayBuffer};
+pub use algo::replay::ReplayBuffer;
 pub use config::Hyper;

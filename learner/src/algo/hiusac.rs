@@ -22,9 +22,9 @@ use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
 
 use crate::algo::adam::Adam;
+use crate::algo::batch::Batch;
 use crate::algo::lanes::Lanes;
 use crate::algo::qnet::{HeadInput, QBuffers, QNet};
-use crate::algo::replay::Batch;
 use crate::config::Hyper;
 
 /// What the last step measured, for the progress log.

@@ -1,6 +1,7 @@
 //! The algorithm: HIU-SAC's update and what it is made of, and the task map of a policy.
 
 pub mod adam;
+pub mod batch;
 pub mod hiusac;
 pub mod lanes;
 pub mod qnet;

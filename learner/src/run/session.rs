@@ -1,9 +1,9 @@
 //! The learner's side of a run, whatever feeds it: the run folder and its files, the agent,
 //! the replay buffer, the counters, and the evaluation after every iteration.
 //!
-//! The in-process loop (`train`) and the multi-process learner both drive a `Session`: they
-//! insert transitions, take gradient steps and close iterations here, write checkpoints
-//! (`state`), from which `resume` rebuilds the session exactly.
+//! The in-process loop (`train/`) and the multi-process learner (`distributed/`) both drive a
+//! `Session`: they insert transitions, take gradient steps and close iterations here, and write
+//! checkpoints (`state.rs`), from which `resume.rs` rebuilds the session exactly.
 
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
@@ -21,8 +21,9 @@ use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
 };
 use super::run_log::{Display, RunLog};
+use crate::algo::batch::Batch;
 use crate::algo::hiusac::HiuSac;
-use crate::algo::replay::{Batch, InvalidTransition, RecordLimits, ReplayBuffer, ValidRecord};
+use crate::algo::replay::{InvalidTransition, RecordLimits, ReplayBuffer, ValidRecord};
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
 use crate::eval::{eval_spec, evaluate_tasks, EvalSpec};
