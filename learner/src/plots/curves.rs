@@ -9,6 +9,7 @@ use plotters::prelude::*;
 
 use crate::config::Config;
 use crate::run::progress::ProgressTable;
+use crate::run::progress_file::PROGRESS_FILE;
 
 /// Where the text font is read from: Debian's fonts-dejavu-core, part of this project's
 /// machines (and of most Linux desktops).
@@ -39,7 +40,7 @@ struct RunCurves {
 
 fn read_run(dir: &Path) -> Result<RunCurves, String> {
     let config = Config::load(&dir.join("config.toml")).map_err(|e| e.to_string())?;
-    let path = dir.join("progress.csv");
+    let path = dir.join(PROGRESS_FILE);
     let table = ProgressTable::read(&path)?;
     let at = |e: String| format!("{}: {e}", path.display());
     let mut returns = BTreeMap::new();

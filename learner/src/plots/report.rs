@@ -13,6 +13,7 @@ use crate::algo::tasks::{build_policy, task_label};
 use crate::config::{Algo, Config};
 use crate::plots::curves::{draw_panels, method_colour, Curve, Panel, Series};
 use crate::run::progress::ProgressTable;
+use crate::run::progress_file::PROGRESS_FILE;
 
 /// Evaluations at the end of a run that its final return averages.
 pub const FINAL_EVALUATIONS: usize = 10;
@@ -37,7 +38,7 @@ impl Run {
             .clone();
         let (_, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
         let sac_task = (config.run.algo == Algo::Sac).then(|| tasks.columns[0]);
-        let csv = dir.join("progress.csv");
+        let csv = dir.join(PROGRESS_FILE);
         let table = csv
             .exists()
             .then(|| ProgressTable::read(&csv))

@@ -5,6 +5,7 @@ pub mod checkpoint;
 pub mod error;
 pub mod policy_file;
 pub mod progress;
+pub mod progress_file;
 mod resume;
 pub mod run_log;
 pub mod session;

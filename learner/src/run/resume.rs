@@ -2,7 +2,6 @@
 //! values: damaged checkpoints are moved aside, progress.csv is cut back to the checkpoint's rows.
 
 use std::fs::{self, OpenOptions};
-use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use hiu_envs::acting::ActorState;
@@ -10,6 +9,7 @@ use hiu_envs::acting::ActorState;
 use super::checkpoint::{self, CHECKPOINTS_DIR};
 use super::error::{io_error, TrainError};
 use super::progress::progress_header;
+use super::progress_file::ProgressFile;
 use super::run_log::{Display, RunLog};
 use super::session::Session;
 use super::state::{Refusal, Restored};
@@ -50,13 +50,8 @@ impl Session {
             .open(&log_path)
             .map_err(|e| io_error("open", &log_path, e))?;
         let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
-        let csv_path = run_dir.join("progress.csv");
-        // Appends go to the end of the file even after the truncation below.
-        let csv = OpenOptions::new()
-            .append(true)
-            .open(&csv_path)
-            .map_err(|e| io_error("open", &csv_path, e))?;
-        let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, csv)?;
+        let progress = ProgressFile::open(run_dir)?;
+        let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, progress)?;
 
         let (path, restored) = session.newest_checkpoint("resuming from")?;
         session.truncate_progress(restored.evaluations.len())?;
@@ -166,50 +161,16 @@ impl Session {
             self.rollbacks,
             path.display()
         ));
-        self.csv
-            .flush()
-            .map_err(|e| io_error("write", &self.csv_path, e))?;
         self.truncate_progress(restored.evaluations.len())?;
-        // A new run's file is not in append mode: rows go on where the file now ends.
-        self.csv
-            .get_mut()
-            .seek(SeekFrom::End(0))
-            .map_err(|e| io_error("seek", &self.csv_path, e))?;
         let data = self.data.clone();
         let actors = self.apply(restored);
         self.data = data;
         Ok(actors)
     }
 
-    /// Cuts progress.csv back to its header and `rows` rows: rows written after the
-    /// checkpoint are redone.
-    fn truncate_progress(&self, rows: usize) -> Result<(), TrainError> {
-        let path = &self.csv_path;
-        let text = fs::read_to_string(path).map_err(|e| io_error("read", path, e))?;
+    /// Cuts progress.csv back to its header and the checkpoint's `rows` rows.
+    fn truncate_progress(&mut self, rows: usize) -> Result<(), TrainError> {
         let header = progress_header(&self.spec, &self.tasks);
-        if text.lines().next() != Some(header.as_str()) {
-            return Err(TrainError::Io(format!(
-                "{}: the header is not the one this run's config writes",
-                path.display()
-            )));
-        }
-        let kept: Vec<&str> = text
-            .split_inclusive('\n')
-            .take(rows + 1)
-            .filter(|l| l.ends_with('\n'))
-            .collect();
-        if kept.len() < rows + 1 {
-            return Err(TrainError::Io(format!(
-                "{} has {} complete rows, the checkpoint was taken after {rows}",
-                path.display(),
-                kept.len().saturating_sub(1)
-            )));
-        }
-        let bytes: usize = kept.iter().map(|l| l.len()).sum();
-        OpenOptions::new()
-            .write(true)
-            .open(path)
-            .and_then(|f| f.set_len(bytes as u64))
-            .map_err(|e| io_error("truncate", path, e))
+        self.progress.truncate(&header, rows)
     }
 }

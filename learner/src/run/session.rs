@@ -6,7 +6,6 @@
 //! checkpoints (`state.rs`), from which `resume.rs` rebuilds the session exactly.
 
 use std::fs::{self, File};
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -20,6 +19,7 @@ use super::error::{io_error, TrainError};
 use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
 };
+use super::progress_file::{ProgressFile, PROGRESS_FILE};
 use super::run_log::{Display, RunLog};
 use crate::algo::batch::Batch;
 use crate::algo::hiusac::HiuSac;
@@ -52,8 +52,7 @@ pub struct Session {
     pub(super) eval: EvalSpec,
     pub(super) eval_env: Box<dyn Env>,
     pub(super) log: RunLog,
-    pub(super) csv: BufWriter<File>,
-    pub(super) csv_path: PathBuf,
+    pub(super) progress: ProgressFile,
     pub(super) start: Instant,
     /// Seconds of training before this process took over (a resumed run's clock goes on).
     pub(super) wall_offset: f64,
@@ -89,7 +88,7 @@ impl Session {
         let (spec, policy, tasks) = nets_of(config)?;
         let kernel = config.train.precision.kernel()?;
 
-        if run_dir.join("progress.csv").exists() {
+        if run_dir.join(PROGRESS_FILE).exists() {
             return Err(TrainError::Io(format!(
                 "{} already holds a run (progress.csv exists): choose another --run-dir",
                 run_dir.display()
@@ -104,11 +103,10 @@ impl Session {
         let log_path = run_dir.join("train.log");
         let log_file = File::create(&log_path).map_err(|e| io_error("create", &log_path, e))?;
         let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
-        let csv_path = run_dir.join("progress.csv");
-        let csv_file = File::create(&csv_path).map_err(|e| io_error("create", &csv_path, e))?;
-        let mut session = Session::assemble(config, spec, policy, tasks, run_dir, log, csv_file)?;
+        let progress = ProgressFile::create(run_dir)?;
+        let mut session = Session::assemble(config, spec, policy, tasks, run_dir, log, progress)?;
         let header = progress_header(&session.spec, &session.tasks);
-        session.write_csv_line(&header)?;
+        session.progress.append(&header)?;
         session.log(&format!(
             "training {} on {} (seed {}), {} iterations x {} env steps, run dir {}",
             config.run.algo.name(),
@@ -124,7 +122,7 @@ impl Session {
         Ok(session)
     }
 
-    /// A fresh session of `config` writing to `log` and `csv`: every random stream is forked
+    /// A fresh session of `config` writing to `log` and `progress`: every random stream is forked
     /// from the run seed in a fixed order.
     pub(super) fn assemble(
         config: &Config,
@@ -133,7 +131,7 @@ impl Session {
         tasks: TaskMap,
         run_dir: &Path,
         log: RunLog,
-        csv: File,
+        progress: ProgressFile,
     ) -> Result<Session, TrainError> {
         let mut seeds = Rng::new(config.run.seed);
         let mut agent = HiuSac::<f32>::new(
@@ -162,8 +160,7 @@ impl Session {
             stats: IterationStats::new(tasks.columns.len()),
             config: config.clone(),
             run_dir: run_dir.to_path_buf(),
-            csv: BufWriter::new(csv),
-            csv_path: run_dir.join("progress.csv"),
+            progress,
             start: Instant::now(),
             wall_offset: 0.0,
             env_steps: 0,
@@ -294,7 +291,7 @@ impl Session {
             &self.stats,
             &self.data,
         );
-        self.write_csv_line(&row)?;
+        self.progress.append(&row)?;
         let summary = summary_line(
             self.iteration,
             &self.config,
@@ -321,12 +318,6 @@ impl Session {
         }
         self.evaluations.push(returns);
         Ok(())
-    }
-
-    fn write_csv_line(&mut self, line: &str) -> Result<(), TrainError> {
-        writeln!(self.csv, "{line}")
-            .and_then(|_| self.csv.flush())
-            .map_err(|e| io_error("write", &self.csv_path, e))
     }
 
     /// Saves the final policy and draws the run's `pictures` (which return what to log of the

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use super::grid::SweepRun;
 use crate::run::progress::ProgressTable;
+use crate::run::progress_file::PROGRESS_FILE;
 
 pub struct SweepDisplay {
     /// Per run: its folder, total env steps, env steps done, whether finished.
@@ -25,7 +26,7 @@ pub struct SweepDisplay {
 
 /// Env steps in run folder `dir`'s progress.csv so far (0 before its first row).
 fn env_steps(dir: &Path) -> u64 {
-    ProgressTable::read(&dir.join("progress.csv"))
+    ProgressTable::read(&dir.join(PROGRESS_FILE))
         .ok()
         .and_then(|t| t.column("env_steps")?.last().copied().flatten())
         .map_or(0, |s| s as u64)

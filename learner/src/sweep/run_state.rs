@@ -7,6 +7,7 @@ use std::path::Path;
 use crate::config::Config;
 use crate::run::checkpoint::{self, CHECKPOINTS_DIR};
 use crate::run::progress::ProgressTable;
+use crate::run::progress_file::PROGRESS_FILE;
 
 /// The line `hiu train` logs last, after the final policy file and plots.
 const DONE_LINE: &str = "done: results in ";
@@ -42,7 +43,7 @@ pub fn inspect(dir: &Path, config: &Config) -> Result<RunState, String> {
             dir.display()
         ));
     }
-    let progress = dir.join("progress.csv");
+    let progress = dir.join(PROGRESS_FILE);
     if !progress.exists() {
         return Ok(RunState::Fresh);
     }
@@ -58,7 +59,7 @@ pub fn inspect(dir: &Path, config: &Config) -> Result<RunState, String> {
 }
 
 fn is_finished(dir: &Path, config: &Config) -> Result<bool, String> {
-    let table = ProgressTable::read(&dir.join("progress.csv"))?;
+    let table = ProgressTable::read(&dir.join(PROGRESS_FILE))?;
     let iterations = table.column("iteration").unwrap_or_default();
     let last = iterations.last().copied().flatten();
     if last != Some(config.train.iterations as f64) {

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use super::display::{duration, SweepDisplay};
 use super::grid::{load_grid, SweepRun};
 use super::run_state::{inspect, try_lock, RunState};
+use crate::run::progress_file::PROGRESS_FILE;
 
 /// A child's stdout and stderr, appended to across attempts, in its run folder.
 pub const SWEEP_LOG: &str = "sweep.log";
@@ -246,7 +247,7 @@ impl Scheduler<'_> {
             RunState::Fresh => "start",
         };
         // A run stopped before its first checkpoint has nothing to resume from: it starts over.
-        let stale = dir.join("progress.csv");
+        let stale = dir.join(PROGRESS_FILE);
         if state == RunState::Fresh && stale.exists() {
             if let Err(e) = fs::remove_file(&stale) {
                 return self.fail(index, format!("cannot remove {}: {e}", stale.display()));
