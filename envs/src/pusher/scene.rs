@@ -1,45 +1,4 @@
-//! Pusher: the planar 3-DoF arm must push a free cylinder on a table to a random goal; the
-//! composable tasks bring the cylinder to the goal's x and to its y.
-//!
-//! Scene, as the authors' released code simulated it for the paper (their URDFs and env read fact
-//! by fact; `docs/environments.md` lists each difference from a first reading of the paper and
-//! what it did to learning):
-//! - the arm of `planar_arm`, with the reference URDF's collision shapes, moves in the plane z = 0;
-//!   the table top is `TABLE_TOP` = 3 cm below that plane, so the gripper (2.5 cm tall) spans 1.75
-//!   to 4.25 cm above the table and pushes the 10 cm cylinder below its centre; a static wall
-//!   along y has its face at x = -0.3;
-//! - the cylinder (radius 0.05, height 0.1, 0.01 kg) cannot rotate: the reference URDF gives it
-//!   zero inertia, which Bullet treats as infinite, so it slides like a puck and never tips, rocks
-//!   or spins; here its rotations are locked;
-//! - friction (`Friction::REFERENCE`): cylinder 1.0, table 1.0, arm and wall 0.5 (Bullet's
-//!   default), and a touching pair's coefficients MULTIPLY, as in Bullet (rapier averages by
-//!   default): cylinder-table 1.0, cylinder-arm 0.5, cylinder-wall 0.5;
-//! - the arm does not collide with itself or the table (its shapes stay within 4.5 cm of its
-//!   plane, above the table top).
-//!
-//! Action: joint torques in [-0.4, 0.4] N m held for the 50 ms control period, as Reacher.
-//!
-//! Observation (`ObsLayout`): by default the reference's 10 relative values
-//! `[q (3), qdot (3), obj_xy - ee_xy (2), goal_xy - obj_xy (2)]` (rad, rad/s, m): the approach
-//! term and the 3 cm gate depend only on obj - ee, so the network is handed the quantity it must
-//! drive to zero. `ObsLayout::Absolute` writes the 12 values `[q, qdot, ee_xy, obj_xy, goal_xy]`
-//! of the paper's text (absolute positions in the base frame). Rewards and dones are functions of
-//! the state after the step and of the action.
-//!
-//! Success (evaluation): the cylinder's centre within `SUCCESS_RADIUS` (5 cm) of the goal at the
-//! episode's end, on the task's own coordinate (x, y) or in the plane (compound). The gate
-//! (`Env::gate_open`): the cylinder's centre within `INSIDE_RADIUS` (3 cm) of the end effector,
-//! between the fingers, where the goal term pays.
-//!
-//! Stepping: 10 ms physics steps, five per control step (`planar_arm::SUBSTEPS`, set by the
-//! cylinder squeezed against the wall). A control step in which no contact can begin or change
-//! (`contact_possible`: the cylinder rests, and no arm shape can come within `CONTACT_MARGIN` of
-//! it or of the wall at the current joint speeds) runs as one rapier step of five internal 10 ms
-//! substeps (`PlanarArm::step_single`): the same integration (1.4e-5 rad off per-substep steps
-//! after 1 s of random torques) with one collision detection instead of five. A resting cylinder
-//! also sleeps until touched, which drops its table contact from the solver. Single rapier steps
-//! throughout were measured and rejected: with contacts detected once per 50 ms the fingers ran
-//! up to 12 mm into the cylinder, whatever the prediction distance.
+//! The Pusher env: its rapier scene (arm, cylinder, table, wall), resets and steps.
 
 use hiu_shared::{EnvSpec, Rng};
 use rapier3d::parry::query;
@@ -53,6 +12,10 @@ use crate::planar_arm::{
 use crate::reacher::{EE_X_MIN, MAX_DRAWS};
 use crate::success::planar_success;
 
+use super::friction::COMBINE;
+use super::rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};
+use super::{Friction, ObsLayout};
+
 /// Cylinder radius and half height (m), mass (kg).
 pub const CYLINDER_RADIUS: f64 = 0.05;
 pub const CYLINDER_HALF_HEIGHT: f64 = 0.05;
@@ -61,8 +24,6 @@ pub const CYLINDER_MASS: f64 = 0.01;
 pub const TABLE_TOP: f64 = -0.03;
 /// x of the wall's face (m).
 pub const WALL_X: f64 = -0.3;
-/// The cylinder is "inside" the gripper when its centre is this close to the end effector (m).
-pub const INSIDE_RADIUS: f64 = 0.03;
 /// A reset cylinder must keep this clearance from every arm shape (m).
 pub const RESET_CLEARANCE: f64 = 0.005;
 /// Distance (m) added to how far the arm's shapes can travel in one control period at their
@@ -75,99 +36,9 @@ pub const CONTACT_MARGIN: f64 = 0.01;
 const REST_SPEED: f64 = 0.01;
 const REST_SPIN: f64 = 0.1;
 
-/// Friction coefficients of the scene's colliders; a touching pair's are multiplied.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Friction {
-    pub cylinder: f64,
-    pub table: f64,
-    pub arm: f64,
-    pub wall: f64,
-}
-
-impl Friction {
-    /// The reference scene's: cylinder and table 1.0, arm and wall 0.5 (Bullet's default).
-    pub const REFERENCE: Friction = Friction {
-        cylinder: 1.0,
-        table: 1.0,
-        arm: 0.5,
-        wall: 0.5,
-    };
-}
-
-/// Which observation a Pusher writes (module docs).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum ObsLayout {
-    /// `[q, qdot, obj_xy - ee_xy, goal_xy - obj_xy]` (10 values), the reference code's.
-    #[default]
-    Relative,
-    /// `[q, qdot, ee_xy, obj_xy, goal_xy]` (12 values), the paper's text.
-    Absolute,
-}
-
-impl ObsLayout {
-    /// Every layout's name, as configs give it.
-    pub const NAMES: [&'static str; 2] = ["relative", "absolute"];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            ObsLayout::Relative => Self::NAMES[0],
-            ObsLayout::Absolute => Self::NAMES[1],
-        }
-    }
-
-    /// The layout called `name`, if any.
-    pub fn from_name(name: &str) -> Option<Self> {
-        [ObsLayout::Relative, ObsLayout::Absolute]
-            .into_iter()
-            .find(|l| l.name() == name)
-    }
-
-    pub fn obs_dim(self) -> usize {
-        match self {
-            ObsLayout::Relative => 10,
-            ObsLayout::Absolute => 12,
-        }
-    }
-
-    /// obj_xy - ee_xy from an observation of this layout.
-    fn reach(self, obs: &[f32]) -> [f64; 2] {
-        let at = |i: usize| obs[i] as f64;
-        match self {
-            ObsLayout::Relative => [at(6), at(7)],
-            ObsLayout::Absolute => [at(8) - at(6), at(9) - at(7)],
-        }
-    }
-}
-
-/// Combines every collider's friction with its partner's by multiplication, as Bullet does.
-const COMBINE: CoefficientCombineRule = CoefficientCombineRule::Multiply;
-
 const ARM: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
 const SCENERY: Group = Group::GROUP_3;
-
-/// Rewards of a state with end effector `ee`, cylinder `obj` and goal `goal` under torques `tau`
-/// (N m): [task x, task y, compound].
-pub fn pusher_rewards(ee: [f64; 2], obj: [f64; 2], goal: [f64; 2], tau: [f64; 3]) -> [f64; 3] {
-    let reach = ((obj[0] - ee[0]).powi(2) + (obj[1] - ee[1]).powi(2)).sqrt();
-    let inside = if reach < INSIDE_RADIUS { 1.0 } else { 0.0 };
-    let g = |d: f64| 8.0 * (-d / 0.1).exp() * inside;
-    let e = 0.5 * (-reach / 0.6).exp();
-    // 1e-3 sum tau^2 in the reference's 20 N m units = 0.4 sum (tau / tau_max)^2.
-    let ctrl = 0.4 * tau.iter().map(|t| (t / TAU_MAX).powi(2)).sum::<f64>();
-    let dx = goal[0] - obj[0];
-    let dy = goal[1] - obj[1];
-    [
-        e + g(dx.abs()) - ctrl,
-        e + g(dy.abs()) - ctrl,
-        e + g((dx * dx + dy * dy).sqrt()) - ctrl,
-    ]
-}
-
-/// Done flags: the end effector or the cylinder behind x = -0.10 ends every task.
-pub fn pusher_dones(ee: [f64; 2], obj: [f64; 2]) -> [bool; 3] {
-    [ee[0] <= EE_X_MIN || obj[0] <= EE_X_MIN; 3]
-}
 
 pub struct Pusher {
     spec: EnvSpec,

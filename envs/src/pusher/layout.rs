@@ -1,0 +1,46 @@
+//! The Pusher's two observation layouts.
+
+/// Which observation a Pusher writes (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ObsLayout {
+    /// `[q, qdot, obj_xy - ee_xy, goal_xy - obj_xy]` (10 values), the reference code's.
+    #[default]
+    Relative,
+    /// `[q, qdot, ee_xy, obj_xy, goal_xy]` (12 values), the paper's text.
+    Absolute,
+}
+
+impl ObsLayout {
+    /// Every layout's name, as configs give it.
+    pub const NAMES: [&'static str; 2] = ["relative", "absolute"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsLayout::Relative => Self::NAMES[0],
+            ObsLayout::Absolute => Self::NAMES[1],
+        }
+    }
+
+    /// The layout called `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [ObsLayout::Relative, ObsLayout::Absolute]
+            .into_iter()
+            .find(|l| l.name() == name)
+    }
+
+    pub fn obs_dim(self) -> usize {
+        match self {
+            ObsLayout::Relative => 10,
+            ObsLayout::Absolute => 12,
+        }
+    }
+
+    /// obj_xy - ee_xy from an observation of this layout.
+    pub(super) fn reach(self, obs: &[f32]) -> [f64; 2] {
+        let at = |i: usize| obs[i] as f64;
+        match self {
+            ObsLayout::Relative => [at(6), at(7)],
+            ObsLayout::Absolute => [at(8) - at(6), at(9) - at(7)],
+        }
+    }
+}
