@@ -480,6 +480,36 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
 }
 
 #[test]
+fn plot_keeps_sac_runs_of_different_tasks_apart() {
+    // `hiu plot` once averaged SAC trained on x with SAC trained on y as if they were seeds.
+    let dir = temp_dir("plot-sac");
+    let mut args = vec!["plot".to_string()];
+    for task in ["x", "y"] {
+        let run = dir.join(format!("sac-{task}"));
+        train_nav(&run, &["--algo", "sac", "--task", task, "--steps", "300"]);
+        args.push(run.to_str().unwrap().to_string());
+    }
+    let png = dir.join("curves.png");
+    args.extend(["--out".to_string(), png.to_str().unwrap().to_string()]);
+    let out = hiu(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let picture = image::open(&png).unwrap().to_rgb8();
+    let sac = hiu_learner::plots::curves::method_colour("sac");
+    let further = hiu_learner::plots::curves::SAC_FURTHER_TASKS[0];
+    for (c, which) in [(sac, "SAC on x"), (further, "SAC on y")] {
+        assert!(
+            picture.pixels().any(|p| p.0 == [c.0, c.1, c.2]),
+            "{which} has no curve of its own"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn q_contours_are_drawn_at_the_end_of_a_run_and_again_by_plot() {
     let run = temp_dir("q-contours");
     train_nav(&run, &["--steps", "300"]);

@@ -7,7 +7,11 @@ use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
-use crate::config::Config;
+use hiu_envs::make_env;
+use hiu_shared::EnvSpec;
+
+use crate::algo::tasks::build_policy;
+use crate::config::{Algo, Config};
 use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
 
@@ -33,9 +37,23 @@ pub(crate) fn font() -> Result<(), String> {
 /// One run's curves: env steps, then per progress.csv return column its values.
 struct RunCurves {
     algo: String,
+    /// The method's legend: the algorithm, and for SAC the task it trained on (runs of SAC on
+    /// different tasks are different methods, not seeds of one).
+    label: String,
     env: String,
     env_steps: Vec<f64>,
     returns: BTreeMap<String, Vec<f64>>,
+}
+
+/// The env spec of a run's config, and for SAC the env task it trains on.
+pub(crate) fn spec_and_sac_task(config: &Config) -> Result<(EnvSpec, Option<usize>), String> {
+    let spec = make_env(&config.env.name, None)
+        .map_err(|e| e.to_string())?
+        .spec()
+        .clone();
+    let (_, tasks) = build_policy(config, &spec).map_err(|e| e.to_string())?;
+    let sac_task = (config.run.algo == Algo::Sac).then(|| tasks.columns[0]);
+    Ok((spec, sac_task))
 }
 
 fn read_run(dir: &Path) -> Result<RunCurves, String> {
@@ -47,8 +65,14 @@ fn read_run(dir: &Path) -> Result<RunCurves, String> {
     for name in table.header.iter().filter(|c| c.starts_with("return_")) {
         returns.insert(name.clone(), table.numbers(name).map_err(at)?);
     }
+    let algo = config.run.algo.name().to_string();
+    let label = match spec_and_sac_task(&config)? {
+        (spec, Some(task)) => format!("sac (trained on {})", spec.task_names[task]),
+        (_, None) => algo.clone(),
+    };
     Ok(RunCurves {
-        algo: config.run.algo.name().to_string(),
+        algo,
+        label,
         env: config.env.name.clone(),
         env_steps: table.numbers("env_steps").map_err(at)?,
         returns,
@@ -98,6 +122,10 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
+/// The colours of SAC trained on a second, third ... task in one figure.
+pub const SAC_FURTHER_TASKS: [RGBColor; 3] =
+    [COLOURS[3], RGBColor(255, 127, 14), RGBColor(140, 86, 75)];
+
 /// The colour a method is drawn in, fixed per method so figures agree with each other.
 pub fn method_colour(algo: &str) -> RGBColor {
     match algo {
@@ -126,8 +154,21 @@ pub fn plot_learning_curves(dirs: &[PathBuf], out: &Path) -> Result<(), String> 
     }
     let mut methods: BTreeMap<&str, Vec<&RunCurves>> = BTreeMap::new();
     for run in &runs {
-        methods.entry(run.algo.as_str()).or_default().push(run);
+        methods.entry(run.label.as_str()).or_default().push(run);
     }
+    // SAC on its first task in SAC's colour, on further tasks in the colours no method owns.
+    let mut spare = SAC_FURTHER_TASKS.into_iter().cycle();
+    let mut sac_seen = false;
+    let colours: Vec<RGBColor> = methods
+        .values()
+        .map(|group| match group[0].algo.as_str() {
+            "sac" if sac_seen => spare.next().expect("cycle"),
+            algo => {
+                sac_seen |= algo == "sac";
+                method_colour(algo)
+            }
+        })
+        .collect();
     let mut tasks: Vec<String> = runs[0].returns.keys().cloned().collect();
     tasks.sort_by_key(|t| (t != "return_compound", t.clone()));
     let panels: Vec<Panel> = tasks
@@ -136,9 +177,10 @@ pub fn plot_learning_curves(dirs: &[PathBuf], out: &Path) -> Result<(), String> 
             title: task.trim_start_matches("return_").replace('_', " "),
             series: methods
                 .iter()
-                .map(|(algo, group)| Series {
-                    label: algo.to_string(),
-                    colour: method_colour(algo),
+                .zip(&colours)
+                .map(|((label, group), &colour)| Series {
+                    label: label.to_string(),
+                    colour,
                     runs: group
                         .iter()
                         .map(|r| Curve {

@@ -6,12 +6,11 @@ use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use hiu_envs::make_env;
 use hiu_shared::EnvSpec;
 
-use crate::algo::tasks::{build_policy, task_label};
+use crate::algo::tasks::task_label;
 use crate::config::{Algo, Config};
-use crate::plots::curves::{draw_panels, method_colour, Curve, Panel, Series};
+use crate::plots::curves::{draw_panels, method_colour, spec_and_sac_task, Curve, Panel, Series};
 use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
 
@@ -32,12 +31,7 @@ struct Run {
 impl Run {
     fn read(dir: &Path, name: String) -> Result<Run, String> {
         let config = Config::load(&dir.join("config.toml")).map_err(|e| e.to_string())?;
-        let spec = make_env(&config.env.name, None)
-            .map_err(|e| e.to_string())?
-            .spec()
-            .clone();
-        let (_, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
-        let sac_task = (config.run.algo == Algo::Sac).then(|| tasks.columns[0]);
+        let (spec, sac_task) = spec_and_sac_task(&config)?;
         let csv = dir.join(PROGRESS_FILE);
         let table = csv
             .exists()
