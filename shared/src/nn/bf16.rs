@@ -118,7 +118,24 @@ thread_local! {
     /// The kernel this thread's products use, or none (f32).
     static THREAD_KERNEL: Cell<Option<Bf16Kernel>> = const { Cell::new(None) };
     /// Packed A and B (see the module doc); grow once, then reused.
-    static PACKED: RefCell<(Vec<u16>, Vec<u16>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    static PACKED: RefCell<(Vec<Line>, Vec<Line>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// 32 packed values, one cache line: packed operands are held in these so that every tile
+/// row is one aligned line. A tile load of rows straddling two lines runs at half the rate
+/// (measured on Sapphire Rapids: a 128 x 256 x 128 product's loads and `tdpbf16ps` alone at
+/// ~520 GFLOP/s from buffers 16 bytes off a line, ~1100 aligned).
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([u16; 32]);
+
+/// `buffer` grown to at least `len` values; its first value.
+fn at_least(buffer: &mut Vec<Line>, len: usize) -> *mut u16 {
+    let lines = len.div_ceil(32);
+    if buffer.len() < lines {
+        buffer.resize(lines, Line([0; 32]));
+    }
+    buffer.as_mut_ptr() as *mut u16
 }
 
 /// The bf16 kernel of the calling thread's products (none: f32).
@@ -226,15 +243,13 @@ pub unsafe fn sgemm(
         n.next_multiple_of(16),
     );
     PACKED.with(|packed| {
-        let (pa, pb) = &mut *packed.borrow_mut();
-        if pa.len() < m_pad * k_pad {
-            pa.resize(m_pad * k_pad, 0);
-        }
-        if pb.len() < k_pad * n_pad {
-            pb.resize(k_pad * n_pad, 0);
-        }
-        pack_a(m, k, a, rsa, csa, m_pad, k_pad, pa.as_mut_ptr());
-        pack_b(k, n, b, rsb, csb, k_pad, n_pad, pb.as_mut_ptr());
+        let (lines_a, lines_b) = &mut *packed.borrow_mut();
+        let (pa, pb) = (
+            at_least(lines_a, m_pad * k_pad),
+            at_least(lines_b, k_pad * n_pad),
+        );
+        pack_a(m, k, a, rsa, csa, m_pad, k_pad, pa);
+        pack_b(k, n, b, rsb, csb, k_pad, n_pad, pb);
         let dims = Dims {
             m,
             n,
@@ -243,8 +258,8 @@ pub unsafe fn sgemm(
             n_pad,
         };
         match kernel {
-            Bf16Kernel::Amx => amx(dims, pa.as_ptr(), pb.as_ptr(), beta, c, rsc, &epilogue),
-            Bf16Kernel::Avx512Bf16 => dot(dims, pa.as_ptr(), pb.as_ptr(), beta, c, rsc, &epilogue),
+            Bf16Kernel::Amx => amx(dims, pa, pb, beta, c, rsc, &epilogue),
+            Bf16Kernel::Avx512Bf16 => dot(dims, pa, pb, beta, c, rsc, &epilogue),
         }
     });
 }
@@ -284,7 +299,8 @@ fn b_at(n_pad: usize, p: usize, j: usize) -> usize {
     ((q / 16) * (n_pad / 16) + j / 16) * 512 + (q % 16) * 32 + (j % 16) * 2 + p % 2
 }
 
-/// A into `out` at `a_at`, zero outside `m x k`.
+/// A into `out` at `a_at`, zero outside `m x k`. Each packed element is written once
+/// (padding included), so no pass clears the buffer first.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
 #[allow(clippy::too_many_arguments)]
@@ -298,37 +314,40 @@ unsafe fn pack_a(
     k_pad: usize,
     out: *mut u16,
 ) {
-    std::ptr::write_bytes(out, 0, m_pad * k_pad);
     if csa == 1 {
-        for i in 0..m {
-            let row = a.offset(i as isize * rsa);
-            for p in (0..k).step_by(16) {
-                let x = _mm512_maskz_loadu_ps(lanes(k - p), row.add(p));
+        for i in 0..m_pad {
+            let row = a.wrapping_offset(i as isize * rsa);
+            let live = if i < m { k } else { 0 };
+            for p in (0..k_pad).step_by(16) {
+                let x = _mm512_maskz_loadu_ps(lanes(live.saturating_sub(p)), row.wrapping_add(p));
                 let h: __m256i = std::mem::transmute(_mm512_cvtneps_pbh(x));
                 _mm256_storeu_si256(out.add(a_at(k_pad, i, p)) as *mut __m256i, h);
             }
         }
     } else if rsa == 1 {
         // A stored transposed (x^T of a weight gradient): a row of the storage is a column of A.
-        // Pairs of storage rows become the (p, p + 1) pairs of 16 rows of A, one scatter each
-        // (rows of a block are 16 pairs apart).
-        for p in (0..k).step_by(2) {
-            let row0 = a.offset(p as isize * csa);
-            let row1 = a.wrapping_offset((p + 1) as isize * csa);
-            for i in (0..m).step_by(16) {
-                let live = lanes(m - i);
-                let x0 = _mm512_maskz_loadu_ps(live, row0.add(i));
-                let x1 = if p + 1 < k {
-                    _mm512_maskz_loadu_ps(live, row1.add(i))
-                } else {
-                    _mm512_setzero_ps()
-                };
-                let pairs = interleave(x0, x1);
-                let base = out.add(a_at(k_pad, i, p)) as *mut i32;
-                _mm512_mask_i32scatter_epi32::<4>(base, live, block_rows(), pairs);
+        // Pairs of storage rows become the (p, p + 1) pairs of 16 rows of A, one register per
+        // pair; a transpose turns the 16 registers into the block's 16 rows.
+        for i in (0..m_pad).step_by(16) {
+            let live = lanes(m.saturating_sub(i));
+            for p0 in (0..k_pad).step_by(32) {
+                let mut r = [_mm512_setzero_si512(); 16];
+                for (q, r) in r.iter_mut().enumerate() {
+                    let p = p0 + 2 * q;
+                    let row = |p: usize| {
+                        let live = if p < k { live } else { 0 };
+                        _mm512_maskz_loadu_ps(
+                            live,
+                            a.wrapping_offset(p as isize * csa).wrapping_add(i),
+                        )
+                    };
+                    *r = interleave(row(p), row(p + 1));
+                }
+                store_block(transpose(r), out.add(a_at(k_pad, i, p0)));
             }
         }
     } else {
+        std::ptr::write_bytes(out, 0, m_pad * k_pad);
         for i in 0..m {
             for p in 0..k {
                 *out.add(a_at(k_pad, i, p)) =
@@ -338,7 +357,7 @@ unsafe fn pack_a(
     }
 }
 
-/// B into `out` at `b_at`, zero outside `k x n`.
+/// B into `out` at `b_at`, zero outside `k x n`, each element written once as in `pack_a`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
 #[allow(clippy::too_many_arguments)]
@@ -352,42 +371,39 @@ unsafe fn pack_b(
     n_pad: usize,
     out: *mut u16,
 ) {
-    std::ptr::write_bytes(out, 0, k_pad * n_pad);
     if csb == 1 {
-        for p in (0..k).step_by(2) {
-            let row0 = b.offset(p as isize * rsb);
-            let row1 = b.wrapping_offset((p + 1) as isize * rsb);
-            for j in (0..n).step_by(16) {
-                let live = lanes(n - j);
-                let x0 = _mm512_maskz_loadu_ps(live, row0.add(j));
-                let x1 = if p + 1 < k {
-                    _mm512_maskz_loadu_ps(live, row1.add(j))
-                } else {
-                    _mm512_setzero_ps()
-                };
-                let dst = out.add(b_at(n_pad, p, j)) as *mut i32;
-                _mm512_mask_storeu_epi32(dst, live, interleave(x0, x1));
+        for p in (0..k_pad).step_by(2) {
+            let row = |p: usize, j: usize| {
+                let live = if p < k { lanes(n.saturating_sub(j)) } else { 0 };
+                _mm512_maskz_loadu_ps(live, b.wrapping_offset(p as isize * rsb).wrapping_add(j))
+            };
+            for j in (0..n_pad).step_by(16) {
+                let dst = out.add(b_at(n_pad, p, j)) as *mut __m512i;
+                _mm512_storeu_si512(dst, interleave(row(p, j), row(p + 1, j)));
             }
         }
     } else if rsb == 1 {
         // B stored transposed (W^T of an input gradient): column j of B is contiguous, its k
-        // pairs already adjacent; each converted pair goes to its own row of pairs (32 k
-        // values are the 16 pair rows of one block).
-        for j in 0..n {
-            let col = b.offset(j as isize * csb);
-            for p in (0..k).step_by(32) {
-                let lo = _mm512_maskz_loadu_ps(lanes(k - p), col.add(p));
-                let hi = _mm512_maskz_loadu_ps(
-                    lanes(k.saturating_sub(p + 16)),
-                    col.wrapping_add(p + 16),
-                );
-                let pairs: __m512i = std::mem::transmute(_mm512_cvtne2ps_pbh(hi, lo));
-                let live = lanes((k - p).div_ceil(2));
-                let base = out.add(b_at(n_pad, p, j)) as *mut i32;
-                _mm512_mask_i32scatter_epi32::<4>(base, live, block_rows(), pairs);
+        // pairs already adjacent, so 32 k values convert into the 16 pairs of one register;
+        // a transpose of 16 columns' registers gives the block's 16 rows of pairs.
+        for p0 in (0..k_pad).step_by(32) {
+            let (lo, hi) = (
+                lanes(k.saturating_sub(p0)),
+                lanes(k.saturating_sub(p0 + 16)),
+            );
+            for j0 in (0..n_pad).step_by(16) {
+                let mut r = [_mm512_setzero_si512(); 16];
+                for (c, r) in r.iter_mut().enumerate().take(n.saturating_sub(j0)) {
+                    let col = b.offset((j0 + c) as isize * csb).wrapping_add(p0);
+                    let x0 = _mm512_maskz_loadu_ps(lo, col);
+                    let x1 = _mm512_maskz_loadu_ps(hi, col.wrapping_add(16));
+                    *r = std::mem::transmute::<__m512bh, __m512i>(_mm512_cvtne2ps_pbh(x1, x0));
+                }
+                store_block(transpose(r), out.add(b_at(n_pad, p0, j0)));
             }
         }
     } else {
+        std::ptr::write_bytes(out, 0, k_pad * n_pad);
         for p in 0..k {
             for j in 0..n {
                 *out.add(b_at(n_pad, p, j)) =
@@ -397,14 +413,44 @@ unsafe fn pack_b(
     }
 }
 
-/// 32-bit offsets of the 16 rows of a packed block: 64 bytes apart.
+/// The 16 x 16 transpose of 32-bit lanes: lane l of register r goes to lane r of register l.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
-unsafe fn block_rows() -> __m512i {
-    _mm512_set_epi32(
-        240, 224, 208, 192, 176, 160, 144, 128, 112, 96, 80, 64, 48, 32, 16, 0,
-    )
+unsafe fn transpose(mut r: [__m512i; 16]) -> [__m512i; 16] {
+    // Pairs of rows interleaved at 32, then 64 bits, then 128-bit lanes exchanged twice.
+    let mut t = [_mm512_setzero_si512(); 16];
+    for i in 0..8 {
+        t[2 * i] = _mm512_unpacklo_epi32(r[2 * i], r[2 * i + 1]);
+        t[2 * i + 1] = _mm512_unpackhi_epi32(r[2 * i], r[2 * i + 1]);
+    }
+    for i in 0..4 {
+        r[4 * i] = _mm512_unpacklo_epi64(t[4 * i], t[4 * i + 2]);
+        r[4 * i + 1] = _mm512_unpackhi_epi64(t[4 * i], t[4 * i + 2]);
+        r[4 * i + 2] = _mm512_unpacklo_epi64(t[4 * i + 1], t[4 * i + 3]);
+        r[4 * i + 3] = _mm512_unpackhi_epi64(t[4 * i + 1], t[4 * i + 3]);
+    }
+    for i in 0..2 {
+        for c in 0..4 {
+            t[8 * i + c] = _mm512_shuffle_i32x4::<0x88>(r[8 * i + c], r[8 * i + 4 + c]);
+            t[8 * i + 4 + c] = _mm512_shuffle_i32x4::<0xdd>(r[8 * i + c], r[8 * i + 4 + c]);
+        }
+    }
+    for c in 0..8 {
+        r[c] = _mm512_shuffle_i32x4::<0x88>(t[c], t[8 + c]);
+        r[c + 8] = _mm512_shuffle_i32x4::<0xdd>(t[c], t[8 + c]);
+    }
+    r
+}
+
+/// The 16 rows of one packed block (1 KiB, rows 64 bytes apart).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn store_block(rows: [__m512i; 16], block: *mut u16) {
+    for (r, row) in rows.iter().enumerate() {
+        _mm512_storeu_si512(block.add(32 * r) as *mut __m512i, *row);
+    }
 }
 
 /// bf16 pairs `(x0[l], x1[l])` in 32-bit lane l.
@@ -442,6 +488,10 @@ impl TileConfig {
 struct CTile([f32; 256]);
 
 /// The AMX product: tiles 0-3 accumulate a 32 x 32 block of C, 4-5 hold A, 6-7 hold B.
+///
+/// Without an epilogue, and with beta 0 or 1, a tile lying wholly inside C accumulates in
+/// place: loaded from C (beta 1) or zeroed, then stored straight back, with no pass through
+/// a stored copy. The summation order still depends only on the shape.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn amx(
@@ -457,6 +507,11 @@ unsafe fn amx(
     let cfg = TileConfig::all_full();
     asm!("ldtilecfg [{}]", in(reg) cfg.0.as_ptr(), options(nostack, readonly));
     let stride = 64usize; // bytes between a packed tile's rows
+    let c_stride = rsc as usize * 4;
+    let plain = e.bias.is_null() && !e.relu && e.mask.is_null() && (beta == 0.0 || beta == 1.0);
+    // Whether the `size` x `size` block of C at (i, j) accumulates in place.
+    let in_place = |i: usize, j: usize, size: usize| plain && i + size <= d.m && j + size <= d.n;
+    let at = |i: usize, j: usize| c.offset(i as isize * rsc + j as isize);
     let mut tiles = [
         CTile([0.0; 256]),
         CTile([0.0; 256]),
@@ -468,13 +523,30 @@ unsafe fn amx(
         let mut j = 0;
         while j < d.n_pad {
             if i + 32 <= d.m_pad && j + 32 <= d.n_pad {
-                asm!(
-                    "tilezero tmm0",
-                    "tilezero tmm1",
-                    "tilezero tmm2",
-                    "tilezero tmm3",
-                    options(nostack)
-                );
+                let direct = in_place(i, j, 32);
+                let c_tiles = [at(i, j), at(i, j + 16), at(i + 16, j), at(i + 16, j + 16)];
+                if direct && beta == 1.0 {
+                    asm!(
+                        "tileloadd tmm0, [{t0} + {s}*1]",
+                        "tileloadd tmm1, [{t1} + {s}*1]",
+                        "tileloadd tmm2, [{t2} + {s}*1]",
+                        "tileloadd tmm3, [{t3} + {s}*1]",
+                        t0 = in(reg) c_tiles[0],
+                        t1 = in(reg) c_tiles[1],
+                        t2 = in(reg) c_tiles[2],
+                        t3 = in(reg) c_tiles[3],
+                        s = in(reg) c_stride,
+                        options(nostack, readonly),
+                    );
+                } else {
+                    asm!(
+                        "tilezero tmm0",
+                        "tilezero tmm1",
+                        "tilezero tmm2",
+                        "tilezero tmm3",
+                        options(nostack)
+                    );
+                }
                 for kk in (0..d.k_pad).step_by(32) {
                     asm!(
                         "tileloadd tmm4, [{a0} + {sa}*1]",
@@ -494,20 +566,27 @@ unsafe fn amx(
                         options(nostack, readonly),
                     );
                 }
+                let (dst, s) = if direct {
+                    (c_tiles, c_stride)
+                } else {
+                    (tiles.each_mut().map(|t| t.0.as_mut_ptr()), 64)
+                };
                 asm!(
                     "tilestored [{t0} + {s}*1], tmm0",
                     "tilestored [{t1} + {s}*1], tmm1",
                     "tilestored [{t2} + {s}*1], tmm2",
                     "tilestored [{t3} + {s}*1], tmm3",
-                    t0 = in(reg) tiles[0].0.as_mut_ptr(),
-                    t1 = in(reg) tiles[1].0.as_mut_ptr(),
-                    t2 = in(reg) tiles[2].0.as_mut_ptr(),
-                    t3 = in(reg) tiles[3].0.as_mut_ptr(),
-                    s = in(reg) 64usize,
+                    t0 = in(reg) dst[0],
+                    t1 = in(reg) dst[1],
+                    t2 = in(reg) dst[2],
+                    t3 = in(reg) dst[3],
+                    s = in(reg) s,
                     options(nostack),
                 );
-                for (t, tile) in tiles.iter().enumerate() {
-                    store_tile(d, tile, i + 16 * (t / 2), j + 16 * (t % 2), beta, c, rsc, e);
+                if !direct {
+                    for (t, tile) in tiles.iter().enumerate() {
+                        store_tile(d, tile, i + 16 * (t / 2), j + 16 * (t % 2), beta, c, rsc, e);
+                    }
                 }
                 j += 32;
             } else {
@@ -517,7 +596,17 @@ unsafe fn amx(
                     if ti >= d.m_pad || tj >= d.n_pad {
                         continue;
                     }
-                    asm!("tilezero tmm0", options(nostack));
+                    let direct = in_place(ti, tj, 16);
+                    if direct && beta == 1.0 {
+                        asm!(
+                            "tileloadd tmm0, [{t} + {s}*1]",
+                            t = in(reg) at(ti, tj),
+                            s = in(reg) c_stride,
+                            options(nostack, readonly),
+                        );
+                    } else {
+                        asm!("tilezero tmm0", options(nostack));
+                    }
                     for kk in (0..d.k_pad).step_by(32) {
                         asm!(
                             "tileloadd tmm4, [{a} + {sa}*1]",
@@ -530,13 +619,20 @@ unsafe fn amx(
                             options(nostack, readonly),
                         );
                     }
+                    let (dst, s) = if direct {
+                        (at(ti, tj), c_stride)
+                    } else {
+                        (tiles[0].0.as_mut_ptr(), 64)
+                    };
                     asm!(
                         "tilestored [{t} + {s}*1], tmm0",
-                        t = in(reg) tiles[0].0.as_mut_ptr(),
-                        s = in(reg) 64usize,
+                        t = in(reg) dst,
+                        s = in(reg) s,
                         options(nostack),
                     );
-                    store_tile(d, &tiles[0], ti, tj, beta, c, rsc, e);
+                    if !direct {
+                        store_tile(d, &tiles[0], ti, tj, beta, c, rsc, e);
+                    }
                 }
                 j += 32;
             }
@@ -643,6 +739,102 @@ unsafe fn dot(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each packing path (row-major, transposed, any strides) against `to_bf16` placed at
+    /// `a_at` / `b_at`, over tile edges, into a buffer left full of NaNs by an earlier product:
+    /// every packed element, padding included, must be written (padding as zero).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn every_packing_path_writes_the_whole_padded_block() {
+        if avx512_bf16_usable().is_err() {
+            eprintln!("SKIPPED: the CPU has no AVX512-BF16");
+            return;
+        }
+        let mut rng = crate::Rng::new(3);
+        for (rows, cols) in [
+            (1usize, 1usize),
+            (15, 33),
+            (16, 32),
+            (17, 31),
+            (33, 64),
+            (64, 17),
+            (100, 2),
+        ] {
+            let (rows_pad_a, cols_pad_a) = (rows.next_multiple_of(16), cols.next_multiple_of(32));
+            let (rows_pad_b, cols_pad_b) = (rows.next_multiple_of(32), cols.next_multiple_of(16));
+            let x: Vec<f32> = (0..rows * cols).map(|_| rng.normal() as f32).collect();
+            // The same matrix stored row-major, transposed (column-major) and with both
+            // strides above one (every other element of a buffer twice as long).
+            let xt: Vec<f32> = (0..rows * cols)
+                .map(|t| x[(t % rows) * cols + t / rows])
+                .collect();
+            let spread: Vec<f32> = x.iter().flat_map(|&v| [v, f32::NAN]).collect();
+            let stored: [(&[f32], isize, isize); 3] = [
+                (&x, cols as isize, 1),
+                (&xt, 1, rows as isize),
+                (&spread, 2 * cols as isize, 2),
+            ];
+            for (data, rs, cs) in stored {
+                let mut out = vec![0xFFFFu16; rows_pad_a * cols_pad_a];
+                // SAFETY: the CPU has AVX512-BF16 (checked above); `data` holds the matrix at
+                // these strides, and `out` the padded blocks.
+                unsafe {
+                    pack_a(
+                        rows,
+                        cols,
+                        data.as_ptr(),
+                        rs,
+                        cs,
+                        rows_pad_a,
+                        cols_pad_a,
+                        out.as_mut_ptr(),
+                    )
+                };
+                for i in 0..rows_pad_a {
+                    for p in 0..cols_pad_a {
+                        let want = if i < rows && p < cols {
+                            to_bf16(x[i * cols + p])
+                        } else {
+                            0
+                        };
+                        assert_eq!(
+                            out[a_at(cols_pad_a, i, p)],
+                            want,
+                            "A {rows}x{cols} ({rs}, {cs}) at ({i}, {p})"
+                        );
+                    }
+                }
+                let mut out = vec![0xFFFFu16; rows_pad_b * cols_pad_b];
+                // SAFETY: as above.
+                unsafe {
+                    pack_b(
+                        rows,
+                        cols,
+                        data.as_ptr(),
+                        rs,
+                        cs,
+                        rows_pad_b,
+                        cols_pad_b,
+                        out.as_mut_ptr(),
+                    )
+                };
+                for p in 0..rows_pad_b {
+                    for j in 0..cols_pad_b {
+                        let want = if p < rows && j < cols {
+                            to_bf16(x[p * cols + j])
+                        } else {
+                            0
+                        };
+                        assert_eq!(
+                            out[b_at(cols_pad_b, p, j)],
+                            want,
+                            "B {rows}x{cols} ({rs}, {cs}) at ({p}, {j})"
+                        );
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn rounding_is_to_nearest_even() {
