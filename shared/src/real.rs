@@ -106,7 +106,7 @@ impl Real for f32 {
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
         if let Some(kernel) = crate::nn::bf16::thread_kernel() {
-            if crate::nn::bf16::pays(kernel, m, k, n, rsa == 1 && csa != 1) {
+            if crate::nn::bf16::pays(kernel, m, k) {
                 let epilogue = crate::nn::avx512::Epilogue {
                     bias,
                     relu,

@@ -170,26 +170,26 @@ impl Drop for Bf16Products {
     }
 }
 
-/// Whether an `m x k x n` product is worth converting to bf16 (`a_transposed`: A is read
-/// down its storage columns, as in a weight gradient `x^T dy`).
+/// Whether an `m x k` by `k x n` product is worth converting to bf16, whatever n and the
+/// operands' layouts.
 ///
-/// Measured with `hiu-bench gemm` on one core of a Sapphire Rapids Xeon heavily shared with
-/// other work (so only the ratios within one run count), AMX against the better f32 kernel:
-/// 128x128x128 179 against 48 GFLOP/s, 256x128x128 147 against 24, the weight gradient
-/// x^T dy at 128x256x128 134 against 46, the input gradient dy W^T at 256x128x128 136 against
-/// 26; even the `H -> 2A` outputs gain (128x128x6: 18 against 10), as the f32 kernels fill 6
-/// of their 32 columns. Packing costs a pass over both operands, so the products that stay
-/// f32 are those with `k < 16` (the trunks' `O + A` inputs and the output layers' input
-/// gradients, padded to 32: 768x11x128 29 against 33), `m < 16` (batch-1 actor forwards,
-/// 1x256x256 2.7 against 10.6; the trunks' weight gradients, 11x768x128, gain nothing), and
-/// weight gradients with `n < 16` (their transposed A is scattered into place, and the
-/// `H -> 1` layers' fill one column in 16: 256x256x14 9 against 21).
+/// Measured with `hiu-bench gemm` on one core of a Sapphire Rapids Xeon loaded by other work
+/// (so only the ratios within one run count), AMX against the better f32 kernel: 256x128x128
+/// 623 against 89 GFLOP/s, the weight gradient x^T dy at 128x256x128 523 against 125, the
+/// input gradient dy W^T at 256x128x128 557 against 129; the outputs of width 1 and 2A gain
+/// as well, as the f32 kernels fill few of their 32 columns (256x128x1 12 against 4; weight
+/// gradients 256x256x14 94 against 47, 256x128x1 10 against 5). Packing costs a pass over both
+/// operands, so the products that stay f32 are those with `k < 16` (the trunks' `O + A`
+/// inputs and the output layers' input gradients, padded to 32: 64x4x64 32 against 48) and
+/// `m < 10`: AMX pads m to 16, so its time is flat below 16 rows while the f32 kernels' falls
+/// with m (batch-1 actor forwards, 1x256x256, 9 against 37; the trunks' weight gradients, 11
+/// rows, 98 against 67, so break-even lies near 8).
 ///
 /// AVX512-BF16 takes the same shapes. On Sapphire Rapids `vdpbf16ps` runs at the f32 FMA's
 /// rate, so there it loses to f32 at every shape measured (AMX is chosen there anyway); on
 /// AMD Zen 4 it has twice the FMA's rate, which is why it is kept: unmeasured here.
-pub fn pays(_kernel: Bf16Kernel, m: usize, k: usize, n: usize, a_transposed: bool) -> bool {
-    m >= 16 && k >= 16 && (n >= 16 || !a_transposed)
+pub fn pays(_kernel: Bf16Kernel, m: usize, k: usize) -> bool {
+    m >= 10 && k >= 16
 }
 
 /// Rounds to the nearest bf16, ties to even, with subnormals flushed to zero as the
@@ -318,10 +318,15 @@ unsafe fn pack_a(
         for i in 0..m_pad {
             let row = a.wrapping_offset(i as isize * rsa);
             let live = if i < m { k } else { 0 };
-            for p in (0..k_pad).step_by(16) {
-                let x = _mm512_maskz_loadu_ps(lanes(live.saturating_sub(p)), row.wrapping_add(p));
-                let h: __m256i = std::mem::transmute(_mm512_cvtneps_pbh(x));
-                _mm256_storeu_si256(out.add(a_at(k_pad, i, p)) as *mut __m256i, h);
+            // A block's row holds 32 k values, one line: two loads, one conversion, one store.
+            for p in (0..k_pad).step_by(32) {
+                let lo = _mm512_maskz_loadu_ps(lanes(live.saturating_sub(p)), row.wrapping_add(p));
+                let hi = _mm512_maskz_loadu_ps(
+                    lanes(live.saturating_sub(p + 16)),
+                    row.wrapping_add(p + 16),
+                );
+                let h: __m512i = std::mem::transmute(_mm512_cvtne2ps_pbh(hi, lo));
+                _mm512_storeu_si512(out.add(a_at(k_pad, i, p)) as *mut __m512i, h);
             }
         }
     } else if rsa == 1 {
