@@ -26,7 +26,9 @@ pub fn machine_gflops(bf16: Option<Bf16Kernel>, size: usize, seconds: f64) -> f6
     let kernel = bf16.map_or(Kernel::Matrixmultiply, Kernel::Bf16);
     let handles: Vec<_> = (0..cores)
         .map(|_| {
-            std::thread::spawn(move || kernel_gflops(kernel, size, size, size, Layout::AB, seconds))
+            std::thread::spawn(move || {
+                kernel_gflops(kernel, size, size, size, Layout::AB, false, seconds)
+            })
         })
         .collect();
     handles
@@ -58,12 +60,15 @@ const STEP_SHAPES: [(usize, usize, usize); 16] = [
 
 pub fn compare() {
     println!("\n## GEMM kernels at our shapes (one core, GFLOP/s, machine shared: ratios from this run)\n");
-    println!("Layouts: C = A B (forward), A^T B (weight gradient), A B^T (input gradient).\n");
+    println!("Layouts, each with its step's epilogue: C = A B + bias, then ReLU (forward), A^T B");
+    println!(
+        "(weight gradient), A B^T zeroed where a ReLU output is not positive (input gradient).\n"
+    );
     #[cfg(feature = "compare-gemm")]
     {
         println!("| m x k x n | matrixmultiply | gemm | gemm / mm |\n|---|---|---|---|");
         for (m, k, n) in STEP_SHAPES {
-            let mm = kernel_gflops(Kernel::Matrixmultiply, m, k, n, Layout::AB, 0.3);
+            let mm = kernel_gflops(Kernel::Matrixmultiply, m, k, n, Layout::AB, false, 0.3);
             let g = gemm_crate_gflops(m, k, n, 0.3);
             println!("| {m} x {k} x {n} | {mm:.1} | {g:.1} | {:.2} |", g / mm);
         }
@@ -91,7 +96,7 @@ pub fn compare() {
         for layout in [Layout::AB, Layout::AtB, Layout::ABt] {
             let rates: Vec<f64> = kernels
                 .iter()
-                .map(|&kernel| kernel_gflops(kernel, m, k, n, layout, 0.2))
+                .map(|&kernel| kernel_gflops(kernel, m, k, n, layout, true, 0.2))
                 .collect();
             let cells: Vec<String> = rates.iter().map(|r| format!("{r:.1}")).collect();
             let best = rates.iter().copied().fold(0.0, f64::max);
@@ -192,17 +197,35 @@ impl Kernel {
     }
 }
 
-/// GFLOP/s of `kernel` on one m x k x n product in `layout` on the calling thread.
+/// GFLOP/s of `kernel` on one m x k x n product in `layout` on the calling thread, with the
+/// layout's epilogue in a gradient step when `epilogue` (matrixmultiply, which has none
+/// fused, then takes the pass `gemm_with` makes after it).
 fn kernel_gflops(
     kernel: Kernel,
     m: usize,
     k: usize,
     n: usize,
     layout: Layout,
+    epilogue: bool,
     seconds: f64,
 ) -> f64 {
+    use hiu_shared::nn::{gemm_with, Epilogue, Rows, RowsMut, Transpose};
     let a: Vec<f32> = (0..m * k).map(|i| (i % 13) as f32 / 13.0 - 0.5).collect();
     let b: Vec<f32> = (0..k * n).map(|i| (i % 17) as f32 / 17.0 - 0.5).collect();
+    let bias: Vec<f32> = (0..n).map(|j| (j % 7) as f32 / 7.0 - 0.5).collect();
+    // A third of a ReLU output positive.
+    let relu_output: Vec<f32> = (0..m * n).map(|i| (i % 3) as f32 - 1.0).collect();
+    let step = Epilogue {
+        bias: (epilogue && matches!(layout, Layout::AB)).then_some(&bias[..]),
+        relu: epilogue && matches!(layout, Layout::AB),
+        mask: (epilogue && matches!(layout, Layout::ABt)).then(|| Rows::dense(&relu_output, m, n)),
+    };
+    let fused = hiu_shared::nn::avx512::Epilogue {
+        bias: step.bias.map_or(std::ptr::null(), |b| b.as_ptr()),
+        relu: step.relu,
+        mask: step.mask.map_or(std::ptr::null(), |h| h.row(0).as_ptr()),
+        rsm: n as isize,
+    };
     let mut c = vec![0.0f32; m * n];
     let (rsa, csa) = match layout {
         Layout::AtB => (1, m as isize),
@@ -217,39 +240,29 @@ fn kernel_gflops(
         // SAFETY: the kernel is available (checked by the caller); the strides address the
         // m x k, k x n and m x n buffers above, and C is distinct from A and B.
         match kernel {
+            Kernel::Matrixmultiply if epilogue => {
+                let (ta, a) = match layout {
+                    Layout::AtB => (Transpose::Yes, Rows::dense(&a, k, m)),
+                    _ => (Transpose::No, Rows::dense(&a, m, k)),
+                };
+                let (tb, b) = match layout {
+                    Layout::ABt => (Transpose::Yes, Rows::dense(&b, n, k)),
+                    _ => (Transpose::No, Rows::dense(&b, k, n)),
+                };
+                // The f32 kernel off: matrixmultiply, then the epilogue's own pass.
+                hiu_shared::nn::avx512::set_enabled(false);
+                let c = RowsMut::dense(std::slice::from_raw_parts_mut(pc, m * n), m, n);
+                gemm_with(a, ta, b, tb, 0.0, c, step);
+                hiu_shared::nn::avx512::set_enabled(true);
+            }
             Kernel::Matrixmultiply => matrixmultiply::sgemm(
                 m, k, n, 1.0, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize, 1,
             ),
             Kernel::Avx512 => hiu_shared::nn::avx512::sgemm(
-                m,
-                k,
-                n,
-                pa,
-                rsa,
-                csa,
-                pb,
-                rsb,
-                csb,
-                0.0,
-                pc,
-                n as isize,
-                hiu_shared::nn::avx512::Epilogue::NONE,
+                m, k, n, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize, fused,
             ),
             Kernel::Bf16(kernel) => hiu_shared::nn::bf16::sgemm(
-                kernel,
-                m,
-                k,
-                n,
-                pa,
-                rsa,
-                csa,
-                pb,
-                rsb,
-                csb,
-                0.0,
-                pc,
-                n as isize,
-                hiu_shared::nn::avx512::Epilogue::NONE,
+                kernel, m, k, n, pa, rsa, csa, pb, rsb, csb, 0.0, pc, n as isize, fused,
             ),
         }
     });
