@@ -241,3 +241,69 @@ fn check(
         }
     }
 }
+
+/// Tiles accumulated in place (no epilogue, beta 0 or 1) into a C whose rows are wider than
+/// n: each bf16 kernel matches the definition on the bf16-rounded operands, and leaves the
+/// elements between C's rows as they were.
+#[test]
+fn bf16_products_into_a_strided_c_leave_the_gaps_alone() {
+    let mut rng = Rng::new(5);
+    for kernel in Bf16Kernel::ALL {
+        if let Err(why) = kernel.usable() {
+            eprintln!("SKIPPED the {} kernel: {why}", kernel.name());
+            continue;
+        }
+        for (m, k, n) in [(64, 32, 48), (48, 64, 64), (32, 33, 17)] {
+            let stride = n + 5;
+            let a = random(m * k, &mut rng);
+            let b = random(k * n, &mut rng);
+            for beta in [0.0f32, 1.0] {
+                let c0 = random(m * stride, &mut rng);
+                let mut c = c0.clone();
+                // SAFETY: the kernel is usable; A, B dense for these shapes, C m rows `stride`
+                // apart, distinct from A and B.
+                unsafe {
+                    bf16::sgemm(
+                        kernel,
+                        m,
+                        k,
+                        n,
+                        a.as_ptr(),
+                        k as isize,
+                        1,
+                        b.as_ptr(),
+                        n as isize,
+                        1,
+                        beta,
+                        c.as_mut_ptr(),
+                        stride as isize,
+                        avx512::Epilogue::NONE,
+                    )
+                };
+                let r = |x: f32| bf16::from_bf16(bf16::to_bf16(x)) as f64;
+                for i in 0..m {
+                    for j in 0..stride {
+                        let got = c[i * stride + j] as f64;
+                        if j >= n {
+                            assert_eq!(got, c0[i * stride + j] as f64, "gap at ({i}, {j})");
+                            continue;
+                        }
+                        let x: f64 = (0..k)
+                            .map(|p| r(a[i * k + p]) * r(b[p * n + j]))
+                            .sum::<f64>()
+                            + beta as f64 * c0[i * stride + j] as f64;
+                        let sum_abs: f64 = (0..k)
+                            .map(|p| (r(a[i * k + p]) * r(b[p * n + j])).abs())
+                            .sum();
+                        assert!(
+                            (got - x).abs()
+                                <= k as f64 * 2f64.powi(-23) * sum_abs + 1e-6 * (1.0 + x.abs()),
+                            "{} {m}x{k}x{n} beta {beta}: C[{i},{j}] = {got} vs {x}",
+                            kernel.name()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

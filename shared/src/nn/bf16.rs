@@ -516,7 +516,8 @@ unsafe fn amx(
     let plain = e.bias.is_null() && !e.relu && e.mask.is_null() && (beta == 0.0 || beta == 1.0);
     // Whether the `size` x `size` block of C at (i, j) accumulates in place.
     let in_place = |i: usize, j: usize, size: usize| plain && i + size <= d.m && j + size <= d.n;
-    let at = |i: usize, j: usize| c.offset(i as isize * rsc + j as isize);
+    // Wrapping: the corners of blocks at C's edges are computed but only used inside C.
+    let at = |i: usize, j: usize| c.wrapping_offset(i as isize * rsc + j as isize);
     let mut tiles = [
         CTile([0.0; 256]),
         CTile([0.0; 256]),
