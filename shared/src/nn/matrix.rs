@@ -199,9 +199,28 @@ pub fn gemm_with<R: Real>(
             rsm,
         )
     };
-    if fused {
-        return;
+    if !fused {
+        product_then_epilogue(
+            (m, k, n),
+            (&a, rsa, csa),
+            (&b, rsb, csb),
+            beta,
+            &mut c,
+            &epilogue,
+        );
     }
+}
+
+/// `gemm_with` where the float type has no fused kernel: the product, then the epilogue in a
+/// second pass over C.
+fn product_then_epilogue<R: Real>(
+    (m, k, n): (usize, usize, usize),
+    (a, rsa, csa): (&Rows<'_, R>, isize, isize),
+    (b, rsb, csb): (&Rows<'_, R>, isize, isize),
+    beta: R,
+    c: &mut RowsMut<'_, R>,
+    epilogue: &Epilogue<'_, R>,
+) {
     if k == 0 {
         for r in 0..m {
             c.row_mut(r).iter_mut().for_each(|x| *x = *x * beta);
