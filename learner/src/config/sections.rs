@@ -216,9 +216,10 @@ pub struct ActorsConfig {
     pub weights_every: usize,
     /// Restarts of one actor slot after crashes before the launcher gives up on it.
     pub max_restarts: usize,
-    /// The actor program and its first arguments, e.g. a Python actor's
-    /// `["python", "-m", "hiu_actor", "--env", "gymnasium:Reacher-v5"]`; the launcher appends
-    /// `--run RUN_DIR --id I --seed S`. Empty: this `hiu` binary's `actor` subcommand.
+    /// The actor program and its first arguments, e.g. the Python actor of `actor/python/`
+    /// (README, "Python actors": its interpreter, `-m`, the package, `--env`, an env); the
+    /// launcher appends `--run RUN_DIR --id I --seed S`. Empty: this `hiu` binary's `actor`
+    /// subcommand.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub command: Vec<String>,
     /// Seconds without a batch while the learner waits for data before it checkpoints and
