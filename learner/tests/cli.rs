@@ -431,6 +431,20 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
     }
 }
 
+/// `hiu plot RUNS --out png`, which must succeed; the picture it drew.
+fn plot(runs: &[String], png: &std::path::Path) -> image::RgbImage {
+    let mut args = vec!["plot".to_string()];
+    args.extend(runs.iter().cloned());
+    args.extend(["--out".to_string(), png.to_str().unwrap().to_string()]);
+    let out = hiu(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    image::open(png).unwrap().to_rgb8()
+}
+
 #[test]
 fn plot_combines_seeded_runs_per_method_into_learning_curves() {
     let dir = temp_dir("plot");
@@ -447,17 +461,7 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
             runs.push(run.to_str().unwrap().to_string());
         }
     }
-    let png = dir.join("curves.png");
-    let mut args = vec!["plot".to_string()];
-    args.extend(runs.iter().cloned());
-    args.extend(["--out".to_string(), png.to_str().unwrap().to_string()]);
-    let out = hiu(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let picture = image::open(&png).unwrap().to_rgb8();
+    let picture = plot(&runs, &dir.join("curves.png"));
     assert_eq!(
         picture.dimensions(),
         (3 * 560, 460),
@@ -483,21 +487,13 @@ fn plot_combines_seeded_runs_per_method_into_learning_curves() {
 fn plot_keeps_sac_runs_of_different_tasks_apart() {
     // `hiu plot` once averaged SAC trained on x with SAC trained on y as if they were seeds.
     let dir = temp_dir("plot-sac");
-    let mut args = vec!["plot".to_string()];
+    let mut runs = Vec::new();
     for task in ["x", "y"] {
         let run = dir.join(format!("sac-{task}"));
         train_nav(&run, &["--algo", "sac", "--task", task, "--steps", "300"]);
-        args.push(run.to_str().unwrap().to_string());
+        runs.push(run.to_str().unwrap().to_string());
     }
-    let png = dir.join("curves.png");
-    args.extend(["--out".to_string(), png.to_str().unwrap().to_string()]);
-    let out = hiu(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let picture = image::open(&png).unwrap().to_rgb8();
+    let picture = plot(&runs, &dir.join("curves.png"));
     let sac = hiu_learner::plots::curves::method_colour("sac");
     let further = hiu_learner::plots::curves::SAC_FURTHER_TASKS[0];
     for (c, which) in [(sac, "SAC on x"), (further, "SAC on y")] {
