@@ -2,6 +2,15 @@
 //! crates and folders, and which file owns each hop of the data, are drawn in
 //! docs/ARCHITECTURE.md.
 
+/// This `hiu`: its crate version and the git commit it was built from (`build.rs`), as each
+/// run's config.toml and train.log record it.
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("HIU_COMMIT"),
+    ")"
+);
+
 pub mod algo;
 pub mod config;
 pub mod distributed;

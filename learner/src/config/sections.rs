@@ -64,7 +64,8 @@ pub struct RunConfig {
     /// SAC only: the env task whose reward it learns, by name or index (default: compound).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub task: Option<String>,
-    /// The `hiu` version that wrote this file (informational).
+    /// The `hiu` that wrote this file (informational): its crate version and git commit,
+    /// `VERSION`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub version: Option<String>,
     /// The kernel the networks' products ran on (informational): "f32", "amx-bf16" or

@@ -4,6 +4,7 @@
 use hiu_envs::acting::Stepper;
 use hiu_envs::Env;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
+use hiu_shared::Rng;
 
 use super::EvalSpec;
 
@@ -32,8 +33,39 @@ pub fn evaluate(
     eval: &EvalSpec,
 ) -> EvalResult {
     let spec = env.spec().clone();
-    let mut s = Stepper::new(&spec);
     let mut buffers = PolicyBuffers::new(policy, 1);
+    rollouts(env, reward_column, eval, |s| {
+        s.choose(&spec, (policy, params), task, &mut buffers, None)
+    })
+}
+
+/// As `evaluate`, with actions drawn uniformly from the action box (the random-policy
+/// baseline) by a generator seeded with `seed`.
+pub fn evaluate_random(
+    env: &mut dyn Env,
+    reward_column: usize,
+    eval: &EvalSpec,
+    seed: u64,
+) -> EvalResult {
+    let spec = env.spec().clone();
+    let mut rng = Rng::new(seed);
+    rollouts(env, reward_column, eval, |s| {
+        for a in &mut s.squashed {
+            *a = rng.uniform_in(-1.0, 1.0) as f32;
+        }
+        s.scale(&spec);
+    })
+}
+
+/// The protocol's episodes with the actions `choose` puts into the stepper, scored on reward
+/// `reward_column`.
+fn rollouts(
+    env: &mut dyn Env,
+    reward_column: usize,
+    eval: &EvalSpec,
+    mut choose: impl FnMut(&mut Stepper),
+) -> EvalResult {
+    let mut s = Stepper::new(env.spec());
     let mut returns = Vec::with_capacity(eval.episodes);
     let mut successes = Tally::default();
     let mut captures = Tally::default();
@@ -41,7 +73,7 @@ pub fn evaluate(
         env.reset(eval.seed.wrapping_add(episode as u64), &mut s.obs);
         let mut total = 0.0f64;
         for _ in 0..eval.horizon {
-            s.choose(&spec, (policy, params), task, &mut buffers, None);
+            choose(&mut s);
             s.step(env);
             total += s.reward[reward_column] as f64;
             captures.add(env.gate_open(&s.next_obs));

@@ -5,6 +5,6 @@ mod evaluate;
 mod protocol;
 mod table;
 
-pub use evaluate::{evaluate, EvalResult};
+pub use evaluate::{evaluate, evaluate_random, EvalResult};
 pub use protocol::{eval_spec, EvalSpec};
 pub use table::{evaluate_tasks, results_table};

@@ -10,6 +10,7 @@ use hiu_shared::EnvSpec;
 
 use crate::algo::tasks::task_label;
 use crate::config::{Algo, Config};
+use crate::eval::{eval_spec, evaluate_random, EvalResult};
 use crate::plots::curves::{draw_panels, method_colour, spec_and_sac_task, Curve, Panel, Series};
 use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
@@ -137,8 +138,9 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
          evaluations (iteration 1 on), then mean ± std over runs (seeds). Curves: mean over \
          runs with the 80% band, mean ± 1.282 std / sqrt(n). The ratio divides by single-task \
          SAC trained on that task; with negative returns a ratio above 1 is worse. The \
-         untrained row is every shown run's evaluation before training (iteration 0), not a \
-         random policy.\n",
+         untrained row is every shown run's evaluation before training (iteration 0); the \
+         random row is the evaluation protocol (the section's first run's start states) with \
+         actions drawn uniformly from the action box, mean ± std over its episodes.\n",
         dir.display()
     );
     let figures = out.parent().unwrap_or(Path::new("")).join("figures");
@@ -191,8 +193,10 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
         writeln!(text, "![{} learning curves](figures/{figure})\n", spec.id).unwrap();
     }
     text.push_str("| task | method | runs | final return | success | ratio to SAC |\n|---|---|---|---|---|---|\n");
+    let random = random_policy(config)?;
     for &task in &order {
         text.push_str(&task_rows(&complete, spec, task));
+        text.push_str(&random_row(spec, task, &random[task]));
     }
     text.push_str("\n| run | status | env steps | wall-clock (s) |\n|---|---|---|---|\n");
     for run in runs {
@@ -269,6 +273,32 @@ fn finals(runs: &[&Run], column: &str) -> Option<Vec<f64>> {
 
 fn cell((mean, std): (f64, f64)) -> String {
     format!("{mean:.2} ± {std:.2}")
+}
+
+/// Salt of the random baseline's action stream (its start states are the evaluation's).
+pub const RANDOM_SEED_SALT: u64 = 0x0A11_D1CE;
+
+/// Every env task scored under uniformly random actions, by `config`'s evaluation protocol.
+fn random_policy(config: &Config) -> Result<Vec<EvalResult>, String> {
+    let mut env = config
+        .env
+        .make(Some(config.eval.horizon))
+        .map_err(|e| e.to_string())?;
+    let eval = eval_spec(config, config.eval.episodes);
+    Ok((0..env.spec().n_tasks())
+        .map(|column| evaluate_random(env.as_mut(), column, &eval, eval.seed ^ RANDOM_SEED_SALT))
+        .collect())
+}
+
+/// The random baseline's row of env task `task`.
+fn random_row(spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
+    let success = r.success.map_or("–".into(), |s| format!("{s:.2}"));
+    format!(
+        "| {} | uniform random actions | {} episodes | {} | {success} | – |\n",
+        spec.task_names[task],
+        r.episodes,
+        cell((r.mean, r.std))
+    )
 }
 
 /// The table rows of env task `task`: each method, then the untrained policies.

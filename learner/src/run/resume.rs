@@ -63,12 +63,13 @@ impl Session {
         }
         let actors = session.apply(restored);
         session.log(&format!(
-            "resumed from {} at iteration {} (+{} env steps), {} env steps, {} grad steps",
+            "resumed from {} at iteration {} (+{} env steps), {} env steps, {} grad steps, by hiu {}",
             path.display(),
             session.iteration,
             session.iteration_steps,
             session.env_steps,
-            session.grad_steps
+            session.grad_steps,
+            crate::VERSION
         ));
         let kernel = session.agent.products();
         session.log(&super::session::products_line(kernel));

@@ -96,7 +96,7 @@ impl Session {
         }
         fs::create_dir_all(run_dir).map_err(|e| io_error("create run dir", run_dir, e))?;
         let mut resolved = config.resolved()?;
-        resolved.run.version = Some(env!("CARGO_PKG_VERSION").to_string());
+        resolved.run.version = Some(crate::VERSION.to_string());
         let config_path = run_dir.join("config.toml");
         fs::write(&config_path, resolved.to_toml())
             .map_err(|e| io_error("write", &config_path, e))?;
@@ -108,13 +108,14 @@ impl Session {
         let header = progress_header(&session.spec, &session.tasks);
         session.progress.append(&header)?;
         session.log(&format!(
-            "training {} on {} (seed {}), {} iterations x {} env steps, run dir {}",
+            "training {} on {} (seed {}), {} iterations x {} env steps, run dir {}, by hiu {}",
             config.run.algo.name(),
             session.spec.id,
             config.run.seed,
             config.train.iterations,
             config.train.steps_per_iteration,
-            run_dir.display()
+            run_dir.display(),
+            crate::VERSION
         ));
         session.log(&products_line(kernel));
         session.start = Instant::now();
