@@ -258,6 +258,7 @@ impl Link<'_> {
     fn send_batch(&mut self, actor: &mut Actor) -> Result<Result<(), String>, String> {
         let spec = actor.spec();
         let record_len = actor.layout().record_len();
+        let learned = self.weights_fit && self.status.inserted >= self.options.random_steps;
         let header = TransitionBatchHeader {
             format: WIRE_FORMAT,
             actor_id: self.options.actor_id,
@@ -267,7 +268,8 @@ impl Link<'_> {
             n_tasks: spec.n_tasks() as u32,
             record_len: record_len as u32,
             count: self.options.batch_transitions as u32,
-            policy_version: if self.weights_fit { self.version } else { 0 },
+            // 0: the batch's actions are random (no fitting weights, or `train.random_steps`).
+            policy_version: if learned { self.version } else { 0 },
             sequence: self.sequence,
             env_id: env_id_bytes(&spec.id),
         };
@@ -276,7 +278,6 @@ impl Link<'_> {
             .transitions
             .loan_slice(self.options.batch_transitions * record_len)
             .map_err(|e| format!("cannot loan a batch sample: {e:?}"))?;
-        let learned = self.weights_fit && self.status.inserted >= self.options.random_steps;
         for record in sample.payload_mut().chunks_exact_mut(record_len) {
             if learned {
                 actor.step(&self.params, record);

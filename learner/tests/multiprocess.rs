@@ -157,6 +157,30 @@ fn two_actors_learn_navigation2d_within_12000_env_steps() {
 }
 
 #[test]
+fn batches_of_random_actions_say_no_policy_chose_them() {
+    // They carried the weights version the actor held, so a run's random start counted as
+    // policy lag.
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("random-steps");
+    let transport = transport_of(&run);
+    let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    assert!(base.contains("\nrandom_steps = 1000 "));
+    let config = run.with_extension("toml");
+    let all_random = base.replace("\nrandom_steps = 1000 ", "\nrandom_steps = 1000000 ");
+    std::fs::write(&config, all_random).unwrap();
+    let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "2000"]);
+    finish(child, Duration::from_secs(300));
+    let rows = progress(&run);
+    let last = &rows[rows.len() - 1];
+    assert_eq!(num(last, "env_steps"), 2000.0);
+    assert!(num(last, "batches_received") >= 2000.0 / 32.0);
+    assert_eq!(num(last, "policy_lag_max"), 0.0);
+    assert_eq!(num(last, "policy_lag_mean"), 0.0);
+    std::fs::remove_file(&config).unwrap();
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
 fn a_killed_actor_is_restarted_and_nothing_is_lost() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("kill");

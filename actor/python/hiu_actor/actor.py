@@ -260,7 +260,7 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
         h = sample.user_header()
         h[0] = header  # a copy into the sample's header
         h.contents.sequence = sequence
-        h.contents.policy_version = version if weights_fit else 0
+        h.contents.policy_version = version if acting else 0
         sample.assume_init().send()
         sequence += 1
         transitions_sent += batch_transitions

@@ -136,7 +136,11 @@ impl ActorFeed {
             .admit(&header, publisher, payload, &session.replay)
         {
             Ok(batch) => {
-                let lag = self.version.saturating_sub(header.policy_version);
+                // A batch of random actions (version 0) lags no policy.
+                let lag = match header.policy_version {
+                    0 => 0,
+                    v => self.version.saturating_sub(v),
+                };
                 self.ingress.accepted(batch.stream, header.count, lag);
                 let counters = session.data.batches_mut();
                 counters.received = counters.received.saturating_add(1);
