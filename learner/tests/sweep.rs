@@ -123,16 +123,20 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `hiu report` on the tiny sweep in `out`: its table holds the numbers computed here from the CSVs.
-fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
-    let report = dir.join("report.md");
+/// `hiu report RUNS --out OUT`, which must succeed; the markdown it wrote.
+fn report(runs: &Path, out: &Path) -> String {
     stdout(&hiu(&[
         "report",
-        out.to_str().unwrap(),
+        runs.to_str().unwrap(),
         "--out",
-        report.to_str().unwrap(),
+        out.to_str().unwrap(),
     ]));
-    let md = fs::read_to_string(&report).unwrap();
+    fs::read_to_string(out).unwrap()
+}
+
+/// `hiu report` on the tiny sweep in `out`: its table holds the numbers computed here from the CSVs.
+fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
+    let md = report(out, &dir.join("report.md"));
     assert!(dir.join("figures/navigation2d-200.png").is_file());
     let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
     let hiu1 = &RUNS[..2];
@@ -467,14 +471,7 @@ fn the_report_averages_the_last_ten_evaluations_and_lists_unfinished_runs() {
     fake_run(&dir, "c", "hiusac-2", None, 5, 1.0, true);
     fake_run(&dir, "d", "hiusac-2", None, 0, 1.0, true);
     fake_run(&dir, "e", "sac", Some("compound"), 13, 2.0, false);
-    let out = dir.join("report.md");
-    stdout(&hiu(&[
-        "report",
-        dir.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]));
-    let md = fs::read_to_string(&out).unwrap();
+    let md = report(&dir, &dir.join("report.md"));
     // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5.
     let expected = [
         "| compound | hiusac-2 | 2 | 15.00 ± 7.50 | 0.70 ± 0.00 | 1.000 |",
