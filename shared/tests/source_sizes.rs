@@ -34,7 +34,7 @@ fn functions(lines: &[&str], exempt: bool) -> Vec<(String, usize, usize)> {
     for i in 0..end {
         let line = lines[i];
         let indent = line.len() - line.trim_start().len();
-        let words: Vec<&str> = line.trim_start().split_whitespace().collect();
+        let words: Vec<&str> = line.split_whitespace().collect();
         let Some(at) = words.iter().position(|&w| w == "fn") else {
             continue;
         };

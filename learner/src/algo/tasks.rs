@@ -78,7 +78,7 @@ fn resolve_task(task: Option<&str>, spec: &EnvSpec) -> Result<usize, ConfigError
 
 /// The env, the policy network and the task map a config describes.
 pub fn nets_of(config: &Config) -> Result<(EnvSpec, PolicyNet, TaskMap), ConfigError> {
-    let spec = config.env.make(None)?.spec().clone();
+    let spec = config.env.spec()?;
     let (policy, tasks) = build_policy(config, &spec)?;
     Ok((spec, policy, tasks))
 }

@@ -4,6 +4,7 @@
 //! file reproduces the run.
 
 mod error;
+mod external;
 mod hyper;
 mod precision;
 mod sections;
@@ -14,5 +15,5 @@ pub use hyper::Hyper;
 pub use precision::{kernel_name, Precision};
 pub use sections::{
     ActorsConfig, Algo, CheckpointConfig, Config, EnvConfig, EvalConfig, IngressConfig,
-    NetworkConfig, RunConfig, TrainConfig,
+    NetworkConfig, RunConfig, TrainConfig, DEFAULT_EVAL_TIMEOUT_S,
 };

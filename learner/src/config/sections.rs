@@ -99,6 +99,25 @@ pub struct EnvConfig {
     /// Pusher only: its observation, "relative" (default) or "absolute" (docs/environments.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obs_layout: Option<String>,
+    /// The env lives outside the learner (a Python or other actor steps it): the run is
+    /// defined by the spec below, and an evaluator process evaluates the policies
+    /// (docs/multiprocess.md). `name` is then the id its actors report.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub external: bool,
+    /// External env: observation size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_dim: Option<usize>,
+    /// External env: the action box, per dimension.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_low: Option<Vec<f32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_high: Option<Vec<f32>>,
+    /// External env: the composable tasks' names, then the compound task's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tasks: Option<Vec<String>>,
+    /// External env: its episode length.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<usize>,
 }
 
 impl EnvConfig {
@@ -108,6 +127,13 @@ impl EnvConfig {
         &self,
         max_episode_steps: Option<usize>,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        if self.external {
+            return Err(ConfigError(format!(
+                "env {} is external (env.external = true): its actors and evaluator step it, \
+                 not this process",
+                self.name
+            )));
+        }
         self.make_named(&self.name, max_episode_steps)
     }
 
@@ -196,7 +222,14 @@ pub struct EvalConfig {
     /// Run the whole horizon even after termination (Navigation2D's protocol).
     #[serde(default)]
     pub ignore_done: bool,
+    /// External env: how long the learner waits for the evaluator's scores where it must have
+    /// them (before a checkpoint, at the end); default `DEFAULT_EVAL_TIMEOUT_S`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timeout_s: Option<f64>,
 }
+
+/// Seconds the learner waits for an external evaluation by default.
+pub const DEFAULT_EVAL_TIMEOUT_S: f64 = 300.0;
 
 /// The multi-process mode: actor processes feeding the learner through shared memory.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -17,7 +17,9 @@ impl Config {
     }
 
     fn check_env_and_training(&self) -> Result<(), ConfigError> {
-        if !hiu_envs::ENV_NAMES.contains(&self.env.name.as_str()) {
+        if self.env.external {
+            self.env.spec()?;
+        } else if !hiu_envs::ENV_NAMES.contains(&self.env.name.as_str()) {
             return Err(ConfigError(format!(
                 "env.name = \"{}\": must be one of {}",
                 self.env.name,
@@ -103,6 +105,9 @@ impl Config {
             within(key, value, f64::MIN_POSITIVE, f32_max, "in (0, 3.4e38]")?;
         }
         at_least("eval.horizon", self.eval.horizon, 1)?;
+        if let Some(timeout) = self.eval.timeout_s {
+            positive("eval.timeout_s", timeout)?;
+        }
         Ok(())
     }
 
@@ -146,6 +151,13 @@ impl Config {
 
     /// Options that only some envs or algorithms have.
     fn check_modes(&self) -> Result<(), ConfigError> {
+        if self.env.external && self.actors.count == 0 {
+            return Err(ConfigError(format!(
+                "actors.count = 0: env {} is external (env.external = true), so only actor \
+                 processes can step it",
+                self.env.name
+            )));
+        }
         if self.env.uniform_start && self.env.name != Navigation2D::ID {
             return Err(ConfigError(format!(
                 "env.uniform_start = true: only {} has a uniform start, not {}",

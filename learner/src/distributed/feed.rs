@@ -13,6 +13,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::port::ReceiveError;
 use iceoryx2::prelude::{ipc, NodeState};
 
+use super::external_eval::ExternalEvaluations;
 use super::ingress::{Ingress, StreamState};
 use super::launcher::{ActorExit, Launcher};
 use crate::run::error::TrainError;
@@ -43,6 +44,9 @@ pub struct ActorFeed {
     /// Counts of the run before a resume.
     missing_before: u64,
     restarts_before: u64,
+    /// An external env's evaluations, by the evaluator process.
+    pub evaluations: Option<ExternalEvaluations>,
+    eval_timeout: Duration,
 }
 
 impl ActorFeed {
@@ -74,6 +78,17 @@ impl ActorFeed {
             steps_per_iteration: session.config.train.steps_per_iteration as u64,
             missing_before: 0,
             restarts_before: 0,
+            evaluations: match session.config.env.external {
+                true => Some(ExternalEvaluations::open(session, transport, node)?),
+                false => None,
+            },
+            eval_timeout: Duration::from_secs_f64(
+                session
+                    .config
+                    .eval
+                    .timeout_s
+                    .unwrap_or(crate::config::DEFAULT_EVAL_TIMEOUT_S),
+            ),
         };
         let before = session.data.batches_mut();
         feed.missing_before = before.missing;
@@ -157,6 +172,7 @@ impl ActorFeed {
                     session.insert_valid(record);
                     if self.closes_iteration(session) {
                         session.end_iteration()?;
+                        self.evaluation_turn(session)?;
                         if session.checkpoint_due() {
                             // Remote actors' episodes are theirs: a resume starts new ones.
                             self.checkpoint(session)?;
@@ -196,7 +212,8 @@ impl ActorFeed {
     /// infinite loss, or parameters about to be saved or broadcast that are, roll the session
     /// back to its newest checkpoint, whose weights go out at once.
     pub fn learn(&mut self, session: &mut Session) -> Result<(), TrainError> {
-        let broadcast_due = |s: &Session| s.grad_steps.is_multiple_of(self.weights_every);
+        let weights_every = self.weights_every;
+        let broadcast_due = |s: &Session| s.grad_steps.is_multiple_of(weights_every);
         let checked = session.gradient_step().and_then(|()| {
             let due = session.checkpoint_due() || broadcast_due(session);
             // Only when due: a scan of every parameter took 4% of the learner's time per step.
@@ -210,6 +227,7 @@ impl ActorFeed {
             return self.publish_weights(session);
         }
         if session.checkpoint_due() {
+            self.settle_evaluations(session)?;
             session.checkpoint(&[])?;
         }
         if broadcast_due(session) {
@@ -225,8 +243,44 @@ impl ActorFeed {
                 session.roll_back(&why)?;
                 self.publish_weights(session)
             }
-            None => session.checkpoint(&[]).map(|_| ()),
+            None => {
+                self.settle_evaluations(session)?;
+                session.checkpoint(&[]).map(|_| ())
+            }
         }
+    }
+
+    /// An external env's requests out and results in (nothing for an env the learner has).
+    pub fn evaluation_turn(&mut self, session: &mut Session) -> Result<(), TrainError> {
+        match &mut self.evaluations {
+            Some(evaluations) => evaluations.turn(session),
+            None => Ok(()),
+        }
+    }
+
+    /// Waits until every closed iteration's evaluation has arrived (a checkpoint holds the
+    /// rows so far), keeping the actors informed; at most `eval.timeout_s`.
+    pub fn settle_evaluations(&mut self, session: &mut Session) -> Result<(), TrainError> {
+        let start = Instant::now();
+        while let Some(waiting) = session.pending.front() {
+            if start.elapsed() > self.eval_timeout {
+                return Err(TrainError::Io(format!(
+                    "no evaluation of iteration {} arrived within {} s (eval.timeout_s): is the \
+                     evaluator running? (its log: {})",
+                    waiting.facts.iteration,
+                    self.eval_timeout.as_secs_f64(),
+                    session
+                        .run_dir
+                        .join("actors")
+                        .join("evaluator.log")
+                        .display()
+                )));
+            }
+            self.evaluation_turn(session)?;
+            self.publish_status(session, false);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(())
     }
 
     fn closes_iteration(&self, session: &Session) -> bool {
@@ -322,6 +376,11 @@ impl ActorFeed {
         exits: &[ActorExit],
     ) -> Result<(), TrainError> {
         for exit in exits {
+            if exit.evaluator {
+                // Its successor has not seen the unanswered requests.
+                ExternalEvaluations::forget_sent(session);
+                continue;
+            }
             let state = if exit.clean {
                 StreamState::Stopped
             } else {

@@ -19,10 +19,15 @@ pub struct ActorExit {
     /// Exit code 0: it stopped on purpose (no restart).
     pub clean: bool,
     pub description: String,
+    /// The run's evaluator, not an actor.
+    pub evaluator: bool,
 }
 
 struct Slot {
     id: u32,
+    /// The evaluator of an external env's run (`--evaluate`): restarted like an actor, but
+    /// no actor.
+    evaluator: bool,
     child: Option<Child>,
     restarts: usize,
     /// When a crashed actor is due to start again.
@@ -31,7 +36,8 @@ struct Slot {
 
 /// The actor processes of `hiu train`: `hiu actor --run RUN_DIR --id I --seed S` (or the
 /// configured actor command with those arguments appended), each logging to
-/// `RUN_DIR/actors/actor-I.log`.
+/// `RUN_DIR/actors/actor-I.log`; for an external env also its evaluator, the same command with
+/// `--evaluate`, logging to `RUN_DIR/actors/evaluator.log`.
 pub struct Launcher {
     /// The program and its first arguments.
     command: Vec<std::ffi::OsString>,
@@ -45,13 +51,14 @@ pub struct Launcher {
 
 impl Launcher {
     /// Starts `count` actors: `command` (program, then its first arguments), or this `hiu`
-    /// binary's `actor` subcommand when `command` is empty.
+    /// binary's `actor` subcommand when `command` is empty; and an evaluator when `evaluator`.
     pub fn start(
         run_dir: &Path,
         count: usize,
         command: &[String],
         max_restarts: usize,
         seed: u64,
+        evaluator: bool,
     ) -> Result<Launcher, String> {
         let command = if command.is_empty() {
             let exe =
@@ -65,9 +72,10 @@ impl Launcher {
         let mut launcher = Launcher {
             command,
             run_dir: run_dir.to_path_buf(),
-            slots: (0..count as u32)
+            slots: (0..count as u32 + evaluator as u32)
                 .map(|id| Slot {
                     id,
+                    evaluator: id == count as u32,
                     child: None,
                     restarts: 0,
                     restart_at: None,
@@ -77,15 +85,19 @@ impl Launcher {
             seeds: Rng::new(seed),
             restarts: 0,
         };
-        for i in 0..count {
+        for i in 0..launcher.slots.len() {
             launcher.spawn(i)?;
         }
         Ok(launcher)
     }
 
     fn spawn(&mut self, slot: usize) -> Result<(), String> {
-        let id = self.slots[slot].id;
-        let log_path = self.run_dir.join("actors").join(format!("actor-{id}.log"));
+        let Slot { id, evaluator, .. } = self.slots[slot];
+        let log_name = match evaluator {
+            true => "evaluator.log".to_string(),
+            false => format!("actor-{id}.log"),
+        };
+        let log_path = self.run_dir.join("actors").join(log_name);
         let log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -100,13 +112,15 @@ impl Launcher {
             .arg(&self.run_dir)
             .args(["--id", &id.to_string()])
             .args(["--seed", &self.seeds.next_u64().to_string()])
+            .args(evaluator.then_some("--evaluate"))
             .stdin(Stdio::null())
             .stdout(log)
             .stderr(err)
             .spawn()
             .map_err(|e| {
                 format!(
-                    "cannot start actor {id} ({}): {e}",
+                    "cannot start {} ({}): {e}",
+                    label(id, evaluator),
                     self.command[0].to_string_lossy()
                 )
             })?;
@@ -128,7 +142,9 @@ impl Launcher {
                         pid: child.id(),
                         clean: status.success(),
                         description: describe(status),
+                        evaluator: slot.evaluator,
                     };
+                    let who = label(slot.id, slot.evaluator);
                     slot.child = None;
                     if !exit.clean {
                         if slot.restarts < self.max_restarts {
@@ -136,8 +152,7 @@ impl Launcher {
                                 .min(MAX_BACKOFF);
                             slot.restart_at = Some(Instant::now() + backoff);
                             log(format!(
-                                "actor {} (pid {}) {}: restarting in {} ms ({} of {} restarts)",
-                                exit.actor_id,
+                                "{who} (pid {}) {}: restarting in {} ms ({} of {} restarts)",
                                 exit.pid,
                                 exit.description,
                                 backoff.as_millis(),
@@ -146,8 +161,8 @@ impl Launcher {
                             ));
                         } else {
                             log(format!(
-                                "actor {} (pid {}) {}: not restarted (limit of {} restarts reached)",
-                                exit.actor_id, exit.pid, exit.description, self.max_restarts
+                                "{who} (pid {}) {}: not restarted (limit of {} restarts reached)",
+                                exit.pid, exit.description, self.max_restarts
                             ));
                         }
                     }
@@ -201,6 +216,7 @@ impl Launcher {
                         pid: child.id(),
                         clean,
                         description,
+                        evaluator: slot.evaluator,
                     });
                     slot.child = None;
                 }
@@ -211,10 +227,11 @@ impl Launcher {
     }
 
     /// Whether no actor runs and none is due to restart (all stopped, or crashed past the
-    /// restart limit).
+    /// restart limit); the evaluator does not count.
     pub fn exhausted(&self) -> bool {
         self.slots
             .iter()
+            .filter(|s| !s.evaluator)
             .all(|s| s.child.is_none() && s.restart_at.is_none())
     }
 
@@ -237,6 +254,14 @@ impl Drop for Launcher {
                 let _ = child.wait();
             }
         }
+    }
+}
+
+/// How logs name a slot's process.
+fn label(id: u32, evaluator: bool) -> String {
+    match evaluator {
+        true => "the evaluator".to_string(),
+        false => format!("actor {id}"),
     }
 }
 

@@ -63,7 +63,13 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
     let mut feed = ActorFeed::open(&mut session, &transport, &node)?;
     let mut launcher = start_actors(&mut session, &transport)?;
-    let ending = run_loop(&mut session, &mut feed, &node, &transport, &mut launcher);
+    let mut ending = run_loop(&mut session, &mut feed, &node, &transport, &mut launcher);
+    // The evaluator is still running: the rows it owes come before anything is saved.
+    if let Err(e) = feed.settle_evaluations(&mut session) {
+        if ending.failure.is_none() {
+            ending = Ending::failed(e, false);
+        }
+    }
     let resumable = stop_actors(&mut session, &mut feed, &transport, &mut launcher, &ending)?;
     drop(feed);
     drop(node);
@@ -94,6 +100,7 @@ fn start_actors(session: &mut Session, transport: &Transport) -> Result<Launcher
         &a.command,
         a.max_restarts,
         actor_seed_base(session),
+        session.config.env.external,
     )
     .map_err(TrainError::Io)?;
     session.log(&format!(
@@ -137,6 +144,9 @@ fn run_loop(
             Ok(n) => n,
             Err(e) => return Ending::failed(e, false),
         };
+        if let Err(e) = feed.evaluation_turn(session) {
+            return Ending::failed(e, false);
+        }
         let mut stepped = 0;
         while stepped < STEPS_PER_TURN && session.can_learn() && feed.may_step(session) {
             if let Err(e) = feed.learn(session) {

@@ -1,12 +1,15 @@
 //! The multi-process mode: actor processes feed the learner through iceoryx2 shared memory.
 
 mod clean;
+mod evaluator;
+mod external_eval;
 mod feed;
 mod ingress;
 mod launcher;
 mod learner_loop;
 
 pub use clean::clean_leftovers;
+pub use evaluator::run_evaluator;
 pub use ingress::{Ingress, Rejection, Stream, StreamState};
 pub use launcher::{ActorExit, Launcher};
 pub use learner_loop::run_with_actors;

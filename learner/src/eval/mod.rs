@@ -7,4 +7,4 @@ mod table;
 
 pub use evaluate::{evaluate, evaluate_random, EvalResult};
 pub use protocol::{eval_spec, EvalSpec};
-pub use table::{evaluate_tasks, results_table};
+pub use table::{evaluate_tasks, results_table, scored_policy};

@@ -19,10 +19,16 @@ pub fn evaluate_tasks(
 ) -> Vec<EvalResult> {
     (0..env.spec().n_tasks())
         .map(|column| {
-            let task = tasks.task_of(column).unwrap_or(policy.behaviour_task());
+            let task = scored_policy(tasks, policy, column);
             evaluate(env, policy, params, task, column, eval)
         })
         .collect()
+}
+
+/// The policy whose deterministic action is scored on env task `column`: the one that learns
+/// it, else (single-task SAC on another task) the behaviour policy.
+pub fn scored_policy(tasks: &TaskMap, policy: &PolicyNet, column: usize) -> usize {
+    tasks.task_of(column).unwrap_or(policy.behaviour_task())
 }
 
 /// `hiu eval`'s table of `evaluate_tasks`' `results`, compound first as in progress.csv, under

@@ -10,7 +10,7 @@ use crate::config::Config;
 
 /// Means of gradient-step statistics over one iteration, and how often the iteration's inserted
 /// transitions opened the env's sparse-reward gate.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub struct IterationStats {
     pub steps: usize,
     q_loss: f64,
@@ -213,17 +213,31 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
     cols.join(",")
 }
 
+/// What an iteration's progress.csv row holds besides its evaluation, taken when the iteration
+/// closes (an external evaluator's scores arrive later).
+#[derive(Clone)]
+pub struct RowFacts {
+    pub iteration: usize,
+    pub env_steps: u64,
+    pub grad_steps: u64,
+    pub wall_s: f64,
+    /// Every task's temperature.
+    pub alphas: Vec<f64>,
+    pub stats: IterationStats,
+    pub data: DataCounters,
+}
+
 #[allow(clippy::too_many_arguments)] // one argument per group of columns
-pub fn progress_row(
-    iteration: usize,
-    env_steps: u64,
-    grad_steps: u64,
-    wall_s: f64,
-    results: &[EvalResult],
-    agent: &HiuSac<f32>,
-    stats: &IterationStats,
-    data: &DataCounters,
-) -> String {
+pub fn progress_row(facts: &RowFacts, results: &[EvalResult]) -> String {
+    let RowFacts {
+        iteration,
+        env_steps,
+        grad_steps,
+        wall_s,
+        alphas,
+        stats,
+        data,
+    } = facts;
     let compound = results.len() - 1;
     let mut cells = vec![
         iteration.to_string(),
@@ -241,7 +255,7 @@ pub fn progress_row(
         cells.extend(results[..compound].iter().map(|r| cell(measure(r))));
     }
     cells.push(cell(stats.gate_open_fraction()));
-    cells.extend((0..agent.n_tasks()).map(|j| cell(agent.alpha(j) as f64)));
+    cells.extend(alphas.iter().map(|&a| cell(a)));
     cells.extend(stats.entropy.iter().map(|&e| cell(stats.mean(e))));
     cells.extend([stats.q_loss, stats.policy_loss, stats.alpha_loss].map(|x| cell(stats.mean(x))));
     cells.push(data.transitions_rejected.to_string());
@@ -298,17 +312,20 @@ pub fn status_line(
 
 /// The per-iteration log line: counters, returns, and where the env has them the success of
 /// each task's evaluation and the fraction of the iteration's transitions that opened the gate.
-#[allow(clippy::too_many_arguments)] // one argument per part of the line
 pub fn summary_line(
-    iteration: usize,
-    config: &Config,
-    env_steps: u64,
-    grad_steps: u64,
+    facts: &RowFacts,
     results: &[EvalResult],
-    stats: &IterationStats,
+    config: &Config,
     spec: &EnvSpec,
-    wall: f64,
 ) -> String {
+    let RowFacts {
+        iteration,
+        env_steps,
+        grad_steps,
+        wall_s: wall,
+        stats,
+        ..
+    } = facts;
     let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
     let mut line = format!(
         "iter {iteration:>4}/{} env {env_steps:>8} grad {grad_steps:>8} | {}",
@@ -331,7 +348,7 @@ pub fn summary_line(
     }
     line.push_str(&format!(
         " | {:.0} grad steps/s",
-        grad_steps as f64 / wall.max(1e-9)
+        *grad_steps as f64 / wall.max(1e-9)
     ));
     line
 }

@@ -5,6 +5,7 @@
 //! `Session`: they insert transitions, take gradient steps and close iterations here, and write
 //! checkpoints (`state.rs`), from which `resume.rs` rebuilds the session exactly.
 
+use std::collections::VecDeque;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -18,6 +19,7 @@ use hiu_shared::{EnvSpec, Rng};
 use super::error::{io_error, TrainError};
 use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
+    RowFacts,
 };
 use super::progress_file::{ProgressFile, PROGRESS_FILE};
 use super::run_log::{Display, RunLog};
@@ -26,7 +28,7 @@ use crate::algo::hiusac::HiuSac;
 use crate::algo::replay::{InvalidTransition, RecordLimits, ReplayBuffer, ValidRecord};
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
-use crate::eval::{eval_spec, evaluate_tasks, EvalSpec};
+use crate::eval::{eval_spec, evaluate_tasks, EvalResult, EvalSpec};
 
 pub struct Session {
     pub config: Config,
@@ -49,8 +51,13 @@ pub struct Session {
     pub iteration_steps: usize,
     pub(super) replay_rng: Rng,
     pub(super) batch: Batch<f32>,
-    pub(super) eval: EvalSpec,
-    pub(super) eval_env: Box<dyn Env>,
+    pub eval: EvalSpec,
+    /// The env evaluations run on; `None` for an external env, whose evaluator process
+    /// scores the policies of `pending`.
+    pub(super) eval_env: Option<Box<dyn Env>>,
+    /// External env: the closed iterations whose scores have not all arrived, oldest first
+    /// (their rows are written in order as they complete).
+    pub pending: VecDeque<PendingEvaluation>,
     pub(super) log: RunLog,
     pub(super) progress: ProgressFile,
     pub(super) start: Instant,
@@ -145,7 +152,10 @@ impl Session {
         agent.set_products(config.train.precision.kernel()?);
         let actor_seed = seeds.next_u64();
         let replay_rng = seeds.fork();
-        let eval_env = config.env.make(Some(config.eval.horizon))?;
+        let eval_env = match config.env.external {
+            true => None,
+            false => Some(config.env.make(Some(config.eval.horizon))?),
+        };
         let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
         let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
         replay.set_limits(RecordLimits::from(&config.ingress));
@@ -179,6 +189,7 @@ impl Session {
             actor_seed,
             replay_rng,
             eval_env,
+            pending: VecDeque::new(),
             log,
         })
     }
@@ -231,7 +242,11 @@ impl Session {
         self.iteration_steps += 1;
         self.replay.insert(record);
         let next_obs = &record.values()[self.replay.layout().next_obs()];
-        self.stats.add_gate(self.eval_env.gate_open(next_obs));
+        let gate = self
+            .eval_env
+            .as_ref()
+            .and_then(|env| env.gate_open(next_obs));
+        self.stats.add_gate(gate);
         self.env_steps += 1;
         if self.env_steps.is_multiple_of(64) {
             self.log.progress(self.env_steps);
@@ -272,51 +287,88 @@ impl Session {
         self.evaluate_and_record()
     }
 
+    /// Evaluates the policies that close an iteration (or, for an external env, queues them for
+    /// the evaluator) and starts the next iteration's sums.
     fn evaluate_and_record(&mut self) -> Result<(), TrainError> {
-        let results = evaluate_tasks(
-            self.eval_env.as_mut(),
-            &self.agent.policy,
-            &self.agent.policy_params,
-            &self.tasks,
-            &self.eval,
-        );
-        let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
-        let wall = self.wall();
-        let row = progress_row(
-            self.iteration,
-            self.env_steps,
-            self.grad_steps,
-            wall,
-            &results,
-            &self.agent,
-            &self.stats,
-            &self.data,
-        );
+        let facts = RowFacts {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            grad_steps: self.grad_steps,
+            wall_s: self.wall(),
+            alphas: (0..self.agent.n_tasks())
+                .map(|j| self.agent.alpha(j) as f64)
+                .collect(),
+            stats: std::mem::replace(
+                &mut self.stats,
+                IterationStats::new(self.tasks.columns.len()),
+            ),
+            data: self.data.clone(),
+        };
+        if let Some(b) = &mut self.data.batches {
+            b.reset_lag();
+        }
+        match self.eval_env.as_mut() {
+            Some(env) => {
+                let results = evaluate_tasks(
+                    env.as_mut(),
+                    &self.agent.policy,
+                    &self.agent.policy_params,
+                    &self.tasks,
+                    &self.eval,
+                );
+                self.record(&facts, &results)
+            }
+            None => {
+                self.pending.push_back(PendingEvaluation {
+                    facts,
+                    params: self.agent.policy_params.clone(),
+                    results: None,
+                    requested: false,
+                });
+                Ok(())
+            }
+        }
+    }
+
+    /// The evaluator's scores of iteration `iteration`: whether it was waiting for them (a
+    /// repeated answer is not). Rows complete in order are written at once.
+    pub fn record_external(
+        &mut self,
+        iteration: usize,
+        results: Vec<EvalResult>,
+    ) -> Result<bool, TrainError> {
+        let waiting = self
+            .pending
+            .iter_mut()
+            .find(|p| p.facts.iteration == iteration && p.results.is_none());
+        let Some(pending) = waiting else {
+            return Ok(false);
+        };
+        pending.results = Some(results);
+        while self.pending.front().is_some_and(|p| p.results.is_some()) {
+            let done = self.pending.pop_front().expect("a front entry");
+            let results = done.results.expect("complete");
+            self.record(&done.facts, &results)?;
+        }
+        Ok(true)
+    }
+
+    /// Writes an iteration's row and log lines.
+    fn record(&mut self, facts: &RowFacts, results: &[EvalResult]) -> Result<(), TrainError> {
+        let row = progress_row(facts, results);
         self.progress.append(&row)?;
-        let summary = summary_line(
-            self.iteration,
-            &self.config,
-            self.env_steps,
-            self.grad_steps,
-            &results,
-            &self.stats,
-            &self.spec,
-            wall,
-        );
+        let summary = summary_line(facts, results, &self.config, &self.spec);
         self.log.line(&summary);
         self.log.progress(self.env_steps);
+        let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
         self.log.status(status_line(
             &returns,
             &self.spec,
             &self.agent,
             &self.tasks,
-            self.grad_steps,
-            wall,
+            facts.grad_steps,
+            facts.wall_s,
         ));
-        self.stats = IterationStats::new(self.tasks.columns.len());
-        if let Some(b) = &mut self.data.batches {
-            b.reset_lag();
-        }
         self.evaluations.push(returns);
         Ok(())
     }
@@ -347,6 +399,17 @@ impl Session {
             grad_steps: self.grad_steps,
         })
     }
+}
+
+/// An iteration closed on an external env, waiting for the evaluator's scores.
+pub struct PendingEvaluation {
+    pub facts: RowFacts,
+    /// The policy's parameters at the iteration's end, the ones to evaluate.
+    pub params: Vec<f32>,
+    /// Per env task, once they arrived.
+    pub results: Option<Vec<EvalResult>>,
+    /// Whether the request went out (it is sent again when the evaluator restarts).
+    pub requested: bool,
 }
 
 /// What a finished run measured.

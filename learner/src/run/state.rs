@@ -110,6 +110,13 @@ impl Session {
         if let Some(why) = self.non_finite_parameters() {
             return Err(TrainError::Io(format!("not saving a checkpoint: {why}")));
         }
+        if let Some(p) = self.pending.front() {
+            // The checkpoint holds progress.csv's rows so far: none may still be on its way.
+            return Err(TrainError::Io(format!(
+                "not saving a checkpoint: the evaluation of iteration {} has not arrived",
+                p.facts.iteration
+            )));
+        }
         let started = Instant::now();
         let dir = self.run_dir.join(CHECKPOINTS_DIR);
         let name = checkpoint::name(self.iteration, self.iteration_steps);
@@ -379,6 +386,8 @@ impl Session {
             self.replay = replay;
         }
         self.evaluations = r.evaluations;
+        // Rows after the checkpoint are redone, their evaluations with them.
+        self.pending.clear();
         self.stats = r.stats;
         self.data = r.data;
         let c = r.counters;

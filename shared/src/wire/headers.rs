@@ -114,6 +114,55 @@ impl ActorAck {
     }
 }
 
+/// Most tasks (K composable and the compound) an evaluation request or result carries.
+pub const MAX_EVAL_TASKS: usize = 16;
+
+/// Precedes the policy's `param_count` `f32` parameters on `hiu/eval_requests`: evaluate these
+/// weights, the policy at the end of `iteration`, with the run's protocol (docs/evaluation.md).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("HiuEvalRequestHeader")]
+pub struct EvalRequestHeader {
+    /// `WIRE_FORMAT`.
+    pub format: u32,
+    /// The env's tasks (K composable, then the compound), at most `MAX_EVAL_TASKS`.
+    pub n_tasks: u32,
+    /// Episodes per task.
+    pub episodes: u32,
+    /// Steps per episode.
+    pub horizon: u32,
+    /// The iteration whose end these weights are (0: before training).
+    pub iteration: u64,
+    /// The learner's gradient steps at that point.
+    pub grad_steps: u64,
+    pub param_count: u64,
+    /// Episode e of every task starts from the env's reset with seed `seed + e`.
+    pub seed: u64,
+    /// 1: run every episode for `horizon` steps, ignoring the task's done flag.
+    pub ignore_done: u64,
+    /// Per task (reward column), the policy whose deterministic action is scored on it.
+    pub policy_of_task: [u32; MAX_EVAL_TASKS],
+}
+
+/// Precedes `4 * n_tasks` `f64` on `hiu/eval_results`: per task its mean return, the returns'
+/// standard deviation, the success fraction and the capture fraction (NaN where the env does
+/// not measure them).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("HiuEvalResultHeader")]
+pub struct EvalResultHeader {
+    /// `WIRE_FORMAT`.
+    pub format: u32,
+    pub n_tasks: u32,
+    /// Episodes each task's figures average.
+    pub episodes: u32,
+    /// The evaluator's process id (a label for logs).
+    pub evaluator_pid: u32,
+    /// The request's iteration and gradient steps, echoed.
+    pub iteration: u64,
+    pub grad_steps: u64,
+}
+
 /// `name` as a header's env id (truncated to `ENV_ID_LEN` bytes).
 pub fn env_id_bytes(name: &str) -> [u8; ENV_ID_LEN] {
     let mut id = [0u8; ENV_ID_LEN];
@@ -138,6 +187,9 @@ mod tests {
         assert_eq!(std::mem::size_of::<TransitionBatchHeader>(), 80);
         assert_eq!(std::mem::size_of::<PolicyWeightsHeader>(), 24);
         assert_eq!(std::mem::size_of::<LearnerStatus>(), 40);
+        // 4 x u32, 5 x u64, 16 x u32; 4 x u32, 2 x u64.
+        assert_eq!(std::mem::size_of::<EvalRequestHeader>(), 120);
+        assert_eq!(std::mem::size_of::<EvalResultHeader>(), 32);
         assert_eq!(std::mem::size_of::<ActorAck>(), 40);
     }
 

@@ -7,7 +7,9 @@
 //!   (`hiu_shared::transition::TransitionLayout`), written in place in the shared sample;
 //! - `weights`: learner -> actors, the newest policy parameters (history 1, safe overflow);
 //! - `status`: learner -> actors, throttling credit and per-actor acknowledgements;
-//! - `tap` (optional): learner -> observers, the admitted batches again, lossy.
+//! - `tap` (optional): learner -> observers, the admitted batches again, lossy;
+//! - `eval_requests` and `eval_results` (runs of an external env only): learner -> evaluator,
+//!   the policies to evaluate; evaluator -> learner, their scores.
 
 mod headers;
 mod nodes;
@@ -15,12 +17,14 @@ mod services;
 mod transport;
 
 pub use headers::{
-    env_id_bytes, env_id_str, ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader,
-    ENV_ID_LEN, WIRE_FORMAT,
+    env_id_bytes, env_id_str, ActorAck, EvalRequestHeader, EvalResultHeader, LearnerStatus,
+    PolicyWeightsHeader, TransitionBatchHeader, ENV_ID_LEN, MAX_EVAL_TASKS, WIRE_FORMAT,
 };
-pub use nodes::{actor_node_name, parse_actor_node_name, LEARNER_NODE};
-pub use services::{MAX_ACTORS, TRANSITION_QUEUE};
+pub use nodes::{actor_node_name, evaluator_node_name, parse_actor_node_name, LEARNER_NODE};
+pub use services::{EVAL_QUEUE, MAX_ACTORS, TRANSITION_QUEUE};
 pub use transport::{
-    ActorPorts, LearnerPorts, StatusPublisher, StatusSubscriber, TransitionPublisher,
-    TransitionSample, TransitionSubscriber, Transport, WeightsPublisher, WeightsSubscriber,
+    ActorPorts, EvalRequestPublisher, EvalRequestSubscriber, EvalResultPublisher,
+    EvalResultSubscriber, EvaluatorPorts, LearnerEvalPorts, LearnerPorts, StatusPublisher,
+    StatusSubscriber, TransitionPublisher, TransitionSample, TransitionSubscriber, Transport,
+    WeightsPublisher, WeightsSubscriber,
 };

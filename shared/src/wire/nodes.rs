@@ -11,6 +11,11 @@ pub fn actor_node_name(actor_id: u32, pid: u32) -> String {
     format!("{ACTOR_PREFIX}{actor_id}-{pid}")
 }
 
+/// The node name of an evaluator process: `hiu-evaluator-PID`.
+pub fn evaluator_node_name(pid: u32) -> String {
+    format!("hiu-evaluator-{pid}")
+}
+
 /// The (actor id, pid) of an actor node name.
 pub fn parse_actor_node_name(name: &str) -> Option<(u32, u32)> {
     let rest = name.strip_prefix(ACTOR_PREFIX)?;

@@ -4,7 +4,7 @@
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
-use super::headers::TransitionBatchHeader;
+use super::headers::{EvalRequestHeader, EvalResultHeader, TransitionBatchHeader};
 
 type Ipc = ipc::Service;
 
@@ -19,6 +19,11 @@ pub(super) const TRANSITIONS: &str = "hiu/transitions";
 pub(super) const WEIGHTS: &str = "hiu/weights";
 pub(super) const STATUS: &str = "hiu/status";
 pub(super) const TAP: &str = "hiu/tap";
+pub(super) const EVAL_REQUESTS: &str = "hiu/eval_requests";
+pub(super) const EVAL_RESULTS: &str = "hiu/eval_results";
+/// Evaluation requests (or results) one subscriber queues before the oldest is overwritten;
+/// more than a run has outstanding (the learner waits for them at every checkpoint).
+pub const EVAL_QUEUE: usize = 16;
 /// Batches an observer's tap subscriber queues before the oldest is overwritten.
 const TAP_QUEUE: usize = 16;
 /// Whether a process creates a service (the learner) or opens the learner's.
@@ -105,6 +110,43 @@ pub(super) fn tap_service(
         .history_size(0)
         .enable_safe_overflow(true);
     access(builder, TAP, how)
+}
+
+/// Learner -> evaluators: the policies to evaluate, queued and overwriting (a stuck evaluator
+/// never blocks the learner, which sends a request again when it has no answer).
+pub(super) fn eval_requests_service(
+    node: &Node<Ipc>,
+    how: Access,
+) -> Result<PortFactory<Ipc, [f32], EvalRequestHeader>, ServiceError> {
+    let builder = node
+        .service_builder(&service_name(EVAL_REQUESTS).map_err(ServiceError::Other)?)
+        .publish_subscribe::<[f32]>()
+        .user_header::<EvalRequestHeader>()
+        .max_publishers(1)
+        .max_subscribers(SPARE_PORTS)
+        .max_nodes(MAX_ACTORS + SPARE_PORTS)
+        .subscriber_max_buffer_size(EVAL_QUEUE)
+        .history_size(0)
+        .enable_safe_overflow(true);
+    access(builder, EVAL_REQUESTS, how)
+}
+
+/// Evaluators -> learner: the scores of each requested policy, queued and overwriting.
+pub(super) fn eval_results_service(
+    node: &Node<Ipc>,
+    how: Access,
+) -> Result<PortFactory<Ipc, [f64], EvalResultHeader>, ServiceError> {
+    let builder = node
+        .service_builder(&service_name(EVAL_RESULTS).map_err(ServiceError::Other)?)
+        .publish_subscribe::<[f64]>()
+        .user_header::<EvalResultHeader>()
+        .max_publishers(SPARE_PORTS)
+        .max_subscribers(1)
+        .max_nodes(MAX_ACTORS + SPARE_PORTS)
+        .subscriber_max_buffer_size(EVAL_QUEUE)
+        .history_size(0)
+        .enable_safe_overflow(true);
+    access(builder, EVAL_RESULTS, how)
 }
 
 /// A latest-value service: one publisher, a late subscriber still gets the newest sample.

@@ -15,10 +15,14 @@ use iceoryx2::port::BackpressureAction;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 
-use super::headers::{ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader};
+use super::headers::{
+    ActorAck, EvalRequestHeader, EvalResultHeader, LearnerStatus, PolicyWeightsHeader,
+    TransitionBatchHeader, MAX_EVAL_TASKS,
+};
 use super::services::{
-    broadcast_service, tap_service, transitions_service, Access, ServiceError, MAX_ACTORS, STATUS,
-    TAP, TRANSITIONS, TRANSITION_QUEUE, WEIGHTS,
+    broadcast_service, eval_requests_service, eval_results_service, tap_service,
+    transitions_service, Access, ServiceError, EVAL_QUEUE, EVAL_REQUESTS, EVAL_RESULTS, MAX_ACTORS,
+    STATUS, TAP, TRANSITIONS, TRANSITION_QUEUE, WEIGHTS,
 };
 
 type Ipc = ipc::Service;
@@ -29,6 +33,10 @@ pub type WeightsPublisher = Publisher<Ipc, [f32], PolicyWeightsHeader>;
 pub type WeightsSubscriber = Subscriber<Ipc, [f32], PolicyWeightsHeader>;
 pub type StatusPublisher = Publisher<Ipc, [ActorAck], LearnerStatus>;
 pub type StatusSubscriber = Subscriber<Ipc, [ActorAck], LearnerStatus>;
+pub type EvalRequestPublisher = Publisher<Ipc, [f32], EvalRequestHeader>;
+pub type EvalRequestSubscriber = Subscriber<Ipc, [f32], EvalRequestHeader>;
+pub type EvalResultPublisher = Publisher<Ipc, [f64], EvalResultHeader>;
+pub type EvalResultSubscriber = Subscriber<Ipc, [f64], EvalResultHeader>;
 
 /// How long an actor waits for the learner to create the run's services.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(30);
@@ -192,27 +200,13 @@ impl Transport {
         node: &Node<Ipc>,
         max_batch_floats: usize,
     ) -> Result<ActorPorts, String> {
-        let start = Instant::now();
-        let (transitions, weights, status) = loop {
-            let opened = transitions_service(node, Access::Open).and_then(|t| {
-                Ok((
-                    t,
-                    broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, Access::Open)?,
-                    broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, Access::Open)?,
-                ))
-            });
-            match opened {
-                Ok(services) => break services,
-                Err(e) if start.elapsed() > OPEN_TIMEOUT => {
-                    return Err(format!(
-                        "no learner after {} s (prefix {}): {e}",
-                        OPEN_TIMEOUT.as_secs(),
-                        self.prefix
-                    ))
-                }
-                Err(_) => std::thread::sleep(Duration::from_millis(20)),
-            }
-        };
+        let (transitions, weights, status) = self.opened(|| {
+            Ok((
+                transitions_service(node, Access::Open)?,
+                broadcast_service::<f32, PolicyWeightsHeader>(node, WEIGHTS, Access::Open)?,
+                broadcast_service::<ActorAck, LearnerStatus>(node, STATUS, Access::Open)?,
+            ))
+        })?;
         Ok(ActorPorts {
             transitions: transitions
                 .publisher_builder()
@@ -231,6 +225,73 @@ impl Transport {
                 .buffer_size(1)
                 .create()
                 .map_err(|e| format!("cannot subscribe to {STATUS}: {e:?}"))?,
+        })
+    }
+
+    /// `open()`'s services once the learner has created them (waits up to 30 s).
+    fn opened<S>(&self, open: impl Fn() -> Result<S, ServiceError>) -> Result<S, String> {
+        let start = Instant::now();
+        loop {
+            match open() {
+                Ok(services) => return Ok(services),
+                Err(e) if start.elapsed() > OPEN_TIMEOUT => {
+                    return Err(format!(
+                        "no learner after {} s (prefix {}): {e}",
+                        OPEN_TIMEOUT.as_secs(),
+                        self.prefix
+                    ))
+                }
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+
+    /// The learner's side of external evaluation: requests out (each up to `param_count`
+    /// parameters), results in. Created like the other services.
+    pub fn learner_eval_ports(
+        &self,
+        node: &Node<Ipc>,
+        param_count: usize,
+    ) -> Result<LearnerEvalPorts, String> {
+        let requests = self.created(node, EVAL_REQUESTS, || {
+            eval_requests_service(node, Access::Create)
+        })?;
+        let results = self.created(node, EVAL_RESULTS, || {
+            eval_results_service(node, Access::Create)
+        })?;
+        Ok(LearnerEvalPorts {
+            requests: requests
+                .publisher_builder()
+                .initial_max_slice_len(param_count.max(1))
+                .create()
+                .map_err(|e| format!("cannot publish {EVAL_REQUESTS}: {e:?}"))?,
+            results: results
+                .subscriber_builder()
+                .buffer_size(EVAL_QUEUE)
+                .create()
+                .map_err(|e| format!("cannot subscribe to {EVAL_RESULTS}: {e:?}"))?,
+        })
+    }
+
+    /// An evaluator's ports, once the learner has created the services (waits up to 30 s).
+    pub fn evaluator_ports(&self, node: &Node<Ipc>) -> Result<EvaluatorPorts, String> {
+        let (requests, results) = self.opened(|| {
+            Ok((
+                eval_requests_service(node, Access::Open)?,
+                eval_results_service(node, Access::Open)?,
+            ))
+        })?;
+        Ok(EvaluatorPorts {
+            requests: requests
+                .subscriber_builder()
+                .buffer_size(EVAL_QUEUE)
+                .create()
+                .map_err(|e| format!("cannot subscribe to {EVAL_REQUESTS}: {e:?}"))?,
+            results: results
+                .publisher_builder()
+                .initial_max_slice_len(4 * MAX_EVAL_TASKS)
+                .create()
+                .map_err(|e| format!("cannot publish {EVAL_RESULTS}: {e:?}"))?,
         })
     }
 
@@ -341,6 +402,18 @@ pub struct ActorPorts {
     pub transitions: TransitionPublisher,
     pub weights: WeightsSubscriber,
     pub status: StatusSubscriber,
+}
+
+/// The learner's side of external evaluation.
+pub struct LearnerEvalPorts {
+    pub requests: EvalRequestPublisher,
+    pub results: EvalResultSubscriber,
+}
+
+/// An evaluator's: requests in, results out.
+pub struct EvaluatorPorts {
+    pub requests: EvalRequestSubscriber,
+    pub results: EvalResultPublisher,
 }
 
 fn node_name(view: &impl NodeView) -> String {

@@ -23,6 +23,7 @@ mod rollout_command;
 mod train_command;
 
 use actor_command::{run_actor, ActorCommand};
+use hiu_learner::distributed::run_evaluator;
 use rollout_command::record;
 use train_command::{default_run_dir, resolve};
 
@@ -98,6 +99,10 @@ enum Command {
         /// The actor's slot in the learner's counters (default: 1000 + pid % 1000).
         #[arg(long)]
         id: Option<u32>,
+        /// Be the run's evaluator instead (an external env's run: evaluate each policy the
+        /// learner sends, on this process's env, and send the scores back).
+        #[arg(long)]
+        evaluate: bool,
     },
     /// Remove the shared-memory files of runs whose processes are all gone (what a killed
     /// learner leaves in /dev/shm); runs with a live process are left alone.
@@ -220,8 +225,18 @@ fn main() -> ExitCode {
         Command::Actor {
             run_dir,
             env,
+            evaluate: true,
+            ..
+        } => {
+            let ran = run_evaluator(&run_dir, env.as_deref(), &mut |line| println!("{line}"));
+            print_or_fail(ran.map(|_| String::new()).map_err(|e| e.to_string()))
+        }
+        Command::Actor {
+            run_dir,
+            env,
             seed,
             id,
+            evaluate: false,
         } => {
             let command = ActorCommand {
                 run_dir,

@@ -1,0 +1,204 @@
+//! The evaluator process of an external env's run (`hiu actor --evaluate`): it takes each
+//! policy the learner sends, runs the run's evaluation protocol (docs/evaluation.md) on its own
+//! env, and sends the scores back. The Python actor has the same role, for envs in Python.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use hiu_envs::Env;
+use hiu_shared::policy::PolicyNet;
+use hiu_shared::wire::{
+    evaluator_node_name, EvalRequestHeader, EvalResultHeader, EvaluatorPorts, Transport,
+    LEARNER_NODE, MAX_EVAL_TASKS, WIRE_FORMAT,
+};
+
+use crate::algo::tasks::build_policy;
+use crate::config::{Config, ConfigError};
+use crate::eval::{evaluate, EvalSpec};
+use crate::run::error::TrainError;
+
+/// How often an idle evaluator looks whether the learner is still there.
+const LEARNER_CHECK_EVERY: Duration = Duration::from_millis(500);
+
+/// Evaluates the policies the learner of the run in `run_dir` sends, on env `env_name` (the
+/// run's when `None`), until the learner is gone or the process is asked to stop. Returns the
+/// number of evaluations sent.
+pub fn run_evaluator(
+    run_dir: &Path,
+    env_name: Option<&str>,
+    log: &mut dyn FnMut(&str),
+) -> Result<u64, TrainError> {
+    let config = Config::load(&run_dir.join("config.toml"))?;
+    let name = env_name.unwrap_or(&config.env.name);
+    let mut env = config
+        .env
+        .make_named(name, Some(config.eval.horizon))
+        .map_err(|e| ConfigError(format!("--env {name}: {}", e.0)))?;
+    let run_spec = config.env.spec()?;
+    let spec = env.spec().clone();
+    if (&spec.id, spec.obs_dim, spec.action_dim(), &spec.task_names)
+        != (
+            &run_spec.id,
+            run_spec.obs_dim,
+            run_spec.action_dim(),
+            &run_spec.task_names,
+        )
+    {
+        return Err(TrainError::Io(format!(
+            "env {name} ({}, {} observations, {} actions, tasks {}) is not the run's ({}, {}, {}, \
+             tasks {})",
+            spec.id,
+            spec.obs_dim,
+            spec.action_dim(),
+            spec.task_names.join(" "),
+            run_spec.id,
+            run_spec.obs_dim,
+            run_spec.action_dim(),
+            run_spec.task_names.join(" ")
+        )));
+    }
+    let (policy, _) = build_policy(&config, &spec)?;
+    let pid = std::process::id();
+    let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
+    let node = transport
+        .node(&evaluator_node_name(pid))
+        .map_err(TrainError::Io)?;
+    let ports = transport.evaluator_ports(&node).map_err(TrainError::Io)?;
+    log(&format!(
+        "evaluator (pid {pid}) on {name}, run {}",
+        run_dir.display()
+    ));
+    let mut answered = BTreeSet::new();
+    let mut last_check = Instant::now();
+    while node.wait(Duration::ZERO).is_ok() {
+        let sample = match ports.requests.receive() {
+            Ok(Some(sample)) => sample,
+            Ok(None) => {
+                if last_check.elapsed() >= LEARNER_CHECK_EVERY {
+                    last_check = Instant::now();
+                    if transport.live_node_id(LEARNER_NODE).is_none() {
+                        log("the learner is gone: stopping");
+                        break;
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(1));
+                continue;
+            }
+            Err(e) => return Err(TrainError::Io(format!("receiving requests failed: {e:?}"))),
+        };
+        let request = *sample.user_header();
+        if answered.contains(&request.iteration) {
+            continue;
+        }
+        match check_request(&request, sample.payload().len(), &spec, &policy) {
+            Ok(()) => {
+                let scores = scores(env.as_mut(), &policy, sample.payload(), &request);
+                send_scores(&ports, &request, &scores)?;
+                answered.insert(request.iteration);
+                log(&format!(
+                    "iteration {}: {}",
+                    request.iteration,
+                    scores
+                        .chunks_exact(4)
+                        .map(|s| format!("{:.1}", s[0]))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                ));
+            }
+            Err(why) => log(&format!(
+                "ignored the request for iteration {}: {why}",
+                request.iteration
+            )),
+        }
+    }
+    Ok(answered.len() as u64)
+}
+
+fn check_request(
+    request: &EvalRequestHeader,
+    values: usize,
+    spec: &hiu_shared::EnvSpec,
+    policy: &PolicyNet,
+) -> Result<(), String> {
+    if request.format != WIRE_FORMAT {
+        return Err(format!("format {}, expected {WIRE_FORMAT}", request.format));
+    }
+    if request.n_tasks as usize != spec.n_tasks() {
+        return Err(format!(
+            "{} tasks, the env has {}",
+            request.n_tasks,
+            spec.n_tasks()
+        ));
+    }
+    if request.param_count as usize != policy.n_params() || values != policy.n_params() {
+        return Err(format!(
+            "{} parameters ({} sent), the run's policy has {}",
+            request.param_count,
+            values,
+            policy.n_params()
+        ));
+    }
+    let policies = policy.n_tasks();
+    if let Some(&p) = request.policy_of_task[..spec.n_tasks()]
+        .iter()
+        .find(|&&p| p as usize >= policies)
+    {
+        return Err(format!("policy {p} of {policies}"));
+    }
+    if request.episodes == 0 || request.horizon == 0 {
+        return Err("no episodes or no steps".into());
+    }
+    Ok(())
+}
+
+/// Per task `mean, std, success, capture` (NaN where the env does not measure them).
+fn scores(
+    env: &mut dyn Env,
+    policy: &PolicyNet,
+    params: &[f32],
+    request: &EvalRequestHeader,
+) -> Vec<f64> {
+    let eval = EvalSpec {
+        episodes: request.episodes as usize,
+        horizon: request.horizon as usize,
+        ignore_done: request.ignore_done != 0,
+        seed: request.seed,
+    };
+    (0..request.n_tasks as usize)
+        .flat_map(|column| {
+            let task = request.policy_of_task[column] as usize;
+            let r = evaluate(env, policy, params, task, column, &eval);
+            [
+                r.mean,
+                r.std,
+                r.success.unwrap_or(f64::NAN),
+                r.capture.unwrap_or(f64::NAN),
+            ]
+        })
+        .collect()
+}
+
+fn send_scores(
+    ports: &EvaluatorPorts,
+    request: &EvalRequestHeader,
+    scores: &[f64],
+) -> Result<(), TrainError> {
+    debug_assert!(scores.len() <= 4 * MAX_EVAL_TASKS);
+    let failed = |e: String| TrainError::Io(format!("cannot send the scores: {e}"));
+    let sample = ports
+        .results
+        .loan_slice_uninit(scores.len())
+        .map_err(|e| failed(format!("{e:?}")))?;
+    let mut sample = sample.write_from_slice(scores);
+    *sample.user_header_mut() = EvalResultHeader {
+        format: WIRE_FORMAT,
+        n_tasks: request.n_tasks,
+        episodes: request.episodes,
+        evaluator_pid: std::process::id(),
+        iteration: request.iteration,
+        grad_steps: request.grad_steps,
+    };
+    sample.send().map_err(|e| failed(format!("{e:?}")))?;
+    Ok(())
+}

@@ -1,0 +1,195 @@
+//! Runs of an env the learner does not have (`env.external = true`): defined by their spec,
+//! stepped by actor processes, evaluated by an evaluator process whose scores become the rows
+//! of progress.csv. Here the external env is Navigation2D stepped by Rust actors, so that the
+//! rows can be checked against the learner's own evaluation of the same policies.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{hiu, temp_dir, workspace_root};
+use run_tables::table;
+
+#[allow(dead_code)]
+mod common;
+#[allow(dead_code)]
+#[path = "common/run_tables.rs"]
+mod run_tables;
+
+/// Navigation2D's spec, as an external env's config gives it.
+const NAV2D_SPEC: &str = "external = true\nobs_dim = 2\naction_low = [-1.0, -1.0]\n\
+                          action_high = [1.0, 1.0]\ntasks = [\"x\", \"y\", \"compound\"]\nhorizon = 30\n";
+
+/// `configs/nav2d.toml` with `[env]` starting with `env_lines`, written next to `run`.
+fn nav2d_config(run: &Path, env_lines: &str) -> PathBuf {
+    let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    let path = run.with_extension("toml");
+    std::fs::write(
+        &path,
+        base.replace("[env]\n", &format!("[env]\n{env_lines}")),
+    )
+    .unwrap();
+    path
+}
+
+fn refusal(config: &Path, args: &[&str]) -> String {
+    let mut all = vec!["train", "--quiet", "--config", config.to_str().unwrap()];
+    all.extend(args);
+    let out = hiu(&all);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+#[test]
+fn an_external_env_needs_its_whole_spec_and_actor_processes() {
+    let run = temp_dir("external-refused");
+    let without_horizon = NAV2D_SPEC.replace("horizon = 30\n", "");
+    let e = refusal(&nav2d_config(&run, &without_horizon), &[]);
+    assert!(e.contains("env.horizon: an external env"), "{e}");
+    let e = refusal(&nav2d_config(&run, NAV2D_SPEC), &["--actors", "0"]);
+    assert!(
+        e.contains("actors.count = 0") && e.contains("external"),
+        "{e}"
+    );
+    let e = refusal(&nav2d_config(&run, "obs_dim = 2\n"), &[]);
+    assert!(e.contains("env.obs_dim: only an external env"), "{e}");
+    let bad_box = NAV2D_SPEC.replace("action_high = [1.0, 1.0]", "action_high = [1.0, -1.0]");
+    let e = refusal(&nav2d_config(&run, &bad_box), &[]);
+    assert!(e.contains("env.action_low[1] = -1"), "{e}");
+    let one_task = NAV2D_SPEC.replace("[\"x\", \"y\", \"compound\"]", "[\"compound\"]");
+    let e = refusal(&nav2d_config(&run, &one_task), &[]);
+    assert!(e.contains("env.tasks: 1 names"), "{e}");
+    assert!(!run.exists(), "a refused run wrote {}", run.display());
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}
+
+/// The evaluator's pid, from the first line of its log.
+fn evaluator_pid(run: &Path) -> Option<String> {
+    let log = std::fs::read_to_string(run.join("actors/evaluator.log")).ok()?;
+    let line = log.lines().find(|l| l.starts_with("evaluator (pid "))?;
+    Some(
+        line["evaluator (pid ".len()..]
+            .split(')')
+            .next()?
+            .to_string(),
+    )
+}
+
+/// `hiu eval` of `checkpoint` with the env in this process: the run's config without its
+/// external spec. Returns the table's mean return per task, compound first.
+fn local_returns(run: &Path, checkpoint: &str) -> Vec<String> {
+    let local = run.with_file_name(format!(
+        "{}-local",
+        run.file_name().unwrap().to_string_lossy()
+    ));
+    std::fs::create_dir_all(&local).unwrap();
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    let mut section = String::new();
+    let kept: Vec<&str> = config
+        .lines()
+        .filter(|line| {
+            if line.starts_with('[') {
+                section = line.to_string();
+            }
+            let spec_key = [
+                "external",
+                "obs_dim",
+                "action_low",
+                "action_high",
+                "tasks",
+                "horizon",
+            ]
+            .iter()
+            .any(|k| line.starts_with(&format!("{k} = ")));
+            !(section == "[env]" && spec_key)
+        })
+        .collect();
+    std::fs::write(local.join("config.toml"), kept.join("\n")).unwrap();
+    let from = run.join("checkpoints").join(checkpoint);
+    let out = hiu(&[
+        "eval",
+        local.to_str().unwrap(),
+        "--checkpoint",
+        from.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let _ = std::fs::remove_dir_all(&local);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    text.lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| task"))
+        .map(|l| l.split('|').nth(3).unwrap().trim().to_string())
+        .collect()
+}
+
+#[test]
+fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
+    let run = temp_dir("external-run");
+    let config = nav2d_config(&run, NAV2D_SPEC);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&run)
+        .args(["--actors", "2", "--steps", "2000"])
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("hiu runs");
+    // Kill the evaluator once it has scored a few iterations.
+    let start = Instant::now();
+    let victim = loop {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no rows arrived"
+        );
+        if table(&run.join("progress.csv")).len() >= 3 {
+            if let Some(pid) = evaluator_pid(&run) {
+                break pid;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(Command::new("kill")
+        .args(["-9", &victim])
+        .status()
+        .unwrap()
+        .success());
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "the run did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let out = child.wait_with_output().unwrap();
+    assert!(status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    let rows = table(&run.join("progress.csv"));
+    let iterations: Vec<String> = rows.iter().map(|r| r["iteration"].clone()).collect();
+    let expected: Vec<String> = (0..=20).map(|i| i.to_string()).collect();
+    assert_eq!(iterations, expected, "one row per iteration, in order");
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.contains(&format!(
+            "the evaluator (pid {victim}) was killed by signal 9: restarting"
+        )),
+        "{log}"
+    );
+    // The rows an evaluator process sent are the learner's own evaluation of the same weights.
+    for (row, checkpoint) in [(10, "iter-000010"), (20, "iter-000020")] {
+        let cells = &rows[row];
+        let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
+            .iter()
+            .map(|c| format!("{:.3}", cells[*c].parse::<f64>().unwrap()))
+            .collect();
+        assert_eq!(by_evaluator, local_returns(&run, checkpoint), "row {row}");
+    }
+    let transport = hiu_shared::wire::Transport::for_run(&run).unwrap();
+    assert!(!transport.has_files(), "iceoryx2 files remain");
+    std::fs::remove_dir_all(&run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}
