@@ -31,34 +31,8 @@ pub fn run_evaluator(
 ) -> Result<u64, TrainError> {
     let config = Config::load(&run_dir.join("config.toml"))?;
     let name = env_name.unwrap_or(&config.env.name);
-    let mut env = config
-        .env
-        .make_named(name, Some(config.eval.horizon))
-        .map_err(|e| ConfigError(format!("--env {name}: {}", e.0)))?;
-    let run_spec = config.env.spec()?;
+    let (mut env, policy) = env_and_policy(&config, name)?;
     let spec = env.spec().clone();
-    if (&spec.id, spec.obs_dim, spec.action_dim(), &spec.task_names)
-        != (
-            &run_spec.id,
-            run_spec.obs_dim,
-            run_spec.action_dim(),
-            &run_spec.task_names,
-        )
-    {
-        return Err(TrainError::Io(format!(
-            "env {name} ({}, {} observations, {} actions, tasks {}) is not the run's ({}, {}, {}, \
-             tasks {})",
-            spec.id,
-            spec.obs_dim,
-            spec.action_dim(),
-            spec.task_names.join(" "),
-            run_spec.id,
-            run_spec.obs_dim,
-            run_spec.action_dim(),
-            run_spec.task_names.join(" ")
-        )));
-    }
-    let (policy, _) = build_policy(&config, &spec)?;
     let pid = std::process::id();
     let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
     let node = transport
@@ -113,6 +87,40 @@ pub fn run_evaluator(
         }
     }
     Ok(answered.len() as u64)
+}
+
+/// The env `name` with the run's evaluation horizon, checked against the run's spec, and the
+/// run's policy network.
+fn env_and_policy(config: &Config, name: &str) -> Result<(Box<dyn Env>, PolicyNet), TrainError> {
+    let env = config
+        .env
+        .make_named(name, Some(config.eval.horizon))
+        .map_err(|e| ConfigError(format!("--env {name}: {}", e.0)))?;
+    let run_spec = config.env.spec()?;
+    let spec = env.spec().clone();
+    if (&spec.id, spec.obs_dim, spec.action_dim(), &spec.task_names)
+        != (
+            &run_spec.id,
+            run_spec.obs_dim,
+            run_spec.action_dim(),
+            &run_spec.task_names,
+        )
+    {
+        return Err(TrainError::Io(format!(
+            "env {name} ({}, {} observations, {} actions, tasks {}) is not the run's ({}, {}, {}, \
+             tasks {})",
+            spec.id,
+            spec.obs_dim,
+            spec.action_dim(),
+            spec.task_names.join(" "),
+            run_spec.id,
+            run_spec.obs_dim,
+            run_spec.action_dim(),
+            run_spec.task_names.join(" ")
+        )));
+    }
+    let (policy, _) = build_policy(config, &spec)?;
+    Ok((env, policy))
 }
 
 fn check_request(
