@@ -62,14 +62,14 @@ pub fn run_evaluator(
             Err(e) => return Err(TrainError::Io(format!("receiving requests failed: {e:?}"))),
         };
         let request = *sample.user_header();
-        if answered.contains(&request.iteration) {
+        if answered.contains(&request.request_id) {
             continue;
         }
         match check_request(&request, sample.payload().len(), &spec, &policy) {
             Ok(()) => {
                 let scores = scores(env.as_mut(), &policy, sample.payload(), &request);
                 send_scores(&ports, &request, &scores)?;
-                answered.insert(request.iteration);
+                answered.insert(request.request_id);
                 log(&format!(
                     "iteration {}: {}",
                     request.iteration,
@@ -206,6 +206,7 @@ fn send_scores(
         evaluator_pid: std::process::id(),
         iteration: request.iteration,
         grad_steps: request.grad_steps,
+        request_id: request.request_id,
     };
     sample.send().map_err(|e| failed(format!("{e:?}")))?;
     Ok(())

@@ -24,6 +24,9 @@ const REJECTIONS_LOGGED: u64 = 5;
 pub struct ExternalEvaluations {
     ports: LearnerEvalPorts,
     last_sent: Instant,
+    /// The next request's id: from the clock at start, so that no two learners of a run (a
+    /// resumed one) hand out the same.
+    next_id: u64,
     /// Scores that were not waited for (repeats of an answered request).
     pub repeated: u64,
     /// Results refused: malformed, or not the scores of a request.
@@ -42,6 +45,9 @@ impl ExternalEvaluations {
         Ok(ExternalEvaluations {
             ports,
             last_sent: Instant::now(),
+            next_id: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(1, |d| d.as_nanos() as u64),
             repeated: 0,
             rejected: 0,
         })
@@ -73,6 +79,10 @@ impl ExternalEvaluations {
     }
 
     fn send(&mut self, session: &mut Session, index: usize) -> Result<(), TrainError> {
+        if session.pending[index].request_id == 0 {
+            session.pending[index].request_id = self.next_id;
+            self.next_id += 1;
+        }
         let pending = &session.pending[index];
         let mut header = EvalRequestHeader {
             format: WIRE_FORMAT,
@@ -81,6 +91,7 @@ impl ExternalEvaluations {
             horizon: session.eval.horizon as u32,
             iteration: pending.facts.iteration as u64,
             grad_steps: pending.facts.grad_steps,
+            request_id: pending.request_id,
             param_count: pending.params.len() as u64,
             seed: session.eval.seed,
             ignore_done: session.eval.ignore_done as u64,
@@ -119,7 +130,7 @@ impl ExternalEvaluations {
             let checked = results_of(&header, sample.payload(), session);
             match checked {
                 Ok(results) => {
-                    if !session.record_external(header.iteration as usize, results)? {
+                    if !session.record_external(header.request_id, results)? {
                         self.repeated += 1;
                     }
                 }

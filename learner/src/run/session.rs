@@ -323,6 +323,7 @@ impl Session {
                     facts,
                     params: self.agent.policy_params.clone(),
                     results: None,
+                    request_id: 0,
                     requested: false,
                 });
                 Ok(())
@@ -330,17 +331,18 @@ impl Session {
         }
     }
 
-    /// The evaluator's scores of iteration `iteration`: whether it was waiting for them (a
-    /// repeated answer is not). Rows complete in order are written at once.
+    /// The evaluator's scores for request `request_id`: whether they were waited for (a
+    /// repeated answer, or one for weights rolled back, is not). Rows complete in order are
+    /// written at once.
     pub fn record_external(
         &mut self,
-        iteration: usize,
+        request_id: u64,
         results: Vec<EvalResult>,
     ) -> Result<bool, TrainError> {
         let waiting = self
             .pending
             .iter_mut()
-            .find(|p| p.facts.iteration == iteration && p.results.is_none());
+            .find(|p| p.request_id == request_id && request_id != 0 && p.results.is_none());
         let Some(pending) = waiting else {
             return Ok(false);
         };
@@ -408,6 +410,8 @@ pub struct PendingEvaluation {
     pub params: Vec<f32>,
     /// Per env task, once they arrived.
     pub results: Option<Vec<EvalResult>>,
+    /// The id its requests carry, once the first went out (0 before).
+    pub request_id: u64,
     /// Whether the request went out (it is sent again when the evaluator restarts).
     pub requested: bool,
 }

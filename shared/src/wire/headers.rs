@@ -135,6 +135,9 @@ pub struct EvalRequestHeader {
     pub iteration: u64,
     /// The learner's gradient steps at that point.
     pub grad_steps: u64,
+    /// Names this request (a repeat carries the same id; a redone iteration, after a
+    /// rollback, another): evaluators skip ids they answered.
+    pub request_id: u64,
     pub param_count: u64,
     /// Episode e of every task starts from the env's reset with seed `seed + e`.
     pub seed: u64,
@@ -158,9 +161,10 @@ pub struct EvalResultHeader {
     pub episodes: u32,
     /// The evaluator's process id (a label for logs).
     pub evaluator_pid: u32,
-    /// The request's iteration and gradient steps, echoed.
+    /// The request's iteration, gradient steps and id, echoed.
     pub iteration: u64,
     pub grad_steps: u64,
+    pub request_id: u64,
 }
 
 /// `name` as a header's env id (truncated to `ENV_ID_LEN` bytes).
@@ -187,9 +191,9 @@ mod tests {
         assert_eq!(std::mem::size_of::<TransitionBatchHeader>(), 80);
         assert_eq!(std::mem::size_of::<PolicyWeightsHeader>(), 24);
         assert_eq!(std::mem::size_of::<LearnerStatus>(), 40);
-        // 4 x u32, 5 x u64, 16 x u32; 4 x u32, 2 x u64.
-        assert_eq!(std::mem::size_of::<EvalRequestHeader>(), 120);
-        assert_eq!(std::mem::size_of::<EvalResultHeader>(), 32);
+        // 4 x u32, 6 x u64, 16 x u32; 4 x u32, 3 x u64.
+        assert_eq!(std::mem::size_of::<EvalRequestHeader>(), 128);
+        assert_eq!(std::mem::size_of::<EvalResultHeader>(), 40);
         assert_eq!(std::mem::size_of::<ActorAck>(), 40);
     }
 
