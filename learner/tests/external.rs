@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{hiu, temp_dir, workspace_root};
-use run_tables::table;
+use run_tables::{kill_evaluator_after, table};
 
 #[allow(dead_code)]
 mod common;
@@ -61,18 +61,6 @@ fn an_external_env_needs_its_whole_spec_and_actor_processes() {
     assert!(e.contains("env.tasks: 1 names"), "{e}");
     assert!(!run.exists(), "a refused run wrote {}", run.display());
     let _ = std::fs::remove_file(run.with_extension("toml"));
-}
-
-/// The evaluator's pid, from the first line of its log.
-fn evaluator_pid(run: &Path) -> Option<String> {
-    let log = std::fs::read_to_string(run.join("actors/evaluator.log")).ok()?;
-    let line = log.lines().find(|l| l.starts_with("evaluator (pid "))?;
-    Some(
-        line["evaluator (pid ".len()..]
-            .split(')')
-            .next()?
-            .to_string(),
-    )
 }
 
 /// `hiu eval` of `checkpoint` with the env in this process: the run's config without its
@@ -130,31 +118,14 @@ fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
         .arg(&config)
         .arg("--run-dir")
         .arg(&run)
-        .args(["--actors", "2", "--steps", "2000"])
+        .args(["--actors", "2", "--steps", "6000"])
         .current_dir(workspace_root())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("hiu runs");
-    // Kill the evaluator once it has scored a few iterations.
     let start = Instant::now();
-    let victim = loop {
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "no rows arrived"
-        );
-        if table(&run.join("progress.csv")).len() >= 3 {
-            if let Some(pid) = evaluator_pid(&run) {
-                break pid;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    assert!(Command::new("kill")
-        .args(["-9", &victim])
-        .status()
-        .unwrap()
-        .success());
+    let victim = kill_evaluator_after(&run, 3, Duration::from_secs(120));
     let status = loop {
         if let Some(status) = child.try_wait().unwrap() {
             break status;
@@ -170,7 +141,7 @@ fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
 
     let rows = table(&run.join("progress.csv"));
     let iterations: Vec<String> = rows.iter().map(|r| r["iteration"].clone()).collect();
-    let expected: Vec<String> = (0..=20).map(|i| i.to_string()).collect();
+    let expected: Vec<String> = (0..=60).map(|i| i.to_string()).collect();
     assert_eq!(iterations, expected, "one row per iteration, in order");
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(
@@ -180,7 +151,7 @@ fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
         "{log}"
     );
     // The rows an evaluator process sent are the learner's own evaluation of the same weights.
-    for (row, checkpoint) in [(10, "iter-000010"), (20, "iter-000020")] {
+    for (row, checkpoint) in [(50, "iter-000050"), (60, "iter-000060")] {
         let cells = &rows[row];
         let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
             .iter()
@@ -189,6 +160,72 @@ fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
         assert_eq!(by_evaluator, local_returns(&run, checkpoint), "row {row}");
     }
     let transport = hiu_shared::wire::Transport::for_run(&run).unwrap();
+    assert!(!transport.has_files(), "iceoryx2 files remain");
+    std::fs::remove_dir_all(&run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}
+
+#[test]
+fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoint_held() {
+    let run = temp_dir("external-resume");
+    let config = nav2d_config(&run, NAV2D_SPEC);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&run)
+        .args(["--actors", "2", "--steps", "6000"])
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hiu runs");
+    // Every checkpoint is taken as its iteration closes, before that iteration's scores are in.
+    let start = Instant::now();
+    while !run.join("checkpoints/iter-000020").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no checkpoint 20"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let state = std::fs::read(run.join("checkpoints/iter-000020/state.safetensors")).unwrap();
+    let header = String::from_utf8_lossy(&state[..4096.min(state.len())]).to_string();
+    assert!(header.contains("pending_params"), "checkpoint 20 holds no pending evaluation");
+    // Its actors and evaluator notice the learner is gone and leave.
+    let transport = hiu_shared::wire::Transport::for_run(&run).unwrap();
+    let live = || {
+        let nodes = transport.nodes();
+        nodes
+            .iter()
+            .any(|(_, s)| matches!(s, iceoryx2::prelude::NodeState::Alive(_)))
+    };
+    while live() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "processes of the run stay"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    println!(
+        "the killed learner's processes left after {:?}",
+        start.elapsed()
+    );
+    let resumed = hiu(&["train", "--quiet", "--resume", run.to_str().unwrap()]);
+    assert!(resumed.status.success(), "{resumed:?}");
+
+    let rows = table(&run.join("progress.csv"));
+    let iterations: Vec<String> = rows.iter().map(|r| r["iteration"].clone()).collect();
+    let expected: Vec<String> = (0..=60).map(|i| i.to_string()).collect();
+    assert_eq!(iterations, expected, "one row per iteration, in order");
+    let cells = &rows[60];
+    let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
+        .iter()
+        .map(|c| format!("{:.3}", cells[*c].parse::<f64>().unwrap()))
+        .collect();
+    assert_eq!(by_evaluator, local_returns(&run, "iter-000060"));
     assert!(!transport.has_files(), "iceoryx2 files remain");
     std::fs::remove_dir_all(&run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));

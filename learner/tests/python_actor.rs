@@ -16,7 +16,7 @@ use hiu_shared::nn::Rows;
 use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet, LOG_STD_MAX, LOG_STD_MIN};
 use hiu_shared::wire::Transport;
 use hiu_shared::Rng;
-use run_tables::{num, table, wait_for_env_steps};
+use run_tables::{kill_evaluator_after, num, table, wait_for_env_steps};
 
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
@@ -145,8 +145,8 @@ fn the_numpy_forward_pass_matches_rust_to_1e_5() {
 
 #[test]
 fn the_python_package_tests_pass() {
-    // The reward-vector protocol on Gymnasium's Reacher-v5, and the ctypes headers against
-    // docs/multiprocess.md (actor/python/tests).
+    // The reward-vector protocol on Gymnasium's Reacher-v5, the evaluator's protocol, and the
+    // ctypes headers against docs/multiprocess.md (actor/python/tests).
     let out = Command::new(python())
         .args([
             "-m",
@@ -166,14 +166,20 @@ fn the_python_package_tests_pass() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("4 passed"), "{text}");
+    assert!(text.contains("6 passed"), "{text}");
 }
 
 /// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the
 /// Navigation2D port, with `args`, in the background.
 fn start_training(run: &Path, count: usize, args: &[&str]) -> Child {
+    start_training_on(run, "", count, args)
+}
+
+/// As `start_training`, with `env_lines` opening the config's `[env]` table.
+fn start_training_on(run: &Path, env_lines: &str, count: usize, args: &[&str]) -> Child {
     std::fs::create_dir_all(run).unwrap();
     let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    let base = base.replace("[env]\n", &format!("[env]\n{env_lines}"));
     let config = format!(
         "{base}\n[actors]\ncount = {count}\ncommand = [{:?}, \"-m\", \"hiu_actor\", \"--env\", {NAV2D_PORT:?}]\n",
         python().to_string_lossy()
@@ -293,6 +299,39 @@ fn two_python_actors_learn_navigation2d_within_12000_env_steps() {
         assert!(acknowledged, "{log}");
         assert_eq!(num(row, "batches_received"), sent, "{log}");
     }
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn python_actors_and_a_python_evaluator_train_an_external_env_and_a_killed_evaluator_loses_no_row()
+{
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-external");
+    let transport = transport_of(&run);
+    let spec =
+        "external = true\nobs_dim = 2\naction_low = [-1.0, -1.0]\naction_high = [1.0, 1.0]\n\
+                tasks = [\"x\", \"y\", \"compound\"]\nhorizon = 30\n";
+    let child = start_training_on(&run, spec, 2, &["--steps", "4000"]);
+    let victim = kill_evaluator_after(&run, 3, Duration::from_secs(120));
+    finish(child, Duration::from_secs(300));
+    let rows = table(&run.join("progress.csv"));
+    let iterations: Vec<f64> = rows.iter().map(|r| num(r, "iteration")).collect();
+    assert_eq!(iterations, (0..=40).map(f64::from).collect::<Vec<_>>());
+    for row in &rows {
+        // Navigation2D's returns over 30 steps lie in [-30 * 20, 0].
+        for task in ["return_compound", "return_task_0", "return_task_1"] {
+            assert!((-600.0..=0.0).contains(&num(row, task)), "{row:?}");
+        }
+    }
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.contains(&format!(
+            "the evaluator (pid {victim}) was killed by signal 9: restarting"
+        )),
+        "{log}"
+    );
+    let evaluator = std::fs::read_to_string(run.join("actors/evaluator.log")).unwrap();
+    assert!(evaluator.contains("iteration 40: "), "{evaluator}");
     assert_clean_and_remove(&transport, &run);
 }
 

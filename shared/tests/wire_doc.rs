@@ -9,8 +9,8 @@ use std::mem::{align_of, offset_of, size_of, size_of_val};
 use hiu_shared::policy::{Composition, PolicyNet};
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::wire::{
-    ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader, ENV_ID_LEN, MAX_ACTORS,
-    WIRE_FORMAT,
+    ActorAck, EvalRequestHeader, EvalResultHeader, LearnerStatus, PolicyWeightsHeader,
+    TransitionBatchHeader, ENV_ID_LEN, MAX_ACTORS, MAX_EVAL_TASKS, WIRE_FORMAT,
 };
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -157,6 +157,36 @@ fn every_header_table_gives_the_struct_fields_offsets_sizes_and_types() {
                 publisher_high,
             }),
         ),
+        (
+            iceoryx2_name::<EvalRequestHeader>(),
+            size_of::<EvalRequestHeader>(),
+            fields!(EvalRequestHeader {
+                format,
+                n_tasks,
+                episodes,
+                horizon,
+                iteration,
+                grad_steps,
+                request_id,
+                param_count,
+                seed,
+                ignore_done,
+                policy_of_task,
+            }),
+        ),
+        (
+            iceoryx2_name::<EvalResultHeader>(),
+            size_of::<EvalResultHeader>(),
+            fields!(EvalResultHeader {
+                format,
+                n_tasks,
+                episodes,
+                evaluator_pid,
+                iteration,
+                grad_steps,
+                request_id,
+            }),
+        ),
     ];
     for (name, size, code) in headers {
         let doc: Vec<Field> = table(&all, Some(name), "offset")
@@ -214,10 +244,28 @@ fn type_names_sizes_and_alignments_are_those_iceoryx2_sees() {
             align_of::<ActorAck>(),
         ),
         (
+            iceoryx2_name::<EvalRequestHeader>(),
+            "EvalRequestHeader",
+            size_of::<EvalRequestHeader>(),
+            align_of::<EvalRequestHeader>(),
+        ),
+        (
+            iceoryx2_name::<EvalResultHeader>(),
+            "EvalResultHeader",
+            size_of::<EvalResultHeader>(),
+            align_of::<EvalResultHeader>(),
+        ),
+        (
             iceoryx2_name::<f32>(),
             "f32",
             size_of::<f32>(),
             align_of::<f32>(),
+        ),
+        (
+            iceoryx2_name::<f64>(),
+            "f64",
+            size_of::<f64>(),
+            align_of::<f64>(),
         ),
     ];
     let doc: Vec<(String, String, usize, usize)> = summary
@@ -254,14 +302,25 @@ fn services_settings_and_constants_are_the_transports() {
         transport_const("WEIGHTS"),
         transport_const("STATUS"),
         transport_const("TAP"),
+        transport_const("EVAL_REQUESTS"),
+        transport_const("EVAL_RESULTS"),
     ];
     assert_eq!(names, code);
-    let elements = ["f32", "f32", iceoryx2_name::<ActorAck>(), "f32"];
+    let elements = [
+        "f32",
+        "f32",
+        iceoryx2_name::<ActorAck>(),
+        "f32",
+        "f32",
+        "f64",
+    ];
     let user_headers = [
         iceoryx2_name::<TransitionBatchHeader>(),
         iceoryx2_name::<PolicyWeightsHeader>(),
         iceoryx2_name::<LearnerStatus>(),
         iceoryx2_name::<TransitionBatchHeader>(),
+        iceoryx2_name::<EvalRequestHeader>(),
+        iceoryx2_name::<EvalResultHeader>(),
     ];
     for (i, row) in services.rows.iter().enumerate() {
         assert_eq!(
@@ -277,6 +336,7 @@ fn services_settings_and_constants_are_the_transports() {
     let spare: usize = number(transport_const("SPARE_PORTS"));
     let queue: usize = number(transport_const("TRANSITION_QUEUE"));
     let tap_queue: usize = number(transport_const("TAP_QUEUE"));
+    let eval_queue: usize = number(transport_const("EVAL_QUEUE"));
     let ports = MAX_ACTORS + spare;
     // max publishers, max subscribers, max nodes, history, subscriber max buffer, subscriber
     // max borrowed samples ("-": iceoryx2's default), safe overflow.
@@ -285,9 +345,11 @@ fn services_settings_and_constants_are_the_transports() {
         [1, ports, ports, 1, 1],
         [1, ports, ports, 1, 1],
         [1, spare, ports, 0, tap_queue],
+        [1, spare, ports, 0, eval_queue],
+        [spare, 1, ports, 0, eval_queue],
     ];
-    let borrowed = ["1", "-", "-", "-"];
-    let overflow = ["off", "on", "on", "on"];
+    let borrowed = ["1", "-", "-", "-", "-", "-"];
+    let overflow = ["off", "on", "on", "on", "on", "on"];
     for (i, (row, want)) in settings.rows.iter().zip(expected).enumerate() {
         let got: Vec<usize> = row[1..6].iter().map(|c| number(c)).collect();
         assert_eq!(got, want, "settings of {}", row[0]);
@@ -299,7 +361,7 @@ fn services_settings_and_constants_are_the_transports() {
             row[7]
         );
     }
-    assert_eq!(settings.rows.len(), 4);
+    assert_eq!(settings.rows.len(), 6);
     // The values above are those the transport's builders set.
     for setting in [
         ".max_subscribers(1)",
@@ -322,6 +384,7 @@ fn services_settings_and_constants_are_the_transports() {
         ("WIRE_FORMAT", WIRE_FORMAT as usize),
         ("ENV_ID_LEN", ENV_ID_LEN),
         ("MAX_ACTORS", MAX_ACTORS),
+        ("MAX_EVAL_TASKS", MAX_EVAL_TASKS),
     ]
     .map(|(n, v)| (n.to_string(), v));
     assert_eq!(values, code);

@@ -1,5 +1,6 @@
 """`python -m hiu_actor --run RUN_DIR --env ENV`: one actor process attached to a running
-training (by hand, or started by the launcher), as `hiu actor` is."""
+training (by hand, or started by the launcher), as `hiu actor` is; with `--evaluate`, the run's
+evaluator (for an external env: it scores the policies the learner sends)."""
 
 import argparse
 import os
@@ -9,6 +10,7 @@ import tomllib
 
 from .actor import Actor, run_actor
 from .envs import make_env
+from .evaluator import run_evaluator
 from .policy import policy_for
 from .wire import Transport, WireError
 
@@ -25,6 +27,9 @@ def main(argv=None):
     parser.add_argument("--tasks", help="module:function giving the reward vectors of a gymnasium env")
     parser.add_argument("--seed", type=int, help="default: from the clock and the pid")
     parser.add_argument("--id", type=int, help="the actor's slot; default 1000 + pid %% 1000")
+    parser.add_argument(
+        "--evaluate", action="store_true", help="be the run's evaluator instead of an actor"
+    )
     args = parser.parse_args(argv)
     try:
         return _run(args)
@@ -38,6 +43,8 @@ def _run(args):
         config = tomllib.load(f)
     run_env = config["env"]["name"]
     episode = config["env"].get("train_episode_length")
+    if args.evaluate:
+        episode = config["eval"]["horizon"]
     env = make_env(args.env, max_episode_steps=episode, tasks=args.tasks)
     if config["env"].get("uniform_start") and hasattr(env, "uniform_start"):
         env.uniform_start = True
@@ -45,6 +52,10 @@ def _run(args):
     run = config.get("run", {})
     algo = run.get("algo", "hiusac-2")
     policy = policy_for(algo, spec.obs_dim, spec.action_dim, spec.n_tasks, config["network"]["hidden"])
+    if args.evaluate:
+        _check_external_spec(config["env"], spec)
+        run_evaluator(env, policy, Transport.for_run(args.run), log=lambda line: print(line, flush=True))
+        return 0
     done_column = spec.n_tasks - 1 if algo != "sac" else _sac_task(run.get("task"), spec)
     pid = os.getpid()
     seed = args.seed if args.seed is not None else (time.time_ns() ^ (pid << 32)) % (1 << 64)
@@ -62,6 +73,19 @@ def _run(args):
         random_steps=random_steps,
     )
     return 0
+
+
+def _check_external_spec(run_env, spec):
+    """An evaluator's env must be the one an external run's config describes."""
+    if not run_env.get("external"):
+        raise ValueError(f"--evaluate: the run's env {run_env['name']} is not external (env.external)")
+    mine = (spec.id, spec.obs_dim, spec.action_dim, list(spec.task_names))
+    run = (run_env["name"], run_env["obs_dim"], len(run_env["action_low"]), list(run_env["tasks"]))
+    if mine != run:
+        raise ValueError(
+            f"env {spec.id} ({spec.obs_dim} observations, {spec.action_dim} actions, tasks "
+            f"{' '.join(spec.task_names)}) is not the run's ({run[0]}, {run[1]}, {run[2]}, tasks {' '.join(run[3])})"
+        )
 
 
 def _sac_task(task, spec):

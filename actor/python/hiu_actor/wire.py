@@ -7,7 +7,10 @@ exactly as Rust does, without padding) and three publish-subscribe services over
   `record_len` f32 (`obs | action | reward (T) | done (T) | next_obs | truncated`);
 - ``hiu/weights``: learner -> actors, a `PolicyWeightsHeader` over the policy's f32 parameters;
 - ``hiu/status``: learner -> actors, a `LearnerStatus` over one `ActorAck` per live actor
-  (its publisher port's stream, found by the port's unique id).
+  (its publisher port's stream, found by the port's unique id);
+- ``hiu/eval_requests`` and ``hiu/eval_results`` (runs of an external env): learner ->
+  evaluator, an `EvalRequestHeader` over the policy's f32 parameters; evaluator -> learner, an
+  `EvalResultHeader` over `4 * n_tasks` f64 (per task mean, std, success, capture).
 
 Services are opened with only their types: the learner alone creates them and owns their
 limits, and weights and status count only from its node (docs/multiprocess.md).
@@ -24,6 +27,9 @@ ENV_ID_LEN = 32
 TRANSITIONS = "hiu/transitions"
 WEIGHTS = "hiu/weights"
 STATUS = "hiu/status"
+EVAL_REQUESTS = "hiu/eval_requests"
+EVAL_RESULTS = "hiu/eval_results"
+MAX_EVAL_TASKS = 16
 LEARNER_NODE = "hiu-learner"
 # How long an actor waits for the learner to create the run's services.
 OPEN_TIMEOUT_S = 30.0
@@ -116,6 +122,50 @@ class ActorAck(ctypes.Structure):
         return "HiuActorAck"
 
 
+class EvalRequestHeader(ctypes.Structure):
+    """Precedes the policy's `param_count` f32 parameters: evaluate them with this protocol."""
+
+    _fields_ = [
+        ("format", ctypes.c_uint32),
+        ("n_tasks", ctypes.c_uint32),
+        ("episodes", ctypes.c_uint32),
+        ("horizon", ctypes.c_uint32),
+        ("iteration", ctypes.c_uint64),
+        ("grad_steps", ctypes.c_uint64),
+        # A repeat carries the same id; evaluators skip ids they answered.
+        ("request_id", ctypes.c_uint64),
+        ("param_count", ctypes.c_uint64),
+        # Episode e starts from the env's reset with seed `seed + e`.
+        ("seed", ctypes.c_uint64),
+        ("ignore_done", ctypes.c_uint64),
+        # Per task (reward column), the policy whose deterministic action is scored on it.
+        ("policy_of_task", ctypes.c_uint32 * MAX_EVAL_TASKS),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "HiuEvalRequestHeader"
+
+
+class EvalResultHeader(ctypes.Structure):
+    """Precedes `4 * n_tasks` f64: per task mean return, std, success and capture (NaN: not
+    measured)."""
+
+    _fields_ = [
+        ("format", ctypes.c_uint32),
+        ("n_tasks", ctypes.c_uint32),
+        ("episodes", ctypes.c_uint32),
+        ("evaluator_pid", ctypes.c_uint32),
+        ("iteration", ctypes.c_uint64),
+        ("grad_steps", ctypes.c_uint64),
+        ("request_id", ctypes.c_uint64),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "HiuEvalResultHeader"
+
+
 U64_MAX = (1 << 64) - 1
 
 
@@ -177,21 +227,43 @@ class Transport:
                     return view.id.value
         return None
 
-    def actor_ports(self, node, max_batch_floats):
-        """Batches out, weights and status in, once the learner has created the services."""
+    def _opened(self, node, services):
+        """The services `(name, element, header)`, once the learner has created them."""
         start = time.monotonic()
         while True:
             try:
-                transitions = _open(node, TRANSITIONS, ctypes.c_float, TransitionBatchHeader)
-                weights = _open(node, WEIGHTS, ctypes.c_float, PolicyWeightsHeader)
-                status = _open(node, STATUS, ActorAck, LearnerStatus)
-                break
+                return [_open(node, *service) for service in services]
             except Exception as e:  # the binding raises one exception class per failure kind
                 if time.monotonic() - start > OPEN_TIMEOUT_S:
                     raise WireError(
                         f"no learner after {OPEN_TIMEOUT_S:.0f} s (prefix {self.prefix}): {e!r}"
                     ) from e
                 time.sleep(0.02)
+
+    def evaluator_ports(self, node):
+        """Evaluation requests in, results out."""
+        requests, results = self._opened(
+            node,
+            [
+                (EVAL_REQUESTS, ctypes.c_float, EvalRequestHeader),
+                (EVAL_RESULTS, ctypes.c_double, EvalResultHeader),
+            ],
+        )
+        return (
+            requests.subscriber_builder().buffer_size(16).create(),
+            results.publisher_builder().initial_max_slice_len(4 * MAX_EVAL_TASKS).create(),
+        )
+
+    def actor_ports(self, node, max_batch_floats):
+        """Batches out, weights and status in, once the learner has created the services."""
+        transitions, weights, status = self._opened(
+            node,
+            [
+                (TRANSITIONS, ctypes.c_float, TransitionBatchHeader),
+                (WEIGHTS, ctypes.c_float, PolicyWeightsHeader),
+                (STATUS, ActorAck, LearnerStatus),
+            ],
+        )
         return ActorPorts(
             transitions=transitions.publisher_builder()
             .initial_max_slice_len(max(max_batch_floats, 1))

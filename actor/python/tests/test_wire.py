@@ -12,6 +12,7 @@ CTYPES = {
     "u32": ctypes.c_uint32,
     "u64": ctypes.c_uint64,
     "[u8; 32]": ctypes.c_uint8 * wire.ENV_ID_LEN,
+    "[u32; 16]": ctypes.c_uint32 * wire.MAX_EVAL_TASKS,
 }
 
 
@@ -33,6 +34,8 @@ def test_every_header_is_laid_out_as_the_page_says():
         wire.PolicyWeightsHeader,
         wire.LearnerStatus,
         wire.ActorAck,
+        wire.EvalRequestHeader,
+        wire.EvalResultHeader,
     ):
         doc = field_table(struct.type_name())
         code = [

@@ -16,8 +16,9 @@ use crate::run::error::TrainError;
 use crate::run::session::Session;
 
 /// Unanswered requests go out again this often: a request sent before the evaluator
-/// subscribed, or to one that crashed since, is lost (the evaluator skips repeats).
-const RESEND_EVERY: Duration = Duration::from_secs(2);
+/// subscribed, or to one that crashed since, is lost (the evaluator skips repeats, so a
+/// repeat costs it a look at the header).
+const RESEND_EVERY: Duration = Duration::from_millis(500);
 /// Bad results logged before the log goes quiet (all are counted).
 const REJECTIONS_LOGGED: u64 = 5;
 

@@ -46,7 +46,6 @@ pub struct ActorFeed {
     restarts_before: u64,
     /// An external env's evaluations, by the evaluator process.
     pub evaluations: Option<ExternalEvaluations>,
-    eval_timeout: Duration,
 }
 
 impl ActorFeed {
@@ -82,13 +81,6 @@ impl ActorFeed {
                 true => Some(ExternalEvaluations::open(session, transport, node)?),
                 false => None,
             },
-            eval_timeout: Duration::from_secs_f64(
-                session
-                    .config
-                    .eval
-                    .timeout_s
-                    .unwrap_or(crate::config::DEFAULT_EVAL_TIMEOUT_S),
-            ),
         };
         let before = session.data.batches_mut();
         feed.missing_before = before.missing;
@@ -227,7 +219,6 @@ impl ActorFeed {
             return self.publish_weights(session);
         }
         if session.checkpoint_due() {
-            self.settle_evaluations(session)?;
             session.checkpoint(&[])?;
         }
         if broadcast_due(session) {
@@ -243,10 +234,7 @@ impl ActorFeed {
                 session.roll_back(&why)?;
                 self.publish_weights(session)
             }
-            None => {
-                self.settle_evaluations(session)?;
-                session.checkpoint(&[]).map(|_| ())
-            }
+            None => session.checkpoint(&[]).map(|_| ()),
         }
     }
 
@@ -256,31 +244,6 @@ impl ActorFeed {
             Some(evaluations) => evaluations.turn(session),
             None => Ok(()),
         }
-    }
-
-    /// Waits until every closed iteration's evaluation has arrived (a checkpoint holds the
-    /// rows so far), keeping the actors informed; at most `eval.timeout_s`.
-    pub fn settle_evaluations(&mut self, session: &mut Session) -> Result<(), TrainError> {
-        let start = Instant::now();
-        while let Some(waiting) = session.pending.front() {
-            if start.elapsed() > self.eval_timeout {
-                return Err(TrainError::Io(format!(
-                    "no evaluation of iteration {} arrived within {} s (eval.timeout_s): is the \
-                     evaluator running? (its log: {})",
-                    waiting.facts.iteration,
-                    self.eval_timeout.as_secs_f64(),
-                    session
-                        .run_dir
-                        .join("actors")
-                        .join("evaluator.log")
-                        .display()
-                )));
-            }
-            self.evaluation_turn(session)?;
-            self.publish_status(session, false);
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        Ok(())
     }
 
     fn closes_iteration(&self, session: &Session) -> bool {

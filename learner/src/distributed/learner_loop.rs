@@ -65,9 +65,10 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let mut launcher = start_actors(&mut session, &transport)?;
     let mut ending = run_loop(&mut session, &mut feed, &node, &transport, &mut launcher);
     // The evaluator is still running: the rows it owes come before anything is saved.
-    if let Err(e) = feed.settle_evaluations(&mut session) {
+    if let Err(e) = settle_evaluations(&mut session, &mut feed, &transport, &mut launcher) {
         if ending.failure.is_none() {
-            ending = Ending::failed(e, false);
+            // A checkpoint holds the outstanding evaluations: a resume asks for them again.
+            ending = Ending::failed(e, true);
         }
     }
     let resumable = stop_actors(&mut session, &mut feed, &transport, &mut launcher, &ending)?;
@@ -186,6 +187,47 @@ fn run_loop(
         failure: None,
         watchdog: false,
     }
+}
+
+/// Waits until every closed iteration's evaluation has arrived (an external env's run ends
+/// with all its rows), keeping the actors informed and the evaluator restarted; at most
+/// `eval.timeout_s`.
+fn settle_evaluations(
+    session: &mut Session,
+    feed: &mut ActorFeed,
+    transport: &Transport,
+    launcher: &mut Launcher,
+) -> Result<(), TrainError> {
+    let timeout_s = session
+        .config
+        .eval
+        .timeout_s
+        .unwrap_or(crate::config::DEFAULT_EVAL_TIMEOUT_S);
+    let start = Instant::now();
+    let mut last_housekeeping = Instant::now();
+    while let Some(waiting) = session.pending.front() {
+        if start.elapsed().as_secs_f64() > timeout_s {
+            return Err(TrainError::Io(format!(
+                "no evaluation of iteration {} arrived within {timeout_s} s (eval.timeout_s): is \
+                 the evaluator running? (its log: {})",
+                waiting.facts.iteration,
+                session
+                    .run_dir
+                    .join("actors")
+                    .join("evaluator.log")
+                    .display()
+            )));
+        }
+        feed.evaluation_turn(session)?;
+        feed.publish_status(session, false);
+        if last_housekeeping.elapsed() >= HOUSEKEEPING_EVERY {
+            last_housekeeping = Instant::now();
+            let exits = launcher.poll(&mut |line| session.log(&line));
+            feed.housekeeping(session, transport, launcher, &exits)?;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
 }
 
 /// Stops the actors: they hand in what they sent while the learner keeps answering; then the

@@ -310,6 +310,11 @@ pub struct Tensors {
 }
 
 impl Tensors {
+    /// Whether the file holds a tensor named `tensor` (newer checkpoints hold more).
+    pub fn contains(&self, tensor: &str) -> bool {
+        SafeTensors::deserialize(&self.data).is_ok_and(|t| t.tensor(tensor).is_ok())
+    }
+
     fn view(&self, tensor: &str, dtype: Dtype) -> Result<TensorView<'_>, String> {
         let name = self.path.display();
         let tensors = SafeTensors::deserialize(&self.data).map_err(|e| format!("{name}: {e}"))?;

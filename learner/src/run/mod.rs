@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod error;
+mod pending;
 pub mod policy_file;
 pub mod progress;
 pub mod progress_file;

@@ -17,6 +17,7 @@ use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
 
 use super::error::{io_error, TrainError};
+pub use super::pending::PendingEvaluation;
 use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
     RowFacts,
@@ -401,19 +402,6 @@ impl Session {
             grad_steps: self.grad_steps,
         })
     }
-}
-
-/// An iteration closed on an external env, waiting for the evaluator's scores.
-pub struct PendingEvaluation {
-    pub facts: RowFacts,
-    /// The policy's parameters at the iteration's end, the ones to evaluate.
-    pub params: Vec<f32>,
-    /// Per env task, once they arrived.
-    pub results: Option<Vec<EvalResult>>,
-    /// The id its requests carry, once the first went out (0 before).
-    pub request_id: u64,
-    /// Whether the request went out (it is sent again when the evaluator restarts).
-    pub requested: bool,
 }
 
 /// What a finished run measured.

@@ -10,6 +10,7 @@ use hiu_shared::Rng;
 
 use super::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
 use super::error::TrainError;
+use super::pending::{decode_pending, PendingEvaluation, PendingWords};
 use super::progress::{DataCounters, IterationStats};
 use super::session::Session;
 use crate::algo::adam::Adam;
@@ -42,6 +43,7 @@ pub(super) struct Restored {
     agent_rng: Rng,
     replay_rng: Rng,
     pub(super) evaluations: Vec<Vec<f64>>,
+    pending: Vec<PendingEvaluation>,
     stats: IterationStats,
     pub(super) replay: Option<ReplayBuffer>,
     actors: Vec<ActorState>,
@@ -110,13 +112,6 @@ impl Session {
         if let Some(why) = self.non_finite_parameters() {
             return Err(TrainError::Io(format!("not saving a checkpoint: {why}")));
         }
-        if let Some(p) = self.pending.front() {
-            // The checkpoint holds progress.csv's rows so far: none may still be on its way.
-            return Err(TrainError::Io(format!(
-                "not saving a checkpoint: the evaluation of iteration {} has not arrived",
-                p.facts.iteration
-            )));
-        }
         let started = Instant::now();
         let dir = self.run_dir.join(CHECKPOINTS_DIR);
         let name = checkpoint::name(self.iteration, self.iteration_steps);
@@ -182,6 +177,7 @@ impl Session {
             evaluations: self.evaluations.concat(),
             stats: self.stats.to_values(),
             data: self.data.to_words(),
+            pending: PendingWords::of(self.pending.iter()),
             actors: actors
                 .iter()
                 .map(|a| (a.rng, [a.episode_seed, a.episodes_finished]))
@@ -225,6 +221,7 @@ impl Session {
                 Tensor::u64(&owned.data, &[owned.data.len()]),
             ),
         ]);
+        tensors.extend(owned.pending.tensors());
         for (net, adam) in name::ADAM_NETS.iter().zip(self.optimisers()) {
             let [m, v, v_max] = name::adam(net);
             tensors.extend([
@@ -278,13 +275,17 @@ impl Session {
         };
         let adams = self.decode_optimisers(state)?;
         let n_tasks = self.spec.n_tasks();
-        let rows = counters.iteration + 1;
+        let t = self.agent.log_alpha.len();
+        let pending = decode_pending(state, t, self.agent.policy_params.len())?;
+        // Row 0 is the evaluation before training; the pending ones are not written yet.
+        let rows = (counters.iteration + 1)
+            .checked_sub(pending.len())
+            .ok_or("more pending evaluations than iterations")?;
         let evaluations = state
             .f64(name::EVALUATIONS, &[rows, n_tasks])?
             .chunks_exact(n_tasks)
             .map(<[f64]>::to_vec)
             .collect();
-        let t = self.agent.log_alpha.len();
         let stats_values = state.f64(name::ITERATION_STATS, &[IterationStats::values_len(t)])?;
         let stats = IterationStats::from_values(&stats_values)
             .ok_or("iteration_stats holds no iteration sums")?;
@@ -313,6 +314,7 @@ impl Session {
             replay_rng: rng(name::RNG_REPLAY)?,
             adams,
             evaluations,
+            pending,
             stats,
             replay,
             actors,
@@ -386,8 +388,8 @@ impl Session {
             self.replay = replay;
         }
         self.evaluations = r.evaluations;
-        // Rows after the checkpoint are redone, their evaluations with them.
-        self.pending.clear();
+        // Rows after the checkpoint are redone; those it had not written are asked for again.
+        self.pending = r.pending.into();
         self.stats = r.stats;
         self.data = r.data;
         let c = r.counters;
@@ -411,6 +413,7 @@ struct StateWords {
     evaluations: Vec<f64>,
     stats: Vec<f64>,
     data: [u64; DataCounters::WORDS],
+    pending: PendingWords,
     actors: Vec<([u64; 6], [u64; 2])>,
 }
 

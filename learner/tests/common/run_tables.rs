@@ -49,3 +49,30 @@ pub fn wait_for_env_steps(run: &Path, steps: f64, timeout: Duration) {
     }
     panic!("the run never reached {steps} env steps");
 }
+
+/// Waits until the run's evaluator (named by the first line of `actors/evaluator.log`) has
+/// answered `answers` requests, then `kill -9`s it; returns its pid.
+pub fn kill_evaluator_after(run: &Path, answers: usize, timeout: Duration) -> String {
+    let start = Instant::now();
+    let pid = loop {
+        assert!(
+            start.elapsed() < timeout,
+            "no {answers} answers within {timeout:?}"
+        );
+        let log = std::fs::read_to_string(run.join("actors/evaluator.log")).unwrap_or_default();
+        let pid = log
+            .lines()
+            .find_map(|l| l.strip_prefix("evaluator (pid "))
+            .and_then(|rest| rest.split(')').next());
+        let answered = log.lines().filter(|l| l.starts_with("iteration ")).count();
+        match pid {
+            Some(pid) if answered >= answers => break pid.to_string(),
+            _ => std::thread::sleep(Duration::from_millis(5)),
+        }
+    };
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &pid])
+        .status();
+    assert!(killed.unwrap().success(), "kill -9 {pid}");
+    pid
+}

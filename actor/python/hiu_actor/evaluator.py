@@ -1,0 +1,113 @@
+"""The evaluator of an external env's run (`python -m hiu_actor --evaluate`), as
+`learner/src/distributed/evaluator.rs` is for Rust envs: it takes each policy the learner sends
+on ``hiu/eval_requests``, runs the run's evaluation protocol on its own env (per task, the
+deterministic action tanh(mean) of the policy scored on that task's reward, episode e from the
+reset with seed `seed + e`), and sends per task the mean return, its standard deviation, and
+success where the env measures it (NaN otherwise) on ``hiu/eval_results``.
+"""
+
+import ctypes
+import os
+import time
+
+import numpy as np
+
+from . import wire
+from .actor import _Stop
+
+# How often an idle evaluator looks whether the learner is still there.
+LEARNER_CHECK_S = 0.5
+
+
+def scores(env, policy, params, request):
+    """Per task `mean, std, success, capture` of the request's protocol (a flat list)."""
+    spec = env.spec
+    low = spec.action_low.astype(np.float32)
+    span = (spec.action_high - spec.action_low).astype(np.float32)
+    zeros = np.zeros((1, spec.action_dim), np.float32)
+    out = []
+    for column in range(request.n_tasks):
+        task = request.policy_of_task[column]
+        returns, successes = [], []
+        for episode in range(request.episodes):
+            obs = np.asarray(env.reset((request.seed + episode) % (1 << 64)), np.float32)
+            total = 0.0
+            for _ in range(request.horizon):
+                means, _, _ = policy.forward(params, obs[None, :], zeros)
+                action = np.tanh(means[task, 0])
+                obs, rewards, dones, truncated = env.step(low + (action + 1.0) * 0.5 * span)
+                obs = np.asarray(obs, np.float32)
+                total += float(rewards[column])
+                if (not request.ignore_done and dones[column]) or truncated:
+                    break
+            returns.append(total)
+            if hasattr(env, "success"):
+                successes.append(bool(env.success(column)))
+        r = np.asarray(returns, np.float64)
+        success = float(np.mean(successes)) if successes else float("nan")
+        out += [float(r.mean()), float(r.std()), success, float("nan")]
+    return out
+
+
+def _problem(request, n_values, spec, policy):
+    """Why the evaluator cannot answer `request`, or None."""
+    if request.format != wire.WIRE_FORMAT:
+        return f"format {request.format}, expected {wire.WIRE_FORMAT}"
+    if request.n_tasks != spec.n_tasks:
+        return f"{request.n_tasks} tasks, the env has {spec.n_tasks}"
+    if not (request.param_count == n_values == policy.n_params):
+        return f"{request.param_count} parameters ({n_values} sent), the run's policy has {policy.n_params}"
+    if any(request.policy_of_task[c] >= policy.n_tasks for c in range(spec.n_tasks)):
+        return "a policy index beyond the run's policies"
+    if request.episodes == 0 or request.horizon == 0:
+        return "no episodes or no steps"
+    return None
+
+
+def run_evaluator(env, policy, transport, log=print):
+    """Answers the learner's requests until it is gone or the process is asked to stop.
+    Returns the number of evaluations sent."""
+    stop = _Stop()
+    pid = os.getpid()
+    node = transport.node(f"hiu-evaluator-{pid}")
+    requests, results = transport.evaluator_ports(node)
+    log(f"evaluator (pid {pid}) on {env.spec.id}")
+    answered = set()
+    last_check = time.monotonic()
+    while not stop.requested:
+        sample = requests.receive()
+        if sample is None:
+            if time.monotonic() - last_check >= LEARNER_CHECK_S:
+                last_check = time.monotonic()
+                if transport.live_node_id(wire.LEARNER_NODE) is None:
+                    log("the learner is gone: stopping")
+                    break
+            time.sleep(0.001)
+            continue
+        request = wire.EvalRequestHeader.from_buffer_copy(sample.user_header().contents)
+        n = sample.header.number_of_elements
+        params = np.ctypeslib.as_array((ctypes.c_float * n).from_address(sample.payload_ptr)).copy()
+        sample.delete()
+        if request.request_id in answered:
+            continue
+        problem = _problem(request, n, env.spec, policy)
+        if problem is not None:
+            log(f"ignored the request for iteration {request.iteration}: {problem}")
+            continue
+        values = scores(env, policy, params, request)
+        out = results.loan_slice_uninit(len(values))
+        view = np.ctypeslib.as_array((ctypes.c_double * len(values)).from_address(out.payload_ptr))
+        view[:] = values
+        out.user_header()[0] = wire.EvalResultHeader(
+            format=wire.WIRE_FORMAT,
+            n_tasks=request.n_tasks,
+            episodes=request.episodes,
+            evaluator_pid=pid,
+            iteration=request.iteration,
+            grad_steps=request.grad_steps,
+            request_id=request.request_id,
+        )
+        out.assume_init().send()
+        answered.add(request.request_id)
+        log(f"iteration {request.iteration}: " + " ".join(f"{values[4 * c]:.1f}" for c in range(request.n_tasks)))
+    return len(answered)
