@@ -1,11 +1,12 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
 //! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`,
-//! `system`, `transport [BATCH...]`, `--bench-all`).
+//! `system`, `python`, `transport [BATCH...]`, `--bench-all`).
 
 mod envs;
 mod gemm_rate;
 mod learner;
+mod python_actors;
 mod system;
 mod transport;
 
@@ -28,6 +29,7 @@ fn main() {
                     "envs",
                     "gemm",
                     "system",
+                    "python",
                     "transport",
                     "--bench-all",
                 ]
@@ -49,6 +51,10 @@ fn main() {
         system::run();
         ran = true;
     }
+    if all || which.contains(&"python") {
+        python_actors::run();
+        ran = true;
+    }
     if all || which.contains(&"transport") {
         let batches: Vec<usize> = which.iter().filter_map(|w| w.parse().ok()).collect();
         transport::run(&batches);
@@ -56,7 +62,7 @@ fn main() {
     }
     if !ran {
         eprintln!(
-            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | system | transport | --bench-all)"
+            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | system | python | transport | --bench-all)"
         );
         std::process::exit(2);
     }

@@ -24,9 +24,9 @@ const ACTORS: [usize; 4] = [0, 1, 2, 4];
 /// Trials of every row; a row shows its fastest.
 const TRIALS: usize = 2;
 
-struct Measured {
-    env_rate: f64,
-    grad_rate: f64,
+pub struct Measured {
+    pub env_rate: f64,
+    pub grad_rate: f64,
     learner_cpu_share: f64,
     threads: String,
 }
@@ -88,7 +88,7 @@ pub fn run() {
 }
 
 /// One `hiu train` of `steps` env steps with `actors` actor processes at `utd`.
-fn measure(
+pub fn measure(
     hiu: &Path,
     root: &Path,
     base: &Config,

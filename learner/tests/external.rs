@@ -193,7 +193,10 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
     child.wait().unwrap();
     let state = std::fs::read(run.join("checkpoints/iter-000020/state.safetensors")).unwrap();
     let header = String::from_utf8_lossy(&state[..4096.min(state.len())]).to_string();
-    assert!(header.contains("pending_params"), "checkpoint 20 holds no pending evaluation");
+    assert!(
+        header.contains("pending_params"),
+        "checkpoint 20 holds no pending evaluation"
+    );
     // Its actors and evaluator notice the learner is gone and leave.
     let transport = hiu_shared::wire::Transport::for_run(&run).unwrap();
     let live = || {

@@ -21,24 +21,34 @@ LEARNER_CHECK_S = 0.5
 
 def scores(env, policy, params, request):
     """Per task `mean, std, success, capture` of the request's protocol (a flat list)."""
+    zeros = np.zeros((1, env.spec.action_dim), np.float32)
+
+    def deterministic(obs, column):
+        means, _, _ = policy.forward(params, obs[None, :], zeros)
+        return np.tanh(means[request.policy_of_task[column], 0])
+
+    return rollouts(env, request, deterministic)
+
+
+def rollouts(env, protocol, choose):
+    """Per task `mean, std, success, capture` of `protocol`'s episodes (it has `n_tasks`,
+    `episodes`, `horizon`, `seed`, `ignore_done`), the squashed action in [-1, 1] for task
+    `column` at `obs` being `choose(obs, column)`."""
     spec = env.spec
     low = spec.action_low.astype(np.float32)
     span = (spec.action_high - spec.action_low).astype(np.float32)
-    zeros = np.zeros((1, spec.action_dim), np.float32)
     out = []
-    for column in range(request.n_tasks):
-        task = request.policy_of_task[column]
+    for column in range(protocol.n_tasks):
         returns, successes = [], []
-        for episode in range(request.episodes):
-            obs = np.asarray(env.reset((request.seed + episode) % (1 << 64)), np.float32)
+        for episode in range(protocol.episodes):
+            obs = np.asarray(env.reset((protocol.seed + episode) % (1 << 64)), np.float32)
             total = 0.0
-            for _ in range(request.horizon):
-                means, _, _ = policy.forward(params, obs[None, :], zeros)
-                action = np.tanh(means[task, 0])
+            for _ in range(protocol.horizon):
+                action = choose(obs, column)
                 obs, rewards, dones, truncated = env.step(low + (action + 1.0) * 0.5 * span)
                 obs = np.asarray(obs, np.float32)
                 total += float(rewards[column])
-                if (not request.ignore_done and dones[column]) or truncated:
+                if (not protocol.ignore_done and dones[column]) or truncated:
                     break
             returns.append(total)
             if hasattr(env, "success"):

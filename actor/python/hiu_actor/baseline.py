@@ -1,0 +1,43 @@
+"""`python -m hiu_actor.baseline --env ENV`: the random-policy row of an env's results: the
+evaluation protocol (as the evaluator runs it) with actions drawn uniformly from the action box.
+
+    python -m hiu_actor.baseline --env gymnasium:Reacher-v5 --episodes 100 --horizon 50
+"""
+
+import argparse
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+
+from .envs import make_env
+from .evaluator import rollouts
+
+
+def random_scores(env, episodes, horizon, seed):
+    """Per task `mean, std, success, capture` of uniformly random actions."""
+    rng = np.random.default_rng(seed)
+    protocol = SimpleNamespace(
+        n_tasks=env.spec.n_tasks, episodes=episodes, horizon=horizon, seed=seed, ignore_done=0
+    )
+    return rollouts(env, protocol, lambda obs, column: rng.uniform(-1.0, 1.0, env.spec.action_dim))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m hiu_actor.baseline", description=__doc__)
+    parser.add_argument("--env", required=True, help="gymnasium:ID or module:Factory")
+    parser.add_argument("--tasks", help="module:function giving the reward vectors of a gymnasium env")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--horizon", type=int, default=1000, help="at most this many steps per episode")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    env = make_env(args.env, max_episode_steps=args.horizon, tasks=args.tasks)
+    values = random_scores(env, args.episodes, args.horizon, args.seed)
+    print(f"random policy on {env.spec.id}, {args.episodes} episodes per task (mean +- std):")
+    for c, name in enumerate(env.spec.task_names):
+        print(f"  {name}: {values[4 * c]:.2f} +- {values[4 * c + 1]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
