@@ -7,7 +7,6 @@ use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
-use hiu_envs::make_env;
 use hiu_shared::EnvSpec;
 
 use crate::algo::tasks::build_policy;
@@ -47,10 +46,8 @@ struct RunCurves {
 
 /// The env spec of a run's config, and for SAC the env task it trains on.
 pub(crate) fn spec_and_sac_task(config: &Config) -> Result<(EnvSpec, Option<usize>), String> {
-    let spec = make_env(&config.env.name, None)
-        .map_err(|e| e.to_string())?
-        .spec()
-        .clone();
+    // The config's own spec: an external env's run has no env here to build.
+    let spec = config.env.spec().map_err(|e| e.to_string())?;
     let (_, tasks) = build_policy(config, &spec).map_err(|e| e.to_string())?;
     let sac_task = (config.run.algo == Algo::Sac).then(|| tasks.columns[0]);
     Ok((spec, sac_task))
