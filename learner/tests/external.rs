@@ -233,3 +233,94 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
     std::fs::remove_dir_all(&run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));
 }
+
+#[test]
+fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_evaluators() {
+    use hiu_shared::wire::{evaluator_node_name, EvalResultHeader, Transport, WIRE_FORMAT};
+    let run = temp_dir("external-bad-results");
+    let config = nav2d_config(&run, NAV2D_SPEC);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&run)
+        .args(["--actors", "2", "--steps", "3000"])
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hiu runs");
+    // A buggy second evaluator: it answers the first request it sees with broken scores.
+    while !run.join("train.log").exists() {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let transport = Transport::for_run(&run).unwrap();
+    let node = transport.node(&evaluator_node_name(4_000_000)).unwrap();
+    let ports = transport.evaluator_ports(&node).unwrap();
+    let request = loop {
+        if let Some(sample) = ports.requests.receive().unwrap() {
+            break *sample.user_header();
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let good = EvalResultHeader {
+        format: WIRE_FORMAT,
+        n_tasks: 3,
+        episodes: request.episodes,
+        evaluator_pid: 4_000_000,
+        iteration: request.iteration,
+        grad_steps: request.grad_steps,
+        request_id: request.request_id,
+    };
+    let nan = f64::NAN;
+    let broken: [(EvalResultHeader, Vec<f64>); 4] = [
+        (
+            EvalResultHeader { format: 7, ..good },
+            vec![-1.0, 0.0, nan, nan].repeat(3),
+        ),
+        (good, vec![nan, 0.0, nan, nan].repeat(3)),
+        (
+            EvalResultHeader { n_tasks: 2, ..good },
+            vec![-1.0, 0.0, nan, nan].repeat(2),
+        ),
+        (good, vec![-1.0, 0.0, 1.5, nan].repeat(3)),
+    ];
+    for (header, values) in &broken {
+        let sample = ports.results.loan_slice_uninit(values.len()).unwrap();
+        let mut sample = sample.write_from_slice(values);
+        *sample.user_header_mut() = *header;
+        sample.send().unwrap();
+    }
+    assert!(child.wait().unwrap().success());
+    drop(ports);
+    drop(node);
+
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    let rejected: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("rejected the evaluation result"))
+        .collect();
+    assert_eq!(rejected.len(), 4, "{log}");
+    for why in [
+        "format 7, expected 2",
+        "mean NaN",
+        "2 tasks and 8 values",
+        "a success or capture fraction of 1.5",
+    ] {
+        assert!(
+            rejected.iter().any(|l| l.contains(why)),
+            "no rejection for {why}: {log}"
+        );
+    }
+    assert!(log.contains(", 4 rejected"), "{log}");
+    let rows = table(&run.join("progress.csv"));
+    assert_eq!(rows.len(), 31);
+    let cells = &rows[30];
+    let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
+        .iter()
+        .map(|c| format!("{:.3}", cells[*c].parse::<f64>().unwrap()))
+        .collect();
+    assert_eq!(by_evaluator, local_returns(&run, "iter-000030"));
+    std::fs::remove_dir_all(&run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}

@@ -420,6 +420,12 @@ impl ActorFeed {
                 s.lag_max
             ));
         }
+        if let Some(e) = &self.evaluations {
+            session.log(&format!(
+                "evaluator results: {} repeated answers ignored, {} rejected",
+                e.repeated, e.rejected
+            ));
+        }
         self.write_actors_csv(session);
     }
 }
