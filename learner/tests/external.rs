@@ -276,14 +276,14 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
     let broken: [(EvalResultHeader, Vec<f64>); 4] = [
         (
             EvalResultHeader { format: 7, ..good },
-            vec![-1.0, 0.0, nan, nan].repeat(3),
+            [-1.0, 0.0, nan, nan].repeat(3),
         ),
-        (good, vec![nan, 0.0, nan, nan].repeat(3)),
+        (good, [nan, 0.0, nan, nan].repeat(3)),
         (
             EvalResultHeader { n_tasks: 2, ..good },
-            vec![-1.0, 0.0, nan, nan].repeat(2),
+            [-1.0, 0.0, nan, nan].repeat(2),
         ),
-        (good, vec![-1.0, 0.0, 1.5, nan].repeat(3)),
+        (good, [-1.0, 0.0, 1.5, nan].repeat(3)),
     ];
     for (header, values) in &broken {
         let sample = ports.results.loan_slice_uninit(values.len()).unwrap();
@@ -323,4 +323,44 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
     assert_eq!(by_evaluator, local_returns(&run, "iter-000030"));
     std::fs::remove_dir_all(&run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));
+}
+
+#[test]
+fn a_report_and_a_plot_of_an_external_run_need_no_env_in_the_learner() {
+    let parent = temp_dir("external-report");
+    let run = parent.join("external-nav2d");
+    std::fs::create_dir_all(&parent).unwrap();
+    let config = nav2d_config(&parent, NAV2D_SPEC);
+    // The config's spec is all that the learner, its run-end plot and hiu report read.
+    let cfg = config.to_str().unwrap();
+    let out = hiu(&[
+        "train",
+        "--quiet",
+        "--config",
+        cfg,
+        "--run-dir",
+        run.to_str().unwrap(),
+        "--steps",
+        "1000",
+    ]);
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap_or_default();
+    assert!(out.status.success(), "{out:?} {log}");
+    assert!(!log.contains("no learning-curve plot"), "{log}");
+    assert!(run.join("plots/learning_curves.png").exists());
+    let report = parent.join("report.md");
+    let out = hiu(&[
+        "report",
+        parent.to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let md = std::fs::read_to_string(&report).unwrap();
+    assert!(
+        md.contains("No random-policy row: the env is external"),
+        "{md}"
+    );
+    assert!(parent.join("figures/navigation2d-1000.png").exists());
+    std::fs::remove_dir_all(&parent).unwrap();
+    let _ = std::fs::remove_file(parent.with_extension("toml"));
 }

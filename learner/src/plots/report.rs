@@ -183,7 +183,7 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
     let order: Vec<usize> = std::iter::once(spec.compound_index())
         .chain(0..spec.compound_index())
         .collect();
-    let figure = format!("{}-{steps}.png", spec.id);
+    let figure = format!("{}-{steps}.png", file_name_of(&spec.id));
     let panels = order
         .iter()
         .map(|&task| panel(&complete, spec, task))
@@ -193,10 +193,22 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
         writeln!(text, "![{} learning curves](figures/{figure})\n", spec.id).unwrap();
     }
     text.push_str("| task | method | runs | final return | success | ratio to SAC |\n|---|---|---|---|---|---|\n");
-    let random = random_policy(config)?;
+    // An external env cannot be stepped here: its random row is the Python baseline's.
+    let random = match config.env.external {
+        true => None,
+        false => Some(random_policy(config)?),
+    };
     for &task in &order {
         text.push_str(&task_rows(&complete, spec, task));
-        text.push_str(&random_row(spec, task, &random[task]));
+        if let Some(random) = &random {
+            text.push_str(&random_row(spec, task, &random[task]));
+        }
+    }
+    if random.is_none() {
+        text.push_str(
+            "\nNo random-policy row: the env is external (`python -m hiu_actor.baseline` gives \
+             one by the evaluator's protocol).\n",
+        );
     }
     text.push_str("\n| run | status | env steps | wall-clock (s) |\n|---|---|---|---|\n");
     for run in runs {
@@ -290,6 +302,16 @@ fn random_policy(config: &Config) -> Result<Vec<EvalResult>, String> {
         .collect())
 }
 
+/// An env id as part of a file name: an external env's may hold characters a file name should
+/// not (`gymnasium:Reacher-v5`); each becomes `-`.
+fn file_name_of(env_id: &str) -> String {
+    let keep = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
+    env_id
+        .chars()
+        .map(|c| if keep(c) { c } else { '-' })
+        .collect()
+}
+
 /// The random baseline's row of env task `task`.
 fn random_row(spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
     let success = r.success.map_or("–".into(), |s| format!("{s:.2}"));
@@ -344,4 +366,16 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize) -> String {
         .unwrap();
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::file_name_of;
+
+    #[test]
+    fn a_gymnasium_id_makes_a_plain_figure_name() {
+        assert_eq!(file_name_of("gymnasium:Reacher-v5"), "gymnasium-Reacher-v5");
+        assert_eq!(file_name_of("a/b c"), "a-b-c");
+        assert_eq!(file_name_of("navigation2d"), "navigation2d");
+    }
 }
