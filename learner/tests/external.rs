@@ -4,7 +4,7 @@
 //! rows can be checked against the learner's own evaluation of the same policies.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{hiu, temp_dir, workspace_root};
@@ -109,40 +109,69 @@ fn local_returns(run: &Path, checkpoint: &str) -> Vec<String> {
         .collect()
 }
 
-#[test]
-fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
-    let run = temp_dir("external-run");
-    let config = nav2d_config(&run, NAV2D_SPEC);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+/// `hiu train` of external Navigation2D for `steps` env steps into `run`, 2 Rust actors and the
+/// Rust evaluator, in the background (stderr piped).
+fn start_external(run: &Path, steps: usize) -> Child {
+    let config = nav2d_config(run, NAV2D_SPEC);
+    Command::new(env!("CARGO_BIN_EXE_hiu"))
         .args(["train", "--quiet", "--config"])
         .arg(&config)
         .arg("--run-dir")
-        .arg(&run)
-        .args(["--actors", "2", "--steps", "6000"])
+        .arg(run)
+        .args(["--actors", "2", "--steps", &steps.to_string()])
         .current_dir(workspace_root())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("hiu runs");
-    let start = Instant::now();
-    let victim = kill_evaluator_after(&run, 3, Duration::from_secs(120));
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "the run did not finish"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let out = child.wait_with_output().unwrap();
-    assert!(status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        .expect("hiu runs")
+}
 
+/// Waits up to 300 s for `child` to succeed.
+fn finish(mut child: Child) {
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(300) {
+            let _ = child.kill();
+            panic!("the run did not finish");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// progress.csv holds one row per iteration 0..=`last`, in order, and the rows of
+/// `checkpoints` (iteration, folder) are the learner's own evaluation of those weights; the
+/// run leaves no shared memory. Removes the run and its config.
+fn assert_rows_are_the_evaluators_and_remove(run: &Path, last: usize, checkpoints: &[usize]) {
     let rows = table(&run.join("progress.csv"));
     let iterations: Vec<String> = rows.iter().map(|r| r["iteration"].clone()).collect();
-    let expected: Vec<String> = (0..=60).map(|i| i.to_string()).collect();
+    let expected: Vec<String> = (0..=last).map(|i| i.to_string()).collect();
     assert_eq!(iterations, expected, "one row per iteration, in order");
+    for &row in checkpoints {
+        let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
+            .iter()
+            .map(|c| format!("{:.3}", rows[row][*c].parse::<f64>().unwrap()))
+            .collect();
+        let checkpoint = format!("iter-{row:06}");
+        assert_eq!(by_evaluator, local_returns(run, &checkpoint), "row {row}");
+    }
+    let transport = hiu_shared::wire::Transport::for_run(run).unwrap();
+    assert!(!transport.has_files(), "iceoryx2 files remain");
+    std::fs::remove_dir_all(run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}
+
+#[test]
+fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
+    let run = temp_dir("external-run");
+    let child = start_external(&run, 6000);
+    let victim = kill_evaluator_after(&run, 3, Duration::from_secs(120));
+    finish(child);
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(
         log.contains(&format!(
@@ -150,36 +179,13 @@ fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
         )),
         "{log}"
     );
-    // The rows an evaluator process sent are the learner's own evaluation of the same weights.
-    for (row, checkpoint) in [(50, "iter-000050"), (60, "iter-000060")] {
-        let cells = &rows[row];
-        let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
-            .iter()
-            .map(|c| format!("{:.3}", cells[*c].parse::<f64>().unwrap()))
-            .collect();
-        assert_eq!(by_evaluator, local_returns(&run, checkpoint), "row {row}");
-    }
-    let transport = hiu_shared::wire::Transport::for_run(&run).unwrap();
-    assert!(!transport.has_files(), "iceoryx2 files remain");
-    std::fs::remove_dir_all(&run).unwrap();
-    let _ = std::fs::remove_file(run.with_extension("toml"));
+    assert_rows_are_the_evaluators_and_remove(&run, 60, &[50, 60]);
 }
 
 #[test]
 fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoint_held() {
     let run = temp_dir("external-resume");
-    let config = nav2d_config(&run, NAV2D_SPEC);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["train", "--quiet", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(&run)
-        .args(["--actors", "2", "--steps", "6000"])
-        .current_dir(workspace_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("hiu runs");
+    let mut child = start_external(&run, 6000);
     // Every checkpoint is taken as its iteration closes, before that iteration's scores are in.
     let start = Instant::now();
     while !run.join("checkpoints/iter-000020").exists() {
@@ -219,37 +225,14 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
     let resumed = hiu(&["train", "--quiet", "--resume", run.to_str().unwrap()]);
     assert!(resumed.status.success(), "{resumed:?}");
 
-    let rows = table(&run.join("progress.csv"));
-    let iterations: Vec<String> = rows.iter().map(|r| r["iteration"].clone()).collect();
-    let expected: Vec<String> = (0..=60).map(|i| i.to_string()).collect();
-    assert_eq!(iterations, expected, "one row per iteration, in order");
-    let cells = &rows[60];
-    let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
-        .iter()
-        .map(|c| format!("{:.3}", cells[*c].parse::<f64>().unwrap()))
-        .collect();
-    assert_eq!(by_evaluator, local_returns(&run, "iter-000060"));
-    assert!(!transport.has_files(), "iceoryx2 files remain");
-    std::fs::remove_dir_all(&run).unwrap();
-    let _ = std::fs::remove_file(run.with_extension("toml"));
+    assert_rows_are_the_evaluators_and_remove(&run, 60, &[60]);
 }
 
 #[test]
 fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_evaluators() {
     use hiu_shared::wire::{evaluator_node_name, EvalResultHeader, Transport, WIRE_FORMAT};
     let run = temp_dir("external-bad-results");
-    let config = nav2d_config(&run, NAV2D_SPEC);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["train", "--quiet", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(&run)
-        .args(["--actors", "2", "--steps", "3000"])
-        .current_dir(workspace_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("hiu runs");
+    let child = start_external(&run, 3000);
     // A buggy second evaluator: it answers the first request it sees with broken scores.
     while !run.join("train.log").exists() {
         std::thread::sleep(Duration::from_millis(5));
@@ -291,9 +274,10 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
         *sample.user_header_mut() = *header;
         sample.send().unwrap();
     }
-    assert!(child.wait().unwrap().success());
+    // Gone before the run ends, so that the learner removes the run's shared memory.
     drop(ports);
     drop(node);
+    finish(child);
 
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     let rejected: Vec<&str> = log
@@ -313,16 +297,7 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
         );
     }
     assert!(log.contains(", 4 rejected"), "{log}");
-    let rows = table(&run.join("progress.csv"));
-    assert_eq!(rows.len(), 31);
-    let cells = &rows[30];
-    let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
-        .iter()
-        .map(|c| format!("{:.3}", cells[*c].parse::<f64>().unwrap()))
-        .collect();
-    assert_eq!(by_evaluator, local_returns(&run, "iter-000030"));
-    std::fs::remove_dir_all(&run).unwrap();
-    let _ = std::fs::remove_file(run.with_extension("toml"));
+    assert_rows_are_the_evaluators_and_remove(&run, 30, &[30]);
 }
 
 #[test]
