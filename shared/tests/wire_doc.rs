@@ -367,9 +367,11 @@ fn services_settings_and_constants_are_the_transports() {
         ".max_subscribers(1)",
         ".subscriber_max_borrowed_samples(1)",
         ".subscriber_max_buffer_size(TRANSITION_QUEUE)",
-        ".subscriber_max_buffer_size(TAP_QUEUE)",
-        ".max_subscribers(SPARE_PORTS)",
         ".max_publishers(MAX_ACTORS + SPARE_PORTS)",
+        "publishers: 1,\n        subscribers: SPARE_PORTS,\n        buffer: TAP_QUEUE,",
+        "publishers: 1,\n        subscribers: SPARE_PORTS,\n        buffer: EVAL_QUEUE,",
+        "publishers: SPARE_PORTS,\n        subscribers: 1,\n        buffer: EVAL_QUEUE,",
+        ".history_size(0)\n        .enable_safe_overflow(true)",
     ] {
         assert!(TRANSPORT.contains(setting), "services.rs sets {setting}");
     }

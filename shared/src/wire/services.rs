@@ -93,23 +93,18 @@ pub(super) fn transitions_service(
     access(builder, TRANSITIONS, how)
 }
 
-/// The admitted batches again, for observers: overwriting (safe overflow), so a slow or
-/// stuck observer loses batches and never blocks the learner.
+/// The admitted batches again, for observers: overwriting, so a slow or stuck observer loses
+/// batches and never blocks the learner.
 pub(super) fn tap_service(
     node: &Node<Ipc>,
     how: Access,
 ) -> Result<PortFactory<Ipc, [f32], TransitionBatchHeader>, ServiceError> {
-    let builder = node
-        .service_builder(&service_name(TAP).map_err(ServiceError::Other)?)
-        .publish_subscribe::<[f32]>()
-        .user_header::<TransitionBatchHeader>()
-        .max_publishers(1)
-        .max_subscribers(SPARE_PORTS)
-        .max_nodes(MAX_ACTORS + SPARE_PORTS)
-        .subscriber_max_buffer_size(TAP_QUEUE)
-        .history_size(0)
-        .enable_safe_overflow(true);
-    access(builder, TAP, how)
+    let ports = Queue {
+        publishers: 1,
+        subscribers: SPARE_PORTS,
+        buffer: TAP_QUEUE,
+    };
+    queued_service(node, TAP, how, ports)
 }
 
 /// Learner -> evaluators: the policies to evaluate, queued and overwriting (a stuck evaluator
@@ -118,17 +113,12 @@ pub(super) fn eval_requests_service(
     node: &Node<Ipc>,
     how: Access,
 ) -> Result<PortFactory<Ipc, [f32], EvalRequestHeader>, ServiceError> {
-    let builder = node
-        .service_builder(&service_name(EVAL_REQUESTS).map_err(ServiceError::Other)?)
-        .publish_subscribe::<[f32]>()
-        .user_header::<EvalRequestHeader>()
-        .max_publishers(1)
-        .max_subscribers(SPARE_PORTS)
-        .max_nodes(MAX_ACTORS + SPARE_PORTS)
-        .subscriber_max_buffer_size(EVAL_QUEUE)
-        .history_size(0)
-        .enable_safe_overflow(true);
-    access(builder, EVAL_REQUESTS, how)
+    let ports = Queue {
+        publishers: 1,
+        subscribers: SPARE_PORTS,
+        buffer: EVAL_QUEUE,
+    };
+    queued_service(node, EVAL_REQUESTS, how, ports)
 }
 
 /// Evaluators -> learner: the scores of each requested policy, queued and overwriting.
@@ -136,17 +126,45 @@ pub(super) fn eval_results_service(
     node: &Node<Ipc>,
     how: Access,
 ) -> Result<PortFactory<Ipc, [f64], EvalResultHeader>, ServiceError> {
+    let ports = Queue {
+        publishers: SPARE_PORTS,
+        subscribers: 1,
+        buffer: EVAL_QUEUE,
+    };
+    queued_service(node, EVAL_RESULTS, how, ports)
+}
+
+/// The ports of a queued service: publishers, subscribers, and the samples each subscriber
+/// queues.
+struct Queue {
+    publishers: usize,
+    subscribers: usize,
+    buffer: usize,
+}
+
+/// A queued service that overwrites (safe overflow, no history): a subscriber that falls
+/// behind loses the oldest samples, a publisher never waits.
+fn queued_service<T, H>(
+    node: &Node<Ipc>,
+    name: &str,
+    how: Access,
+    ports: Queue,
+) -> Result<PortFactory<Ipc, [T], H>, ServiceError>
+where
+    T: std::fmt::Debug + ZeroCopySend + 'static,
+    H: std::fmt::Debug + ZeroCopySend + 'static,
+{
     let builder = node
-        .service_builder(&service_name(EVAL_RESULTS).map_err(ServiceError::Other)?)
-        .publish_subscribe::<[f64]>()
-        .user_header::<EvalResultHeader>()
-        .max_publishers(SPARE_PORTS)
-        .max_subscribers(1)
+        .service_builder(&service_name(name).map_err(ServiceError::Other)?)
+        .publish_subscribe::<[T]>()
+        .user_header::<H>()
+        .max_publishers(ports.publishers)
+        .max_subscribers(ports.subscribers)
         .max_nodes(MAX_ACTORS + SPARE_PORTS)
-        .subscriber_max_buffer_size(EVAL_QUEUE)
+        .subscriber_max_buffer_size(ports.buffer)
         .history_size(0)
         .enable_safe_overflow(true);
-    access(builder, EVAL_RESULTS, how)
+    access(builder, name, how)
 }
 
 /// A latest-value service: one publisher, a late subscriber still gets the newest sample.
