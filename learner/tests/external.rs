@@ -60,6 +60,20 @@ fn an_external_env_needs_its_whole_spec_and_actor_processes() {
     let e = refusal(&nav2d_config(&run, &one_task), &[]);
     assert!(e.contains("env.tasks: 1 names"), "{e}");
     assert!(!run.exists(), "a refused run wrote {}", run.display());
+    // An evaluator for a run whose learner evaluates itself says so at once.
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::copy(
+        workspace_root().join("configs/nav2d.toml"),
+        run.join("config.toml"),
+    )
+    .unwrap();
+    let out = hiu(&["actor", "--run", run.to_str().unwrap(), "--evaluate"]);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && e.contains("is not external"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));
 }
 

@@ -30,6 +30,13 @@ pub fn run_evaluator(
     log: &mut dyn FnMut(&str),
 ) -> Result<u64, TrainError> {
     let config = Config::load(&run_dir.join("config.toml"))?;
+    if !config.env.external {
+        return Err(TrainError::Io(format!(
+            "--evaluate: the run's env {} is not external (env.external): its learner evaluates \
+             it itself",
+            config.env.name
+        )));
+    }
     let name = env_name.unwrap_or(&config.env.name);
     let (mut env, policy) = env_and_policy(&config, name)?;
     let spec = env.spec().clone();
