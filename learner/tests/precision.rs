@@ -7,6 +7,7 @@ use hiu_learner::config::{Config, Precision};
 use hiu_learner::train::{train, Display};
 use hiu_learner::{Batch, HiuSac, Hyper};
 use hiu_shared::nn::bf16::{Bf16Kernel, Bf16Products};
+use hiu_shared::nn::FlushSubnormals;
 use hiu_shared::policy::{Composition, PolicyNet};
 use hiu_shared::Rng;
 
@@ -67,6 +68,67 @@ fn bf16_gradients_point_where_the_f32_gradients_point() {
                 assert_ne!(r, g, "{}: the products did not run in bf16", kernel.name());
             }
         }
+    }
+}
+
+/// `update` with bf16 products packs the weights a phase shares once, in that phase (the
+/// policy's for its passes on s and s', the policy's and Q1's for the actor loss), and reads
+/// the packed copies; the same steps called one by one, every product packing its own
+/// operands, give the same bits. A copy packed before the weights it stands for changed (Q1
+/// before the critic's Adam step, the policy before its own) would not.
+#[test]
+fn packing_shared_weights_once_per_phase_changes_no_bit_of_a_bf16_step() {
+    // How many values differ in their bits (printing the vectors would bury the message).
+    let differ = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .filter(|(x, y)| x.to_bits() != y.to_bits())
+            .count()
+    };
+    for kernel in Bf16Kernel::ALL {
+        if let Err(why) = kernel.usable() {
+            eprintln!("SKIPPED the {} kernel: {why}", kernel.name());
+            continue;
+        }
+        // 32 hidden units and half-batches of 20 rows: the heads' products run in bf16.
+        let policy = PolicyNet::new(3, 2, 32, 2, Some(Composition::Product)).unwrap();
+        let agent = || HiuSac::<f32>::new(policy.clone(), 40, Hyper::default(), &mut Rng::new(6));
+        let (mut packing, mut per_product, mut in_f32) = (agent(), agent(), agent());
+        packing.set_products(Some(kernel));
+        packing.set_lanes(2);
+        let mut batch = Batch::<f32>::new(40, 3, 2, 3);
+        let mut rng = Rng::new(8);
+        for _ in 0..10 {
+            batch.fill_random(&mut rng, 0.1);
+            packing.update(&batch);
+            in_f32.update(&batch);
+            let _flush = FlushSubnormals::on_this_thread();
+            let _products = Bf16Products::on_this_thread(Some(kernel));
+            per_product.sample_actions(&batch);
+            per_product.compute_soft_targets(&batch);
+            per_product.critic_step(&batch);
+            per_product.actor_step(&batch);
+            per_product.temperature_step();
+        }
+        let name = kernel.name();
+        let pairs = [
+            ("policy", &packing.policy_params, &per_product.policy_params),
+            ("Q1", &packing.q_params[0], &per_product.q_params[0]),
+            ("Q2", &packing.q_params[1], &per_product.q_params[1]),
+            ("target Q1", &packing.q_target[0], &per_product.q_target[0]),
+            ("target Q2", &packing.q_target[1], &per_product.q_target[1]),
+            ("log alpha", &packing.log_alpha, &per_product.log_alpha),
+        ];
+        for (what, a, b) in pairs {
+            assert_eq!(
+                differ(a, b),
+                0,
+                "{name}: {what} values that differ, of {}",
+                a.len()
+            );
+        }
+        // And the products did run in bf16.
+        assert_ne!(packing.q_params, in_f32.q_params, "{name}");
     }
 }
 

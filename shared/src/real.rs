@@ -59,6 +59,12 @@ pub trait Real: Float + FromPrimitive + Default + Send + Sync + std::fmt::Debug 
         false
     }
 
+    /// The values as f32 when this is f32: bf16 products take f32 operands only.
+    fn as_f32(x: &[Self]) -> Option<&[f32]> {
+        let _ = x;
+        None
+    }
+
     /// Shorthand for literals in generic code.
     fn lit(x: f64) -> Self {
         Self::from_f64(x).expect("every f64 literal converts")
@@ -66,6 +72,10 @@ pub trait Real: Float + FromPrimitive + Default + Send + Sync + std::fmt::Debug 
 }
 
 impl Real for f32 {
+    fn as_f32(x: &[f32]) -> Option<&[f32]> {
+        Some(x)
+    }
+
     unsafe fn gemm(
         m: usize,
         k: usize,

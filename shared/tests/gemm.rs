@@ -3,7 +3,7 @@
 //! definition, over the shapes, strides, transposes and fused epilogues the networks use,
 //! including ragged edges.
 
-use hiu_shared::nn::bf16::{self, Bf16Kernel};
+use hiu_shared::nn::bf16::{self, Bf16Kernel, Bf16Products, PackedWeights};
 use hiu_shared::nn::{avx512, gemm_with, Epilogue, Rows, RowsMut, Transpose};
 use hiu_shared::Rng;
 
@@ -304,6 +304,95 @@ fn bf16_products_into_a_strided_c_leave_the_gaps_alone() {
                     }
                 }
             }
+        }
+    }
+}
+
+/// A layer's two products (`y = relu(x W + b)`, and `dx = dy W^T` masked by a ReLU output)
+/// read B from a registered packed copy of W exactly as they would pack it themselves: the
+/// same bits of y and dx. The registered copy is what they read: after W changes it still gives the old
+/// products, until W is packed again.
+#[test]
+fn products_reading_packed_weights_equal_products_that_pack_them() {
+    for kernel in Bf16Kernel::ALL {
+        if let Err(why) = kernel.usable() {
+            eprintln!("SKIPPED the {} kernel: {why}", kernel.name());
+            continue;
+        }
+        let _products = Bf16Products::on_this_thread(Some(kernel));
+        let mut rng = Rng::new(7);
+        // Every shape pays in both forms (at least 10 rows, inner dimensions at least 16).
+        for (rows, inputs, outputs) in [(20, 32, 32), (33, 17, 50), (256, 128, 128), (48, 40, 16)] {
+            let (x, dy) = (
+                random(rows * inputs, &mut rng),
+                random(rows * outputs, &mut rng),
+            );
+            let (bias, mask) = (random(outputs, &mut rng), random(rows * inputs, &mut rng));
+            let layer = |w: &[f32]| {
+                let (mut y, mut dx) = (vec![0.0; rows * outputs], vec![0.0; rows * inputs]);
+                let w = Rows::dense(w, inputs, outputs);
+                let forward = Epilogue {
+                    bias: Some(&bias),
+                    relu: true,
+                    mask: None,
+                };
+                let x = Rows::dense(&x, rows, inputs);
+                gemm_with(
+                    x,
+                    Transpose::No,
+                    w,
+                    Transpose::No,
+                    0.0,
+                    RowsMut::dense(&mut y, rows, outputs),
+                    forward,
+                );
+                let backward = Epilogue {
+                    mask: Some(Rows::dense(&mask, rows, inputs)),
+                    ..Epilogue::default()
+                };
+                let dy = Rows::dense(&dy, rows, outputs);
+                gemm_with(
+                    dy,
+                    Transpose::No,
+                    w,
+                    Transpose::Yes,
+                    0.0,
+                    RowsMut::dense(&mut dx, rows, inputs),
+                    backward,
+                );
+                y.iter()
+                    .chain(&dx)
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<u32>>()
+            };
+            let pack = |set: &mut PackedWeights, w: &[f32]| {
+                set.clear();
+                for form in [Transpose::No, Transpose::Yes] {
+                    set.add(Rows::dense(w, inputs, outputs), form);
+                }
+            };
+            let mut w = random(inputs * outputs, &mut rng);
+            let packing_itself = layer(&w);
+            let mut set = PackedWeights::new();
+            pack(&mut set, &w);
+            let registered = || Bf16Products::with_weights(&[&set]);
+            {
+                let _weights = registered();
+                assert!(layer(&w) == packing_itself, "{rows}x{inputs}x{outputs}");
+            }
+            w.iter_mut().for_each(|v| *v = 0.5 - *v);
+            let changed = layer(&w);
+            assert!(changed != packing_itself);
+            {
+                let _weights = registered();
+                assert!(
+                    layer(&w) == packing_itself,
+                    "the registered copy was not read"
+                );
+            }
+            pack(&mut set, &w);
+            let _weights = Bf16Products::with_weights(&[&set]);
+            assert!(layer(&w) == changed, "{rows}x{inputs}x{outputs} repacked");
         }
     }
 }

@@ -16,14 +16,16 @@
 //! Every buffer is allocated in `new`; a step allocates nothing. The two Q nets are
 //! independent work, so their forward and backward passes run side by side on two cores.
 
-use hiu_shared::nn::bf16::{Bf16Kernel, Bf16Products};
-use hiu_shared::nn::{FlushSubnormals, Rows};
+use hiu_shared::nn::bf16::{Bf16Kernel, Bf16Products, PackedWeights};
+use hiu_shared::nn::{FlushSubnormals, Rows, Transpose};
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{Real, Rng};
 
 use crate::algo::adam::Adam;
 use crate::algo::batch::Batch;
 use crate::algo::lanes::Lanes;
+use crate::algo::losses::{actor_half_loss, critic_loss, polyak};
+use crate::algo::packing::{pack_shared, registered};
 use crate::algo::qnet::{HeadInput, QBuffers, QNet};
 use crate::config::Hyper;
 
@@ -71,6 +73,9 @@ pub struct HiuSac<R: Real> {
     lanes: Lanes,
     /// The bf16 kernel of the networks' products in `update` (None: f32).
     products: Option<Bf16Kernel>,
+    /// With `products`: the weights the policy's passes, then the actor loss, share, packed
+    /// in the phase that reads them (two halves, one per lane).
+    packed: [PackedWeights; 2],
 }
 
 impl<R: Real> HiuSac<R> {
@@ -112,6 +117,7 @@ impl<R: Real> HiuSac<R> {
             soft_target: vec![R::zero(); batch_size * t],
             lanes: Lanes::new(1),
             products: None,
+            packed: [PackedWeights::new(), PackedWeights::new()],
             policy_params,
             q_params,
             hyper,
@@ -177,6 +183,18 @@ impl<R: Real> HiuSac<R> {
             pi.sample_noise(&mut self.rng, halves[h].len());
         }
         let (policy, params, o) = (&self.policy, &self.policy_params, self.policy.obs_dim);
+        // The policy's weights packed once for its four passes (s and s', two half-batches).
+        if let Some(kernel) = self.products {
+            let layers = policy.layers().map(|l| (l, &params[..], Transpose::No));
+            pack_shared(
+                &self.lanes,
+                kernel,
+                &mut self.packed,
+                halves[0].len(),
+                layers,
+            );
+        }
+        let _weights = registered(&self.packed, self.products.is_some());
         let [now0, now1] = &mut self.pi_now;
         let [next0, next1] = &mut self.pi_next;
         let forward = |h: usize, now: &mut PolicyBuffers<R>, next: &mut PolicyBuffers<R>| {
@@ -316,6 +334,24 @@ impl<R: Real> HiuSac<R> {
         let halves = self.halves(batch.rows);
         let o = self.policy.obs_dim;
         let inv_b = R::one() / R::from_usize(batch.rows).expect("batch size converts");
+        // Q1 (both ways) and the policy (for its input gradients) packed once for both
+        // half-batches; packed here, not earlier, as the critic's Adam step has just moved Q1.
+        if let Some(kernel) = self.products {
+            let (policy, q1) = (&self.policy_params[..], &self.q_params[0][..]);
+            let layers = (self.policy.layers().map(|l| (l, policy, Transpose::Yes))).chain(
+                self.q
+                    .layers()
+                    .flat_map(|l| [(l, q1, Transpose::No), (l, q1, Transpose::Yes)]),
+            );
+            pack_shared(
+                &self.lanes,
+                kernel,
+                &mut self.packed,
+                halves[0].len(),
+                layers,
+            );
+        }
+        let _weights = registered(&self.packed, self.products.is_some());
         let (q, q1, policy, params, log_alpha) = (
             &self.q,
             &self.q_params[0],
@@ -392,90 +428,4 @@ impl<R: Real> HiuSac<R> {
         }
         loss
     }
-}
-
-/// One half-batch's part of L_pi (rows of `obs`, the policy forward in `pi`), using Q1 at
-/// (s, a_j) per task in `buf`; with `grads`, writes its share of the policy gradient there.
-// Task index j runs over several per-task arrays at once, as in the sums of docs/algorithm.md,
-// section 5.
-#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
-fn actor_half_loss<R: Real>(
-    q: &QNet,
-    q1: &[R],
-    policy: &PolicyNet,
-    params: &[R],
-    log_alpha: &[R],
-    obs: &[R],
-    pi: &mut PolicyBuffers<R>,
-    buf: &mut QBuffers<R>,
-    grads: Option<&mut [R]>,
-    inv_b: R,
-) -> R {
-    let (o, a, t, rows) = (q.obs_dim, q.action_dim, q.n_heads(), pi.rows);
-    if rows == 0 {
-        if let Some(g) = grads {
-            g.iter_mut().for_each(|x| *x = R::zero());
-        }
-        return R::zero();
-    }
-    for j in 0..t {
-        q.set_input(buf, j, rows, 0, obs, &pi.action[j]);
-    }
-    q.forward(q1, buf, rows, HeadInput::PerTask);
-    let mut loss = R::zero();
-    for j in 0..t {
-        let alpha = log_alpha[j].exp();
-        for b in 0..rows {
-            loss = loss + (alpha * pi.log_prob[j][b] - buf.q[j][b]) * inv_b;
-        }
-    }
-    let Some(grads) = grads else { return loss };
-    for j in 0..t {
-        buf.d_q[j][..rows].iter_mut().for_each(|d| *d = -inv_b);
-    }
-    // Only the input gradient: the actor loss does not train the critic.
-    q.backward(q1, buf, None, true);
-    for j in 0..t {
-        let alpha = log_alpha[j].exp();
-        for b in 0..rows {
-            let row = &buf.d_input[(j * rows + b) * (o + a)..(j * rows + b + 1) * (o + a)];
-            pi.d_action[j][b * a..(b + 1) * a].copy_from_slice(&row[o..]);
-            pi.d_log_prob[j][b] = alpha * inv_b;
-        }
-    }
-    policy.backward(params, Rows::dense(obs, rows, o), pi, grads);
-    loss
-}
-
-/// Step 5 for one net: `target <- tau online + (1 - tau) target`.
-fn polyak<R: Real>(tau: R, target: &mut [R], online: &[R]) {
-    for (t, &p) in target.iter_mut().zip(online) {
-        *t = tau * p + (R::one() - tau) * *t;
-    }
-}
-
-/// sum_j 1/2 mean_b (Q_j(s, a) - y_j)^2 for one Q net whose input is set, and its gradient.
-fn critic_loss<R: Real>(
-    q: &QNet,
-    params: &[R],
-    buf: &mut QBuffers<R>,
-    soft_target: &[R],
-    rows: usize,
-    grads: Option<&mut [R]>,
-) -> R {
-    let t = q.n_heads();
-    q.forward(params, buf, rows, HeadInput::Shared);
-    let inv_b = R::one() / R::from_usize(rows).expect("batch size converts");
-    let mut loss = R::zero();
-    for j in 0..t {
-        for b in 0..rows {
-            let err = buf.q[j][b] - soft_target[b * t + j];
-            loss = loss + R::lit(0.5) * err * err * inv_b;
-            buf.d_q[j][b] = err * inv_b;
-        }
-    }
-    if let Some(g) = grads {
-        q.backward(params, buf, Some(g), false);
-    }
-    loss
 }

@@ -100,12 +100,15 @@ impl Lanes {
         let b_slot = std::sync::Mutex::new(Some(b));
         let rb_slot = std::sync::Mutex::new(None);
         // The worker runs `b` in the caller's floating-point mode (subnormals flushed or not)
-        // and product precision, so that results do not depend on the lane count.
+        // and product setting (precision, packed weights), so that results do not depend on
+        // the lane count.
         let mode = float_mode();
-        let products = bf16::thread_kernel();
+        let products = bf16::thread_products();
         let job = || {
             set_float_mode(mode);
-            let _products = Bf16Products::on_this_thread(products);
+            // SAFETY: the caller's registrations outlive this join, which returns only after
+            // the job (and this guard) ended.
+            let _products = unsafe { Bf16Products::take_on(products) };
             let b = b_slot
                 .lock()
                 .expect("job slot")

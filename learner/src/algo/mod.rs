@@ -4,6 +4,8 @@ pub mod adam;
 pub mod batch;
 pub mod hiusac;
 pub mod lanes;
+pub mod losses;
+pub mod packing;
 pub mod qnet;
 pub mod replay;
 pub mod tasks;

@@ -78,6 +78,11 @@ impl QNet {
         self.obs_dim + self.action_dim
     }
 
+    /// Every layer: the trunk, then each head's.
+    pub fn layers(&self) -> impl Iterator<Item = Linear> + Clone + '_ {
+        std::iter::once(self.trunk).chain(self.heads.iter().flat_map(MlpHead::layers))
+    }
+
     pub fn init<R: Real>(&self, rng: &mut Rng) -> Vec<R> {
         init_trunk_and_heads(&self.trunk, &self.heads, self.n_params, rng)
     }

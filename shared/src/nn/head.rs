@@ -27,6 +27,11 @@ impl MlpHead {
         }
     }
 
+    /// The layers, input to output.
+    pub fn layers(&self) -> [Linear; 3] {
+        [self.hidden1, self.hidden2, self.out]
+    }
+
     /// Xavier-uniform, gain sqrt 2 on the ReLU layers and 1 on the output (docs/algorithm.md,
     /// section 2).
     pub fn init<R: Real>(&self, params: &mut [R], rng: &mut Rng) {

@@ -70,6 +70,15 @@ impl<'a, R: Real> Rows<'a, R> {
         Rows::new(&self.data[start..], self.rows, cols, self.stride)
     }
 
+    pub(crate) fn as_ptr(&self) -> *const R {
+        self.data.as_ptr()
+    }
+
+    /// `op(self)`'s rows, columns, row stride and column stride, as a product reads it.
+    pub(crate) fn operand_strides(&self, t: Transpose) -> (usize, usize, isize, isize) {
+        strides(self, t)
+    }
+
     /// Rows `start..start + rows`.
     pub fn row_range(&self, start: usize, rows: usize) -> Rows<'a, R> {
         assert!(start + rows <= self.rows);

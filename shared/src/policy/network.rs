@@ -107,6 +107,11 @@ impl PolicyNet {
         &self.heads
     }
 
+    /// Every layer: the trunk, then each head's.
+    pub fn layers(&self) -> impl Iterator<Item = Linear> + Clone + '_ {
+        std::iter::once(self.trunk).chain(self.heads.iter().flat_map(MlpHead::layers))
+    }
+
     /// Fresh parameters: Xavier-uniform (gain sqrt 2 hidden, 1 output), zero biases.
     pub fn init<R: Real>(&self, rng: &mut Rng) -> Vec<R> {
         init_trunk_and_heads(&self.trunk, &self.heads, self.n_params, rng)

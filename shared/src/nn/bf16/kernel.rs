@@ -4,7 +4,10 @@
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 use std::cell::Cell;
+use std::marker::PhantomData;
 use std::sync::OnceLock;
+
+use super::PackedWeights;
 
 /// A bf16 product kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,23 +94,68 @@ fn amx_usable() -> Result<(), String> {
     }
 }
 
+/// What the calling thread's products run on: the kernel (none: f32) and the packed weights
+/// they look their B operands up in (null: none).
+#[derive(Clone, Copy)]
+pub struct ThreadProducts {
+    kernel: Option<Bf16Kernel>,
+    weights: [*const PackedWeights; MAX_WEIGHT_SETS],
+}
+
+// SAFETY: the pointers are only read, and `PackedWeights` is Sync.
+unsafe impl Send for ThreadProducts {}
+unsafe impl Sync for ThreadProducts {}
+
+/// As many sets as one phase of a gradient step registers (the actor loss: the policy's and
+/// Q1's layers, each shared out between two lanes).
+const MAX_WEIGHT_SETS: usize = 4;
+
 thread_local! {
-    /// The kernel this thread's products use, or none (f32).
-    static THREAD_KERNEL: Cell<Option<Bf16Kernel>> = const { Cell::new(None) };
+    static THREAD_PRODUCTS: Cell<ThreadProducts> = const {
+        Cell::new(ThreadProducts {
+            kernel: None,
+            weights: [std::ptr::null(); MAX_WEIGHT_SETS],
+        })
+    };
 }
 
 /// The bf16 kernel of the calling thread's products (none: f32).
 pub fn thread_kernel() -> Option<Bf16Kernel> {
-    THREAD_KERNEL.with(Cell::get)
+    THREAD_PRODUCTS.with(|t| t.get().kernel)
+}
+
+/// The calling thread's product setting, for another thread to take on with
+/// [`Bf16Products::take_on`].
+pub fn thread_products() -> ThreadProducts {
+    THREAD_PRODUCTS.with(Cell::get)
+}
+
+/// The packed form of B (k x n at `b` with these strides) among the calling thread's
+/// registered weights, if there.
+pub(super) fn registered_b(
+    b: *const f32,
+    k: usize,
+    n: usize,
+    rs: isize,
+    cs: isize,
+) -> Option<*const u16> {
+    let weights = THREAD_PRODUCTS.with(|t| t.get().weights);
+    weights
+        .iter()
+        .take_while(|w| !w.is_null())
+        // SAFETY: a registered set outlives its registration (the guard borrows it).
+        .find_map(|&w| unsafe { &*w }.find(b, k, n, rs, cs))
 }
 
 /// While alive, the calling thread's f32 products run on `kernel` where [`pays`] says so
-/// (`None`: all in f32); on drop the previous setting returns.
-pub struct Bf16Products {
-    saved: Option<Bf16Kernel>,
+/// (`None`: all in f32), reading registered packed weights; on drop the previous setting
+/// returns.
+pub struct Bf16Products<'a> {
+    saved: ThreadProducts,
+    weights: PhantomData<&'a PackedWeights>,
 }
 
-impl Bf16Products {
+impl Bf16Products<'static> {
     /// # Panics
     /// If `kernel` is not usable here: the caller checks [`Bf16Kernel::usable`] first.
     pub fn on_this_thread(kernel: Option<Bf16Kernel>) -> Self {
@@ -116,15 +164,55 @@ impl Bf16Products {
                 panic!("{} products requested, but {why}", k.name());
             }
         }
+        Self::set(ThreadProducts {
+            kernel,
+            weights: [std::ptr::null(); MAX_WEIGHT_SETS],
+        })
+    }
+
+    /// Takes on another thread's setting (from [`thread_products`]).
+    ///
+    /// # Safety
+    /// The weights registered in `setting` must outlive this guard: the thread that
+    /// registered them keeps its registration until this guard is dropped.
+    pub unsafe fn take_on(setting: ThreadProducts) -> Self {
+        Self::set(setting)
+    }
+}
+
+impl<'a> Bf16Products<'a> {
+    /// Keeps the calling thread's kernel; its products read B from `sets` where they hold
+    /// it, instead of packing it (see [`PackedWeights`]).
+    ///
+    /// # Panics
+    /// With more than four sets.
+    pub fn with_weights(sets: &[&'a PackedWeights]) -> Self {
+        assert!(
+            sets.len() <= MAX_WEIGHT_SETS,
+            "{} weight sets registered, at most {MAX_WEIGHT_SETS} fit",
+            sets.len()
+        );
+        let mut weights = [std::ptr::null(); MAX_WEIGHT_SETS];
+        for (w, &set) in weights.iter_mut().zip(sets) {
+            *w = set as *const PackedWeights;
+        }
+        Self::set(ThreadProducts {
+            kernel: thread_kernel(),
+            weights,
+        })
+    }
+
+    fn set(setting: ThreadProducts) -> Self {
         Bf16Products {
-            saved: THREAD_KERNEL.with(|t| t.replace(kernel)),
+            saved: THREAD_PRODUCTS.with(|t| t.replace(setting)),
+            weights: PhantomData,
         }
     }
 }
 
-impl Drop for Bf16Products {
+impl Drop for Bf16Products<'_> {
     fn drop(&mut self) {
-        THREAD_KERNEL.with(|t| t.set(self.saved));
+        THREAD_PRODUCTS.with(|t| t.set(self.saved));
     }
 }
 

@@ -26,11 +26,13 @@ mod amx;
 mod dot;
 mod kernel;
 mod pack;
+mod packed;
 mod product;
 #[cfg(test)]
 mod tests;
 
-pub use kernel::{pays, thread_kernel, Bf16Kernel, Bf16Products};
+pub use kernel::{pays, thread_kernel, thread_products, Bf16Kernel, Bf16Products, ThreadProducts};
+pub use packed::PackedWeights;
 #[cfg(target_arch = "x86_64")]
 pub use product::sgemm;
 pub use product::{from_bf16, to_bf16};

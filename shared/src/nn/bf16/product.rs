@@ -8,7 +8,7 @@ use std::cell::RefCell;
 use super::super::avx512::Epilogue;
 use super::Bf16Kernel;
 #[cfg(target_arch = "x86_64")]
-use super::{amx::amx, dot::dot, pack::pack_a, pack::pack_b};
+use super::{amx::amx, dot::dot, kernel::registered_b, pack::pack_a, pack::pack_b};
 
 thread_local! {
     /// Packed A and B (see the module doc); grow once, then reused.
@@ -21,10 +21,10 @@ thread_local! {
 /// ~520 GFLOP/s from buffers 16 bytes off a line, ~1100 aligned).
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct Line([u16; 32]);
+pub(super) struct Line([u16; 32]);
 
 /// `buffer` grown to at least `len` values; its first value.
-fn at_least(buffer: &mut Vec<Line>, len: usize) -> *mut u16 {
+pub(super) fn at_least(buffer: &mut Vec<Line>, len: usize) -> *mut u16 {
     let lines = len.div_ceil(32);
     if buffer.len() < lines {
         buffer.resize(lines, Line([0; 32]));
@@ -89,7 +89,13 @@ pub unsafe fn sgemm(
             at_least(lines_b, k_pad * n_pad),
         );
         pack_a(m, k, a, rsa, csa, m_pad, k_pad, pa);
-        pack_b(k, n, b, rsb, csb, k_pad, n_pad, pb);
+        let pb = match registered_b(b, k, n, rsb, csb) {
+            Some(packed) => packed,
+            None => {
+                pack_b(k, n, b, rsb, csb, k_pad, n_pad, pb);
+                pb as *const u16
+            }
+        };
         let dims = Dims {
             m,
             n,
