@@ -17,7 +17,8 @@
 //! 16 k pairs x 16 columns with each pair side by side (the "VNNI" layout both instructions
 //! take), every block one 1 KiB tile (see `a_at`, `b_at`); padding to whole blocks is zero, so
 //! it adds nothing to any sum. The summation order is fixed by the shape, so results are
-//! deterministic.
+//! deterministic. A B operand that several products share (a layer's weights) may instead be
+//! packed once and registered for them (see [`PackedWeights`]).
 //!
 //! Which products run here is decided per shape by [`pays`], from measurements in
 //! `hiu-bench gemm`.
