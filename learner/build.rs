@@ -16,9 +16,22 @@ fn git(args: &[&str]) -> Option<String> {
 fn main() {
     let commit = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
     // Uncommitted changes to what the binary is built from (the crates, the lock file).
-    let sources = ["shared", "envs", "actor/src", "learner", "Cargo.toml", "Cargo.lock"];
+    let sources = [
+        "shared",
+        "envs",
+        "actor/src",
+        "learner",
+        "Cargo.toml",
+        "Cargo.lock",
+    ];
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let mut status = vec!["-C", root.to_str().unwrap_or("."), "status", "--porcelain", "--"];
+    let mut status = vec![
+        "-C",
+        root.to_str().unwrap_or("."),
+        "status",
+        "--porcelain",
+        "--",
+    ];
     status.extend(sources);
     let dirty = git(&status).is_some_and(|s| !s.is_empty());
     let mark = if dirty { "-dirty" } else { "" };
