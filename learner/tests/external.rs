@@ -212,7 +212,9 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
     child.kill().unwrap();
     child.wait().unwrap();
     let state = std::fs::read(run.join("checkpoints/iter-000020/state.safetensors")).unwrap();
-    let header = String::from_utf8_lossy(&state[..4096.min(state.len())]).to_string();
+    // A safetensors file opens with its JSON header's length (u64, little-endian), then the header.
+    let len = u64::from_le_bytes(state[..8].try_into().unwrap()) as usize;
+    let header = String::from_utf8_lossy(&state[8..8 + len]).to_string();
     assert!(
         header.contains("pending_params"),
         "checkpoint 20 holds no pending evaluation"
