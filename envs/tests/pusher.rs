@@ -8,6 +8,7 @@ use hiu_envs::pusher::{
 };
 use hiu_envs::{build_env, make_env, Env, EnvOptions, PlanarArm, Pusher};
 use hiu_shared::Rng;
+use std::f64::consts::PI;
 
 /// Observation size of the default (relative) layout.
 const OBS: usize = 10;
@@ -371,6 +372,105 @@ fn a_palm_push_slides_the_cylinder_at_a_deceleration_of_mu_g() {
     );
     // Nothing touched it during that step: it left the palm, between the fingers.
     assert!(env.arm_clearance() > 0.001, "{}", env.arm_clearance());
+}
+
+/// Joint angles putting the end effector at `ee` with the gripper along `heading`, on the elbow
+/// branch nearer `q`; `None` out of reach.
+fn inverse_kinematics_near(q: [f64; 3], ee: [f64; 2], heading: f64) -> Option<[f64; 3]> {
+    let [l1, l2, l3] = SEGMENTS;
+    let wrist = [ee[0] - l3 * heading.cos(), ee[1] - l3 * heading.sin()];
+    let c = (wrist[0].powi(2) + wrist[1].powi(2) - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+    if c.abs() > 1.0 {
+        return None;
+    }
+    let wrap = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
+    let branch = |elbow: f64| {
+        let q2 = elbow * c.acos();
+        let q1 = wrist[1].atan2(wrist[0]) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
+        [wrap(q1), q2, wrap(heading - q1 - q2)]
+    };
+    let gap = |t: &[f64; 3]| (0..3).map(|i| (t[i] - q[i]).powi(2)).sum::<f64>();
+    let (down, up) = (branch(1.0), branch(-1.0));
+    Some(if gap(&down) <= gap(&up) { down } else { up })
+}
+
+/// One control step of a scripted pusher that only applies torques within the env's bounds:
+/// get 15 cm behind the cylinder on its line to the goal (backing off sideways first if the
+/// gripper is beside or ahead of it), drive through it with the gripper along that line, carry it
+/// in the pocket towards the goal, and hold still once it is within 3 cm. Each step aims the
+/// gripper at most 3 cm and 0.2 rad from where it is, and a joint PD law (10 N m/rad, 6 N m s/rad)
+/// tracks the inverse kinematics of that aim, clamped to +-TAU_MAX.
+fn scripted_push_torques(env: &Pusher) -> [f32; 3] {
+    let (mut q, mut qdot) = ([0.0; 3], [0.0; 3]);
+    env.arm().positions(&mut q);
+    env.arm().velocities(&mut qdot);
+    let (ee, p, goal) = (env.end_effector(), env.cylinder_position(), env.goal());
+    let obj = [p[0], p[1]];
+    let dist = (goal[0] - obj[0]).hypot(goal[1] - obj[1]);
+    let u = [(goal[0] - obj[0]) / dist, (goal[1] - obj[1]) / dist];
+    let inside = (obj[0] - ee[0]).hypot(obj[1] - ee[1]) < INSIDE_RADIUS;
+    let arrived = inside && dist < 0.03;
+    let heading: f64 = q.iter().sum();
+    let along = (ee[0] - obj[0]) * u[0] + (ee[1] - obj[1]) * u[1];
+    let lateral = (ee[1] - obj[1]) * u[0] - (ee[0] - obj[0]) * u[1];
+    let line = u[1].atan2(u[0]);
+    // Points at `back` times u behind the cylinder and `side` times u's normal beside it.
+    let at = |back: f64, side: f64| [0, 1].map(|i| obj[i] - back * u[i] + side * [-u[1], u[0]][i]);
+    let (target, aim_heading) = if arrived {
+        (ee, heading)
+    } else if inside || (along < -0.05 && lateral.abs() < 0.015) {
+        ([goal[0] - 0.01 * u[0], goal[1] - 0.01 * u[1]], line)
+    } else if along > -0.10 && lateral.abs() < 0.12 {
+        (at(0.15, 0.12 * lateral.signum()), line)
+    } else {
+        (at(0.15, 0.0), line)
+    };
+    let d = [target[0] - ee[0], target[1] - ee[1]];
+    let n = d[0].hypot(d[1]).max(1e-12);
+    let step = n.min(0.03);
+    let aim = [ee[0] + d[0] / n * step, ee[1] + d[1] / n * step];
+    let turn = ((aim_heading - heading + PI).rem_euclid(2.0 * PI) - PI).clamp(-0.2, 0.2);
+    match inverse_kinematics_near(q, aim, heading + turn) {
+        Some(qt) => [0, 1, 2].map(|i| {
+            let tau = 10.0 * (qt[i].clamp(-2.1, 2.1) - q[i]) - 6.0 * qdot[i];
+            tau.clamp(-TAU_MAX, TAU_MAX) as f32
+        }),
+        None => [0.0; 3],
+    }
+}
+
+/// The task can be done within the env's torque bounds: a scripted pusher captures the cylinder
+/// from the env's own resets, carries it to the goal and holds it there, and the goal term pays
+/// for it: the compound return is over three times what the approach term alone could earn in an
+/// episode (0.5 per step). A learned policy that ends near 350 has not found this, whatever the
+/// physics allows (docs/reproduction/pusher.md). The script is crude and fails on most resets
+/// (it does not plan around the arm's reach); these three seeds are ones it solves.
+#[test]
+fn a_scripted_torque_limited_pusher_carries_the_cylinder_to_the_goal() {
+    for seed in [2, 7, 19] {
+        let mut env = Pusher::new(Pusher::HORIZON);
+        let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+        env.reset(seed, &mut obs);
+        let (mut ret, mut captured) = (0.0, 0);
+        for _ in 0..Pusher::HORIZON {
+            let tau = scripted_push_torques(&env);
+            env.step(&tau, &mut obs, &mut reward, &mut done);
+            assert!(done.iter().all(|d| !d), "seed {seed}: done");
+            ret += reward[2] as f64;
+            captured += env.gate_open(&obs).unwrap() as usize;
+        }
+        let (p, goal) = (env.cylinder_position(), env.goal());
+        let off = (p[0] - goal[0]).hypot(p[1] - goal[1]);
+        println!(
+            "seed {seed}: compound return {ret:.0}, gate open in {captured} of 1000 steps, \
+             cylinder {:.1} cm from the goal",
+            off * 100.0
+        );
+        assert!(ret > 1500.0, "seed {seed}: {ret}");
+        assert!(captured > 300, "seed {seed}: {captured}");
+        assert_eq!(env.success(2), Some(true), "seed {seed}: {off}");
+        assert_eq!(env.cylinder_tilt(), 0.0);
+    }
 }
 
 #[test]
