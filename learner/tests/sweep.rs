@@ -178,7 +178,8 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         md.lines().any(|l| l == untrained),
         "no line {untrained} in:\n{md}"
     );
-    let random = random_row_of_task_x(&out.join(RUNS[0]));
+    // RUNS[0] and RUNS[1]: seeds 1 and 2.
+    let random = random_row_of_task_x([&out.join(RUNS[0]), &out.join(RUNS[1])]);
     assert!(
         md.lines().any(|l| l == random),
         "no line {random} in:\n{md}"
@@ -193,42 +194,45 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     }
 }
 
-/// The random baseline's row for task x, computed here from the first run's config: its
-/// evaluation episodes (start states `eval.seed + e`) with actions uniform in [-1, 1] from the
-/// baseline's own stream, the x reward summed over the full horizon (Navigation2D's protocol
-/// ignores dones).
-fn random_row_of_task_x(run: &Path) -> String {
+/// The random baseline's row for task x, computed here from the configs of the runs' two seeds:
+/// each seed's evaluation episodes (start states `eval.seed + e`) with actions uniform in
+/// [-1, 1] from the baseline's own stream, the x reward summed over the full horizon
+/// (Navigation2D's protocol ignores dones), mean and std over the episodes of both seeds.
+fn random_row_of_task_x(runs: [&Path; 2]) -> String {
     use hiu_learner::config::Config;
-    let config = Config::load(&run.join("config.toml")).unwrap();
-    let eval = hiu_learner::eval::eval_spec(&config, config.eval.episodes);
-    assert!(eval.ignore_done);
-    let mut env = config.env.make(Some(eval.horizon)).unwrap();
-    let spec = env.spec().clone();
-    let mut rng = hiu_shared::Rng::new(eval.seed ^ hiu_learner::plots::report::RANDOM_SEED_SALT);
-    let (mut obs, mut next) = (vec![0.0; spec.obs_dim], vec![0.0; spec.obs_dim]);
-    let (mut reward, mut done) = (vec![0.0; spec.n_tasks()], vec![false; spec.n_tasks()]);
     let mut returns = Vec::new();
-    for episode in 0..eval.episodes {
-        env.reset(eval.seed + episode as u64, &mut obs);
-        let mut total = 0.0;
-        for _ in 0..eval.horizon {
-            let squashed: Vec<f32> = (0..spec.action_dim())
-                .map(|_| rng.uniform_in(-1.0, 1.0) as f32)
-                .collect();
-            let mut action = vec![0.0; spec.action_dim()];
-            spec.scale_action(&squashed, &mut action);
-            env.step(&action, &mut next, &mut reward, &mut done);
-            total += reward[0] as f64;
-            std::mem::swap(&mut obs, &mut next);
+    for run in runs {
+        let config = Config::load(&run.join("config.toml")).unwrap();
+        let eval = hiu_learner::eval::eval_spec(&config, config.eval.episodes);
+        assert!(eval.ignore_done);
+        let mut env = config.env.make(Some(eval.horizon)).unwrap();
+        let spec = env.spec().clone();
+        let mut rng =
+            hiu_shared::Rng::new(eval.seed ^ hiu_learner::plots::report::RANDOM_SEED_SALT);
+        let (mut obs, mut next) = (vec![0.0; spec.obs_dim], vec![0.0; spec.obs_dim]);
+        let (mut reward, mut done) = (vec![0.0; spec.n_tasks()], vec![false; spec.n_tasks()]);
+        for episode in 0..eval.episodes {
+            env.reset(eval.seed + episode as u64, &mut obs);
+            let mut total = 0.0;
+            for _ in 0..eval.horizon {
+                let squashed: Vec<f32> = (0..spec.action_dim())
+                    .map(|_| rng.uniform_in(-1.0, 1.0) as f32)
+                    .collect();
+                let mut action = vec![0.0; spec.action_dim()];
+                spec.scale_action(&squashed, &mut action);
+                env.step(&action, &mut next, &mut reward, &mut done);
+                total += reward[0] as f64;
+                std::mem::swap(&mut obs, &mut next);
+            }
+            returns.push(total);
         }
-        returns.push(total);
     }
     let n = returns.len() as f64;
     let mean = returns.iter().sum::<f64>() / n;
     let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
     format!(
         "| x | uniform random actions | {} episodes | {mean:.2} ± {std:.2} | – | – |",
-        eval.episodes
+        returns.len()
     )
 }
 

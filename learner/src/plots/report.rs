@@ -139,8 +139,8 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
          runs with the 80% band, mean ± 1.282 std / sqrt(n). The ratio divides by single-task \
          SAC trained on that task; with negative returns a ratio above 1 is worse. The \
          untrained row is every shown run's evaluation before training (iteration 0); the \
-         random row is the evaluation protocol (the section's first run's start states) with \
-         actions drawn uniformly from the action box, mean ± std over its episodes.\n",
+         random row is the evaluation protocol of every seed in the section (their start states) \
+         with actions drawn uniformly from the action box, mean ± std over all those episodes.\n",
         dir.display()
     );
     let figures = out.parent().unwrap_or(Path::new("")).join("figures");
@@ -196,7 +196,7 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
     // An external env cannot be stepped here: its random row is the Python baseline's.
     let random = match config.env.external {
         true => None,
-        false => Some(random_policy(config)?),
+        false => Some(random_policy(runs)?),
     };
     for &task in &order {
         text.push_str(&task_rows(&complete, spec, task));
@@ -290,16 +290,52 @@ fn cell((mean, std): (f64, f64)) -> String {
 /// Salt of the random baseline's action stream (its start states are the evaluation's).
 pub const RANDOM_SEED_SALT: u64 = 0x0A11_D1CE;
 
-/// Every env task scored under uniformly random actions, by `config`'s evaluation protocol.
-fn random_policy(config: &Config) -> Result<Vec<EvalResult>, String> {
-    let mut env = config
-        .env
-        .make(Some(config.eval.horizon))
-        .map_err(|e| e.to_string())?;
-    let eval = eval_spec(config, config.eval.episodes);
-    Ok((0..env.spec().n_tasks())
-        .map(|column| evaluate_random(env.as_mut(), column, &eval, eval.seed ^ RANDOM_SEED_SALT))
+/// Every env task scored under uniformly random actions, by the evaluation protocol of each
+/// seed among `runs` (their start states), the episodes of all seeds pooled.
+fn random_policy(runs: &[Run]) -> Result<Vec<EvalResult>, String> {
+    let mut by_seed = BTreeMap::new();
+    for run in runs {
+        by_seed.entry(run.config.run.seed).or_insert(&run.config);
+    }
+    let mut per_seed = Vec::with_capacity(by_seed.len());
+    for config in by_seed.values() {
+        let mut env = config
+            .env
+            .make(Some(config.eval.horizon))
+            .map_err(|e| e.to_string())?;
+        let eval = eval_spec(config, config.eval.episodes);
+        per_seed.push(
+            (0..env.spec().n_tasks())
+                .map(|column| {
+                    evaluate_random(env.as_mut(), column, &eval, eval.seed ^ RANDOM_SEED_SALT)
+                })
+                .collect::<Vec<_>>(),
+        );
+    }
+    let tasks = per_seed.first().map_or(0, Vec::len);
+    Ok((0..tasks)
+        .map(|task| pooled(&per_seed.iter().map(|r| r[task]).collect::<Vec<_>>()))
         .collect())
+}
+
+/// Several evaluations as one over all their episodes: the mean, the standard deviation over
+/// all episodes (population, as each part's) and the success fraction. The gate's capture
+/// fraction is left out (its parts count steps, not episodes), as the random row shows none.
+fn pooled(parts: &[EvalResult]) -> EvalResult {
+    let episodes: usize = parts.iter().map(|r| r.episodes).sum();
+    let weight = |r: &EvalResult| r.episodes as f64 / episodes as f64;
+    let mean: f64 = parts.iter().map(|r| weight(r) * r.mean).sum();
+    let square: f64 = parts
+        .iter()
+        .map(|r| weight(r) * (r.std * r.std + r.mean * r.mean))
+        .sum();
+    EvalResult {
+        mean,
+        std: (square - mean * mean).max(0.0).sqrt(),
+        episodes,
+        success: parts.iter().map(|r| r.success.map(|s| weight(r) * s)).sum(),
+        capture: None,
+    }
 }
 
 /// An env id as part of a file name: an external env's may hold characters a file name should
