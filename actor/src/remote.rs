@@ -101,8 +101,8 @@ pub fn run_remote_actor(
             continue;
         }
         backoff = MIN_WAIT;
-        if let Err(e) = link.send_batch(actor)? {
-            break e;
+        if let BatchOutcome::SendFailed(why) = link.send_batch(actor)? {
+            break why;
         }
     };
     let acknowledged = link.linger();
@@ -125,6 +125,13 @@ pub fn run_remote_actor(
         }
     ));
     Ok(report)
+}
+
+/// What became of a batch the env was stepped into.
+enum BatchOutcome {
+    Sent,
+    /// The send failed (the service is gone): the actor's run ends with this reason.
+    SendFailed(String),
 }
 
 /// An actor process's side of the wire, and what it has heard from the learner.
@@ -253,9 +260,9 @@ impl Link<'_> {
         status.insert_limit != u64::MAX && unacked + batch > allowance
     }
 
-    /// Steps the env into a loaned batch sample and sends it. The outer error stops the
-    /// actor with an error; the inner one is a failed send, which ends its run.
-    fn send_batch(&mut self, actor: &mut Actor) -> Result<Result<(), String>, String> {
+    /// Steps the env into a loaned batch sample and sends it. An error (no sample to loan)
+    /// stops the actor with an error; a failed send ends its run cleanly.
+    fn send_batch(&mut self, actor: &mut Actor) -> Result<BatchOutcome, String> {
         let spec = actor.spec();
         let record_len = actor.layout().record_len();
         let learned = self.weights_fit && self.status.inserted >= self.options.random_steps;
@@ -287,11 +294,11 @@ impl Link<'_> {
         }
         *sample.user_header_mut() = header;
         if let Err(e) = sample.send() {
-            return Ok(Err(format!("send failed: {e:?}")));
+            return Ok(BatchOutcome::SendFailed(format!("send failed: {e:?}")));
         }
         self.sequence += 1;
         self.transitions_sent += self.options.batch_transitions as u64;
-        Ok(Ok(()))
+        Ok(BatchOutcome::Sent)
     }
 
     /// Lingers until the learner has taken everything sent (inserted, or rejected: those leave
