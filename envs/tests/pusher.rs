@@ -90,55 +90,75 @@ fn dones_on_end_effector_or_cylinder_behind_the_base() {
 
 #[test]
 fn observation_layouts_on_a_hand_built_state() {
-    let mut env = Pusher::new(Pusher::HORIZON);
-    env.set_state([0.0; 3], [0.5, 0.25], [0.52, 0.15]);
-    let mut obs = [0.0f32; OBS];
-    env.write_obs(&mut obs);
-    // Stretched arm: the end effector at (0.8, 0); obj - ee, then goal - obj.
-    let expected = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.25, 0.02, -0.1];
-    for i in 0..OBS {
-        assert!(close(obs[i] as f64, expected[i], 1e-6), "{obs:?}");
+    // Stretched arm: the end effector at (0.8, 0), the cylinder at (0.5, 0.25), the goal at
+    // (0.52, 0.15).
+    let observe = |layout: ObsLayout| {
+        let mut env = Pusher::with_layout(Pusher::HORIZON, layout);
+        env.set_state([0.0; 3], [0.5, 0.25], [0.52, 0.15]);
+        let mut obs = vec![0.0f32; layout.obs_dim()];
+        env.write_obs(&mut obs);
+        (obs, env)
+    };
+    let q_qdot = [0.0; 6];
+    for (layout, tail) in [
+        // obj - ee, then goal - obj.
+        (ObsLayout::Relative, &[-0.3, 0.25, 0.02, -0.1][..]),
+        (ObsLayout::RelativeDecimetres, &[-3.0, 2.5, 0.2, -1.0]),
+        // ee, obj, goal.
+        (ObsLayout::Absolute, &[0.8, 0.0, 0.5, 0.25, 0.52, 0.15]),
+    ] {
+        let (obs, env) = observe(layout);
+        let expected: Vec<f64> = q_qdot.iter().chain(tail).copied().collect();
+        assert_eq!(obs.len(), expected.len());
+        for (o, e) in obs.iter().zip(&expected) {
+            assert!(
+                close(*o as f64, *e, 1e-6 * e.abs().max(1.0)),
+                "{layout:?}: {obs:?}"
+            );
+        }
+        // The cylinder rests on the table top, 3 cm below the arm's plane: its centre 2 cm
+        // above it.
+        assert!(close(env.cylinder_position()[2], 0.02, 1e-6));
     }
-    let mut env = Pusher::with_layout(Pusher::HORIZON, ObsLayout::Absolute);
-    env.set_state([0.0; 3], [0.5, 0.25], [0.52, 0.15]);
-    let mut obs = [0.0f32; 12];
-    env.write_obs(&mut obs);
-    let expected = [
-        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.8, 0.0, 0.5, 0.25, 0.52, 0.15,
-    ];
-    for i in 0..12 {
-        assert!(close(obs[i] as f64, expected[i], 1e-6), "{obs:?}");
-    }
-    // The cylinder rests on the table top, 3 cm below the arm's plane: its centre 2 cm above it.
-    assert!(close(env.cylinder_position()[2], 0.02, 1e-6));
 }
 
-/// Both layouts show the same episode (the physics does not depend on the layout), and the gate
-/// each reads from its observation opens exactly when the goal term pays.
+/// Every layout shows the same episode (the physics does not depend on the layout), and the
+/// gate each reads from its observation opens exactly when the goal term pays.
 #[test]
-fn both_layouts_step_the_same_episode_and_read_the_same_gate() {
+fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
     let options = |layout| EnvOptions {
         max_episode_steps: None,
         obs_layout: Some(layout),
     };
     let mut rel = build_env("pusher", &options(ObsLayout::Relative)).unwrap();
     let mut abs = build_env("pusher", &options(ObsLayout::Absolute)).unwrap();
-    assert_eq!((rel.spec().obs_dim, abs.spec().obs_dim), (10, 12));
-    let (mut o_rel, mut o_abs) = ([0.0f32; 10], [0.0f32; 12]);
-    let (mut r_rel, mut r_abs, mut done) = ([0.0f32; 3], [0.0f32; 3], [false; 3]);
+    let mut dm = build_env("pusher", &options(ObsLayout::RelativeDecimetres)).unwrap();
+    let dims = [&rel, &abs, &dm].map(|e| e.spec().obs_dim);
+    assert_eq!(dims, [10, 12, 10]);
+    let (mut o_rel, mut o_abs, mut o_dm) = ([0.0f32; 10], [0.0f32; 12], [0.0f32; 10]);
+    let (mut r_rel, mut r_abs, mut r_dm) = ([0.0f32; 3], [0.0f32; 3], [0.0f32; 3]);
+    let mut done = [false; 3];
     rel.reset(3, &mut o_rel);
     abs.reset(3, &mut o_abs);
+    dm.reset(3, &mut o_dm);
     let mut rng = Rng::new(3);
     for _ in 0..300 {
         let a = [0; 3].map(|_| rng.uniform_in(-0.4, 0.4) as f32);
         rel.step(&a, &mut o_rel, &mut r_rel, &mut done);
         abs.step(&a, &mut o_abs, &mut r_abs, &mut done);
+        dm.step(&a, &mut o_dm, &mut r_dm, &mut done);
         assert_eq!(r_rel, r_abs);
+        assert_eq!(r_rel, r_dm);
         assert_eq!(o_rel[..6], o_abs[..6]);
+        assert_eq!(o_rel[..6], o_dm[..6]);
         let obj_minus_ee = [o_abs[8] - o_abs[6], o_abs[9] - o_abs[7]];
         assert!(close(o_rel[6] as f64, obj_minus_ee[0] as f64, 1e-6));
         assert!(close(o_rel[7] as f64, obj_minus_ee[1] as f64, 1e-6));
+        for i in 6..10 {
+            assert!(close(o_dm[i] as f64, 10.0 * o_rel[i] as f64, 1e-5));
+        }
         assert_eq!(rel.gate_open(&o_rel), abs.gate_open(&o_abs));
+        assert_eq!(rel.gate_open(&o_rel), dm.gate_open(&o_dm));
     }
     assert_eq!(
         make_env("reacher", None).unwrap().gate_open(&[0.0; 8]),

@@ -194,7 +194,7 @@ fn observation_layouts_are_checked_by_name_and_env() {
     for (extra, expected) in [
         (
             "obs_layout = \"diagonal\"",
-            "env.obs_layout = \"diagonal\": must be one of relative, absolute",
+            "env.obs_layout = \"diagonal\": must be one of relative, absolute, relative-dm",
         ),
         ("obs_layout = \"absolute\"", ""),
     ] {

@@ -1,4 +1,4 @@
-//! The Pusher's two observation layouts.
+//! The Pusher's observation layouts.
 
 /// Which observation a Pusher writes (module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -8,29 +8,40 @@ pub enum ObsLayout {
     Relative,
     /// `[q, qdot, ee_xy, obj_xy, goal_xy]` (12 values), the paper's text.
     Absolute,
+    /// `Relative` with the two distances in decimetres (`DECIMETRES_PER_METRE` times the
+    /// metres), so that the 3 cm gate spans 0.3 of an input instead of 0.03.
+    RelativeDecimetres,
 }
+
+/// The scale of `ObsLayout::RelativeDecimetres`' distances.
+pub(super) const DECIMETRES_PER_METRE: f64 = 10.0;
 
 impl ObsLayout {
     /// Every layout's name, as configs give it.
-    pub const NAMES: [&'static str; 2] = ["relative", "absolute"];
+    pub const NAMES: [&'static str; 3] = ["relative", "absolute", "relative-dm"];
 
     pub fn name(self) -> &'static str {
         match self {
             ObsLayout::Relative => Self::NAMES[0],
             ObsLayout::Absolute => Self::NAMES[1],
+            ObsLayout::RelativeDecimetres => Self::NAMES[2],
         }
     }
 
     /// The layout called `name`, if any.
     pub fn from_name(name: &str) -> Option<Self> {
-        [ObsLayout::Relative, ObsLayout::Absolute]
-            .into_iter()
-            .find(|l| l.name() == name)
+        [
+            ObsLayout::Relative,
+            ObsLayout::Absolute,
+            ObsLayout::RelativeDecimetres,
+        ]
+        .into_iter()
+        .find(|l| l.name() == name)
     }
 
     pub fn obs_dim(self) -> usize {
         match self {
-            ObsLayout::Relative => 10,
+            ObsLayout::Relative | ObsLayout::RelativeDecimetres => 10,
             ObsLayout::Absolute => 12,
         }
     }
@@ -41,6 +52,9 @@ impl ObsLayout {
         match self {
             ObsLayout::Relative => [at(6), at(7)],
             ObsLayout::Absolute => [at(8) - at(6), at(9) - at(7)],
+            ObsLayout::RelativeDecimetres => {
+                [at(6) / DECIMETRES_PER_METRE, at(7) / DECIMETRES_PER_METRE]
+            }
         }
     }
 }

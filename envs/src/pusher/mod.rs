@@ -23,7 +23,8 @@
 //! `[q (3), qdot (3), obj_xy - ee_xy (2), goal_xy - obj_xy (2)]` (rad, rad/s, m): the approach
 //! term and the 3 cm gate depend only on obj - ee, so the network is handed the quantity it must
 //! drive to zero. `ObsLayout::Absolute` writes the 12 values `[q, qdot, ee_xy, obj_xy, goal_xy]`
-//! of the paper's text (absolute positions in the base frame). Rewards and dones are functions of
+//! of the paper's text (absolute positions in the base frame), `ObsLayout::RelativeDecimetres`
+//! the relative ones with both distances in decimetres. Rewards and dones are functions of
 //! the state after the step and of the action.
 //!
 //! Success (evaluation): the cylinder's centre within `SUCCESS_RADIUS` (5 cm) of the goal at the

@@ -13,6 +13,7 @@ use crate::reacher::{EE_X_MIN, MAX_DRAWS};
 use crate::success::planar_success;
 
 use super::friction::COMBINE;
+use super::layout::DECIMETRES_PER_METRE;
 use super::rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};
 use super::{Friction, ObsLayout};
 
@@ -366,6 +367,12 @@ impl Pusher {
                 write_f32(obs, [&q[..], &qdot, &reach, &to_goal]);
             }
             ObsLayout::Absolute => write_f32(obs, [&q[..], &qdot, &ee, &obj[..2], &self.goal]),
+            ObsLayout::RelativeDecimetres => {
+                let dm = |m: f64| m * DECIMETRES_PER_METRE;
+                let reach = [dm(obj[0] - ee[0]), dm(obj[1] - ee[1])];
+                let to_goal = [dm(self.goal[0] - obj[0]), dm(self.goal[1] - obj[1])];
+                write_f32(obs, [&q[..], &qdot, &reach, &to_goal]);
+            }
         }
     }
 }
