@@ -459,6 +459,25 @@ fn scripted_push_torques(env: &Pusher) -> [f32; 3] {
     }
 }
 
+/// What one scripted episode from reset `seed` did: compound return, steps with the gate open,
+/// whether it ended early (done), and the env at its end.
+fn scripted_episode(seed: u64) -> (f64, usize, bool, Pusher) {
+    let mut env = Pusher::new(Pusher::HORIZON);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    env.reset(seed, &mut obs);
+    let (mut ret, mut captured) = (0.0, 0);
+    for _ in 0..Pusher::HORIZON {
+        let tau = scripted_push_torques(&env);
+        env.step(&tau, &mut obs, &mut reward, &mut done);
+        ret += reward[2] as f64;
+        captured += env.gate_open(&obs).unwrap() as usize;
+        if done[2] {
+            return (ret, captured, true, env);
+        }
+    }
+    (ret, captured, false, env)
+}
+
 /// The task can be done within the env's torque bounds: a scripted pusher captures the cylinder
 /// from the env's own resets, carries it to the goal and holds it there, and the goal term pays
 /// for it: the compound return is over three times what the approach term alone could earn in an
@@ -468,17 +487,8 @@ fn scripted_push_torques(env: &Pusher) -> [f32; 3] {
 #[test]
 fn a_scripted_torque_limited_pusher_carries_the_cylinder_to_the_goal() {
     for seed in [2, 7, 19] {
-        let mut env = Pusher::new(Pusher::HORIZON);
-        let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
-        env.reset(seed, &mut obs);
-        let (mut ret, mut captured) = (0.0, 0);
-        for _ in 0..Pusher::HORIZON {
-            let tau = scripted_push_torques(&env);
-            env.step(&tau, &mut obs, &mut reward, &mut done);
-            assert!(done.iter().all(|d| !d), "seed {seed}: done");
-            ret += reward[2] as f64;
-            captured += env.gate_open(&obs).unwrap() as usize;
-        }
+        let (ret, captured, ended_early, env) = scripted_episode(seed);
+        assert!(!ended_early, "seed {seed}: done");
         let (p, goal) = (env.cylinder_position(), env.goal());
         let off = (p[0] - goal[0]).hypot(p[1] - goal[1]);
         println!(
@@ -491,6 +501,41 @@ fn a_scripted_torque_limited_pusher_carries_the_cylinder_to_the_goal() {
         assert_eq!(env.success(2), Some(true), "seed {seed}: {off}");
         assert_eq!(env.cylinder_tilt(), 0.0);
     }
+}
+
+/// The scripted pusher over resets 1-100, the figures docs/reproduction/pusher.md quotes: it
+/// captures on 9 resets (returns 1,588-4,335, the gate open in 416-793 steps), 9 episodes end
+/// in success (5 of them captured), and the mean compound return is 370.5.
+#[test]
+fn the_scripted_pusher_over_100_resets() {
+    let episodes: Vec<(f64, usize, bool)> = (1..=100)
+        .map(|seed| {
+            let (ret, captured, _, env) = scripted_episode(seed);
+            (ret, captured, env.success(2).unwrap())
+        })
+        .collect();
+    let mean = episodes.iter().map(|e| e.0).sum::<f64>() / 100.0;
+    let captures: Vec<&(f64, usize, bool)> = episodes.iter().filter(|e| e.1 > 0).collect();
+    let (lowest, highest) = captures.iter().fold((f64::MAX, f64::MIN), |(lo, hi), e| {
+        (lo.min(e.0), hi.max(e.0))
+    });
+    let steps: Vec<usize> = captures.iter().map(|e| e.1).collect();
+    println!(
+        "mean {mean:.1}, {} captures, returns {lowest:.1}-{highest:.1}, gate {steps:?}",
+        captures.len()
+    );
+    assert!(close(mean, 370.5, 0.05), "{mean}");
+    assert_eq!(captures.len(), 9);
+    assert!(
+        close(lowest, 1588.6, 0.1) && close(highest, 4335.0, 0.1),
+        "{lowest} {highest}"
+    );
+    assert_eq!(
+        steps.iter().min().zip(steps.iter().max()),
+        Some((&416, &793))
+    );
+    assert_eq!(episodes.iter().filter(|e| e.2).count(), 9);
+    assert_eq!(captures.iter().filter(|e| e.2).count(), 5);
 }
 
 #[test]
