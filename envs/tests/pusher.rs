@@ -257,14 +257,19 @@ fn table_friction_stops_a_sliding_cylinder_that_never_tips() {
 /// Joint angles of the planar arm with its end effector at `ee` and the gripper's axis along
 /// `heading` (rad), elbow down.
 fn inverse_kinematics(ee: [f64; 2], heading: f64) -> [f64; 3] {
+    inverse_kinematics_branch(ee, heading, 1.0).0
+}
+
+/// The joint angles of elbow branch `elbow` (1 down, -1 up) for `ee` at `heading`, and whether
+/// the point is in reach (out of reach: the arm stretched towards it).
+fn inverse_kinematics_branch(ee: [f64; 2], heading: f64, elbow: f64) -> ([f64; 3], bool) {
     let [l1, l2, l3] = SEGMENTS;
     let wrist = [ee[0] - l3 * heading.cos(), ee[1] - l3 * heading.sin()];
     let d2 = wrist[0] * wrist[0] + wrist[1] * wrist[1];
-    let q2 = ((d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2))
-        .clamp(-1.0, 1.0)
-        .acos();
+    let c = (d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+    let q2 = elbow * c.clamp(-1.0, 1.0).acos();
     let q1 = wrist[1].atan2(wrist[0]) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
-    [q1, q2, heading - q1 - q2]
+    ([q1, q2, heading - q1 - q2], c.abs() <= 1.0)
 }
 
 /// Drives the gripper in a straight line along its axis: from `ee` at `heading`, `travel` m at
@@ -395,22 +400,15 @@ fn a_palm_push_slides_the_cylinder_at_a_deceleration_of_mu_g() {
 }
 
 /// Joint angles putting the end effector at `ee` with the gripper along `heading`, on the elbow
-/// branch nearer `q`; `None` out of reach.
+/// branch nearer `q`, angles wrapped to [-pi, pi); `None` out of reach.
 fn inverse_kinematics_near(q: [f64; 3], ee: [f64; 2], heading: f64) -> Option<[f64; 3]> {
-    let [l1, l2, l3] = SEGMENTS;
-    let wrist = [ee[0] - l3 * heading.cos(), ee[1] - l3 * heading.sin()];
-    let c = (wrist[0].powi(2) + wrist[1].powi(2) - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
-    if c.abs() > 1.0 {
-        return None;
-    }
     let wrap = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
     let branch = |elbow: f64| {
-        let q2 = elbow * c.acos();
-        let q1 = wrist[1].atan2(wrist[0]) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
-        [wrap(q1), q2, wrap(heading - q1 - q2)]
+        let ([q1, q2, q3], reachable) = inverse_kinematics_branch(ee, heading, elbow);
+        reachable.then_some([wrap(q1), q2, wrap(q3)])
     };
     let gap = |t: &[f64; 3]| (0..3).map(|i| (t[i] - q[i]).powi(2)).sum::<f64>();
-    let (down, up) = (branch(1.0), branch(-1.0));
+    let (down, up) = (branch(1.0)?, branch(-1.0)?);
     Some(if gap(&down) <= gap(&up) { down } else { up })
 }
 
