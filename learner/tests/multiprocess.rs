@@ -13,7 +13,7 @@ use hiu_shared::wire::{
     env_id_bytes, ActorPorts, TransitionBatchHeader, Transport, TRANSITION_QUEUE, WIRE_FORMAT,
 };
 use iceoryx2::prelude::*;
-use run_tables::{num, table, wait_for_env_steps};
+use run_tables::{num, table, wait_for_env_steps, wait_for_live_actors};
 
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
@@ -188,7 +188,7 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
     let transport = transport_of(&run);
     let child = start_training(&run, &["--actors", "2", "--steps", "6000"]);
     wait_for_env_steps(&run, 1000.0, Duration::from_secs(120));
-    let victim = actors(&run)
+    let victim = wait_for_live_actors(&run, 2, Duration::from_secs(60))
         .into_iter()
         .find(|r| r["actor_id"] == "0")
         .expect("actor 0 has sent batches");
@@ -841,7 +841,7 @@ fn a_stalled_run_and_a_run_without_actors_stop_with_an_error() {
     let config = nav2d_config_with(&run, "[actors]\nstall_timeout_s = 3");
     let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "20000"]);
     wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
-    for row in actors(&run) {
+    for row in wait_for_live_actors(&run, 2, Duration::from_secs(60)) {
         signal(&row["pid"], "-STOP");
     }
     let stderr = finish_failing(child, Duration::from_secs(60));

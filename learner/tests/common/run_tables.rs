@@ -50,6 +50,31 @@ pub fn wait_for_env_steps(run: &Path, steps: f64, timeout: Duration) {
     panic!("the run never reached {steps} env steps");
 }
 
+/// Waits until actors.csv lists `n` live actors (an actor is listed from its first batch on, so
+/// right after the run starts a slower one may be missing); returns their rows.
+pub fn wait_for_live_actors(
+    run: &Path,
+    n: usize,
+    timeout: Duration,
+) -> Vec<HashMap<String, String>> {
+    let start = Instant::now();
+    loop {
+        let live: Vec<_> = table(&run.join("actors.csv"))
+            .into_iter()
+            .filter(|r| r["state"] == "live")
+            .collect();
+        if live.len() >= n {
+            return live;
+        }
+        assert!(
+            start.elapsed() < timeout,
+            "{} of {n} actors live after {timeout:?}",
+            live.len()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// Waits until the run's evaluator (named by the first line of `actors/evaluator.log`) has
 /// answered `answers` requests, then `kill -9`s it; returns its pid.
 pub fn kill_evaluator_after(run: &Path, answers: usize, timeout: Duration) -> String {
