@@ -124,26 +124,32 @@ fn observation_layouts_on_a_hand_built_state() {
 
 /// Every layout shows the same episode (the physics does not depend on the layout), and the
 /// gate each reads from its observation opens exactly when the goal term pays.
+/// The three layouts step the same episode and read the same gate, over an episode where the
+/// gate opens (the scripted pusher's reset 2, captured for hundreds of steps: random torques
+/// would hardly ever open it, and a gate that stays shut compares nothing).
 #[test]
 fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
     let options = |layout| EnvOptions {
         max_episode_steps: None,
         obs_layout: Some(layout),
     };
-    let mut rel = build_env("pusher", &options(ObsLayout::Relative)).unwrap();
-    let mut abs = build_env("pusher", &options(ObsLayout::Absolute)).unwrap();
-    let mut dm = build_env("pusher", &options(ObsLayout::RelativeDecimetres)).unwrap();
-    let dims = [&rel, &abs, &dm].map(|e| e.spec().obs_dim);
+    let layouts = [
+        ObsLayout::Relative,
+        ObsLayout::Absolute,
+        ObsLayout::RelativeDecimetres,
+    ];
+    let dims = layouts.map(|l| build_env("pusher", &options(l)).unwrap().spec().obs_dim);
     assert_eq!(dims, [10, 12, 10]);
+    let [mut rel, mut abs, mut dm] = layouts.map(|l| Pusher::with_layout(Pusher::HORIZON, l));
     let (mut o_rel, mut o_abs, mut o_dm) = ([0.0f32; 10], [0.0f32; 12], [0.0f32; 10]);
     let (mut r_rel, mut r_abs, mut r_dm) = ([0.0f32; 3], [0.0f32; 3], [0.0f32; 3]);
     let mut done = [false; 3];
-    rel.reset(3, &mut o_rel);
-    abs.reset(3, &mut o_abs);
-    dm.reset(3, &mut o_dm);
-    let mut rng = Rng::new(3);
-    for _ in 0..300 {
-        let a = [0; 3].map(|_| rng.uniform_in(-0.4, 0.4) as f32);
+    rel.reset(2, &mut o_rel);
+    abs.reset(2, &mut o_abs);
+    dm.reset(2, &mut o_dm);
+    let mut open = 0;
+    for _ in 0..Pusher::HORIZON {
+        let a = scripted_push_torques(&rel);
         rel.step(&a, &mut o_rel, &mut r_rel, &mut done);
         abs.step(&a, &mut o_abs, &mut r_abs, &mut done);
         dm.step(&a, &mut o_dm, &mut r_dm, &mut done);
@@ -157,9 +163,12 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
         for i in 6..10 {
             assert!(close(o_dm[i] as f64, 10.0 * o_rel[i] as f64, 1e-5));
         }
-        assert_eq!(rel.gate_open(&o_rel), abs.gate_open(&o_abs));
-        assert_eq!(rel.gate_open(&o_rel), dm.gate_open(&o_dm));
+        let gate = rel.gate_open(&o_rel);
+        assert_eq!(gate, abs.gate_open(&o_abs));
+        assert_eq!(gate, dm.gate_open(&o_dm));
+        open += gate.unwrap() as usize;
     }
+    assert!(open > 300, "the gate opened in {open} steps");
     assert_eq!(
         make_env("reacher", None).unwrap().gate_open(&[0.0; 8]),
         None
