@@ -416,6 +416,28 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
         // More episodes are a different (larger) sample.
         let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "5"]);
         assert!(String::from_utf8_lossy(&out.stdout).contains("| 5 |"));
+        // Sampled actions: other returns than the deterministic ones, the same ones again.
+        let sampled = || {
+            let out = hiu(&["eval", run.to_str().unwrap(), "--sampled"]);
+            assert!(out.status.success());
+            String::from_utf8_lossy(&out.stdout).to_string()
+        };
+        let first = sampled();
+        assert!(
+            first.contains(", actions sampled from the policies"),
+            "{first}"
+        );
+        assert_eq!(first, sampled());
+        let compound_mean = |t: &str| {
+            let row = t.lines().find(|l| l.starts_with("| compound |")).unwrap();
+            row.split('|')
+                .map(str::trim)
+                .nth(3)
+                .unwrap()
+                .parse::<f64>()
+                .unwrap()
+        };
+        assert_ne!(compound_mean(&first), compound_mean(&table), "{first}");
         // A damaged weights file is refused by name.
         let weights = run.join("policy.safetensors");
         let bytes = std::fs::read(&weights).unwrap();

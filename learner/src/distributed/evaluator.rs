@@ -179,6 +179,7 @@ fn scores(
         horizon: request.horizon as usize,
         ignore_done: request.ignore_done != 0,
         seed: request.seed,
+        sampled: false,
     };
     (0..request.n_tasks as usize)
         .flat_map(|column| {

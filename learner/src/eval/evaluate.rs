@@ -1,5 +1,6 @@
-//! Evaluation (docs/evaluation.md): deterministic rollouts of one task's policy, scored on one
-//! reward, with the env's success measure and sparse-reward gate where it has them.
+//! Evaluation (docs/evaluation.md): deterministic (or, as a diagnostic, sampled) rollouts of one
+//! task's policy, scored on one reward, with the env's success measure and sparse-reward gate
+//! where it has them.
 
 use hiu_envs::acting::Stepper;
 use hiu_envs::Env;
@@ -22,8 +23,9 @@ pub struct EvalResult {
     pub capture: Option<f64>,
 }
 
-/// Rolls out the deterministic action tanh(mean) of policy `task` and sums the env reward
-/// `reward_column` per episode; success is judged for task `reward_column` at each episode's end.
+/// Rolls out the deterministic action tanh(mean) of policy `task` (with `eval.sampled`, actions
+/// drawn from it) and sums the env reward `reward_column` per episode; success is judged for
+/// task `reward_column` at each episode's end.
 pub fn evaluate(
     env: &mut dyn Env,
     policy: &PolicyNet,
@@ -34,10 +36,15 @@ pub fn evaluate(
 ) -> EvalResult {
     let spec = env.spec().clone();
     let mut buffers = PolicyBuffers::new(policy, 1);
+    let mut noise = eval.sampled.then(|| Rng::new(eval.seed ^ NOISE_SALT));
     rollouts(env, reward_column, eval, |s| {
-        s.choose(&spec, (policy, params), task, &mut buffers, None)
+        s.choose(&spec, (policy, params), task, &mut buffers, noise.as_mut())
     })
 }
+
+/// Mixed into the evaluation seed for the sampled actions' noise, so that it is not the start
+/// states' stream.
+const NOISE_SALT: u64 = 0xA11_0153;
 
 /// As `evaluate`, with actions drawn uniformly from the action box (the random-policy
 /// baseline) by a generator seeded with `seed`.

@@ -16,6 +16,10 @@ pub struct EvalSpec {
     /// Episode e starts from env seed `seed + e`: every evaluation (every iteration, every task)
     /// sees the same start states, so curves compare policies, not luck.
     pub seed: u64,
+    /// Act with actions drawn from the policy (the exploration training sees), noise from a
+    /// generator seeded by `seed`, instead of the deterministic tanh(mean): a diagnostic, e.g.
+    /// for a sparse gate that training opens and the deterministic policy does not.
+    pub sampled: bool,
 }
 
 /// The evaluation protocol (docs/evaluation.md) of `config` with `episodes` rollouts per task. The
@@ -26,5 +30,6 @@ pub fn eval_spec(config: &Config, episodes: usize) -> EvalSpec {
         horizon: config.eval.horizon,
         ignore_done: config.eval.ignore_done,
         seed: config.run.seed ^ EVAL_SEED_SALT,
+        sampled: false,
     }
 }

@@ -8,7 +8,7 @@ use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::distributed::clean_leftovers;
-use hiu_learner::eval::{eval_spec, evaluate_tasks, results_table};
+use hiu_learner::eval::{eval_spec, evaluate_tasks, results_table, EvalSpec};
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
@@ -118,6 +118,10 @@ enum Command {
         /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
         #[arg(long)]
         checkpoint: Option<PathBuf>,
+        /// Act with actions drawn from each policy (the exploration training sees, seeded)
+        /// instead of the deterministic tanh(mean): a diagnostic, not the protocol.
+        #[arg(long)]
+        sampled: bool,
     },
     /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs,
     /// and each Navigation2D run's Q contours into RUN_DIR/plots/q_contours.png.
@@ -211,7 +215,13 @@ fn main() -> ExitCode {
             run_dir,
             episodes,
             checkpoint,
-        } => print_or_fail(evaluate_run(&run_dir, episodes, checkpoint.as_deref())),
+            sampled,
+        } => print_or_fail(evaluate_run(
+            &run_dir,
+            episodes,
+            checkpoint.as_deref(),
+            sampled,
+        )),
         Command::Rollout {
             config,
             policy,
@@ -319,6 +329,7 @@ fn evaluate_run(
     run: &Path,
     episodes: Option<usize>,
     checkpoint: Option<&Path>,
+    sampled: bool,
 ) -> Result<String, String> {
     let config = Config::load(&run.join("config.toml")).map_err(|e| e.to_string())?;
     let episodes = episodes.unwrap_or(config.eval.episodes);
@@ -343,19 +354,22 @@ fn evaluate_run(
     } else {
         load_policy(&weights, &policy)?
     };
-    let results = evaluate_tasks(
-        env.as_mut(),
-        &policy,
-        &params,
-        &tasks,
-        &eval_spec(&config, episodes),
-    );
+    let eval = EvalSpec {
+        sampled,
+        ..eval_spec(&config, episodes)
+    };
+    let results = evaluate_tasks(env.as_mut(), &policy, &params, &tasks, &eval);
     let title = format!(
-        "{} on {}, seed {}, {}",
+        "{} on {}, seed {}, {}{}",
         config.run.algo.name(),
         spec.id,
         config.run.seed,
-        weights.display()
+        weights.display(),
+        if sampled {
+            ", actions sampled from the policies"
+        } else {
+            ""
+        }
     );
     Ok(results_table(&title, &spec, &policy, &tasks, &results))
 }
