@@ -245,11 +245,13 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
 }
 
 #[test]
-fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_evaluators() {
+fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_evaluators(
+) {
     use hiu_shared::wire::{evaluator_node_name, EvalResultHeader, Transport, WIRE_FORMAT};
     let run = temp_dir("external-bad-results");
     let child = start_external(&run, 3000);
-    // A buggy second evaluator: it answers the first request it sees with broken scores.
+    // A buggy second evaluator: it answers the first request it sees with broken scores, and
+    // with good-looking ones.
     while !run.join("train.log").exists() {
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -272,7 +274,7 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
         request_id: request.request_id,
     };
     let nan = f64::NAN;
-    let broken: [(EvalResultHeader, Vec<f64>); 4] = [
+    let broken: [(EvalResultHeader, Vec<f64>); 5] = [
         (
             EvalResultHeader { format: 7, ..good },
             [-1.0, 0.0, nan, nan].repeat(3),
@@ -283,6 +285,8 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
             [-1.0, 0.0, nan, nan].repeat(2),
         ),
         (good, [-1.0, 0.0, 1.5, nan].repeat(3)),
+        // Well-formed scores for a request the run waits for, but not from its evaluator.
+        (good, [12_345.0, 0.0, nan, nan].repeat(3)),
     ];
     for (header, values) in &broken {
         let sample = ports.results.loan_slice_uninit(values.len()).unwrap();
@@ -300,19 +304,24 @@ fn malformed_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_e
         .lines()
         .filter(|l| l.contains("rejected the evaluation result"))
         .collect();
-    assert_eq!(rejected.len(), 4, "{log}");
+    assert_eq!(rejected.len(), 5, "{log}");
     for why in [
         "format 7, expected 2",
         "mean NaN",
         "2 tasks and 8 values",
         "a success or capture fraction of 1.5",
+        "not from the run's evaluator (pid ",
     ] {
         assert!(
             rejected.iter().any(|l| l.contains(why)),
             "no rejection for {why}: {log}"
         );
     }
-    assert!(log.contains(", 4 rejected"), "{log}");
+    assert!(log.contains(", 5 rejected"), "{log}");
+    let forged = table(&run.join("progress.csv"))
+        .iter()
+        .any(|r| r["return_compound"].parse::<f64>().unwrap() == 12_345.0);
+    assert!(!forged, "a row holds the foreign scores");
     assert_rows_are_the_evaluators_and_remove(&run, 30, &[30]);
 }
 

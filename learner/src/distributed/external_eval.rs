@@ -1,15 +1,17 @@
 //! The learner's side of an external env's evaluation: after each iteration it sends the
 //! policy to the evaluator process (`hiu/eval_requests`), and writes the iteration's row when the
-//! scores come back (`hiu/eval_results`), checked like any other input.
+//! scores come back (`hiu/eval_results`), checked like any other input and taken only from the
+//! evaluator the launcher runs.
 
 use std::time::{Duration, Instant};
 
 use hiu_shared::wire::{
-    EvalRequestHeader, EvalResultHeader, LearnerEvalPorts, Transport, EVAL_QUEUE, MAX_EVAL_TASKS,
-    WIRE_FORMAT,
+    evaluator_node_name, EvalRequestHeader, EvalResultHeader, LearnerEvalPorts, Transport,
+    EVAL_QUEUE, MAX_EVAL_TASKS, WIRE_FORMAT,
 };
 use iceoryx2::node::Node;
 use iceoryx2::prelude::ipc;
+use iceoryx2::service::header::payload_header::PayloadHeader;
 
 use crate::eval::{scored_policy, EvalResult};
 use crate::run::error::TrainError;
@@ -30,8 +32,14 @@ pub struct ExternalEvaluations {
     next_id: u64,
     /// Scores that were not waited for (repeats of an answered request).
     pub repeated: u64,
-    /// Results refused: malformed, or not the scores of a request.
+    /// Results refused: malformed, not the scores of a request, or not from the evaluator.
     pub rejected: u64,
+    /// The pid of the evaluator the launcher runs (none between a crash and its restart):
+    /// scores from any other process (a second evaluator, a buggy actor) never fill a row.
+    evaluator: Option<u32>,
+    /// That evaluator's iceoryx2 node id, once one of its results has arrived.
+    evaluator_node: Option<u128>,
+    transport: Transport,
 }
 
 impl ExternalEvaluations {
@@ -51,7 +59,36 @@ impl ExternalEvaluations {
                 .map_or(1, |d| d.as_nanos() as u64),
             repeated: 0,
             rejected: 0,
+            evaluator: None,
+            evaluator_node: None,
+            transport: transport.clone(),
         })
+    }
+
+    /// Follows the launcher's evaluator (`pid`, after a start or a restart).
+    pub fn set_evaluator(&mut self, pid: Option<u32>) {
+        if pid != self.evaluator {
+            self.evaluator = pid;
+            self.evaluator_node = None;
+        }
+    }
+
+    /// Whether node `sender` is the evaluator's: the live node named after the launched pid.
+    fn from_the_evaluator(&mut self, sender: u128) -> Result<(), String> {
+        let Some(pid) = self.evaluator else {
+            return Err("no evaluator runs now (it is restarting)".into());
+        };
+        let name = evaluator_node_name(pid);
+        if self.evaluator_node != Some(sender) {
+            self.evaluator_node = self.transport.live_node_id(&name);
+        }
+        match self.evaluator_node == Some(sender) {
+            true => Ok(()),
+            false => Err(format!(
+                "not from the run's evaluator (pid {pid}, node {name}; an actor command that \
+                 wraps the evaluator must exec it)"
+            )),
+        }
     }
 
     /// Sends the requests not sent yet, and every unanswered one again when `RESEND_EVERY` has
@@ -128,7 +165,9 @@ impl ExternalEvaluations {
                 }
             };
             let header = *sample.user_header();
-            let checked = results_of(&header, sample.payload(), session);
+            let sender = sample.header().node_id().value();
+            let checked = results_of(&header, sample.payload(), session)
+                .and_then(|results| self.from_the_evaluator(sender).map(|()| results));
             match checked {
                 Ok(results) => {
                     if !session.record_external(header.request_id, results)? {

@@ -238,6 +238,14 @@ impl ActorFeed {
         }
     }
 
+    /// Takes results only from the evaluator `launcher` runs now (after its start, and after
+    /// every poll, which restarts a crashed one).
+    pub fn follow_evaluator(&mut self, launcher: &Launcher) {
+        if let Some(evaluations) = &mut self.evaluations {
+            evaluations.set_evaluator(launcher.evaluator_pid());
+        }
+    }
+
     /// An external env's requests out and results in (nothing for an env the learner has).
     pub fn evaluation_turn(&mut self, session: &mut Session) -> Result<(), TrainError> {
         match &mut self.evaluations {
@@ -338,6 +346,7 @@ impl ActorFeed {
         launcher: &Launcher,
         exits: &[ActorExit],
     ) -> Result<(), TrainError> {
+        self.follow_evaluator(launcher);
         for exit in exits {
             if exit.evaluator {
                 // Its successor has not seen the unanswered requests.

@@ -235,6 +235,12 @@ impl Launcher {
             .all(|s| s.child.is_none() && s.restart_at.is_none())
     }
 
+    /// The pid of the running evaluator, if the run has one and it runs now.
+    pub fn evaluator_pid(&self) -> Option<u32> {
+        let slot = self.slots.iter().find(|s| s.evaluator)?;
+        slot.child.as_ref().map(|c| c.id())
+    }
+
     /// The pids of the running actors, by slot.
     pub fn pids(&self) -> Vec<(u32, u32)> {
         self.slots

@@ -63,6 +63,7 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
     let mut feed = ActorFeed::open(&mut session, &transport, &node)?;
     let mut launcher = start_actors(&mut session, &transport)?;
+    feed.follow_evaluator(&launcher);
     let mut ending = run_loop(&mut session, &mut feed, &node, &transport, &mut launcher);
     // The evaluator is still running: the rows it owes come before anything is saved.
     if let Err(e) = settle_evaluations(&mut session, &mut feed, &transport, &mut launcher) {
