@@ -1,6 +1,6 @@
 //! `hiu`: the command line of the HIU-SAC system.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +36,23 @@ use train_command::{default_run_dir, resolve};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// The run folder (holds config.toml and policy.safetensors).
+    run_dir: PathBuf,
+    /// Rollouts per task (default: the config's eval.episodes).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors: a policy file or
+    /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Act with actions drawn from each policy (the exploration training sees, seeded)
+    /// instead of the deterministic tanh(mean): a diagnostic, not the protocol.
+    #[arg(long)]
+    sampled: bool,
 }
 
 #[derive(clap::Args)]
@@ -108,21 +125,7 @@ enum Command {
     /// learner leaves in /dev/shm); runs with a live process are left alone.
     Clean,
     /// Evaluate a trained run's policies (docs/evaluation.md) and print a table.
-    Eval {
-        /// The run folder (holds config.toml and policy.safetensors).
-        run_dir: PathBuf,
-        /// Rollouts per task (default: the config's eval.episodes).
-        #[arg(long)]
-        episodes: Option<usize>,
-        /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors: a policy file or
-        /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
-        #[arg(long)]
-        checkpoint: Option<PathBuf>,
-        /// Act with actions drawn from each policy (the exploration training sees, seeded)
-        /// instead of the deterministic tanh(mean): a diagnostic, not the protocol.
-        #[arg(long)]
-        sampled: bool,
-    },
+    Eval(EvalArgs),
     /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs,
     /// and each Navigation2D run's Q contours into RUN_DIR/plots/q_contours.png.
     Plot {
@@ -211,17 +214,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Plot { run_dirs, out } => print_or_fail(plot(&run_dirs, out)),
-        Command::Eval {
-            run_dir,
-            episodes,
-            checkpoint,
-            sampled,
-        } => print_or_fail(evaluate_run(
-            &run_dir,
-            episodes,
-            checkpoint.as_deref(),
-            sampled,
-        )),
+        Command::Eval(args) => print_or_fail(evaluate_run(&args)),
         Command::Rollout {
             config,
             policy,
@@ -325,14 +318,10 @@ fn plot(run_dirs: &[PathBuf], out: Option<PathBuf>) -> Result<String, String> {
 }
 
 /// `hiu eval`: every task's evaluation as a table.
-fn evaluate_run(
-    run: &Path,
-    episodes: Option<usize>,
-    checkpoint: Option<&Path>,
-    sampled: bool,
-) -> Result<String, String> {
+fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
+    let run = args.run_dir.as_path();
     let config = Config::load(&run.join("config.toml")).map_err(|e| e.to_string())?;
-    let episodes = episodes.unwrap_or(config.eval.episodes);
+    let episodes = args.episodes.unwrap_or(config.eval.episodes);
     if episodes == 0 {
         return Err("--episodes 0: must be at least 1".into());
     }
@@ -342,7 +331,10 @@ fn evaluate_run(
         .map_err(|e| e.to_string())?;
     let spec = env.spec().clone();
     let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
-    let weights = checkpoint.map_or_else(|| run.join(POLICY_FILE), Path::to_path_buf);
+    let weights = args
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| run.join(POLICY_FILE));
     let params = if weights.is_dir() {
         let q = QNet::new(
             policy.obs_dim,
@@ -355,7 +347,7 @@ fn evaluate_run(
         load_policy(&weights, &policy)?
     };
     let eval = EvalSpec {
-        sampled,
+        sampled: args.sampled,
         ..eval_spec(&config, episodes)
     };
     let results = evaluate_tasks(env.as_mut(), &policy, &params, &tasks, &eval);
@@ -365,7 +357,7 @@ fn evaluate_run(
         spec.id,
         config.run.seed,
         weights.display(),
-        if sampled {
+        if args.sampled {
             ", actions sampled from the policies"
         } else {
             ""
