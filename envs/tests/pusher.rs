@@ -122,11 +122,10 @@ fn observation_layouts_on_a_hand_built_state() {
     }
 }
 
-/// Every layout shows the same episode (the physics does not depend on the layout), and the
-/// gate each reads from its observation opens exactly when the goal term pays.
-/// The three layouts step the same episode and read the same gate, over an episode where the
-/// gate opens (the scripted pusher's reset 2, captured for hundreds of steps: random torques
-/// would hardly ever open it, and a gate that stays shut compares nothing).
+/// Every layout shows the same episode (the physics does not depend on the layout) and reads
+/// the same gate from its observation, over an episode where the gate opens (the scripted
+/// pusher's reset 2, captured for hundreds of steps: random torques would hardly ever open it,
+/// and a gate that stays shut compares nothing).
 #[test]
 fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
     let options = |layout| EnvOptions {
