@@ -97,7 +97,7 @@ fn a_run_from_before_the_precision_setting_resumes_in_f32() {
         .collect();
     assert!(old.len() < text.len(), "both keys were written: {text}");
     fs::write(run.join("config.toml"), old).unwrap();
-    resume(&run, Display::Quiet).unwrap();
+    resume(&run, None, Display::Quiet).unwrap();
     assert_eq!(progress(&run), rows);
     let log = fs::read_to_string(run.join("train.log")).unwrap();
     assert!(log.contains("matrix products: f32"), "{log}");
@@ -166,7 +166,7 @@ fn resuming_at_any_checkpoint_reproduces_the_uninterrupted_run() {
     for k in [1, 3, 5] {
         let run = temp_dir(&format!("stopped-{k}"));
         stopped_copy(&whole, &run, &format!("iter-{k:06}"));
-        let resumed = resume(&run, Display::Quiet).unwrap();
+        let resumed = resume(&run, None, Display::Quiet).unwrap();
         assert_eq!(progress(&run), rows, "resumed after iteration {k}");
         assert_eq!(final_state(&run, 6), end, "resumed after iteration {k}");
         assert_eq!(resumed.evaluations, outcome.evaluations);
@@ -192,7 +192,7 @@ fn resuming_at_any_checkpoint_reproduces_the_uninterrupted_run() {
     let path = session.checkpoint(&[actor.state()]).unwrap();
     assert_eq!(path, checkpoint_dir(&run, "iter-000002-step-000000050"));
     drop(session);
-    resume(&run, Display::Quiet).unwrap();
+    resume(&run, None, Display::Quiet).unwrap();
     assert_eq!(progress(&run), rows);
     assert_eq!(final_state(&run, 6), end);
 
@@ -217,9 +217,50 @@ fn resuming_a_rapier_run_mid_episode_reproduces_it() {
     train(&config, &whole, Display::Quiet).unwrap();
     let run = temp_dir("reacher-stopped");
     stopped_copy(&whole, &run, "iter-000001");
-    resume(&run, Display::Quiet).unwrap();
+    resume(&run, None, Display::Quiet).unwrap();
     assert_eq!(progress(&run), progress(&whole));
     assert_eq!(final_state(&run, 3), final_state(&whole, 3));
+    for dir in [whole, run] {
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+#[test]
+fn a_finished_run_resumed_with_more_steps_is_the_longer_run_done_in_one_go() {
+    let mut config = nav_config();
+    let whole = temp_dir("longer-whole");
+    train(&config, &whole, Display::Quiet).unwrap();
+    config.train.iterations = 3;
+    let run = temp_dir("longer");
+    train(&config, &run, Display::Quiet).unwrap();
+    let recorded = fs::read_to_string(run.join("config.toml")).unwrap();
+    for (steps, why) in [
+        (
+            250,
+            "--steps 250: must be a positive multiple of train.steps_per_iteration (100)",
+        ),
+        (
+            200,
+            "--steps 200: the run's newest checkpoint is already 300 env steps in",
+        ),
+    ] {
+        let error = resume(&run, Some(steps), Display::Quiet).unwrap_err();
+        assert_eq!(error.to_string(), why);
+        assert_eq!(
+            fs::read_to_string(run.join("config.toml")).unwrap(),
+            recorded
+        );
+    }
+    resume(&run, Some(600), Display::Quiet).unwrap();
+    assert_eq!(progress(&run), progress(&whole));
+    assert_eq!(final_state(&run, 6), final_state(&whole, 6));
+    let lengthened = Config::load(&run.join("config.toml")).unwrap();
+    assert_eq!(lengthened.train.iterations, 6);
+    let log = fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.contains("the run's length changes from 3 to 6 iterations (300 to 600 env steps)"),
+        "{log}"
+    );
     for dir in [whole, run] {
         fs::remove_dir_all(dir).unwrap();
     }
@@ -258,7 +299,7 @@ fn checkpoints_are_written_when_the_config_says_and_the_last_ones_kept() {
     // A resume from one of them is the run done in one go.
     let stopped = temp_dir("schedule-mid");
     stopped_copy(&run, &stopped, "iter-000002-step-000000014");
-    resume(&stopped, Display::Quiet).unwrap();
+    resume(&stopped, None, Display::Quiet).unwrap();
     assert_eq!(progress(&stopped), progress(&run));
     for dir in [&run, &stopped] {
         fs::remove_dir_all(dir).unwrap();
@@ -281,7 +322,7 @@ fn checkpoints_are_written_when_the_config_says_and_the_last_ones_kept() {
         .exists());
     let stopped = temp_dir("schedule-stopped");
     stopped_copy(&run, &stopped, "iter-000003");
-    let outcome = resume(&stopped, Display::Quiet).unwrap();
+    let outcome = resume(&stopped, None, Display::Quiet).unwrap();
     assert_eq!(progress(&stopped).len(), 1 + 5);
     // The last iteration refilled the replay from nothing: 100 - 64 gradient steps.
     assert_eq!(outcome.grad_steps, 236 + 36);

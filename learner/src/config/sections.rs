@@ -369,4 +369,17 @@ impl Config {
     pub fn total_env_steps(&self) -> usize {
         self.train.iterations * self.train.steps_per_iteration
     }
+
+    /// Makes the run `steps` env steps long (`train.iterations = steps / steps_per_iteration`).
+    /// The error, naming `setting` (how the user gave `steps`), says why it cannot be.
+    pub fn set_total_env_steps(&mut self, setting: &str, steps: u64) -> Result<(), ConfigError> {
+        let per = self.train.steps_per_iteration as u64;
+        if steps == 0 || steps % per != 0 {
+            return Err(ConfigError(format!(
+                "{setting}: must be a positive multiple of train.steps_per_iteration ({per})"
+            )));
+        }
+        self.train.iterations = (steps / per) as usize;
+        Ok(())
+    }
 }

@@ -14,7 +14,7 @@ use super::run_log::{Display, RunLog};
 use super::session::Session;
 use super::state::{Refusal, Restored};
 use crate::algo::tasks::nets_of;
-use crate::config::{kernel_name, Config, Precision};
+use crate::config::{kernel_name, Config, ConfigError, Precision};
 
 /// Rollbacks one process does before it stops the run: data that poisons the networks once
 /// mostly poisons them again.
@@ -25,15 +25,23 @@ impl Session {
     /// progress.csv cut back to the checkpoint's rows; also returns the in-process actors'
     /// states it holds. Damaged checkpoints are reported by file, moved aside (`NAME.refused`)
     /// and skipped; one that is intact but does not fit the run's config stops the resume.
+    /// With `total_steps` the run is that many env steps long from now on (a finished run
+    /// trains on), recorded in its config.toml; the checkpoint must not be past it.
     pub fn resume(
         run_dir: &Path,
+        total_steps: Option<u64>,
         display: Display,
     ) -> Result<(Session, Vec<ActorState>), TrainError> {
-        let mut config = Config::load(&run_dir.join("config.toml"))?;
+        let config_path = run_dir.join("config.toml");
+        let mut config = Config::load(&config_path)?;
         if config.run.kernel.is_none() {
             // Written before `train.precision` existed, when every product was f32: resume
             // in f32, not in the default that came later.
             config.train.precision = Precision::F32;
+        }
+        let recorded_iterations = config.train.iterations;
+        if let Some(steps) = total_steps {
+            config.set_total_env_steps(&format!("--steps {steps}"), steps)?;
         }
         let (spec, policy, tasks) = nets_of(&config)?;
         let dir = run_dir.join(CHECKPOINTS_DIR);
@@ -54,6 +62,9 @@ impl Session {
         let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, progress)?;
 
         let (path, restored) = session.newest_checkpoint("resuming from")?;
+        if config.train.iterations != recorded_iterations {
+            session.set_length(&config_path, recorded_iterations, &restored)?;
+        }
         session.truncate_progress(restored.evaluations.len())?;
         if restored.replay.is_none() {
             session.log.warning(
@@ -84,6 +95,35 @@ impl Session {
         }
         session.log.progress(session.env_steps);
         Ok((session, actors))
+    }
+
+    /// Records the run's new length (the session's `train.iterations`, `recorded` before) in
+    /// its config.toml, once the checkpoint it resumes from is known not to be past it.
+    fn set_length(
+        &mut self,
+        config_path: &Path,
+        recorded: usize,
+        restored: &Restored,
+    ) -> Result<(), TrainError> {
+        let per = self.config.train.steps_per_iteration;
+        let at = restored.counters.iteration * per + restored.counters.iteration_steps;
+        let total = self.config.total_env_steps();
+        if at > total {
+            return Err(TrainError::Config(ConfigError(format!(
+                "--steps {total}: the run's newest checkpoint is already {at} env steps in"
+            ))));
+        }
+        let mut on_disk = Config::load(config_path)?;
+        on_disk.train.iterations = self.config.train.iterations;
+        fs::write(config_path, on_disk.to_toml()).map_err(|e| io_error("write", config_path, e))?;
+        self.log(&format!(
+            "the run's length changes from {recorded} to {} iterations ({} to {total} env steps), \
+             recorded in {}",
+            self.config.train.iterations,
+            recorded * per,
+            config_path.display()
+        ));
+        Ok(())
     }
 
     /// The newest intact checkpoint of the run, decoded. Damaged ones are reported by file,

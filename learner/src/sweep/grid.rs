@@ -311,14 +311,8 @@ impl Context<'_> {
             c.actors.count = combo[1].unwrap_or(0) as usize;
             c.train.learner_threads = combo[2].unwrap_or(1) as usize;
             if let Some(steps) = combo[0] {
-                let per = c.train.steps_per_iteration as u64;
-                if steps == 0 || steps % per != 0 {
-                    return Err(error(
-                        self.file,
-                        format!("steps = {steps}: must be a positive multiple of train.steps_per_iteration ({per}) of {}", self.key),
-                    ));
-                }
-                c.train.iterations = (steps / per) as usize;
+                c.set_total_env_steps(&format!("steps = {steps}"), steps)
+                    .map_err(|e| error(self.file, format!("{e} of {}", self.key)))?;
             }
             c.validate()
                 .map_err(|e| error(self.file, format!("{} with these overrides: {e}", self.key)))?;

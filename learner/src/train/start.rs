@@ -63,9 +63,14 @@ fn run_until_done_or_stopped(
 /// Continues the run in `run_dir` from its newest intact checkpoint to its end, in the run's
 /// mode. In-process, progress.csv, the counters and (with the checkpoint's replay buffer and
 /// actor) every number come out as in an uninterrupted run; with actor processes the actors
-/// start new episodes.
-pub fn resume(run_dir: &Path, display: Display) -> Result<TrainOutcome, TrainError> {
-    let (mut session, actors) = Session::resume(run_dir, display)?;
+/// start new episodes. `total_steps` makes the run that long, so a finished run trains on as
+/// if it had been started with that length.
+pub fn resume(
+    run_dir: &Path,
+    total_steps: Option<u64>,
+    display: Display,
+) -> Result<TrainOutcome, TrainError> {
+    let (mut session, actors) = Session::resume(run_dir, total_steps, display)?;
     if session.config.actors.count > 0 {
         // Remote actors start new episodes; the learner's state continues exactly.
         return crate::distributed::run_with_actors(session);

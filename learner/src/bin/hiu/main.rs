@@ -61,8 +61,8 @@ struct TrainArgs {
     #[arg(long, required_unless_present = "resume")]
     config: Option<PathBuf>,
     /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config,
-    /// in its own mode: actor processes start new episodes).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "steps", "actors", "utd", "precision"])]
+    /// in its own mode: actor processes start new episodes); with --steps, to that length.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "actors", "utd", "precision"])]
     resume: Option<PathBuf>,
     /// Overrides run.algo of the config.
     #[arg(long, value_enum)]
@@ -76,9 +76,10 @@ struct TrainArgs {
     /// Where results go (default: runs/ENV-ALGO-sSEED-TIMESTAMP).
     #[arg(long)]
     run_dir: Option<PathBuf>,
-    /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations).
+    /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations;
+    /// with --resume, lengthens or shortens the run, a finished one too).
     #[arg(long)]
-    steps: Option<usize>,
+    steps: Option<u64>,
     /// Actor processes (overrides actors.count, default 2); 0 steps the env in this process.
     #[arg(long)]
     actors: Option<usize>,
@@ -272,7 +273,7 @@ fn print_or_fail(result: Result<String, String>) -> ExitCode {
 fn train_command(args: &TrainArgs) -> ExitCode {
     let display = Display::for_stdout(args.quiet);
     let result = match &args.resume {
-        Some(run_dir) => resume(run_dir, display),
+        Some(run_dir) => resume(run_dir, args.steps, display),
         None => resolve(args)
             .map_err(TrainError::Config)
             .and_then(|config| {

@@ -44,13 +44,7 @@ pub fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
         config.actors.max_restarts = 0;
     }
     if let Some(steps) = args.steps {
-        let per = config.train.steps_per_iteration;
-        if steps == 0 || steps % per != 0 {
-            return Err(ConfigError(format!(
-                "--steps {steps}: must be a positive multiple of train.steps_per_iteration ({per})"
-            )));
-        }
-        config.train.iterations = steps / per;
+        config.set_total_env_steps(&format!("--steps {steps}"), steps as u64)?;
     }
     config.validate()?;
     Ok(config)
