@@ -360,6 +360,39 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
 }
 
 #[test]
+fn raising_a_sweeps_steps_lengthens_its_finished_runs_to_the_longer_runs_numbers() {
+    let dir = temp_dir("sweep-longer");
+    let out = dir.join("lengthened");
+    let short = sweep_file(&dir.join("short"), &format!("{GRID}steps = 200\n"));
+    let long = sweep_file(&dir.join("long"), &format!("{GRID}steps = 400\n"));
+    stdout(&sweep(&short, &out));
+    let text = stdout(&sweep(&long, &out));
+    assert!(
+        text.contains("(0 finished, 4 to resume, 0 to start)"),
+        "{text}"
+    );
+    assert!(text.contains("4 of 4 runs finished"), "{text}");
+    let whole = dir.join("whole");
+    stdout(&sweep(&long, &whole));
+    for run in RUNS {
+        let read = |d: &Path| {
+            without_wall_time(&fs::read_to_string(d.join(run).join("progress.csv")).unwrap())
+        };
+        assert_eq!(read(&out).len(), 1 + 5, "{run}");
+        assert_eq!(read(&out), read(&whole), "{run}");
+    }
+    // Back to the shorter grid: refused before any run, every run left as it is.
+    let again = sweep(&short, &out);
+    assert!(!again.status.success());
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        stderr.contains("holds a longer run (4 iterations) than the sweep file asks for (2)"),
+        "{stderr}"
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
     let dir = temp_dir("sweep-bad");
     let cases = [

@@ -24,7 +24,8 @@ pub enum RunState {
     Finished,
 }
 
-/// The state of run folder `dir`, which must hold `config`'s run if it holds one at all.
+/// The state of run folder `dir`, which must hold `config`'s run if it holds one at all, or
+/// a shorter one (the sweep's `steps` were raised since): that run goes on to the new length.
 pub fn inspect(dir: &Path, config: &Config) -> Result<RunState, String> {
     let config_path = dir.join("config.toml");
     if !config_path.exists() {
@@ -36,11 +37,22 @@ pub fn inspect(dir: &Path, config: &Config) -> Result<RunState, String> {
         c.run.version = None;
         Ok::<Config, String>(c)
     };
-    let there = resolve(&Config::load(&config_path).map_err(|e| e.to_string())?)?;
-    if let Some(diff) = first_difference(&there, &resolve(config)?) {
+    let mut there = resolve(&Config::load(&config_path).map_err(|e| e.to_string())?)?;
+    let here = resolve(config)?;
+    let there_iterations = std::mem::replace(&mut there.train.iterations, here.train.iterations);
+    if let Some(diff) = first_difference(&there, &here) {
         return Err(format!(
             "{} holds another run than the sweep file asks for ({diff}): move it away or choose another --out",
             dir.display()
+        ));
+    }
+    if there_iterations > here.train.iterations {
+        return Err(format!(
+            "{} holds a longer run ({there_iterations} iterations) than the sweep file asks for \
+             ({}): a sweep lengthens its runs, never shortens them; move it away or choose \
+             another --out",
+            dir.display(),
+            here.train.iterations
         ));
     }
     let progress = dir.join(PROGRESS_FILE);

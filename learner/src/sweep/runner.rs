@@ -246,14 +246,22 @@ impl Scheduler<'_> {
             RunState::Resume => "resume",
             RunState::Fresh => "start",
         };
-        // A run stopped before its first checkpoint has nothing to resume from: it starts over.
+        // A run stopped before its first checkpoint has nothing to resume from: it starts over,
+        // as long as the sweep asks now.
         let stale = dir.join(PROGRESS_FILE);
-        if state == RunState::Fresh && stale.exists() {
-            if let Err(e) = fs::remove_file(&stale) {
-                return self.fail(index, format!("cannot remove {}: {e}", stale.display()));
+        if state == RunState::Fresh {
+            if stale.exists() {
+                if let Err(e) = fs::remove_file(&stale) {
+                    return self.fail(index, format!("cannot remove {}: {e}", stale.display()));
+                }
+            }
+            let config = dir.join("config.toml");
+            if let Err(e) = fs::write(&config, run.config.to_toml()) {
+                return self.fail(index, format!("cannot write {}: {e}", config.display()));
             }
         }
-        match spawn(&self.exe, &dir, state == RunState::Resume, &lock) {
+        let resume = (state == RunState::Resume).then(|| run.config.total_env_steps());
+        match spawn(&self.exe, &dir, resume, &lock) {
             Ok(child) => {
                 self.display.line(&format!("{verb} {}", run.name));
                 self.running.push(Running {
@@ -318,18 +326,20 @@ impl Scheduler<'_> {
     }
 }
 
-/// `hiu train` on run folder `dir` (from its config.toml, or `--resume`), quiet, its output
-/// appended to `dir/sweep.log`. The child gets SIGTERM (checkpoint and stop) if the sweep
-/// dies, even by `kill -9`, and inherits `lock`, so a later sweep waits until it has stopped.
-fn spawn(exe: &Path, dir: &Path, resume: bool, lock: &File) -> std::io::Result<Child> {
+/// `hiu train` on run folder `dir` (from its config.toml, or `--resume` to `resume` env
+/// steps), quiet, its output appended to `dir/sweep.log`. The child gets SIGTERM (checkpoint
+/// and stop) if the sweep dies, even by `kill -9`, and inherits `lock`, so a later sweep waits
+/// until it has stopped.
+fn spawn(exe: &Path, dir: &Path, resume: Option<usize>, lock: &File) -> std::io::Result<Child> {
     let log = OpenOptions::new()
         .create(true)
         .append(true)
         .open(dir.join(SWEEP_LOG))?;
     let mut command = Command::new(exe);
     let dir_arg = dir.as_os_str();
-    if resume {
+    if let Some(steps) = resume {
         command.args(["train".as_ref(), "--resume".as_ref(), dir_arg]);
+        command.args(["--steps".to_string(), steps.to_string()]);
     } else {
         let config = dir.join("config.toml");
         command.args(["train".as_ref(), "--config".as_ref(), config.as_os_str()]);
