@@ -21,6 +21,7 @@ use run_tables::{kill_evaluator_after, num, table, wait_for_env_steps};
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
+#[allow(dead_code)]
 #[path = "common/run_tables.rs"]
 mod run_tables;
 #[path = "common/squatted.rs"]

@@ -374,7 +374,7 @@ impl Config {
     /// The error, naming `setting` (how the user gave `steps`), says why it cannot be.
     pub fn set_total_env_steps(&mut self, setting: &str, steps: u64) -> Result<(), ConfigError> {
         let per = self.train.steps_per_iteration as u64;
-        if steps == 0 || steps % per != 0 {
+        if steps == 0 || !steps.is_multiple_of(per) {
             return Err(ConfigError(format!(
                 "{setting}: must be a positive multiple of train.steps_per_iteration ({per})"
             )));

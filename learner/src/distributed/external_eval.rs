@@ -74,7 +74,7 @@ impl ExternalEvaluations {
     }
 
     /// Whether node `sender` is the evaluator's: the live node named after the launched pid.
-    fn from_the_evaluator(&mut self, sender: u128) -> Result<(), String> {
+    fn check_sender_is_the_evaluator(&mut self, sender: u128) -> Result<(), String> {
         let Some(pid) = self.evaluator else {
             return Err("no evaluator runs now (it is restarting)".into());
         };
@@ -167,7 +167,7 @@ impl ExternalEvaluations {
             let header = *sample.user_header();
             let sender = sample.header().node_id().value();
             let checked = results_of(&header, sample.payload(), session)
-                .and_then(|results| self.from_the_evaluator(sender).map(|()| results));
+                .and_then(|results| self.check_sender_is_the_evaluator(sender).map(|()| results));
             match checked {
                 Ok(results) => {
                     if !session.record_external(header.request_id, results)? {

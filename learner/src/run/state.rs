@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use hiu_envs::acting::ActorState;
 use hiu_shared::policy::PolicyNet;
+use hiu_shared::transition::TransitionLayout;
 use hiu_shared::Rng;
 
 use super::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
@@ -358,16 +359,7 @@ impl Session {
 
     /// The replay buffer of a checkpoint's replay file.
     fn decode_replay(&self, r: &Tensors) -> Result<ReplayBuffer, String> {
-        let layout = self.replay.layout();
-        let n = layout.record_len();
-        let len = r.rows(name::RECORDS)?;
-        let next = r.u64(name::NEXT, &[1])?[0] as usize;
-        ReplayBuffer::from_records(
-            layout,
-            self.config.train.replay_capacity,
-            r.f32(name::RECORDS, &[len, n])?,
-            next,
-        )
+        replay_of(r, self.replay.layout(), self.config.train.replay_capacity)
     }
 
     /// Replaces the session's state with a checkpoint's; returns its actors' states.
@@ -415,6 +407,35 @@ struct StateWords {
     data: [u64; DataCounters::WORDS],
     pending: PendingWords,
     actors: Vec<([u64; 6], [u64; 2])>,
+}
+
+/// The replay buffer of a replay file, of records in `layout` and a buffer of `capacity`.
+fn replay_of(
+    r: &Tensors,
+    layout: TransitionLayout,
+    capacity: usize,
+) -> Result<ReplayBuffer, String> {
+    let n = layout.record_len();
+    let len = r.rows(name::RECORDS)?;
+    let next = r.u64(name::NEXT, &[1])?[0] as usize;
+    ReplayBuffer::from_records(layout, capacity, r.f32(name::RECORDS, &[len, n])?, next)
+}
+
+/// The replay buffer checkpoint `dir` holds, of records in `layout` and a buffer of
+/// `capacity`; an error if it holds none (`checkpoint.include_replay = false`).
+pub fn checkpoint_replay(
+    dir: &Path,
+    layout: TransitionLayout,
+    capacity: usize,
+) -> Result<ReplayBuffer, String> {
+    let ckpt = Checkpoint::open(dir)?;
+    if !ckpt.has(REPLAY_FILE) {
+        return Err(format!(
+            "checkpoint {} holds no replay buffer (checkpoint.include_replay = false)",
+            dir.display()
+        ));
+    }
+    replay_of(&ckpt.read(REPLAY_FILE)?, layout, capacity)
 }
 
 /// The policy and Q1, Q2 parameters of checkpoint `dir`, checked against `policy` and `q`.

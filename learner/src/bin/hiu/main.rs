@@ -8,7 +8,7 @@ use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::distributed::clean_leftovers;
-use hiu_learner::eval::{eval_spec, evaluate_tasks, results_table, EvalSpec};
+use hiu_learner::eval::{critic_table, eval_spec, evaluate_tasks, results_table, EvalSpec};
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
@@ -127,6 +127,18 @@ enum Command {
     Clean,
     /// Evaluate a trained run's policies (docs/evaluation.md) and print a table.
     Eval(EvalArgs),
+    /// What the critic makes of the replay: per task, Q1 and Q2 at the stored transitions next
+    /// to the discounted return that followed them, split by the env's sparse gate.
+    Critic {
+        /// The run folder.
+        run_dir: PathBuf,
+        /// The checkpoint folder whose critic to use (default: the newest intact one).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// The checkpoint folder whose replay buffer to use (default: the critic's).
+        #[arg(long)]
+        replay: Option<PathBuf>,
+    },
     /// Draw learning curves (mean and 80% band over runs, per method) of one or more runs,
     /// and each Navigation2D run's Q contours into RUN_DIR/plots/q_contours.png.
     Plot {
@@ -197,6 +209,15 @@ fn main() -> ExitCode {
             let written = write_report(&dir, &out).map(|()| format!("{}\n", out.display()));
             print_or_fail(written)
         }
+        Command::Critic {
+            run_dir,
+            checkpoint,
+            replay,
+        } => print_or_fail(critic_table(
+            &run_dir,
+            checkpoint.as_deref(),
+            replay.as_deref(),
+        )),
         Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
             Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
             Err(e) => {
@@ -204,16 +225,7 @@ fn main() -> ExitCode {
                 ExitCode::from(e.exit_code())
             }
         },
-        Command::Clean => {
-            let lines = clean_leftovers();
-            if lines.is_empty() {
-                println!("no leftovers of hiu runs");
-            }
-            for line in lines {
-                println!("{line}");
-            }
-            ExitCode::SUCCESS
-        }
+        Command::Clean => clean_command(),
         Command::Plot { run_dirs, out } => print_or_fail(plot(&run_dirs, out)),
         Command::Eval(args) => print_or_fail(evaluate_run(&args)),
         Command::Rollout {
@@ -253,6 +265,18 @@ fn main() -> ExitCode {
         }
         Command::Train(args) => train_command(&args),
     }
+}
+
+/// `hiu clean`: what it removed (or kept), a line each.
+fn clean_command() -> ExitCode {
+    let lines = clean_leftovers();
+    if lines.is_empty() {
+        println!("no leftovers of hiu runs");
+    }
+    for line in lines {
+        println!("{line}");
+    }
+    ExitCode::SUCCESS
 }
 
 /// Prints a command's output, or its error with exit code 1.

@@ -44,7 +44,7 @@ pub fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
         config.actors.max_restarts = 0;
     }
     if let Some(steps) = args.steps {
-        config.set_total_env_steps(&format!("--steps {steps}"), steps as u64)?;
+        config.set_total_env_steps(&format!("--steps {steps}"), steps)?;
     }
     config.validate()?;
     Ok(config)
