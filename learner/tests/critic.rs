@@ -4,6 +4,8 @@
 
 #[allow(dead_code)] // not every test file uses every helper
 mod common;
+#[path = "common/pusher_config.rs"]
+mod pusher_config;
 
 use std::fs;
 use std::path::Path;
@@ -12,7 +14,8 @@ use hiu_learner::algo::replay::ReplayBuffer;
 use hiu_learner::eval::{known_after, returns_to_go};
 use hiu_shared::transition::TransitionLayout;
 
-use common::{hiu, temp_dir, workspace_root};
+use common::{hiu, temp_dir};
+use pusher_config::train_small_pusher;
 
 /// One observation, one action, two tasks.
 const LAYOUT: TransitionLayout = TransitionLayout {
@@ -117,35 +120,7 @@ fn critic(run: &Path, extra: &[&str]) -> std::process::Output {
 #[test]
 fn the_critic_table_of_a_pusher_run_splits_its_replay_by_the_gate() {
     let dir = temp_dir("critic-pusher");
-    let pusher = fs::read_to_string(workspace_root().join("configs/pusher.toml")).unwrap();
-    let small = pusher
-        .replace("hidden = 128", "hidden = 16")
-        .replace("iterations = 200", "iterations = 1")
-        .replace("steps_per_iteration = 3000", "steps_per_iteration = 600")
-        .replace("batch_size = 256", "batch_size = 32")
-        .replace("episodes = 10", "episodes = 1")
-        .replace("horizon = 1000", "horizon = 50")
-        .replace("train_episode_length = 1001", "train_episode_length = 250");
-    assert_ne!(small, pusher);
-    fs::create_dir_all(&dir).unwrap();
-    let config = dir.join("pusher-small.toml");
-    fs::write(&config, small).unwrap();
-    let run = dir.join("run");
-    let out = hiu(&[
-        "train",
-        "--config",
-        config.to_str().unwrap(),
-        "--actors",
-        "0",
-        "--quiet",
-        "--run-dir",
-        run.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let run = train_small_pusher(&dir);
 
     let out = critic(&run, &[]);
     assert!(
@@ -165,13 +140,13 @@ fn the_critic_table_of_a_pusher_run_splits_its_replay_by_the_gate() {
         assert_eq!(rows[1].2 + rows[2].2, rows[0].2, "{table}");
         known.push(rows[0].2);
     }
-    // Training episodes of 250 steps are too short for 459 steps to follow, so the known
+    // Training episodes of 150 steps are too short for 459 steps to follow, so the known
     // returns are those of episodes that terminated, and the Pusher's tasks terminate together.
     assert!(known[0] < 600, "{table}");
     assert_eq!(known, [known[0]; 3], "{table}");
 
     // A checkpoint that lost its replay file, and a folder that is no checkpoint: one line.
-    let replay_file = run.join("checkpoints/iter-000001/replay.safetensors");
+    let replay_file = run.join("checkpoints/iter-000002/replay.safetensors");
     fs::remove_file(&replay_file).unwrap();
     let out = critic(&run, &[]);
     assert!(!out.status.success());

@@ -3,45 +3,11 @@
 
 #[allow(dead_code)] // not every test file uses every helper
 mod common;
-
-use std::path::Path;
+#[path = "common/pusher_config.rs"]
+mod pusher_config;
 
 use common::{hiu, temp_dir};
-
-/// A small Pusher config: 2 iterations of 300 steps, 3 evaluation episodes of 100 steps.
-fn pusher_config(dir: &Path, env_extra: &str) -> std::path::PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("pusher-small.toml");
-    let text = format!(
-        r#"
-[run]
-seed = 3
-algo = "hiusac-2"
-
-[env]
-name = "pusher"
-train_episode_length = 150
-{env_extra}
-
-[network]
-hidden = 16
-
-[train]
-iterations = 2
-steps_per_iteration = 300
-batch_size = 32
-replay_capacity = 10000
-learner_threads = 1
-
-[eval]
-episodes = 3
-horizon = 100
-ignore_done = false
-"#
-    );
-    std::fs::write(&path, text).unwrap();
-    path
-}
+use pusher_config::{pusher_config, train_small_pusher};
 
 fn columns(csv: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let mut lines = csv.lines();
@@ -66,22 +32,7 @@ fn gate_fraction(records: &[f32], record_len: usize, next_obs: usize) -> f64 {
 #[test]
 fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_them() {
     let dir = temp_dir("success-pusher");
-    let config = pusher_config(&dir, "");
-    let run = dir.join("run");
-    let out = hiu(&[
-        "train",
-        "--config",
-        config.to_str().unwrap(),
-        "--actors",
-        "0",
-        "--run-dir",
-        run.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let run = train_small_pusher(&dir);
     let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(resolved.contains("obs_layout = \"relative\""), "{resolved}");
 

@@ -83,7 +83,7 @@ impl<R: Real> HiuSac<R> {
     /// with fresh parameters drawn from `rng`; target nets start as copies.
     pub fn new(policy: PolicyNet, batch_size: usize, hyper: Hyper, rng: &mut Rng) -> Self {
         let t = policy.n_tasks();
-        let q = QNet::new(policy.obs_dim, policy.action_dim, policy.hidden, t);
+        let q = QNet::for_policy(&policy);
         let policy_params = policy.init(rng);
         let q_params = [q.init(rng), q.init(rng)];
         let buffers = |net: &QNet| [net.buffers(batch_size), net.buffers(batch_size)];

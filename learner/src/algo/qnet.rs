@@ -4,6 +4,7 @@
 use hiu_shared::nn::{
     init_trunk_and_heads, InputGrad, Linear, MlpHead, ParamLayout, Rows, RowsMut,
 };
+use hiu_shared::policy::PolicyNet;
 use hiu_shared::{Real, Rng};
 
 #[derive(Clone, Debug)]
@@ -50,6 +51,16 @@ pub struct QBuffers<R> {
 }
 
 impl QNet {
+    /// The critic of `policy`: its observations and actions in, its width, a head per task.
+    pub fn for_policy(policy: &PolicyNet) -> Self {
+        QNet::new(
+            policy.obs_dim,
+            policy.action_dim,
+            policy.hidden,
+            policy.n_tasks(),
+        )
+    }
+
     pub fn new(obs_dim: usize, action_dim: usize, hidden: usize, n_heads: usize) -> Self {
         let mut layout = ParamLayout::new();
         let trunk = layout.linear(obs_dim + action_dim, hidden);

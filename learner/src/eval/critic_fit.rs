@@ -233,12 +233,7 @@ pub fn critic_table(
 ) -> Result<String, String> {
     let config = Config::load(&run_dir.join("config.toml")).map_err(|e| e.to_string())?;
     let (spec, policy, tasks) = nets_of(&config).map_err(|e| e.to_string())?;
-    let q = QNet::new(
-        policy.obs_dim,
-        policy.action_dim,
-        policy.hidden,
-        policy.n_tasks(),
-    );
+    let q = QNet::for_policy(&policy);
     let (nets_dir, q_params) = match nets {
         Some(dir) => (dir.to_path_buf(), checkpoint_nets(dir, &policy, &q)?.1),
         None => {

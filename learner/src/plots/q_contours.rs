@@ -271,12 +271,7 @@ pub fn plot_run_q_contours(run_dir: &Path) -> Result<Option<PathBuf>, String> {
         return Ok(None);
     }
     let (spec, policy, tasks) = nets_of(&config).map_err(|e| e.to_string())?;
-    let q = QNet::new(
-        policy.obs_dim,
-        policy.action_dim,
-        policy.hidden,
-        policy.n_tasks(),
-    );
+    let q = QNet::for_policy(&policy);
     let (_, policy_params, q_params) = newest_checkpoint_nets(run_dir, &policy, &q)?;
     let out = run_dir.join("plots").join(Q_CONTOURS_FILE);
     let params = (&policy_params[..], [&q_params[0][..], &q_params[1][..]]);

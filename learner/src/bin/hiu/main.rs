@@ -361,12 +361,7 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
         .clone()
         .unwrap_or_else(|| run.join(POLICY_FILE));
     let params = if weights.is_dir() {
-        let q = QNet::new(
-            policy.obs_dim,
-            policy.action_dim,
-            policy.hidden,
-            policy.n_tasks(),
-        );
+        let q = QNet::for_policy(&policy);
         checkpoint_nets(&weights, &policy, &q)?.0
     } else {
         load_policy(&weights, &policy)?
