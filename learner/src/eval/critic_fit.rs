@@ -14,16 +14,13 @@
 
 use std::collections::hash_map::{DefaultHasher, HashMap};
 use std::hash::{Hash, Hasher};
-use std::path::Path;
 
 use hiu_envs::Env;
 use hiu_shared::EnvSpec;
 
 use crate::algo::qnet::{HeadInput, QNet};
 use crate::algo::replay::ReplayBuffer;
-use crate::algo::tasks::{nets_of, TaskMap};
-use crate::config::Config;
-use crate::run::state::{checkpoint_nets, checkpoint_replay, newest_checkpoint_nets};
+use crate::algo::tasks::TaskMap;
 
 /// Rows per Q forward pass.
 const CHUNK: usize = 1024;
@@ -224,56 +221,9 @@ pub fn critic_fit(
         .collect()
 }
 
-/// `hiu critic`: the critic of checkpoint `nets` (the newest intact one when `None`) over
-/// the replay of checkpoint `replay_from` (the same checkpoint when `None`), as a table.
-pub fn critic_table(
-    run_dir: &Path,
-    nets: Option<&Path>,
-    replay_from: Option<&Path>,
-) -> Result<String, String> {
-    let config = Config::load(&run_dir.join("config.toml")).map_err(|e| e.to_string())?;
-    let (spec, policy, tasks) = nets_of(&config).map_err(|e| e.to_string())?;
-    let q = QNet::for_policy(&policy);
-    let (nets_dir, q_params) = match nets {
-        Some(dir) => (dir.to_path_buf(), checkpoint_nets(dir, &policy, &q)?.1),
-        None => {
-            let (dir, _, q_params) = newest_checkpoint_nets(run_dir, &policy, &q)?;
-            (dir, q_params)
-        }
-    };
-    let replay_dir = replay_from.unwrap_or(&nets_dir);
-    let layout = hiu_shared::transition::TransitionLayout::new(
-        spec.obs_dim,
-        spec.action_dim(),
-        spec.n_tasks(),
-    );
-    let replay = checkpoint_replay(replay_dir, layout, config.train.replay_capacity)?;
-    let env = match config.env.external {
-        true => None,
-        false => Some(config.env.make(None).map_err(|e| e.to_string())?),
-    };
-    let gamma = config.sac.gamma;
-    let critics = critic_fit(
-        &replay,
-        &q,
-        [&q_params[0], &q_params[1]],
-        (&spec, &tasks),
-        gamma,
-        env.as_deref(),
-    );
-    Ok(render(
-        &format!(
-            "critic of {} over the replay of {} ({} transitions), gamma {gamma}",
-            nets_dir.display(),
-            replay_dir.display(),
-            replay.len()
-        ),
-        &critics,
-        known_after(gamma),
-    ))
-}
-
-fn render(title: &str, critics: &[TaskCritic], known_after: usize) -> String {
+/// The critics as `hiu critic` prints them, under `title`; `known_after` as `known_after`
+/// gave it.
+pub fn critic_table(title: &str, critics: &[TaskCritic], known_after: usize) -> String {
     let mut out = format!(
         "{title}\n\n| task | transitions | count | mean reward | mean Q1 | mean Q2 | with a known return | their mean Q1 | their mean return |\n|---|---|---|---|---|---|---|---|---|\n"
     );

@@ -8,7 +8,7 @@ use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::distributed::clean_leftovers;
-use hiu_learner::eval::{critic_table, eval_spec, evaluate_tasks, results_table, EvalSpec};
+use hiu_learner::eval::{eval_spec, evaluate_tasks, results_table, EvalSpec};
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
@@ -19,6 +19,7 @@ use hiu_learner::sweep::run_sweep;
 use hiu_learner::train::{resume, train, Display};
 
 mod actor_command;
+mod critic_command;
 mod rollout_command;
 mod train_command;
 
@@ -213,7 +214,7 @@ fn main() -> ExitCode {
             run_dir,
             checkpoint,
             replay,
-        } => print_or_fail(critic_table(
+        } => print_or_fail(critic_command::critic(
             &run_dir,
             checkpoint.as_deref(),
             replay.as_deref(),
