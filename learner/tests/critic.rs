@@ -11,11 +11,15 @@ use std::fs;
 use std::path::Path;
 
 use hiu_learner::algo::replay::ReplayBuffer;
-use hiu_learner::eval::{known_after, returns_to_go};
+use hiu_learner::eval::{known_after, StoredEpisodes};
 use hiu_shared::transition::TransitionLayout;
 
 use common::{hiu, temp_dir};
 use pusher_config::train_small_pusher;
+
+fn returns_to_go(replay: &ReplayBuffer, column: usize, gamma: f64) -> Vec<Option<f64>> {
+    StoredEpisodes::of(replay).returns(replay, column, gamma)
+}
 
 /// One observation, one action, two tasks.
 const LAYOUT: TransitionLayout = TransitionLayout {

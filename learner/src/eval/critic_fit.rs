@@ -73,50 +73,68 @@ fn bits_hash(values: &[f32]) -> u64 {
     h.finish()
 }
 
-/// G_t of every slot for env reward column `column`, `None` where it is not known (see the
-/// module doc).
-pub fn returns_to_go(replay: &ReplayBuffer, column: usize, gamma: f64) -> Vec<Option<f64>> {
-    let layout = replay.layout();
-    let order = insertion_order(replay);
-    let mut position = vec![0usize; replay.len()];
-    let mut starting_at: HashMap<u64, Vec<usize>> = HashMap::new();
-    for (p, &slot) in order.iter().enumerate() {
-        position[slot] = p;
-        let obs = &replay.record(slot)[layout.obs()];
-        starting_at.entry(bits_hash(obs)).or_default().push(slot);
-    }
-    let needed = known_after(gamma);
-    // Per slot: (G, steps summed, terminated within them).
-    let mut tail: Vec<(f64, usize, bool)> = vec![(0.0, 0, false); replay.len()];
-    for &slot in order.iter().rev() {
-        let record = replay.record(slot);
-        let reward = record[layout.reward().start + column] as f64;
-        let done = record[layout.done().start + column] > 0.5;
-        let truncated = record[layout.truncated()] > 0.5;
-        let next_obs = &record[layout.next_obs()];
-        let successor = (!done && !truncated)
-            .then(|| starting_at.get(&bits_hash(next_obs)))
-            .flatten()
-            .and_then(|slots| {
-                slots
+/// How the replay's stored episodes go on: each slot's successor, the later slot that starts
+/// at its next observation, unless the step hit the time limit.
+pub struct StoredEpisodes {
+    /// The slots oldest first.
+    order: Vec<usize>,
+    successor: Vec<Option<usize>>,
+}
+
+impl StoredEpisodes {
+    pub fn of(replay: &ReplayBuffer) -> Self {
+        let layout = replay.layout();
+        let order = insertion_order(replay);
+        let mut position = vec![0usize; replay.len()];
+        let mut starting_at: HashMap<u64, Vec<usize>> = HashMap::new();
+        for (p, &slot) in order.iter().enumerate() {
+            position[slot] = p;
+            let obs = &replay.record(slot)[layout.obs()];
+            starting_at.entry(bits_hash(obs)).or_default().push(slot);
+        }
+        let successor = (0..replay.len())
+            .map(|slot| {
+                let record = replay.record(slot);
+                if record[layout.truncated()] > 0.5 {
+                    return None;
+                }
+                let next_obs = &record[layout.next_obs()];
+                starting_at
+                    .get(&bits_hash(next_obs))?
                     .iter()
                     .copied()
                     .filter(|&s| {
                         position[s] > position[slot] && replay.record(s)[layout.obs()] == *next_obs
                     })
                     .min_by_key(|&s| position[s])
-            });
-        tail[slot] = match successor {
-            Some(s) => {
-                let (g, steps, terminated) = tail[s];
-                (reward + gamma * g, steps + 1, terminated)
-            }
-            None => (reward, 1, done),
-        };
+            })
+            .collect();
+        StoredEpisodes { order, successor }
     }
-    tail.into_iter()
-        .map(|(g, steps, terminated)| (terminated || steps >= needed).then_some(g))
-        .collect()
+
+    /// G_t of every slot for env reward column `column`, `None` where it is not known (see
+    /// the module doc).
+    pub fn returns(&self, replay: &ReplayBuffer, column: usize, gamma: f64) -> Vec<Option<f64>> {
+        let layout = replay.layout();
+        let needed = known_after(gamma);
+        // Per slot: (G, steps summed, terminated within them).
+        let mut tail: Vec<(f64, usize, bool)> = vec![(0.0, 0, false); replay.len()];
+        for &slot in self.order.iter().rev() {
+            let record = replay.record(slot);
+            let reward = record[layout.reward().start + column] as f64;
+            let done = record[layout.done().start + column] > 0.5;
+            tail[slot] = match self.successor[slot].filter(|_| !done) {
+                Some(s) => {
+                    let (g, steps, terminated) = tail[s];
+                    (reward + gamma * g, steps + 1, terminated)
+                }
+                None => (reward, 1, done),
+            };
+        }
+        tail.into_iter()
+            .map(|(g, steps, terminated)| (terminated || steps >= needed).then_some(g))
+            .collect()
+    }
 }
 
 /// Q1 and Q2 of every slot's (s, a), per learner task: `[net][task][slot]`.
@@ -199,6 +217,7 @@ pub fn critic_fit(
             .collect()
     });
     let values = stored_q(replay, q, params);
+    let episodes = StoredEpisodes::of(replay);
     tasks
         .columns
         .iter()
@@ -207,7 +226,7 @@ pub fn critic_fit(
             let rewards: Vec<f64> = (0..replay.len())
                 .map(|slot| replay.record(slot)[layout.reward().start + column] as f64)
                 .collect();
-            let returns = returns_to_go(replay, column, gamma);
+            let returns = episodes.returns(replay, column, gamma);
             TaskCritic {
                 label: spec.task_names[column].clone(),
                 groups: groups(

@@ -7,7 +7,7 @@ mod protocol;
 mod table;
 
 pub use critic_fit::{
-    critic_fit, critic_table, known_after, returns_to_go, CriticGroup, TaskCritic,
+    critic_fit, critic_table, known_after, CriticGroup, StoredEpisodes, TaskCritic,
 };
 pub use evaluate::{evaluate, evaluate_random, EvalResult};
 pub use protocol::{eval_spec, EvalSpec};
