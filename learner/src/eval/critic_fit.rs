@@ -240,8 +240,8 @@ pub fn critic_fit(
         .collect()
 }
 
-/// The critics as `hiu critic` prints them, under `title`; `known_after` as `known_after`
-/// gave it.
+/// The critics as `hiu critic` prints them, under `title`; `known_after` is the number of
+/// steps after which a return counts as known (`known_after(gamma)`).
 pub fn critic_table(title: &str, critics: &[TaskCritic], known_after: usize) -> String {
     let mut out = format!(
         "{title}\n\n| task | transitions | count | mean reward | mean Q1 | mean Q2 | with a known return | their mean Q1 | their mean return |\n|---|---|---|---|---|---|---|---|---|\n"
