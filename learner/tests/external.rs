@@ -294,7 +294,25 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
         *sample.user_header_mut() = *header;
         sample.send().unwrap();
     }
-    // Gone before the run ends, so that the learner removes the run's shared memory.
+    // Samples a subscriber has not received yet go with their publisher (iceoryx2 issue #39):
+    // it stays until the learner has read all five (in the CI run that failed, it was dropped
+    // first and the learner saw none), and is gone before the run ends, so that the learner
+    // removes the run's shared memory.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let rejections = || {
+        std::fs::read_to_string(run.join("train.log"))
+            .unwrap_or_default()
+            .matches("rejected the evaluation result")
+            .count()
+    };
+    while rejections() < 5 {
+        assert!(
+            Instant::now() < deadline,
+            "the learner read {} of the 5 results in 120 s",
+            rejections()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     drop(ports);
     drop(node);
     finish(child);
