@@ -8,6 +8,8 @@
 //! marks the last step of an episode cut by the time limit (the next state still has value),
 //! kept so that episodes can be told apart in the data.
 
+use crate::EnvSpec;
+
 /// Offsets of the fields of a transition record.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TransitionLayout {
@@ -23,6 +25,11 @@ impl TransitionLayout {
             action_dim,
             n_tasks,
         }
+    }
+
+    /// The records of env `spec`'s transitions.
+    pub fn of(spec: &EnvSpec) -> Self {
+        TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks())
     }
 
     pub fn record_len(&self) -> usize {

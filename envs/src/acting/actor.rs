@@ -74,7 +74,7 @@ impl Actor {
         Actor {
             episode_seed,
             episode_actions: Vec::with_capacity(spec.horizon * spec.action_dim()),
-            layout: TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks()),
+            layout: TransitionLayout::of(&spec),
             done_column,
             buffers: PolicyBuffers::new(&policy, 1),
             rng,

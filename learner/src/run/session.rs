@@ -157,7 +157,7 @@ impl Session {
             true => None,
             false => Some(config.env.make(Some(config.eval.horizon))?),
         };
-        let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
+        let layout = TransitionLayout::of(&spec);
         let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
         replay.set_limits(RecordLimits::from(&config.ingress));
         Ok(Session {

@@ -27,7 +27,7 @@ pub fn critic(
         }
     };
     let replay_dir = replay_from.unwrap_or(&nets_dir);
-    let layout = TransitionLayout::new(spec.obs_dim, spec.action_dim(), spec.n_tasks());
+    let layout = TransitionLayout::of(&spec);
     let replay = checkpoint_replay(replay_dir, layout, config.train.replay_capacity)?;
     let env = match config.env.external {
         true => None,

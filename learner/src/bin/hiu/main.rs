@@ -78,7 +78,8 @@ struct TrainArgs {
     #[arg(long)]
     run_dir: Option<PathBuf>,
     /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations;
-    /// with --resume, lengthens or shortens the run, a finished one too).
+    /// with --resume, the run's new length, a finished run's too, not before its newest
+    /// checkpoint).
     #[arg(long)]
     steps: Option<u64>,
     /// Actor processes (overrides actors.count, default 2); 0 steps the env in this process.
