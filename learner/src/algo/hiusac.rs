@@ -131,6 +131,11 @@ impl<R: Real> HiuSac<R> {
         self.lanes = Lanes::new(lanes);
     }
 
+    /// The threads of `update`, idle between steps: the evaluation shares them.
+    pub fn lanes(&self) -> &Lanes {
+        &self.lanes
+    }
+
     /// Runs the networks' products in `update` on a bf16 kernel (None: f32); everything else
     /// stays f32. The caller checks that the kernel is usable here.
     pub fn set_products(&mut self, kernel: Option<Bf16Kernel>) {

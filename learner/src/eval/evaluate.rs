@@ -2,6 +2,8 @@
 //! task's policy, scored on one reward, with the env's success measure and sparse-reward gate
 //! where it has them.
 
+use std::ops::Range;
+
 use hiu_envs::acting::Stepper;
 use hiu_envs::Env;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
@@ -34,12 +36,17 @@ pub fn evaluate(
     reward_column: usize,
     eval: &EvalSpec,
 ) -> EvalResult {
-    let spec = env.spec().clone();
-    let mut buffers = PolicyBuffers::new(policy, 1);
     let mut noise = eval.sampled.then(|| Rng::new(eval.seed ^ NOISE_SALT));
-    rollouts(env, reward_column, eval, |s| {
-        s.choose(&spec, (policy, params), task, &mut buffers, noise.as_mut())
-    })
+    let episodes = 0..eval.episodes;
+    let scores = policy_episodes(
+        env,
+        (policy, params),
+        (task, reward_column),
+        eval,
+        episodes,
+        noise.as_mut(),
+    );
+    EpisodeScore::summary(&scores)
 }
 
 /// Mixed into the evaluation seed for the sampled actions' noise, so that it is not the start
@@ -56,56 +63,112 @@ pub fn evaluate_random(
 ) -> EvalResult {
     let spec = env.spec().clone();
     let mut rng = Rng::new(seed);
-    rollouts(env, reward_column, eval, |s| {
+    let scores = episodes_of(env, reward_column, eval, 0..eval.episodes, |s| {
         for a in &mut s.squashed {
             *a = rng.uniform_in(-1.0, 1.0) as f32;
         }
         s.scale(&spec);
+    });
+    EpisodeScore::summary(&scores)
+}
+
+/// Episodes `episodes` of `evaluate`'s rollouts of policy `task` on reward `reward_column`,
+/// each scored on its own; actions drawn with `noise`, the deterministic ones without.
+pub(super) fn policy_episodes(
+    env: &mut dyn Env,
+    (policy, params): (&PolicyNet, &[f32]),
+    (task, reward_column): (usize, usize),
+    eval: &EvalSpec,
+    episodes: Range<usize>,
+    mut noise: Option<&mut Rng>,
+) -> Vec<EpisodeScore> {
+    let spec = env.spec().clone();
+    let mut buffers = PolicyBuffers::new(policy, 1);
+    episodes_of(env, reward_column, eval, episodes, |s| {
+        let explore = noise.as_deref_mut();
+        s.choose(&spec, (policy, params), task, &mut buffers, explore)
     })
 }
 
-/// The protocol's episodes with the actions `choose` puts into the stepper, scored on reward
-/// `reward_column`.
-fn rollouts(
+/// Episodes `episodes` of the protocol with the actions `choose` puts into the stepper, scored
+/// on reward `reward_column`.
+fn episodes_of(
     env: &mut dyn Env,
     reward_column: usize,
     eval: &EvalSpec,
+    episodes: Range<usize>,
     mut choose: impl FnMut(&mut Stepper),
-) -> EvalResult {
+) -> Vec<EpisodeScore> {
     let mut s = Stepper::new(env.spec());
-    let mut returns = Vec::with_capacity(eval.episodes);
-    let mut successes = Tally::default();
-    let mut captures = Tally::default();
-    for episode in 0..eval.episodes {
-        env.reset(eval.seed.wrapping_add(episode as u64), &mut s.obs);
-        let mut total = 0.0f64;
-        for _ in 0..eval.horizon {
-            choose(&mut s);
-            s.step(env);
-            total += s.reward[reward_column] as f64;
-            captures.add(env.gate_open(&s.next_obs));
-            if !eval.ignore_done && s.done[reward_column] {
-                break;
-            }
-            s.advance();
+    episodes
+        .map(|episode| run_episode(env, &mut s, reward_column, eval, episode, &mut choose))
+        .collect()
+}
+
+/// What one evaluation episode scored on one reward.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct EpisodeScore {
+    total: f64,
+    success: Option<bool>,
+    gate: Tally,
+}
+
+impl EpisodeScore {
+    /// The scores of a task's episodes, in episode order (so that the mean's sum runs in the
+    /// same order however the episodes were shared out).
+    pub(super) fn summary(scores: &[EpisodeScore]) -> EvalResult {
+        let n = scores.len() as f64;
+        let mean = scores.iter().map(|s| s.total).sum::<f64>() / n;
+        let var = scores.iter().map(|s| (s.total - mean).powi(2)).sum::<f64>() / n;
+        let mut successes = Tally::default();
+        let mut gate = Tally::default();
+        for s in scores {
+            successes.add(s.success);
+            gate.yes += s.gate.yes;
+            gate.seen += s.gate.seen;
         }
-        returns.push(total);
-        successes.add(env.success(reward_column));
+        EvalResult {
+            mean,
+            std: var.sqrt(),
+            episodes: scores.len(),
+            success: successes.fraction(),
+            capture: gate.fraction(),
+        }
     }
-    let n = returns.len() as f64;
-    let mean = returns.iter().sum::<f64>() / n;
-    let var = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
-    EvalResult {
-        mean,
-        std: var.sqrt(),
-        episodes: returns.len(),
-        success: successes.fraction(),
-        capture: captures.fraction(),
+}
+
+/// Episode `episode` of the protocol: from the env's start state of seed `eval.seed +
+/// episode`, which fixes its whole course, so it scores the same on any env instance.
+fn run_episode(
+    env: &mut dyn Env,
+    s: &mut Stepper,
+    reward_column: usize,
+    eval: &EvalSpec,
+    episode: usize,
+    choose: &mut impl FnMut(&mut Stepper),
+) -> EpisodeScore {
+    env.reset(eval.seed.wrapping_add(episode as u64), &mut s.obs);
+    let mut total = 0.0f64;
+    let mut gate = Tally::default();
+    for _ in 0..eval.horizon {
+        choose(s);
+        s.step(env);
+        total += s.reward[reward_column] as f64;
+        gate.add(env.gate_open(&s.next_obs));
+        if !eval.ignore_done && s.done[reward_column] {
+            break;
+        }
+        s.advance();
+    }
+    EpisodeScore {
+        total,
+        success: env.success(reward_column),
+        gate,
     }
 }
 
 /// Counts how often an optional yes/no measure said yes.
-#[derive(Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Tally {
     yes: u64,
     seen: u64,

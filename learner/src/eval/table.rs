@@ -1,28 +1,85 @@
 //! Every env task's evaluation, and the table `hiu eval` prints of it.
 
+use std::ops::Range;
+
 use hiu_envs::Env;
 use hiu_shared::policy::PolicyNet;
 use hiu_shared::EnvSpec;
 
+use super::evaluate::{policy_episodes, EpisodeScore};
 use super::{evaluate, EvalResult, EvalSpec};
+use crate::algo::lanes::Lanes;
 use crate::algo::tasks::TaskMap;
 
 /// Evaluates every env task, in env order (composable tasks, then compound): each task's own
 /// policy on its reward; for SAC its one policy plays every reward column, so all columns stay
-/// comparable across methods.
+/// comparable across methods. With two lanes and an env for each, the lanes share the
+/// deterministic evaluation's episodes: an episode's course is fixed by its seed, and each
+/// task's scores are summed in episode order, so the numbers are those of one lane. A sampled
+/// evaluation (one noise stream per task) runs on the first env alone.
 pub fn evaluate_tasks(
-    env: &mut dyn Env,
-    policy: &PolicyNet,
-    params: &[f32],
+    envs: &mut [Box<dyn Env>],
+    lanes: &Lanes,
+    (policy, params): (&PolicyNet, &[f32]),
     tasks: &TaskMap,
     eval: &EvalSpec,
 ) -> Vec<EvalResult> {
-    (0..env.spec().n_tasks())
-        .map(|column| {
-            let task = scored_policy(tasks, policy, column);
-            evaluate(env, policy, params, task, column, eval)
-        })
+    let n_tasks = envs[0].spec().n_tasks();
+    let scores = match envs {
+        [first, second, ..] if lanes.count() == 2 && !eval.sampled => {
+            let items = n_tasks * eval.episodes;
+            let (left, right) = (0..items / 2, items / 2..items);
+            let run = |env: &mut Box<dyn Env>, items| {
+                episodes_in(env.as_mut(), (policy, params), tasks, eval, items)
+            };
+            let (mut scores, rest) = lanes.join(|| run(first, left), || run(second, right));
+            scores.extend(rest);
+            scores
+        }
+        _ => {
+            if eval.sampled {
+                return (0..n_tasks)
+                    .map(|column| {
+                        let task = scored_policy(tasks, policy, column);
+                        evaluate(envs[0].as_mut(), policy, params, task, column, eval)
+                    })
+                    .collect();
+            }
+            let items = 0..n_tasks * eval.episodes;
+            episodes_in(envs[0].as_mut(), (policy, params), tasks, eval, items)
+        }
+    };
+    scores
+        .chunks_exact(eval.episodes)
+        .map(EpisodeScore::summary)
         .collect()
+}
+
+/// The deterministic evaluation's episodes `items` of all tasks' `n_tasks x episodes`, task by
+/// task (env order), each task's in episode order.
+fn episodes_in(
+    env: &mut dyn Env,
+    net: (&PolicyNet, &[f32]),
+    tasks: &TaskMap,
+    eval: &EvalSpec,
+    items: Range<usize>,
+) -> Vec<EpisodeScore> {
+    let per_task = eval.episodes;
+    let mut scores = Vec::with_capacity(items.len());
+    for column in items.start / per_task..items.end.div_ceil(per_task) {
+        let first = column * per_task;
+        let episodes = items.start.max(first) - first..items.end.min(first + per_task) - first;
+        let task = scored_policy(tasks, net.0, column);
+        scores.extend(policy_episodes(
+            env,
+            net,
+            (task, column),
+            eval,
+            episodes,
+            None,
+        ));
+    }
+    scores
 }
 
 /// The policy whose deterministic action is scored on env task `column`: the one that learns

@@ -53,9 +53,9 @@ pub struct Session {
     pub(super) replay_rng: Rng,
     pub(super) batch: Batch<f32>,
     pub eval: EvalSpec,
-    /// The env evaluations run on; `None` for an external env, whose evaluator process
-    /// scores the policies of `pending`.
-    pub(super) eval_env: Option<Box<dyn Env>>,
+    /// The envs evaluations run on, one per learner thread (the evaluation shares them);
+    /// none for an external env, whose evaluator process scores the policies of `pending`.
+    pub(super) eval_envs: Vec<Box<dyn Env>>,
     /// External env: the closed iterations whose scores have not all arrived, oldest first
     /// (their rows are written in order as they complete).
     pub pending: VecDeque<PendingEvaluation>,
@@ -153,9 +153,11 @@ impl Session {
         agent.set_products(config.train.precision.kernel()?);
         let actor_seed = seeds.next_u64();
         let replay_rng = seeds.fork();
-        let eval_env = match config.env.external {
-            true => None,
-            false => Some(config.env.make(Some(config.eval.horizon))?),
+        let eval_envs = match config.env.external {
+            true => Vec::new(),
+            false => (0..config.train.learner_threads)
+                .map(|_| config.env.make(Some(config.eval.horizon)))
+                .collect::<Result<_, _>>()?,
         };
         let layout = TransitionLayout::of(&spec);
         let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
@@ -189,7 +191,7 @@ impl Session {
             agent,
             actor_seed,
             replay_rng,
-            eval_env,
+            eval_envs,
             pending: VecDeque::new(),
             log,
         })
@@ -244,8 +246,8 @@ impl Session {
         self.replay.insert(record);
         let next_obs = &record.values()[self.replay.layout().next_obs()];
         let gate = self
-            .eval_env
-            .as_ref()
+            .eval_envs
+            .first()
             .and_then(|env| env.gate_open(next_obs));
         self.stats.add_gate(gate);
         self.env_steps += 1;
@@ -308,18 +310,19 @@ impl Session {
         if let Some(b) = &mut self.data.batches {
             b.reset_lag();
         }
-        match self.eval_env.as_mut() {
-            Some(env) => {
+        match self.eval_envs.is_empty() {
+            false => {
+                let agent = &self.agent;
                 let results = evaluate_tasks(
-                    env.as_mut(),
-                    &self.agent.policy,
-                    &self.agent.policy_params,
+                    &mut self.eval_envs,
+                    agent.lanes(),
+                    (&agent.policy, &agent.policy_params),
                     &self.tasks,
                     &self.eval,
                 );
                 self.record(&facts, &results)
             }
-            None => {
+            true => {
                 self.pending.push_back(PendingEvaluation {
                     facts,
                     params: self.agent.policy_params.clone(),

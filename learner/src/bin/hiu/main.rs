@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use hiu_learner::algo::lanes::Lanes;
 use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
@@ -352,11 +353,13 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
     if episodes == 0 {
         return Err("--episodes 0: must be at least 1".into());
     }
-    let mut env = config
-        .env
-        .make(Some(config.eval.horizon))
+    // Up to two threads share the episodes, each with its own env.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(2));
+    let mut envs = (0..threads)
+        .map(|_| config.env.make(Some(config.eval.horizon)))
+        .collect::<Result<Vec<_>, _>>()
         .map_err(|e| e.to_string())?;
-    let spec = env.spec().clone();
+    let spec = envs[0].spec().clone();
     let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
     let weights = args
         .checkpoint
@@ -372,7 +375,8 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
         sampled: args.sampled,
         ..eval_spec(&config, episodes)
     };
-    let results = evaluate_tasks(env.as_mut(), &policy, &params, &tasks, &eval);
+    let lanes = Lanes::new(threads);
+    let results = evaluate_tasks(&mut envs, &lanes, (&policy, &params), &tasks, &eval);
     let title = format!(
         "{} on {}, seed {}, {}{}",
         config.run.algo.name(),
