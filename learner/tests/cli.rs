@@ -410,8 +410,8 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
                 (mean - value).abs() < 1e-3,
                 "{algo} {task}: eval {mean} vs progress.csv {value}\n{table}"
             );
-            // | task | policy | mean return | std | success | capture | episodes |
-            assert_eq!(cells[7], "3");
+            // | task | policy | mean return | std | success | capture | captured | episodes |
+            assert_eq!(cells[8], "3");
         }
         // More episodes are a different (larger) sample.
         let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "5"]);

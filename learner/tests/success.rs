@@ -99,6 +99,14 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         )),
         "{table}"
     );
+    // Captured episodes: a third of the 3 episodes each, and some exactly when some steps are.
+    let cells: Vec<&str> = compound_line.split('|').map(str::trim).collect();
+    let (capture, captured) = (cells[6], cells[7]);
+    assert!(
+        ["0.0%", "33.3%", "66.7%", "100.0%"].contains(&captured),
+        "{table}"
+    );
+    assert_eq!(capture == "0.0%", captured == "0.0%", "{table}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -135,7 +143,7 @@ fn navigation2d_defines_no_success_so_its_cells_stay_empty() {
     }
     let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "1"]);
     let table = String::from_utf8_lossy(&out.stdout);
-    assert!(table.contains("| - | - |"), "{table}");
+    assert!(table.contains("| - | - | - |"), "{table}");
     std::fs::remove_dir_all(&run).unwrap();
 }
 

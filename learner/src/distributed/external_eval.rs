@@ -235,6 +235,7 @@ fn results_of(
                 episodes: header.episodes as usize,
                 success: fraction(v[2])?,
                 capture: fraction(v[3])?,
+                captured: None,
             })
         })
         .collect()

@@ -23,6 +23,10 @@ pub struct EvalResult {
     /// The fraction of the episodes' steps whose state opens the env's sparse-reward gate
     /// (`Env::gate_open`; Pusher: the cylinder inside the gripper); `None` without a gate.
     pub capture: Option<f64>,
+    /// The fraction of the episodes in which the gate opened at all: with `capture` it tells a
+    /// policy that seldom reaches the gate from one that reaches it and loses it. `None`
+    /// without a gate, and from an evaluator process (its results do not carry it).
+    pub captured: Option<f64>,
 }
 
 /// Rolls out the deterministic action tanh(mean) of policy `task` (with `eval.sampled`, actions
@@ -122,10 +126,12 @@ impl EpisodeScore {
         let var = scores.iter().map(|s| (s.total - mean).powi(2)).sum::<f64>() / n;
         let mut successes = Tally::default();
         let mut gate = Tally::default();
+        let mut captured = Tally::default();
         for s in scores {
             successes.add(s.success);
             gate.yes += s.gate.yes;
             gate.seen += s.gate.seen;
+            captured.add((s.gate.seen > 0).then_some(s.gate.yes > 0));
         }
         EvalResult {
             mean,
@@ -133,6 +139,7 @@ impl EpisodeScore {
             episodes: scores.len(),
             success: successes.fraction(),
             capture: gate.fraction(),
+            captured: captured.fraction(),
         }
     }
 }
@@ -184,5 +191,42 @@ impl Tally {
 
     fn fraction(&self) -> Option<f64> {
         (self.seen > 0).then(|| self.yes as f64 / self.seen as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(total: f64, success: Option<bool>, (yes, seen): (u64, u64)) -> EpisodeScore {
+        EpisodeScore {
+            total,
+            success,
+            gate: Tally { yes, seen },
+        }
+    }
+
+    #[test]
+    fn a_summary_counts_gate_steps_over_all_episodes_and_captured_episodes_among_episodes() {
+        let scores = [
+            episode(1.0, Some(true), (0, 100)),
+            episode(2.0, Some(false), (30, 100)),
+            episode(4.0, Some(false), (0, 50)),
+            episode(5.0, Some(true), (1, 10)),
+        ];
+        let r = EpisodeScore::summary(&scores);
+        assert_eq!(r.mean, 3.0);
+        assert_eq!(r.std, 2.5f64.sqrt());
+        assert_eq!(r.episodes, 4);
+        assert_eq!(r.success, Some(0.5));
+        assert_eq!(r.capture, Some(31.0 / 260.0));
+        assert_eq!(r.captured, Some(0.5));
+
+        let no_gate = [episode(1.0, None, (0, 0)), episode(3.0, None, (0, 0))];
+        let r = EpisodeScore::summary(&no_gate);
+        assert_eq!(
+            (r.mean, r.success, r.capture, r.captured),
+            (2.0, None, None, None)
+        );
     }
 }

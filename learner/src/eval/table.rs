@@ -99,7 +99,7 @@ pub fn results_table(
 ) -> String {
     let optional = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
     let mut table = format!(
-        "{title}\n\n| task | policy | mean return | std | success | capture | episodes |\n|---|---|---|---|---|---|---|\n"
+        "{title}\n\n| task | policy | mean return | std | success | capture | captured | episodes |\n|---|---|---|---|---|---|---|---|\n"
     );
     let order = std::iter::once(spec.compound_index()).chain(0..spec.compound_index());
     for column in order {
@@ -113,19 +113,20 @@ pub fn results_table(
         };
         let r = &results[column];
         table.push_str(&format!(
-            "| {} | {who} | {:.3} | {:.3} | {} | {} | {} |\n",
+            "| {} | {who} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
             spec.task_names[column],
             r.mean,
             r.std,
             optional(r.success),
             optional(r.capture),
+            optional(r.captured),
             r.episodes
         ));
     }
     table.push_str(
         "\nsuccess: the fraction of episodes that end at the env's success measure; capture: the \
-         fraction of steps with the sparse-reward gate open (docs/environments.md); - where the env \
-         defines none.\n",
+         fraction of steps with the sparse-reward gate open (docs/environments.md); captured: the \
+         fraction of episodes in which it opened at all; - where the env defines none.\n",
     );
     table
 }

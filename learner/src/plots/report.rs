@@ -319,8 +319,8 @@ fn random_policy(runs: &[Run]) -> Result<Vec<EvalResult>, String> {
 }
 
 /// Several evaluations as one over all their episodes: the mean, the standard deviation over
-/// all episodes (population, as each part's) and the success fraction. The gate's capture
-/// fraction is left out (its parts count steps, not episodes), as the random row shows none.
+/// all episodes (population, as each part's) and the success fraction. The gate's fractions
+/// are left out, as the random row shows none.
 fn pooled(parts: &[EvalResult]) -> EvalResult {
     let episodes: usize = parts.iter().map(|r| r.episodes).sum();
     let weight = |r: &EvalResult| r.episodes as f64 / episodes as f64;
@@ -335,6 +335,7 @@ fn pooled(parts: &[EvalResult]) -> EvalResult {
         episodes,
         success: parts.iter().map(|r| r.success.map(|s| weight(r) * s)).sum(),
         capture: None,
+        captured: None,
     }
 }
 
