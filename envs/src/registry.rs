@@ -9,12 +9,15 @@ use crate::{Env, Navigation2D, Pusher, Reacher, TrayBalance};
 pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID, Pusher::ID, TrayBalance::ID];
 
 /// How to build an environment beyond its name.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnvOptions {
     /// Steps before an episode is truncated (the env's own horizon when `None`).
     pub max_episode_steps: Option<usize>,
     /// Pusher only: which observation it writes (its default when `None`).
     pub obs_layout: Option<ObsLayout>,
+    /// Pusher only: the fraction of episodes that start with the cylinder captured
+    /// (`Pusher::with_capture_starts`; 0, the paper's starts, by default).
+    pub capture_starts: f64,
 }
 
 /// The environment cannot be built as asked.
@@ -22,8 +25,10 @@ pub struct EnvOptions {
 pub enum EnvError {
     /// The name given is not an environment this build knows.
     Unknown(String),
-    /// An observation layout was asked of an env that has only one.
-    NoObsLayouts(String),
+    /// An observation layout or capture starts were asked of an env other than Pusher.
+    PusherOnly(String),
+    /// A capture-start fraction outside [0, 1] (as written).
+    CaptureStarts(String),
 }
 
 impl fmt::Display for EnvError {
@@ -34,10 +39,15 @@ impl fmt::Display for EnvError {
                 "unknown environment '{name}' (known: {})",
                 ENV_NAMES.join(", ")
             ),
-            EnvError::NoObsLayouts(name) => write!(
+            EnvError::PusherOnly(name) => write!(
                 f,
-                "environment '{name}' has one observation layout; obs_layout applies to {} only",
+                "environment '{name}' has one observation layout and no capture starts; \
+                 obs_layout and capture_starts apply to {} only",
                 Pusher::ID
+            ),
+            EnvError::CaptureStarts(value) => write!(
+                f,
+                "capture_starts = {value}: must be a fraction of episodes, in [0, 1]"
             ),
         }
     }
@@ -60,20 +70,26 @@ pub fn make_env(name: &str, max_episode_steps: Option<usize>) -> Result<Box<dyn 
 /// Builds the environment `name` with `options`.
 pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     let steps = |horizon| options.max_episode_steps.unwrap_or(horizon);
-    if options.obs_layout.is_some() && name != Pusher::ID {
+    if (options.obs_layout.is_some() || options.capture_starts != 0.0) && name != Pusher::ID {
         return Err(if ENV_NAMES.contains(&name) {
-            EnvError::NoObsLayouts(name.to_string())
+            EnvError::PusherOnly(name.to_string())
         } else {
             EnvError::Unknown(name.to_string())
         });
     }
+    if !(0.0..=1.0).contains(&options.capture_starts) {
+        return Err(EnvError::CaptureStarts(options.capture_starts.to_string()));
+    }
     match name {
         Navigation2D::ID => Ok(Box::new(Navigation2D::new(steps(Navigation2D::HORIZON)))),
         Reacher::ID => Ok(Box::new(Reacher::new(steps(Reacher::HORIZON)))),
-        Pusher::ID => Ok(Box::new(Pusher::with_layout(
-            steps(Pusher::HORIZON),
-            options.obs_layout.unwrap_or_default(),
-        ))),
+        Pusher::ID => Ok(Box::new(
+            Pusher::with_layout(
+                steps(Pusher::HORIZON),
+                options.obs_layout.unwrap_or_default(),
+            )
+            .with_capture_starts(options.capture_starts),
+        )),
         TrayBalance::ID => Ok(Box::new(TrayBalance::new(steps(TrayBalance::HORIZON)))),
         other => Err(EnvError::Unknown(other.to_string())),
     }

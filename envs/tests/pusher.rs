@@ -129,8 +129,8 @@ fn observation_layouts_on_a_hand_built_state() {
 #[test]
 fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
     let options = |layout| EnvOptions {
-        max_episode_steps: None,
         obs_layout: Some(layout),
+        ..EnvOptions::default()
     };
     let layouts = [
         ObsLayout::Relative,
@@ -177,7 +177,8 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
         .unwrap();
     assert_eq!(
         err.to_string(),
-        "environment 'reacher' has one observation layout; obs_layout applies to pusher only"
+        "environment 'reacher' has one observation layout and no capture starts; obs_layout \
+         and capture_starts apply to pusher only"
     );
 }
 

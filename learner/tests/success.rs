@@ -198,3 +198,84 @@ fn observation_layouts_are_checked_by_name_and_env() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_env() {
+    let dir = temp_dir("success-capture-starts");
+    let train = |config: &std::path::Path, run: &std::path::Path| {
+        hiu(&[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--actors",
+            "0",
+            "--quiet",
+            "--steps",
+            "300",
+            "--run-dir",
+            run.to_str().unwrap(),
+        ])
+    };
+    let gate_and_capture = |run: &std::path::Path| {
+        let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
+        let col = |name: &str| header.iter().position(|c| c == name).unwrap();
+        let last = rows.last().unwrap();
+        let value = |name: &str| last[col(name)].parse::<f64>().unwrap();
+        (value("gate_open_fraction"), value("capture_compound"))
+    };
+    let paper_run = dir.join("paper");
+    assert!(train(&pusher_config(&dir, ""), &paper_run).status.success());
+    let resolved = std::fs::read_to_string(paper_run.join("config.toml")).unwrap();
+    assert!(!resolved.contains("capture_starts"), "{resolved}");
+
+    // Every training episode (2 of 150 steps) starts with the cylinder in the pocket, and the
+    // untrained policy holds it for a while; the evaluation starts as the paper's run.
+    let captured_run = dir.join("captured");
+    let out = train(&pusher_config(&dir, "capture_starts = 1.0"), &captured_run);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let resolved = std::fs::read_to_string(captured_run.join("config.toml")).unwrap();
+    assert!(resolved.contains("capture_starts = 1.0"), "{resolved}");
+    let (paper_gate, _) = gate_and_capture(&paper_run);
+    let (gate, capture) = gate_and_capture(&captured_run);
+    assert_eq!(paper_gate, 0.0);
+    assert!(
+        gate > 0.01,
+        "gate open in {gate} of the training transitions"
+    );
+    assert!(capture < gate, "evaluation capture {capture}");
+
+    for (extra, expected) in [
+        (
+            "capture_starts = 1.5",
+            "env.capture_starts = 1.5: must be a fraction of training episodes, in [0, 1]",
+        ),
+        (
+            "capture_starts = -0.1",
+            "env.capture_starts = -0.1: must be a fraction of training episodes, in [0, 1]",
+        ),
+    ] {
+        let run = dir.join("refused");
+        let out = train(&pusher_config(&dir, extra), &run);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected), "{stderr}");
+        assert!(!run.exists());
+    }
+    let reacher = std::fs::read_to_string("../configs/reacher.toml")
+        .unwrap()
+        .replace("[env]\n", "[env]\ncapture_starts = 0.2\n");
+    let path = dir.join("reacher-capture.toml");
+    std::fs::write(&path, reacher).unwrap();
+    let out = hiu(&["train", "--config", path.to_str().unwrap(), "--actors", "0"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("env.capture_starts = 0.2: only pusher has capture starts, not reacher"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

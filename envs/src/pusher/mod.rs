@@ -42,11 +42,13 @@
 //! throughout were measured and rejected: with contacts detected once per 50 ms the fingers ran
 //! up to 12 mm into the cylinder, whatever the prediction distance.
 
+mod capture_start;
 mod friction;
 mod layout;
 mod rewards;
 mod scene;
 
+pub use capture_start::POCKET_OFFSET;
 pub use friction::Friction;
 pub use layout::ObsLayout;
 pub use rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};

@@ -54,6 +54,8 @@ pub struct Pusher {
     reach: f64,
     friction: Friction,
     layout: ObsLayout,
+    /// The fraction of episodes that start with the cylinder captured (`capture_start.rs`).
+    pub(super) capture_starts: f64,
     goal: [f64; 2],
     steps: usize,
 }
@@ -100,6 +102,7 @@ impl Pusher {
             reach,
             friction,
             layout,
+            capture_starts: 0.0,
             goal: [0.525, 0.15],
             steps: 0,
         }
@@ -225,10 +228,15 @@ impl Pusher {
 
     /// Whether a cylinder at `obj` would come within `RESET_CLEARANCE` of an arm shape.
     pub fn arm_touches(&self, obj: [f64; 2]) -> bool {
+        self.arm_within(obj, RESET_CLEARANCE)
+    }
+
+    /// Whether a cylinder at `obj` would come within `clearance` of an arm shape.
+    pub(super) fn arm_within(&self, obj: [f64; 2], clearance: f64) -> bool {
         let world = &self.arm.chain.world;
         let grown = SharedShape::cylinder(
-            (CYLINDER_HALF_HEIGHT + RESET_CLEARANCE) as f32,
-            (CYLINDER_RADIUS + RESET_CLEARANCE) as f32,
+            (CYLINDER_HALF_HEIGHT + clearance) as f32,
+            (CYLINDER_RADIUS + clearance) as f32,
         );
         let pose = Pose::from_parts(
             Self::cylinder_centre(obj),
@@ -393,14 +401,18 @@ impl Env for Pusher {
     }
 
     /// Draws the arm, the goal and the cylinder (in that order) from `seed` and rebuilds the
-    /// scene from scratch, so an episode depends on nothing but the seed and the actions.
+    /// scene from scratch, so an episode depends on nothing but the seed and the actions. With
+    /// capture starts, one more draw then decides whether the cylinder starts in the pocket.
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         let mut rng = Rng::new(seed);
         let q = Self::sample_arm(&mut rng);
         self.goal = Self::sample_goal(&mut rng);
         // The arm alone at q answers the "touches" question of the cylinder draws.
         (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25], self.friction);
-        let obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
+        let mut obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
+        if self.capture_starts > 0.0 && rng.uniform() < self.capture_starts {
+            obj = self.capture_start(q).unwrap_or(obj);
+        }
         (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
         self.steps = 0;
         self.write_obs(obs);

@@ -99,6 +99,10 @@ pub struct EnvConfig {
     /// Pusher only: its observation, "relative" (default) or "absolute" (docs/environments.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obs_layout: Option<String>,
+    /// Pusher only: the fraction of training episodes that start with the cylinder between
+    /// the fingers (evaluations keep the env's own start). Default 0, the paper's set-up.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub capture_starts: f64,
     /// The env lives outside the learner (a Python or other actor steps it): the run is
     /// defined by the spec below, and an evaluator process evaluates the policies
     /// (docs/multiprocess.md). `name` is then the id its actors report.
@@ -144,6 +148,30 @@ impl EnvConfig {
         name: &str,
         max_episode_steps: Option<usize>,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        self.build(name, max_episode_steps, 0.0)
+    }
+
+    /// As `make_named` for training episodes of `length` steps: with this section's capture
+    /// starts where they are this env's.
+    pub fn make_training(
+        &self,
+        name: &str,
+        length: usize,
+    ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        let capture_starts = if name == self.name {
+            self.capture_starts
+        } else {
+            0.0
+        };
+        self.build(name, Some(length), capture_starts)
+    }
+
+    fn build(
+        &self,
+        name: &str,
+        max_episode_steps: Option<usize>,
+        capture_starts: f64,
+    ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
         let obs_layout = self
             .obs_layout
             .as_deref()
@@ -153,6 +181,7 @@ impl EnvConfig {
         let options = hiu_envs::EnvOptions {
             max_episode_steps,
             obs_layout,
+            capture_starts,
         };
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }
@@ -165,6 +194,12 @@ impl EnvConfig {
         }
         env
     }
+}
+
+/// A default-zero option stays out of a resolved config.toml, which then reads as before the
+/// option existed.
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 pub(super) fn obs_layout_error(layout: &str) -> ConfigError {

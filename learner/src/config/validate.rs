@@ -2,7 +2,7 @@
 //! that is not is the error.
 
 use hiu_envs::pusher::ObsLayout;
-use hiu_envs::Navigation2D;
+use hiu_envs::{Navigation2D, Pusher};
 
 use super::sections::obs_layout_error;
 use super::{Algo, Config, ConfigError};
@@ -163,6 +163,20 @@ impl Config {
                 "env.uniform_start = true: only {} has a uniform start, not {}",
                 Navigation2D::ID,
                 self.env.name
+            )));
+        }
+        let capture_starts = self.env.capture_starts;
+        if capture_starts != 0.0 && self.env.name != Pusher::ID {
+            return Err(ConfigError(format!(
+                "env.capture_starts = {capture_starts}: only {} has capture starts, not {}",
+                Pusher::ID,
+                self.env.name
+            )));
+        }
+        if !(0.0..=1.0).contains(&capture_starts) {
+            return Err(ConfigError(format!(
+                "env.capture_starts = {capture_starts}: must be a fraction of training episodes, \
+                 in [0, 1]"
             )));
         }
         if self.run.task.is_some() && self.run.algo != Algo::Sac {

@@ -10,14 +10,15 @@ use crate::run::session::Session;
 
 /// The env training episodes run in: `name` (the run's env, or an actor's `--env`), truncated
 /// after `env.train_episode_length` steps, started anywhere in its box with `env.uniform_start`
-/// (Navigation2D only: the config refuses it for other envs, and an actor's other `--env` is
-/// built as usual, for the learner to reject by its spec).
+/// (Navigation2D only) or with `env.capture_starts` (Pusher only): the config refuses them for
+/// other envs, and an actor's other `--env` is built as usual, for the learner to reject by
+/// its spec.
 pub fn make_train_env(config: &Config, name: &str) -> Result<Box<dyn Env>, ConfigError> {
     let length = config.env.train_episode_length;
     if config.env.uniform_start && name == Navigation2D::ID {
         return Ok(Box::new(Navigation2D::new(length).with_uniform_start()));
     }
-    config.env.make_named(name, Some(length))
+    config.env.make_training(name, length)
 }
 
 /// The actor of the in-process loop, fresh from the session's actor seed.

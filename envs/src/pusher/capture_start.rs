@@ -1,0 +1,62 @@
+//! Capture starts: training episodes that begin with the cylinder already between the fingers
+//! (`Pusher::with_capture_starts`). Not the paper's set-up, and off by default: the learned
+//! policies hold a captured cylinder but reach the pocket from few start states
+//! (docs/reproduction/pusher.md), and starting some episodes at the capture is the classic
+//! remedy (a start-state curriculum) for a sparse reward that exploration seldom reaches.
+//! Evaluations keep the paper's starts.
+
+use super::scene::Pusher;
+use super::CYLINDER_RADIUS;
+use crate::planar_arm::{PlanarArm, SEGMENTS};
+use crate::reacher::EE_X_MIN;
+
+/// How far in front of the end effector a capture start puts the cylinder's centre (m): the
+/// crossbar's face is 4.5 cm behind the end effector and the fingers' inner faces 6 cm to
+/// either side, so the cylinder (radius 5 cm) has 1 cm all round, its centre inside the 3 cm
+/// gate.
+pub const POCKET_OFFSET: f64 = 0.015;
+/// The least clearance (m) between a capture start's cylinder and every arm shape.
+const POCKET_CLEARANCE: f64 = 0.002;
+/// A capture start's cylinder must lie this far in front of the line x = `EE_X_MIN` (m), where
+/// an episode ends.
+const DONE_LINE_MARGIN: f64 = 0.05;
+
+impl Pusher {
+    /// Starts each episode with probability `fraction` (in [0, 1]) with the cylinder in the
+    /// pocket of the drawn arm pose (`pocket_position`), where that pose leaves it clear of the
+    /// arm and in front of the done line (`capture_start`); other episodes, and those poses,
+    /// start as usual. With 0 the env's draws are the paper's, bit for bit.
+    pub fn with_capture_starts(mut self, fraction: f64) -> Self {
+        assert!(
+            (0.0..=1.0).contains(&fraction),
+            "capture starts: a fraction in [0, 1], not {fraction}"
+        );
+        self.capture_starts = fraction;
+        self
+    }
+
+    /// The fraction of episodes that start with the cylinder captured.
+    pub fn capture_starts(&self) -> f64 {
+        self.capture_starts
+    }
+
+    /// The cylinder centre between the fingers of the arm at joint angles `q`: `POCKET_OFFSET`
+    /// in front of the end effector along the gripper's axis (at angle q_0 + q_1 + q_2).
+    pub fn pocket_position(q: [f64; 3]) -> [f64; 2] {
+        let ee = PlanarArm::forward_kinematics(&SEGMENTS, &q);
+        let angle = q.iter().sum::<f64>();
+        [
+            ee[0] + POCKET_OFFSET * angle.cos(),
+            ee[1] + POCKET_OFFSET * angle.sin(),
+        ]
+    }
+
+    /// Where a capture start of the arm (built at `q`) puts the cylinder, if that pose allows
+    /// one.
+    pub(super) fn capture_start(&self, q: [f64; 3]) -> Option<[f64; 2]> {
+        let obj = Self::pocket_position(q);
+        let clear = obj[0] - CYLINDER_RADIUS > EE_X_MIN + DONE_LINE_MARGIN
+            && !self.arm_within(obj, POCKET_CLEARANCE);
+        clear.then_some(obj)
+    }
+}

@@ -1,0 +1,132 @@
+//! Pusher's capture starts (`Pusher::with_capture_starts`, a training option beyond the paper):
+//! the cylinder starts between the fingers, at rest, with the goal term paying; without them
+//! the resets are the paper's.
+
+use hiu_envs::pusher::{pusher_rewards, INSIDE_RADIUS, POCKET_OFFSET};
+use hiu_envs::{build_env, Env, EnvOptions, Pusher};
+
+const OBS: usize = 10;
+
+/// Seeds 1..=n reset with capture starts of `fraction`: for each, the observation and whether
+/// the cylinder starts in the pocket (the relative layout's obj - ee at 6..8).
+fn resets(fraction: f64, n: u64) -> Vec<([f32; OBS], bool)> {
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(fraction);
+    (1..=n)
+        .map(|seed| {
+            let mut obs = [0.0f32; OBS];
+            env.reset(seed, &mut obs);
+            let reach = (obs[6] as f64).hypot(obs[7] as f64);
+            (obs, reach < INSIDE_RADIUS)
+        })
+        .collect()
+}
+
+#[test]
+fn capture_starts_put_the_cylinder_at_rest_in_the_pocket_where_the_goal_term_pays() {
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(1.0);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    let mut captured = 0;
+    for seed in 1..=200 {
+        env.reset(seed, &mut obs);
+        let (ee, obj) = (env.end_effector(), env.cylinder_position());
+        let reach = (obj[0] - ee[0]).hypot(obj[1] - ee[1]);
+        if reach > INSIDE_RADIUS {
+            // A pose that leaves no room for a capture start keeps the paper's cylinder.
+            assert!(reach > 0.1, "seed {seed}: {reach}");
+            continue;
+        }
+        captured += 1;
+        assert!((reach - POCKET_OFFSET).abs() < 1e-6, "seed {seed}: {reach}");
+        assert!(
+            env.arm_clearance() > 0.009,
+            "seed {seed}: {}",
+            env.arm_clearance()
+        );
+        assert!(env.gate_open(&obs) == Some(true), "seed {seed}");
+        // Untouched by zero torques, it stays where it started, and G pays from the first step.
+        for _ in 0..20 {
+            env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+        }
+        let later = env.cylinder_position();
+        let moved = (later[0] - obj[0]).hypot(later[1] - obj[1]);
+        assert!(moved < 1e-3, "seed {seed}: moved {moved}");
+        let (ee, obj) = (env.end_effector(), env.cylinder_position());
+        let expected = pusher_rewards(ee, [obj[0], obj[1]], env.goal(), [0.0; 3]);
+        let reach = (obj[0] - ee[0]).hypot(obj[1] - ee[1]);
+        let goal_term = 8.0 * (-(env.goal()[0] - obj[0]).abs() / 0.1).exp();
+        let approach_term = 0.5 * (-reach / 0.6).exp();
+        assert!(
+            (expected[0] - approach_term - goal_term).abs() < 1e-9,
+            "seed {seed}: {expected:?}"
+        );
+        assert!((reward[0] as f64 - expected[0]).abs() < 1e-5, "seed {seed}");
+        assert!(!done[0], "seed {seed}");
+    }
+    assert!(
+        captured >= 180,
+        "{captured} of 200 poses allow a capture start"
+    );
+}
+
+#[test]
+fn a_fraction_of_capture_starts_changes_only_those_resets_and_none_changes_none() {
+    let paper = resets(0.0, 400);
+    assert_eq!(paper.iter().filter(|r| r.1).count(), 0);
+    let default: Vec<_> = {
+        let mut env = Pusher::new(Pusher::HORIZON);
+        (1..=400)
+            .map(|seed| {
+                let mut obs = [0.0f32; OBS];
+                env.reset(seed, &mut obs);
+                obs
+            })
+            .collect()
+    };
+    assert!(paper.iter().zip(&default).all(|(p, d)| p.0 == *d));
+
+    let quarter = resets(0.25, 400);
+    let captured = quarter.iter().filter(|r| r.1).count();
+    assert!((60..=140).contains(&captured), "{captured} of 400");
+    for ((obs, in_pocket), paper) in quarter.iter().zip(&paper) {
+        // Arm, goal and joint velocities are the paper's draws; only the cylinder moves.
+        assert_eq!(obs[..6], paper.0[..6]);
+        if !in_pocket {
+            assert_eq!(*obs, paper.0);
+        }
+    }
+}
+
+#[test]
+#[should_panic(expected = "a fraction in [0, 1]")]
+fn a_capture_start_fraction_outside_0_1_is_refused() {
+    let _ = Pusher::new(Pusher::HORIZON).with_capture_starts(1.5);
+}
+
+#[test]
+fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
+    let options = |capture_starts| EnvOptions {
+        capture_starts,
+        ..EnvOptions::default()
+    };
+    let pusher = build_env("pusher", &options(0.25)).unwrap();
+    assert_eq!(pusher.spec().obs_dim, OBS);
+    let err = |name, fraction| {
+        build_env(name, &options(fraction))
+            .err()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!(
+        err("tray", 0.25),
+        "environment 'tray' has one observation layout and no capture starts; obs_layout and \
+         capture_starts apply to pusher only"
+    );
+    assert_eq!(
+        err("pusher", 1.5),
+        "capture_starts = 1.5: must be a fraction of episodes, in [0, 1]"
+    );
+    assert_eq!(
+        err("pusher", f64::NAN),
+        "capture_starts = NaN: must be a fraction of episodes, in [0, 1]"
+    );
+}
