@@ -18,6 +18,17 @@ fn config(name: &str, algo: Algo) -> Config {
     config
 }
 
+/// A deterministic evaluation of `episodes` rollouts of `horizon` steps from seed 11.
+fn protocol(episodes: usize, horizon: usize, ignore_done: bool) -> EvalSpec {
+    EvalSpec {
+        episodes,
+        horizon,
+        ignore_done,
+        seed: 11,
+        sampled: false,
+    }
+}
+
 /// Every task's evaluation of an untrained policy (seed 5) with `lanes` threads; the second
 /// env has first run an unrelated episode, so a result that depended on an env's history
 /// would differ.
@@ -59,13 +70,7 @@ fn evaluate_with(config: &Config, eval: &EvalSpec, lanes: usize) -> Vec<EvalResu
 fn two_threads_share_the_evaluation_episodes_and_score_exactly_as_one() {
     // 3 tasks x 5 episodes: the 15 episodes split 7 | 8, inside task x's.
     let pusher = config("pusher.toml", Algo::HiuSac2);
-    let eval = EvalSpec {
-        episodes: 5,
-        horizon: 150,
-        ignore_done: false,
-        seed: 11,
-        sampled: false,
-    };
+    let eval = protocol(5, 150, false);
     let two = evaluate_with(&pusher, &eval, 2);
     assert_eq!(two, evaluate_with(&pusher, &eval, 1));
     assert_eq!(two.len(), 3);
@@ -79,13 +84,7 @@ fn two_threads_share_the_evaluation_episodes_and_score_exactly_as_one() {
 
     // SAC's one policy plays every column; Navigation2D's protocol ignores done.
     let nav = config("nav2d.toml", Algo::Sac);
-    let eval = EvalSpec {
-        episodes: 3,
-        horizon: 30,
-        ignore_done: true,
-        seed: 4,
-        sampled: false,
-    };
+    let eval = protocol(3, 30, true);
     let two = evaluate_with(&nav, &eval, 2);
     assert_eq!(two, evaluate_with(&nav, &eval, 1));
     assert!(
@@ -98,11 +97,8 @@ fn two_threads_share_the_evaluation_episodes_and_score_exactly_as_one() {
 fn a_sampled_evaluation_with_two_threads_is_the_one_noise_stream_per_task_of_one() {
     let pusher = config("pusher.toml", Algo::HiuSac2);
     let eval = EvalSpec {
-        episodes: 3,
-        horizon: 100,
-        ignore_done: false,
-        seed: 11,
         sampled: true,
+        ..protocol(3, 100, false)
     };
     let sampled = evaluate_with(&pusher, &eval, 2);
     let deterministic = evaluate_with(

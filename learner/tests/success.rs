@@ -29,6 +29,52 @@ fn gate_fraction(records: &[f32], record_len: usize, next_obs: usize) -> f64 {
     open as f64 / n as f64
 }
 
+/// `hiu train` of `config` in-process for 300 env steps into `run`.
+fn train_300_steps(config: &std::path::Path, run: &std::path::Path) -> std::process::Output {
+    hiu(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--actors",
+        "0",
+        "--quiet",
+        "--steps",
+        "300",
+        "--run-dir",
+        run.to_str().unwrap(),
+    ])
+}
+
+/// `out`, the `hiu train` of a config that must be refused: exit code 2, `expected` on
+/// stderr, and no run folder `run`.
+fn assert_refused(out: &std::process::Output, run: &std::path::Path, expected: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(expected), "{stderr}");
+    assert!(!run.exists());
+}
+
+/// `hiu train` of configs/reacher.toml with `env_line` added to its `[env]` (a Pusher-only
+/// option): refused with `expected`.
+fn assert_reacher_refuses(dir: &std::path::Path, env_line: &str, expected: &str) {
+    let reacher = std::fs::read_to_string("../configs/reacher.toml")
+        .unwrap()
+        .replace("[env]\n", &format!("[env]\n{env_line}\n"));
+    let path = dir.join("reacher-pusher-option.toml");
+    std::fs::write(&path, reacher).unwrap();
+    let run = dir.join("reacher-run");
+    let out = hiu(&[
+        "train",
+        "--config",
+        path.to_str().unwrap(),
+        "--actors",
+        "0",
+        "--run-dir",
+        run.to_str().unwrap(),
+    ]);
+    assert_refused(&out, &run, expected);
+}
+
 #[test]
 fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_them() {
     let dir = temp_dir("success-pusher");
@@ -160,18 +206,7 @@ fn observation_layouts_are_checked_by_name_and_env() {
         let config = pusher_config(&dir, extra);
         let run = dir.join("layout-run");
         let _ = std::fs::remove_dir_all(&run);
-        let out = hiu(&[
-            "train",
-            "--config",
-            config.to_str().unwrap(),
-            "--actors",
-            "0",
-            "--quiet",
-            "--steps",
-            "300",
-            "--run-dir",
-            run.to_str().unwrap(),
-        ]);
+        let out = train_300_steps(&config, &run);
         let stderr = String::from_utf8_lossy(&out.stderr);
         if expected.is_empty() {
             assert!(out.status.success(), "{stderr}");
@@ -179,22 +214,13 @@ fn observation_layouts_are_checked_by_name_and_env() {
                 columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
             assert_eq!(rows.len(), 2, "{header:?}");
         } else {
-            assert_eq!(out.status.code(), Some(2), "{stderr}");
-            assert!(stderr.contains(expected), "{stderr}");
-            assert!(!run.exists());
+            assert_refused(&out, &run, expected);
         }
     }
-    let reacher = std::fs::read_to_string("../configs/reacher.toml")
-        .unwrap()
-        .replace("[env]\n", "[env]\nobs_layout = \"absolute\"\n");
-    let path = dir.join("reacher-layout.toml");
-    std::fs::write(&path, reacher).unwrap();
-    let out = hiu(&["train", "--config", path.to_str().unwrap(), "--actors", "0"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("env.obs_layout: applies to pusher only, not reacher"),
-        "{stderr}"
+    assert_reacher_refuses(
+        &dir,
+        "obs_layout = \"absolute\"",
+        "env.obs_layout: applies to pusher only, not reacher",
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -202,20 +228,6 @@ fn observation_layouts_are_checked_by_name_and_env() {
 #[test]
 fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_env() {
     let dir = temp_dir("success-capture-starts");
-    let train = |config: &std::path::Path, run: &std::path::Path| {
-        hiu(&[
-            "train",
-            "--config",
-            config.to_str().unwrap(),
-            "--actors",
-            "0",
-            "--quiet",
-            "--steps",
-            "300",
-            "--run-dir",
-            run.to_str().unwrap(),
-        ])
-    };
     let gate_and_capture = |run: &std::path::Path| {
         let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
         let col = |name: &str| header.iter().position(|c| c == name).unwrap();
@@ -224,14 +236,16 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         (value("gate_open_fraction"), value("capture_compound"))
     };
     let paper_run = dir.join("paper");
-    assert!(train(&pusher_config(&dir, ""), &paper_run).status.success());
+    assert!(train_300_steps(&pusher_config(&dir, ""), &paper_run)
+        .status
+        .success());
     let resolved = std::fs::read_to_string(paper_run.join("config.toml")).unwrap();
     assert!(!resolved.contains("capture_starts"), "{resolved}");
 
     // Every training episode (2 of 150 steps) starts with the cylinder in the pocket, and the
     // untrained policy holds it for a while; the evaluation starts as the paper's run.
     let captured_run = dir.join("captured");
-    let out = train(&pusher_config(&dir, "capture_starts = 1.0"), &captured_run);
+    let out = train_300_steps(&pusher_config(&dir, "capture_starts = 1.0"), &captured_run);
     assert!(
         out.status.success(),
         "{}",
@@ -259,23 +273,16 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         ),
     ] {
         let run = dir.join("refused");
-        let out = train(&pusher_config(&dir, extra), &run);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{stderr}");
-        assert!(stderr.contains(expected), "{stderr}");
-        assert!(!run.exists());
+        assert_refused(
+            &train_300_steps(&pusher_config(&dir, extra), &run),
+            &run,
+            expected,
+        );
     }
-    let reacher = std::fs::read_to_string("../configs/reacher.toml")
-        .unwrap()
-        .replace("[env]\n", "[env]\ncapture_starts = 0.2\n");
-    let path = dir.join("reacher-capture.toml");
-    std::fs::write(&path, reacher).unwrap();
-    let out = hiu(&["train", "--config", path.to_str().unwrap(), "--actors", "0"]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("env.capture_starts = 0.2: only pusher has capture starts, not reacher"),
-        "{stderr}"
+    assert_reacher_refuses(
+        &dir,
+        "capture_starts = 0.2",
+        "env.capture_starts = 0.2: only pusher has capture starts, not reacher",
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
