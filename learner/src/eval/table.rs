@@ -25,29 +25,26 @@ pub fn evaluate_tasks(
     eval: &EvalSpec,
 ) -> Vec<EvalResult> {
     let n_tasks = envs[0].spec().n_tasks();
+    if eval.sampled {
+        return (0..n_tasks)
+            .map(|column| {
+                let task = scored_policy(tasks, policy, column);
+                evaluate(envs[0].as_mut(), policy, params, task, column, eval)
+            })
+            .collect();
+    }
+    let items = n_tasks * eval.episodes;
     let scores = match envs {
-        [first, second, ..] if lanes.count() == 2 && !eval.sampled => {
-            let items = n_tasks * eval.episodes;
-            let (left, right) = (0..items / 2, items / 2..items);
+        [first, second, ..] if lanes.count() == 2 => {
             let run = |env: &mut Box<dyn Env>, items| {
                 episodes_in(env.as_mut(), (policy, params), tasks, eval, items)
             };
+            let (left, right) = (0..items / 2, items / 2..items);
             let (mut scores, rest) = lanes.join(|| run(first, left), || run(second, right));
             scores.extend(rest);
             scores
         }
-        _ => {
-            if eval.sampled {
-                return (0..n_tasks)
-                    .map(|column| {
-                        let task = scored_policy(tasks, policy, column);
-                        evaluate(envs[0].as_mut(), policy, params, task, column, eval)
-                    })
-                    .collect();
-            }
-            let items = 0..n_tasks * eval.episodes;
-            episodes_in(envs[0].as_mut(), (policy, params), tasks, eval, items)
-        }
+        _ => episodes_in(envs[0].as_mut(), (policy, params), tasks, eval, 0..items),
     };
     scores
         .chunks_exact(eval.episodes)
