@@ -35,11 +35,6 @@ impl Pusher {
         self
     }
 
-    /// The fraction of episodes that start with the cylinder captured.
-    pub fn capture_starts(&self) -> f64 {
-        self.capture_starts
-    }
-
     /// The cylinder centre between the fingers of the arm at joint angles `q`: `POCKET_OFFSET`
     /// in front of the end effector along the gripper's axis (at angle q_0 + q_1 + q_2).
     pub fn pocket_position(q: [f64; 3]) -> [f64; 2] {

@@ -310,29 +310,25 @@ impl Session {
         if let Some(b) = &mut self.data.batches {
             b.reset_lag();
         }
-        match self.eval_envs.is_empty() {
-            false => {
-                let agent = &self.agent;
-                let results = evaluate_tasks(
-                    &mut self.eval_envs,
-                    agent.lanes(),
-                    (&agent.policy, &agent.policy_params),
-                    &self.tasks,
-                    &self.eval,
-                );
-                self.record(&facts, &results)
-            }
-            true => {
-                self.pending.push_back(PendingEvaluation {
-                    facts,
-                    params: self.agent.policy_params.clone(),
-                    results: None,
-                    request_id: 0,
-                    requested: false,
-                });
-                Ok(())
-            }
+        if self.eval_envs.is_empty() {
+            self.pending.push_back(PendingEvaluation {
+                facts,
+                params: self.agent.policy_params.clone(),
+                results: None,
+                request_id: 0,
+                requested: false,
+            });
+            return Ok(());
         }
+        let agent = &self.agent;
+        let results = evaluate_tasks(
+            &mut self.eval_envs,
+            agent.lanes(),
+            (&agent.policy, &agent.policy_params),
+            &self.tasks,
+            &self.eval,
+        );
+        self.record(&facts, &results)
     }
 
     /// The evaluator's scores for request `request_id`: whether they were waited for (a
