@@ -151,13 +151,19 @@ impl EnvConfig {
         self.build(name, max_episode_steps, 0.0)
     }
 
-    /// As `make_named` for training episodes of `length` steps: with this section's capture
-    /// starts where they are this env's.
+    /// As `make_named` for training episodes of `length` steps, with this section's training
+    /// starts where they are this env's: `uniform_start` (Navigation2D) or `capture_starts`
+    /// (Pusher). Evaluations never use them.
     pub fn make_training(
         &self,
         name: &str,
         length: usize,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        if self.uniform_start && name == hiu_envs::Navigation2D::ID {
+            return Ok(Box::new(
+                hiu_envs::Navigation2D::new(length).with_uniform_start(),
+            ));
+        }
         let capture_starts = if name == self.name {
             self.capture_starts
         } else {

@@ -2,7 +2,7 @@
 //! evaluation (docs/evaluation.md) before training and after every iteration.
 
 use hiu_envs::acting::Actor;
-use hiu_envs::{Env, Navigation2D};
+use hiu_envs::Env;
 
 use crate::config::{Config, ConfigError};
 use crate::run::error::TrainError;
@@ -14,11 +14,9 @@ use crate::run::session::Session;
 /// other envs, and an actor's other `--env` is built as usual, for the learner to reject by
 /// its spec.
 pub fn make_train_env(config: &Config, name: &str) -> Result<Box<dyn Env>, ConfigError> {
-    let length = config.env.train_episode_length;
-    if config.env.uniform_start && name == Navigation2D::ID {
-        return Ok(Box::new(Navigation2D::new(length).with_uniform_start()));
-    }
-    config.env.make_training(name, length)
+    config
+        .env
+        .make_training(name, config.env.train_episode_length)
 }
 
 /// The actor of the in-process loop, fresh from the session's actor seed.
