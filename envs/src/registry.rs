@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use crate::pusher::ObsLayout;
+use crate::pusher::{ObsLayout, MAX_CAPTURE_START_REACH};
 use crate::{Env, Navigation2D, Pusher, Reacher, TrayBalance};
 
 /// Every name `make_env` accepts.
@@ -18,6 +18,9 @@ pub struct EnvOptions {
     /// Pusher only: the fraction of episodes that start with the cylinder captured
     /// (`Pusher::with_capture_starts`; 0, the paper's starts, by default).
     pub capture_starts: f64,
+    /// Pusher only: how far past the pocket a capture start may put the cylinder (m;
+    /// `Pusher::with_capture_start_reach`; 0, the pocket, by default).
+    pub capture_start_reach: f64,
 }
 
 /// The environment cannot be built as asked.
@@ -29,6 +32,8 @@ pub enum EnvError {
     PusherOnly(String),
     /// A capture-start fraction outside [0, 1] (as written).
     CaptureStarts(String),
+    /// A capture-start reach outside [0, `MAX_CAPTURE_START_REACH`] (as written).
+    CaptureStartReach(String),
 }
 
 impl fmt::Display for EnvError {
@@ -42,12 +47,17 @@ impl fmt::Display for EnvError {
             EnvError::PusherOnly(name) => write!(
                 f,
                 "environment '{name}' has one observation layout and no capture starts; \
-                 obs_layout and capture_starts apply to {} only",
+                 obs_layout, capture_starts and capture_start_reach apply to {} only",
                 Pusher::ID
             ),
             EnvError::CaptureStarts(value) => write!(
                 f,
                 "capture_starts = {value}: must be a fraction of episodes, in [0, 1]"
+            ),
+            EnvError::CaptureStartReach(value) => write!(
+                f,
+                "capture_start_reach = {value}: must be a distance in [0, \
+                 {MAX_CAPTURE_START_REACH}] m"
             ),
         }
     }
@@ -70,7 +80,10 @@ pub fn make_env(name: &str, max_episode_steps: Option<usize>) -> Result<Box<dyn 
 /// Builds the environment `name` with `options`.
 pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     let steps = |horizon| options.max_episode_steps.unwrap_or(horizon);
-    if (options.obs_layout.is_some() || options.capture_starts != 0.0) && name != Pusher::ID {
+    let pusher_options = options.obs_layout.is_some()
+        || options.capture_starts != 0.0
+        || options.capture_start_reach != 0.0;
+    if pusher_options && name != Pusher::ID {
         return Err(if ENV_NAMES.contains(&name) {
             EnvError::PusherOnly(name.to_string())
         } else {
@@ -80,6 +93,11 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
     if !(0.0..=1.0).contains(&options.capture_starts) {
         return Err(EnvError::CaptureStarts(options.capture_starts.to_string()));
     }
+    if !(0.0..=MAX_CAPTURE_START_REACH).contains(&options.capture_start_reach) {
+        return Err(EnvError::CaptureStartReach(
+            options.capture_start_reach.to_string(),
+        ));
+    }
     match name {
         Navigation2D::ID => Ok(Box::new(Navigation2D::new(steps(Navigation2D::HORIZON)))),
         Reacher::ID => Ok(Box::new(Reacher::new(steps(Reacher::HORIZON)))),
@@ -88,7 +106,8 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
                 steps(Pusher::HORIZON),
                 options.obs_layout.unwrap_or_default(),
             )
-            .with_capture_starts(options.capture_starts),
+            .with_capture_starts(options.capture_starts)
+            .with_capture_start_reach(options.capture_start_reach),
         )),
         TrayBalance::ID => Ok(Box::new(TrayBalance::new(steps(TrayBalance::HORIZON)))),
         other => Err(EnvError::Unknown(other.to_string())),

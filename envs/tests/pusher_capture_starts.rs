@@ -1,8 +1,9 @@
 //! Pusher's capture starts (`Pusher::with_capture_starts`, a training option beyond the paper):
-//! the cylinder starts between the fingers, at rest, with the goal term paying; without them
-//! the resets are the paper's.
+//! the cylinder starts between the fingers, at rest, with the goal term paying, or with a reach
+//! anywhere from there to that far ahead on the gripper's axis; without them the resets are the
+//! paper's.
 
-use hiu_envs::pusher::{pusher_rewards, INSIDE_RADIUS, POCKET_OFFSET};
+use hiu_envs::pusher::{pusher_rewards, INSIDE_RADIUS, MAX_CAPTURE_START_REACH, POCKET_OFFSET};
 use hiu_envs::{build_env, Env, EnvOptions, Pusher};
 
 const OBS: usize = 10;
@@ -97,6 +98,65 @@ fn a_fraction_of_capture_starts_changes_only_those_resets_and_none_changes_none(
 }
 
 #[test]
+fn a_reach_spreads_capture_starts_along_the_gripper_axis_in_front_of_the_pocket() {
+    let reach = 0.15;
+    let mut env = Pusher::new(Pusher::HORIZON)
+        .with_capture_starts(1.0)
+        .with_capture_start_reach(reach);
+    let mut paper = Pusher::new(Pusher::HORIZON);
+    let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    let mut aheads = Vec::new();
+    for seed in 1..=200 {
+        env.reset(seed, &mut obs);
+        paper.reset(seed, &mut [0.0f32; OBS]);
+        let (ee, obj) = (env.end_effector(), env.cylinder_position());
+        if obj == paper.cylinder_position() {
+            continue;
+        }
+        // On the axis at angle q_0 + q_1 + q_2: no component across it.
+        let angle = obs[..3].iter().map(|&q| q as f64).sum::<f64>();
+        let (dx, dy) = (obj[0] - ee[0], obj[1] - ee[1]);
+        let across = -dx * angle.sin() + dy * angle.cos();
+        let ahead = dx * angle.cos() + dy * angle.sin();
+        assert!(across.abs() < 1e-5, "seed {seed}: {across}");
+        assert!(
+            (POCKET_OFFSET - 1e-6..=POCKET_OFFSET + reach + 1e-6).contains(&ahead),
+            "seed {seed}: {ahead}"
+        );
+        assert!(env.arm_clearance() > 0.002, "seed {seed}");
+        assert_eq!(
+            env.gate_open(&obs),
+            Some(ahead < INSIDE_RADIUS),
+            "seed {seed}"
+        );
+        for _ in 0..20 {
+            env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
+        }
+        let later = env.cylinder_position();
+        assert!(
+            (later[0] - obj[0]).hypot(later[1] - obj[1]) < 1e-3,
+            "seed {seed}"
+        );
+        aheads.push(ahead);
+    }
+    assert!(aheads.len() >= 180, "{} of 200 poses", aheads.len());
+    // Uniform over [POCKET_OFFSET, POCKET_OFFSET + reach]: about a tenth inside the gate.
+    let inside = aheads.iter().filter(|&&a| a < INSIDE_RADIUS).count();
+    assert!((5..=40).contains(&inside), "{inside} of {}", aheads.len());
+    let mean = aheads.iter().sum::<f64>() / aheads.len() as f64;
+    assert!(
+        (mean - (POCKET_OFFSET + reach / 2.0)).abs() < 0.015,
+        "{mean}"
+    );
+}
+
+#[test]
+#[should_panic(expected = "a distance in [0, 0.5] m")]
+fn a_capture_start_reach_outside_0_to_its_maximum_is_refused() {
+    let _ = Pusher::new(Pusher::HORIZON).with_capture_start_reach(MAX_CAPTURE_START_REACH + 0.1);
+}
+
+#[test]
 #[should_panic(expected = "a fraction in [0, 1]")]
 fn a_capture_start_fraction_outside_0_1_is_refused() {
     let _ = Pusher::new(Pusher::HORIZON).with_capture_starts(1.5);
@@ -108,6 +168,22 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
         capture_starts,
         ..EnvOptions::default()
     };
+    let reach = |capture_start_reach| EnvOptions {
+        capture_starts: 0.5,
+        capture_start_reach,
+        ..EnvOptions::default()
+    };
+    assert!(build_env("pusher", &reach(0.15)).is_ok());
+    let reach_err = |name, reach_m| build_env(name, &reach(reach_m)).err().unwrap().to_string();
+    assert_eq!(
+        reach_err("pusher", -0.01),
+        "capture_start_reach = -0.01: must be a distance in [0, 0.5] m"
+    );
+    assert_eq!(
+        reach_err("pusher", f64::INFINITY),
+        "capture_start_reach = inf: must be a distance in [0, 0.5] m"
+    );
+    assert!(reach_err("reacher", 0.15).starts_with("environment 'reacher' has one"));
     let pusher = build_env("pusher", &options(0.25)).unwrap();
     assert_eq!(pusher.spec().obs_dim, OBS);
     let err = |name, fraction| {
@@ -118,8 +194,8 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
     };
     assert_eq!(
         err("tray", 0.25),
-        "environment 'tray' has one observation layout and no capture starts; obs_layout and \
-         capture_starts apply to pusher only"
+        "environment 'tray' has one observation layout and no capture starts; obs_layout, \
+         capture_starts and capture_start_reach apply to pusher only"
     );
     assert_eq!(
         err("pusher", 1.5),

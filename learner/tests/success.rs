@@ -262,6 +262,20 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     );
     assert!(capture < gate, "evaluation capture {capture}");
 
+    // With a reach of 0.5 m most starts put the cylinder ahead of the pocket, out of the gate.
+    let ahead_run = dir.join("ahead");
+    let ahead = "capture_starts = 1.0\ncapture_start_reach = 0.5";
+    assert!(train_300_steps(&pusher_config(&dir, ahead), &ahead_run)
+        .status
+        .success());
+    let resolved = std::fs::read_to_string(ahead_run.join("config.toml")).unwrap();
+    assert!(resolved.contains("capture_start_reach = 0.5"), "{resolved}");
+    let (ahead_gate, _) = gate_and_capture(&ahead_run);
+    assert!(
+        ahead_gate < gate,
+        "gate open in {ahead_gate} against {gate}"
+    );
+
     for (extra, expected) in [
         (
             "capture_starts = 1.5",
@@ -270,6 +284,15 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         (
             "capture_starts = -0.1",
             "env.capture_starts = -0.1: must be a fraction of training episodes, in [0, 1]",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_reach = 0.6",
+            "env.capture_start_reach = 0.6: must be a distance in [0, 0.5] m",
+        ),
+        (
+            "capture_start_reach = 0.1",
+            "env.capture_start_reach = 0.1: places capture starts, and env.capture_starts is \
+             0 (set a fraction of training episodes)",
         ),
     ] {
         let run = dir.join("refused");
@@ -283,6 +306,11 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         &dir,
         "capture_starts = 0.2",
         "env.capture_starts = 0.2: only pusher has capture starts, not reacher",
+    );
+    assert_reacher_refuses(
+        &dir,
+        "capture_start_reach = 0.1",
+        "env.capture_start_reach = 0.1: only pusher has capture starts, not reacher",
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -3,18 +3,24 @@
 //! policies hold a captured cylinder but reach the pocket from few start states
 //! (docs/reproduction/pusher.md), and starting some episodes at the capture is the classic
 //! remedy (a start-state curriculum) for a sparse reward that exploration seldom reaches.
-//! Evaluations keep the paper's starts.
+//! Evaluations keep the paper's starts. With a reach (`Pusher::with_capture_start_reach`)
+//! the cylinder starts anywhere from the pocket to that far ahead of it on the gripper's axis,
+//! so that the data also holds the last approach: driving straight onto a cylinder in front.
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
 use crate::planar_arm::{PlanarArm, SEGMENTS};
 use crate::reacher::EE_X_MIN;
+use hiu_shared::Rng;
 
 /// How far in front of the end effector a capture start puts the cylinder's centre (m): the
 /// crossbar's face is 4.5 cm behind the end effector and the fingers' inner faces 6 cm to
 /// either side, so the cylinder (radius 5 cm) has 1 cm all round, its centre inside the 3 cm
 /// gate.
 pub const POCKET_OFFSET: f64 = 0.015;
+/// The largest capture-start reach (m) `with_capture_start_reach` takes: past it the cylinder
+/// is no nearer the pocket than the paper's starts put it.
+pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
 /// The least clearance (m) between a capture start's cylinder and every arm shape.
 const POCKET_CLEARANCE: f64 = 0.002;
 /// A capture start's cylinder must lie this far in front of the line x = `EE_X_MIN` (m), where
@@ -35,21 +41,33 @@ impl Pusher {
         self
     }
 
-    /// The cylinder centre between the fingers of the arm at joint angles `q`: `POCKET_OFFSET`
-    /// in front of the end effector along the gripper's axis (at angle q_0 + q_1 + q_2).
-    pub fn pocket_position(q: [f64; 3]) -> [f64; 2] {
+    /// Capture starts put the cylinder `POCKET_OFFSET + u * reach` in front of the end
+    /// effector on the gripper's axis, u ~ U(0, 1) drawn after the capture-start draw: with
+    /// `reach` > 0 (at most `MAX_CAPTURE_START_REACH`, m) a start may leave the last stretch
+    /// of the approach to the policy. 0 (the default) is the pocket itself.
+    pub fn with_capture_start_reach(mut self, reach: f64) -> Self {
+        assert!(
+            (0.0..=MAX_CAPTURE_START_REACH).contains(&reach),
+            "capture start reach: a distance in [0, {MAX_CAPTURE_START_REACH}] m, not {reach}"
+        );
+        self.capture_start_reach = reach;
+        self
+    }
+
+    /// The point `ahead` (m) in front of the end effector of the arm at joint angles `q`,
+    /// along the gripper's axis (at angle q_0 + q_1 + q_2); at `POCKET_OFFSET`, the cylinder
+    /// centre between the fingers.
+    pub fn on_gripper_axis(q: [f64; 3], ahead: f64) -> [f64; 2] {
         let ee = PlanarArm::forward_kinematics(&SEGMENTS, &q);
         let angle = q.iter().sum::<f64>();
-        [
-            ee[0] + POCKET_OFFSET * angle.cos(),
-            ee[1] + POCKET_OFFSET * angle.sin(),
-        ]
+        [ee[0] + ahead * angle.cos(), ee[1] + ahead * angle.sin()]
     }
 
     /// Where a capture start of the arm (built at `q`) puts the cylinder, if that pose allows
-    /// one.
-    pub(super) fn capture_start(&self, q: [f64; 3]) -> Option<[f64; 2]> {
-        let obj = Self::pocket_position(q);
+    /// one; draws the distance past the pocket from `rng`.
+    pub(super) fn capture_start(&self, q: [f64; 3], rng: &mut Rng) -> Option<[f64; 2]> {
+        let ahead = POCKET_OFFSET + rng.uniform() * self.capture_start_reach;
+        let obj = Self::on_gripper_axis(q, ahead);
         let clear = obj[0] - CYLINDER_RADIUS > EE_X_MIN + DONE_LINE_MARGIN
             && !self.arm_within(obj, POCKET_CLEARANCE);
         clear.then_some(obj)

@@ -56,6 +56,8 @@ pub struct Pusher {
     layout: ObsLayout,
     /// The fraction of episodes that start with the cylinder captured (`capture_start.rs`).
     pub(super) capture_starts: f64,
+    /// How far past the pocket a capture start may put the cylinder (m).
+    pub(super) capture_start_reach: f64,
     goal: [f64; 2],
     steps: usize,
 }
@@ -103,6 +105,7 @@ impl Pusher {
             friction,
             layout,
             capture_starts: 0.0,
+            capture_start_reach: 0.0,
             goal: [0.525, 0.15],
             steps: 0,
         }
@@ -411,7 +414,7 @@ impl Env for Pusher {
         (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25], self.friction);
         let mut obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
         if self.capture_starts > 0.0 && rng.uniform() < self.capture_starts {
-            obj = self.capture_start(q).unwrap_or(obj);
+            obj = self.capture_start(q, &mut rng).unwrap_or(obj);
         }
         (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
         self.steps = 0;

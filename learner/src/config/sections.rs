@@ -103,6 +103,10 @@ pub struct EnvConfig {
     /// the fingers (evaluations keep the env's own start). Default 0, the paper's set-up.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub capture_starts: f64,
+    /// Pusher only: capture starts put the cylinder anywhere from the pocket to this far (m)
+    /// ahead of it on the gripper's axis. Default 0, the pocket.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub capture_start_reach: f64,
     /// The env lives outside the learner (a Python or other actor steps it): the run is
     /// defined by the spec below, and an evaluator process evaluates the policies
     /// (docs/multiprocess.md). `name` is then the id its actors report.
@@ -148,7 +152,7 @@ impl EnvConfig {
         name: &str,
         max_episode_steps: Option<usize>,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
-        self.build(name, max_episode_steps, 0.0)
+        self.build(name, max_episode_steps, false)
     }
 
     /// As `make_named` for training episodes of `length` steps, with this section's training
@@ -164,30 +168,34 @@ impl EnvConfig {
                 hiu_envs::Navigation2D::new(length).with_uniform_start(),
             ));
         }
-        let capture_starts = if name == self.name {
-            self.capture_starts
-        } else {
-            0.0
-        };
-        self.build(name, Some(length), capture_starts)
+        self.build(name, Some(length), true)
     }
 
+    /// The env `name` with this section's options where they are its own; a `training` env
+    /// also with the capture starts.
     fn build(
         &self,
         name: &str,
         max_episode_steps: Option<usize>,
-        capture_starts: f64,
+        training: bool,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
+        let this_env = name == self.name;
+        let (capture_starts, capture_start_reach) = if training && this_env {
+            (self.capture_starts, self.capture_start_reach)
+        } else {
+            (0.0, 0.0)
+        };
         let obs_layout = self
             .obs_layout
             .as_deref()
-            .filter(|_| name == self.name)
+            .filter(|_| this_env)
             .map(|l| ObsLayout::from_name(l).ok_or_else(|| obs_layout_error(l)))
             .transpose()?;
         let options = hiu_envs::EnvOptions {
             max_episode_steps,
             obs_layout,
             capture_starts,
+            capture_start_reach,
         };
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }

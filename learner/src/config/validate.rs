@@ -1,7 +1,7 @@
 //! A config checked value by value against what the algorithm accepts; the first value
 //! that is not is the error.
 
-use hiu_envs::pusher::ObsLayout;
+use hiu_envs::pusher::{ObsLayout, MAX_CAPTURE_START_REACH};
 use hiu_envs::{Navigation2D, Pusher};
 
 use super::sections::obs_layout_error;
@@ -165,25 +165,46 @@ impl Config {
                 self.env.name
             )));
         }
-        let capture_starts = self.env.capture_starts;
-        if capture_starts != 0.0 && self.env.name != Pusher::ID {
-            return Err(ConfigError(format!(
-                "env.capture_starts = {capture_starts}: only {} has capture starts, not {}",
-                Pusher::ID,
-                self.env.name
-            )));
-        }
-        if !(0.0..=1.0).contains(&capture_starts) {
-            return Err(ConfigError(format!(
-                "env.capture_starts = {capture_starts}: must be a fraction of training episodes, \
-                 in [0, 1]"
-            )));
-        }
+        self.check_capture_starts()?;
         if self.run.task.is_some() && self.run.algo != Algo::Sac {
             return Err(ConfigError(format!(
                 "run.task = \"{}\": only sac trains on a single task; {} trains all of them",
                 self.run.task.as_deref().unwrap_or_default(),
                 self.run.algo.name()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Pusher's capture starts: a fraction of training episodes, and how far past the pocket
+    /// they may put the cylinder, which means nothing without them.
+    fn check_capture_starts(&self) -> Result<(), ConfigError> {
+        let (fraction, reach) = (self.env.capture_starts, self.env.capture_start_reach);
+        for (key, value) in [("capture_starts", fraction), ("capture_start_reach", reach)] {
+            if value != 0.0 && self.env.name != Pusher::ID {
+                return Err(ConfigError(format!(
+                    "env.{key} = {value}: only {} has capture starts, not {}",
+                    Pusher::ID,
+                    self.env.name
+                )));
+            }
+        }
+        if !(0.0..=1.0).contains(&fraction) {
+            return Err(ConfigError(format!(
+                "env.capture_starts = {fraction}: must be a fraction of training episodes, \
+                 in [0, 1]"
+            )));
+        }
+        if !(0.0..=MAX_CAPTURE_START_REACH).contains(&reach) {
+            return Err(ConfigError(format!(
+                "env.capture_start_reach = {reach}: must be a distance in [0, \
+                 {MAX_CAPTURE_START_REACH}] m"
+            )));
+        }
+        if reach != 0.0 && fraction == 0.0 {
+            return Err(ConfigError(format!(
+                "env.capture_start_reach = {reach}: places capture starts, and \
+                 env.capture_starts is 0 (set a fraction of training episodes)"
             )));
         }
         Ok(())
