@@ -21,6 +21,9 @@ pub struct EnvOptions {
     /// Pusher only: how far past the pocket a capture start may put the cylinder (m;
     /// `Pusher::with_capture_start_reach`; 0, the pocket, by default).
     pub capture_start_reach: f64,
+    /// Pusher only: how far across the gripper's axis a capture start may put the cylinder
+    /// (m; `Pusher::with_capture_start_across`; 0, on the axis, by default).
+    pub capture_start_across: f64,
 }
 
 /// The environment cannot be built as asked.
@@ -32,8 +35,9 @@ pub enum EnvError {
     PusherOnly(String),
     /// A capture-start fraction outside [0, 1] (as written).
     CaptureStarts(String),
-    /// A capture-start reach outside [0, `MAX_CAPTURE_START_REACH`] (as written).
-    CaptureStartReach(String),
+    /// A capture-start reach or spread outside [0, `MAX_CAPTURE_START_REACH`]: the key, and
+    /// the value as written.
+    CaptureStartDistance(&'static str, String),
 }
 
 impl fmt::Display for EnvError {
@@ -47,17 +51,17 @@ impl fmt::Display for EnvError {
             EnvError::PusherOnly(name) => write!(
                 f,
                 "environment '{name}' has one observation layout and no capture starts; \
-                 obs_layout, capture_starts and capture_start_reach apply to {} only",
+                 obs_layout and capture_starts (with capture_start_reach and \
+                 capture_start_across) apply to {} only",
                 Pusher::ID
             ),
             EnvError::CaptureStarts(value) => write!(
                 f,
                 "capture_starts = {value}: must be a fraction of episodes, in [0, 1]"
             ),
-            EnvError::CaptureStartReach(value) => write!(
+            EnvError::CaptureStartDistance(key, value) => write!(
                 f,
-                "capture_start_reach = {value}: must be a distance in [0, \
-                 {MAX_CAPTURE_START_REACH}] m"
+                "{key} = {value}: must be a distance in [0, {MAX_CAPTURE_START_REACH}] m"
             ),
         }
     }
@@ -82,7 +86,8 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
     let steps = |horizon| options.max_episode_steps.unwrap_or(horizon);
     let pusher_options = options.obs_layout.is_some()
         || options.capture_starts != 0.0
-        || options.capture_start_reach != 0.0;
+        || options.capture_start_reach != 0.0
+        || options.capture_start_across != 0.0;
     if pusher_options && name != Pusher::ID {
         return Err(if ENV_NAMES.contains(&name) {
             EnvError::PusherOnly(name.to_string())
@@ -93,10 +98,13 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
     if !(0.0..=1.0).contains(&options.capture_starts) {
         return Err(EnvError::CaptureStarts(options.capture_starts.to_string()));
     }
-    if !(0.0..=MAX_CAPTURE_START_REACH).contains(&options.capture_start_reach) {
-        return Err(EnvError::CaptureStartReach(
-            options.capture_start_reach.to_string(),
-        ));
+    for (key, value) in [
+        ("capture_start_reach", options.capture_start_reach),
+        ("capture_start_across", options.capture_start_across),
+    ] {
+        if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
+            return Err(EnvError::CaptureStartDistance(key, value.to_string()));
+        }
     }
     match name {
         Navigation2D::ID => Ok(Box::new(Navigation2D::new(steps(Navigation2D::HORIZON)))),
@@ -107,7 +115,8 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
                 options.obs_layout.unwrap_or_default(),
             )
             .with_capture_starts(options.capture_starts)
-            .with_capture_start_reach(options.capture_start_reach),
+            .with_capture_start_reach(options.capture_start_reach)
+            .with_capture_start_across(options.capture_start_across),
         )),
         TrayBalance::ID => Ok(Box::new(TrayBalance::new(steps(TrayBalance::HORIZON)))),
         other => Err(EnvError::Unknown(other.to_string())),

@@ -97,15 +97,17 @@ fn a_fraction_of_capture_starts_changes_only_those_resets_and_none_changes_none(
     }
 }
 
-#[test]
-fn a_reach_spreads_capture_starts_along_the_gripper_axis_in_front_of_the_pocket() {
-    let reach = 0.15;
+/// Seeds 1..=200 reset with every episode a capture start of `reach` and `across`: where the
+/// cylinder did not keep the paper's place, its (ahead, across) in the gripper's frame, each
+/// checked at rest and clear of the arm, the gate open exactly inside 3 cm.
+fn spread_starts(reach: f64, across: f64) -> Vec<(f64, f64)> {
     let mut env = Pusher::new(Pusher::HORIZON)
         .with_capture_starts(1.0)
-        .with_capture_start_reach(reach);
+        .with_capture_start_reach(reach)
+        .with_capture_start_across(across);
     let mut paper = Pusher::new(Pusher::HORIZON);
     let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
-    let mut aheads = Vec::new();
+    let mut starts = Vec::new();
     for seed in 1..=200 {
         env.reset(seed, &mut obs);
         paper.reset(seed, &mut [0.0f32; OBS]);
@@ -113,22 +115,12 @@ fn a_reach_spreads_capture_starts_along_the_gripper_axis_in_front_of_the_pocket(
         if obj == paper.cylinder_position() {
             continue;
         }
-        // On the axis at angle q_0 + q_1 + q_2: no component across it.
-        let angle = obs[..3].iter().map(|&q| q as f64).sum::<f64>();
+        let (sin, cos) = obs[..3].iter().map(|&q| q as f64).sum::<f64>().sin_cos();
         let (dx, dy) = (obj[0] - ee[0], obj[1] - ee[1]);
-        let across = -dx * angle.sin() + dy * angle.cos();
-        let ahead = dx * angle.cos() + dy * angle.sin();
-        assert!(across.abs() < 1e-5, "seed {seed}: {across}");
-        assert!(
-            (POCKET_OFFSET - 1e-6..=POCKET_OFFSET + reach + 1e-6).contains(&ahead),
-            "seed {seed}: {ahead}"
-        );
+        let start = (dx * cos + dy * sin, -dx * sin + dy * cos);
         assert!(env.arm_clearance() > 0.002, "seed {seed}");
-        assert_eq!(
-            env.gate_open(&obs),
-            Some(ahead < INSIDE_RADIUS),
-            "seed {seed}"
-        );
+        let inside = dx.hypot(dy) < INSIDE_RADIUS;
+        assert_eq!(env.gate_open(&obs), Some(inside), "seed {seed}");
         for _ in 0..20 {
             env.step(&[0.0; 3], &mut obs, &mut reward, &mut done);
         }
@@ -137,16 +129,47 @@ fn a_reach_spreads_capture_starts_along_the_gripper_axis_in_front_of_the_pocket(
             (later[0] - obj[0]).hypot(later[1] - obj[1]) < 1e-3,
             "seed {seed}"
         );
-        aheads.push(ahead);
+        starts.push(start);
     }
-    assert!(aheads.len() >= 180, "{} of 200 poses", aheads.len());
+    starts
+}
+
+#[test]
+fn a_reach_spreads_capture_starts_along_the_gripper_axis_in_front_of_the_pocket() {
+    let reach = 0.15;
+    let starts = spread_starts(reach, 0.0);
+    assert!(starts.len() >= 180, "{} of 200 poses", starts.len());
+    for &(ahead, across) in &starts {
+        assert!(across.abs() < 1e-5, "{across}");
+        assert!((POCKET_OFFSET - 1e-6..=POCKET_OFFSET + reach + 1e-6).contains(&ahead));
+    }
     // Uniform over [POCKET_OFFSET, POCKET_OFFSET + reach]: about a tenth inside the gate.
-    let inside = aheads.iter().filter(|&&a| a < INSIDE_RADIUS).count();
-    assert!((5..=40).contains(&inside), "{inside} of {}", aheads.len());
-    let mean = aheads.iter().sum::<f64>() / aheads.len() as f64;
+    let inside = starts.iter().filter(|s| s.0 < INSIDE_RADIUS).count();
+    assert!((5..=40).contains(&inside), "{inside} of {}", starts.len());
+    let mean = starts.iter().map(|s| s.0).sum::<f64>() / starts.len() as f64;
     assert!(
         (mean - (POCKET_OFFSET + reach / 2.0)).abs() < 0.015,
         "{mean}"
+    );
+}
+
+#[test]
+fn a_spread_across_the_axis_puts_capture_starts_beside_it_but_never_against_a_finger() {
+    let (reach, across) = (0.2, 0.15);
+    let starts = spread_starts(reach, across);
+    for &(ahead, side) in &starts {
+        assert!((POCKET_OFFSET - 1e-6..=POCKET_OFFSET + reach + 1e-6).contains(&ahead));
+        assert!(side.abs() <= across + 1e-6, "{side}");
+    }
+    // Both sides, and far off the axis; the draws against a finger (beside the pocket, within
+    // reach of the fingertips) kept the paper's cylinder, so the starts are fewer.
+    let left = starts.iter().filter(|s| s.1 > 0.06).count();
+    let right = starts.iter().filter(|s| s.1 < -0.06).count();
+    assert!(left >= 30 && right >= 30, "{left} left, {right} right");
+    assert!(
+        (100..190).contains(&starts.len()),
+        "{} of 200",
+        starts.len()
     );
 }
 
@@ -184,6 +207,14 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
         "capture_start_reach = inf: must be a distance in [0, 0.5] m"
     );
     assert!(reach_err("reacher", 0.15).starts_with("environment 'reacher' has one"));
+    let across = EnvOptions {
+        capture_start_across: 0.7,
+        ..reach(0.15)
+    };
+    assert_eq!(
+        build_env("pusher", &across).err().unwrap().to_string(),
+        "capture_start_across = 0.7: must be a distance in [0, 0.5] m"
+    );
     let pusher = build_env("pusher", &options(0.25)).unwrap();
     assert_eq!(pusher.spec().obs_dim, OBS);
     let err = |name, fraction| {
@@ -194,8 +225,8 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
     };
     assert_eq!(
         err("tray", 0.25),
-        "environment 'tray' has one observation layout and no capture starts; obs_layout, \
-         capture_starts and capture_start_reach apply to pusher only"
+        "environment 'tray' has one observation layout and no capture starts; obs_layout and \
+         capture_starts (with capture_start_reach and capture_start_across) apply to pusher only"
     );
     assert_eq!(
         err("pusher", 1.5),

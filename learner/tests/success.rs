@@ -264,12 +264,16 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
 
     // With a reach of 0.5 m most starts put the cylinder ahead of the pocket, out of the gate.
     let ahead_run = dir.join("ahead");
-    let ahead = "capture_starts = 1.0\ncapture_start_reach = 0.5";
+    let ahead = "capture_starts = 1.0\ncapture_start_reach = 0.5\ncapture_start_across = 0.1";
     assert!(train_300_steps(&pusher_config(&dir, ahead), &ahead_run)
         .status
         .success());
     let resolved = std::fs::read_to_string(ahead_run.join("config.toml")).unwrap();
     assert!(resolved.contains("capture_start_reach = 0.5"), "{resolved}");
+    assert!(
+        resolved.contains("capture_start_across = 0.1"),
+        "{resolved}"
+    );
     let (ahead_gate, _) = gate_and_capture(&ahead_run);
     assert!(
         ahead_gate < gate,
@@ -290,8 +294,17 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
             "env.capture_start_reach = 0.6: must be a distance in [0, 0.5] m",
         ),
         (
+            "capture_starts = 0.5\ncapture_start_across = -0.2",
+            "env.capture_start_across = -0.2: must be a distance in [0, 0.5] m",
+        ),
+        (
             "capture_start_reach = 0.1",
             "env.capture_start_reach = 0.1: places capture starts, and env.capture_starts is \
+             0 (set a fraction of training episodes)",
+        ),
+        (
+            "capture_start_across = 0.1",
+            "env.capture_start_across = 0.1: places capture starts, and env.capture_starts is \
              0 (set a fraction of training episodes)",
         ),
     ] {

@@ -5,7 +5,9 @@
 //! remedy (a start-state curriculum) for a sparse reward that exploration seldom reaches.
 //! Evaluations keep the paper's starts. With a reach (`Pusher::with_capture_start_reach`)
 //! the cylinder starts anywhere from the pocket to that far ahead of it on the gripper's axis,
-//! so that the data also holds the last approach: driving straight onto a cylinder in front.
+//! so that the data also holds the last approach: driving straight onto a cylinder in front;
+//! with a spread across the axis (`Pusher::with_capture_start_across`) also off it, so that
+//! the approach must steer.
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
@@ -18,8 +20,9 @@ use hiu_shared::Rng;
 /// either side, so the cylinder (radius 5 cm) has 1 cm all round, its centre inside the 3 cm
 /// gate.
 pub const POCKET_OFFSET: f64 = 0.015;
-/// The largest capture-start reach (m) `with_capture_start_reach` takes: past it the cylinder
-/// is no nearer the pocket than the paper's starts put it.
+/// The largest capture-start reach or spread (m) `with_capture_start_reach` and
+/// `with_capture_start_across` take: past it the cylinder is no nearer the pocket than the
+/// paper's starts put it.
 pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
 /// The least clearance (m) between a capture start's cylinder and every arm shape.
 const POCKET_CLEARANCE: f64 = 0.002;
@@ -29,7 +32,7 @@ const DONE_LINE_MARGIN: f64 = 0.05;
 
 impl Pusher {
     /// Starts each episode with probability `fraction` (in [0, 1]) with the cylinder in the
-    /// pocket of the drawn arm pose (`pocket_position`), where that pose leaves it clear of the
+    /// pocket of the drawn arm pose (`in_gripper_frame`), where that pose leaves it clear of the
     /// arm and in front of the done line (`capture_start`); other episodes, and those poses,
     /// start as usual. With 0 the env's draws are the paper's, bit for bit.
     pub fn with_capture_starts(mut self, fraction: f64) -> Self {
@@ -54,20 +57,38 @@ impl Pusher {
         self
     }
 
-    /// The point `ahead` (m) in front of the end effector of the arm at joint angles `q`,
-    /// along the gripper's axis (at angle q_0 + q_1 + q_2); at `POCKET_OFFSET`, the cylinder
-    /// centre between the fingers.
-    pub fn on_gripper_axis(q: [f64; 3], ahead: f64) -> [f64; 2] {
+    /// Capture starts also move the cylinder `v * across` (m, at most
+    /// `MAX_CAPTURE_START_REACH`) across the gripper's axis, v ~ U(-1, 1) drawn after the
+    /// reach's draw, so that the approach must steer to the pocket. Where that puts it
+    /// against a finger the episode keeps the paper's cylinder. 0 (the default) is on the
+    /// axis.
+    pub fn with_capture_start_across(mut self, across: f64) -> Self {
+        assert!(
+            (0.0..=MAX_CAPTURE_START_REACH).contains(&across),
+            "capture start spread: a distance in [0, {MAX_CAPTURE_START_REACH}] m, not {across}"
+        );
+        self.capture_start_across = across;
+        self
+    }
+
+    /// The point `ahead` (m) in front of the end effector of the arm at joint angles `q`
+    /// along the gripper's axis (at angle q_0 + q_1 + q_2) and `across` to its left; at
+    /// (`POCKET_OFFSET`, 0), the cylinder centre between the fingers.
+    pub fn in_gripper_frame(q: [f64; 3], ahead: f64, across: f64) -> [f64; 2] {
         let ee = PlanarArm::forward_kinematics(&SEGMENTS, &q);
-        let angle = q.iter().sum::<f64>();
-        [ee[0] + ahead * angle.cos(), ee[1] + ahead * angle.sin()]
+        let (sin, cos) = q.iter().sum::<f64>().sin_cos();
+        [
+            ee[0] + ahead * cos - across * sin,
+            ee[1] + ahead * sin + across * cos,
+        ]
     }
 
     /// Where a capture start of the arm (built at `q`) puts the cylinder, if that pose allows
-    /// one; draws the distance past the pocket from `rng`.
+    /// one; draws the distances past the pocket and across the axis from `rng`.
     pub(super) fn capture_start(&self, q: [f64; 3], rng: &mut Rng) -> Option<[f64; 2]> {
         let ahead = POCKET_OFFSET + rng.uniform() * self.capture_start_reach;
-        let obj = Self::on_gripper_axis(q, ahead);
+        let across = (2.0 * rng.uniform() - 1.0) * self.capture_start_across;
+        let obj = Self::in_gripper_frame(q, ahead, across);
         let clear = obj[0] - CYLINDER_RADIUS > EE_X_MIN + DONE_LINE_MARGIN
             && !self.arm_within(obj, POCKET_CLEARANCE);
         clear.then_some(obj)

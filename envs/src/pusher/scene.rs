@@ -58,6 +58,8 @@ pub struct Pusher {
     pub(super) capture_starts: f64,
     /// How far past the pocket a capture start may put the cylinder (m).
     pub(super) capture_start_reach: f64,
+    /// How far across the gripper's axis a capture start may put the cylinder (m).
+    pub(super) capture_start_across: f64,
     goal: [f64; 2],
     steps: usize,
 }
@@ -106,6 +108,7 @@ impl Pusher {
             layout,
             capture_starts: 0.0,
             capture_start_reach: 0.0,
+            capture_start_across: 0.0,
             goal: [0.525, 0.15],
             steps: 0,
         }

@@ -107,6 +107,10 @@ pub struct EnvConfig {
     /// ahead of it on the gripper's axis. Default 0, the pocket.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub capture_start_reach: f64,
+    /// Pusher only: capture starts also move the cylinder up to this far (m) across the
+    /// gripper's axis, to either side. Default 0, on the axis.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub capture_start_across: f64,
     /// The env lives outside the learner (a Python or other actor steps it): the run is
     /// defined by the spec below, and an evaluator process evaluates the policies
     /// (docs/multiprocess.md). `name` is then the id its actors report.
@@ -180,10 +184,14 @@ impl EnvConfig {
         training: bool,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
         let this_env = name == self.name;
-        let (capture_starts, capture_start_reach) = if training && this_env {
-            (self.capture_starts, self.capture_start_reach)
+        let (capture_starts, capture_start_reach, capture_start_across) = if training && this_env {
+            (
+                self.capture_starts,
+                self.capture_start_reach,
+                self.capture_start_across,
+            )
         } else {
-            (0.0, 0.0)
+            (0.0, 0.0, 0.0)
         };
         let obs_layout = self
             .obs_layout
@@ -196,6 +204,7 @@ impl EnvConfig {
             obs_layout,
             capture_starts,
             capture_start_reach,
+            capture_start_across,
         };
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }

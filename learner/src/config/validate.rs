@@ -177,35 +177,44 @@ impl Config {
     }
 
     /// Pusher's capture starts: a fraction of training episodes, and how far past the pocket
-    /// they may put the cylinder, which means nothing without them.
+    /// and across the gripper's axis they may put the cylinder, which mean nothing without
+    /// them.
     fn check_capture_starts(&self) -> Result<(), ConfigError> {
-        let (fraction, reach) = (self.env.capture_starts, self.env.capture_start_reach);
-        for (key, value) in [("capture_starts", fraction), ("capture_start_reach", reach)] {
-            if value != 0.0 && self.env.name != Pusher::ID {
+        let env = &self.env;
+        let distances = [
+            ("capture_start_reach", env.capture_start_reach),
+            ("capture_start_across", env.capture_start_across),
+        ];
+        for (key, value) in [("capture_starts", env.capture_starts)]
+            .iter()
+            .chain(&distances)
+        {
+            if *value != 0.0 && env.name != Pusher::ID {
                 return Err(ConfigError(format!(
                     "env.{key} = {value}: only {} has capture starts, not {}",
                     Pusher::ID,
-                    self.env.name
+                    env.name
                 )));
             }
         }
-        if !(0.0..=1.0).contains(&fraction) {
+        if !(0.0..=1.0).contains(&env.capture_starts) {
             return Err(ConfigError(format!(
-                "env.capture_starts = {fraction}: must be a fraction of training episodes, \
-                 in [0, 1]"
+                "env.capture_starts = {}: must be a fraction of training episodes, in [0, 1]",
+                env.capture_starts
             )));
         }
-        if !(0.0..=MAX_CAPTURE_START_REACH).contains(&reach) {
-            return Err(ConfigError(format!(
-                "env.capture_start_reach = {reach}: must be a distance in [0, \
-                 {MAX_CAPTURE_START_REACH}] m"
-            )));
-        }
-        if reach != 0.0 && fraction == 0.0 {
-            return Err(ConfigError(format!(
-                "env.capture_start_reach = {reach}: places capture starts, and \
-                 env.capture_starts is 0 (set a fraction of training episodes)"
-            )));
+        for (key, value) in distances {
+            if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
+                return Err(ConfigError(format!(
+                    "env.{key} = {value}: must be a distance in [0, {MAX_CAPTURE_START_REACH}] m"
+                )));
+            }
+            if value != 0.0 && env.capture_starts == 0.0 {
+                return Err(ConfigError(format!(
+                    "env.{key} = {value}: places capture starts, and env.capture_starts is 0 \
+                     (set a fraction of training episodes)"
+                )));
+            }
         }
         Ok(())
     }
