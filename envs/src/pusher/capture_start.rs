@@ -49,11 +49,7 @@ impl Pusher {
     /// `reach` > 0 (at most `MAX_CAPTURE_START_REACH`, m) a start may leave the last stretch
     /// of the approach to the policy. 0 (the default) is the pocket itself.
     pub fn with_capture_start_reach(mut self, reach: f64) -> Self {
-        assert!(
-            (0.0..=MAX_CAPTURE_START_REACH).contains(&reach),
-            "capture start reach: a distance in [0, {MAX_CAPTURE_START_REACH}] m, not {reach}"
-        );
-        self.capture_start_reach = reach;
+        self.capture_start_reach = capture_start_distance("reach", reach);
         self
     }
 
@@ -63,11 +59,7 @@ impl Pusher {
     /// against a finger the episode keeps the paper's cylinder. 0 (the default) is on the
     /// axis.
     pub fn with_capture_start_across(mut self, across: f64) -> Self {
-        assert!(
-            (0.0..=MAX_CAPTURE_START_REACH).contains(&across),
-            "capture start spread: a distance in [0, {MAX_CAPTURE_START_REACH}] m, not {across}"
-        );
-        self.capture_start_across = across;
+        self.capture_start_across = capture_start_distance("spread", across);
         self
     }
 
@@ -93,4 +85,13 @@ impl Pusher {
             && !self.arm_within(obj, POCKET_CLEARANCE);
         clear.then_some(obj)
     }
+}
+
+/// `value`, a capture start's reach or spread (m), if it lies in [0, `MAX_CAPTURE_START_REACH`].
+fn capture_start_distance(what: &str, value: f64) -> f64 {
+    assert!(
+        (0.0..=MAX_CAPTURE_START_REACH).contains(&value),
+        "capture start {what}: a distance in [0, {MAX_CAPTURE_START_REACH}] m, not {value}"
+    );
+    value
 }
