@@ -21,8 +21,8 @@ use hiu_shared::Rng;
 /// gate.
 pub const POCKET_OFFSET: f64 = 0.015;
 /// The largest capture-start reach or spread (m) `with_capture_start_reach` and
-/// `with_capture_start_across` take: past it the cylinder is no nearer the pocket than the
-/// paper's starts put it.
+/// `with_capture_start_across` take: a capture start is meant to lie near the pocket, and
+/// 0.5 m is most of the arm's 0.8 m reach.
 pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
 /// The least clearance (m) between a capture start's cylinder and every arm shape.
 const POCKET_CLEARANCE: f64 = 0.002;

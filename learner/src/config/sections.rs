@@ -184,28 +184,22 @@ impl EnvConfig {
         training: bool,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
         let this_env = name == self.name;
-        let (capture_starts, capture_start_reach, capture_start_across) = if training && this_env {
-            (
-                self.capture_starts,
-                self.capture_start_reach,
-                self.capture_start_across,
-            )
-        } else {
-            (0.0, 0.0, 0.0)
-        };
         let obs_layout = self
             .obs_layout
             .as_deref()
             .filter(|_| this_env)
             .map(|l| ObsLayout::from_name(l).ok_or_else(|| obs_layout_error(l)))
             .transpose()?;
-        let options = hiu_envs::EnvOptions {
+        let mut options = hiu_envs::EnvOptions {
             max_episode_steps,
             obs_layout,
-            capture_starts,
-            capture_start_reach,
-            capture_start_across,
+            ..hiu_envs::EnvOptions::default()
         };
+        if training && this_env {
+            options.capture_starts = self.capture_starts;
+            options.capture_start_reach = self.capture_start_reach;
+            options.capture_start_across = self.capture_start_across;
+        }
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }
 
