@@ -29,7 +29,8 @@ pub trait Env: Send {
     fn spec(&self) -> &EnvSpec;
 
     /// Starts a new episode whose whole course (initial state and any dynamics noise) is a
-    /// function of `seed` and the actions taken; writes the first observation.
+    /// function of `seed`, the actions taken and the training episode last set
+    /// (`set_training_episode`); writes the first observation.
     fn reset(&mut self, seed: u64, obs: &mut [f32]);
 
     /// Applies `action` (in the env's bounds; values outside are clipped), writes the next
@@ -56,6 +57,12 @@ pub trait Env: Send {
     fn success(&self, _task: usize) -> Option<bool> {
         None
     }
+
+    /// Tells the env which of its training episodes (0 for the first) the next `reset` starts,
+    /// for envs whose training starts change over training (Pusher's capture-start ramp). The
+    /// actor stepping a training env calls it before every reset; evaluations never do, and
+    /// envs whose starts do not change ignore it.
+    fn set_training_episode(&mut self, _episode: u64) {}
 
     /// Whether the state an observation `obs` of this env shows pays a sparse reward term (Pusher:
     /// the cylinder inside the gripper, which opens its goal term); `None` for envs without one.

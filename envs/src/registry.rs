@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use crate::pusher::{ObsLayout, MAX_CAPTURE_START_REACH};
+use crate::pusher::{CaptureStarts, ObsLayout, MAX_CAPTURE_START_REACH};
 use crate::{Env, Navigation2D, Pusher, Reacher, TrayBalance};
 
 /// Every name `make_env` accepts.
@@ -15,15 +15,9 @@ pub struct EnvOptions {
     pub max_episode_steps: Option<usize>,
     /// Pusher only: which observation it writes (its default when `None`).
     pub obs_layout: Option<ObsLayout>,
-    /// Pusher only: the fraction of episodes that start with the cylinder captured
-    /// (`Pusher::with_capture_starts`; 0, the paper's starts, by default).
-    pub capture_starts: f64,
-    /// Pusher only: how far past the pocket a capture start may put the cylinder (m;
-    /// `Pusher::with_capture_start_reach`; 0, the pocket, by default).
-    pub capture_start_reach: f64,
-    /// Pusher only: how far across the gripper's axis a capture start may put the cylinder
-    /// (m; `Pusher::with_capture_start_across`; 0, on the axis, by default).
-    pub capture_start_across: f64,
+    /// Pusher only: training episodes that start the cylinder near the pocket
+    /// (`Pusher::with_capture_starts`; none, the paper's starts, by default).
+    pub capture_starts: CaptureStarts,
 }
 
 /// The environment cannot be built as asked.
@@ -51,13 +45,13 @@ impl fmt::Display for EnvError {
             EnvError::PusherOnly(name) => write!(
                 f,
                 "environment '{name}' has one observation layout and no capture starts; \
-                 obs_layout and capture_starts (with capture_start_reach and \
-                 capture_start_across) apply to {} only",
+                 obs_layout and capture_starts (with capture_start_reach, \
+                 capture_start_across and capture_start_ramp) apply to {} only",
                 Pusher::ID
             ),
             EnvError::CaptureStarts(value) => write!(
                 f,
-                "capture_starts = {value}: must be a fraction of episodes, in [0, 1]"
+                "capture_starts = {value}: must be a fraction of training episodes, in [0, 1]"
             ),
             EnvError::CaptureStartDistance(key, value) => write!(
                 f,
@@ -84,10 +78,7 @@ pub fn make_env(name: &str, max_episode_steps: Option<usize>) -> Result<Box<dyn 
 /// Builds the environment `name` with `options`.
 pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     let steps = |horizon| options.max_episode_steps.unwrap_or(horizon);
-    let pusher_options = options.obs_layout.is_some()
-        || options.capture_starts != 0.0
-        || options.capture_start_reach != 0.0
-        || options.capture_start_across != 0.0;
+    let pusher_options = options.obs_layout.is_some() || options.capture_starts.is_set();
     if pusher_options && name != Pusher::ID {
         return Err(if ENV_NAMES.contains(&name) {
             EnvError::PusherOnly(name.to_string())
@@ -95,17 +86,7 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
             EnvError::Unknown(name.to_string())
         });
     }
-    if !(0.0..=1.0).contains(&options.capture_starts) {
-        return Err(EnvError::CaptureStarts(options.capture_starts.to_string()));
-    }
-    for (key, value) in [
-        ("capture_start_reach", options.capture_start_reach),
-        ("capture_start_across", options.capture_start_across),
-    ] {
-        if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
-            return Err(EnvError::CaptureStartDistance(key, value.to_string()));
-        }
-    }
+    options.capture_starts.check()?;
     match name {
         Navigation2D::ID => Ok(Box::new(Navigation2D::new(steps(Navigation2D::HORIZON)))),
         Reacher::ID => Ok(Box::new(Reacher::new(steps(Reacher::HORIZON)))),
@@ -114,9 +95,7 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
                 steps(Pusher::HORIZON),
                 options.obs_layout.unwrap_or_default(),
             )
-            .with_capture_starts(options.capture_starts)
-            .with_capture_start_reach(options.capture_start_reach)
-            .with_capture_start_across(options.capture_start_across),
+            .with_capture_starts(options.capture_starts),
         )),
         TrayBalance::ID => Ok(Box::new(TrayBalance::new(steps(TrayBalance::HORIZON)))),
         other => Err(EnvError::Unknown(other.to_string())),

@@ -3,15 +3,25 @@
 //! anywhere from there to that far ahead on the gripper's axis; without them the resets are the
 //! paper's.
 
-use hiu_envs::pusher::{pusher_rewards, INSIDE_RADIUS, MAX_CAPTURE_START_REACH, POCKET_OFFSET};
+use hiu_envs::pusher::{
+    pusher_rewards, CaptureStarts, INSIDE_RADIUS, MAX_CAPTURE_START_REACH, POCKET_OFFSET,
+};
 use hiu_envs::{build_env, Env, EnvOptions, Pusher};
 
 const OBS: usize = 10;
 
+/// Capture starts of `fraction` in the pocket itself.
+fn in_pocket(fraction: f64) -> CaptureStarts {
+    CaptureStarts {
+        fraction,
+        ..CaptureStarts::default()
+    }
+}
+
 /// Seeds 1..=n reset with capture starts of `fraction`: for each, the observation and whether
 /// the cylinder starts in the pocket (the relative layout's obj - ee at 6..8).
 fn resets(fraction: f64, n: u64) -> Vec<([f32; OBS], bool)> {
-    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(fraction);
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(in_pocket(fraction));
     (1..=n)
         .map(|seed| {
             let mut obs = [0.0f32; OBS];
@@ -24,7 +34,7 @@ fn resets(fraction: f64, n: u64) -> Vec<([f32; OBS], bool)> {
 
 #[test]
 fn capture_starts_put_the_cylinder_at_rest_in_the_pocket_where_the_goal_term_pays() {
-    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(1.0);
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(in_pocket(1.0));
     let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     let mut captured = 0;
     for seed in 1..=200 {
@@ -101,10 +111,11 @@ fn a_fraction_of_capture_starts_changes_only_those_resets_and_none_changes_none(
 /// cylinder did not keep the paper's place, its (ahead, across) in the gripper's frame, each
 /// checked at rest and clear of the arm, the gate open exactly inside 3 cm.
 fn spread_starts(reach: f64, across: f64) -> Vec<(f64, f64)> {
-    let mut env = Pusher::new(Pusher::HORIZON)
-        .with_capture_starts(1.0)
-        .with_capture_start_reach(reach)
-        .with_capture_start_across(across);
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(CaptureStarts {
+        reach,
+        across,
+        ..in_pocket(1.0)
+    });
     let mut paper = Pusher::new(Pusher::HORIZON);
     let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
     let mut starts = Vec::new();
@@ -173,27 +184,84 @@ fn a_spread_across_the_axis_puts_capture_starts_beside_it_but_never_against_a_fi
     );
 }
 
-#[test]
-#[should_panic(expected = "a distance in [0, 0.5] m")]
-fn a_capture_start_reach_outside_0_to_its_maximum_is_refused() {
-    let _ = Pusher::new(Pusher::HORIZON).with_capture_start_reach(MAX_CAPTURE_START_REACH + 0.1);
+/// The first observations of seeds 1..=200 reset as training episode `episode` of an env with
+/// `starts`.
+fn resets_at(starts: CaptureStarts, episode: u64) -> Vec<[f32; OBS]> {
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(starts);
+    env.set_training_episode(episode);
+    (1..=200)
+        .map(|seed| {
+            let mut obs = [0.0f32; OBS];
+            env.reset(seed, &mut obs);
+            obs
+        })
+        .collect()
 }
 
 #[test]
-#[should_panic(expected = "a fraction in [0, 1]")]
+fn a_ramp_moves_capture_starts_out_from_the_pocket_and_thins_them_until_they_are_the_papers() {
+    let ramped = CaptureStarts {
+        fraction: 1.0,
+        reach: 0.3,
+        across: 0.2,
+        ramp: 100,
+    };
+    let paper = resets_at(CaptureStarts::default(), 0);
+    // The first episode starts in the pocket itself, wherever the pose allows.
+    let first = resets_at(ramped, 0);
+    assert_eq!(first, resets_at(in_pocket(1.0), 0));
+    // Halfway: half the fraction, half the reach and spread.
+    let halfway = resets_at(ramped, 50);
+    let half = CaptureStarts {
+        fraction: 0.5,
+        reach: 0.15,
+        across: 0.1,
+        ramp: 0,
+    };
+    assert_eq!(halfway, resets_at(half, 7));
+    let moved =
+        |a: &[[f32; OBS]], b: &[[f32; OBS]]| a.iter().zip(b).filter(|(x, y)| x != y).count();
+    // Every pose that allows it takes the first episode's start; about half of them halfway,
+    // and fewer still of the draws spread off the axis miss the fingers and the arm.
+    assert!(moved(&first, &paper) >= 180, "{}", moved(&first, &paper));
+    let halfway_moved = moved(&halfway, &paper);
+    assert!((30..=120).contains(&halfway_moved), "{halfway_moved}");
+    // From episode `ramp` on, the paper's starts bit for bit.
+    for episode in [100, 101, 10_000] {
+        assert_eq!(resets_at(ramped, episode), paper, "episode {episode}");
+    }
+    // Without a ramp the episode's number changes nothing.
+    assert_eq!(resets_at(half, 10_000), resets_at(half, 7));
+}
+
+#[test]
+#[should_panic(expected = "capture_start_reach = 0.6: must be a distance in [0, 0.5] m")]
+fn a_capture_start_reach_outside_0_to_its_maximum_is_refused() {
+    let _ = Pusher::new(Pusher::HORIZON).with_capture_starts(CaptureStarts {
+        reach: MAX_CAPTURE_START_REACH + 0.1,
+        ..in_pocket(0.5)
+    });
+}
+
+#[test]
+#[should_panic(
+    expected = "capture_starts = 1.5: must be a fraction of training episodes, in [0, 1]"
+)]
 fn a_capture_start_fraction_outside_0_1_is_refused() {
-    let _ = Pusher::new(Pusher::HORIZON).with_capture_starts(1.5);
+    let _ = Pusher::new(Pusher::HORIZON).with_capture_starts(in_pocket(1.5));
 }
 
 #[test]
 fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
-    let options = |capture_starts| EnvOptions {
-        capture_starts,
+    let options = |fraction| EnvOptions {
+        capture_starts: in_pocket(fraction),
         ..EnvOptions::default()
     };
-    let reach = |capture_start_reach| EnvOptions {
-        capture_starts: 0.5,
-        capture_start_reach,
+    let reach = |reach| EnvOptions {
+        capture_starts: CaptureStarts {
+            reach,
+            ..in_pocket(0.5)
+        },
         ..EnvOptions::default()
     };
     assert!(build_env("pusher", &reach(0.15)).is_ok());
@@ -207,10 +275,8 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
         "capture_start_reach = inf: must be a distance in [0, 0.5] m"
     );
     assert!(reach_err("reacher", 0.15).starts_with("environment 'reacher' has one"));
-    let across = EnvOptions {
-        capture_start_across: 0.7,
-        ..reach(0.15)
-    };
+    let mut across = reach(0.15);
+    across.capture_starts.across = 0.7;
     assert_eq!(
         build_env("pusher", &across).err().unwrap().to_string(),
         "capture_start_across = 0.7: must be a distance in [0, 0.5] m"
@@ -226,14 +292,15 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
     assert_eq!(
         err("tray", 0.25),
         "environment 'tray' has one observation layout and no capture starts; obs_layout and \
-         capture_starts (with capture_start_reach and capture_start_across) apply to pusher only"
+         capture_starts (with capture_start_reach, capture_start_across and capture_start_ramp) apply \
+         to pusher only"
     );
     assert_eq!(
         err("pusher", 1.5),
-        "capture_starts = 1.5: must be a fraction of episodes, in [0, 1]"
+        "capture_starts = 1.5: must be a fraction of training episodes, in [0, 1]"
     );
     assert_eq!(
         err("pusher", f64::NAN),
-        "capture_starts = NaN: must be a fraction of episodes, in [0, 1]"
+        "capture_starts = NaN: must be a fraction of training episodes, in [0, 1]"
     );
 }

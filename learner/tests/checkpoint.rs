@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hiu_envs::acting::Actor;
-use hiu_envs::make_env;
+use hiu_envs::acting::{Actor, ActorState};
+use hiu_envs::pusher::CaptureStarts;
+use hiu_envs::{build_env, EnvOptions, ENV_NAMES};
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, Precision};
 use hiu_learner::run::checkpoint::{CHECKPOINTS_DIR, META_FILE};
@@ -108,9 +109,24 @@ fn a_run_from_before_the_precision_setting_resumes_in_f32() {
 
 #[test]
 fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
-    for name in hiu_envs::ENV_NAMES {
-        // Short episodes, so that the state is taken mid-episode after several resets.
-        let env = || make_env(name, Some(37)).unwrap();
+    // Short episodes, so that the state is taken mid-episode after several resets.
+    let short = EnvOptions {
+        max_episode_steps: Some(37),
+        ..EnvOptions::default()
+    };
+    // A Pusher whose starts still change at the third episode, which the replay must start.
+    let ramped = EnvOptions {
+        capture_starts: CaptureStarts {
+            fraction: 1.0,
+            reach: 0.3,
+            across: 0.2,
+            ramp: 4,
+        },
+        ..short
+    };
+    let envs = ENV_NAMES.iter().map(|&name| (name, short));
+    for (name, options) in envs.chain([("pusher", ramped)]) {
+        let env = || build_env(name, &options).unwrap();
         let spec = env().spec().clone();
         let mut run_config = config("nav2d.toml");
         run_config.network.hidden = 16;
@@ -141,13 +157,24 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         // A state whose observation the replay does not reach is refused.
         let mut wrong = state.clone();
         wrong.obs[0] += 1e-3;
-        let err = Actor::new(env(), policy, done, 5)
+        let err = Actor::new(env(), policy.clone(), done, 5)
             .restore(&wrong)
             .unwrap_err();
         assert!(
             err.contains("does not reach the recorded observation"),
             "{err}"
         );
+        if options == ramped {
+            // So is one whose episode the env would start otherwise.
+            let earlier = ActorState {
+                episodes_finished: 0,
+                ..state.clone()
+            };
+            let err = Actor::new(env(), policy, done, 5)
+                .restore(&earlier)
+                .unwrap_err();
+            assert!(err.contains("does not reach"), "{err}");
+        }
     }
 }
 

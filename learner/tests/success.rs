@@ -280,6 +280,20 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         "gate open in {ahead_gate} against {gate}"
     );
 
+    // A ramp of one episode: the first starts in the pocket, the second as the paper's.
+    let ramp_run = dir.join("ramp");
+    let ramp = "capture_starts = 1.0\ncapture_start_ramp = 1";
+    assert!(train_300_steps(&pusher_config(&dir, ramp), &ramp_run)
+        .status
+        .success());
+    let resolved = std::fs::read_to_string(ramp_run.join("config.toml")).unwrap();
+    assert!(resolved.contains("capture_start_ramp = 1"), "{resolved}");
+    let (ramp_gate, _) = gate_and_capture(&ramp_run);
+    assert!(
+        0.0 < ramp_gate && ramp_gate < gate,
+        "gate open in {ramp_gate} against {gate}"
+    );
+
     for (extra, expected) in [
         (
             "capture_starts = 1.5",
@@ -307,6 +321,11 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
             "env.capture_start_across = 0.1: places capture starts, and env.capture_starts is \
              0 (set a fraction of training episodes)",
         ),
+        (
+            "capture_start_ramp = 100",
+            "env.capture_start_ramp = 100: places capture starts, and env.capture_starts is \
+             0 (set a fraction of training episodes)",
+        ),
     ] {
         let run = dir.join("refused");
         assert_refused(
@@ -324,6 +343,11 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         &dir,
         "capture_start_reach = 0.1",
         "env.capture_start_reach = 0.1: only pusher has capture starts, not reacher",
+    );
+    assert_reacher_refuses(
+        &dir,
+        "capture_start_ramp = 10",
+        "env.capture_start_ramp = 10: only pusher has capture starts, not reacher",
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -20,8 +20,9 @@ pub enum EpisodeEnd {
 /// What an actor's future depends on, for checkpoints: its random stream and where its env is.
 ///
 /// Envs have no cheap serialisation (a rapier world least of all), but every env's episode is
-/// a function of its reset seed and the actions applied since (the `Env` contract), so the
-/// env's state is stored as exactly that and restored by replaying it.
+/// a function of its reset seed, the actions applied since and the training episode's number
+/// (the `Env` contract), so the env's state is stored as exactly that and restored by
+/// replaying it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActorState {
     pub rng: [u64; 6],
@@ -70,6 +71,7 @@ impl Actor {
         let mut rng = Rng::new(seed);
         let mut stepper = Stepper::new(&spec);
         let episode_seed = rng.next_u64();
+        env.set_training_episode(0);
         env.reset(episode_seed, &mut stepper.obs);
         Actor {
             episode_seed,
@@ -149,6 +151,7 @@ impl Actor {
         } else {
             self.episodes_finished += 1;
             self.episode_seed = self.rng.next_u64();
+            self.env.set_training_episode(self.episodes_finished);
             self.env.reset(self.episode_seed, &mut s.obs);
             self.episode_actions.clear();
         }
@@ -183,6 +186,7 @@ impl Actor {
                 s.obs.len()
             ));
         }
+        self.env.set_training_episode(state.episodes_finished);
         self.env.reset(state.episode_seed, &mut s.obs);
         for action in actions {
             s.env_action.copy_from_slice(action);

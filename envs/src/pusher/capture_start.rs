@@ -3,16 +3,17 @@
 //! policies hold a captured cylinder but reach the pocket from few start states
 //! (docs/reproduction/pusher.md), and starting some episodes at the capture is the classic
 //! remedy (a start-state curriculum) for a sparse reward that exploration seldom reaches.
-//! Evaluations keep the paper's starts. With a reach (`Pusher::with_capture_start_reach`)
-//! the cylinder starts anywhere from the pocket to that far ahead of it on the gripper's axis,
-//! so that the data also holds the last approach: driving straight onto a cylinder in front;
-//! with a spread across the axis (`Pusher::with_capture_start_across`) also off it, so that
-//! the approach must steer.
+//! Evaluations keep the paper's starts. With a reach the cylinder starts anywhere from the
+//! pocket to that far ahead of it on the gripper's axis, so that the data also holds the last
+//! approach: driving straight onto a cylinder in front; with a spread across the axis also off
+//! it, so that the approach must steer. With a ramp the starts move out from the pocket and
+//! thin out over the env's first training episodes, until they are the paper's.
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
 use crate::planar_arm::{PlanarArm, SEGMENTS};
 use crate::reacher::EE_X_MIN;
+use crate::EnvError;
 use hiu_shared::Rng;
 
 /// How far in front of the end effector a capture start puts the cylinder's centre (m): the
@@ -20,9 +21,8 @@ use hiu_shared::Rng;
 /// either side, so the cylinder (radius 5 cm) has 1 cm all round, its centre inside the 3 cm
 /// gate.
 pub const POCKET_OFFSET: f64 = 0.015;
-/// The largest capture-start reach or spread (m) `with_capture_start_reach` and
-/// `with_capture_start_across` take: a capture start is meant to lie near the pocket, and
-/// 0.5 m is most of the arm's 0.8 m reach.
+/// The largest capture-start reach or spread (m): a capture start is meant to lie near the
+/// pocket, and 0.5 m is most of the arm's 0.8 m reach.
 pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
 /// The least clearance (m) between a capture start's cylinder and every arm shape.
 const POCKET_CLEARANCE: f64 = 0.002;
@@ -30,36 +30,74 @@ const POCKET_CLEARANCE: f64 = 0.002;
 /// an episode ends.
 const DONE_LINE_MARGIN: f64 = 0.05;
 
+/// Where training episodes start the cylinder relative to the gripper; the default, all 0, is
+/// the paper's starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CaptureStarts {
+    /// The fraction of episodes (in [0, 1]) that start with the cylinder near the pocket.
+    pub fraction: f64,
+    /// Such a start puts the cylinder `POCKET_OFFSET + u * reach` in front of the end effector
+    /// on the gripper's axis, u ~ U(0, 1) (m, at most `MAX_CAPTURE_START_REACH`): with a reach
+    /// the last stretch of the approach is left to the policy. 0 is the pocket itself.
+    pub reach: f64,
+    /// And `v * across` across that axis, v ~ U(-1, 1) (m, at most `MAX_CAPTURE_START_REACH`),
+    /// so that the approach must steer. 0 is on the axis.
+    pub across: f64,
+    /// Over the env's first `ramp` training episodes (`Env::set_training_episode`) the starts
+    /// move out from the pocket and thin out: at episode e, with l = min(1, e / ramp), the
+    /// fraction is `fraction * (1 - l)` and the reach and spread `l * reach`, `l * across`, so
+    /// from episode `ramp` on every start is the paper's. 0 keeps them fixed.
+    pub ramp: u64,
+}
+
+impl CaptureStarts {
+    /// Refuses a fraction outside [0, 1] or a distance outside [0, `MAX_CAPTURE_START_REACH`].
+    pub fn check(&self) -> Result<(), EnvError> {
+        if !(0.0..=1.0).contains(&self.fraction) {
+            return Err(EnvError::CaptureStarts(self.fraction.to_string()));
+        }
+        for (key, value) in [
+            ("capture_start_reach", self.reach),
+            ("capture_start_across", self.across),
+        ] {
+            if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
+                return Err(EnvError::CaptureStartDistance(key, value.to_string()));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether any option differs from the paper's starts.
+    pub fn is_set(&self) -> bool {
+        *self != CaptureStarts::default()
+    }
+
+    /// The starts of training episode `episode`, after the ramp's share of it.
+    fn at_episode(&self, episode: u64) -> CaptureStarts {
+        if self.ramp == 0 {
+            return *self;
+        }
+        let out = (episode as f64 / self.ramp as f64).min(1.0);
+        CaptureStarts {
+            fraction: self.fraction * (1.0 - out),
+            reach: self.reach * out,
+            across: self.across * out,
+            ramp: 0,
+        }
+    }
+}
+
 impl Pusher {
-    /// Starts each episode with probability `fraction` (in [0, 1]) with the cylinder in the
-    /// pocket of the drawn arm pose (`in_gripper_frame`), where that pose leaves it clear of the
-    /// arm and in front of the done line (`capture_start`); other episodes, and those poses,
-    /// start as usual. With 0 the env's draws are the paper's, bit for bit.
-    pub fn with_capture_starts(mut self, fraction: f64) -> Self {
-        assert!(
-            (0.0..=1.0).contains(&fraction),
-            "capture starts: a fraction in [0, 1], not {fraction}"
-        );
-        self.capture_starts = fraction;
-        self
-    }
-
-    /// Capture starts put the cylinder `POCKET_OFFSET + u * reach` in front of the end
-    /// effector on the gripper's axis, u ~ U(0, 1) drawn after the capture-start draw: with
-    /// `reach` > 0 (at most `MAX_CAPTURE_START_REACH`, m) a start may leave the last stretch
-    /// of the approach to the policy. 0 (the default) is the pocket itself.
-    pub fn with_capture_start_reach(mut self, reach: f64) -> Self {
-        self.capture_start_reach = capture_start_distance("reach", reach);
-        self
-    }
-
-    /// Capture starts also move the cylinder `v * across` (m, at most
-    /// `MAX_CAPTURE_START_REACH`) across the gripper's axis, v ~ U(-1, 1) drawn after the
-    /// reach's draw, so that the approach must steer to the pocket. Where that puts it
-    /// against a finger the episode keeps the paper's cylinder. 0 (the default) is on the
-    /// axis.
-    pub fn with_capture_start_across(mut self, across: f64) -> Self {
-        self.capture_start_across = capture_start_distance("spread", across);
+    /// Starts training episodes as `starts` says (`CaptureStarts`), each near the pocket of the
+    /// drawn arm pose (`in_gripper_frame`) where that pose leaves the cylinder clear of the arm
+    /// and in front of the done line (`capture_start`); other episodes, and those poses, start
+    /// as usual. With the default the env's draws are the paper's, bit for bit. Panics on
+    /// values `CaptureStarts::check` refuses.
+    pub fn with_capture_starts(mut self, starts: CaptureStarts) -> Self {
+        if let Err(e) = starts.check() {
+            panic!("capture starts: {e}");
+        }
+        self.capture_starts = starts;
         self
     }
 
@@ -75,23 +113,19 @@ impl Pusher {
         ]
     }
 
-    /// Where a capture start of the arm (built at `q`) puts the cylinder, if that pose allows
-    /// one; draws the distances past the pocket and across the axis from `rng`.
+    /// Where the cylinder of the arm (built at `q`) starts, if the current training episode
+    /// draws a capture start and that pose allows one: one draw decides, then the distances
+    /// past the pocket and across the axis are drawn from `rng`.
     pub(super) fn capture_start(&self, q: [f64; 3], rng: &mut Rng) -> Option<[f64; 2]> {
-        let ahead = POCKET_OFFSET + rng.uniform() * self.capture_start_reach;
-        let across = (2.0 * rng.uniform() - 1.0) * self.capture_start_across;
+        let starts = self.capture_starts.at_episode(self.training_episode);
+        if starts.fraction == 0.0 || rng.uniform() >= starts.fraction {
+            return None;
+        }
+        let ahead = POCKET_OFFSET + rng.uniform() * starts.reach;
+        let across = (2.0 * rng.uniform() - 1.0) * starts.across;
         let obj = Self::in_gripper_frame(q, ahead, across);
         let clear = obj[0] - CYLINDER_RADIUS > EE_X_MIN + DONE_LINE_MARGIN
             && !self.arm_within(obj, POCKET_CLEARANCE);
         clear.then_some(obj)
     }
-}
-
-/// `value`, a capture start's reach or spread (m), if it lies in [0, `MAX_CAPTURE_START_REACH`].
-fn capture_start_distance(what: &str, value: f64) -> f64 {
-    assert!(
-        (0.0..=MAX_CAPTURE_START_REACH).contains(&value),
-        "capture start {what}: a distance in [0, {MAX_CAPTURE_START_REACH}] m, not {value}"
-    );
-    value
 }

@@ -15,7 +15,7 @@ use crate::success::planar_success;
 use super::friction::COMBINE;
 use super::layout::DECIMETRES_PER_METRE;
 use super::rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};
-use super::{Friction, ObsLayout};
+use super::{CaptureStarts, Friction, ObsLayout};
 
 /// Cylinder radius and half height (m), mass (kg).
 pub const CYLINDER_RADIUS: f64 = 0.05;
@@ -54,12 +54,10 @@ pub struct Pusher {
     reach: f64,
     friction: Friction,
     layout: ObsLayout,
-    /// The fraction of episodes that start with the cylinder captured (`capture_start.rs`).
-    pub(super) capture_starts: f64,
-    /// How far past the pocket a capture start may put the cylinder (m).
-    pub(super) capture_start_reach: f64,
-    /// How far across the gripper's axis a capture start may put the cylinder (m).
-    pub(super) capture_start_across: f64,
+    /// Where training episodes start the cylinder (`capture_start.rs`).
+    pub(super) capture_starts: CaptureStarts,
+    /// Which training episode the next reset starts (`Env::set_training_episode`).
+    pub(super) training_episode: u64,
     goal: [f64; 2],
     steps: usize,
 }
@@ -106,9 +104,8 @@ impl Pusher {
             reach,
             friction,
             layout,
-            capture_starts: 0.0,
-            capture_start_reach: 0.0,
-            capture_start_across: 0.0,
+            capture_starts: CaptureStarts::default(),
+            training_episode: 0,
             goal: [0.525, 0.15],
             steps: 0,
         }
@@ -408,7 +405,7 @@ impl Env for Pusher {
 
     /// Draws the arm, the goal and the cylinder (in that order) from `seed` and rebuilds the
     /// scene from scratch, so an episode depends on nothing but the seed and the actions. With
-    /// capture starts, one more draw then decides whether the cylinder starts in the pocket.
+    /// capture starts, one more draw then decides whether the cylinder starts near the pocket.
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         let mut rng = Rng::new(seed);
         let q = Self::sample_arm(&mut rng);
@@ -416,9 +413,7 @@ impl Env for Pusher {
         // The arm alone at q answers the "touches" question of the cylinder draws.
         (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25], self.friction);
         let mut obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
-        if self.capture_starts > 0.0 && rng.uniform() < self.capture_starts {
-            obj = self.capture_start(q, &mut rng).unwrap_or(obj);
-        }
+        obj = self.capture_start(q, &mut rng).unwrap_or(obj);
         (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
         self.steps = 0;
         self.write_obs(obs);
@@ -468,6 +463,10 @@ impl Env for Pusher {
     fn success(&self, task: usize) -> Option<bool> {
         let obj = self.cylinder_position();
         Some(planar_success([obj[0], obj[1]], self.goal, task))
+    }
+
+    fn set_training_episode(&mut self, episode: u64) {
+        self.training_episode = episode;
     }
 
     fn gate_open(&self, obs: &[f32]) -> Option<bool> {

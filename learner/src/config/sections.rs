@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use hiu_envs::pusher::ObsLayout;
+use hiu_envs::pusher::{CaptureStarts, ObsLayout};
 use serde::{Deserialize, Serialize};
 
 use super::{kernel_name, ConfigError, Hyper, Precision};
@@ -111,6 +111,11 @@ pub struct EnvConfig {
     /// gripper's axis, to either side. Default 0, on the axis.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub capture_start_across: f64,
+    /// Pusher only: over each training env's first this many episodes the capture starts
+    /// move out from the pocket to the reach and spread above while their fraction falls to
+    /// 0, so that the env then starts as the paper's. Default 0, fixed capture starts.
+    #[serde(default, skip_serializing_if = "is_zero_count")]
+    pub capture_start_ramp: u64,
     /// The env lives outside the learner (a Python or other actor steps it): the run is
     /// defined by the spec below, and an evaluator process evaluates the policies
     /// (docs/multiprocess.md). `name` is then the id its actors report.
@@ -196,11 +201,19 @@ impl EnvConfig {
             ..hiu_envs::EnvOptions::default()
         };
         if training && this_env {
-            options.capture_starts = self.capture_starts;
-            options.capture_start_reach = self.capture_start_reach;
-            options.capture_start_across = self.capture_start_across;
+            options.capture_starts = self.capture_starts();
         }
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
+    }
+
+    /// The capture starts this section asks of its training envs.
+    pub fn capture_starts(&self) -> CaptureStarts {
+        CaptureStarts {
+            fraction: self.capture_starts,
+            reach: self.capture_start_reach,
+            across: self.capture_start_across,
+            ramp: self.capture_start_ramp,
+        }
     }
 
     /// This section with every default made explicit, as a run folder records it.
@@ -217,6 +230,10 @@ impl EnvConfig {
 /// option existed.
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
+}
+
+fn is_zero_count(n: &u64) -> bool {
+    *n == 0
 }
 
 pub(super) fn obs_layout_error(layout: &str) -> ConfigError {

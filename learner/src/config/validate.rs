@@ -1,7 +1,7 @@
 //! A config checked value by value against what the algorithm accepts; the first value
 //! that is not is the error.
 
-use hiu_envs::pusher::{ObsLayout, MAX_CAPTURE_START_REACH};
+use hiu_envs::pusher::ObsLayout;
 use hiu_envs::{Navigation2D, Pusher};
 
 use super::sections::obs_layout_error;
@@ -176,18 +176,19 @@ impl Config {
         Ok(())
     }
 
-    /// Pusher's capture starts: a fraction of training episodes, and how far past the pocket
-    /// and across the gripper's axis they may put the cylinder, which mean nothing without
-    /// them.
+    /// Pusher's capture starts: a fraction of training episodes, how far past the pocket and
+    /// across the gripper's axis they may put the cylinder and over how many episodes they
+    /// ramp out, which mean nothing without a fraction.
     fn check_capture_starts(&self) -> Result<(), ConfigError> {
         let env = &self.env;
-        let distances = [
+        let shaping = [
             ("capture_start_reach", env.capture_start_reach),
             ("capture_start_across", env.capture_start_across),
+            ("capture_start_ramp", env.capture_start_ramp as f64),
         ];
         for (key, value) in [("capture_starts", env.capture_starts)]
             .iter()
-            .chain(&distances)
+            .chain(&shaping)
         {
             if *value != 0.0 && env.name != Pusher::ID {
                 return Err(ConfigError(format!(
@@ -197,18 +198,10 @@ impl Config {
                 )));
             }
         }
-        if !(0.0..=1.0).contains(&env.capture_starts) {
-            return Err(ConfigError(format!(
-                "env.capture_starts = {}: must be a fraction of training episodes, in [0, 1]",
-                env.capture_starts
-            )));
-        }
-        for (key, value) in distances {
-            if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
-                return Err(ConfigError(format!(
-                    "env.{key} = {value}: must be a distance in [0, {MAX_CAPTURE_START_REACH}] m"
-                )));
-            }
+        env.capture_starts()
+            .check()
+            .map_err(|e| ConfigError(format!("env.{e}")))?;
+        for (key, value) in shaping {
             if value != 0.0 && env.capture_starts == 0.0 {
                 return Err(ConfigError(format!(
                     "env.{key} = {value}: places capture starts, and env.capture_starts is 0 \
