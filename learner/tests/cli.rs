@@ -413,9 +413,66 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
             // | task | policy | mean return | std | success | capture | captured | episodes |
             assert_eq!(cells[8], "3");
         }
-        // More episodes are a different (larger) sample.
-        let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "5"]);
-        assert!(String::from_utf8_lossy(&out.stdout).contains("| 5 |"));
+        // More episodes are a different (larger) sample, and each one is a row of the CSV
+        // whose returns average to the table's.
+        let rows = run.join("episodes.csv");
+        let out = hiu(&[
+            "eval",
+            run.to_str().unwrap(),
+            "--episodes",
+            "5",
+            "--episodes-csv",
+            rows.to_str().unwrap(),
+        ]);
+        let five = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(five.contains("| 5 |"), "{five}");
+        let rows = std::fs::read_to_string(&rows).unwrap();
+        let mut lines = rows.lines();
+        assert_eq!(
+            lines.next(),
+            Some(
+                "task,episode,seed,steps,return,success,gate_open_steps,first_gate_open_step,\
+                 object_moved_m,object_to_effector_m"
+            )
+        );
+        let cells: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert_eq!(cells.len(), 3 * 5);
+        for task in ["compound", "x", "y"] {
+            let returns: Vec<f64> = cells
+                .iter()
+                .filter(|c| c[0] == task)
+                .map(|c| c[4].parse().unwrap())
+                .collect();
+            assert_eq!(returns.len(), 5);
+            let mean = returns.iter().sum::<f64>() / 5.0;
+            let row = five
+                .lines()
+                .find(|l| l.starts_with(&format!("| {task} |")))
+                .unwrap();
+            let table_mean: f64 = row
+                .split('|')
+                .map(str::trim)
+                .nth(3)
+                .unwrap()
+                .parse()
+                .unwrap();
+            assert!((mean - table_mean).abs() < 1e-3, "{task}: {mean} vs {row}");
+        }
+        // Navigation2D runs the full horizon and has neither gate nor object: empty cells.
+        for c in &cells {
+            assert_eq!(c[3], "30", "{c:?}");
+            assert_eq!(c[6..], ["", "", "", ""], "{c:?}");
+        }
+        // An unwritable CSV is refused before the evaluation runs.
+        let out = hiu(&[
+            "eval",
+            run.to_str().unwrap(),
+            "--episodes-csv",
+            run.join("no-such-dir/episodes.csv").to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(1));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("no-such-dir/episodes.csv"), "{stderr}");
         // Sampled actions: other returns than the deterministic ones, the same ones again.
         let sampled = || {
             let out = hiu(&["eval", run.to_str().unwrap(), "--sampled"]);

@@ -1,12 +1,17 @@
 //! The evaluation protocol as the learner runs it: two threads share the episodes and score
-//! exactly as one.
+//! exactly as one; each episode's record adds up to its task's result.
 
 use std::path::Path;
 
+use hiu_envs::acting::{rollout, Driver};
+use hiu_envs::pusher::CaptureStarts;
+use hiu_envs::{build_env, EnvOptions};
 use hiu_learner::algo::lanes::Lanes;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config};
-use hiu_learner::eval::{evaluate, evaluate_tasks, scored_policy, EvalResult, EvalSpec};
+use hiu_learner::eval::{
+    evaluate, evaluate_tasks, scored_policy, task_episodes, EpisodeRecord, EvalResult, EvalSpec,
+};
 use hiu_shared::Rng;
 
 fn config(name: &str, algo: Algo) -> Config {
@@ -110,4 +115,66 @@ fn a_sampled_evaluation_with_two_threads_is_the_one_noise_stream_per_task_of_one
         2,
     );
     assert_ne!(sampled, deterministic);
+}
+
+#[test]
+fn episode_records_add_up_to_each_task_result_and_end_where_a_rollout_from_their_seed_ends() {
+    let pusher = config("pusher.toml", Algo::HiuSac2);
+    let eval = protocol(4, 120, false);
+    // Starts in the pocket, so that the gate is open from the first step where the pose allows.
+    let options = EnvOptions {
+        max_episode_steps: Some(eval.horizon),
+        capture_starts: CaptureStarts {
+            fraction: 1.0,
+            ..CaptureStarts::default()
+        },
+        ..EnvOptions::default()
+    };
+    let env = || build_env("pusher", &options).unwrap();
+    let spec = env().spec().clone();
+    let (policy, tasks) = build_policy(&pusher, &spec).unwrap();
+    let params = policy.init::<f32>(&mut Rng::new(5));
+    let net = (&policy, params.as_slice());
+    let lanes = Lanes::new(1);
+    let records = task_episodes(&mut [env()], &lanes, net, &tasks, &eval);
+    let results = evaluate_tasks(&mut [env()], &lanes, net, &tasks, &eval);
+    assert_eq!(records.len(), spec.n_tasks() * eval.episodes);
+    for (task, result) in records.chunks(eval.episodes).zip(&results) {
+        assert_eq!(EpisodeRecord::summary(task), *result);
+    }
+
+    let compound = spec.compound_index();
+    let task = scored_policy(&tasks, &policy, compound);
+    let mut opened_at_start = 0;
+    for (episode, r) in records[compound * eval.episodes..].iter().enumerate() {
+        let driver = Driver::Policy {
+            policy: &policy,
+            params: &params,
+            task,
+        };
+        let seed = eval.seed + episode as u64;
+        let (steps, last) = rollout(env().as_mut(), driver, seed, eval.horizon, Some(compound));
+        assert_eq!(r.steps, steps.len(), "episode {episode}");
+        let total: f64 = steps.iter().map(|s| s.reward[compound] as f64).sum();
+        assert_eq!(r.total, total, "episode {episode}");
+        let distance = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let (start, end) = (steps[0].before.object.unwrap(), last.object.unwrap());
+        assert_eq!(
+            r.object_moved,
+            Some(distance(end, start)),
+            "episode {episode}"
+        );
+        let effector = *last.arm.last().unwrap();
+        assert_eq!(r.object_to_effector, Some(distance(end, effector)));
+        let open = r.gate_open_steps.unwrap();
+        assert!(open <= r.steps);
+        assert_eq!(r.first_gate_open.is_some(), open > 0, "{r:?}");
+        opened_at_start += (r.first_gate_open == Some(0)) as usize;
+        if open == 0 {
+            // Here the arm never reaches a cylinder outside the pocket: it has not moved at all.
+            assert_eq!(r.object_moved, Some(0.0), "{r:?}");
+        }
+    }
+    // Seeds 12 and 14 start in the pocket; the poses of 11 and 13 leave no room for it.
+    assert_eq!(opened_at_start, 2, "{records:?}");
 }

@@ -40,7 +40,7 @@ pub fn evaluate(
     reward_column: usize,
     eval: &EvalSpec,
 ) -> EvalResult {
-    let mut noise = eval.sampled.then(|| Rng::new(eval.seed ^ NOISE_SALT));
+    let mut noise = sampling_noise(eval);
     let episodes = 0..eval.episodes;
     let scores = policy_episodes(
         env,
@@ -50,12 +50,18 @@ pub fn evaluate(
         episodes,
         noise.as_mut(),
     );
-    EpisodeScore::summary(&scores)
+    EpisodeRecord::summary(&scores)
 }
 
 /// Mixed into the evaluation seed for the sampled actions' noise, so that it is not the start
 /// states' stream.
 const NOISE_SALT: u64 = 0xA11_0153;
+
+/// A sampled evaluation's noise for one task, the same stream for every task; none for the
+/// deterministic protocol.
+pub(super) fn sampling_noise(eval: &EvalSpec) -> Option<Rng> {
+    eval.sampled.then(|| Rng::new(eval.seed ^ NOISE_SALT))
+}
 
 /// As `evaluate`, with actions drawn uniformly from the action box (the random-policy
 /// baseline) by a generator seeded with `seed`.
@@ -73,7 +79,7 @@ pub fn evaluate_random(
         }
         s.scale(&spec);
     });
-    EpisodeScore::summary(&scores)
+    EpisodeRecord::summary(&scores)
 }
 
 /// Episodes `episodes` of `evaluate`'s rollouts of policy `task` on reward `reward_column`,
@@ -85,7 +91,7 @@ pub(super) fn policy_episodes(
     eval: &EvalSpec,
     episodes: Range<usize>,
     mut noise: Option<&mut Rng>,
-) -> Vec<EpisodeScore> {
+) -> Vec<EpisodeRecord> {
     let spec = env.spec().clone();
     let mut buffers = PolicyBuffers::new(policy, 1);
     episodes_of(env, reward_column, eval, episodes, |s| {
@@ -102,41 +108,58 @@ fn episodes_of(
     eval: &EvalSpec,
     episodes: Range<usize>,
     mut choose: impl FnMut(&mut Stepper),
-) -> Vec<EpisodeScore> {
+) -> Vec<EpisodeRecord> {
     let mut s = Stepper::new(env.spec());
     episodes
         .map(|episode| run_episode(env, &mut s, reward_column, eval, episode, &mut choose))
         .collect()
 }
 
-/// What one evaluation episode scored on one reward.
+/// What one evaluation episode did, scored on one reward (a row of `hiu eval --episodes-csv`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(super) struct EpisodeScore {
-    total: f64,
-    success: Option<bool>,
-    gate: Tally,
+pub struct EpisodeRecord {
+    /// The sum of the scored reward.
+    pub total: f64,
+    /// Steps run: the horizon, or fewer where the scored task terminated.
+    pub steps: usize,
+    /// Whether the end state is a success for the scored task (`Env::success`).
+    pub success: Option<bool>,
+    /// Steps after which the env's sparse-reward gate was open (`Env::gate_open`), and the
+    /// first of them (0-based); `None` without a gate.
+    pub gate_open_steps: Option<usize>,
+    pub first_gate_open: Option<usize>,
+    /// How far (m) the env's object ended from where it started, and from the end effector
+    /// (`Snapshot`): 0 moved is a cylinder never touched; `None` without an object.
+    pub object_moved: Option<f64>,
+    pub object_to_effector: Option<f64>,
 }
 
-impl EpisodeScore {
+impl EpisodeRecord {
     /// The scores of a task's episodes, in episode order (so that the mean's sum runs in the
     /// same order however the episodes were shared out).
-    pub(super) fn summary(scores: &[EpisodeScore]) -> EvalResult {
-        let n = scores.len() as f64;
-        let mean = scores.iter().map(|s| s.total).sum::<f64>() / n;
-        let var = scores.iter().map(|s| (s.total - mean).powi(2)).sum::<f64>() / n;
+    pub fn summary(records: &[EpisodeRecord]) -> EvalResult {
+        let n = records.len() as f64;
+        let mean = records.iter().map(|r| r.total).sum::<f64>() / n;
+        let var = records
+            .iter()
+            .map(|r| (r.total - mean).powi(2))
+            .sum::<f64>()
+            / n;
         let mut successes = Tally::default();
         let mut gate = Tally::default();
         let mut captured = Tally::default();
-        for s in scores {
-            successes.add(s.success);
-            gate.yes += s.gate.yes;
-            gate.seen += s.gate.seen;
-            captured.add((s.gate.seen > 0).then_some(s.gate.yes > 0));
+        for r in records {
+            successes.add(r.success);
+            if let Some(open) = r.gate_open_steps {
+                gate.yes += open as u64;
+                gate.seen += r.steps as u64;
+                captured.add((r.steps > 0).then_some(open > 0));
+            }
         }
         EvalResult {
             mean,
             std: var.sqrt(),
-            episodes: scores.len(),
+            episodes: records.len(),
             success: successes.fraction(),
             capture: gate.fraction(),
             captured: captured.fraction(),
@@ -153,24 +176,40 @@ fn run_episode(
     eval: &EvalSpec,
     episode: usize,
     choose: &mut impl FnMut(&mut Stepper),
-) -> EpisodeScore {
+) -> EpisodeRecord {
     env.reset(eval.seed.wrapping_add(episode as u64), &mut s.obs);
+    let object_start = env.snapshot().object;
     let mut total = 0.0f64;
-    let mut gate = Tally::default();
-    for _ in 0..eval.horizon {
+    let mut steps = 0;
+    let (mut gate_open_steps, mut first_gate_open) = (None, None);
+    for step in 0..eval.horizon {
         choose(s);
         s.step(env);
+        steps += 1;
         total += s.reward[reward_column] as f64;
-        gate.add(env.gate_open(&s.next_obs));
+        if let Some(open) = env.gate_open(&s.next_obs) {
+            *gate_open_steps.get_or_insert(0) += open as usize;
+            if open {
+                first_gate_open.get_or_insert(step);
+            }
+        }
         if !eval.ignore_done && s.done[reward_column] {
             break;
         }
         s.advance();
     }
-    EpisodeScore {
+    let end = env.snapshot();
+    let distance = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let object_moved = end.object.zip(object_start).map(|(a, b)| distance(a, b));
+    let effector = end.arm.last().copied();
+    EpisodeRecord {
         total,
+        steps,
         success: env.success(reward_column),
-        gate,
+        gate_open_steps,
+        first_gate_open,
+        object_moved,
+        object_to_effector: end.object.zip(effector).map(|(a, b)| distance(a, b)),
     }
 }
 
@@ -198,23 +237,32 @@ impl Tally {
 mod tests {
     use super::*;
 
-    fn episode(total: f64, success: Option<bool>, (yes, seen): (u64, u64)) -> EpisodeScore {
-        EpisodeScore {
+    fn episode(
+        total: f64,
+        success: Option<bool>,
+        gate: Option<usize>,
+        steps: usize,
+    ) -> EpisodeRecord {
+        EpisodeRecord {
             total,
+            steps,
             success,
-            gate: Tally { yes, seen },
+            gate_open_steps: gate,
+            first_gate_open: None,
+            object_moved: None,
+            object_to_effector: None,
         }
     }
 
     #[test]
     fn a_summary_counts_gate_steps_over_all_episodes_and_captured_episodes_among_episodes() {
         let scores = [
-            episode(1.0, Some(true), (0, 100)),
-            episode(2.0, Some(false), (30, 100)),
-            episode(4.0, Some(false), (0, 50)),
-            episode(5.0, Some(true), (1, 10)),
+            episode(1.0, Some(true), Some(0), 100),
+            episode(2.0, Some(false), Some(30), 100),
+            episode(4.0, Some(false), Some(0), 50),
+            episode(5.0, Some(true), Some(1), 10),
         ];
-        let r = EpisodeScore::summary(&scores);
+        let r = EpisodeRecord::summary(&scores);
         assert_eq!(r.mean, 3.0);
         assert_eq!(r.std, 2.5f64.sqrt());
         assert_eq!(r.episodes, 4);
@@ -222,8 +270,8 @@ mod tests {
         assert_eq!(r.capture, Some(31.0 / 260.0));
         assert_eq!(r.captured, Some(0.5));
 
-        let no_gate = [episode(1.0, None, (0, 0)), episode(3.0, None, (0, 0))];
-        let r = EpisodeScore::summary(&no_gate);
+        let no_gate = [episode(1.0, None, None, 30), episode(3.0, None, None, 30)];
+        let r = EpisodeRecord::summary(&no_gate);
         assert_eq!(
             (r.mean, r.success, r.capture, r.captured),
             (2.0, None, None, None)

@@ -1,7 +1,9 @@
-//! Evaluation (docs/evaluation.md): the protocol, every task's scores in env order, and the
-//! table `hiu eval` prints; and what the critic makes of the replay (`hiu critic`).
+//! Evaluation (docs/evaluation.md): the protocol, every task's scores in env order, the table
+//! `hiu eval` prints and its per-episode CSV; and what the critic makes of the replay
+//! (`hiu critic`).
 
 mod critic_fit;
+mod episodes_csv;
 mod evaluate;
 mod protocol;
 mod table;
@@ -9,6 +11,7 @@ mod table;
 pub use critic_fit::{
     critic_fit, critic_table, known_after, CriticGroup, StoredEpisodes, TaskCritic,
 };
-pub use evaluate::{evaluate, evaluate_random, EvalResult};
+pub use episodes_csv::episodes_csv;
+pub use evaluate::{evaluate, evaluate_random, EpisodeRecord, EvalResult};
 pub use protocol::{eval_spec, EvalSpec};
-pub use table::{evaluate_tasks, results_table, scored_policy};
+pub use table::{evaluate_tasks, results_table, scored_policy, task_episodes};

@@ -6,50 +6,64 @@ use hiu_envs::Env;
 use hiu_shared::policy::PolicyNet;
 use hiu_shared::EnvSpec;
 
-use super::evaluate::{policy_episodes, EpisodeScore};
-use super::{evaluate, EvalResult, EvalSpec};
+use super::evaluate::{policy_episodes, sampling_noise, EpisodeRecord};
+use super::{EvalResult, EvalSpec};
 use crate::algo::lanes::Lanes;
 use crate::algo::tasks::TaskMap;
 
 /// Evaluates every env task, in env order (composable tasks, then compound): each task's own
 /// policy on its reward; for SAC its one policy plays every reward column, so all columns stay
-/// comparable across methods. With two lanes and an env for each, the lanes share the
-/// deterministic evaluation's episodes: an episode's course is fixed by its seed, and each
-/// task's scores are summed in episode order, so the numbers are those of one lane. A sampled
-/// evaluation (one noise stream per task) runs on the first env alone.
+/// comparable across methods.
 pub fn evaluate_tasks(
+    envs: &mut [Box<dyn Env>],
+    lanes: &Lanes,
+    net: (&PolicyNet, &[f32]),
+    tasks: &TaskMap,
+    eval: &EvalSpec,
+) -> Vec<EvalResult> {
+    task_episodes(envs, lanes, net, tasks, eval)
+        .chunks_exact(eval.episodes)
+        .map(EpisodeRecord::summary)
+        .collect()
+}
+
+/// The episodes `evaluate_tasks` scores, task by task (env order), each task's in episode
+/// order. With two lanes and an env for each, the lanes share the deterministic evaluation's
+/// episodes: an episode's course is fixed by its seed, so the records are those of one lane. A
+/// sampled evaluation (one noise stream per task) runs on the first env alone.
+pub fn task_episodes(
     envs: &mut [Box<dyn Env>],
     lanes: &Lanes,
     (policy, params): (&PolicyNet, &[f32]),
     tasks: &TaskMap,
     eval: &EvalSpec,
-) -> Vec<EvalResult> {
+) -> Vec<EpisodeRecord> {
     let n_tasks = envs[0].spec().n_tasks();
     if eval.sampled {
+        let env = envs[0].as_mut();
         return (0..n_tasks)
-            .map(|column| {
+            .flat_map(|column| {
                 let task = scored_policy(tasks, policy, column);
-                evaluate(envs[0].as_mut(), policy, params, task, column, eval)
+                let mut noise = sampling_noise(eval);
+                let episodes = 0..eval.episodes;
+                let net = (policy, params);
+                policy_episodes(env, net, (task, column), eval, episodes, noise.as_mut())
             })
             .collect();
     }
     let items = n_tasks * eval.episodes;
-    let scores = match envs {
+    match envs {
         [first, second, ..] if lanes.count() == 2 => {
             let run = |env: &mut Box<dyn Env>, items| {
                 episodes_in(env.as_mut(), (policy, params), tasks, eval, items)
             };
             let (left, right) = (0..items / 2, items / 2..items);
-            let (mut scores, rest) = lanes.join(|| run(first, left), || run(second, right));
-            scores.extend(rest);
-            scores
+            let (mut records, rest) = lanes.join(|| run(first, left), || run(second, right));
+            records.extend(rest);
+            records
         }
         _ => episodes_in(envs[0].as_mut(), (policy, params), tasks, eval, 0..items),
-    };
-    scores
-        .chunks_exact(eval.episodes)
-        .map(EpisodeScore::summary)
-        .collect()
+    }
 }
 
 /// The deterministic evaluation's episodes `items` of all tasks' `n_tasks x episodes`, task by
@@ -60,7 +74,7 @@ fn episodes_in(
     tasks: &TaskMap,
     eval: &EvalSpec,
     items: Range<usize>,
-) -> Vec<EpisodeScore> {
+) -> Vec<EpisodeRecord> {
     let per_task = eval.episodes;
     let mut scores = Vec::with_capacity(items.len());
     for column in items.start / per_task..items.end.div_ceil(per_task) {

@@ -1,5 +1,6 @@
 //! `hiu`: the command line of the HIU-SAC system.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -9,7 +10,9 @@ use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::distributed::clean_leftovers;
-use hiu_learner::eval::{eval_spec, evaluate_tasks, results_table, EvalSpec};
+use hiu_learner::eval::{
+    episodes_csv, eval_spec, results_table, task_episodes, EpisodeRecord, EvalSpec,
+};
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
@@ -55,6 +58,10 @@ struct EvalArgs {
     /// instead of the deterministic tanh(mean): a diagnostic, not the protocol.
     #[arg(long)]
     sampled: bool,
+    /// Also write one row per episode (task, seed, steps, return, success, gate-open steps,
+    /// where the object ended) to this CSV.
+    #[arg(long, value_name = "FILE")]
+    episodes_csv: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -375,8 +382,22 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
         sampled: args.sampled,
         ..eval_spec(&config, episodes)
     };
+    // Refused before the evaluation, not after it.
+    let csv_file = args
+        .episodes_csv
+        .as_ref()
+        .map(|path| {
+            std::fs::File::create(path)
+                .map(|file| (path, file))
+                .map_err(|e| format!("cannot write {}: {e}", path.display()))
+        })
+        .transpose()?;
     let lanes = Lanes::new(threads);
-    let results = evaluate_tasks(&mut envs, &lanes, (&policy, &params), &tasks, &eval);
+    let records = task_episodes(&mut envs, &lanes, (&policy, &params), &tasks, &eval);
+    let results: Vec<_> = records
+        .chunks_exact(episodes)
+        .map(EpisodeRecord::summary)
+        .collect();
     let title = format!(
         "{} on {}, seed {}, {}{}",
         config.run.algo.name(),
@@ -389,7 +410,13 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
             ""
         }
     );
-    Ok(results_table(&title, &spec, &policy, &tasks, &results))
+    let mut table = results_table(&title, &spec, &policy, &tasks, &results);
+    if let Some((path, mut file)) = csv_file {
+        file.write_all(episodes_csv(&spec, &eval, &records).as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        table.push_str(&format!("per-episode rows: {}\n", path.display()));
+    }
+    Ok(table)
 }
 
 /// clap's multi-line usage error as one line: what was wrong and what is allowed.
