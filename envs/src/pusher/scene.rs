@@ -404,8 +404,9 @@ impl Env for Pusher {
     }
 
     /// Draws the arm, the goal and the cylinder (in that order) from `seed` and rebuilds the
-    /// scene from scratch, so an episode depends on nothing but the seed and the actions. With
-    /// capture starts, one more draw then decides whether the cylinder starts near the pocket.
+    /// scene from scratch, so an episode depends on nothing but the seed and the actions (and,
+    /// with a capture-start ramp, the training episode's number). With capture starts, one more
+    /// draw then decides whether the cylinder starts near the pocket.
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         let mut rng = Rng::new(seed);
         let q = Self::sample_arm(&mut rng);
