@@ -32,6 +32,9 @@ pub enum EnvError {
     /// A capture-start reach or spread outside [0, `MAX_CAPTURE_START_REACH`]: the key, and
     /// the value as written.
     CaptureStartDistance(&'static str, String),
+    /// A capture-start reach or spread (the key) with starts anchored at the cylinder, whose
+    /// arm is placed on the way back to the paper's pose instead.
+    CaptureStartAnchor(&'static str),
 }
 
 impl fmt::Display for EnvError {
@@ -45,7 +48,7 @@ impl fmt::Display for EnvError {
             EnvError::PusherOnly(name) => write!(
                 f,
                 "environment '{name}' has one observation layout and no capture starts; \
-                 obs_layout and capture_starts (with capture_start_reach, \
+                 obs_layout and capture_starts (with capture_start_anchor, capture_start_reach, \
                  capture_start_across and capture_start_ramp) apply to {} only",
                 Pusher::ID
             ),
@@ -56,6 +59,11 @@ impl fmt::Display for EnvError {
             EnvError::CaptureStartDistance(key, value) => write!(
                 f,
                 "{key} = {value}: must be a distance in [0, {MAX_CAPTURE_START_REACH}] m"
+            ),
+            EnvError::CaptureStartAnchor(key) => write!(
+                f,
+                "{key} must be 0 with capture_start_anchor = \"cylinder\": such starts place \
+                 the arm between a capture pose and the paper's pose, not the cylinder"
             ),
         }
     }

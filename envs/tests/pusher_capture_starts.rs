@@ -3,12 +3,16 @@
 //! anywhere from there to that far ahead on the gripper's axis; without them the resets are the
 //! paper's.
 
+use hiu_envs::planar_arm::{PlanarArm, JOINT_LIMIT, SEGMENTS};
 use hiu_envs::pusher::{
-    pusher_rewards, CaptureStarts, INSIDE_RADIUS, MAX_CAPTURE_START_REACH, POCKET_OFFSET,
+    pusher_rewards, CaptureAnchor, CaptureStarts, INSIDE_RADIUS, MAX_CAPTURE_START_REACH,
+    POCKET_OFFSET,
 };
 use hiu_envs::{build_env, Env, EnvOptions, Pusher};
 
 const OBS: usize = 10;
+/// Where an episode ends: the end effector behind x = -0.10.
+const EE_X_MIN: f64 = -0.10;
 
 /// Capture starts of `fraction` in the pocket itself.
 fn in_pocket(fraction: f64) -> CaptureStarts {
@@ -205,6 +209,7 @@ fn a_ramp_moves_capture_starts_out_from_the_pocket_and_thins_them_until_they_are
         reach: 0.3,
         across: 0.2,
         ramp: 100,
+        ..CaptureStarts::default()
     };
     let paper = resets_at(CaptureStarts::default(), 0);
     // The first episode starts in the pocket itself, wherever the pose allows.
@@ -216,7 +221,7 @@ fn a_ramp_moves_capture_starts_out_from_the_pocket_and_thins_them_until_they_are
         fraction: 0.5,
         reach: 0.15,
         across: 0.1,
-        ramp: 0,
+        ..CaptureStarts::default()
     };
     assert_eq!(halfway, resets_at(half, 7));
     let moved =
@@ -292,8 +297,8 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
     assert_eq!(
         err("tray", 0.25),
         "environment 'tray' has one observation layout and no capture starts; obs_layout and \
-         capture_starts (with capture_start_reach, capture_start_across and capture_start_ramp) apply \
-         to pusher only"
+         capture_starts (with capture_start_anchor, capture_start_reach, capture_start_across and \
+         capture_start_ramp) apply to pusher only"
     );
     assert_eq!(
         err("pusher", 1.5),
@@ -303,4 +308,156 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
         err("pusher", f64::NAN),
         "capture_starts = NaN: must be a fraction of training episodes, in [0, 1]"
     );
+}
+
+/// Capture starts of `fraction` anchored at the cylinder, with a ramp of `ramp` episodes.
+fn at_cylinder(fraction: f64, ramp: u64) -> CaptureStarts {
+    CaptureStarts {
+        fraction,
+        anchor: CaptureAnchor::Cylinder,
+        ramp,
+        ..CaptureStarts::default()
+    }
+}
+
+/// Seeds 1..=200 reset as training episode `episode` with `starts`: each reset's joint angles,
+/// cylinder and goal.
+fn poses_at(starts: CaptureStarts, episode: u64) -> Vec<([f64; 3], [f64; 2], [f64; 2])> {
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(starts);
+    env.set_training_episode(episode);
+    let mut obs = [0.0f32; OBS];
+    (1..=200)
+        .map(|seed| {
+            env.reset(seed, &mut obs);
+            let mut q = [0.0; 3];
+            env.arm().positions(&mut q);
+            let obj = env.cylinder_position();
+            (q, [obj[0], obj[1]], env.goal())
+        })
+        .collect()
+}
+
+/// Joint angles equal to the arm's f32 state.
+fn close(a: &[f64; 3], b: &[f64; 3]) -> bool {
+    a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5)
+}
+
+#[test]
+fn the_capture_pose_puts_the_cylinder_in_the_pocket_with_the_gripper_pointing_at_the_goal() {
+    // A cylinder the gripper can come at from the side away from the goal.
+    let (obj, goal) = ([0.45, 0.2], [0.52, 0.15]);
+    for near in [[0.0; 3], [1.0, -0.8, 1.2], [-1.2, 0.9, -1.4]] {
+        let q = Pusher::capture_pose(obj, goal, near).unwrap();
+        assert!(q.iter().all(|a| a.abs() <= JOINT_LIMIT), "{q:?}");
+        let ee = PlanarArm::forward_kinematics(&SEGMENTS, &q);
+        let heading = q.iter().sum::<f64>();
+        let toward_goal = (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
+        let off = heading - toward_goal;
+        assert!(off.sin().abs() < 1e-9 && off.cos() > 0.0, "{q:?}");
+        let pocket = Pusher::in_gripper_frame(q, POCKET_OFFSET, 0.0);
+        assert!((pocket[0] - obj[0]).abs() < 1e-9 && (pocket[1] - obj[1]).abs() < 1e-9);
+        assert!(((obj[0] - ee[0]).hypot(obj[1] - ee[1]) - POCKET_OFFSET).abs() < 1e-9);
+    }
+    // The paper's mean cylinder and goal: pointing at the goal puts the wrist out of reach,
+    // so the gripper turns away from it, by as little as the arm allows.
+    let (obj, goal) = ([0.5, 0.25], [0.525, 0.15]);
+    let q = Pusher::capture_pose(obj, goal, [0.0; 3]).unwrap();
+    let pocket = Pusher::in_gripper_frame(q, POCKET_OFFSET, 0.0);
+    assert!((pocket[0] - obj[0]).abs() < 1e-9 && (pocket[1] - obj[1]).abs() < 1e-9);
+    let turned = (q.iter().sum::<f64>() - (goal[1] - obj[1]).atan2(goal[0] - obj[0])).sin();
+    assert!((0.05..0.8).contains(&turned.abs()), "{turned}");
+    // Out of the arm's reach there is none.
+    assert_eq!(Pusher::capture_pose([1.2, 0.0], [1.3, 0.0], [0.0; 3]), None);
+}
+
+#[test]
+fn capture_starts_anchored_at_the_cylinder_keep_the_papers_cylinder_and_goal_and_move_the_arm() {
+    let paper = poses_at(CaptureStarts::default(), 0);
+    // The ramp's first episode: the arm in the capture pose wherever one is clear of the
+    // cylinder, the paper's pose elsewhere.
+    let first = poses_at(at_cylinder(1.0, 100), 0);
+    let mut captured = 0;
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(at_cylinder(1.0, 100));
+    let mut obs = [0.0f32; OBS];
+    for (seed, ((q, obj, goal), (q_paper, obj_paper, goal_paper))) in
+        (1..).zip(first.iter().zip(&paper))
+    {
+        assert_eq!((obj, goal), (obj_paper, goal_paper), "seed {seed}");
+        if q == q_paper {
+            continue;
+        }
+        captured += 1;
+        let capture = Pusher::capture_pose(*obj, *goal, *q_paper).unwrap();
+        assert!(close(q, &capture), "seed {seed}: {q:?} {capture:?}");
+        env.reset(seed, &mut obs);
+        assert_eq!(env.gate_open(&obs), Some(true), "seed {seed}");
+        assert!(
+            env.arm_clearance() > 0.002,
+            "seed {seed}: {}",
+            env.arm_clearance()
+        );
+    }
+    assert!(captured >= 150, "{captured} of 200");
+    // Later in the ramp the arm lies between the two poses, each joint between its two angles.
+    let later = poses_at(at_cylinder(1.0, 100), 60);
+    let mut backs = vec![];
+    for ((q, obj, goal), (q_paper, obj_paper, _)) in later.iter().zip(&paper) {
+        assert_eq!(obj, obj_paper);
+        if q == q_paper {
+            continue;
+        }
+        let capture = Pusher::capture_pose(*obj, *goal, *q_paper).unwrap();
+        // The joint that moves most tells how far back; the others follow the same line.
+        let i = (0..3)
+            .max_by(|&a, &b| {
+                (q_paper[a] - capture[a])
+                    .abs()
+                    .total_cmp(&(q_paper[b] - capture[b]).abs())
+            })
+            .unwrap();
+        let back = (q[i] - capture[i]) / (q_paper[i] - capture[i]);
+        assert!((-1e-5..=0.6 + 1e-5).contains(&back), "{back}");
+        let expected: [f64; 3] =
+            std::array::from_fn(|j| capture[j] + back * (q_paper[j] - capture[j]));
+        assert!(close(q, &expected), "{q:?} {expected:?}");
+        assert!(PlanarArm::forward_kinematics(&SEGMENTS, q)[0] > EE_X_MIN);
+        backs.push(back);
+    }
+    // About 40% of the draws start so at episode 60 (the rest as the paper's), a mean
+    // distance back of 0.3 where none overlaps the cylinder, less as overlaps halve it.
+    let mean = backs.iter().sum::<f64>() / backs.len() as f64;
+    eprintln!("{} starts, mean back {mean}", backs.len());
+    assert!((40..=120).contains(&backs.len()), "{}", backs.len());
+    assert!((0.1..=0.3).contains(&mean), "{mean}");
+    // From episode `ramp` on, the paper's resets bit for bit.
+    for episode in [100, 5_000] {
+        assert_eq!(poses_at(at_cylinder(1.0, 100), episode), paper);
+    }
+}
+
+#[test]
+fn a_capture_start_reach_or_spread_with_the_cylinder_anchor_is_refused() {
+    let reach = CaptureStarts {
+        reach: 0.1,
+        ..at_cylinder(0.5, 0)
+    };
+    assert_eq!(
+        reach.check().unwrap_err().to_string(),
+        "capture_start_reach must be 0 with capture_start_anchor = \"cylinder\": such starts \
+         place the arm between a capture pose and the paper's pose, not the cylinder"
+    );
+    let across = CaptureStarts {
+        across: 0.1,
+        ..at_cylinder(0.5, 0)
+    };
+    assert!(across
+        .check()
+        .unwrap_err()
+        .to_string()
+        .starts_with("capture_start_across must be 0"));
+    assert_eq!(
+        CaptureAnchor::from_name("cylinder"),
+        Some(CaptureAnchor::Cylinder)
+    );
+    assert_eq!(CaptureAnchor::from_name("table"), None);
 }

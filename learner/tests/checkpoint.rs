@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hiu_envs::acting::{Actor, ActorState};
-use hiu_envs::pusher::CaptureStarts;
+use hiu_envs::pusher::{CaptureAnchor, CaptureStarts};
 use hiu_envs::{build_env, EnvOptions, ENV_NAMES};
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, Precision};
@@ -121,11 +121,22 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
             reach: 0.3,
             across: 0.2,
             ramp: 4,
+            ..CaptureStarts::default()
+        },
+        ..short
+    };
+    // And one whose starts move the arm.
+    let anchored = EnvOptions {
+        capture_starts: CaptureStarts {
+            fraction: 1.0,
+            anchor: CaptureAnchor::Cylinder,
+            ramp: 4,
+            ..CaptureStarts::default()
         },
         ..short
     };
     let envs = ENV_NAMES.iter().map(|&name| (name, short));
-    for (name, options) in envs.chain([("pusher", ramped)]) {
+    for (name, options) in envs.chain([("pusher", ramped), ("pusher", anchored)]) {
         let env = || build_env(name, &options).unwrap();
         let spec = env().spec().clone();
         let mut run_config = config("nav2d.toml");

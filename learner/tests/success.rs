@@ -294,7 +294,38 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         "gate open in {ramp_gate} against {gate}"
     );
 
+    // Anchored at the cylinder with a long ramp: the first episodes start in a capture pose.
+    let anchored_run = dir.join("anchored");
+    let anchored =
+        "capture_starts = 1.0\ncapture_start_anchor = \"cylinder\"\ncapture_start_ramp = 1000";
+    assert!(
+        train_300_steps(&pusher_config(&dir, anchored), &anchored_run)
+            .status
+            .success()
+    );
+    let resolved = std::fs::read_to_string(anchored_run.join("config.toml")).unwrap();
+    assert!(
+        resolved.contains("capture_start_anchor = \"cylinder\""),
+        "{resolved}"
+    );
+    let (anchored_gate, _) = gate_and_capture(&anchored_run);
+    assert!(anchored_gate > 0.01, "gate open in {anchored_gate}");
+
     for (extra, expected) in [
+        (
+            "capture_starts = 0.5\ncapture_start_anchor = \"table\"",
+            "env.capture_start_anchor = \"table\": must be one of arm, cylinder",
+        ),
+        (
+            "capture_start_anchor = \"cylinder\"",
+            "env.capture_start_anchor = \"cylinder\": anchors capture starts, and \
+             env.capture_starts is 0 (set a fraction of training episodes)",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_reach = 0.1",
+            "env.capture_start_reach must be 0 with capture_start_anchor = \"cylinder\": such \
+             starts place the arm between a capture pose and the paper's pose, not the cylinder",
+        ),
         (
             "capture_starts = 1.5",
             "env.capture_starts = 1.5: must be a fraction of training episodes, in [0, 1]",
@@ -334,6 +365,11 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
             expected,
         );
     }
+    assert_reacher_refuses(
+        &dir,
+        "capture_start_anchor = \"cylinder\"",
+        "env.capture_start_anchor = \"cylinder\": only pusher has capture starts, not reacher",
+    );
     assert_reacher_refuses(
         &dir,
         "capture_starts = 0.2",

@@ -8,13 +8,21 @@
 //! approach: driving straight onto a cylinder in front; with a spread across the axis also off
 //! it, so that the approach must steer. With a ramp the starts move out from the pocket and
 //! thin out over the env's first training episodes, until they are the paper's.
+//!
+//! Anchored at the cylinder (`CaptureAnchor::Cylinder`) the roles swap: the cylinder and the
+//! goal are the paper's draws and the arm is placed, a reverse curriculum over the very states
+//! evaluations start from. The arm's pose lies on the joint-space line from a capture pose
+//! (the cylinder in the pocket, the gripper pointing at the goal as near as the arm can reach,
+//! `capture_pose`) to the
+//! paper's drawn pose, a fraction l ~ U(0, 1) of the way (U(0, ramp progress) with a ramp).
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
-use crate::planar_arm::{PlanarArm, SEGMENTS};
+use crate::planar_arm::{PlanarArm, JOINT_LIMIT, SEGMENTS};
 use crate::reacher::EE_X_MIN;
 use crate::EnvError;
 use hiu_shared::Rng;
+use std::f64::consts::PI;
 
 /// How far in front of the end effector a capture start puts the cylinder's centre (m): the
 /// crossbar's face is 4.5 cm behind the end effector and the fingers' inner faces 6 cm to
@@ -24,11 +32,50 @@ pub const POCKET_OFFSET: f64 = 0.015;
 /// The largest capture-start reach or spread (m): a capture start is meant to lie near the
 /// pocket, and 0.5 m is most of the arm's 0.8 m reach.
 pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
+/// The steps (rad, 5 degrees) in which a capture pose turns the gripper away from the goal's
+/// direction where the arm cannot reach it.
+const HEADING_STEP: f64 = PI / 36.0;
+/// How often a start anchored at the cylinder halves its way back before it falls back to the
+/// capture pose itself.
+const BACK_HALVINGS: i32 = 4;
 /// The least clearance (m) between a capture start's cylinder and every arm shape.
 const POCKET_CLEARANCE: f64 = 0.002;
 /// A capture start's cylinder must lie this far in front of the line x = `EE_X_MIN` (m), where
 /// an episode ends.
 const DONE_LINE_MARGIN: f64 = 0.05;
+
+/// What a capture start keeps of the paper's draws, and places relative to it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CaptureAnchor {
+    /// The arm's pose is the paper's; the cylinder is placed at (or ahead of) its pocket.
+    #[default]
+    Arm,
+    /// The cylinder and the goal are the paper's; the arm is placed between a capture pose
+    /// and the paper's pose.
+    Cylinder,
+}
+
+impl CaptureAnchor {
+    /// The names configs use.
+    pub const NAMES: &'static [&'static str] = &["arm", "cylinder"];
+
+    /// The anchor named `name` ("arm" or "cylinder").
+    pub fn from_name(name: &str) -> Option<CaptureAnchor> {
+        match name {
+            "arm" => Some(CaptureAnchor::Arm),
+            "cylinder" => Some(CaptureAnchor::Cylinder),
+            _ => None,
+        }
+    }
+
+    /// Its name in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            CaptureAnchor::Arm => "arm",
+            CaptureAnchor::Cylinder => "cylinder",
+        }
+    }
+}
 
 /// Where training episodes start the cylinder relative to the gripper; the default, all 0, is
 /// the paper's starts.
@@ -36,6 +83,8 @@ const DONE_LINE_MARGIN: f64 = 0.05;
 pub struct CaptureStarts {
     /// The fraction of episodes (in [0, 1]) that start with the cylinder near the pocket.
     pub fraction: f64,
+    /// Which of the paper's draws a capture start keeps (the arm's pose by default).
+    pub anchor: CaptureAnchor,
     /// Such a start puts the cylinder `POCKET_OFFSET + u * reach` in front of the end effector
     /// on the gripper's axis, u ~ U(0, 1) (m, at most `MAX_CAPTURE_START_REACH`): with a reach
     /// the last stretch of the approach is left to the policy. 0 is the pocket itself.
@@ -63,6 +112,9 @@ impl CaptureStarts {
             if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
                 return Err(EnvError::CaptureStartDistance(key, value.to_string()));
             }
+            if value != 0.0 && self.anchor == CaptureAnchor::Cylinder {
+                return Err(EnvError::CaptureStartAnchor(key));
+            }
         }
         Ok(())
     }
@@ -77,13 +129,21 @@ impl CaptureStarts {
         if self.ramp == 0 {
             return *self;
         }
-        let out = (episode as f64 / self.ramp as f64).min(1.0);
+        let out = self.ramp_progress(episode);
         CaptureStarts {
             fraction: self.fraction * (1.0 - out),
             reach: self.reach * out,
             across: self.across * out,
-            ramp: 0,
+            ..*self
         }
+    }
+
+    /// How far the ramp has come at training episode `episode`, in [0, 1] (1 without a ramp).
+    fn ramp_progress(&self, episode: u64) -> f64 {
+        if self.ramp == 0 {
+            return 1.0;
+        }
+        (episode as f64 / self.ramp as f64).min(1.0)
     }
 }
 
@@ -113,19 +173,107 @@ impl Pusher {
         ]
     }
 
-    /// Where the cylinder of the arm (built at `q`) starts, if the current training episode
-    /// draws a capture start and that pose allows one: one draw decides, then the distances
-    /// past the pocket and across the axis are drawn from `rng`.
-    pub(super) fn capture_start(&self, q: [f64; 3], rng: &mut Rng) -> Option<[f64; 2]> {
+    /// The arm's pose and the cylinder's position a reset starts from, given the paper's draws
+    /// `q` and `obj` (the arm built at `q`): a capture start if the current training episode
+    /// draws one and the draws allow it (one draw decides, then its distances are drawn from
+    /// `rng`), the paper's draws otherwise.
+    pub(super) fn start_pose(
+        &mut self,
+        q: [f64; 3],
+        obj: [f64; 2],
+        rng: &mut Rng,
+    ) -> ([f64; 3], [f64; 2]) {
         let starts = self.capture_starts.at_episode(self.training_episode);
         if starts.fraction == 0.0 || rng.uniform() >= starts.fraction {
-            return None;
+            return (q, obj);
         }
+        match starts.anchor {
+            CaptureAnchor::Arm => self
+                .cylinder_near_pocket(q, starts, rng)
+                .map_or((q, obj), |obj| (q, obj)),
+            CaptureAnchor::Cylinder => {
+                let back = rng.uniform() * self.capture_starts.ramp_progress(self.training_episode);
+                self.arm_near_cylinder(q, obj, back)
+                    .map_or((q, obj), |q| (q, obj))
+            }
+        }
+    }
+
+    /// Where the cylinder of the arm (built at `q`) starts near its pocket, if that pose allows:
+    /// the distances past the pocket and across the axis are drawn from `rng`.
+    fn cylinder_near_pocket(
+        &self,
+        q: [f64; 3],
+        starts: CaptureStarts,
+        rng: &mut Rng,
+    ) -> Option<[f64; 2]> {
         let ahead = POCKET_OFFSET + rng.uniform() * starts.reach;
         let across = (2.0 * rng.uniform() - 1.0) * starts.across;
         let obj = Self::in_gripper_frame(q, ahead, across);
         let clear = obj[0] - CYLINDER_RADIUS > EE_X_MIN + DONE_LINE_MARGIN
             && !self.arm_within(obj, POCKET_CLEARANCE);
         clear.then_some(obj)
+    }
+
+    /// The arm's pose a fraction `back` of the joint-space way from the capture pose of the
+    /// cylinder at `obj` (`capture_pose`) to the paper's pose `paper`, or where that pose
+    /// would overlap the cylinder or put the end effector behind the done line, half as far
+    /// back, and so on (`BACK_HALVINGS` times, then the capture pose itself). None where there
+    /// is no capture pose or even it overlaps. The arm is rebuilt at each pose tried.
+    fn arm_near_cylinder(&mut self, paper: [f64; 3], obj: [f64; 2], back: f64) -> Option<[f64; 3]> {
+        let capture = Self::capture_pose(obj, self.goal(), paper)?;
+        (0..=BACK_HALVINGS).find_map(|halvings| {
+            let back = if halvings == BACK_HALVINGS {
+                0.0
+            } else {
+                back * 0.5f64.powi(halvings)
+            };
+            let q: [f64; 3] = std::array::from_fn(|i| capture[i] + back * (paper[i] - capture[i]));
+            if PlanarArm::forward_kinematics(&SEGMENTS, &q)[0] <= EE_X_MIN {
+                return None;
+            }
+            self.rebuild(q, obj);
+            (!self.arm_within(obj, POCKET_CLEARANCE)).then_some(q)
+        })
+    }
+
+    /// Joint angles (within the limits) that put the cylinder at `obj` in the pocket with the
+    /// gripper's axis pointing from it at `goal`, so that driving forward pushes it there, or
+    /// where the arm cannot reach that (the wrist out of reach in about 40% of the paper's
+    /// draws) as near that heading as it can, in steps of `HEADING_STEP`: of the two elbow
+    /// solutions, the one nearer `near` in joint space. None where no heading is in reach.
+    pub fn capture_pose(obj: [f64; 2], goal: [f64; 2], near: [f64; 3]) -> Option<[f64; 3]> {
+        let toward_goal = (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
+        let steps = (PI / HEADING_STEP).round() as i32;
+        (0..=steps)
+            .flat_map(|k| [k, -k])
+            .find_map(|k| Self::pose_at_heading(obj, toward_goal + k as f64 * HEADING_STEP, near))
+    }
+
+    /// As `capture_pose`, the gripper's axis at angle `heading`.
+    fn pose_at_heading(obj: [f64; 2], heading: f64, near: [f64; 3]) -> Option<[f64; 3]> {
+        let [l0, l1, l2] = SEGMENTS;
+        let (sin, cos) = heading.sin_cos();
+        let back = POCKET_OFFSET + l2;
+        let wrist = [obj[0] - back * cos, obj[1] - back * sin];
+        let reach2 = wrist[0] * wrist[0] + wrist[1] * wrist[1];
+        let cos_elbow = (reach2 - l0 * l0 - l1 * l1) / (2.0 * l0 * l1);
+        if !(-1.0..=1.0).contains(&cos_elbow) {
+            return None;
+        }
+        let wrap = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
+        let solution = |elbow: f64| {
+            let shoulder =
+                wrist[1].atan2(wrist[0]) - (l1 * elbow.sin()).atan2(l0 + l1 * elbow.cos());
+            let q = [wrap(shoulder), elbow, wrap(heading - shoulder - elbow)];
+            q.iter().all(|a| a.abs() <= JOINT_LIMIT).then_some(q)
+        };
+        let distance =
+            |q: &[f64; 3]| -> f64 { q.iter().zip(&near).map(|(a, b)| (a - b).powi(2)).sum() };
+        let elbow = cos_elbow.acos();
+        [solution(elbow), solution(-elbow)]
+            .into_iter()
+            .flatten()
+            .min_by(|a, b| distance(a).total_cmp(&distance(b)))
     }
 }

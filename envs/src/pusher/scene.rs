@@ -177,6 +177,11 @@ impl Pusher {
         (arm, arm_colliders, cylinder)
     }
 
+    /// Replaces the scene by a fresh one (`build`) with this env's friction.
+    pub(super) fn rebuild(&mut self, q: [f64; 3], obj: [f64; 2]) {
+        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
+    }
+
     /// The object: a cylinder with its axis along z once rotated (parry's cylinders run along y).
     fn cylinder_shape() -> SharedShape {
         SharedShape::cylinder(CYLINDER_HALF_HEIGHT as f32, CYLINDER_RADIUS as f32)
@@ -323,7 +328,7 @@ impl Pusher {
     /// Rebuilds the scene with the arm at rest at `q`, the cylinder at rest at `obj` and the goal
     /// at `goal` (for tests and rollouts); the step count is untouched.
     pub fn set_state(&mut self, q: [f64; 3], obj: [f64; 2], goal: [f64; 2]) {
-        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
+        self.rebuild(q, obj);
         self.goal = goal;
     }
 
@@ -412,10 +417,10 @@ impl Env for Pusher {
         let q = Self::sample_arm(&mut rng);
         self.goal = Self::sample_goal(&mut rng);
         // The arm alone at q answers the "touches" question of the cylinder draws.
-        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, [0.5, 0.25], self.friction);
-        let mut obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
-        obj = self.capture_start(q, &mut rng).unwrap_or(obj);
-        (self.arm, self.arm_colliders, self.cylinder) = Self::build(q, obj, self.friction);
+        self.rebuild(q, [0.5, 0.25]);
+        let obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
+        let (q, obj) = self.start_pose(q, obj, &mut rng);
+        self.rebuild(q, obj);
         self.steps = 0;
         self.write_obs(obs);
     }

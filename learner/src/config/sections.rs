@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use hiu_envs::pusher::{CaptureStarts, ObsLayout};
+use hiu_envs::pusher::{CaptureAnchor, CaptureStarts, ObsLayout};
 use serde::{Deserialize, Serialize};
 
 use super::{kernel_name, ConfigError, Hyper, Precision};
@@ -103,6 +103,11 @@ pub struct EnvConfig {
     /// the fingers (evaluations keep the env's own start). Default 0, the paper's set-up.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub capture_starts: f64,
+    /// Pusher only: what capture starts keep of the paper's draws, "arm" (default: its pose,
+    /// the cylinder placed at its pocket) or "cylinder" (the cylinder and goal, the arm placed
+    /// between a capture pose and the paper's pose; docs/environments.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_start_anchor: Option<String>,
     /// Pusher only: capture starts put the cylinder anywhere from the pocket to this far (m)
     /// ahead of it on the gripper's axis. Default 0, the pocket.
     #[serde(default, skip_serializing_if = "is_zero")]
@@ -201,19 +206,29 @@ impl EnvConfig {
             ..hiu_envs::EnvOptions::default()
         };
         if training && this_env {
-            options.capture_starts = self.capture_starts();
+            options.capture_starts = self.capture_starts()?;
         }
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }
 
-    /// The capture starts this section asks of its training envs.
-    pub fn capture_starts(&self) -> CaptureStarts {
-        CaptureStarts {
+    /// The capture starts this section asks of its training envs; refuses an unknown anchor.
+    pub fn capture_starts(&self) -> Result<CaptureStarts, ConfigError> {
+        let anchor = match self.capture_start_anchor.as_deref() {
+            None => CaptureAnchor::default(),
+            Some(name) => CaptureAnchor::from_name(name).ok_or_else(|| {
+                ConfigError(format!(
+                    "env.capture_start_anchor = \"{name}\": must be one of {}",
+                    CaptureAnchor::NAMES.join(", ")
+                ))
+            })?,
+        };
+        Ok(CaptureStarts {
             fraction: self.capture_starts,
+            anchor,
             reach: self.capture_start_reach,
             across: self.capture_start_across,
             ramp: self.capture_start_ramp,
-        }
+        })
     }
 
     /// This section with every default made explicit, as a run folder records it.

@@ -1,7 +1,7 @@
 //! A config checked value by value against what the algorithm accepts; the first value
 //! that is not is the error.
 
-use hiu_envs::pusher::ObsLayout;
+use hiu_envs::pusher::{CaptureAnchor, ObsLayout};
 use hiu_envs::{Navigation2D, Pusher};
 
 use super::sections::obs_layout_error;
@@ -198,7 +198,17 @@ impl Config {
                 )));
             }
         }
-        env.capture_starts()
+        let starts = env.capture_starts()?;
+        let anchored = starts.anchor != CaptureAnchor::default();
+        if anchored && env.name != Pusher::ID {
+            return Err(ConfigError(format!(
+                "env.capture_start_anchor = \"{}\": only {} has capture starts, not {}",
+                starts.anchor.name(),
+                Pusher::ID,
+                env.name
+            )));
+        }
+        starts
             .check()
             .map_err(|e| ConfigError(format!("env.{e}")))?;
         for (key, value) in shaping {
@@ -208,6 +218,13 @@ impl Config {
                      (set a fraction of training episodes)"
                 )));
             }
+        }
+        if anchored && env.capture_starts == 0.0 {
+            return Err(ConfigError(format!(
+                "env.capture_start_anchor = \"{}\": anchors capture starts, and \
+                 env.capture_starts is 0 (set a fraction of training episodes)",
+                starts.anchor.name()
+            )));
         }
         Ok(())
     }
