@@ -107,6 +107,61 @@ fn a_run_from_before_the_precision_setting_resumes_in_f32() {
     }
 }
 
+/// `csv` without the columns whose names start with `prefix`.
+fn without_columns(csv: &str, prefix: &str) -> String {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let keep: Vec<bool> = header.iter().map(|c| !c.starts_with(prefix)).collect();
+    csv.lines()
+        .map(|line| {
+            let cells: Vec<&str> = (line.split(',').zip(&keep))
+                .filter(|(_, &k)| k)
+                .map(|(c, _)| c)
+                .collect();
+            cells.join(",") + "\n"
+        })
+        .collect()
+}
+
+#[test]
+fn a_progress_csv_of_a_build_without_the_captured_columns_gains_them_on_resume() {
+    let mut config = nav_config();
+    config.train.iterations = 4;
+    let whole = temp_dir("whole-columns");
+    train(&config, &whole, Display::Quiet).unwrap();
+    let run = temp_dir("older-columns");
+    stopped_copy(&whole, &run, "iter-000002");
+    let csv = fs::read_to_string(run.join("progress.csv")).unwrap();
+    let older = without_columns(&csv, "captured_");
+    assert!(older.len() < csv.len(), "no captured columns: {csv}");
+    fs::write(run.join("progress.csv"), &older).unwrap();
+    resume(&run, None, Display::Quiet).unwrap();
+    // Navigation2D has no gate, so its captured cells are empty in every row anyway.
+    assert_eq!(progress(&run), progress(&whole));
+    let log = fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.contains(
+            "progress.csv: new columns captured_compound, captured_task_0, captured_task_1 \
+             (empty in the rows before this resume)"
+        ),
+        "{log}"
+    );
+    // A header that lost or renamed a column is another run's file.
+    stopped_copy(&whole, &run, "iter-000002");
+    fs::write(
+        run.join("progress.csv"),
+        csv.replacen("loss_q", "loss_critic", 1),
+    )
+    .unwrap();
+    let error = resume(&run, None, Display::Quiet).unwrap_err().to_string();
+    assert!(
+        error.ends_with("progress.csv: the header is not the one this run's config writes"),
+        "{error}"
+    );
+    for dir in [whole, run] {
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
+
 #[test]
 fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
     // Short episodes, so that the state is taken mid-episode after several resets.
@@ -567,9 +622,16 @@ fn a_kill_during_a_checkpoint_write_leaves_the_previous_checkpoint_loadable() {
         // The resumed run continued the rows and the counters, and cleaned up.
         let rows = progress(&run);
         assert_eq!(rows.len(), 1 + 4, "{point}");
+        let grad_steps = rows[0].split(',').position(|c| c == "grad_steps").unwrap();
         for (r, row) in rows[1..].iter().enumerate() {
-            assert!(
-                row.starts_with(&format!("{r},{},0,", r * 100_000)),
+            let cells: Vec<&str> = row.split(',').collect();
+            assert_eq!(
+                (cells[0], cells[1], cells[grad_steps]),
+                (
+                    r.to_string().as_str(),
+                    (r * 100_000).to_string().as_str(),
+                    "0"
+                ),
                 "{point}: {row}"
             );
         }

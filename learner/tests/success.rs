@@ -112,13 +112,23 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         .collect();
     // obs 10 | action 3 | reward 3 | done 3 | next_obs 10 | truncated 1.
     let (record_len, next_obs) = (30, 19);
+    let (done_compound, truncated) = (18, 29);
     assert_eq!(records.shape(), &[600, record_len]);
+    assert_eq!(rows[0][col("train_episodes")], "0");
+    let mut episodes = 0;
     for (iteration, row) in rows.iter().enumerate().skip(1) {
         let chunk = &values[(iteration - 1) * 300 * record_len..iteration * 300 * record_len];
         let expected = gate_fraction(chunk, record_len, next_obs);
         let logged: f64 = row[col("gate_open_fraction")].parse().unwrap();
         assert!((logged - expected).abs() < 1e-6, "{logged} vs {expected}");
+        // Training episodes so far: the records that end one (terminated or truncated).
+        episodes += chunk
+            .chunks_exact(record_len)
+            .filter(|r| r[done_compound] != 0.0 || r[truncated] != 0.0)
+            .count();
+        assert_eq!(row[col("train_episodes")], episodes.to_string());
     }
+    assert!(episodes >= 2, "{episodes} episodes in 600 steps");
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(log.contains("| success x "), "{log}");
     assert!(log.contains("| gate open "), "{log}");
@@ -153,6 +163,11 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         "{table}"
     );
     assert_eq!(capture == "0.0%", captured == "0.0%", "{table}");
+    assert_eq!(
+        captured,
+        percent(&last[col("captured_compound")]),
+        "{table}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -15,6 +15,15 @@ pub struct TaskMap {
 }
 
 impl TaskMap {
+    /// The env column whose done flag ends a training episode: the behaviour policy's task
+    /// (the compound task, or a single-task SAC's own).
+    pub fn behaviour_column(&self) -> usize {
+        *self
+            .columns
+            .last()
+            .expect("a learner has at least one task")
+    }
+
     /// The learner task that learns from env reward column `column`, if one does.
     pub fn task_of(&self, column: usize) -> Option<usize> {
         self.columns.iter().position(|&c| c == column)

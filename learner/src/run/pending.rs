@@ -97,7 +97,13 @@ pub(super) fn decode_pending(
     let stats_len = IterationStats::values_len(n_alphas);
     let width = 4 + n_alphas + stats_len;
     let facts = state.f64(FACTS, &[rows, width])?;
-    let data = state.u64(DATA, &[rows, DataCounters::WORDS])?;
+    let (data, words_per_row) = match state.u64(DATA, &[rows, DataCounters::WORDS]) {
+        Ok(data) => (data, DataCounters::WORDS),
+        Err(e) => {
+            let before = DataCounters::WORDS_BEFORE_EPISODES;
+            (state.u64(DATA, &[rows, before]).map_err(|_| e)?, before)
+        }
+    };
     let params = state.f32(PARAMS, &[rows, n_params])?;
     let count = |x: f64| (x >= 0.0 && x.fract() == 0.0).then_some(x as u64);
     (0..rows)
@@ -105,7 +111,7 @@ pub(super) fn decode_pending(
             let f = &facts[r * width..(r + 1) * width];
             let bad = || format!("{FACTS} row {r} holds no iteration's facts");
             let stats = IterationStats::from_values(&f[4 + n_alphas..]).ok_or_else(bad)?;
-            let words = &data[r * DataCounters::WORDS..(r + 1) * DataCounters::WORDS];
+            let words = &data[r * words_per_row..(r + 1) * words_per_row];
             Ok(PendingEvaluation {
                 facts: RowFacts {
                     iteration: count(f[0]).ok_or_else(bad)? as usize,

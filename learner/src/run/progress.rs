@@ -109,13 +109,29 @@ impl IterationStats {
 pub struct DataCounters {
     /// Transitions refused by validation (NaN, wrong length, bad flags, bad batch).
     pub transitions_rejected: u64,
+    /// Training episodes ended in the inserted transitions (terminated on the behaviour task
+    /// or truncated); `None` in a run with actor processes resumed from a checkpoint of a
+    /// build that did not count them (an in-process run's actor counted them too).
+    pub episodes: Option<u64>,
     /// Batch counters of the multi-process mode; `None` in-process, where there are no batches.
     pub batches: Option<BatchCounters>,
 }
 
 impl DataCounters {
     /// Words of `to_words`, as a checkpoint stores them.
-    pub const WORDS: usize = 9;
+    pub const WORDS: usize = 10;
+    /// Words of the checkpoints of builds before the episode count, the last word missing.
+    pub const WORDS_BEFORE_EPISODES: usize = 9;
+    /// The episode count's word when there is none.
+    const NO_COUNT: u64 = u64::MAX;
+
+    /// A new run's counters: nothing refused, no episode ended.
+    pub fn new() -> Self {
+        DataCounters {
+            episodes: Some(0),
+            ..DataCounters::default()
+        }
+    }
 
     pub fn to_words(&self) -> [u64; Self::WORDS] {
         let b = self.batches.clone().unwrap_or_default();
@@ -129,7 +145,15 @@ impl DataCounters {
             b.lag_sum,
             b.lag_count,
             b.lag_max,
+            self.episodes.unwrap_or(Self::NO_COUNT),
         ]
+    }
+
+    /// Counts one inserted transition: an episode ends where it `ended`.
+    pub fn add_transition(&mut self, ended: bool) {
+        if let Some(n) = self.episodes.as_mut() {
+            *n += ended as u64;
+        }
     }
 
     /// The batch counters of a run with actor processes, there from their first use (a
@@ -138,9 +162,12 @@ impl DataCounters {
         self.batches.get_or_insert_with(BatchCounters::default)
     }
 
+    /// The inverse of `to_words`, also of the `WORDS_BEFORE_EPISODES` words of an earlier
+    /// build's checkpoint (no episode count then).
     pub fn from_words(w: &[u64]) -> Self {
         DataCounters {
             transitions_rejected: w[0],
+            episodes: w.get(9).copied().filter(|&n| n != Self::NO_COUNT),
             batches: (w[1] != 0).then(|| BatchCounters {
                 received: w[2],
                 rejected: w[3],
@@ -187,10 +214,16 @@ fn cell(x: f64) -> String {
 }
 
 pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
-    let mut cols: Vec<String> = ["iteration", "env_steps", "grad_steps", "wall_s"]
-        .map(String::from)
-        .to_vec();
-    for measure in ["return", "success", "capture"] {
+    let mut cols: Vec<String> = [
+        "iteration",
+        "env_steps",
+        "train_episodes",
+        "grad_steps",
+        "wall_s",
+    ]
+    .map(String::from)
+    .to_vec();
+    for measure in ["return", "success", "capture", "captured"] {
         cols.push(format!("{measure}_compound"));
         cols.extend((0..spec.n_composable()).map(|k| format!("{measure}_task_{k}")));
     }
@@ -242,13 +275,15 @@ pub fn progress_row(facts: &RowFacts, results: &[EvalResult]) -> String {
     let mut cells = vec![
         iteration.to_string(),
         env_steps.to_string(),
+        data.episodes.map_or(String::new(), |n| n.to_string()),
         grad_steps.to_string(),
         format!("{wall_s:.3}"),
     ];
-    let measures: [fn(&EvalResult) -> f64; 3] = [
+    let measures: [fn(&EvalResult) -> f64; 4] = [
         |r| r.mean,
         |r| r.success.unwrap_or(f64::NAN),
         |r| r.capture.unwrap_or(f64::NAN),
+        |r| r.captured.unwrap_or(f64::NAN),
     ];
     for measure in measures {
         cells.push(cell(measure(&results[compound])));
@@ -324,11 +359,13 @@ pub fn summary_line(
         grad_steps,
         wall_s: wall,
         stats,
+        data,
         ..
     } = facts;
     let returns: Vec<f64> = results.iter().map(|r| r.mean).collect();
+    let episodes = data.episodes.map_or("-".to_string(), |n| n.to_string());
     let mut line = format!(
-        "iter {iteration:>4}/{} env {env_steps:>8} grad {grad_steps:>8} | {}",
+        "iter {iteration:>4}/{} env {env_steps:>8} episodes {episodes:>5} grad {grad_steps:>8} | {}",
         config.train.iterations,
         returns_by_task(spec, &returns, "  "),
     );
@@ -415,5 +452,34 @@ impl ProgressTable {
             .enumerate()
             .map(|(row, v)| v.ok_or_else(|| format!("{name} is empty in row {}", row + 1)))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{BatchCounters, DataCounters};
+
+    #[test]
+    fn data_counters_survive_their_words_and_an_earlier_builds_words_have_no_episode_count() {
+        let mut counters = DataCounters::new();
+        for ended in [false, true, false, true, true] {
+            counters.add_transition(ended);
+        }
+        counters.transitions_rejected = 2;
+        counters.batches_mut().received = 7;
+        assert_eq!(counters.episodes, Some(3));
+        assert_eq!(DataCounters::from_words(&counters.to_words()), counters);
+        let before = &counters.to_words()[..DataCounters::WORDS_BEFORE_EPISODES];
+        let restored = DataCounters::from_words(before);
+        assert_eq!(restored.episodes, None);
+        assert_eq!(restored.transitions_rejected, 2);
+        assert_eq!(restored.batches.as_ref().map(|b| b.received), Some(7));
+        // Without a count none is started, and none is made up in the words.
+        let mut uncounted = DataCounters {
+            batches: Some(BatchCounters::default()),
+            ..DataCounters::default()
+        };
+        uncounted.add_transition(true);
+        assert_eq!(DataCounters::from_words(&uncounted.to_words()), uncounted);
     }
 }

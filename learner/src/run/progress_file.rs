@@ -47,18 +47,14 @@ impl ProgressFile {
     }
 
     /// Cuts the file back to `header` and `rows` rows (rows written after a checkpoint are
-    /// redone), and goes on writing where it then ends. A header other than `header` is
-    /// another run's file, an error.
-    pub fn truncate(&mut self, header: &str, rows: usize) -> Result<(), TrainError> {
+    /// redone), and goes on writing where it then ends. A file of an earlier build, whose
+    /// header lacks columns `header` has since gained, is rewritten with them, empty in its
+    /// rows (`widen`); the columns added are returned. Any other header is another run's
+    /// file, an error.
+    pub fn truncate(&mut self, header: &str, rows: usize) -> Result<Vec<String>, TrainError> {
         let path = &self.path;
         self.file.flush().map_err(|e| io_error("write", path, e))?;
         let text = fs::read_to_string(path).map_err(|e| io_error("read", path, e))?;
-        if text.lines().next() != Some(header) {
-            return Err(TrainError::Io(format!(
-                "{}: the header is not the one this run's config writes",
-                path.display()
-            )));
-        }
         let kept: Vec<&str> = text
             .split_inclusive('\n')
             .take(rows + 1)
@@ -71,17 +67,81 @@ impl ProgressFile {
                 kept.len().saturating_sub(1)
             )));
         }
-        let bytes: usize = kept.iter().map(|l| l.len()).sum();
-        OpenOptions::new()
-            .write(true)
-            .open(path)
-            .and_then(|f| f.set_len(bytes as u64))
-            .map_err(|e| io_error("truncate", path, e))?;
+        let old_header = kept[0].trim_end_matches('\n');
+        let added = if old_header == header {
+            let bytes: usize = kept.iter().map(|l| l.len()).sum();
+            OpenOptions::new()
+                .write(true)
+                .open(path)
+                .and_then(|f| f.set_len(bytes as u64))
+                .map_err(|e| io_error("truncate", path, e))?;
+            vec![]
+        } else {
+            let (text, added) = widen(old_header, header, &kept[1..]).ok_or_else(|| {
+                TrainError::Io(format!(
+                    "{}: the header is not the one this run's config writes",
+                    path.display()
+                ))
+            })?;
+            fs::write(path, text).map_err(|e| io_error("write", path, e))?;
+            added
+        };
         // A created file is not in append mode: rows go on where the file now ends.
         self.file
             .get_mut()
             .seek(SeekFrom::End(0))
-            .map(|_| ())
+            .map(|_| added)
             .map_err(|e| io_error("seek", path, e))
+    }
+}
+
+/// `rows` (each ending in a newline) of a file with header `old` rewritten under `new`, which
+/// holds every column of `old` in the same order and more, the new columns' cells empty; and
+/// the names of the columns added. None where `new` is no such widening of `old`, or a row's
+/// cells do not match `old`.
+fn widen(old: &str, new: &str, rows: &[&str]) -> Option<(String, Vec<String>)> {
+    let old: Vec<&str> = old.split(',').collect();
+    let new: Vec<&str> = new.split(',').collect();
+    let source: Vec<Option<usize>> = new
+        .iter()
+        .map(|c| old.iter().position(|o| o == c))
+        .collect();
+    let kept: Vec<usize> = source.iter().flatten().copied().collect();
+    if kept.len() != old.len() || kept.windows(2).any(|w| w[0] >= w[1]) {
+        return None;
+    }
+    let mut text = new.join(",") + "\n";
+    for row in rows {
+        let cells: Vec<&str> = row.trim_end_matches('\n').split(',').collect();
+        if cells.len() != old.len() {
+            return None;
+        }
+        let widened: Vec<&str> = source.iter().map(|s| s.map_or("", |i| cells[i])).collect();
+        text += &widened.join(",");
+        text.push('\n');
+    }
+    let added = (new.iter().zip(&source))
+        .filter(|(_, s)| s.is_none())
+        .map(|(c, _)| c.to_string())
+        .collect();
+    Some((text, added))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::widen;
+
+    #[test]
+    fn widening_adds_the_new_columns_empty_and_keeps_every_old_cell() {
+        let (text, added) = widen("a,b,c", "a,x,b,c,y", &["1,2,3\n", "4,5,6\n"]).unwrap();
+        assert_eq!(text, "a,x,b,c,y\n1,,2,3,\n4,,5,6,\n");
+        assert_eq!(added, ["x", "y"]);
+    }
+
+    #[test]
+    fn a_header_that_drops_or_reorders_a_column_is_no_widening() {
+        assert_eq!(widen("a,b,c", "a,c", &[]), None);
+        assert_eq!(widen("a,b,c", "a,c,b,x", &[]), None);
+        assert_eq!(widen("a,b", "a,b,x", &["1,2,3\n"]), None);
     }
 }

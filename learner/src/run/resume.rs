@@ -8,7 +8,7 @@ use hiu_envs::acting::ActorState;
 
 use super::checkpoint::{self, CHECKPOINTS_DIR};
 use super::error::{io_error, TrainError};
-use super::progress::progress_header;
+use super::progress::{progress_header, DataCounters};
 use super::progress_file::ProgressFile;
 use super::run_log::{Display, RunLog};
 use super::session::Session;
@@ -203,15 +203,27 @@ impl Session {
             path.display()
         ));
         self.truncate_progress(restored.evaluations.len())?;
-        let data = self.data.clone();
+        // The refusals so far stay counted; the episodes are those of the restored replay.
+        let data = DataCounters {
+            episodes: restored.data.episodes,
+            ..self.data.clone()
+        };
         let actors = self.apply(restored);
         self.data = data;
         Ok(actors)
     }
 
-    /// Cuts progress.csv back to its header and the checkpoint's `rows` rows.
+    /// Cuts progress.csv back to its header and the checkpoint's `rows` rows, adding the
+    /// columns this build writes and an earlier one did not (logged; empty in earlier rows).
     fn truncate_progress(&mut self, rows: usize) -> Result<(), TrainError> {
         let header = progress_header(&self.spec, &self.tasks);
-        self.progress.truncate(&header, rows)
+        let added = self.progress.truncate(&header, rows)?;
+        if !added.is_empty() {
+            self.log(&format!(
+                "progress.csv: new columns {} (empty in the rows before this resume)",
+                added.join(", ")
+            ));
+        }
+        Ok(())
     }
 }

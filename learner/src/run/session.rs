@@ -181,7 +181,7 @@ impl Session {
             grad_steps: 0,
             iteration: 0,
             iteration_steps: 0,
-            data: DataCounters::default(),
+            data: DataCounters::new(),
             evaluations: Vec::new(),
             checkpointed_at: None,
             checkpointed_grad_steps: 0,
@@ -250,6 +250,11 @@ impl Session {
             .first()
             .and_then(|env| env.gate_open(next_obs));
         self.stats.add_gate(gate);
+        let values = record.values();
+        let layout = self.replay.layout();
+        let ended = values[layout.truncated()] != 0.0
+            || values[layout.done().start + self.tasks.behaviour_column()] != 0.0;
+        self.data.add_transition(ended);
         self.env_steps += 1;
         if self.env_steps.is_multiple_of(64) {
             self.log.progress(self.env_steps);

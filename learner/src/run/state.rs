@@ -48,7 +48,7 @@ pub(super) struct Restored {
     stats: IterationStats,
     pub(super) replay: Option<ReplayBuffer>,
     actors: Vec<ActorState>,
-    data: DataCounters,
+    pub(super) data: DataCounters,
 }
 
 /// The state file's tensor names, one spelling for writing and for reading.
@@ -290,11 +290,21 @@ impl Session {
         let stats_values = state.f64(name::ITERATION_STATS, &[IterationStats::values_len(t)])?;
         let stats = IterationStats::from_values(&stats_values)
             .ok_or("iteration_stats holds no iteration sums")?;
-        let data_words = state.u64(name::DATA_COUNTERS, &[DataCounters::WORDS])?;
-        let data = DataCounters::from_words(&data_words);
+        let data_words = state
+            .u64(name::DATA_COUNTERS, &[DataCounters::WORDS])
+            .or_else(|e| {
+                state
+                    .u64(name::DATA_COUNTERS, &[DataCounters::WORDS_BEFORE_EPISODES])
+                    .map_err(|_| e)
+            })?;
+        let mut data = DataCounters::from_words(&data_words);
         let actors = (0..counters.actors)
             .map(|i| self.decode_actor(state, i))
             .collect::<Result<Vec<_>, String>>()?;
+        // A build before the episode count: an in-process run's actor counted them too.
+        if data.episodes.is_none() && !actors.is_empty() {
+            data.episodes = Some(actors.iter().map(|a| a.episodes_finished).sum());
+        }
         let replay = replay.map(|r| self.decode_replay(r)).transpose()?;
         let mut params = Vec::with_capacity(name::NETS.len());
         for (net, current) in name::NETS.iter().zip(nets(&self.agent)) {

@@ -24,7 +24,7 @@ pub fn in_process_actor(session: &Session) -> Result<Actor, TrainError> {
     let config = &session.config;
     let policy = session.agent.policy.clone();
     let env = make_train_env(config, &config.env.name)?;
-    let done_column = session.tasks.columns[policy.behaviour_task()];
+    let done_column = session.tasks.behaviour_column();
     Ok(Actor::new(env, policy, done_column, session.actor_seed))
 }
 

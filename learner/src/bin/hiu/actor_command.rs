@@ -30,7 +30,7 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
     let env = make_train_env(&config, env_name)
         .map_err(|e| ConfigError(format!("--env {env_name}: {}", e.0)))?;
     let (policy, tasks) = build_policy(&config, env.spec())?;
-    let done_column = tasks.columns[policy.behaviour_task()];
+    let done_column = tasks.behaviour_column();
     let pid = std::process::id();
     let seed = command.seed.unwrap_or_else(|| {
         let now = std::time::SystemTime::now()
