@@ -398,37 +398,53 @@ fn capture_starts_anchored_at_the_cylinder_keep_the_papers_cylinder_and_goal_and
         );
     }
     assert!(captured >= 150, "{captured} of 200");
-    // Later in the ramp the arm lies between the two poses, each joint between its two angles.
+    // Later in the ramp the arm has come some way back: with the cylinder straight ahead on
+    // the gripper's axis, up to 15 cm past the pocket, or on the joint-space line from there
+    // to the paper's pose.
     let later = poses_at(at_cylinder(1.0, 100), 60);
-    let mut backs = vec![];
+    let (mut ahead, mut swung, mut off_pocket) = (0, 0, 0);
     for ((q, obj, goal), (q_paper, obj_paper, _)) in later.iter().zip(&paper) {
         assert_eq!(obj, obj_paper);
         if q == q_paper {
             continue;
         }
-        let capture = Pusher::capture_pose(*obj, *goal, *q_paper).unwrap();
-        // The joint that moves most tells how far back; the others follow the same line.
-        let i = (0..3)
-            .max_by(|&a, &b| {
-                (q_paper[a] - capture[a])
-                    .abs()
-                    .total_cmp(&(q_paper[b] - capture[b]).abs())
-            })
-            .unwrap();
-        let back = (q[i] - capture[i]) / (q_paper[i] - capture[i]);
-        assert!((-1e-5..=0.6 + 1e-5).contains(&back), "{back}");
-        let expected: [f64; 3] =
-            std::array::from_fn(|j| capture[j] + back * (q_paper[j] - capture[j]));
-        assert!(close(q, &expected), "{q:?} {expected:?}");
+        let heading = Pusher::capture_heading(*obj, *goal, *q_paper).unwrap();
+        let capture = Pusher::pose_behind(*obj, heading, POCKET_OFFSET, *q_paper).unwrap();
+        let retreat = Pusher::pose_behind(*obj, heading, POCKET_OFFSET + 0.15, capture).unwrap();
+        let ee = PlanarArm::forward_kinematics(&SEGMENTS, q);
+        let (sin, cos) = q.iter().sum::<f64>().sin_cos();
+        let (dx, dy) = (obj[0] - ee[0], obj[1] - ee[1]);
+        let (along, across) = (dx * cos + dy * sin, dy * cos - dx * sin);
+        if across.abs() < 1e-5 && (q.iter().sum::<f64>() - heading).sin().abs() < 1e-5 {
+            assert!(
+                (POCKET_OFFSET - 1e-5..=POCKET_OFFSET + 0.15 + 1e-5).contains(&along),
+                "{along}"
+            );
+            ahead += 1;
+        } else {
+            let t = (0..3)
+                .map(|i| (q[i] - retreat[i]) / (q_paper[i] - retreat[i]))
+                .find(|t| t.is_finite())
+                .unwrap();
+            let expected: [f64; 3] =
+                std::array::from_fn(|i| retreat[i] + t * (q_paper[i] - retreat[i]));
+            assert!(close(q, &expected), "{q:?} {expected:?}");
+            assert!((-1e-5..=1.0).contains(&t), "{t}");
+            swung += 1;
+        }
+        off_pocket += (dx.hypot(dy) > INSIDE_RADIUS) as usize;
         assert!(PlanarArm::forward_kinematics(&SEGMENTS, q)[0] > EE_X_MIN);
-        backs.push(back);
     }
-    // About 40% of the draws start so at episode 60 (the rest as the paper's), a mean
-    // distance back of 0.3 where none overlaps the cylinder, less as overlaps halve it.
-    let mean = backs.iter().sum::<f64>() / backs.len() as f64;
-    eprintln!("{} starts, mean back {mean}", backs.len());
-    assert!((40..=120).contains(&backs.len()), "{}", backs.len());
-    assert!((0.1..=0.3).contains(&mean), "{mean}");
+    // About 40% of the draws start so at episode 60 (the rest as the paper's); most of them
+    // with the cylinder out of the gate, some with the arm swung towards the paper's pose.
+    eprintln!("{ahead} ahead on the axis, {swung} swung, {off_pocket} off the pocket");
+    assert!((40..=120).contains(&(ahead + swung)), "{ahead} + {swung}");
+    assert!(
+        off_pocket * 2 >= ahead + swung,
+        "{off_pocket} of {}",
+        ahead + swung
+    );
+    assert!(swung >= 5, "{swung}");
     // From episode `ramp` on, the paper's resets bit for bit.
     for episode in [100, 5_000] {
         assert_eq!(poses_at(at_cylinder(1.0, 100), episode), paper);

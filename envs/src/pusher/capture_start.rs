@@ -11,10 +11,11 @@
 //!
 //! Anchored at the cylinder (`CaptureAnchor::Cylinder`) the roles swap: the cylinder and the
 //! goal are the paper's draws and the arm is placed, a reverse curriculum over the very states
-//! evaluations start from. The arm's pose lies on the joint-space line from a capture pose
-//! (the cylinder in the pocket, the gripper pointing at the goal as near as the arm can reach,
-//! `capture_pose`) to the
-//! paper's drawn pose, a fraction l ~ U(0, 1) of the way (U(0, ramp progress) with a ramp).
+//! evaluations start from: a fraction l ~ U(0, 1) (U(0, ramp progress) with a ramp) of the way
+//! from a capture pose (the cylinder in the pocket, the gripper pointing at the goal as near as
+//! the arm can reach, `capture_heading`) back to the paper's drawn pose: first straight back
+//! along the gripper's axis, then on the joint-space line to the paper's pose
+//! (`arm_near_cylinder`).
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
@@ -35,6 +36,12 @@ pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
 /// The steps (rad, 5 degrees) in which a capture pose turns the gripper away from the goal's
 /// direction where the arm cannot reach it.
 const HEADING_STEP: f64 = PI / 36.0;
+/// How far (m) a start anchored at the cylinder pulls the gripper straight back from the
+/// capture, past the pocket: the fingers' tips lie 4 cm ahead of the end effector, so at 15 cm
+/// they clear the cylinder by 7.5 cm.
+const RETREAT: f64 = 0.15;
+/// The share of a start's way back (`CaptureStarts::ramp`) spent on that straight retreat.
+const RETREAT_SHARE: f64 = 0.3;
 /// How often a start anchored at the cylinder halves its way back before it falls back to the
 /// capture pose itself.
 const BACK_HALVINGS: i32 = 4;
@@ -215,20 +222,32 @@ impl Pusher {
         clear.then_some(obj)
     }
 
-    /// The arm's pose a fraction `back` of the joint-space way from the capture pose of the
-    /// cylinder at `obj` (`capture_pose`) to the paper's pose `paper`, or where that pose
-    /// would overlap the cylinder or put the end effector behind the done line, half as far
-    /// back, and so on (`BACK_HALVINGS` times, then the capture pose itself). None where there
-    /// is no capture pose or even it overlaps. The arm is rebuilt at each pose tried.
+    /// The arm's pose a fraction `back` of the way from the capture pose of the cylinder at
+    /// `obj` (`capture_heading`) back to the paper's pose `paper`. The first `RETREAT_SHARE`
+    /// of the way pulls the gripper straight back along its axis until the cylinder lies
+    /// `RETREAT` ahead of the pocket (the last stretch of an approach, on which the fingers
+    /// never touch it); the rest runs on the joint-space line from there to `paper`. Where a
+    /// pose would overlap the cylinder, put the end effector behind the done line or is out of
+    /// reach, `back` halves (`BACK_HALVINGS` times, then the capture pose itself). None where
+    /// there is no capture heading or even the capture pose overlaps. The arm is rebuilt at
+    /// each pose tried.
     fn arm_near_cylinder(&mut self, paper: [f64; 3], obj: [f64; 2], back: f64) -> Option<[f64; 3]> {
-        let capture = Self::capture_pose(obj, self.goal(), paper)?;
+        let heading = Self::capture_heading(obj, self.goal(), paper)?;
+        let behind = |ahead: f64, near: [f64; 3]| Self::pose_behind(obj, heading, ahead, near);
+        let capture = behind(POCKET_OFFSET, paper)?;
+        let retreat = behind(POCKET_OFFSET + RETREAT, capture)?;
         (0..=BACK_HALVINGS).find_map(|halvings| {
             let back = if halvings == BACK_HALVINGS {
                 0.0
             } else {
                 back * 0.5f64.powi(halvings)
             };
-            let q: [f64; 3] = std::array::from_fn(|i| capture[i] + back * (paper[i] - capture[i]));
+            let q = if back <= RETREAT_SHARE {
+                behind(POCKET_OFFSET + RETREAT * back / RETREAT_SHARE, capture)?
+            } else {
+                let t = (back - RETREAT_SHARE) / (1.0 - RETREAT_SHARE);
+                std::array::from_fn(|i| retreat[i] + t * (paper[i] - retreat[i]))
+            };
             if PlanarArm::forward_kinematics(&SEGMENTS, &q)[0] <= EE_X_MIN {
                 return None;
             }
@@ -238,23 +257,43 @@ impl Pusher {
     }
 
     /// Joint angles (within the limits) that put the cylinder at `obj` in the pocket with the
-    /// gripper's axis pointing from it at `goal`, so that driving forward pushes it there, or
-    /// where the arm cannot reach that (the wrist out of reach in about 40% of the paper's
-    /// draws) as near that heading as it can, in steps of `HEADING_STEP`: of the two elbow
-    /// solutions, the one nearer `near` in joint space. None where no heading is in reach.
+    /// gripper's heading from `capture_heading`: the first of a capture start's way back.
     pub fn capture_pose(obj: [f64; 2], goal: [f64; 2], near: [f64; 3]) -> Option<[f64; 3]> {
+        let heading = Self::capture_heading(obj, goal, near)?;
+        Self::pose_behind(obj, heading, POCKET_OFFSET, near)
+    }
+
+    /// The gripper's heading for a capture of the cylinder at `obj`: pointing from it at
+    /// `goal`, so that driving forward pushes it there, or where the arm cannot reach that
+    /// (the wrist out of reach in about 40% of the paper's draws) as near that heading as it
+    /// can, in steps of `HEADING_STEP`; reachable both with the cylinder in the pocket and
+    /// `RETREAT` further ahead (`pose_behind`). None where no heading is.
+    pub fn capture_heading(obj: [f64; 2], goal: [f64; 2], near: [f64; 3]) -> Option<f64> {
         let toward_goal = (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
         let steps = (PI / HEADING_STEP).round() as i32;
         (0..=steps)
             .flat_map(|k| [k, -k])
-            .find_map(|k| Self::pose_at_heading(obj, toward_goal + k as f64 * HEADING_STEP, near))
+            .map(|k| toward_goal + k as f64 * HEADING_STEP)
+            .find(|&heading| {
+                [POCKET_OFFSET, POCKET_OFFSET + RETREAT]
+                    .iter()
+                    .all(|&ahead| Self::pose_behind(obj, heading, ahead, near).is_some())
+            })
     }
 
-    /// As `capture_pose`, the gripper's axis at angle `heading`.
-    fn pose_at_heading(obj: [f64; 2], heading: f64, near: [f64; 3]) -> Option<[f64; 3]> {
+    /// Joint angles (within the limits) that put the cylinder at `obj` `ahead` in front of the
+    /// end effector on the gripper's axis, at angle `heading`: of the two elbow solutions, the
+    /// one nearer `near` in joint space. None where the wrist is out of reach or neither
+    /// solution keeps every joint within its limit.
+    pub fn pose_behind(
+        obj: [f64; 2],
+        heading: f64,
+        ahead: f64,
+        near: [f64; 3],
+    ) -> Option<[f64; 3]> {
         let [l0, l1, l2] = SEGMENTS;
         let (sin, cos) = heading.sin_cos();
-        let back = POCKET_OFFSET + l2;
+        let back = ahead + l2;
         let wrist = [obj[0] - back * cos, obj[1] - back * sin];
         let reach2 = wrist[0] * wrist[0] + wrist[1] * wrist[1];
         let cos_elbow = (reach2 - l0 * l0 - l1 * l1) / (2.0 * l0 * l1);
