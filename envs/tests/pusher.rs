@@ -3,8 +3,8 @@
 
 use hiu_envs::planar_arm::{SEGMENTS, TAU_MAX};
 use hiu_envs::pusher::{
-    pusher_dones, pusher_rewards, Friction, ObsLayout, CONTACT_MARGIN, CYLINDER_HALF_HEIGHT,
-    CYLINDER_RADIUS, INSIDE_RADIUS, TABLE_TOP, WALL_X,
+    pusher_dones, pusher_rewards, CaptureAnchor, CaptureStarts, Friction, ObsLayout,
+    CONTACT_MARGIN, CYLINDER_HALF_HEIGHT, CYLINDER_RADIUS, INSIDE_RADIUS, TABLE_TOP, WALL_X,
 };
 use hiu_envs::{build_env, make_env, Env, EnvOptions, PlanarArm, Pusher};
 use hiu_shared::Rng;
@@ -765,4 +765,39 @@ fn the_same_seed_gives_bit_identical_episodes() {
         (spec.obs_dim, spec.action_dim(), spec.horizon),
         (10, 3, 1000)
     );
+}
+
+/// The starts of a capture-start ramp anchored at the cylinder can be solved: from the ramp's
+/// first starts (the capture pose: the cylinder in the pocket, the gripper pointing at the goal
+/// as near as the arm reaches) the scripted pusher carries the cylinder to the goal on 27 of
+/// resets 1-50 (the rest overshoot or lose it on the way; a turned heading pushes it off the
+/// line). Learned policies trained on these starts held the cylinder but carried none of it
+/// to the goal in training (docs/reproduction/pusher.md), so what they lack is learning.
+#[test]
+fn the_scripted_pusher_carries_the_cylinder_to_the_goal_from_half_the_capture_poses() {
+    let starts = CaptureStarts {
+        fraction: 1.0,
+        anchor: CaptureAnchor::Cylinder,
+        ramp: 100,
+        ..CaptureStarts::default()
+    };
+    let (mut succeeded, mut captured) = (0, 0);
+    for seed in 1..=50 {
+        let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(starts);
+        let (mut obs, mut reward, mut done) = ([0.0f32; OBS], [0.0f32; 3], [false; 3]);
+        env.reset(seed, &mut obs);
+        captured += env.gate_open(&obs).unwrap() as usize;
+        let mut ended_early = false;
+        for _ in 0..Pusher::HORIZON {
+            let tau = scripted_push_torques(&env);
+            env.step(&tau, &mut obs, &mut reward, &mut done);
+            if done[2] {
+                ended_early = true;
+                break;
+            }
+        }
+        succeeded += (!ended_early && env.success(2) == Some(true)) as usize;
+    }
+    assert_eq!(captured, 50);
+    assert_eq!(succeeded, 27);
 }
