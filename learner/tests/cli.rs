@@ -382,6 +382,7 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
         let run = temp_dir(&format!("eval-{algo}"));
         train_nav(&run, &["--algo", algo, "--steps", "800"]);
         let csv = std::fs::read_to_string(run.join("progress.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
         let last: Vec<f64> = csv
             .lines()
             .last()
@@ -389,8 +390,12 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
             .split(',')
             .map(|c| c.parse().unwrap_or(f64::NAN))
             .collect();
-        // return_compound, return_task_0, return_task_1 are columns 4..7.
-        let expected = [("compound", last[4]), ("x", last[5]), ("y", last[6])];
+        let column = |name: &str| last[header.iter().position(|&c| c == name).unwrap()];
+        let expected = [
+            ("compound", column("return_compound")),
+            ("x", column("return_task_0")),
+            ("y", column("return_task_1")),
+        ];
 
         let out = hiu(&["eval", run.to_str().unwrap()]);
         assert!(
