@@ -97,13 +97,7 @@ pub(super) fn decode_pending(
     let stats_len = IterationStats::values_len(n_alphas);
     let width = 4 + n_alphas + stats_len;
     let facts = state.f64(FACTS, &[rows, width])?;
-    let (data, words_per_row) = match state.u64(DATA, &[rows, DataCounters::WORDS]) {
-        Ok(data) => (data, DataCounters::WORDS),
-        Err(e) => {
-            let before = DataCounters::WORDS_BEFORE_EPISODES;
-            (state.u64(DATA, &[rows, before]).map_err(|_| e)?, before)
-        }
-    };
+    let (data, words_per_row) = DataCounters::read_words(state, DATA, &[rows])?;
     let params = state.f32(PARAMS, &[rows, n_params])?;
     let count = |x: f64| (x >= 0.0 && x.fract() == 0.0).then_some(x as u64);
     (0..rows)

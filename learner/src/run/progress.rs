@@ -4,6 +4,7 @@
 use crate::eval::EvalResult;
 use hiu_shared::EnvSpec;
 
+use super::checkpoint::Tensors;
 use crate::algo::hiusac::HiuSac;
 use crate::algo::tasks::TaskMap;
 use crate::config::Config;
@@ -160,6 +161,24 @@ impl DataCounters {
     /// resumed run's go on from its checkpoint).
     pub fn batches_mut(&mut self) -> &mut BatchCounters {
         self.batches.get_or_insert_with(BatchCounters::default)
+    }
+
+    /// Checkpoint tensor `tensor` of `rows` rows of counter words (`&[]`: one row, a vector),
+    /// in this build's `WORDS` per row or an earlier build's `WORDS_BEFORE_EPISODES`: the words
+    /// and how many make a row.
+    pub(super) fn read_words(
+        state: &Tensors,
+        tensor: &str,
+        rows: &[usize],
+    ) -> Result<(Vec<u64>, usize), String> {
+        let shape = |words: usize| [rows, &[words]].concat();
+        match state.u64(tensor, &shape(Self::WORDS)) {
+            Ok(words) => Ok((words, Self::WORDS)),
+            Err(e) => state
+                .u64(tensor, &shape(Self::WORDS_BEFORE_EPISODES))
+                .map(|words| (words, Self::WORDS_BEFORE_EPISODES))
+                .map_err(|_| e),
+        }
     }
 
     /// The inverse of `to_words`, also of the `WORDS_BEFORE_EPISODES` words of an earlier

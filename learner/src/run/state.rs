@@ -290,13 +290,7 @@ impl Session {
         let stats_values = state.f64(name::ITERATION_STATS, &[IterationStats::values_len(t)])?;
         let stats = IterationStats::from_values(&stats_values)
             .ok_or("iteration_stats holds no iteration sums")?;
-        let data_words = state
-            .u64(name::DATA_COUNTERS, &[DataCounters::WORDS])
-            .or_else(|e| {
-                state
-                    .u64(name::DATA_COUNTERS, &[DataCounters::WORDS_BEFORE_EPISODES])
-                    .map_err(|_| e)
-            })?;
+        let (data_words, _) = DataCounters::read_words(state, name::DATA_COUNTERS, &[])?;
         let mut data = DataCounters::from_words(&data_words);
         let actors = (0..counters.actors)
             .map(|i| self.decode_actor(state, i))
