@@ -6,6 +6,7 @@ use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::error::{io_error, TrainError};
+use super::policy_file::write_synced;
 
 /// The file's name in a run folder.
 pub const PROGRESS_FILE: &str = "progress.csv";
@@ -83,7 +84,16 @@ impl ProgressFile {
                     path.display()
                 ))
             })?;
-            fs::write(path, text).map_err(|e| io_error("write", path, e))?;
+            // A synced copy renamed over the file: a crash leaves the old file or the new one.
+            let tmp = path.with_extension("csv.tmp");
+            write_synced(&tmp, text.as_bytes())
+                .and_then(|_| fs::rename(&tmp, path))
+                .map_err(|e| io_error("write", path, e))?;
+            let file = OpenOptions::new()
+                .append(true)
+                .open(path)
+                .map_err(|e| io_error("open", path, e))?;
+            self.file = BufWriter::new(file);
             added
         };
         // A created file is not in append mode: rows go on where the file now ends.
