@@ -477,3 +477,21 @@ fn a_capture_start_reach_or_spread_with_the_cylinder_anchor_is_refused() {
     );
     assert_eq!(CaptureAnchor::from_name("table"), None);
 }
+
+/// How often the capture heading must turn away from the goal over the paper's draws of seeds
+/// 1-200 (the figures docs/environments.md quotes): the pocket pose pointing at the goal is
+/// out of reach for 78 of them, and with the retreat 15 cm further back also required, 137
+/// turn; none is left without a heading.
+#[test]
+fn the_capture_heading_turns_from_the_goal_where_the_arm_cannot_reach_it() {
+    let paper = poses_at(CaptureStarts::default(), 0);
+    let (mut turned, mut pocket_out_of_reach) = (0, 0);
+    for (q, obj, goal) in &paper {
+        let toward_goal = (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
+        let heading = Pusher::capture_heading(*obj, *goal, *q).unwrap();
+        turned += ((heading - toward_goal).abs() > 1e-9) as usize;
+        pocket_out_of_reach +=
+            Pusher::pose_behind(*obj, toward_goal, POCKET_OFFSET, *q).is_none() as usize;
+    }
+    assert_eq!((pocket_out_of_reach, turned), (78, 137));
+}

@@ -265,9 +265,10 @@ impl Pusher {
 
     /// The gripper's heading for a capture of the cylinder at `obj`: pointing from it at
     /// `goal`, so that driving forward pushes it there, or where the arm cannot reach that
-    /// (the wrist out of reach in about 40% of the paper's draws) as near that heading as it
-    /// can, in steps of `HEADING_STEP`; reachable both with the cylinder in the pocket and
-    /// `RETREAT` further ahead (`pose_behind`). None where no heading is.
+    /// as near that heading as it can, in steps of `HEADING_STEP`; reachable both with the
+    /// cylinder in the pocket and `RETREAT` further ahead (`pose_behind`). Over the paper's
+    /// draws of seeds 1-200 the pocket pose pointing at the goal is out of reach for 78, and
+    /// 137 turn once the retreat is required too (tested). None where no heading is.
     pub fn capture_heading(obj: [f64; 2], goal: [f64; 2], near: [f64; 3]) -> Option<f64> {
         let toward_goal = (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
         let steps = (PI / HEADING_STEP).round() as i32;
