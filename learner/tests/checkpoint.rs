@@ -16,6 +16,7 @@ use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, Precision};
 use hiu_learner::run::checkpoint::{CHECKPOINTS_DIR, META_FILE};
 use hiu_learner::run::policy_file::POLICY_FILE;
+use hiu_learner::run::progress::{BatchCounters, DataCounters};
 use hiu_learner::run::session::Session;
 use hiu_learner::run::state::{REPLAY_FILE, STATE_FILE};
 use hiu_learner::train::{in_process_actor, resume, run_in_process, train, Display};
@@ -650,4 +651,28 @@ fn a_kill_during_a_checkpoint_write_leaves_the_previous_checkpoint_loadable() {
         "only {inside} of 4 kills hit a checkpoint write"
     );
     fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn data_counters_survive_their_words_and_an_earlier_builds_words_have_no_episode_count() {
+    let mut counters = DataCounters::new();
+    for ended in [false, true, false, true, true] {
+        counters.add_transition(ended);
+    }
+    counters.transitions_rejected = 2;
+    counters.batches_mut().received = 7;
+    assert_eq!(counters.episodes, Some(3));
+    assert_eq!(DataCounters::from_words(&counters.to_words()), counters);
+    let before = &counters.to_words()[..DataCounters::WORDS_BEFORE_EPISODES];
+    let restored = DataCounters::from_words(before);
+    assert_eq!(restored.episodes, None);
+    assert_eq!(restored.transitions_rejected, 2);
+    assert_eq!(restored.batches.as_ref().map(|b| b.received), Some(7));
+    // Without a count none is started, and none is made up in the words.
+    let mut uncounted = DataCounters {
+        batches: Some(BatchCounters::default()),
+        ..DataCounters::default()
+    };
+    uncounted.add_transition(true);
+    assert_eq!(DataCounters::from_words(&uncounted.to_words()), uncounted);
 }

@@ -473,32 +473,3 @@ impl ProgressTable {
             .collect()
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::{BatchCounters, DataCounters};
-
-    #[test]
-    fn data_counters_survive_their_words_and_an_earlier_builds_words_have_no_episode_count() {
-        let mut counters = DataCounters::new();
-        for ended in [false, true, false, true, true] {
-            counters.add_transition(ended);
-        }
-        counters.transitions_rejected = 2;
-        counters.batches_mut().received = 7;
-        assert_eq!(counters.episodes, Some(3));
-        assert_eq!(DataCounters::from_words(&counters.to_words()), counters);
-        let before = &counters.to_words()[..DataCounters::WORDS_BEFORE_EPISODES];
-        let restored = DataCounters::from_words(before);
-        assert_eq!(restored.episodes, None);
-        assert_eq!(restored.transitions_rejected, 2);
-        assert_eq!(restored.batches.as_ref().map(|b| b.received), Some(7));
-        // Without a count none is started, and none is made up in the words.
-        let mut uncounted = DataCounters {
-            batches: Some(BatchCounters::default()),
-            ..DataCounters::default()
-        };
-        uncounted.add_transition(true);
-        assert_eq!(DataCounters::from_words(&uncounted.to_words()), uncounted);
-    }
-}
