@@ -71,4 +71,11 @@ pub trait Env: Send {
     fn gate_open(&self, _obs: &[f32]) -> Option<bool> {
         None
     }
+
+    /// The smallest distance (m) between the loose object and the robot's shapes (negative
+    /// where they overlap), so that an evaluation can tell an object left against the robot
+    /// from one pushed away (`hiu eval`'s outcomes); `None` where the env does not measure it.
+    fn object_clearance(&self) -> Option<f64> {
+        None
+    }
 }

@@ -10,7 +10,8 @@ use hiu_learner::algo::lanes::Lanes;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config};
 use hiu_learner::eval::{
-    evaluate, evaluate_tasks, scored_policy, task_episodes, EpisodeRecord, EvalResult, EvalSpec,
+    evaluate, evaluate_tasks, outcome_table, scored_policy, task_episodes, EpisodeRecord,
+    EvalResult, EvalSpec, Outcome, AGAINST_ARM_DISTANCE,
 };
 use hiu_shared::Rng;
 
@@ -153,7 +154,14 @@ fn episode_records_add_up_to_each_task_result_and_end_where_a_rollout_from_their
             task,
         };
         let seed = eval.seed + episode as u64;
-        let (steps, last) = rollout(env().as_mut(), driver, seed, eval.horizon, Some(compound));
+        let mut replayed = env();
+        let (steps, last) = rollout(
+            replayed.as_mut(),
+            driver,
+            seed,
+            eval.horizon,
+            Some(compound),
+        );
         assert_eq!(r.steps, steps.len(), "episode {episode}");
         let total: f64 = steps.iter().map(|s| s.reward[compound] as f64).sum();
         assert_eq!(r.total, total, "episode {episode}");
@@ -166,15 +174,35 @@ fn episode_records_add_up_to_each_task_result_and_end_where_a_rollout_from_their
         );
         let effector = *last.arm.last().unwrap();
         assert_eq!(r.object_to_effector, Some(distance(end, effector)));
+        assert_eq!(r.object_to_arm, replayed.object_clearance());
         let open = r.gate_open_steps.unwrap();
         assert!(open <= r.steps);
         assert_eq!(r.first_gate_open.is_some(), open > 0, "{r:?}");
         opened_at_start += (r.first_gate_open == Some(0)) as usize;
+        let outcome = Outcome::of(r, eval.horizon);
         if open == 0 {
-            // Here the arm never reaches a cylinder outside the pocket: it has not moved at all.
+            // Here the arm never reaches a cylinder outside the pocket: it has not moved at all,
+            // and the reset left it clear of the arm.
             assert_eq!(r.object_moved, Some(0.0), "{r:?}");
+            let untouched = if r.steps < eval.horizon {
+                Outcome::EndedEarly
+            } else {
+                Outcome::NeverTouched
+            };
+            assert_eq!(outcome, Some(untouched), "{r:?}");
+            assert!(r.object_to_arm.unwrap() > AGAINST_ARM_DISTANCE, "{r:?}");
+        } else {
+            assert_eq!(outcome, Some(Outcome::Captured), "{r:?}");
         }
     }
+    // The outcome table's compound row: the two captured episodes, one whose arm crossed the
+    // done line at step 88 and one that ran the horizon without touching the cylinder.
+    let table = outcome_table(&spec, &eval, &records);
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("| compound |"))
+        .unwrap_or_else(|| panic!("{table}"));
+    assert_eq!(row, "| compound | 2 | 1 | 1 | 0 | 0 | 0 |", "{table}");
     // Seeds 12 and 14 start in the pocket; the poses of 11 and 13 leave no room for it.
     assert_eq!(opened_at_start, 2, "{records:?}");
 }

@@ -479,4 +479,8 @@ impl Env for Pusher {
         let [dx, dy] = self.layout.reach(obs);
         Some(dx.hypot(dy) < INSIDE_RADIUS)
     }
+
+    fn object_clearance(&self) -> Option<f64> {
+        Some(self.arm_clearance())
+    }
 }

@@ -5,16 +5,17 @@
 use hiu_shared::EnvSpec;
 
 use super::evaluate::EpisodeRecord;
+use super::outcome::Outcome;
 use super::EvalSpec;
 
 /// The CSV of `task_episodes`' `records` under protocol `eval`: per task (env order) and
 /// episode, its start seed, steps, return, success, gate-open steps and first gate-open step,
-/// and where the object ended (m from its start, m from the end effector). An empty cell is a
-/// measure the env does not define.
+/// where the object ended (m from its start, from the end effector, from the arm's shapes) and
+/// the episode's `Outcome`. An empty cell is a measure the env does not define.
 pub fn episodes_csv(spec: &EnvSpec, eval: &EvalSpec, records: &[EpisodeRecord]) -> String {
     let mut csv = String::from(
         "task,episode,seed,steps,return,success,gate_open_steps,first_gate_open_step,\
-         object_moved_m,object_to_effector_m\n",
+         object_moved_m,object_to_effector_m,object_to_arm_m,outcome\n",
     );
     let cell = |x: Option<String>| x.unwrap_or_default();
     for (i, r) in records.iter().enumerate() {
@@ -30,6 +31,8 @@ pub fn episodes_csv(spec: &EnvSpec, eval: &EvalSpec, records: &[EpisodeRecord]) 
             cell(r.first_gate_open.map(|n| n.to_string())),
             cell(r.object_moved.map(|m| format!("{m:.6}"))),
             cell(r.object_to_effector.map(|m| format!("{m:.6}"))),
+            cell(r.object_to_arm.map(|m| format!("{m:.6}"))),
+            cell(Outcome::of(r, eval.horizon).map(|o| o.name().to_string())),
         ];
         csv.push_str(&row.join(","));
         csv.push('\n');

@@ -132,6 +132,9 @@ pub struct EpisodeRecord {
     /// (`Snapshot`): 0 moved is a cylinder never touched; `None` without an object.
     pub object_moved: Option<f64>,
     pub object_to_effector: Option<f64>,
+    /// And from the robot's shapes (`Env::object_clearance`): about 0 for an object left
+    /// against the arm.
+    pub object_to_arm: Option<f64>,
 }
 
 impl EpisodeRecord {
@@ -210,6 +213,7 @@ fn run_episode(
         first_gate_open,
         object_moved,
         object_to_effector: end.object.zip(effector).map(|(a, b)| distance(a, b)),
+        object_to_arm: env.object_clearance(),
     }
 }
 
@@ -251,6 +255,7 @@ mod tests {
             first_gate_open: None,
             object_moved: None,
             object_to_effector: None,
+            object_to_arm: None,
         }
     }
 

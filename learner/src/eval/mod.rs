@@ -1,10 +1,11 @@
-//! Evaluation (docs/evaluation.md): the protocol, every task's scores in env order, the table
-//! `hiu eval` prints and its per-episode CSV; and what the critic makes of the replay
-//! (`hiu critic`).
+//! Evaluation (docs/evaluation.md): the protocol, every task's scores in env order, the tables
+//! `hiu eval` prints (results, outcomes) and its per-episode CSV; and what the critic makes of
+//! the replay (`hiu critic`).
 
 mod critic_fit;
 mod episodes_csv;
 mod evaluate;
+mod outcome;
 mod protocol;
 mod table;
 
@@ -13,5 +14,6 @@ pub use critic_fit::{
 };
 pub use episodes_csv::episodes_csv;
 pub use evaluate::{evaluate, evaluate_random, EpisodeRecord, EvalResult};
+pub use outcome::{outcome_table, Outcome, AGAINST_ARM_DISTANCE, UNTOUCHED_DISTANCE};
 pub use protocol::{eval_spec, EvalSpec};
 pub use table::{evaluate_tasks, results_table, scored_policy, task_episodes};

@@ -11,7 +11,7 @@ use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::distributed::clean_leftovers;
 use hiu_learner::eval::{
-    episodes_csv, eval_spec, results_table, task_episodes, EpisodeRecord, EvalSpec,
+    episodes_csv, eval_spec, outcome_table, results_table, task_episodes, EpisodeRecord, EvalSpec,
 };
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
@@ -411,6 +411,7 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
         }
     );
     let mut table = results_table(&title, &spec, &policy, &tasks, &results);
+    table.push_str(&outcome_table(&spec, &eval, &records));
     if let Some((path, mut file)) = csv_file {
         file.write_all(episodes_csv(&spec, &eval, &records).as_bytes())
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
