@@ -78,12 +78,8 @@ impl ProgressFile {
                 .map_err(|e| io_error("truncate", path, e))?;
             vec![]
         } else {
-            let (text, added) = widen(old_header, header, &kept[1..]).ok_or_else(|| {
-                TrainError::Io(format!(
-                    "{}: the header is not the one this run's config writes",
-                    path.display()
-                ))
-            })?;
+            let (text, added) = widen(old_header, header, &kept[1..])
+                .map_err(|e| TrainError::Io(format!("{}: {e}", path.display())))?;
             // A synced copy renamed over the file: a crash leaves the old file or the new one.
             let tmp = path.with_extension("csv.tmp");
             write_synced(&tmp, text.as_bytes())
@@ -107,9 +103,9 @@ impl ProgressFile {
 
 /// `rows` (each ending in a newline) of a file with header `old` rewritten under `new`, which
 /// holds every column of `old` in the same order and more, the new columns' cells empty; and
-/// the names of the columns added. None where `new` is no such widening of `old`, or a row's
-/// cells do not match `old`.
-fn widen(old: &str, new: &str, rows: &[&str]) -> Option<(String, Vec<String>)> {
+/// the names of the columns added. An error says what is wrong where `new` is no such widening
+/// of `old`, or a row's cells do not match `old`.
+fn widen(old: &str, new: &str, rows: &[&str]) -> Result<(String, Vec<String>), String> {
     let old: Vec<&str> = old.split(',').collect();
     let new: Vec<&str> = new.split(',').collect();
     let source: Vec<Option<usize>> = new
@@ -118,13 +114,18 @@ fn widen(old: &str, new: &str, rows: &[&str]) -> Option<(String, Vec<String>)> {
         .collect();
     let kept: Vec<usize> = source.iter().flatten().copied().collect();
     if kept.len() != old.len() || kept.windows(2).any(|w| w[0] >= w[1]) {
-        return None;
+        return Err("the header is not the one this run's config writes".into());
     }
     let mut text = new.join(",") + "\n";
-    for row in rows {
+    for (i, row) in rows.iter().enumerate() {
         let cells: Vec<&str> = row.trim_end_matches('\n').split(',').collect();
         if cells.len() != old.len() {
-            return None;
+            return Err(format!(
+                "row {} has {} cells, its header {}",
+                i + 1,
+                cells.len(),
+                old.len()
+            ));
         }
         let widened: Vec<&str> = source.iter().map(|s| s.map_or("", |i| cells[i])).collect();
         text += &widened.join(",");
@@ -134,7 +135,7 @@ fn widen(old: &str, new: &str, rows: &[&str]) -> Option<(String, Vec<String>)> {
         .filter(|(_, s)| s.is_none())
         .map(|(c, _)| c.to_string())
         .collect();
-    Some((text, added))
+    Ok((text, added))
 }
 
 #[cfg(test)]
@@ -150,8 +151,16 @@ mod tests {
 
     #[test]
     fn a_header_that_drops_or_reorders_a_column_is_no_widening() {
-        assert_eq!(widen("a,b,c", "a,c", &[]), None);
-        assert_eq!(widen("a,b,c", "a,c,b,x", &[]), None);
-        assert_eq!(widen("a,b", "a,b,x", &["1,2,3\n"]), None);
+        let not_ours = Err("the header is not the one this run's config writes".to_string());
+        assert_eq!(widen("a,b,c", "a,c", &[]), not_ours);
+        assert_eq!(widen("a,b,c", "a,c,b,x", &[]), not_ours);
+    }
+
+    #[test]
+    fn a_malformed_row_is_named_not_blamed_on_the_header() {
+        assert_eq!(
+            widen("a,b", "a,b,x", &["1,2\n", "1,2,3\n"]),
+            Err("row 2 has 3 cells, its header 2".to_string())
+        );
     }
 }
