@@ -58,6 +58,14 @@ pub trait Env: Send {
         None
     }
 
+    /// `success` read off an observation `obs` of this env instead of its current state (up to
+    /// the observation's f32 rounding), so that a learner can count the successes of training
+    /// episodes that other processes stepped; `None` where the env defines no success measure
+    /// or its observation does not show it.
+    fn success_in(&self, _obs: &[f32], _task: usize) -> Option<bool> {
+        None
+    }
+
     /// Tells the env which of its training episodes (0 for the first) the next `reset` starts,
     /// for envs whose training starts change over training (Pusher's capture-start ramp). The
     /// actor stepping a training env calls it before every reset; evaluations never do, and

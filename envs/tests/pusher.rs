@@ -127,7 +127,7 @@ fn observation_layouts_on_a_hand_built_state() {
 /// pusher's reset 2, captured for hundreds of steps: random torques would hardly ever open it,
 /// and a gate that stays shut compares nothing).
 #[test]
-fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
+fn every_layout_steps_the_same_episode_and_reads_the_same_gate_and_success() {
     let options = |layout| EnvOptions {
         obs_layout: Some(layout),
         ..EnvOptions::default()
@@ -146,7 +146,7 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
     rel.reset(2, &mut o_rel);
     abs.reset(2, &mut o_abs);
     dm.reset(2, &mut o_dm);
-    let mut open = 0;
+    let (mut open, mut arrived) = (0, 0);
     for _ in 0..Pusher::HORIZON {
         let a = scripted_push_torques(&rel);
         rel.step(&a, &mut o_rel, &mut r_rel, &mut done);
@@ -166,8 +166,17 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate() {
         assert_eq!(gate, abs.gate_open(&o_abs));
         assert_eq!(gate, dm.gate_open(&o_dm));
         open += gate.unwrap() as usize;
+        // Success read off each layout's observation is the state's.
+        for task in 0..3 {
+            let success = rel.success(task);
+            assert_eq!(rel.success_in(&o_rel, task), success, "task {task}");
+            assert_eq!(abs.success_in(&o_abs, task), success, "task {task}");
+            assert_eq!(dm.success_in(&o_dm, task), success, "task {task}");
+        }
+        arrived += rel.success(2).unwrap() as usize;
     }
     assert!(open > 300, "the gate opened in {open} steps");
+    assert!(arrived > 100, "at the goal in {arrived} steps");
     assert_eq!(
         make_env("reacher", None).unwrap().gate_open(&[0.0; 8]),
         None

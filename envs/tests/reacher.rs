@@ -199,6 +199,13 @@ fn success_is_the_end_effector_within_5_cm_on_each_task_s_coordinate() {
         env.set_state([0.0; 3], [0.0; 3], goal);
         let got = [0, 1, 2].map(|task| env.success(task));
         assert_eq!(got, expected.map(Some), "goal {goal:?}");
+        // The same read off the observation, as a learner counts training episodes.
+        let mut obs = [0.0f32; Reacher::OBS_DIM];
+        env.write_obs(&mut obs);
+        let seen = [0, 1, 2].map(|task| env.success_in(&obs, task));
+        assert_eq!(seen, expected.map(Some), "goal {goal:?}");
     }
-    assert_eq!(make_env("navigation2d", None).unwrap().success(2), None);
+    let navigation = make_env("navigation2d", None).unwrap();
+    assert_eq!(navigation.success(2), None);
+    assert_eq!(navigation.success_in(&[0.0; 2], 2), None);
 }

@@ -122,11 +122,24 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         let logged: f64 = row[col("gate_open_fraction")].parse().unwrap();
         assert!((logged - expected).abs() < 1e-6, "{logged} vs {expected}");
         // Training episodes so far: the records that end one (terminated or truncated).
-        episodes += chunk
+        let ends: Vec<&[f32]> = chunk
             .chunks_exact(record_len)
             .filter(|r| r[done_compound] != 0.0 || r[truncated] != 0.0)
-            .count();
+            .collect();
+        episodes += ends.len();
         assert_eq!(row[col("train_episodes")], episodes.to_string());
+        // And the iteration's ended episodes whose last next state has the cylinder within
+        // 5 cm of the goal (next_obs[8..10] = goal - obj): the compound task acts.
+        let arrived = ends
+            .iter()
+            .filter(|r| (r[next_obs + 8] as f64).hypot(r[next_obs + 9] as f64) <= 0.05)
+            .count();
+        let expected = (!ends.is_empty()).then(|| arrived as f64 / ends.len() as f64);
+        let logged = row[col("train_success")].parse::<f64>().ok();
+        assert_eq!(
+            logged.map(|v| (v * 1e6).round()),
+            expected.map(|v| (v * 1e6).round())
+        );
     }
     assert!(episodes >= 2, "{episodes} episodes in 600 steps");
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();

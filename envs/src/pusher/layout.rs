@@ -46,6 +46,18 @@ impl ObsLayout {
         }
     }
 
+    /// goal_xy - obj_xy from an observation of this layout.
+    pub(super) fn to_goal(self, obs: &[f32]) -> [f64; 2] {
+        let at = |i: usize| obs[i] as f64;
+        match self {
+            ObsLayout::Relative => [at(8), at(9)],
+            ObsLayout::Absolute => [at(10) - at(8), at(11) - at(9)],
+            ObsLayout::RelativeDecimetres => {
+                [at(8) / DECIMETRES_PER_METRE, at(9) / DECIMETRES_PER_METRE]
+            }
+        }
+    }
+
     /// obj_xy - ee_xy from an observation of this layout.
     pub(super) fn reach(self, obs: &[f32]) -> [f64; 2] {
         let at = |i: usize| obs[i] as f64;

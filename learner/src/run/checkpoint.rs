@@ -375,6 +375,43 @@ impl Tensors {
     pub fn u64(&self, tensor: &str, shape: &[usize]) -> Result<Vec<u64>, String> {
         self.values(tensor, Dtype::U64, shape, u64::from_le_bytes)
     }
+
+    /// The f64 tensor `tensor` of `rows` rows (`&[]`: one row, a vector) in the first of
+    /// `widths` it has (this build's width first, then earlier builds'), and that width; the
+    /// error is the one of the first width.
+    pub fn f64_rows(
+        &self,
+        tensor: &str,
+        rows: &[usize],
+        widths: &[usize],
+    ) -> Result<(Vec<f64>, usize), String> {
+        first_width(|shape| self.f64(tensor, shape), rows, widths)
+    }
+
+    /// `f64_rows` for a u64 tensor.
+    pub fn u64_rows(
+        &self,
+        tensor: &str,
+        rows: &[usize],
+        widths: &[usize],
+    ) -> Result<(Vec<u64>, usize), String> {
+        first_width(|shape| self.u64(tensor, shape), rows, widths)
+    }
+}
+
+/// What `read` gives for `rows` rows of the first of `widths` it accepts, and that width.
+fn first_width<T>(
+    read: impl Fn(&[usize]) -> Result<Vec<T>, String>,
+    rows: &[usize],
+    widths: &[usize],
+) -> Result<(Vec<T>, usize), String> {
+    let shape = |width: usize| [rows, &[width]].concat();
+    let first = read(&shape(widths[0]));
+    widths[1..]
+        .iter()
+        .fold(first.map(|v| (v, widths[0])), |found, &width| {
+            found.or_else(|e| read(&shape(width)).map(|v| (v, width)).map_err(|_| e))
+        })
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod error;
+pub mod iteration_stats;
 mod pending;
 pub mod policy_file;
 pub mod progress;

@@ -3,7 +3,8 @@
 //! never waits for the evaluator, and a resumed run asks for them again).
 
 use super::checkpoint::{Tensor, Tensors};
-use super::progress::{DataCounters, IterationStats, RowFacts};
+use super::iteration_stats::IterationStats;
+use super::progress::{DataCounters, RowFacts};
 use crate::eval::EvalResult;
 
 /// An iteration closed on an external env, waiting for the evaluator's scores.
@@ -94,9 +95,8 @@ pub(super) fn decode_pending(
         return Ok(Vec::new());
     }
     let rows = state.rows(PARAMS)?;
-    let stats_len = IterationStats::values_len(n_alphas);
-    let width = 4 + n_alphas + stats_len;
-    let facts = state.f64(FACTS, &[rows, width])?;
+    let widths = IterationStats::values_lens(n_alphas).map(|len| 4 + n_alphas + len);
+    let (facts, width) = state.f64_rows(FACTS, &[rows], &widths)?;
     let (data, words_per_row) = DataCounters::read_words(state, DATA, &[rows])?;
     let params = state.f32(PARAMS, &[rows, n_params])?;
     let count = |x: f64| (x >= 0.0 && x.fract() == 0.0).then_some(x as u64);
@@ -104,7 +104,8 @@ pub(super) fn decode_pending(
         .map(|r| {
             let f = &facts[r * width..(r + 1) * width];
             let bad = || format!("{FACTS} row {r} holds no iteration's facts");
-            let stats = IterationStats::from_values(&f[4 + n_alphas..]).ok_or_else(bad)?;
+            let stats =
+                IterationStats::from_values(&f[4 + n_alphas..], n_alphas).ok_or_else(bad)?;
             let words = &data[r * words_per_row..(r + 1) * words_per_row];
             Ok(PendingEvaluation {
                 facts: RowFacts {

@@ -5,105 +5,10 @@ use crate::eval::EvalResult;
 use hiu_shared::EnvSpec;
 
 use super::checkpoint::Tensors;
+use super::iteration_stats::IterationStats;
 use crate::algo::hiusac::HiuSac;
 use crate::algo::tasks::TaskMap;
 use crate::config::Config;
-
-/// Means of gradient-step statistics over one iteration, and how often the iteration's inserted
-/// transitions opened the env's sparse-reward gate.
-#[derive(Clone, Default)]
-pub struct IterationStats {
-    pub steps: usize,
-    q_loss: f64,
-    policy_loss: f64,
-    alpha_loss: f64,
-    entropy: Vec<f64>,
-    /// Transitions whose next state opened the gate, and transitions the gate was asked of.
-    gate_open: u64,
-    gate_seen: u64,
-}
-
-impl IterationStats {
-    pub fn new(n_tasks: usize) -> Self {
-        IterationStats {
-            entropy: vec![0.0; n_tasks],
-            ..Default::default()
-        }
-    }
-
-    pub fn add(&mut self, s: &crate::algo::hiusac::UpdateStats) {
-        self.steps += 1;
-        self.q_loss += s.q_loss;
-        self.policy_loss += s.policy_loss;
-        self.alpha_loss += s.alpha_loss;
-        for (e, &x) in self.entropy.iter_mut().zip(&s.entropy) {
-            *e += x;
-        }
-    }
-
-    /// Counts one inserted transition's gate (`Env::gate_open` of its next state).
-    pub fn add_gate(&mut self, open: Option<bool>) {
-        if let Some(open) = open {
-            self.gate_open += open as u64;
-            self.gate_seen += 1;
-        }
-    }
-
-    /// The fraction of the iteration's transitions that opened the gate; NaN (an empty CSV cell)
-    /// for envs without one.
-    pub fn gate_open_fraction(&self) -> f64 {
-        if self.gate_seen == 0 {
-            f64::NAN
-        } else {
-            self.gate_open as f64 / self.gate_seen as f64
-        }
-    }
-
-    /// Values of `to_values` for `n_tasks` tasks.
-    pub fn values_len(n_tasks: usize) -> usize {
-        6 + n_tasks
-    }
-
-    /// The sums so far as numbers, for checkpoints: steps, the three losses, the gate counts,
-    /// the entropies (counts are exact in f64 below 2^53).
-    pub fn to_values(&self) -> Vec<f64> {
-        let mut values = vec![
-            self.steps as f64,
-            self.q_loss,
-            self.policy_loss,
-            self.alpha_loss,
-            self.gate_open as f64,
-            self.gate_seen as f64,
-        ];
-        values.extend(&self.entropy);
-        values
-    }
-
-    /// The inverse of `to_values`; `None` for values that are no such sums.
-    pub fn from_values(values: &[f64]) -> Option<Self> {
-        let (&[steps, q_loss, policy_loss, alpha_loss, gate_open, gate_seen], entropy) =
-            values.split_first_chunk()?;
-        let count = |x: f64| (x >= 0.0 && x.fract() == 0.0).then_some(x);
-        Some(IterationStats {
-            steps: count(steps)? as usize,
-            q_loss,
-            policy_loss,
-            alpha_loss,
-            entropy: entropy.to_vec(),
-            gate_open: count(gate_open)? as u64,
-            gate_seen: count(gate_seen)? as u64,
-        })
-    }
-
-    /// The mean of `sum`, or NaN (an empty CSV cell) before the first gradient step.
-    pub fn mean(&self, sum: f64) -> f64 {
-        if self.steps == 0 {
-            f64::NAN
-        } else {
-            sum / self.steps as f64
-        }
-    }
-}
 
 /// The data path's counters: cumulative over the run, except the policy lag (per iteration).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -171,14 +76,7 @@ impl DataCounters {
         tensor: &str,
         rows: &[usize],
     ) -> Result<(Vec<u64>, usize), String> {
-        let shape = |words: usize| [rows, &[words]].concat();
-        match state.u64(tensor, &shape(Self::WORDS)) {
-            Ok(words) => Ok((words, Self::WORDS)),
-            Err(e) => state
-                .u64(tensor, &shape(Self::WORDS_BEFORE_EPISODES))
-                .map(|words| (words, Self::WORDS_BEFORE_EPISODES))
-                .map_err(|_| e),
-        }
+        state.u64_rows(tensor, rows, &[Self::WORDS, Self::WORDS_BEFORE_EPISODES])
     }
 
     /// The inverse of `to_words`, also of the `WORDS_BEFORE_EPISODES` words of an earlier
@@ -246,7 +144,7 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
         cols.push(format!("{measure}_compound"));
         cols.extend((0..spec.n_composable()).map(|k| format!("{measure}_task_{k}")));
     }
-    cols.push("gate_open_fraction".into());
+    cols.extend(["gate_open_fraction", "train_success"].map(String::from));
     cols.extend(tasks.labels.iter().map(|l| format!("alpha_{l}")));
     cols.extend(tasks.labels.iter().map(|l| format!("entropy_{l}")));
     cols.extend(["loss_q", "loss_policy", "loss_alpha"].map(String::from));
@@ -309,6 +207,7 @@ pub fn progress_row(facts: &RowFacts, results: &[EvalResult]) -> String {
         cells.extend(results[..compound].iter().map(|r| cell(measure(r))));
     }
     cells.push(cell(stats.gate_open_fraction()));
+    cells.push(cell(stats.train_success_fraction()));
     cells.extend(alphas.iter().map(|&a| cell(a)));
     cells.extend(stats.entropy.iter().map(|&e| cell(stats.mean(e))));
     cells.extend([stats.q_loss, stats.policy_loss, stats.alpha_loss].map(|x| cell(stats.mean(x))));
@@ -401,6 +300,10 @@ pub fn summary_line(
     let gate = stats.gate_open_fraction();
     if gate.is_finite() {
         line.push_str(&format!(" | gate open {:.2}%", 100.0 * gate));
+    }
+    let train_success = stats.train_success_fraction();
+    if train_success.is_finite() {
+        line.push_str(&format!(" | train success {:.0}%", 100.0 * train_success));
     }
     line.push_str(&format!(
         " | {:.0} grad steps/s",

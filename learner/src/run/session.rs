@@ -17,10 +17,10 @@ use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
 
 use super::error::{io_error, TrainError};
+use super::iteration_stats::IterationStats;
 pub use super::pending::PendingEvaluation;
 use super::progress::{
-    progress_header, progress_row, status_line, summary_line, DataCounters, IterationStats,
-    RowFacts,
+    progress_header, progress_row, status_line, summary_line, DataCounters, RowFacts,
 };
 use super::progress_file::{ProgressFile, PROGRESS_FILE};
 use super::run_log::{Display, RunLog};
@@ -252,8 +252,14 @@ impl Session {
         self.stats.add_gate(gate);
         let values = record.values();
         let layout = self.replay.layout();
-        let ended = values[layout.truncated()] != 0.0
-            || values[layout.done().start + self.tasks.behaviour_column()] != 0.0;
+        let behaviour = self.tasks.behaviour_column();
+        let ended =
+            values[layout.truncated()] != 0.0 || values[layout.done().start + behaviour] != 0.0;
+        if ended {
+            let env = self.eval_envs.first();
+            self.stats
+                .add_episode_end(env.and_then(|env| env.success_in(next_obs, behaviour)));
+        }
         self.data.add_transition(ended);
         self.env_steps += 1;
         if self.env_steps.is_multiple_of(64) {

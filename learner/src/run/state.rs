@@ -11,8 +11,9 @@ use hiu_shared::Rng;
 
 use super::checkpoint::{self, Checkpoint, Counters, Tensor, Tensors, CHECKPOINTS_DIR};
 use super::error::TrainError;
+use super::iteration_stats::IterationStats;
 use super::pending::{decode_pending, PendingEvaluation, PendingWords};
-use super::progress::{DataCounters, IterationStats};
+use super::progress::DataCounters;
 use super::session::Session;
 use crate::algo::adam::Adam;
 use crate::algo::hiusac::HiuSac;
@@ -287,8 +288,9 @@ impl Session {
             .chunks_exact(n_tasks)
             .map(<[f64]>::to_vec)
             .collect();
-        let stats_values = state.f64(name::ITERATION_STATS, &[IterationStats::values_len(t)])?;
-        let stats = IterationStats::from_values(&stats_values)
+        let (stats_values, _) =
+            state.f64_rows(name::ITERATION_STATS, &[], &IterationStats::values_lens(t))?;
+        let stats = IterationStats::from_values(&stats_values, t)
             .ok_or("iteration_stats holds no iteration sums")?;
         let (data_words, _) = DataCounters::read_words(state, name::DATA_COUNTERS, &[])?;
         let mut data = DataCounters::from_words(&data_words);
