@@ -48,25 +48,26 @@ impl ObsLayout {
 
     /// goal_xy - obj_xy from an observation of this layout.
     pub(super) fn to_goal(self, obs: &[f32]) -> [f64; 2] {
-        let at = |i: usize| obs[i] as f64;
-        match self {
-            ObsLayout::Relative => [at(8), at(9)],
-            ObsLayout::Absolute => [at(10) - at(8), at(11) - at(9)],
-            ObsLayout::RelativeDecimetres => {
-                [at(8) / DECIMETRES_PER_METRE, at(9) / DECIMETRES_PER_METRE]
-            }
-        }
+        self.offset(obs, 8, [8, 10])
     }
 
     /// obj_xy - ee_xy from an observation of this layout.
     pub(super) fn reach(self, obs: &[f32]) -> [f64; 2] {
+        self.offset(obs, 6, [6, 8])
+    }
+
+    /// The offset `to - from` between two points an observation shows: the relative layouts
+    /// hold it at `relative` (in decimetres in one of them), the absolute one the points
+    /// themselves at `[from, to]`.
+    fn offset(self, obs: &[f32], relative: usize, [from, to]: [usize; 2]) -> [f64; 2] {
         let at = |i: usize| obs[i] as f64;
         match self {
-            ObsLayout::Relative => [at(6), at(7)],
-            ObsLayout::Absolute => [at(8) - at(6), at(9) - at(7)],
-            ObsLayout::RelativeDecimetres => {
-                [at(6) / DECIMETRES_PER_METRE, at(7) / DECIMETRES_PER_METRE]
-            }
+            ObsLayout::Relative => [at(relative), at(relative + 1)],
+            ObsLayout::Absolute => [at(to) - at(from), at(to + 1) - at(from + 1)],
+            ObsLayout::RelativeDecimetres => [
+                at(relative) / DECIMETRES_PER_METRE,
+                at(relative + 1) / DECIMETRES_PER_METRE,
+            ],
         }
     }
 }
