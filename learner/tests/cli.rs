@@ -437,7 +437,7 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
             lines.next(),
             Some(
                 "task,episode,seed,steps,return,success,gate_open_steps,first_gate_open_step,\
-                 object_moved_m,object_to_effector_m,object_to_arm_m,outcome"
+                 object_moved_m,object_to_effector_m,object_to_arm_m,object_to_goal_m,outcome"
             )
         );
         let cells: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
@@ -467,7 +467,7 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
         // no outcome table.
         for c in &cells {
             assert_eq!(c[3], "30", "{c:?}");
-            assert_eq!(c[6..], ["", "", "", "", "", ""], "{c:?}");
+            assert_eq!(c[6..], ["", "", "", "", "", "", ""], "{c:?}");
         }
         assert!(!five.contains("never touched"), "{five}");
         // An unwritable CSV is refused before the evaluation runs.

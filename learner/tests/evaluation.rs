@@ -175,6 +175,7 @@ fn episode_records_add_up_to_each_task_result_and_end_where_a_rollout_from_their
         let effector = *last.arm.last().unwrap();
         assert_eq!(r.object_to_effector, Some(distance(end, effector)));
         assert_eq!(r.object_to_arm, replayed.object_clearance());
+        assert_eq!(r.object_to_goal, Some(distance(end, last.goal.unwrap())));
         let open = r.gate_open_steps.unwrap();
         assert!(open <= r.steps);
         assert_eq!(r.first_gate_open.is_some(), open > 0, "{r:?}");

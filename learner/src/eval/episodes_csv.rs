@@ -10,12 +10,13 @@ use super::EvalSpec;
 
 /// The CSV of `task_episodes`' `records` under protocol `eval`: per task (env order) and
 /// episode, its start seed, steps, return, success, gate-open steps and first gate-open step,
-/// where the object ended (m from its start, from the end effector, from the arm's shapes) and
+/// where the object ended (m from its start, from the end effector, from the arm's shapes, from
+/// the goal) and
 /// the episode's `Outcome`. An empty cell is a measure the env does not define.
 pub fn episodes_csv(spec: &EnvSpec, eval: &EvalSpec, records: &[EpisodeRecord]) -> String {
     let mut csv = String::from(
         "task,episode,seed,steps,return,success,gate_open_steps,first_gate_open_step,\
-         object_moved_m,object_to_effector_m,object_to_arm_m,outcome\n",
+         object_moved_m,object_to_effector_m,object_to_arm_m,object_to_goal_m,outcome\n",
     );
     let cell = |x: Option<String>| x.unwrap_or_default();
     for (i, r) in records.iter().enumerate() {
@@ -32,6 +33,7 @@ pub fn episodes_csv(spec: &EnvSpec, eval: &EvalSpec, records: &[EpisodeRecord]) 
             cell(r.object_moved.map(|m| format!("{m:.6}"))),
             cell(r.object_to_effector.map(|m| format!("{m:.6}"))),
             cell(r.object_to_arm.map(|m| format!("{m:.6}"))),
+            cell(r.object_to_goal.map(|m| format!("{m:.6}"))),
             cell(Outcome::of(r, eval.horizon).map(|o| o.name().to_string())),
         ];
         csv.push_str(&row.join(","));

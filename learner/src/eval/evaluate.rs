@@ -135,6 +135,9 @@ pub struct EpisodeRecord {
     /// And from the robot's shapes (`Env::object_clearance`): about 0 for an object left
     /// against the arm.
     pub object_to_arm: Option<f64>,
+    /// And from the goal (an env with an object and a goal): how far a held object stopped
+    /// short of it.
+    pub object_to_goal: Option<f64>,
 }
 
 impl EpisodeRecord {
@@ -214,6 +217,7 @@ fn run_episode(
         object_moved,
         object_to_effector: end.object.zip(effector).map(|(a, b)| distance(a, b)),
         object_to_arm: env.object_clearance(),
+        object_to_goal: end.object.zip(end.goal).map(|(a, b)| distance(a, b)),
     }
 }
 
@@ -256,6 +260,7 @@ mod tests {
             object_moved: None,
             object_to_effector: None,
             object_to_arm: None,
+            object_to_goal: None,
         }
     }
 

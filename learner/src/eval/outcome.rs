@@ -128,6 +128,7 @@ mod tests {
             object_moved: Some(moved),
             object_to_effector: Some(0.2),
             object_to_arm: Some(to_arm),
+            object_to_goal: Some(0.1),
         }
     }
 
