@@ -479,19 +479,37 @@ fn a_capture_start_reach_or_spread_with_the_cylinder_anchor_is_refused() {
 }
 
 /// How often the capture heading must turn away from the goal over the paper's draws of seeds
-/// 1-200 (the figures docs/environments.md quotes): the pocket pose pointing at the goal is
-/// out of reach for 78 of them, and with the retreat 15 cm further back also required, 137
-/// turn; none is left without a heading.
+/// 1-200 (the figures docs/environments.md and docs/reproduction/pusher.md quote): the pocket
+/// pose pointing at the goal is out of reach for 78 of them, and with the retreat 15 cm
+/// further back also required, 137 turn; none is left without a heading. Turned, a straight
+/// push along the heading passes the goal at |goal - obj| sin(turn) (turned by less than 90
+/// degrees; by more it only moves away from it): within the 5 cm
+/// of success for 126 of the 185 draws whose cylinder starts farther from the goal; the other
+/// 59 need the held cylinder steered.
 #[test]
 fn the_capture_heading_turns_from_the_goal_where_the_arm_cannot_reach_it() {
     let paper = poses_at(CaptureStarts::default(), 0);
     let (mut turned, mut pocket_out_of_reach) = (0, 0);
+    let (mut far, mut straight_push_arrives) = (0, 0);
     for (q, obj, goal) in &paper {
         let toward_goal = (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
         let heading = Pusher::capture_heading(*obj, *goal, *q).unwrap();
         turned += ((heading - toward_goal).abs() > 1e-9) as usize;
         pocket_out_of_reach +=
             Pusher::pose_behind(*obj, toward_goal, POCKET_OFFSET, *q).is_none() as usize;
+        let to_goal = (goal[0] - obj[0]).hypot(goal[1] - obj[1]);
+        if to_goal > 0.05 {
+            far += 1;
+            let (sin, cos) = (heading - toward_goal).sin_cos();
+            // Pushed away from the goal, the nearest it comes is where it started.
+            let miss = if cos > 0.0 {
+                to_goal * sin.abs()
+            } else {
+                to_goal
+            };
+            straight_push_arrives += (miss <= 0.05) as usize;
+        }
     }
     assert_eq!((pocket_out_of_reach, turned), (78, 137));
+    assert_eq!((far, straight_push_arrives), (185, 126));
 }
