@@ -35,6 +35,8 @@ pub enum EnvError {
     /// A capture-start reach or spread (the key) with starts anchored at the cylinder, whose
     /// arm is placed on the way back to the paper's pose instead.
     CaptureStartAnchor(&'static str),
+    /// A capture heading other than the goal's (its name) without the cylinder anchor.
+    CaptureStartHeading(&'static str),
 }
 
 impl fmt::Display for EnvError {
@@ -48,8 +50,9 @@ impl fmt::Display for EnvError {
             EnvError::PusherOnly(name) => write!(
                 f,
                 "environment '{name}' has one observation layout and no capture starts; \
-                 obs_layout and capture_starts (with capture_start_anchor, capture_start_reach, \
-                 capture_start_across and capture_start_ramp) apply to {} only",
+                 obs_layout and capture_starts (with capture_start_anchor, capture_start_heading, \
+                 capture_start_reach, capture_start_across and capture_start_ramp) apply to {} \
+                 only",
                 Pusher::ID
             ),
             EnvError::CaptureStarts(value) => write!(
@@ -64,6 +67,11 @@ impl fmt::Display for EnvError {
                 f,
                 "{key} must be 0 with capture_start_anchor = \"cylinder\": such starts place \
                  the arm between a capture pose and the paper's pose, not the cylinder"
+            ),
+            EnvError::CaptureStartHeading(name) => write!(
+                f,
+                "capture_start_heading = \"{name}\" needs capture_start_anchor = \"cylinder\": \
+                 only starts that place the arm choose its heading"
             ),
         }
     }

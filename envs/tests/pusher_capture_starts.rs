@@ -5,8 +5,8 @@
 
 use hiu_envs::planar_arm::{PlanarArm, JOINT_LIMIT, SEGMENTS};
 use hiu_envs::pusher::{
-    pusher_rewards, CaptureAnchor, CaptureStarts, INSIDE_RADIUS, MAX_CAPTURE_START_REACH,
-    POCKET_OFFSET,
+    pusher_rewards, CaptureAnchor, CaptureHeading, CaptureStarts, INSIDE_RADIUS,
+    MAX_CAPTURE_START_REACH, POCKET_OFFSET,
 };
 use hiu_envs::{build_env, Env, EnvOptions, Pusher};
 
@@ -297,8 +297,8 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
     assert_eq!(
         err("tray", 0.25),
         "environment 'tray' has one observation layout and no capture starts; obs_layout and \
-         capture_starts (with capture_start_anchor, capture_start_reach, capture_start_across and \
-         capture_start_ramp) apply to pusher only"
+         capture_starts (with capture_start_anchor, capture_start_heading, capture_start_reach, \
+         capture_start_across and capture_start_ramp) apply to pusher only"
     );
     assert_eq!(
         err("pusher", 1.5),
@@ -512,4 +512,86 @@ fn the_capture_heading_turns_from_the_goal_where_the_arm_cannot_reach_it() {
     }
     assert_eq!((pocket_out_of_reach, turned), (78, 137));
     assert_eq!((far, straight_push_arrives), (185, 126));
+}
+
+/// Held starts (every episode in its capture pose) whose heading is drawn: each keeps the
+/// paper's cylinder and goal, holds the cylinder in the pocket clear of the arm, points the
+/// gripper where the arm reaches, and over the paper's draws of seeds 1-200 the headings spread
+/// round the goal's direction instead of pointing at it.
+#[test]
+fn a_drawn_capture_heading_holds_the_cylinder_in_the_pocket_pointing_every_way() {
+    let held = |heading| CaptureStarts {
+        heading,
+        ..at_cylinder(1.0, 1_000_000)
+    };
+    let paper = poses_at(CaptureStarts::default(), 0);
+    let at_goal = poses_at(held(CaptureHeading::Goal), 0);
+    let drawn = poses_at(held(CaptureHeading::Any), 0);
+    let mut env = Pusher::new(Pusher::HORIZON).with_capture_starts(held(CaptureHeading::Any));
+    let mut obs = [0.0f32; OBS];
+    let (mut captured, mut behind_half) = (0, 0);
+    let mut quadrants = [0usize; 4];
+    for (seed, ((q, obj, goal), (q_paper, obj_paper, goal_paper))) in
+        (1..).zip(drawn.iter().zip(&paper))
+    {
+        assert_eq!((obj, goal), (obj_paper, goal_paper), "seed {seed}");
+        if q == q_paper {
+            continue;
+        }
+        captured += 1;
+        let heading = q.iter().sum::<f64>();
+        let pocket = Pusher::in_gripper_frame(*q, POCKET_OFFSET, 0.0);
+        assert!(
+            (pocket[0] - obj[0]).abs() < 1e-5 && (pocket[1] - obj[1]).abs() < 1e-5,
+            "seed {seed}: {pocket:?} {obj:?}"
+        );
+        assert!(q.iter().all(|a| a.abs() <= JOINT_LIMIT), "seed {seed}");
+        env.reset(seed, &mut obs);
+        assert_eq!(env.gate_open(&obs), Some(true), "seed {seed}");
+        assert!(env.arm_clearance() > 0.002, "seed {seed}");
+        let off = heading - (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
+        let (sin, cos) = off.sin_cos();
+        quadrants[(cos < 0.0) as usize * 2 + (sin < 0.0) as usize] += 1;
+        behind_half += (cos < 0.0) as usize;
+    }
+    eprintln!("{captured} captured, off the goal's heading by quadrant: {quadrants:?}");
+    assert!(captured >= 150, "{captured} of 200");
+    // The goal's heading points away from the goal (by more than 90 degrees) only where the
+    // arm reaches nothing nearer; the drawn ones do so far more often, and fall into each
+    // quadrant round the goal's direction.
+    let goal_behind = at_goal
+        .iter()
+        .zip(&paper)
+        .filter(|((q, obj, goal), (q_paper, _, _))| {
+            let off = q.iter().sum::<f64>() - (goal[1] - obj[1]).atan2(goal[0] - obj[0]);
+            q != q_paper && off.cos() < 0.0
+        })
+        .count();
+    eprintln!("pointing away from the goal: drawn {behind_half}, the goal's {goal_behind}");
+    assert!(
+        behind_half >= goal_behind + 30,
+        "{behind_half} against {goal_behind}"
+    );
+    assert!(
+        quadrants.iter().all(|&n| n * 10 >= captured),
+        "{quadrants:?}"
+    );
+    // The goal's heading draws nothing: the default stays the paper's seeds' resets.
+    assert_eq!(at_goal, poses_at(at_cylinder(1.0, 1_000_000), 0));
+}
+
+#[test]
+fn a_drawn_capture_heading_without_the_cylinder_anchor_is_refused() {
+    let starts = CaptureStarts {
+        fraction: 0.5,
+        heading: CaptureHeading::Any,
+        ..CaptureStarts::default()
+    };
+    assert_eq!(
+        starts.check().unwrap_err().to_string(),
+        "capture_start_heading = \"any\" needs capture_start_anchor = \"cylinder\": only \
+         starts that place the arm choose its heading"
+    );
+    assert_eq!(CaptureHeading::from_name("any"), Some(CaptureHeading::Any));
+    assert_eq!(CaptureHeading::from_name("north"), None);
 }

@@ -322,10 +322,11 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         "gate open in {ramp_gate} against {gate}"
     );
 
-    // Anchored at the cylinder with a long ramp: the first episodes start in a capture pose.
+    // Anchored at the cylinder with a long ramp: the first episodes start in a capture pose,
+    // its heading drawn.
     let anchored_run = dir.join("anchored");
-    let anchored =
-        "capture_starts = 1.0\ncapture_start_anchor = \"cylinder\"\ncapture_start_ramp = 1000";
+    let anchored = "capture_starts = 1.0\ncapture_start_anchor = \"cylinder\"\n\
+                    capture_start_heading = \"any\"\ncapture_start_ramp = 1000";
     assert!(
         train_300_steps(&pusher_config(&dir, anchored), &anchored_run)
             .status
@@ -333,7 +334,8 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     );
     let resolved = std::fs::read_to_string(anchored_run.join("config.toml")).unwrap();
     assert!(
-        resolved.contains("capture_start_anchor = \"cylinder\""),
+        resolved.contains("capture_start_anchor = \"cylinder\"")
+            && resolved.contains("capture_start_heading = \"any\""),
         "{resolved}"
     );
     let (anchored_gate, _) = gate_and_capture(&anchored_run);
@@ -353,6 +355,15 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
             "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_reach = 0.1",
             "env.capture_start_reach must be 0 with capture_start_anchor = \"cylinder\": such \
              starts place the arm between a capture pose and the paper's pose, not the cylinder",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_heading = \"up\"",
+            "env.capture_start_heading = \"up\": must be one of goal, any",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_heading = \"any\"",
+            "env.capture_start_heading = \"any\" needs capture_start_anchor = \"cylinder\": \
+             only starts that place the arm choose its heading",
         ),
         (
             "capture_starts = 1.5",

@@ -15,7 +15,10 @@
 //! from a capture pose (the cylinder in the pocket, the gripper pointing at the goal as near as
 //! the arm can reach, `capture_heading`) back to the paper's drawn pose: first straight back
 //! along the gripper's axis, then on the joint-space line to the paper's pose
-//! (`arm_near_cylinder`).
+//! (`arm_near_cylinder`). With `CaptureHeading::Any` the capture pose's heading is drawn
+//! instead, so that the data also holds a held cylinder the gripper must steer to the goal:
+//! from the paper's starts the policy reaches the pocket with whatever heading its approach
+//! ends in.
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
@@ -47,6 +50,8 @@ const RETREAT_SHARE: f64 = 0.3;
 const BACK_HALVINGS: i32 = 4;
 /// The least clearance (m) between a capture start's cylinder and every arm shape.
 const POCKET_CLEARANCE: f64 = 0.002;
+/// How many uniform headings `CaptureHeading::Any` draws before it falls back to the goal's.
+const HEADING_DRAWS: usize = 16;
 /// A capture start's cylinder must lie this far in front of the line x = `EE_X_MIN` (m), where
 /// an episode ends.
 const DONE_LINE_MARGIN: f64 = 0.05;
@@ -84,6 +89,40 @@ impl CaptureAnchor {
     }
 }
 
+/// Which way the gripper points in the capture pose of a start anchored at the cylinder.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CaptureHeading {
+    /// At the goal, as near as the arm reaches (`Pusher::capture_heading`): driving straight
+    /// on carries the cylinder there.
+    #[default]
+    Goal,
+    /// Drawn uniformly among the headings the arm reaches (the first reachable of up to
+    /// `HEADING_DRAWS` draws, else the goal's): the cylinder must be steered to the goal.
+    Any,
+}
+
+impl CaptureHeading {
+    /// The names configs use.
+    pub const NAMES: &'static [&'static str] = &["goal", "any"];
+
+    /// The heading named `name` ("goal" or "any").
+    pub fn from_name(name: &str) -> Option<CaptureHeading> {
+        match name {
+            "goal" => Some(CaptureHeading::Goal),
+            "any" => Some(CaptureHeading::Any),
+            _ => None,
+        }
+    }
+
+    /// Its name in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            CaptureHeading::Goal => "goal",
+            CaptureHeading::Any => "any",
+        }
+    }
+}
+
 /// Where training episodes start the cylinder relative to the gripper; the default, all 0, is
 /// the paper's starts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -92,6 +131,8 @@ pub struct CaptureStarts {
     pub fraction: f64,
     /// Which of the paper's draws a capture start keeps (the arm's pose by default).
     pub anchor: CaptureAnchor,
+    /// Anchored at the cylinder: the capture pose's heading (at the goal by default).
+    pub heading: CaptureHeading,
     /// Such a start puts the cylinder `POCKET_OFFSET + u * reach` in front of the end effector
     /// on the gripper's axis, u ~ U(0, 1) (m, at most `MAX_CAPTURE_START_REACH`): with a reach
     /// the last stretch of the approach is left to the policy. 0 is the pocket itself.
@@ -107,10 +148,14 @@ pub struct CaptureStarts {
 }
 
 impl CaptureStarts {
-    /// Refuses a fraction outside [0, 1] or a distance outside [0, `MAX_CAPTURE_START_REACH`].
+    /// Refuses a fraction outside [0, 1], a distance outside [0, `MAX_CAPTURE_START_REACH`],
+    /// and a drawn heading without the cylinder anchor (the arm's own pose has its heading).
     pub fn check(&self) -> Result<(), EnvError> {
         if !(0.0..=1.0).contains(&self.fraction) {
             return Err(EnvError::CaptureStarts(self.fraction.to_string()));
+        }
+        if self.heading != CaptureHeading::Goal && self.anchor != CaptureAnchor::Cylinder {
+            return Err(EnvError::CaptureStartHeading(self.heading.name()));
         }
         for (key, value) in [
             ("capture_start_reach", self.reach),
@@ -200,7 +245,12 @@ impl Pusher {
                 .map_or((q, obj), |obj| (q, obj)),
             CaptureAnchor::Cylinder => {
                 let back = rng.uniform() * self.capture_starts.ramp_progress(self.training_episode);
-                self.arm_near_cylinder(q, obj, back)
+                let heading = match starts.heading {
+                    CaptureHeading::Goal => Self::capture_heading(obj, self.goal(), q),
+                    CaptureHeading::Any => Self::drawn_heading(obj, self.goal(), q, rng),
+                };
+                heading
+                    .and_then(|heading| self.arm_near_cylinder(q, obj, heading, back))
                     .map_or((q, obj), |q| (q, obj))
             }
         }
@@ -223,16 +273,20 @@ impl Pusher {
     }
 
     /// The arm's pose a fraction `back` of the way from the capture pose of the cylinder at
-    /// `obj` (`capture_heading`) back to the paper's pose `paper`. The first `RETREAT_SHARE`
+    /// `obj` with the gripper at `heading` back to the paper's pose `paper`. The first `RETREAT_SHARE`
     /// of the way pulls the gripper straight back along its axis until the cylinder lies
     /// `RETREAT` ahead of the pocket (the last stretch of an approach, on which the fingers
     /// never touch it); the rest runs on the joint-space line from there to `paper`. Where a
     /// pose would overlap the cylinder, put the end effector behind the done line or is out of
     /// reach, `back` halves (`BACK_HALVINGS` times, then the capture pose itself). None where
-    /// there is no capture heading or even the capture pose overlaps. The arm is rebuilt at
-    /// each pose tried.
-    fn arm_near_cylinder(&mut self, paper: [f64; 3], obj: [f64; 2], back: f64) -> Option<[f64; 3]> {
-        let heading = Self::capture_heading(obj, self.goal(), paper)?;
+    /// even the capture pose overlaps. The arm is rebuilt at each pose tried.
+    fn arm_near_cylinder(
+        &mut self,
+        paper: [f64; 3],
+        obj: [f64; 2],
+        heading: f64,
+        back: f64,
+    ) -> Option<[f64; 3]> {
         let behind = |ahead: f64, near: [f64; 3]| Self::pose_behind(obj, heading, ahead, near);
         let capture = behind(POCKET_OFFSET, paper)?;
         let retreat = behind(POCKET_OFFSET + RETREAT, capture)?;
@@ -275,11 +329,30 @@ impl Pusher {
         (0..=steps)
             .flat_map(|k| [k, -k])
             .map(|k| toward_goal + k as f64 * HEADING_STEP)
-            .find(|&heading| {
-                [POCKET_OFFSET, POCKET_OFFSET + RETREAT]
-                    .iter()
-                    .all(|&ahead| Self::pose_behind(obj, heading, ahead, near).is_some())
-            })
+            .find(|&heading| Self::heading_reachable(obj, heading, near))
+    }
+
+    /// A capture heading for the cylinder at `obj` drawn from `rng` (`CaptureHeading::Any`):
+    /// the first of up to `HEADING_DRAWS` uniform headings the arm reaches, else
+    /// `capture_heading`'s.
+    pub fn drawn_heading(
+        obj: [f64; 2],
+        goal: [f64; 2],
+        near: [f64; 3],
+        rng: &mut Rng,
+    ) -> Option<f64> {
+        (0..HEADING_DRAWS)
+            .map(|_| (2.0 * rng.uniform() - 1.0) * PI)
+            .find(|&heading| Self::heading_reachable(obj, heading, near))
+            .or_else(|| Self::capture_heading(obj, goal, near))
+    }
+
+    /// Whether the arm reaches the cylinder at `obj` at `heading` both with it in the pocket
+    /// and `RETREAT` further ahead (`pose_behind`).
+    fn heading_reachable(obj: [f64; 2], heading: f64, near: [f64; 3]) -> bool {
+        [POCKET_OFFSET, POCKET_OFFSET + RETREAT]
+            .iter()
+            .all(|&ahead| Self::pose_behind(obj, heading, ahead, near).is_some())
     }
 
     /// Joint angles (within the limits) that put the cylinder at `obj` `ahead` in front of the

@@ -48,7 +48,9 @@ mod layout;
 mod rewards;
 mod scene;
 
-pub use capture_start::{CaptureAnchor, CaptureStarts, MAX_CAPTURE_START_REACH, POCKET_OFFSET};
+pub use capture_start::{
+    CaptureAnchor, CaptureHeading, CaptureStarts, MAX_CAPTURE_START_REACH, POCKET_OFFSET,
+};
 pub use friction::Friction;
 pub use layout::ObsLayout;
 pub use rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};

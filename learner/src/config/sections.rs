@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use hiu_envs::pusher::{CaptureAnchor, CaptureStarts, ObsLayout};
+use hiu_envs::pusher::{CaptureAnchor, CaptureHeading, CaptureStarts, ObsLayout};
 use serde::{Deserialize, Serialize};
 
 use super::{kernel_name, ConfigError, Hyper, Precision};
@@ -108,6 +108,11 @@ pub struct EnvConfig {
     /// between a capture pose and the paper's pose; docs/environments.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_start_anchor: Option<String>,
+    /// Pusher only, with the cylinder anchor: the capture pose's heading, "goal" (default:
+    /// the gripper points at the goal as near as the arm reaches) or "any" (drawn among the
+    /// headings the arm reaches, so that a held cylinder must be steered; docs/environments.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_start_heading: Option<String>,
     /// Pusher only: capture starts put the cylinder anywhere from the pocket to this far (m)
     /// ahead of it on the gripper's axis. Default 0, the pocket.
     #[serde(default, skip_serializing_if = "is_zero")]
@@ -211,20 +216,25 @@ impl EnvConfig {
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }
 
-    /// The capture starts this section asks of its training envs; refuses an unknown anchor.
+    /// The capture starts this section asks of its training envs; refuses an unknown anchor
+    /// or heading.
     pub fn capture_starts(&self) -> Result<CaptureStarts, ConfigError> {
-        let anchor = match self.capture_start_anchor.as_deref() {
-            None => CaptureAnchor::default(),
-            Some(name) => CaptureAnchor::from_name(name).ok_or_else(|| {
-                ConfigError(format!(
-                    "env.capture_start_anchor = \"{name}\": must be one of {}",
-                    CaptureAnchor::NAMES.join(", ")
-                ))
-            })?,
-        };
+        let anchor = named(
+            "capture_start_anchor",
+            self.capture_start_anchor.as_deref(),
+            CaptureAnchor::NAMES,
+            CaptureAnchor::from_name,
+        )?;
+        let heading = named(
+            "capture_start_heading",
+            self.capture_start_heading.as_deref(),
+            CaptureHeading::NAMES,
+            CaptureHeading::from_name,
+        )?;
         Ok(CaptureStarts {
             fraction: self.capture_starts,
             anchor,
+            heading,
             reach: self.capture_start_reach,
             across: self.capture_start_across,
             ramp: self.capture_start_ramp,
@@ -239,6 +249,25 @@ impl EnvConfig {
         }
         env
     }
+}
+
+/// The option `key`'s value named `name` (its default when not given); refuses a name not
+/// among `names`.
+fn named<T: Default>(
+    key: &str,
+    name: Option<&str>,
+    names: &[&str],
+    from_name: fn(&str) -> Option<T>,
+) -> Result<T, ConfigError> {
+    let Some(name) = name else {
+        return Ok(T::default());
+    };
+    from_name(name).ok_or_else(|| {
+        ConfigError(format!(
+            "env.{key} = \"{name}\": must be one of {}",
+            names.join(", ")
+        ))
+    })
 }
 
 /// A default-zero option stays out of a resolved config.toml, which then reads as before the
