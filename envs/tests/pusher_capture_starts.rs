@@ -576,8 +576,13 @@ fn a_drawn_capture_heading_holds_the_cylinder_in_the_pocket_pointing_every_way()
         quadrants.iter().all(|&n| n * 10 >= captured),
         "{quadrants:?}"
     );
-    // The goal's heading draws nothing: the default stays the paper's seeds' resets.
-    assert_eq!(at_goal, poses_at(at_cylinder(1.0, 1_000_000), 0));
+    // The goal's heading (the default) is the capture pose's, as before the option existed.
+    for ((q, obj, goal), (q_paper, _, _)) in at_goal.iter().zip(&paper) {
+        if q != q_paper {
+            let capture = Pusher::capture_pose(*obj, *goal, *q_paper).unwrap();
+            assert!(close(q, &capture), "{q:?} {capture:?}");
+        }
+    }
 }
 
 #[test]

@@ -273,9 +273,9 @@ impl Pusher {
     }
 
     /// The arm's pose a fraction `back` of the way from the capture pose of the cylinder at
-    /// `obj` with the gripper at `heading` back to the paper's pose `paper`. The first `RETREAT_SHARE`
-    /// of the way pulls the gripper straight back along its axis until the cylinder lies
-    /// `RETREAT` ahead of the pocket (the last stretch of an approach, on which the fingers
+    /// `obj` with the gripper at `heading` back to the paper's pose `paper`. The first
+    /// `RETREAT_SHARE` of the way pulls the gripper straight back along its axis until the
+    /// cylinder lies `RETREAT` ahead of the pocket (the last stretch of an approach, on which the fingers
     /// never touch it); the rest runs on the joint-space line from there to `paper`. Where a
     /// pose would overlap the cylinder, put the end effector behind the done line or is out of
     /// reach, `back` halves (`BACK_HALVINGS` times, then the capture pose itself). None where

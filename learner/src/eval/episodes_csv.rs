@@ -11,8 +11,7 @@ use super::EvalSpec;
 /// The CSV of `task_episodes`' `records` under protocol `eval`: per task (env order) and
 /// episode, its start seed, steps, return, success, gate-open steps and first gate-open step,
 /// where the object ended (m from its start, from the end effector, from the arm's shapes, from
-/// the goal) and
-/// the episode's `Outcome`. An empty cell is a measure the env does not define.
+/// the goal) and the episode's `Outcome`. An empty cell is a measure the env does not define.
 pub fn episodes_csv(spec: &EnvSpec, eval: &EvalSpec, records: &[EpisodeRecord]) -> String {
     let mut csv = String::from(
         "task,episode,seed,steps,return,success,gate_open_steps,first_gate_open_step,\
