@@ -72,6 +72,30 @@ pub trait Env: Send {
     /// envs whose starts do not change ignore it.
     fn set_training_episode(&mut self, _episode: u64) {}
 
+    /// Tells a training env that its episode ended, before the next `set_training_episode`
+    /// and reset, for envs whose training starts learn from their episodes (Pusher's frontier
+    /// curriculum). The actor stepping a training env calls it; evaluations never do.
+    fn training_episode_ended(&mut self) {}
+
+    /// What this env's training starts have learned from its ended episodes, as values an
+    /// actor's checkpoint keeps (empty where the starts depend only on the seed and the
+    /// episode's number). The running episode is not in it: a restored actor replays it.
+    fn training_starts_state(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    /// Restores `training_starts_state`'s values before the replay of a checkpoint's running
+    /// episode; refuses values this env cannot hold. Empty values keep the fresh state.
+    fn restore_training_starts(&mut self, values: &[f64]) -> Result<(), String> {
+        if values.is_empty() {
+            return Ok(());
+        }
+        Err(format!(
+            "this env's training starts keep no state, and the checkpoint holds {} values for it",
+            values.len()
+        ))
+    }
+
     /// Whether the state an observation `obs` of this env shows pays a sparse reward term (Pusher:
     /// the cylinder inside the gripper, which opens its goal term); `None` for envs without one.
     /// A function of the observation alone, so that a learner can count it on transitions that

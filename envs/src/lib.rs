@@ -5,6 +5,7 @@ mod articulation;
 mod buffers;
 mod env;
 pub mod franka;
+mod named;
 mod navigation2d;
 pub mod planar_arm;
 pub mod pusher;
@@ -14,6 +15,7 @@ mod success;
 pub mod tray_balance;
 
 pub use env::{Env, Snapshot, Truncated};
+pub use named::Named;
 pub use navigation2d::Navigation2D;
 pub use planar_arm::PlanarArm;
 pub use pusher::Pusher;

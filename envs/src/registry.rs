@@ -35,8 +35,11 @@ pub enum EnvError {
     /// A capture-start reach or spread (the key) with starts anchored at the cylinder, whose
     /// arm is placed on the way back to the paper's pose instead.
     CaptureStartAnchor(&'static str),
-    /// A capture heading other than the goal's (its name) without the cylinder anchor.
-    CaptureStartHeading(&'static str),
+    /// A choice that places the arm (the key and the name of its value: a drawn heading, a
+    /// curriculum) without the cylinder anchor.
+    CylinderAnchorOnly(&'static str, &'static str),
+    /// A capture-start ramp with a curriculum that draws the way back itself (its name).
+    CurriculumWithRamp(&'static str),
 }
 
 impl fmt::Display for EnvError {
@@ -51,6 +54,7 @@ impl fmt::Display for EnvError {
                 f,
                 "environment '{name}' has one observation layout and no capture starts; \
                  obs_layout and capture_starts (with capture_start_anchor, capture_start_heading, \
+                 capture_start_curriculum, \
                  capture_start_reach, capture_start_across and capture_start_ramp) apply to {} \
                  only",
                 Pusher::ID
@@ -68,10 +72,15 @@ impl fmt::Display for EnvError {
                 "{key} must be 0 with capture_start_anchor = \"cylinder\": such starts place \
                  the arm between a capture pose and the paper's pose, not the cylinder"
             ),
-            EnvError::CaptureStartHeading(name) => write!(
+            EnvError::CylinderAnchorOnly(key, name) => write!(
                 f,
-                "capture_start_heading = \"{name}\" needs capture_start_anchor = \"cylinder\": \
-                 only starts that place the arm choose its heading"
+                "{key} = \"{name}\" needs capture_start_anchor = \"cylinder\": only starts \
+                 that place the arm choose its heading and its way back"
+            ),
+            EnvError::CurriculumWithRamp(name) => write!(
+                f,
+                "capture_start_curriculum = \"{name}\" draws the way back from the capture \
+                 itself: capture_start_ramp must be 0"
             ),
         }
     }

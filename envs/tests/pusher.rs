@@ -187,8 +187,9 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate_and_success() {
     assert_eq!(
         err.to_string(),
         "environment 'reacher' has one observation layout and no capture starts; obs_layout and \
-         capture_starts (with capture_start_anchor, capture_start_heading, capture_start_reach, \
-         capture_start_across and capture_start_ramp) apply to pusher only"
+         capture_starts (with capture_start_anchor, capture_start_heading, \
+         capture_start_curriculum, capture_start_reach, capture_start_across and \
+         capture_start_ramp) apply to pusher only"
     );
 }
 

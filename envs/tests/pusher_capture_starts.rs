@@ -8,7 +8,7 @@ use hiu_envs::pusher::{
     pusher_rewards, CaptureAnchor, CaptureHeading, CaptureStarts, INSIDE_RADIUS,
     MAX_CAPTURE_START_REACH, POCKET_OFFSET,
 };
-use hiu_envs::{build_env, Env, EnvOptions, Pusher};
+use hiu_envs::{build_env, Env, EnvOptions, Named, Pusher};
 
 const OBS: usize = 10;
 /// Where an episode ends: the end effector behind x = -0.10.
@@ -297,8 +297,9 @@ fn build_env_refuses_capture_starts_for_other_envs_and_outside_0_1() {
     assert_eq!(
         err("tray", 0.25),
         "environment 'tray' has one observation layout and no capture starts; obs_layout and \
-         capture_starts (with capture_start_anchor, capture_start_heading, capture_start_reach, \
-         capture_start_across and capture_start_ramp) apply to pusher only"
+         capture_starts (with capture_start_anchor, capture_start_heading, \
+         capture_start_curriculum, capture_start_reach, capture_start_across and \
+         capture_start_ramp) apply to pusher only"
     );
     assert_eq!(
         err("pusher", 1.5),
@@ -595,7 +596,7 @@ fn a_drawn_capture_heading_without_the_cylinder_anchor_is_refused() {
     assert_eq!(
         starts.check().unwrap_err().to_string(),
         "capture_start_heading = \"any\" needs capture_start_anchor = \"cylinder\": only \
-         starts that place the arm choose its heading"
+         starts that place the arm choose its heading and its way back"
     );
     assert_eq!(CaptureHeading::from_name("any"), Some(CaptureHeading::Any));
     assert_eq!(CaptureHeading::from_name("north"), None);

@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hiu_envs::acting::{Actor, ActorState};
-use hiu_envs::pusher::{CaptureAnchor, CaptureStarts};
+use hiu_envs::pusher::{CaptureAnchor, CaptureCurriculum, CaptureStarts};
 use hiu_envs::{build_env, EnvOptions, ENV_NAMES};
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, Precision};
@@ -191,8 +191,19 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         },
         ..short
     };
+    // And one whose starts follow what its ended episodes captured, a state of its own.
+    let frontier = EnvOptions {
+        capture_starts: CaptureStarts {
+            fraction: 1.0,
+            anchor: CaptureAnchor::Cylinder,
+            curriculum: CaptureCurriculum::Frontier,
+            ..CaptureStarts::default()
+        },
+        ..short
+    };
     let envs = ENV_NAMES.iter().map(|&name| (name, short));
-    for (name, options) in envs.chain([("pusher", ramped), ("pusher", anchored)]) {
+    let pushers = [ramped, anchored, frontier].map(|options| ("pusher", options));
+    for (name, options) in envs.chain(pushers) {
         let env = || build_env(name, &options).unwrap();
         let spec = env().spec().clone();
         let mut run_config = config("nav2d.toml");
@@ -207,6 +218,8 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         }
         let state = actor.state();
         assert!(state.episodes_finished >= 2, "{name}: {state:?}");
+        let curriculum = options == frontier;
+        assert_eq!(!state.training_starts.is_empty(), curriculum, "{name}");
         assert!(!state.episode_actions.is_empty(), "{name}: {state:?}");
 
         // Another actor (another seed, fresh env) put into that state continues identically.
@@ -297,25 +310,38 @@ fn resuming_at_any_checkpoint_reproduces_the_uninterrupted_run() {
 
 #[test]
 fn resuming_a_rapier_run_mid_episode_reproduces_it() {
-    // Reacher, small: 150-step training episodes, so every checkpoint (each 200 env steps)
-    // finds the actor inside an episode that the restore replays on rapier.
-    let mut config = config("reacher.toml");
-    config.network.hidden = 16;
-    config.train.batch_size = 32;
-    config.train.iterations = 3;
-    config.train.steps_per_iteration = 200;
-    config.env.train_episode_length = 150;
-    config.eval.episodes = 1;
-    config.eval.horizon = 50;
-    let whole = temp_dir("reacher-whole");
-    train(&config, &whole, Display::Quiet).unwrap();
-    let run = temp_dir("reacher-stopped");
-    stopped_copy(&whole, &run, "iter-000001");
-    resume(&run, None, Display::Quiet).unwrap();
-    assert_eq!(progress(&run), progress(&whole));
-    assert_eq!(final_state(&run, 3), final_state(&whole, 3));
-    for dir in [whole, run] {
-        fs::remove_dir_all(dir).unwrap();
+    // Small runs with 150-step training episodes, so that every checkpoint (each 200 env
+    // steps) finds the actor inside an episode that the restore replays on rapier: Reacher,
+    // and a Pusher whose frontier curriculum the checkpoint must carry.
+    let mut reacher = config("reacher.toml");
+    let mut pusher = config("pusher.toml");
+    pusher.env.capture_starts = 1.0;
+    pusher.env.capture_start_anchor = Some("cylinder".into());
+    pusher.env.capture_start_curriculum = Some("frontier".into());
+    for config in [&mut reacher, &mut pusher] {
+        config.network.hidden = 16;
+        config.train.batch_size = 32;
+        config.train.iterations = 3;
+        config.train.steps_per_iteration = 200;
+        config.env.train_episode_length = 150;
+        config.eval.episodes = 1;
+        config.eval.horizon = 50;
+        let name = &config.env.name;
+        let whole = temp_dir(&format!("{name}-whole"));
+        train(config, &whole, Display::Quiet).unwrap();
+        let run = temp_dir(&format!("{name}-stopped"));
+        stopped_copy(&whole, &run, "iter-000001");
+        let state = fs::read(checkpoint_dir(&run, "iter-000001").join(STATE_FILE)).unwrap();
+        let holds_curriculum = state
+            .windows(b"actor0_training_starts".len())
+            .any(|w| w == b"actor0_training_starts");
+        assert_eq!(holds_curriculum, name == "pusher", "{name}");
+        resume(&run, None, Display::Quiet).unwrap();
+        assert_eq!(progress(&run), progress(&whole), "{name}");
+        assert_eq!(final_state(&run, 3), final_state(&whole, 3), "{name}");
+        for dir in [whole, run] {
+            fs::remove_dir_all(dir).unwrap();
+        }
     }
 }
 

@@ -363,7 +363,23 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
         (
             "capture_starts = 0.5\ncapture_start_heading = \"any\"",
             "env.capture_start_heading = \"any\" needs capture_start_anchor = \"cylinder\": \
-             only starts that place the arm choose its heading",
+             only starts that place the arm choose its heading and its way back",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_curriculum = \"frontier\"",
+            "env.capture_start_curriculum = \"frontier\" needs capture_start_anchor = \
+             \"cylinder\": only starts that place the arm choose its heading and its way back",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\n\
+             capture_start_curriculum = \"frontier\"\ncapture_start_ramp = 100",
+            "env.capture_start_curriculum = \"frontier\" draws the way back from the capture \
+             itself: capture_start_ramp must be 0",
+        ),
+        (
+            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\n\
+             capture_start_curriculum = \"adaptive\"",
+            "env.capture_start_curriculum = \"adaptive\": must be one of uniform, frontier",
         ),
         (
             "capture_starts = 1.5",

@@ -33,6 +33,9 @@ pub struct ActorState {
     pub episode_actions: Vec<f32>,
     /// The current observation: the replay must arrive at it bit for bit.
     pub obs: Vec<f32>,
+    /// What the env's training starts learned from its ended episodes
+    /// (`Env::training_starts_state`), restored before the replay.
+    pub training_starts: Vec<f64>,
 }
 
 /// One environment and the sampling state of the policy acting in it.
@@ -150,6 +153,7 @@ impl Actor {
             s.advance();
         } else {
             self.episodes_finished += 1;
+            self.env.training_episode_ended();
             self.episode_seed = self.rng.next_u64();
             self.env.set_training_episode(self.episodes_finished);
             self.env.reset(self.episode_seed, &mut s.obs);
@@ -165,6 +169,7 @@ impl Actor {
             episode_seed: self.episode_seed,
             episode_actions: self.episode_actions.clone(),
             obs: self.stepper.obs.clone(),
+            training_starts: self.env.training_starts_state(),
         }
     }
 
@@ -186,6 +191,7 @@ impl Actor {
                 s.obs.len()
             ));
         }
+        self.env.restore_training_starts(&state.training_starts)?;
         self.env.set_training_episode(state.episodes_finished);
         self.env.reset(state.episode_seed, &mut s.obs);
         for action in actions {

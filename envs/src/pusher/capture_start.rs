@@ -18,13 +18,14 @@
 //! (`arm_near_cylinder`). With `CaptureHeading::Any` the capture pose's heading is drawn
 //! instead, so that the data also holds a held cylinder the gripper must steer to the goal:
 //! from the paper's starts the policy reaches the pocket with whatever heading its approach
-//! ends in.
+//! ends in. With `CaptureCurriculum::Frontier` l is drawn by `StartCurriculum` instead, most
+//! often from where recent episodes captured about half the time.
 
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
 use crate::planar_arm::{PlanarArm, JOINT_LIMIT, SEGMENTS};
 use crate::reacher::EE_X_MIN;
-use crate::EnvError;
+use crate::{EnvError, Named};
 use hiu_shared::Rng;
 use std::f64::consts::PI;
 
@@ -67,26 +68,11 @@ pub enum CaptureAnchor {
     Cylinder,
 }
 
-impl CaptureAnchor {
-    /// The names configs use.
-    pub const NAMES: &'static [&'static str] = &["arm", "cylinder"];
-
-    /// The anchor named `name` ("arm" or "cylinder").
-    pub fn from_name(name: &str) -> Option<CaptureAnchor> {
-        match name {
-            "arm" => Some(CaptureAnchor::Arm),
-            "cylinder" => Some(CaptureAnchor::Cylinder),
-            _ => None,
-        }
-    }
-
-    /// Its name in configs.
-    pub fn name(self) -> &'static str {
-        match self {
-            CaptureAnchor::Arm => "arm",
-            CaptureAnchor::Cylinder => "cylinder",
-        }
-    }
+impl Named for CaptureAnchor {
+    const VARIANTS: &'static [(&'static str, Self)] = &[
+        ("arm", CaptureAnchor::Arm),
+        ("cylinder", CaptureAnchor::Cylinder),
+    ];
 }
 
 /// Which way the gripper points in the capture pose of a start anchored at the cylinder.
@@ -101,26 +87,27 @@ pub enum CaptureHeading {
     Any,
 }
 
-impl CaptureHeading {
-    /// The names configs use.
-    pub const NAMES: &'static [&'static str] = &["goal", "any"];
+impl Named for CaptureHeading {
+    const VARIANTS: &'static [(&'static str, Self)] =
+        &[("goal", CaptureHeading::Goal), ("any", CaptureHeading::Any)];
+}
 
-    /// The heading named `name` ("goal" or "any").
-    pub fn from_name(name: &str) -> Option<CaptureHeading> {
-        match name {
-            "goal" => Some(CaptureHeading::Goal),
-            "any" => Some(CaptureHeading::Any),
-            _ => None,
-        }
-    }
+/// How a start anchored at the cylinder draws how far back from the capture it lies.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CaptureCurriculum {
+    /// l ~ U(0, 1) (U(0, ramp progress) with a ramp).
+    #[default]
+    Uniform,
+    /// From the bins of the way back whose recent episodes captured about half the time
+    /// (`StartCurriculum`): a success-driven reverse curriculum.
+    Frontier,
+}
 
-    /// Its name in configs.
-    pub fn name(self) -> &'static str {
-        match self {
-            CaptureHeading::Goal => "goal",
-            CaptureHeading::Any => "any",
-        }
-    }
+impl Named for CaptureCurriculum {
+    const VARIANTS: &'static [(&'static str, Self)] = &[
+        ("uniform", CaptureCurriculum::Uniform),
+        ("frontier", CaptureCurriculum::Frontier),
+    ];
 }
 
 /// Where training episodes start the cylinder relative to the gripper; the default, all 0, is
@@ -133,6 +120,8 @@ pub struct CaptureStarts {
     pub anchor: CaptureAnchor,
     /// Anchored at the cylinder: the capture pose's heading (at the goal by default).
     pub heading: CaptureHeading,
+    /// Anchored at the cylinder: how the way back is drawn (uniformly by default).
+    pub curriculum: CaptureCurriculum,
     /// Such a start puts the cylinder `POCKET_OFFSET + u * reach` in front of the end effector
     /// on the gripper's axis, u ~ U(0, 1) (m, at most `MAX_CAPTURE_START_REACH`): with a reach
     /// the last stretch of the approach is left to the policy. 0 is the pocket itself.
@@ -149,13 +138,30 @@ pub struct CaptureStarts {
 
 impl CaptureStarts {
     /// Refuses a fraction outside [0, 1], a distance outside [0, `MAX_CAPTURE_START_REACH`],
-    /// and a drawn heading without the cylinder anchor (the arm's own pose has its heading).
+    /// a drawn heading or a curriculum without the cylinder anchor (the arm's own pose has its
+    /// heading and no way back), and a curriculum with a ramp.
     pub fn check(&self) -> Result<(), EnvError> {
         if !(0.0..=1.0).contains(&self.fraction) {
             return Err(EnvError::CaptureStarts(self.fraction.to_string()));
         }
-        if self.heading != CaptureHeading::Goal && self.anchor != CaptureAnchor::Cylinder {
-            return Err(EnvError::CaptureStartHeading(self.heading.name()));
+        if self.anchor != CaptureAnchor::Cylinder {
+            if self.heading != CaptureHeading::default() {
+                let heading = self.heading.name();
+                return Err(EnvError::CylinderAnchorOnly(
+                    "capture_start_heading",
+                    heading,
+                ));
+            }
+            if self.curriculum != CaptureCurriculum::default() {
+                let curriculum = self.curriculum.name();
+                return Err(EnvError::CylinderAnchorOnly(
+                    "capture_start_curriculum",
+                    curriculum,
+                ));
+            }
+        }
+        if self.curriculum != CaptureCurriculum::default() && self.ramp != 0 {
+            return Err(EnvError::CurriculumWithRamp(self.curriculum.name()));
         }
         for (key, value) in [
             ("capture_start_reach", self.reach),
@@ -244,7 +250,12 @@ impl Pusher {
                 .cylinder_near_pocket(q, starts, rng)
                 .map_or((q, obj), |obj| (q, obj)),
             CaptureAnchor::Cylinder => {
-                let back = rng.uniform() * self.capture_starts.ramp_progress(self.training_episode);
+                let back = match starts.curriculum {
+                    CaptureCurriculum::Uniform => {
+                        rng.uniform() * self.capture_starts.ramp_progress(self.training_episode)
+                    }
+                    CaptureCurriculum::Frontier => self.start_curriculum.draw(rng),
+                };
                 let heading = match starts.heading {
                     CaptureHeading::Goal => Self::capture_heading(obj, self.goal(), q),
                     CaptureHeading::Any => Self::drawn_heading(obj, self.goal(), q, rng),

@@ -1,5 +1,7 @@
 //! The Pusher's observation layouts.
 
+use crate::Named;
+
 /// Which observation a Pusher writes (module docs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ObsLayout {
@@ -16,29 +18,15 @@ pub enum ObsLayout {
 /// The scale of `ObsLayout::RelativeDecimetres`' distances.
 pub(super) const DECIMETRES_PER_METRE: f64 = 10.0;
 
+impl Named for ObsLayout {
+    const VARIANTS: &'static [(&'static str, Self)] = &[
+        ("relative", ObsLayout::Relative),
+        ("absolute", ObsLayout::Absolute),
+        ("relative-dm", ObsLayout::RelativeDecimetres),
+    ];
+}
+
 impl ObsLayout {
-    /// Every layout's name, as configs give it.
-    pub const NAMES: [&'static str; 3] = ["relative", "absolute", "relative-dm"];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            ObsLayout::Relative => Self::NAMES[0],
-            ObsLayout::Absolute => Self::NAMES[1],
-            ObsLayout::RelativeDecimetres => Self::NAMES[2],
-        }
-    }
-
-    /// The layout called `name`, if any.
-    pub fn from_name(name: &str) -> Option<Self> {
-        [
-            ObsLayout::Relative,
-            ObsLayout::Absolute,
-            ObsLayout::RelativeDecimetres,
-        ]
-        .into_iter()
-        .find(|l| l.name() == name)
-    }
-
     pub fn obs_dim(self) -> usize {
         match self {
             ObsLayout::Relative | ObsLayout::RelativeDecimetres => 10,

@@ -43,13 +43,16 @@
 //! up to 12 mm into the cylinder, whatever the prediction distance.
 
 mod capture_start;
+mod draws;
 mod friction;
 mod layout;
 mod rewards;
 mod scene;
+mod start_curriculum;
 
 pub use capture_start::{
-    CaptureAnchor, CaptureHeading, CaptureStarts, MAX_CAPTURE_START_REACH, POCKET_OFFSET,
+    CaptureAnchor, CaptureCurriculum, CaptureHeading, CaptureStarts, MAX_CAPTURE_START_REACH,
+    POCKET_OFFSET,
 };
 pub use friction::Friction;
 pub use layout::ObsLayout;
@@ -58,3 +61,4 @@ pub use scene::{
     Pusher, CONTACT_MARGIN, CYLINDER_HALF_HEIGHT, CYLINDER_MASS, CYLINDER_RADIUS, RESET_CLEARANCE,
     TABLE_TOP, WALL_X,
 };
+pub use start_curriculum::{StartCurriculum, BINS as CURRICULUM_BINS};

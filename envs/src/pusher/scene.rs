@@ -9,12 +9,12 @@ use crate::env::{Env, Snapshot, Truncated};
 use crate::planar_arm::{
     clip_torque, reference_shape_boxes, PlanarArm, CONTROL_DT, SEGMENTS, TAU_MAX,
 };
-use crate::reacher::{EE_X_MIN, MAX_DRAWS};
 use crate::success::planar_success;
 
 use super::friction::COMBINE;
 use super::layout::DECIMETRES_PER_METRE;
 use super::rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};
+use super::start_curriculum::StartCurriculum;
 use super::{CaptureStarts, Friction, ObsLayout};
 
 /// Cylinder radius and half height (m), mass (kg).
@@ -58,6 +58,8 @@ pub struct Pusher {
     pub(super) capture_starts: CaptureStarts,
     /// Which training episode the next reset starts (`Env::set_training_episode`).
     pub(super) training_episode: u64,
+    /// What the frontier curriculum has learned of the way back (`start_curriculum.rs`).
+    pub(super) start_curriculum: StartCurriculum,
     goal: [f64; 2],
     steps: usize,
 }
@@ -106,6 +108,7 @@ impl Pusher {
             layout,
             capture_starts: CaptureStarts::default(),
             training_episode: 0,
+            start_curriculum: StartCurriculum::default(),
             goal: [0.525, 0.15],
             steps: 0,
         }
@@ -193,45 +196,6 @@ impl Pusher {
             obj[1] as f32,
             (TABLE_TOP + CYLINDER_HALF_HEIGHT) as f32,
         )
-    }
-
-    /// Joint angles of a reset: q ~ U([-1.35, 1.35] x [-0.9, 0.9] x [-1.5, 1.5]) redrawn until
-    /// ee_x > -0.10.
-    pub fn sample_arm(rng: &mut Rng) -> [f64; 3] {
-        for _ in 0..MAX_DRAWS {
-            let q = [
-                rng.uniform_in(-1.35, 1.35),
-                rng.uniform_in(-0.9, 0.9),
-                rng.uniform_in(-1.5, 1.5),
-            ];
-            if PlanarArm::forward_kinematics(&SEGMENTS, &q)[0] > EE_X_MIN {
-                return q;
-            }
-        }
-        [0.0; 3]
-    }
-
-    /// A goal of a reset: x in [0.50, 0.55], y in [0.10, 0.20].
-    pub fn sample_goal(rng: &mut Rng) -> [f64; 2] {
-        [rng.uniform_in(0.50, 0.55), rng.uniform_in(0.10, 0.20)]
-    }
-
-    /// A cylinder position of a reset: (0.5, 0.25) + N(0, diag(0.05, 0.02)) (variances), clipped
-    /// to x in [0.40, 0.65] and y in [0, 0.30], redrawn while the unclipped norm is outside
-    /// [0.45, 0.65] or `touches(clipped)`.
-    pub fn sample_cylinder(rng: &mut Rng, touches: impl Fn([f64; 2]) -> bool) -> [f64; 2] {
-        for _ in 0..MAX_DRAWS {
-            let raw = [
-                0.5 + 0.05f64.sqrt() * rng.normal(),
-                0.25 + 0.02f64.sqrt() * rng.normal(),
-            ];
-            let norm = (raw[0] * raw[0] + raw[1] * raw[1]).sqrt();
-            let obj = [raw[0].clamp(0.40, 0.65), raw[1].clamp(0.0, 0.30)];
-            if (0.45..=0.65).contains(&norm) && !touches(obj) {
-                return obj;
-            }
-        }
-        [0.5, 0.25]
     }
 
     /// Whether a cylinder at `obj` would come within `RESET_CLEARANCE` of an arm shape.
@@ -441,6 +405,8 @@ impl Env for Pusher {
         let ee = self.end_effector();
         let obj = self.cylinder_position();
         let obj = [obj[0], obj[1]];
+        let reach = (obj[0] - ee[0]).hypot(obj[1] - ee[1]);
+        self.start_curriculum.observe(reach < INSIDE_RADIUS);
         for (r, value) in reward
             .iter_mut()
             .zip(pusher_rewards(ee, obj, self.goal, tau))
@@ -477,6 +443,18 @@ impl Env for Pusher {
 
     fn set_training_episode(&mut self, episode: u64) {
         self.training_episode = episode;
+    }
+
+    fn training_episode_ended(&mut self) {
+        self.start_curriculum.episode_ended();
+    }
+
+    fn training_starts_state(&self) -> Vec<f64> {
+        self.curriculum_values()
+    }
+
+    fn restore_training_starts(&mut self, values: &[f64]) -> Result<(), String> {
+        self.restore_curriculum(values)
     }
 
     fn gate_open(&self, obs: &[f32]) -> Option<bool> {

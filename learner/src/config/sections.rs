@@ -5,7 +5,8 @@
 
 use std::path::Path;
 
-use hiu_envs::pusher::{CaptureAnchor, CaptureHeading, CaptureStarts, ObsLayout};
+use hiu_envs::pusher::{CaptureStarts, ObsLayout};
+use hiu_envs::Named;
 use serde::{Deserialize, Serialize};
 
 use super::{kernel_name, ConfigError, Hyper, Precision};
@@ -113,6 +114,11 @@ pub struct EnvConfig {
     /// headings the arm reaches, so that a held cylinder must be steered; docs/environments.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_start_heading: Option<String>,
+    /// Pusher only, with the cylinder anchor: how far back from the capture pose starts lie,
+    /// "uniform" (default: anywhere on the way back to the paper's pose) or "frontier" (most
+    /// often where recent episodes captured about half the time; docs/environments.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_start_curriculum: Option<String>,
     /// Pusher only: capture starts put the cylinder anywhere from the pocket to this far (m)
     /// ahead of it on the gripper's axis. Default 0, the pocket.
     #[serde(default, skip_serializing_if = "is_zero")]
@@ -203,7 +209,7 @@ impl EnvConfig {
             .obs_layout
             .as_deref()
             .filter(|_| this_env)
-            .map(|l| ObsLayout::from_name(l).ok_or_else(|| obs_layout_error(l)))
+            .map(|l| named::<ObsLayout>("obs_layout", Some(l)))
             .transpose()?;
         let mut options = hiu_envs::EnvOptions {
             max_episode_steps,
@@ -219,22 +225,17 @@ impl EnvConfig {
     /// The capture starts this section asks of its training envs; refuses an unknown anchor
     /// or heading.
     pub fn capture_starts(&self) -> Result<CaptureStarts, ConfigError> {
-        let anchor = named(
-            "capture_start_anchor",
-            self.capture_start_anchor.as_deref(),
-            CaptureAnchor::NAMES,
-            CaptureAnchor::from_name,
-        )?;
-        let heading = named(
-            "capture_start_heading",
-            self.capture_start_heading.as_deref(),
-            CaptureHeading::NAMES,
-            CaptureHeading::from_name,
-        )?;
         Ok(CaptureStarts {
             fraction: self.capture_starts,
-            anchor,
-            heading,
+            anchor: named("capture_start_anchor", self.capture_start_anchor.as_deref())?,
+            heading: named(
+                "capture_start_heading",
+                self.capture_start_heading.as_deref(),
+            )?,
+            curriculum: named(
+                "capture_start_curriculum",
+                self.capture_start_curriculum.as_deref(),
+            )?,
             reach: self.capture_start_reach,
             across: self.capture_start_across,
             ramp: self.capture_start_ramp,
@@ -251,21 +252,16 @@ impl EnvConfig {
     }
 }
 
-/// The option `key`'s value named `name` (its default when not given); refuses a name not
-/// among `names`.
-fn named<T: Default>(
-    key: &str,
-    name: Option<&str>,
-    names: &[&str],
-    from_name: fn(&str) -> Option<T>,
-) -> Result<T, ConfigError> {
+/// The option `env.key`'s value named `name` (its default when not given); refuses a name
+/// that is none of its variants'.
+pub(super) fn named<T: Named + Default>(key: &str, name: Option<&str>) -> Result<T, ConfigError> {
     let Some(name) = name else {
         return Ok(T::default());
     };
-    from_name(name).ok_or_else(|| {
+    T::from_name(name).ok_or_else(|| {
         ConfigError(format!(
             "env.{key} = \"{name}\": must be one of {}",
-            names.join(", ")
+            T::names()
         ))
     })
 }
@@ -278,13 +274,6 @@ fn is_zero(x: &f64) -> bool {
 
 fn is_zero_count(n: &u64) -> bool {
     *n == 0
-}
-
-pub(super) fn obs_layout_error(layout: &str) -> ConfigError {
-    ConfigError(format!(
-        "env.obs_layout = \"{layout}\": must be one of {}",
-        ObsLayout::NAMES.join(", ")
-    ))
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -2,9 +2,10 @@
 //! that is not is the error.
 
 use hiu_envs::pusher::{CaptureAnchor, ObsLayout};
+use hiu_envs::Named;
 use hiu_envs::{Navigation2D, Pusher};
 
-use super::sections::obs_layout_error;
+use super::sections::named;
 use super::{Algo, Config, ConfigError};
 
 impl Config {
@@ -35,7 +36,7 @@ impl Config {
                     self.env.name
                 )));
             }
-            ObsLayout::from_name(layout).ok_or_else(|| obs_layout_error(layout))?;
+            named::<ObsLayout>("obs_layout", Some(layout))?;
         }
         at_least("network.hidden", self.network.hidden, 1)?;
         at_least("train.iterations", self.train.iterations, 1)?;

@@ -376,6 +376,17 @@ impl Tensors {
         self.values(tensor, Dtype::U64, shape, u64::from_le_bytes)
     }
 
+    /// The f64 vector `tensor`, of whatever length it has (its reader checks the values).
+    pub fn f64_vector(&self, tensor: &str) -> Result<Vec<f64>, String> {
+        match self.view(tensor, Dtype::F64)?.shape() {
+            &[n] => self.f64(tensor, &[n]),
+            other => Err(format!(
+                "{}: tensor {tensor} has shape {other:?}, expected a vector",
+                self.path.display()
+            )),
+        }
+    }
+
     /// The f64 tensor `tensor` of `rows` rows (`&[]`: one row, a vector) in the first of
     /// `widths` it has (this build's width first, then earlier builds'), and that width; the
     /// error is the one of the first width.

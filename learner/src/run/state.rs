@@ -77,6 +77,12 @@ mod name {
     pub fn actor(i: usize) -> [String; 4] {
         ["rng", "counters", "obs", "actions"].map(|part| format!("actor{i}_{part}"))
     }
+
+    /// The name of in-process actor `i`'s env's training-start state, held only where the
+    /// env keeps one (`Env::training_starts_state`).
+    pub fn actor_starts(i: usize) -> String {
+        format!("actor{i}_training_starts")
+    }
 }
 
 /// The agent's parameters, in the order of `name::NETS`.
@@ -245,6 +251,11 @@ impl Session {
                     Tensor::f32(&actor.episode_actions, &[steps, a_dim]),
                 ),
             ]);
+            if !actor.training_starts.is_empty() {
+                let starts = &actor.training_starts;
+                let tensor = Tensor::f64(starts, &[starts.len()]);
+                tensors.push((name::actor_starts(i), tensor));
+            }
         }
         tensors
     }
@@ -360,6 +371,10 @@ impl Session {
             episode_seed,
             episode_actions: state.f32(&actions, &[steps, a])?,
             obs: state.f32(&obs, &[o])?,
+            training_starts: match name::actor_starts(i) {
+                starts if state.contains(&starts) => state.f64_vector(&starts)?,
+                _ => Vec::new(),
+            },
         })
     }
 
