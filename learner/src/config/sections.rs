@@ -222,8 +222,8 @@ impl EnvConfig {
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }
 
-    /// The capture starts this section asks of its training envs; refuses an unknown anchor
-    /// or heading.
+    /// The capture starts this section asks of its training envs; refuses an unknown anchor,
+    /// heading or curriculum.
     pub fn capture_starts(&self) -> Result<CaptureStarts, ConfigError> {
         Ok(CaptureStarts {
             fraction: self.capture_starts,
