@@ -84,6 +84,12 @@ pub trait Env: Send {
         Vec::new()
     }
 
+    /// One line on what this env's training starts have learned, for a training log (Pusher's
+    /// frontier curriculum: its capture rate per bin); `None` where they learn nothing.
+    fn training_starts_summary(&self) -> Option<String> {
+        None
+    }
+
     /// Restores `training_starts_state`'s values before the replay of a checkpoint's running
     /// episode; refuses values this env cannot hold. Empty values keep the fresh state.
     fn restore_training_starts(&mut self, values: &[f64]) -> Result<(), String> {

@@ -143,7 +143,20 @@ fn a_frontier_pusher_scores_each_episode_by_its_capture_and_draws_more_where_som
         "the checkpoint holds a start curriculum (20 values) and this env's \
          capture_start_curriculum is \"uniform\""
     );
+    // The training log's line shows each bin's rate, "-" where no episode started yet.
+    let summary = env.training_starts_summary().unwrap();
+    let first = format!("from the pocket (- not yet tried): {:.2} ", rates[0]);
+    assert!(summary.contains(&first), "{summary}");
     let mut fresh = Pusher::new(Pusher::HORIZON).with_capture_starts(frontier());
+    assert!(
+        fresh
+            .training_starts_summary()
+            .unwrap()
+            .ends_with("): - - - - - - - - - -"),
+        "{:?}",
+        fresh.training_starts_summary()
+    );
+    assert_eq!(plain.training_starts_summary(), None);
     assert!(fresh.restore_training_starts(&values[..5]).is_err());
     fresh.restore_training_starts(&values).unwrap();
     assert_eq!(fresh.training_starts_state(), values);

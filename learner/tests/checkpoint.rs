@@ -336,6 +336,11 @@ fn resuming_a_rapier_run_mid_episode_reproduces_it() {
             .windows(b"actor0_training_starts".len())
             .any(|w| w == b"actor0_training_starts");
         assert_eq!(holds_curriculum, name == "pusher", "{name}");
+        let log = fs::read_to_string(whole.join("train.log")).unwrap();
+        let summaries = log
+            .matches("training starts: frontier curriculum, capture rate")
+            .count();
+        assert_eq!(summaries, if name == "pusher" { 3 } else { 0 }, "{log}");
         resume(&run, None, Display::Quiet).unwrap();
         assert_eq!(progress(&run), progress(&whole), "{name}");
         assert_eq!(final_state(&run, 3), final_state(&whole, 3), "{name}");

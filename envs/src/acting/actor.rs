@@ -121,6 +121,11 @@ impl Actor {
         self.env.spec()
     }
 
+    /// What the env's training starts have learned (`Env::training_starts_summary`).
+    pub fn training_starts_summary(&self) -> Option<String> {
+        self.env.training_starts_summary()
+    }
+
     /// The number of policy parameters `step` expects.
     pub fn param_count(&self) -> usize {
         self.policy.n_params()

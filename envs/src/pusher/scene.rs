@@ -457,6 +457,10 @@ impl Env for Pusher {
         self.restore_curriculum(values)
     }
 
+    fn training_starts_summary(&self) -> Option<String> {
+        self.curriculum_summary()
+    }
+
     fn gate_open(&self, obs: &[f32]) -> Option<bool> {
         let [dx, dy] = self.layout.reach(obs);
         Some(dx.hypot(dy) < INSIDE_RADIUS)

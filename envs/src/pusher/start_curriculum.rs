@@ -155,6 +155,30 @@ impl Pusher {
         Ok(())
     }
 
+    /// The frontier curriculum's capture rate per bin, from the capture pose to the paper's,
+    /// for the training log; none with another curriculum.
+    pub(super) fn curriculum_summary(&self) -> Option<String> {
+        if self.capture_starts.curriculum != CaptureCurriculum::Frontier {
+            return None;
+        }
+        let values = self.start_curriculum.to_values();
+        let (rates, episodes) = values.split_at(BINS);
+        let shown: Vec<String> = (rates.iter().zip(episodes))
+            .map(|(rate, &n)| {
+                if n == 0.0 {
+                    "-".to_string()
+                } else {
+                    format!("{rate:.2}")
+                }
+            })
+            .collect();
+        Some(format!(
+            "frontier curriculum, capture rate per tenth of the way back from the pocket \
+             (- not yet tried): {}",
+            shown.join(" ")
+        ))
+    }
+
     /// The frontier curriculum's recent capture rate per bin of the way back.
     pub fn curriculum_rates(&self) -> [f64; BINS] {
         self.start_curriculum.rates()

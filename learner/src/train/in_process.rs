@@ -81,6 +81,9 @@ pub fn run_in_process(
             }
         }
         session.end_iteration()?;
+        if let Some(summary) = actor.training_starts_summary() {
+            session.log(&format!("training starts: {summary}"));
+        }
         if session.checkpoint_due() {
             session.checkpoint(&[actor.state()])?;
         }
