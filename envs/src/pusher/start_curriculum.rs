@@ -92,6 +92,14 @@ impl StartCurriculum {
         self.rates
     }
 
+    /// Each bin's rate as a training log shows it, "-" where no episode started yet.
+    pub fn shown_rates(&self) -> impl Iterator<Item = String> + '_ {
+        (self.rates.iter().zip(&self.episodes)).map(|(rate, &n)| match n {
+            0 => "-".to_string(),
+            _ => format!("{rate:.2}"),
+        })
+    }
+
     /// The rates, then the episode counts, as a checkpoint keeps them.
     pub fn to_values(&self) -> Vec<f64> {
         let counts = self.episodes.iter().map(|&n| n as f64);
@@ -161,17 +169,7 @@ impl Pusher {
         if self.capture_starts.curriculum != CaptureCurriculum::Frontier {
             return None;
         }
-        let values = self.start_curriculum.to_values();
-        let (rates, episodes) = values.split_at(BINS);
-        let shown: Vec<String> = (rates.iter().zip(episodes))
-            .map(|(rate, &n)| {
-                if n == 0.0 {
-                    "-".to_string()
-                } else {
-                    format!("{rate:.2}")
-                }
-            })
-            .collect();
+        let shown: Vec<String> = self.start_curriculum.shown_rates().collect();
         Some(format!(
             "frontier curriculum, capture rate per tenth of the way back from the pocket \
              (- not yet tried): {}",

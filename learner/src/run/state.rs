@@ -365,16 +365,20 @@ impl Session {
             .u64(&counters, &[2])?
             .try_into()
             .expect("two counters");
+        // Only an env whose starts learn keeps them; earlier builds kept none.
+        let starts = name::actor_starts(i);
+        let training_starts = if state.contains(&starts) {
+            state.f64_vector(&starts)?
+        } else {
+            Vec::new()
+        };
         Ok(ActorState {
             rng: state.u64(&rng, &[6])?.try_into().expect("six words"),
             episodes_finished,
             episode_seed,
             episode_actions: state.f32(&actions, &[steps, a])?,
             obs: state.f32(&obs, &[o])?,
-            training_starts: match name::actor_starts(i) {
-                starts if state.contains(&starts) => state.f64_vector(&starts)?,
-                _ => Vec::new(),
-            },
+            training_starts,
         })
     }
 
