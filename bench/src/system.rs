@@ -102,6 +102,7 @@ pub fn measure(
     let mut config = base.clone();
     config.eval.episodes = 1;
     config.eval.horizon = 1;
+    config.eval.final_episodes = 0;
     config.checkpoint.every_iterations = 0;
     let per_iteration = config.train.steps_per_iteration;
     config.train.iterations = steps.div_ceil(per_iteration);

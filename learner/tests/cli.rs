@@ -502,6 +502,12 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
                 .unwrap()
         };
         assert_ne!(compound_mean(&first), compound_mean(&table), "{first}");
+        // configs/nav2d.toml's final evaluation: what hiu eval prints over 100 episodes.
+        let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "100"]);
+        assert_eq!(
+            std::fs::read_to_string(run.join("final_eval.txt")).unwrap(),
+            String::from_utf8_lossy(&out.stdout)
+        );
         // A damaged weights file is refused by name.
         let weights = run.join("policy.safetensors");
         let bytes = std::fs::read(&weights).unwrap();

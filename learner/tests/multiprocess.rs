@@ -468,6 +468,8 @@ fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
     finish(child, Duration::from_secs(60));
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(log.contains("stopped by a signal"), "{log}");
+    // A stopped run is not finished: its final evaluation waits for the resume.
+    assert!(!run.join("final_eval.txt").exists());
     let stopped_at = progress(&run).last().map(|r| num(r, "env_steps")).unwrap();
     assert!(stopped_at < 4000.0);
     // Every actor handed in its batches and left; nothing of the run is left in shared memory.
@@ -494,6 +496,8 @@ fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
         assert_eq!(num(row, "iteration"), i as f64);
     }
     assert_eq!(num(&rows[40], "env_steps"), 4000.0);
+    let final_eval = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
+    assert!(final_eval.contains("| 100 |"), "{final_eval}");
     assert_clean_and_remove(&transport, &run);
 }
 

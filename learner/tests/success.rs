@@ -181,6 +181,39 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         percent(&last[col("captured_compound")]),
         "{table}"
     );
+
+    // The final evaluation (eval.final_episodes = 4) left what hiu eval prints and writes of
+    // the final policy over 4 episodes, outcome table included, and logged it.
+    let csv = dir.join("eval-4.csv");
+    let out = hiu(&[
+        "eval",
+        run.to_str().unwrap(),
+        "--episodes",
+        "4",
+        "--episodes-csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let printed = String::from_utf8_lossy(&out.stdout);
+    let final_eval = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
+    assert_eq!(
+        printed,
+        format!("{final_eval}per-episode rows: {}\n", csv.display())
+    );
+    assert!(
+        final_eval.contains("| compound | compound |"),
+        "{final_eval}"
+    );
+    assert!(final_eval.contains("never touched"), "{final_eval}");
+    assert_eq!(
+        std::fs::read_to_string(run.join("final_eval_episodes.csv")).unwrap(),
+        std::fs::read_to_string(&csv).unwrap()
+    );
+    assert!(
+        log.contains("final evaluation, 4 episodes per task"),
+        "{log}"
+    );
+    assert!(log.contains(final_eval.lines().nth(4).unwrap()), "{log}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

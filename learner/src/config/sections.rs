@@ -324,6 +324,11 @@ pub struct EvalConfig {
     /// Run the whole horizon even after termination (Navigation2D's protocol).
     #[serde(default)]
     pub ignore_done: bool,
+    /// Rollouts per task of the evaluation that closes a finished run (RUN_DIR/final_eval.txt
+    /// and final_eval_episodes.csv): the 10 of every iteration score the same few starts, a
+    /// final policy deserves more. 0 (the default): none.
+    #[serde(default)]
+    pub final_episodes: usize,
     /// External env: how long the learner waits for the evaluator's scores where it must have
     /// them (before a checkpoint, at the end); default `DEFAULT_EVAL_TIMEOUT_S`.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -1,12 +1,13 @@
 //! Evaluation (docs/evaluation.md): the protocol, every task's scores in env order, the tables
-//! `hiu eval` prints (results, outcomes) and its per-episode CSV; and what the critic makes of
-//! the replay (`hiu critic`).
+//! `hiu eval` prints (results, outcomes) and its per-episode CSV, written up once for it and
+//! for a run's final evaluation; and what the critic makes of the replay (`hiu critic`).
 
 mod critic_fit;
 mod episodes_csv;
 mod evaluate;
 mod outcome;
 mod protocol;
+mod report;
 mod table;
 
 pub use critic_fit::{
@@ -16,4 +17,5 @@ pub use episodes_csv::episodes_csv;
 pub use evaluate::{evaluate, evaluate_random, EpisodeRecord, EvalResult};
 pub use outcome::{outcome_table, Outcome, AGAINST_ARM_DISTANCE, UNTOUCHED_DISTANCE};
 pub use protocol::{eval_spec, EvalSpec};
+pub use report::{report_title, EvaluationReport};
 pub use table::{evaluate_tasks, results_table, scored_policy, task_episodes};

@@ -1,8 +1,9 @@
 //! A run on disk and in memory: its folder, the learner's session, checkpoints, progress.csv,
-//! the log and the policy file.
+//! the log, the policy file and the final evaluation.
 
 pub mod checkpoint;
 pub mod error;
+pub mod final_eval;
 pub mod iteration_stats;
 mod pending;
 pub mod policy_file;

@@ -386,7 +386,8 @@ impl Session {
         Ok(())
     }
 
-    /// Saves the final policy and draws the run's `pictures` (which return what to log of the
+    /// Saves the final policy, evaluates it once more if the run is complete and asks for it
+    /// (`eval.final_episodes`), and draws the run's `pictures` (which return what to log of the
     /// ones they could not draw).
     pub fn finish(
         mut self,
@@ -400,6 +401,9 @@ impl Session {
             &self.agent.policy_params,
         )
         .map_err(TrainError::Io)?;
+        if self.iteration >= self.config.train.iterations {
+            self.final_evaluation(&policy_path)?;
+        }
         for line in pictures(&self) {
             self.log.line(&line);
         }

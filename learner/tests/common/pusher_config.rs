@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 
 use crate::common::hiu;
 
-/// A small Pusher config: 2 iterations of 300 steps, 3 evaluation episodes of 100 steps.
+/// A small Pusher config: 2 iterations of 300 steps, 3 evaluation episodes of 100 steps (4 in
+/// the final evaluation).
 pub fn pusher_config(dir: &Path, env_extra: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let path = dir.join("pusher-small.toml");
@@ -33,6 +34,7 @@ learner_threads = 1
 episodes = 3
 horizon = 100
 ignore_done = false
+final_episodes = 4
 "#
     );
     std::fs::write(&path, text).unwrap();

@@ -10,9 +10,7 @@ use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::distributed::clean_leftovers;
-use hiu_learner::eval::{
-    episodes_csv, eval_spec, outcome_table, results_table, task_episodes, EpisodeRecord, EvalSpec,
-};
+use hiu_learner::eval::{eval_spec, report_title, EvalSpec, EvaluationReport};
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
@@ -393,27 +391,12 @@ fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
         })
         .transpose()?;
     let lanes = Lanes::new(threads);
-    let records = task_episodes(&mut envs, &lanes, (&policy, &params), &tasks, &eval);
-    let results: Vec<_> = records
-        .chunks_exact(episodes)
-        .map(EpisodeRecord::summary)
-        .collect();
-    let title = format!(
-        "{} on {}, seed {}, {}{}",
-        config.run.algo.name(),
-        spec.id,
-        config.run.seed,
-        weights.display(),
-        if args.sampled {
-            ", actions sampled from the policies"
-        } else {
-            ""
-        }
-    );
-    let mut table = results_table(&title, &spec, &policy, &tasks, &results);
-    table.push_str(&outcome_table(&spec, &eval, &records));
+    let title = report_title(&config, &spec, &weights, args.sampled);
+    let report =
+        EvaluationReport::run(&mut envs, &lanes, (&policy, &params), &tasks, &eval, &title);
+    let mut table = report.table;
     if let Some((path, mut file)) = csv_file {
-        file.write_all(episodes_csv(&spec, &eval, &records).as_bytes())
+        file.write_all(report.csv.as_bytes())
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         table.push_str(&format!("per-episode rows: {}\n", path.display()));
     }

@@ -1,0 +1,62 @@
+//! The evaluation that closes a finished run when its config asks for one
+//! (`eval.final_episodes`): every iteration's few episodes score the same starts, and a final
+//! policy deserves a larger sample before anyone quotes it.
+
+use std::fs;
+use std::path::Path;
+
+use super::error::{io_error, TrainError};
+use super::session::Session;
+use crate::eval::{report_title, EvalSpec, EvaluationReport};
+
+/// The final evaluation's tables and per-episode rows, in the run folder.
+pub const FINAL_EVAL_FILE: &str = "final_eval.txt";
+pub const FINAL_EVAL_EPISODES_FILE: &str = "final_eval_episodes.csv";
+
+impl Session {
+    /// The larger evaluation of the final policy (saved at `policy_path`) that
+    /// `eval.final_episodes` asks for: the same starts and tables as `hiu eval RUN --episodes
+    /// N`, logged and written to RUN_DIR/final_eval.txt and final_eval_episodes.csv. An
+    /// external env has no env in this process to roll out: its run says so and goes without.
+    pub(super) fn final_evaluation(&mut self, policy_path: &Path) -> Result<(), TrainError> {
+        let episodes = self.config.eval.final_episodes;
+        if episodes == 0 {
+            return Ok(());
+        }
+        if self.eval_envs.is_empty() {
+            self.log.line(
+                "no final evaluation: an external env steps only in its own processes \
+                 (eval.final_episodes applies to the built-in envs)",
+            );
+            return Ok(());
+        }
+        let eval = EvalSpec {
+            episodes,
+            ..self.eval
+        };
+        let title = report_title(&self.config, &self.spec, policy_path, false);
+        let agent = &self.agent;
+        let report = EvaluationReport::run(
+            &mut self.eval_envs,
+            agent.lanes(),
+            (&agent.policy, &agent.policy_params),
+            &self.tasks,
+            &eval,
+            &title,
+        );
+        let write = |name: &str, text: &str| {
+            let path = self.run_dir.join(name);
+            fs::write(&path, text).map_err(|e| io_error("write", &path, e))
+        };
+        write(FINAL_EVAL_FILE, &report.table)?;
+        write(FINAL_EVAL_EPISODES_FILE, &report.csv)?;
+        self.log.line(&format!(
+            "final evaluation, {episodes} episodes per task, in {} and {FINAL_EVAL_EPISODES_FILE}:",
+            self.run_dir.join(FINAL_EVAL_FILE).display()
+        ));
+        for line in report.table.lines() {
+            self.log.line(line);
+        }
+        Ok(())
+    }
+}
