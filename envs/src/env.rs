@@ -58,11 +58,12 @@ pub trait Env: Send {
         None
     }
 
-    /// `success` read off an observation `obs` of this env instead of its current state (up to
-    /// the observation's f32 rounding), so that a learner can count the successes of training
+    /// `success` read off the last observation `obs` of an episode of this env, and whether
+    /// task `task` terminated there (`terminated`), instead of its current state (up to the
+    /// observation's f32 rounding), so that a learner can count the successes of training
     /// episodes that other processes stepped; `None` where the env defines no success measure
     /// or its observation does not show it.
-    fn success_in(&self, _obs: &[f32], _task: usize) -> Option<bool> {
+    fn success_in(&self, _obs: &[f32], _terminated: bool, _task: usize) -> Option<bool> {
         None
     }
 

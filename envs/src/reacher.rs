@@ -186,7 +186,7 @@ impl Env for Reacher {
     }
 
     /// The observation's last two values are goal_xy - ee_xy.
-    fn success_in(&self, obs: &[f32], task: usize) -> Option<bool> {
+    fn success_in(&self, obs: &[f32], _terminated: bool, task: usize) -> Option<bool> {
         let to_goal = [obs[6] as f64, obs[7] as f64];
         Some(planar_success([0.0; 2], to_goal, task))
     }

@@ -89,18 +89,20 @@ pub const MAX_CYLINDER_DISTANCE: f64 = 0.20;
 
 /// The cylinder's nominal centre in the tray's frame: resting on its top face.
 const CYLINDER_ON_TRAY: [f32; 3] = [0.0, 0.0, (TRAY_HALF[2] + CYLINDER_HALF_HEIGHT) as f32];
+/// Where e_tgt and e_obj begin in the observation.
+const TARGET_ERROR: usize = 2 * DOF;
+const CYLINDER_ERROR: usize = 2 * DOF + 12;
 const GRAVITY: f64 = 9.81;
 const MAX_DRAWS: usize = 10_000;
 
 /// Rewards [balance, reach, compound] of a state with target error `e_tgt`, cylinder height
 /// error `e_obj_z` (m) and cylinder world roll and pitch (rad), under torques `a` (N m).
 pub fn tray_rewards(e_tgt: [f64; 6], e_obj_z: f64, roll_pitch: [f64; 2], a: &[f64]) -> [f64; 3] {
-    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     let tilt = (roll_pitch[0].powi(2) + roll_pitch[1].powi(2)).sqrt();
     let bal = 0.3 * (-5.0 * tilt / 0.8).exp();
     let fall = 0.6 * (-(50.0 * e_obj_z).abs()).exp();
-    let pos = norm([e_tgt[0], e_tgt[1], 1.5 * e_tgt[2]]);
-    let ori = norm([e_tgt[3], e_tgt[4], 5.0 * e_tgt[5]]);
+    let pos = length([e_tgt[0], e_tgt[1], 1.5 * e_tgt[2]]);
+    let ori = length([e_tgt[3], e_tgt[4], 5.0 * e_tgt[5]]);
     let tgt = 15.0 * ((-pos / 0.4).exp() + 0.01 * (-ori / 0.8).exp());
     let ctrl = 0.005 * a.iter().map(|x| x * x).sum::<f64>();
     [bal + fall - ctrl, tgt - ctrl, bal + fall + tgt - ctrl]
@@ -121,8 +123,39 @@ pub fn cylinder_on_tray(e_obj_z: f64, cylinder_distance: f64) -> bool {
 
 /// Success [balance, reach, compound] at an episode's end (module docs).
 pub fn tray_success(e_tgt: [f64; 6], on_tray: bool) -> [bool; 3] {
-    let reached = (e_tgt[0].powi(2) + e_tgt[1].powi(2) + e_tgt[2].powi(2)).sqrt() <= SUCCESS_RADIUS;
+    let reached = length([e_tgt[0], e_tgt[1], e_tgt[2]]) <= SUCCESS_RADIUS;
     [on_tray, reached, on_tray && reached]
+}
+
+/// `tray_success` read off an episode's last observation `obs` and whether it terminated:
+/// reach from e_tgt; the cylinder is on the tray where the episode did not terminate (a done
+/// ends an episode whose cylinder left it). A terminated episode's cylinder may still be on a
+/// tray that left `WORKSPACE`: within `HEIGHT_BAND`, its distance from the tray's centre lies
+/// within `CYLINDER_ON_TRAY`'s height of |e_obj| (the tray's rotation, which it depends on, is
+/// not observed), so balance is `None` only where that interval straddles
+/// `MAX_CYLINDER_DISTANCE`.
+pub fn tray_success_in(obs: &[f32], terminated: bool) -> [Option<bool>; 3] {
+    let norm3 = |v: &[f32]| length([v[0] as f64, v[1] as f64, v[2] as f64]);
+    let reached = norm3(&obs[TARGET_ERROR..]) <= SUCCESS_RADIUS;
+    let e_obj = &obs[CYLINDER_ERROR..];
+    let lift = CYLINDER_ON_TRAY[2] as f64;
+    let on_tray = if !terminated {
+        Some(true)
+    } else if (e_obj[2] as f64).abs() > HEIGHT_BAND {
+        Some(false)
+    } else if norm3(e_obj) + lift <= MAX_CYLINDER_DISTANCE {
+        Some(true)
+    } else if (norm3(e_obj) - lift).abs() > MAX_CYLINDER_DISTANCE {
+        Some(false)
+    } else {
+        None
+    };
+    let compound = if reached { on_tray } else { Some(false) };
+    [on_tray, Some(reached), compound]
+}
+
+fn length(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 /// Rotation vector (axis times angle, angle in [0, pi]) of a unit quaternion.
@@ -425,5 +458,12 @@ impl Env for TrayBalance {
     fn success(&self, task: usize) -> Option<bool> {
         let on_tray = cylinder_on_tray(self.e_obj[2], self.cylinder_distance());
         tray_success(self.e_tgt, on_tray).get(task).copied()
+    }
+
+    fn success_in(&self, obs: &[f32], terminated: bool, task: usize) -> Option<bool> {
+        tray_success_in(obs, terminated)
+            .get(task)
+            .copied()
+            .flatten()
     }
 }

@@ -169,9 +169,9 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate_and_success() {
         // Success read off each layout's observation is the state's.
         for task in 0..3 {
             let success = rel.success(task);
-            assert_eq!(rel.success_in(&o_rel, task), success, "task {task}");
-            assert_eq!(abs.success_in(&o_abs, task), success, "task {task}");
-            assert_eq!(dm.success_in(&o_dm, task), success, "task {task}");
+            assert_eq!(rel.success_in(&o_rel, false, task), success, "task {task}");
+            assert_eq!(abs.success_in(&o_abs, false, task), success, "task {task}");
+            assert_eq!(dm.success_in(&o_dm, false, task), success, "task {task}");
         }
         arrived += rel.success(2).unwrap() as usize;
     }

@@ -202,10 +202,10 @@ fn success_is_the_end_effector_within_5_cm_on_each_task_s_coordinate() {
         // The same read off the observation, as a learner counts training episodes.
         let mut obs = [0.0f32; Reacher::OBS_DIM];
         env.write_obs(&mut obs);
-        let seen = [0, 1, 2].map(|task| env.success_in(&obs, task));
+        let seen = [0, 1, 2].map(|task| env.success_in(&obs, false, task));
         assert_eq!(seen, expected.map(Some), "goal {goal:?}");
     }
     let navigation = make_env("navigation2d", None).unwrap();
     assert_eq!(navigation.success(2), None);
-    assert_eq!(navigation.success_in(&[0.0; 2], 2), None);
+    assert_eq!(navigation.success_in(&[0.0; 2], false, 2), None);
 }

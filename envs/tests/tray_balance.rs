@@ -3,8 +3,8 @@
 
 use hiu_envs::franka::{Franka, BASE_HEIGHT, DOF, FLANGE_OFFSET};
 use hiu_envs::tray_balance::{
-    cylinder_on_tray, tray_dones, tray_rewards, tray_success, CONTROL_DT, HOME, SUBSTEPS,
-    TARGET_BOX, TARGET_DISTANCE, TARGET_YAW, TRAY_REACH,
+    cylinder_on_tray, tray_dones, tray_rewards, tray_success, tray_success_in, CONTROL_DT, HOME,
+    SUBSTEPS, TARGET_BOX, TARGET_DISTANCE, TARGET_YAW, TRAY_REACH,
 };
 use hiu_envs::{make_env, Env, TrayBalance};
 use hiu_shared::Rng;
@@ -335,5 +335,90 @@ fn success_is_the_cylinder_on_the_tray_and_the_tray_within_5_cm() {
     assert_eq!(
         [0, 1, 2].map(|t| env.success(t)),
         [Some(true), Some(false), Some(false)]
+    );
+}
+
+/// What a learner reads off a training episode's last observation and done flag agrees with
+/// the env's own success wherever it decides, over episodes of random torques that end both
+/// ways (the cylinder falling, the horizon); and the observation-only cases by hand.
+#[test]
+fn success_read_off_the_last_observation_and_done_matches_the_env() {
+    let mut env = TrayBalance::new(300);
+    let spec = env.spec().clone();
+    let (mut obs, mut reward, mut done) = ([0.0f32; TrayBalance::OBS_DIM], [0.0f32; 3], [false; 3]);
+    let (mut terminated, mut truncated, mut decided) = (0, 0, 0);
+    for seed in 0..24u64 {
+        env.reset(seed, &mut obs);
+        let mut rng = Rng::new(100 + seed);
+        // Half the episodes shake the arm at full torque (the cylinder falls), half barely.
+        let scale = if seed % 2 == 0 { 1.0 } else { 0.02 };
+        loop {
+            let a: Vec<f32> = (0..DOF)
+                .map(|i| (scale * rng.uniform_in(-1.0, 1.0)) as f32 * spec.action_high[i])
+                .collect();
+            let cut = env.step(&a, &mut obs, &mut reward, &mut done);
+            if done[2] || cut {
+                break;
+            }
+        }
+        if done[2] {
+            terminated += 1;
+        } else {
+            truncated += 1;
+        }
+        for task in 0..3 {
+            let seen = env.success_in(&obs, done[2], task);
+            if let Some(seen) = seen {
+                decided += 1;
+                assert_eq!(Some(seen), env.success(task), "seed {seed} task {task}");
+            }
+        }
+    }
+    assert!(
+        terminated >= 6 && truncated >= 6,
+        "{terminated} / {truncated}"
+    );
+    // Undecided only for a terminated balance whose cylinder sits near the 0.20 m limit.
+    assert!(decided >= 3 * 24 - 6, "{decided} of 72 decided");
+
+    // By hand: e_tgt at 14..20, e_obj at 26..32.
+    let with = |e_tgt: [f32; 3], e_obj: [f32; 3]| {
+        let mut o = [0.0f32; TrayBalance::OBS_DIM];
+        o[14..17].copy_from_slice(&e_tgt);
+        o[26..29].copy_from_slice(&e_obj);
+        o
+    };
+    let near = [0.03, -0.02, 0.03]; // 4.7 cm from the target
+    let far = [0.03, -0.02, 0.04]; // 5.4 cm
+    let resting = [0.0; 3];
+    // Not terminated: the cylinder is on the tray.
+    assert_eq!(
+        tray_success_in(&with(near, resting), false),
+        [Some(true); 3]
+    );
+    assert_eq!(
+        tray_success_in(&with(far, resting), false),
+        [Some(true), Some(false), Some(false)]
+    );
+    // Terminated with the cylinder fallen below the band: off the tray.
+    assert_eq!(
+        tray_success_in(&with(near, [0.0, 0.0, -0.06]), true),
+        [Some(false), Some(true), Some(false)]
+    );
+    // Terminated with it resting at the tray's centre: the tray left the workspace.
+    assert_eq!(tray_success_in(&with(near, resting), true), [Some(true); 3]);
+    // Terminated with it at the height but 0.3 m across: off the tray, however the tray tilts.
+    assert_eq!(
+        tray_success_in(&with(far, [0.3, 0.0, 0.0]), true),
+        [Some(false), Some(false), Some(false)]
+    );
+    // At 0.2 m across the tray's rotation decides, which the observation does not show.
+    assert_eq!(
+        tray_success_in(&with(near, [0.2, 0.0, 0.0]), true),
+        [None, Some(true), None]
+    );
+    assert_eq!(
+        tray_success_in(&with(far, [0.2, 0.0, 0.0]), true),
+        [None, Some(false), Some(false)]
     );
 }

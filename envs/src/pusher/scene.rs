@@ -437,7 +437,7 @@ impl Env for Pusher {
         Some(planar_success([obj[0], obj[1]], self.goal, task))
     }
 
-    fn success_in(&self, obs: &[f32], task: usize) -> Option<bool> {
+    fn success_in(&self, obs: &[f32], _terminated: bool, task: usize) -> Option<bool> {
         Some(planar_success([0.0; 2], self.layout.to_goal(obs), task))
     }
 

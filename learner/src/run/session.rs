@@ -253,12 +253,12 @@ impl Session {
         let values = record.values();
         let layout = self.replay.layout();
         let behaviour = self.tasks.behaviour_column();
-        let ended =
-            values[layout.truncated()] != 0.0 || values[layout.done().start + behaviour] != 0.0;
+        let terminated = values[layout.done().start + behaviour] != 0.0;
+        let ended = terminated || values[layout.truncated()] != 0.0;
         if ended {
             let env = self.eval_envs.first();
-            self.stats
-                .add_episode_end(env.and_then(|env| env.success_in(next_obs, behaviour)));
+            let success = env.and_then(|env| env.success_in(next_obs, terminated, behaviour));
+            self.stats.add_episode_end(success);
         }
         self.data.add_transition(ended);
         self.env_steps += 1;
