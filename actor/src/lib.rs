@@ -3,5 +3,7 @@
 //! (`hiu_envs::acting::Actor`) is shared with the learner's in-process mode.
 
 mod remote;
+mod training_starts_file;
 
 pub use remote::{run_remote_actor, RemoteActorOptions, RemoteActorReport};
+pub use training_starts_file::{TrainingStarts, TrainingStartsFile};

@@ -17,6 +17,8 @@ use hiu_shared::wire::{
 };
 use iceoryx2::service::header::payload_header::PayloadHeader;
 
+use crate::training_starts_file::{StartsKeeper, TrainingStartsFile};
+
 /// How long an actor waits for an unresponsive learner before it gives up.
 const LEARNER_GONE_AFTER: Duration = Duration::from_secs(2);
 /// How long a stopping actor waits for the learner to acknowledge its last batch.
@@ -51,16 +53,19 @@ pub struct RemoteActorReport {
 }
 
 /// Runs until the learner says the run is over, the process is asked to terminate, or the
-/// learner is gone. `log` receives progress lines.
+/// learner is gone. With `starts`, the actor goes on from the training starts its slot left
+/// there and keeps its own in it. `log` receives progress lines.
 pub fn run_remote_actor(
     actor: &mut Actor,
     transport: &Transport,
     options: RemoteActorOptions,
+    starts: Option<&TrainingStartsFile>,
     log: &mut dyn FnMut(&str),
 ) -> Result<RemoteActorReport, String> {
     if options.batch_transitions == 0 {
         return Err("batch_transitions must be at least 1".into());
     }
+    let mut keeper = starts.map(|file| StartsKeeper::resume(file, actor, log));
     let pid = std::process::id();
     let node = transport.node(&actor_node_name(options.actor_id, pid))?;
     let batch_floats = options.batch_transitions * actor.layout().record_len();
@@ -104,7 +109,13 @@ pub fn run_remote_actor(
         if let BatchOutcome::SendFailed(why) = link.send_batch(actor)? {
             break why;
         }
+        if let Some(k) = keeper.as_mut().filter(|k| k.due()) {
+            k.save(actor, log);
+        }
     };
+    if let Some(k) = keeper.as_mut() {
+        k.save(actor, log);
+    }
     let acknowledged = link.linger();
     let report = RemoteActorReport {
         batches_sent: link.sequence,

@@ -234,6 +234,28 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
             assert_eq!(bits(&record), bits(&copy_record), "{name}, step {step}");
         }
 
+        // A successor process of the slot goes on from what this actor kept (its episodes, the
+        // ramp's count, and its learned starts): its first episode starts as an env holding
+        // them starts the successor's episode seed; once stepped it takes no more.
+        let mut successor = Actor::new(env(), policy.clone(), done, 99);
+        successor
+            .continue_training_starts(state.episodes_finished, &state.training_starts)
+            .unwrap();
+        let kept = successor.state();
+        assert_eq!(kept.episodes_finished, state.episodes_finished, "{name}");
+        assert_eq!(kept.training_starts, state.training_starts, "{name}");
+        let mut holding = env();
+        holding
+            .restore_training_starts(&state.training_starts)
+            .unwrap();
+        holding.set_training_episode(state.episodes_finished);
+        let mut first = vec![0.0f32; spec.obs_dim];
+        holding.reset(kept.episode_seed, &mut first);
+        assert_eq!(kept.obs, first, "{name}");
+        let mut successor_record = record.clone();
+        successor.step(&params, &mut successor_record);
+        assert!(successor.continue_training_starts(0, &[]).is_err());
+
         // A state whose observation the replay does not reach is refused.
         let mut wrong = state.clone();
         wrong.obs[0] += 1e-3;

@@ -193,6 +193,18 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         .find(|r| r["actor_id"] == "0")
         .expect("actor 0 has sent batches");
     let pid: i32 = victim["pid"].parse().unwrap();
+    // Killed once it has kept its training starts (every 5 s).
+    let starts = run.join("actors/actor-0.training_starts");
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while !starts.exists() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no {}",
+            starts.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let kept = std::fs::read_to_string(&starts).unwrap();
     assert!(Command::new("kill")
         .args(["-9", &pid.to_string()])
         .status()
@@ -213,6 +225,19 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         .filter(|r| r["actor_id"] == "0" && r["pid"] != pid.to_string())
         .collect();
     assert!(!restarted.is_empty(), "actor 0 was not restarted: {a:?}");
+    // Its successor went on from the episodes it had finished (what Pusher's ramp counts).
+    let episodes = kept
+        .lines()
+        .next()
+        .unwrap()
+        .strip_prefix("episodes_finished ");
+    let episodes: u64 = episodes.unwrap().parse().unwrap();
+    assert!(episodes > 0, "{kept}");
+    let log0 = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap();
+    assert!(
+        log0.contains(&format!("({episodes} episodes finished)")),
+        "{kept}\n{log0}"
+    );
     // Every batch an actor that stopped cleanly sent was received: its own count (in its log)
     // equals the learner's, and none is missing.
     let logs = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap()
@@ -496,6 +521,11 @@ fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
         assert_eq!(num(row, "iteration"), i as f64);
     }
     assert_eq!(num(&rows[40], "env_steps"), 4000.0);
+    // The resumed run's actors went on from the training starts the stopped ones kept.
+    for id in [0, 1] {
+        let log = std::fs::read_to_string(run.join(format!("actors/actor-{id}.log"))).unwrap();
+        assert!(log.contains("training starts: going on from"), "{log}");
+    }
     let final_eval = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
     assert!(final_eval.contains("| 100 |"), "{final_eval}");
     assert_clean_and_remove(&transport, &run);

@@ -126,6 +126,29 @@ impl Actor {
         self.env.training_starts_summary()
     }
 
+    /// What the env's training starts have learned (`Env::training_starts_state`).
+    pub fn training_starts_state(&self) -> Vec<f64> {
+        self.env.training_starts_state()
+    }
+
+    /// Goes on from the training starts an earlier actor left: `episodes_finished` episodes
+    /// done (what a ramp counts) and the env's learned `values`; the current episode, not yet
+    /// stepped, starts again from them. Refuses values the env cannot hold, changing nothing.
+    pub fn continue_training_starts(
+        &mut self,
+        episodes_finished: u64,
+        values: &[f64],
+    ) -> Result<(), String> {
+        if !self.episode_actions.is_empty() {
+            return Err("the actor has stepped its episode already".into());
+        }
+        self.env.restore_training_starts(values)?;
+        self.episodes_finished = episodes_finished;
+        self.env.set_training_episode(episodes_finished);
+        self.env.reset(self.episode_seed, &mut self.stepper.obs);
+        Ok(())
+    }
+
     /// The number of policy parameters `step` expects.
     pub fn param_count(&self) -> usize {
         self.policy.n_params()

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use hiu_actor::{run_remote_actor, RemoteActorOptions, RemoteActorReport};
+use hiu_actor::{run_remote_actor, RemoteActorOptions, RemoteActorReport, TrainingStartsFile};
 use hiu_envs::acting::Actor;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, ConfigError};
@@ -50,8 +50,13 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
         options.actor_id,
         command.run_dir.display()
     );
-    run_remote_actor(&mut actor, &transport, options, &mut |line| {
-        println!("{line}")
-    })
+    let starts = TrainingStartsFile::of_slot(&command.run_dir, options.actor_id);
+    run_remote_actor(
+        &mut actor,
+        &transport,
+        options,
+        Some(&starts),
+        &mut |line| println!("{line}"),
+    )
     .map_err(TrainError::Io)
 }

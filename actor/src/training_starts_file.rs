@@ -1,0 +1,205 @@
+//! An actor process's training starts on disk, so that the process that takes over its slot
+//! (the launcher restarts a crashed or stalled actor; a resumed run starts its actors again)
+//! goes on from them: the episodes it has finished, which Pusher's capture-start ramp counts,
+//! and what the env's training starts have learned (`Env::training_starts_state`, Pusher's
+//! frontier curriculum). Without it a restarted actor would begin its ramp or curriculum
+//! again from the pocket.
+//!
+//! The file is two lines of text: `episodes_finished N` and `values V1 V2 ...` (f64 written so
+//! that they read back exactly). It is replaced atomically (written beside, then renamed), so
+//! a process killed mid-write leaves the previous one.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use hiu_envs::acting::Actor;
+
+/// How often an actor writes its training starts (and once more when it stops): a killed
+/// actor's successor loses at most this much of them.
+const SAVE_EVERY: Duration = Duration::from_secs(5);
+
+/// Where one actor slot keeps its training starts.
+#[derive(Clone, Debug)]
+pub struct TrainingStartsFile {
+    path: PathBuf,
+}
+
+/// What the file holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainingStarts {
+    pub episodes_finished: u64,
+    pub values: Vec<f64>,
+}
+
+impl TrainingStartsFile {
+    /// The file of actor slot `actor_id` in the run folder's `actors/`.
+    pub fn of_slot(run_dir: &Path, actor_id: u32) -> Self {
+        TrainingStartsFile {
+            path: run_dir
+                .join("actors")
+                .join(format!("actor-{actor_id}.training_starts")),
+        }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The slot's training starts; `None` where no process of the slot has written any.
+    pub fn load(&self) -> Result<Option<TrainingStarts>, String> {
+        let text = match std::fs::read_to_string(&self.path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(format!("cannot read {}: {e}", self.path.display())),
+        };
+        parse(&text)
+            .map(Some)
+            .map_err(|why| format!("{}: {why}", self.path.display()))
+    }
+
+    pub fn save(&self, starts: &TrainingStarts) -> Result<(), String> {
+        let mut text = format!("episodes_finished {}\nvalues", starts.episodes_finished);
+        for v in &starts.values {
+            text.push_str(&format!(" {v}"));
+        }
+        text.push('\n');
+        let fail = |e: std::io::Error| format!("cannot write {}: {e}", self.path.display());
+        if let Some(dir) = self.path.parent() {
+            std::fs::create_dir_all(dir).map_err(fail)?;
+        }
+        let partial = self.path.with_extension("training_starts.partial");
+        std::fs::write(&partial, text).map_err(fail)?;
+        std::fs::rename(&partial, &self.path).map_err(fail)
+    }
+}
+
+/// Keeps an actor's training starts in its slot's file.
+pub(crate) struct StartsKeeper<'a> {
+    file: &'a TrainingStartsFile,
+    saved: Instant,
+    /// A failed write is logged once; the actor goes on without the file.
+    failed: bool,
+}
+
+impl<'a> StartsKeeper<'a> {
+    /// Puts `actor` where the slot's file left its training starts, if it can; a file it
+    /// cannot use is logged and the actor starts afresh (and overwrites it).
+    pub(crate) fn resume(
+        file: &'a TrainingStartsFile,
+        actor: &mut Actor,
+        log: &mut dyn FnMut(&str),
+    ) -> Self {
+        let went_on = file.load().and_then(|found| {
+            found
+                .map(|s| {
+                    actor
+                        .continue_training_starts(s.episodes_finished, &s.values)
+                        .map(|()| s.episodes_finished)
+                })
+                .transpose()
+        });
+        match went_on {
+            Ok(Some(episodes)) => log(&format!(
+                "training starts: going on from {} ({episodes} episodes finished)",
+                file.path().display()
+            )),
+            Ok(None) => {}
+            Err(why) => log(&format!("training starts: ignoring {why}; starting afresh")),
+        }
+        StartsKeeper {
+            file,
+            saved: Instant::now(),
+            failed: false,
+        }
+    }
+
+    /// Whether it is time to write the starts again.
+    pub(crate) fn due(&self) -> bool {
+        self.saved.elapsed() >= SAVE_EVERY
+    }
+
+    pub(crate) fn save(&mut self, actor: &Actor, log: &mut dyn FnMut(&str)) {
+        self.saved = Instant::now();
+        let starts = TrainingStarts {
+            episodes_finished: actor.episodes_finished,
+            values: actor.training_starts_state(),
+        };
+        if let Err(why) = self.file.save(&starts) {
+            if !self.failed {
+                log(&format!("training starts not kept: {why}"));
+            }
+            self.failed = true;
+        }
+    }
+}
+
+fn parse(text: &str) -> Result<TrainingStarts, String> {
+    let mut lines = text.lines();
+    let mut field = |name: &str| {
+        lines
+            .next()
+            .and_then(|l| l.strip_prefix(name))
+            .ok_or(format!("expected a line beginning with '{name}'"))
+    };
+    let episodes = field("episodes_finished ")?;
+    let episodes_finished = episodes
+        .trim()
+        .parse()
+        .map_err(|_| format!("episodes_finished '{episodes}' is not a count"))?;
+    let values = field("values")?
+        .split_whitespace()
+        .map(|v| {
+            v.parse()
+                .map_err(|_| format!("value '{v}' is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(TrainingStarts {
+        episodes_finished,
+        values,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn training_starts_read_back_exactly_and_damage_is_named() {
+        let dir = std::env::temp_dir().join(format!("hiu-starts-{}", std::process::id()));
+        let file = TrainingStartsFile::of_slot(&dir, 3);
+        assert_eq!(file.load(), Ok(None));
+        let starts = TrainingStarts {
+            episodes_finished: 1234,
+            values: vec![0.1, 1.0 / 3.0, 0.0, 20.0, 1e-300],
+        };
+        file.save(&starts).unwrap();
+        assert_eq!(file.load(), Ok(Some(starts.clone())));
+        let empty = TrainingStarts {
+            episodes_finished: 7,
+            values: vec![],
+        };
+        file.save(&empty).unwrap();
+        assert_eq!(file.load(), Ok(Some(empty)));
+        for (text, why) in [
+            ("", "expected a line beginning with 'episodes_finished '"),
+            (
+                "episodes_finished x\nvalues\n",
+                "episodes_finished 'x' is not a count",
+            ),
+            (
+                "episodes_finished 3\n",
+                "expected a line beginning with 'values'",
+            ),
+            (
+                "episodes_finished 3\nvalues 0.5 abc\n",
+                "value 'abc' is not a number",
+            ),
+        ] {
+            std::fs::write(file.path(), text).unwrap();
+            let err = file.load().unwrap_err();
+            assert!(err.ends_with(why), "{err}");
+            assert!(err.contains("actor-3.training_starts"), "{err}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
