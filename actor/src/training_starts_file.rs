@@ -95,6 +95,7 @@ impl<'a> StartsKeeper<'a> {
                     actor
                         .continue_training_starts(s.episodes_finished, &s.values)
                         .map(|()| s.episodes_finished)
+                        .map_err(|why| format!("{}: {why}", file.path().display()))
                 })
                 .transpose()
         });
