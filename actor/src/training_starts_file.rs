@@ -14,8 +14,9 @@ use std::time::{Duration, Instant};
 
 use hiu_envs::acting::Actor;
 
-/// How often an actor writes its training starts (and once more when it stops): a killed
-/// actor's successor loses at most this much of them.
+/// How often an actor writes its training starts (after its first batch, then at this
+/// interval and once more when it stops): a killed actor's successor loses at most this much
+/// of them.
 const SAVE_EVERY: Duration = Duration::from_secs(5);
 
 /// Where one actor slot keeps its training starts.
@@ -76,7 +77,8 @@ impl TrainingStartsFile {
 /// Keeps an actor's training starts in its slot's file.
 pub(crate) struct StartsKeeper<'a> {
     file: &'a TrainingStartsFile,
-    saved: Instant,
+    /// When it last wrote them (`None`: not yet, so the first batch writes them at once).
+    saved: Option<Instant>,
     /// A failed write is logged once; the actor goes on without the file.
     failed: bool,
 }
@@ -109,18 +111,18 @@ impl<'a> StartsKeeper<'a> {
         }
         StartsKeeper {
             file,
-            saved: Instant::now(),
+            saved: None,
             failed: false,
         }
     }
 
     /// Whether it is time to write the starts again.
     pub(crate) fn due(&self) -> bool {
-        self.saved.elapsed() >= SAVE_EVERY
+        self.saved.is_none_or(|t| t.elapsed() >= SAVE_EVERY)
     }
 
     pub(crate) fn save(&mut self, actor: &Actor, log: &mut dyn FnMut(&str)) {
-        self.saved = Instant::now();
+        self.saved = Some(Instant::now());
         let starts = TrainingStarts {
             episodes_finished: actor.episodes_finished,
             values: actor.training_starts_state(),

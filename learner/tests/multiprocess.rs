@@ -193,7 +193,7 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         .find(|r| r["actor_id"] == "0")
         .expect("actor 0 has sent batches");
     let pid: i32 = victim["pid"].parse().unwrap();
-    // Killed once it has kept its training starts (every 5 s).
+    // It keeps its training starts after its first batch, then every 5 s.
     let starts = run.join("actors/actor-0.training_starts");
     let deadline = std::time::Instant::now() + Duration::from_secs(60);
     while !starts.exists() {
@@ -202,9 +202,12 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
             "no {}",
             starts.display()
         );
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(10));
     }
     let kept = std::fs::read_to_string(&starts).unwrap();
+    let kept: u64 = kept.lines().next().unwrap()["episodes_finished ".len()..]
+        .parse()
+        .unwrap();
     assert!(Command::new("kill")
         .args(["-9", &pid.to_string()])
         .status()
@@ -225,19 +228,24 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         .filter(|r| r["actor_id"] == "0" && r["pid"] != pid.to_string())
         .collect();
     assert!(!restarted.is_empty(), "actor 0 was not restarted: {a:?}");
-    // Its successor went on from the episodes it had finished (what Pusher's ramp counts).
-    let episodes = kept
+    // Its successor went on from the episodes it had finished (what Pusher's ramp counts):
+    // those it had kept when it was seen, or more if it wrote again before the kill.
+    let log0 = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap();
+    let went_on = log0
         .lines()
+        .find_map(|l| l.split_once("training starts: going on from "))
+        .unwrap_or_else(|| panic!("{log0}"))
+        .1;
+    let episodes: u64 = went_on
+        .split(" (")
+        .nth(1)
+        .unwrap()
+        .split(' ')
         .next()
         .unwrap()
-        .strip_prefix("episodes_finished ");
-    let episodes: u64 = episodes.unwrap().parse().unwrap();
-    assert!(episodes > 0, "{kept}");
-    let log0 = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap();
-    assert!(
-        log0.contains(&format!("({episodes} episodes finished)")),
-        "{kept}\n{log0}"
-    );
+        .parse()
+        .unwrap();
+    assert!(episodes >= kept, "kept {kept}, went on from {went_on}");
     // Every batch an actor that stopped cleanly sent was received: its own count (in its log)
     // equals the learner's, and none is missing.
     let logs = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap()
