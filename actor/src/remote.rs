@@ -15,7 +15,9 @@ use hiu_shared::wire::{
     actor_node_name, env_id_bytes, ActorAck, ActorPorts, LearnerStatus, PolicyWeightsHeader,
     TransitionBatchHeader, Transport, LEARNER_NODE, WIRE_FORMAT,
 };
+use iceoryx2::node::Node;
 use iceoryx2::service::header::payload_header::PayloadHeader;
+use iceoryx2::service::ipc;
 
 use crate::training_starts_file::{StartsKeeper, TrainingStartsFile};
 
@@ -68,24 +70,7 @@ pub fn run_remote_actor(
     let mut keeper = starts.map(|file| StartsKeeper::resume(file, actor, log));
     let pid = std::process::id();
     let node = transport.node(&actor_node_name(options.actor_id, pid))?;
-    let batch_floats = options.batch_transitions * actor.layout().record_len();
-    let mut link = Link {
-        ports: transport.actor_ports(&node, batch_floats)?,
-        // Weights and status are taken from the learner's node only (a second learner is
-        // refused by the learner itself, so the name is unique while one runs).
-        learner_node: transport.live_node_id(LEARNER_NODE),
-        learner: LearnerWatch::new(transport),
-        params: vec![0.0f32; actor.param_count()],
-        version: 0,
-        weights_fit: true,
-        status: LearnerStatus::default(),
-        ack: ActorAck::default(),
-        sequence: 0,
-        transitions_sent: 0,
-        refusals: 0,
-        options,
-        pid,
-    };
+    let mut link = Link::open(transport, &node, actor, options, pid)?;
     let mut backoff = MIN_WAIT;
     let stop_reason = loop {
         if node.wait(Duration::ZERO).is_err() {
@@ -167,7 +152,35 @@ struct Link<'a> {
     pid: u32,
 }
 
-impl Link<'_> {
+impl<'a> Link<'a> {
+    /// The actor's ports on `node`, before it has heard from the learner.
+    fn open(
+        transport: &'a Transport,
+        node: &Node<ipc::Service>,
+        actor: &Actor,
+        options: RemoteActorOptions,
+        pid: u32,
+    ) -> Result<Self, String> {
+        let batch_floats = options.batch_transitions * actor.layout().record_len();
+        Ok(Link {
+            ports: transport.actor_ports(node, batch_floats)?,
+            // Weights and status are taken from the learner's node only (a second learner is
+            // refused by the learner itself, so the name is unique while one runs).
+            learner_node: transport.live_node_id(LEARNER_NODE),
+            learner: LearnerWatch::new(transport),
+            params: vec![0.0f32; actor.param_count()],
+            version: 0,
+            weights_fit: true,
+            status: LearnerStatus::default(),
+            ack: ActorAck::default(),
+            sequence: 0,
+            transitions_sent: 0,
+            refusals: 0,
+            options,
+            pid,
+        })
+    }
+
     fn is_learner(&self, sender: u128) -> bool {
         self.learner_node.is_some_and(|id| id == sender)
     }
