@@ -95,6 +95,15 @@ fn progress(run: &Path) -> Vec<HashMap<String, String>> {
     table(&run.join("progress.csv"))
 }
 
+/// The number that follows the first `marker` in `text` (up to the next space).
+fn number_after(text: &str, marker: &str) -> f64 {
+    let after = text
+        .split_once(marker)
+        .unwrap_or_else(|| panic!("{text}"))
+        .1;
+    after.split(' ').next().unwrap().parse().unwrap()
+}
+
 fn actors(run: &Path) -> Vec<HashMap<String, String>> {
     table(&run.join("actors.csv"))
 }
@@ -236,16 +245,11 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         .find_map(|l| l.split_once("training starts: going on from "))
         .unwrap_or_else(|| panic!("{log0}"))
         .1;
-    let episodes: u64 = went_on
-        .split(" (")
-        .nth(1)
-        .unwrap()
-        .split(' ')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(episodes >= kept, "kept {kept}, went on from {went_on}");
+    let episodes = number_after(went_on, " (");
+    assert!(
+        episodes >= kept as f64,
+        "kept {kept}, went on from {went_on}"
+    );
     // Every batch an actor that stopped cleanly sent was received: its own count (in its log)
     // equals the learner's, and none is missing.
     let logs = std::fs::read_to_string(run.join("actors/actor-0.log")).unwrap()
@@ -255,15 +259,7 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
             .lines()
             .find(|l| l.contains(&format!("(pid {}) stopped", row["pid"])))
             .unwrap_or_else(|| panic!("no stop line for pid {}: {logs}", row["pid"]));
-        let n: f64 = sent
-            .split("sent ")
-            .nth(1)
-            .unwrap()
-            .split(' ')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap();
+        let n = number_after(sent, "sent ");
         assert!(sent.contains("all acknowledged"), "{sent}");
         assert_eq!(
             num(row, "batches_received") + num(row, "batches_rejected"),
