@@ -15,10 +15,8 @@ use crate::algo::lanes::Lanes;
 use crate::algo::tasks::TaskMap;
 use crate::config::Config;
 
-/// Every task's evaluation of one policy: the scores, the printed tables and the CSV rows.
+/// Every task's evaluation of one policy: the printed tables and the CSV rows.
 pub struct EvaluationReport {
-    /// Per env task, in env order.
-    pub results: Vec<EvalResult>,
     /// The results table and, where the env classifies its episodes, the outcome table.
     pub table: String,
     /// One row per episode (`episodes_csv`).
@@ -45,11 +43,7 @@ impl EvaluationReport {
         let mut table = results_table(title, &spec, net.0, tasks, &results);
         table.push_str(&outcome_table(&spec, eval, &records));
         let csv = episodes_csv(&spec, eval, &records);
-        EvaluationReport {
-            results,
-            table,
-            csv,
-        }
+        EvaluationReport { table, csv }
     }
 }
 
