@@ -158,6 +158,32 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     for row in rows {
         assert!(md.lines().any(|l| l == row), "no line {row} in:\n{md}");
     }
+    // Final evaluations (configs/nav2d.toml asks for 100 episodes; Navigation2D defines no
+    // success): per run the mean return of its x episodes.
+    let x_final: Vec<f64> = hiu1
+        .iter()
+        .map(|run| {
+            let csv = fs::read_to_string(out.join(run).join("final_eval_episodes.csv")).unwrap();
+            let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+            let (task, ret) = (0, header.iter().position(|&c| c == "return").unwrap());
+            let x: Vec<f64> = csv
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').collect::<Vec<_>>())
+                .filter(|cells| cells[task] == "x")
+                .map(|cells| cells[ret].parse().unwrap())
+                .collect();
+            assert_eq!(x.len(), 100, "{run}");
+            x.iter().sum::<f64>() / 100.0
+        })
+        .collect();
+    let mean = x_final.iter().sum::<f64>() / 2.0;
+    let std = (x_final.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
+    let final_row = format!("| x | hiusac-1 | 2 | 100 | {} | – |", cell((mean, std)));
+    assert!(
+        md.lines().any(|l| l == final_row),
+        "no line {final_row} in:\n{md}"
+    );
     // Untrained: row 0 of the four runs shown for task x.
     let row0: Vec<f64> = RUNS
         .iter()
@@ -208,7 +234,7 @@ fn random_row_of_task_x(runs: [&Path; 2]) -> String {
         let mut env = config.env.make(Some(eval.horizon)).unwrap();
         let spec = env.spec().clone();
         let mut rng =
-            hiu_shared::Rng::new(eval.seed ^ hiu_learner::plots::report::RANDOM_SEED_SALT);
+            hiu_shared::Rng::new(eval.seed ^ hiu_learner::plots::random_baseline::RANDOM_SEED_SALT);
         let (mut obs, mut next) = (vec![0.0; spec.obs_dim], vec![0.0; spec.obs_dim]);
         let (mut reward, mut done) = (vec![0.0; spec.n_tasks()], vec![false; spec.n_tasks()]);
         for episode in 0..eval.episodes {
@@ -501,13 +527,44 @@ fn fake_run(
 }
 
 #[test]
-fn the_report_averages_the_last_ten_evaluations_and_lists_unfinished_runs() {
+fn the_report_averages_the_last_ten_evaluations_quotes_final_evaluations_and_lists_unfinished_runs()
+{
     let dir = temp_dir("report");
     fake_run(&dir, "a", "hiusac-2", None, 13, 1.0, true);
     fake_run(&dir, "b", "hiusac-2", None, 13, 3.0, true);
     fake_run(&dir, "c", "hiusac-2", None, 5, 1.0, true);
     fake_run(&dir, "d", "hiusac-2", None, 0, 1.0, true);
     fake_run(&dir, "e", "sac", Some("compound"), 13, 2.0, false);
+    // Final evaluations: a scores 15 (succeeding twice), b 40 (once in two), the partial c is
+    // left out, and e's damaged file is named.
+    let final_eval = |run: &str, text: &str| {
+        fs::write(dir.join(run).join("final_eval_episodes.csv"), text).unwrap();
+    };
+    let episodes = |(r0, s0), (r1, s1)| {
+        ["x", "y", "compound"]
+            .iter()
+            .map(|t| format!("{t},0,{r0},{s0}\n{t},1,{r1},{s1}\n"))
+            .collect::<String>()
+    };
+    final_eval(
+        "a",
+        &format!(
+            "task,episode,return,success\n{}",
+            episodes((10, 1), (20, 1))
+        ),
+    );
+    final_eval(
+        "b",
+        &format!(
+            "task,episode,return,success\n{}",
+            episodes((30, 1), (50, 0))
+        ),
+    );
+    final_eval(
+        "c",
+        &format!("task,episode,return,success\n{}", episodes((0, 0), (0, 0))),
+    );
+    final_eval("e", "task,return,success\nx,1\n");
     let md = report(&dir, &dir.join("report.md"));
     // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5.
     let expected = [
@@ -518,12 +575,26 @@ fn the_report_averages_the_last_ten_evaluations_and_lists_unfinished_runs() {
         "| `c` | partial (4/12 iterations) | 400 | 6.0 |",
         "| `d` | not started | – | – |",
         "| `e` | complete | 1200 | 18.0 |",
+        "| compound | hiusac-2 | 2 | 2 | 27.50 ± 12.50 | 0.75 ± 0.25 |",
+        "| y | hiusac-2 | 2 | 2 | 27.50 ± 12.50 | 0.75 ± 0.25 |",
     ];
     for line in expected {
         assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
     }
     assert!(
         md.contains("Not complete, left out of the figure and table: `c`, `d`."),
+        "{md}"
+    );
+    let damaged = format!(
+        "- {}: line 2: 2 cells, the header has 3",
+        dir.join("e/final_eval_episodes.csv").display()
+    );
+    assert!(
+        md.lines().any(|l| l == damaged),
+        "no line {damaged} in:\n{md}"
+    );
+    assert!(
+        !md.contains("| compound | sac (trained on compound) | 1 | 2 |"),
         "{md}"
     );
     assert!(dir.join("figures/navigation2d-1200.png").is_file());

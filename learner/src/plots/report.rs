@@ -1,6 +1,7 @@
 //! `hiu report DIR`: per env of a sweep's run folders the paper's learning-curve figure (one
 //! panel per task: HIUSAC-1, HIUSAC-2 and single-task SAC trained on that task) and its table
-//! of final returns. A pure function of each run's `config.toml` and `progress.csv`.
+//! of final returns, and the final evaluations of the runs that made one. A pure function of
+//! each run's `config.toml`, `progress.csv` and `final_eval_episodes.csv`.
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -10,8 +11,9 @@ use hiu_shared::EnvSpec;
 
 use crate::algo::tasks::task_label;
 use crate::config::{Algo, Config};
-use crate::eval::{eval_spec, evaluate_random, EvalResult};
 use crate::plots::curves::{draw_panels, method_colour, spec_and_sac_task, Curve, Panel, Series};
+use crate::plots::final_evaluation::FinalEvaluation;
+use crate::plots::random_baseline::{random_policy, random_row};
 use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
 
@@ -27,6 +29,8 @@ struct Run {
     sac_task: Option<usize>,
     /// progress.csv, if the run has started.
     table: Option<ProgressTable>,
+    /// final_eval_episodes.csv, if the run made one, or why it cannot be read.
+    final_eval: Result<Option<FinalEvaluation>, String>,
 }
 
 impl Run {
@@ -38,12 +42,14 @@ impl Run {
             .exists()
             .then(|| ProgressTable::read(&csv))
             .transpose()?;
+        let final_eval = FinalEvaluation::read(dir, &spec);
         Ok(Run {
             name,
             config,
             spec,
             sac_task,
             table,
+            final_eval,
         })
     }
 
@@ -196,7 +202,7 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
     // An external env cannot be stepped here: its random row is the Python baseline's.
     let random = match config.env.external {
         true => None,
-        false => Some(random_policy(runs)?),
+        false => Some(random_policy(runs.iter().map(|r| &r.config))?),
     };
     for &task in &order {
         text.push_str(&task_rows(&complete, spec, task));
@@ -210,6 +216,7 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
              one by the evaluator's protocol).\n",
         );
     }
+    text.push_str(&final_evaluations(&complete, spec, &order));
     text.push_str("\n| run | status | env steps | wall-clock (s) |\n|---|---|---|---|\n");
     for run in runs {
         let status = match run.iterations_done() {
@@ -283,60 +290,70 @@ fn finals(runs: &[&Run], column: &str) -> Option<Vec<f64>> {
         .collect()
 }
 
-fn cell((mean, std): (f64, f64)) -> String {
+pub(super) fn cell((mean, std): (f64, f64)) -> String {
     format!("{mean:.2} ± {std:.2}")
 }
 
-/// Salt of the random baseline's action stream (its start states are the evaluation's).
-pub const RANDOM_SEED_SALT: u64 = 0x0A11_D1CE;
-
-/// Every env task scored under uniformly random actions, by the evaluation protocol of each
-/// seed among `runs` (their start states), the episodes of all seeds pooled.
-fn random_policy(runs: &[Run]) -> Result<Vec<EvalResult>, String> {
-    let mut by_seed = BTreeMap::new();
-    for run in runs {
-        by_seed.entry(run.config.run.seed).or_insert(&run.config);
-    }
-    let mut per_seed = Vec::with_capacity(by_seed.len());
-    for config in by_seed.values() {
-        let mut env = config
-            .env
-            .make(Some(config.eval.horizon))
-            .map_err(|e| e.to_string())?;
-        let eval = eval_spec(config, config.eval.episodes);
-        per_seed.push(
-            (0..env.spec().n_tasks())
-                .map(|column| {
-                    evaluate_random(env.as_mut(), column, &eval, eval.seed ^ RANDOM_SEED_SALT)
-                })
-                .collect::<Vec<_>>(),
-        );
-    }
-    let tasks = per_seed.first().map_or(0, Vec::len);
-    Ok((0..tasks)
-        .map(|task| pooled(&per_seed.iter().map(|r| r[task]).collect::<Vec<_>>()))
-        .collect())
-}
-
-/// Several evaluations as one over all their episodes: the mean, the standard deviation over
-/// all episodes (population, as each part's) and the success fraction. The gate's fractions
-/// are left out, as the random row shows none.
-fn pooled(parts: &[EvalResult]) -> EvalResult {
-    let episodes: usize = parts.iter().map(|r| r.episodes).sum();
-    let weight = |r: &EvalResult| r.episodes as f64 / episodes as f64;
-    let mean: f64 = parts.iter().map(|r| weight(r) * r.mean).sum();
-    let square: f64 = parts
+/// The table of the final evaluations (`eval.final_episodes`) that complete runs made: per task
+/// and method the runs that have one, the episodes each scored, and mean ± std over those runs
+/// of each run's mean return and success fraction. Empty when no run made one; a run whose file
+/// cannot be read is named under the table.
+fn final_evaluations(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
+    let evaluated = |r: &&Run| matches!(r.final_eval, Ok(Some(_)));
+    let damaged: Vec<String> = runs
         .iter()
-        .map(|r| weight(r) * (r.std * r.std + r.mean * r.mean))
-        .sum();
-    EvalResult {
-        mean,
-        std: (square - mean * mean).max(0.0).sqrt(),
-        episodes,
-        success: parts.iter().map(|r| r.success.map(|s| weight(r) * s)).sum(),
-        capture: None,
-        captured: None,
+        .filter_map(|r| r.final_eval.as_ref().err())
+        .map(|e| format!("- {e}"))
+        .collect();
+    if !runs.iter().any(evaluated) && damaged.is_empty() {
+        return String::new();
     }
+    let mut text = String::from(
+        "\nFinal evaluation of the runs that made one (`eval.final_episodes`, \
+         `final_eval_episodes.csv`): each run's final policy over more episodes per task than \
+         an iteration's evaluation (its starts and more); mean ± std over runs of each run's \
+         mean.\n\n\
+         | task | method | runs | episodes per run | return | success |\n|---|---|---|---|---|---|\n",
+    );
+    for &task in order {
+        for method in METHODS {
+            let scores: Vec<_> = group(runs, method, task)
+                .into_iter()
+                .filter_map(|r| Some(r.final_eval.as_ref().ok()?.as_ref()?.tasks[task]))
+                .collect();
+            if scores.is_empty() {
+                continue;
+            }
+            let returns: Vec<f64> = scores.iter().map(|s| s.mean_return).collect();
+            let success: Option<Vec<f64>> = scores.iter().map(|s| s.success).collect();
+            let (fewest, most) = scores.iter().fold((usize::MAX, 0), |(lo, hi), s| {
+                (lo.min(s.episodes), hi.max(s.episodes))
+            });
+            let episodes = match fewest == most {
+                true => most.to_string(),
+                false => format!("{fewest}-{most}"),
+            };
+            writeln!(
+                text,
+                "| {} | {} | {} | {episodes} | {} | {} |",
+                spec.task_names[task],
+                label(method, spec, task),
+                scores.len(),
+                cell(mean_std(&returns)),
+                success.map_or("–".into(), |v| cell(mean_std(&v)))
+            )
+            .unwrap();
+        }
+    }
+    if !damaged.is_empty() {
+        writeln!(
+            text,
+            "\nFinal evaluations not read:\n{}",
+            damaged.join("\n")
+        )
+        .unwrap();
+    }
+    text
 }
 
 /// An env id as part of a file name: an external env's may hold characters a file name should
@@ -347,17 +364,6 @@ fn file_name_of(env_id: &str) -> String {
         .chars()
         .map(|c| if keep(c) { c } else { '-' })
         .collect()
-}
-
-/// The random baseline's row of env task `task`.
-fn random_row(spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
-    let success = r.success.map_or("–".into(), |s| format!("{s:.2}"));
-    format!(
-        "| {} | uniform random actions | {} episodes | {} | {success} | – |\n",
-        spec.task_names[task],
-        r.episodes,
-        cell((r.mean, r.std))
-    )
 }
 
 /// The table rows of env task `task`: each method, then the untrained policies.
