@@ -98,7 +98,7 @@ pub trait Env: Send {
             return Ok(());
         }
         Err(format!(
-            "this env's training starts keep no state, and the checkpoint holds {} values for it",
+            "this env's training starts keep no state, and the saved ones hold {} values",
             values.len()
         ))
     }

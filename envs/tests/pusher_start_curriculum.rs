@@ -140,7 +140,7 @@ fn a_frontier_pusher_scores_each_episode_by_its_capture_and_draws_more_where_som
     assert!(plain.training_starts_state().is_empty());
     assert_eq!(
         plain.restore_training_starts(&values).unwrap_err(),
-        "the checkpoint holds a start curriculum (20 values) and this env's \
+        "the saved training starts hold a start curriculum (20 values) and this env's \
          capture_start_curriculum is \"uniform\""
     );
     // The training log's line shows each bin's rate, "-" where no episode started yet.

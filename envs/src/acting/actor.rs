@@ -142,10 +142,23 @@ impl Actor {
         if !self.episode_actions.is_empty() {
             return Err("the actor has stepped its episode already".into());
         }
-        self.env.restore_training_starts(values)?;
+        self.reset_with_training_starts(values, episodes_finished, self.episode_seed)?;
         self.episodes_finished = episodes_finished;
+        Ok(())
+    }
+
+    /// Gives the env training-start `values` and the count of `episodes_finished` they came
+    /// with, then resets it into episode `seed`: where `continue_training_starts` and `restore`
+    /// begin the episode they take over.
+    fn reset_with_training_starts(
+        &mut self,
+        values: &[f64],
+        episodes_finished: u64,
+        seed: u64,
+    ) -> Result<(), String> {
+        self.env.restore_training_starts(values)?;
         self.env.set_training_episode(episodes_finished);
-        self.env.reset(self.episode_seed, &mut self.stepper.obs);
+        self.env.reset(seed, &mut self.stepper.obs);
         Ok(())
     }
 
@@ -206,22 +219,21 @@ impl Actor {
     /// at the recorded observation (another env, or a build whose physics differ); after such
     /// an error the actor is mid-replay and must be rebuilt.
     pub fn restore(&mut self, state: &ActorState) -> Result<(), String> {
-        let s = &mut self.stepper;
-        let a_dim = s.env_action.len();
+        let a_dim = self.stepper.env_action.len();
         let rng = Rng::from_words(state.rng).ok_or("the actor's random state is invalid")?;
         let actions = state.episode_actions.chunks_exact(a_dim);
-        if state.obs.len() != s.obs.len() || !actions.remainder().is_empty() {
+        if state.obs.len() != self.stepper.obs.len() || !actions.remainder().is_empty() {
             return Err(format!(
                 "the actor state holds an observation of {} values and {} action values; this env \
                  needs {} per observation and {a_dim} per action",
                 state.obs.len(),
                 state.episode_actions.len(),
-                s.obs.len()
+                self.stepper.obs.len()
             ));
         }
-        self.env.restore_training_starts(&state.training_starts)?;
-        self.env.set_training_episode(state.episodes_finished);
-        self.env.reset(state.episode_seed, &mut s.obs);
+        let (starts, finished) = (&state.training_starts, state.episodes_finished);
+        self.reset_with_training_starts(starts, finished, state.episode_seed)?;
+        let s = &mut self.stepper;
         for action in actions {
             s.env_action.copy_from_slice(action);
             s.step(self.env.as_mut());

@@ -153,7 +153,7 @@ impl Pusher {
         }
         if self.capture_starts.curriculum != CaptureCurriculum::Frontier {
             return Err(format!(
-                "the checkpoint holds a start curriculum ({} values) and this env's \
+                "the saved training starts hold a start curriculum ({} values) and this env's \
                  capture_start_curriculum is \"{}\"",
                 values.len(),
                 self.capture_starts.curriculum.name()
