@@ -203,7 +203,12 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
     };
     let envs = ENV_NAMES.iter().map(|&name| (name, short));
     let pushers = [ramped, anchored, frontier].map(|options| ("pusher", options));
-    for (name, options) in envs.chain(pushers) {
+    // Each env with independent draws, and with draws correlated over 8 steps, whose stream the
+    // restored actor must regenerate from the episode's seed.
+    let cases = envs
+        .chain(pushers)
+        .flat_map(|case| [(case, 0.0), (case, 8.0)]);
+    for ((name, options), correlation) in cases {
         let env = || build_env(name, &options).unwrap();
         let spec = env().spec().clone();
         let mut run_config = config("nav2d.toml");
@@ -211,7 +216,9 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         let (policy, _) = build_policy(&run_config, &spec).unwrap();
         let params: Vec<f32> = policy.init(&mut Rng::new(3));
         let done = spec.compound_index();
-        let mut actor = Actor::new(env(), policy.clone(), done, 11);
+        let new_actor =
+            |seed| Actor::new(env(), policy.clone(), done, seed).with_correlated_noise(correlation);
+        let mut actor = new_actor(11);
         let mut record = vec![0.0f32; actor.layout().record_len()];
         for _ in 0..100 {
             actor.step(&params, &mut record);
@@ -223,7 +230,7 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         assert!(!state.episode_actions.is_empty(), "{name}: {state:?}");
 
         // Another actor (another seed, fresh env) put into that state continues identically.
-        let mut copy = Actor::new(env(), policy.clone(), done, 99);
+        let mut copy = new_actor(99);
         copy.restore(&state).unwrap();
         assert_eq!(copy.state(), state);
         let mut copy_record = record.clone();
@@ -237,7 +244,7 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         // A successor process of the slot goes on from what this actor kept (its episodes, the
         // ramp's count, and its learned starts): its first episode starts as an env holding
         // them starts the successor's episode seed; once stepped it takes no more.
-        let mut successor = Actor::new(env(), policy.clone(), done, 99);
+        let mut successor = new_actor(99);
         successor
             .continue_training_starts(state.episodes_finished, &state.training_starts)
             .unwrap();
@@ -259,9 +266,7 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
         // A state whose observation the replay does not reach is refused.
         let mut wrong = state.clone();
         wrong.obs[0] += 1e-3;
-        let err = Actor::new(env(), policy.clone(), done, 5)
-            .restore(&wrong)
-            .unwrap_err();
+        let err = new_actor(5).restore(&wrong).unwrap_err();
         assert!(
             err.contains("does not reach the recorded observation"),
             "{err}"
@@ -272,9 +277,7 @@ fn actor_state_replays_every_env_to_a_bit_identical_continuation() {
                 episodes_finished: 0,
                 ..state.clone()
             };
-            let err = Actor::new(env(), policy, done, 5)
-                .restore(&earlier)
-                .unwrap_err();
+            let err = new_actor(5).restore(&earlier).unwrap_err();
             assert!(err.contains("does not reach"), "{err}");
         }
     }

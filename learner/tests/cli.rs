@@ -161,6 +161,11 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
             "sac.lr_q = -1: must be a positive number",
         ),
         (
+            "batch_size = 64",
+            "batch_size = 64\nnoise_correlation_steps = -20.0",
+            "train.noise_correlation_steps = -20: must be a finite number >= 0 (0: independent draws)",
+        ),
+        (
             "keep_last = 3",
             "keep_last = 0",
             "checkpoint.keep_last = 0: must be at least 1",

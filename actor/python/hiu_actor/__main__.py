@@ -59,7 +59,8 @@ def _run(args):
     done_column = spec.n_tasks - 1 if algo != "sac" else _sac_task(run.get("task"), spec)
     pid = os.getpid()
     seed = args.seed if args.seed is not None else (time.time_ns() ^ (pid << 32)) % (1 << 64)
-    actor = Actor(env, policy, done_column, seed)
+    correlation = config.get("train", {}).get("noise_correlation_steps", 0.0)
+    actor = Actor(env, policy, done_column, seed, noise_correlation_steps=correlation)
     actor_id = args.id if args.id is not None else 1000 + pid % 1000
     batch = config.get("actors", {}).get("batch_transitions", 32)
     print(f"actor {actor_id} (pid {pid}) on {spec.id} (the run's env: {run_env}), seed {seed}, run {args.run}", flush=True)

@@ -38,7 +38,11 @@ def actor_node_name(actor_id, pid):
 class Actor:
     """One env and the sampling state of the policy acting in it."""
 
-    def __init__(self, env, policy, done_column, seed):
+    def __init__(self, env, policy, done_column, seed, noise_correlation_steps=0.0):
+        """`noise_correlation_steps` (the run's `train.noise_correlation_steps`): 0 draws each
+        action's Gaussian noise afresh; more correlates it over that many steps with an AR(1)
+        process whose every draw is still standard normal, as the Rust actor does
+        (`envs/src/acting/exploration.rs`; this actor's stream is its own)."""
         spec = env.spec
         if policy.obs_dim != spec.obs_dim or policy.action_dim != spec.action_dim:
             raise ValueError("policy and env disagree on the observation or action size")
@@ -51,11 +55,14 @@ class Actor:
         self.reward_at, self.done_at = slice(o + a, o + a + t), slice(o + a + t, o + a + 2 * t)
         self.next_obs_at = slice(o + a + 2 * t, 2 * o + a + 2 * t)
         self.record_len = 2 * o + a + 2 * t + 1
+        self.rho = float(np.exp(-1.0 / noise_correlation_steps)) if noise_correlation_steps > 0 else 0.0
+        self.eps = None  # the episode's last draw; None before its first
         self.low = spec.action_low.astype(np.float32)
         self.span = (spec.action_high - spec.action_low).astype(np.float32)
         self.obs = self._reset()
 
     def _reset(self):
+        self.eps = None
         return np.asarray(self.env.reset(int(self.rng.integers(0, 1 << 63))), np.float32)
 
     def step(self, params, record):
@@ -63,7 +70,11 @@ class Actor:
         action box), steps the env, writes the transition into `record` and starts a new
         episode when this one ended."""
         spec = self.spec
-        eps = self.rng.standard_normal((1, spec.action_dim)).astype(np.float32)
+        eps = self.rng.standard_normal((1, spec.action_dim))
+        if self.rho > 0.0 and self.eps is not None:
+            eps = self.rho * self.eps + np.sqrt(1.0 - self.rho**2) * eps
+        self.eps = eps
+        eps = eps.astype(np.float32)
         if params is None:
             squashed = self.rng.uniform(-1.0, 1.0, spec.action_dim).astype(np.float32)
         else:

@@ -4,7 +4,7 @@ use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
 
-use super::Stepper;
+use super::{CorrelatedNoise, Exploration, Stepper};
 use crate::Env;
 
 /// How the last step ended its episode, if it did.
@@ -50,6 +50,9 @@ pub struct Actor {
     done_column: usize,
     buffers: PolicyBuffers<f32>,
     rng: Rng,
+    /// Draws correlated over steps, when the actor explores with them (`with_correlated_noise`);
+    /// otherwise each step's draws come fresh from `rng`.
+    correlated: Option<CorrelatedNoise>,
     stepper: Stepper,
     pub episodes_finished: u64,
     episode_seed: u64,
@@ -83,11 +86,24 @@ impl Actor {
             done_column,
             buffers: PolicyBuffers::new(&policy, 1),
             rng,
+            correlated: None,
             stepper,
             env,
             policy,
             episodes_finished: 0,
         }
+    }
+
+    /// The same actor exploring with draws correlated over `steps` control steps
+    /// (`CorrelatedNoise`) instead of independent ones; `steps` = 0 keeps them independent.
+    /// Call before the first step.
+    pub fn with_correlated_noise(mut self, steps: f64) -> Self {
+        self.correlated = (steps > 0.0).then(|| {
+            let mut noise = CorrelatedNoise::new(steps, self.stepper.squashed.len());
+            noise.start_episode(self.episode_seed);
+            noise
+        });
+        self
     }
 
     pub fn layout(&self) -> TransitionLayout {
@@ -100,7 +116,10 @@ impl Actor {
     pub fn step(&mut self, params: &[f32], record: &mut [f32]) -> EpisodeEnd {
         let task = self.policy.behaviour_task();
         let (policy, buffers) = ((&self.policy, params), &mut self.buffers);
-        let explore = Some(&mut self.rng);
+        let explore = match &mut self.correlated {
+            Some(noise) => Exploration::Correlated(noise),
+            None => Exploration::Independent(&mut self.rng),
+        };
         self.stepper
             .choose(self.env.spec(), policy, task, buffers, explore);
         self.act(record)
@@ -111,6 +130,10 @@ impl Actor {
     pub fn step_random(&mut self, record: &mut [f32]) -> EpisodeEnd {
         for a in &mut self.stepper.squashed {
             *a = self.rng.uniform_in(-1.0, 1.0) as f32;
+        }
+        // Every step of an episode advances the correlated stream, as `restore`'s replay does.
+        if let Some(noise) = &mut self.correlated {
+            noise.draw(&mut self.buffers.eps[..self.stepper.squashed.len()]);
         }
         self.stepper.scale(self.env.spec());
         self.act(record)
@@ -159,6 +182,9 @@ impl Actor {
         self.env.restore_training_starts(values)?;
         self.env.set_training_episode(episodes_finished);
         self.env.reset(seed, &mut self.stepper.obs);
+        if let Some(noise) = &mut self.correlated {
+            noise.start_episode(seed);
+        }
         Ok(())
     }
 
@@ -198,6 +224,9 @@ impl Actor {
             self.episode_seed = self.rng.next_u64();
             self.env.set_training_episode(self.episodes_finished);
             self.env.reset(self.episode_seed, &mut s.obs);
+            if let Some(noise) = &mut self.correlated {
+                noise.start_episode(self.episode_seed);
+            }
             self.episode_actions.clear();
         }
         end
@@ -238,6 +267,10 @@ impl Actor {
             s.env_action.copy_from_slice(action);
             s.step(self.env.as_mut());
             s.advance();
+            // The noise's stream goes on from where the episode stood.
+            if let Some(noise) = &mut self.correlated {
+                noise.draw(&mut self.buffers.eps[..a_dim]);
+            }
         }
         let same = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
         if !same(&s.obs, &state.obs) {

@@ -5,9 +5,11 @@
 //! processes, so that neither depends on the other.
 
 mod actor;
+mod exploration;
 mod rollout;
 mod step;
 
 pub use actor::{Actor, ActorState, EpisodeEnd};
+pub use exploration::{CorrelatedNoise, Exploration};
 pub use rollout::{rollout, Driver, RecordedStep};
 pub use step::Stepper;

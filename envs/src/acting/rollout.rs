@@ -3,7 +3,7 @@
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::Rng;
 
-use super::Stepper;
+use super::{Exploration, Stepper};
 use crate::{Env, Snapshot};
 
 /// Who acts in a rollout.
@@ -50,7 +50,13 @@ pub fn rollout(
                 task,
             } => {
                 let buffers = buffers.get_or_insert_with(|| PolicyBuffers::new(policy, 1));
-                s.choose(&spec, (policy, params), *task, buffers, None);
+                s.choose(
+                    &spec,
+                    (policy, params),
+                    *task,
+                    buffers,
+                    Exploration::Deterministic,
+                );
             }
             Driver::Random(rng) => {
                 for (i, a) in s.env_action.iter_mut().enumerate() {

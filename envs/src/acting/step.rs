@@ -3,8 +3,9 @@
 
 use hiu_shared::nn::Rows;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
-use hiu_shared::{EnvSpec, Rng};
+use hiu_shared::EnvSpec;
 
+use super::Exploration;
 use crate::{Env, Truncated};
 
 /// Where one env stands between steps, and the buffers a step fills: nothing allocates once
@@ -35,19 +36,20 @@ impl Stepper {
     }
 
     /// Chooses policy `task`'s action at `obs` under `params` (`buffers` are the policy's, for
-    /// one row): a ~ pi(.|s) with noise from `explore`, the deterministic tanh(mean) without;
-    /// then scales it for the env.
+    /// one row): a ~ pi(.|s) with the draws of `explore`, or the deterministic tanh(mean); then
+    /// scales it for the env.
     pub fn choose(
         &mut self,
         spec: &EnvSpec,
         (policy, params): (&PolicyNet, &[f32]),
         task: usize,
         buffers: &mut PolicyBuffers<f32>,
-        explore: Option<&mut Rng>,
+        explore: Exploration<'_>,
     ) {
         match explore {
-            Some(rng) => buffers.sample_noise(rng, 1),
-            None => buffers.zero_noise(1),
+            Exploration::Deterministic => buffers.zero_noise(1),
+            Exploration::Independent(rng) => buffers.sample_noise(rng, 1),
+            Exploration::Correlated(noise) => noise.draw(&mut buffers.eps[..self.squashed.len()]),
         }
         policy.forward(params, Rows::dense(&self.obs, 1, self.obs.len()), buffers);
         let a_dim = self.squashed.len();

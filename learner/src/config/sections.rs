@@ -305,6 +305,11 @@ pub struct TrainConfig {
     /// (the paper has none: default 0).
     #[serde(default)]
     pub random_steps: usize,
+    /// The correlation time (control steps) of the Gaussian draws behind the training actions:
+    /// 0 draws them afresh every step (the paper's); more keeps each action a ~ pi(.|s) but makes
+    /// successive ones alike, so that a damped arm's exploration goes farther.
+    #[serde(default)]
+    pub noise_correlation_steps: f64,
 }
 
 fn two() -> usize {

@@ -61,6 +61,13 @@ impl Config {
             self.train.gradient_steps_per_env_step,
             0,
         )?;
+        within(
+            "train.noise_correlation_steps",
+            self.train.noise_correlation_steps,
+            0.0,
+            f64::MAX,
+            "a finite number >= 0 (0: independent draws)",
+        )?;
         if !(1..=2).contains(&self.train.learner_threads) {
             return Err(ConfigError(format!(
                 "train.learner_threads = {}: must be 1 or 2",

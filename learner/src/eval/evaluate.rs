@@ -4,7 +4,7 @@
 
 use std::ops::Range;
 
-use hiu_envs::acting::Stepper;
+use hiu_envs::acting::{Exploration, Stepper};
 use hiu_envs::Env;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::Rng;
@@ -95,7 +95,9 @@ pub(super) fn policy_episodes(
     let spec = env.spec().clone();
     let mut buffers = PolicyBuffers::new(policy, 1);
     episodes_of(env, reward_column, eval, episodes, |s| {
-        let explore = noise.as_deref_mut();
+        let explore = noise
+            .as_deref_mut()
+            .map_or(Exploration::Deterministic, Exploration::Independent);
         s.choose(&spec, (policy, params), task, &mut buffers, explore)
     })
 }

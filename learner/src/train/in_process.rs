@@ -25,7 +25,8 @@ pub fn in_process_actor(session: &Session) -> Result<Actor, TrainError> {
     let policy = session.agent.policy.clone();
     let env = make_train_env(config, &config.env.name)?;
     let done_column = session.tasks.behaviour_column();
-    Ok(Actor::new(env, policy, done_column, session.actor_seed))
+    let actor = Actor::new(env, policy, done_column, session.actor_seed);
+    Ok(actor.with_correlated_noise(config.train.noise_correlation_steps))
 }
 
 /// The paper's loop from wherever `session` and `actor` stand: an env step, then the gradient

@@ -38,7 +38,8 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
             .map_or(0, |d| d.as_nanos() as u64);
         now ^ ((pid as u64) << 32)
     });
-    let mut actor = Actor::new(env, policy, done_column, seed);
+    let mut actor = Actor::new(env, policy, done_column, seed)
+        .with_correlated_noise(config.train.noise_correlation_steps);
     let transport = Transport::for_run(&command.run_dir).map_err(TrainError::Io)?;
     let options = RemoteActorOptions {
         actor_id: command.id.unwrap_or(1000 + pid % 1000),
