@@ -602,6 +602,43 @@ fn the_report_averages_the_last_ten_evaluations_quotes_final_evaluations_and_lis
 }
 
 #[test]
+fn the_report_gives_runs_that_differ_in_a_setting_sections_of_their_own() {
+    let dir = temp_dir("report-settings");
+    fake_run(&dir, "a", "hiusac-2", None, 13, 1.0, true);
+    fake_run(&dir, "b", "hiusac-2", None, 13, 3.0, true);
+    fake_run(&dir, "g", "hiusac-2", None, 13, 2.0, true);
+    // g differs from a and b in its discount and its seed; the seed is not a setting.
+    let path = dir.join("g/config.toml");
+    let mut config = hiu_learner::config::Config::load(&path).unwrap();
+    config.sac.gamma = 0.995;
+    config.run.seed += 1;
+    fs::write(&path, config.to_toml()).unwrap();
+    let md = report(&dir, &dir.join("report.md"));
+    let expected = [
+        "## navigation2d (1200 env steps), setting 1: sac.gamma = 0.99",
+        "| compound | hiusac-2 | 2 | 15.00 ± 7.50 | 0.70 ± 0.00 | – |",
+        "| `a` | complete | 1200 | 18.0 |",
+        "## navigation2d (1200 env steps), setting 2: sac.gamma = 0.995",
+        "| compound | hiusac-2 | 1 | 15.00 ± 0.00 | 0.70 ± 0.00 | – |",
+        "| `g` | complete | 1200 | 18.0 |",
+    ];
+    let mut lines = md.lines();
+    for line in expected {
+        assert!(
+            lines.any(|l| l == line),
+            "no line {line} in order in:\n{md}"
+        );
+    }
+    for n in [1, 2] {
+        assert!(dir
+            .join(format!("figures/navigation2d-1200-setting-{n}.png"))
+            .is_file());
+    }
+    assert!(!dir.join("figures/navigation2d-1200.png").exists());
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
     let dir = temp_dir("sweep-term");
     let file = sweep_file(

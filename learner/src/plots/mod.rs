@@ -8,3 +8,4 @@ pub mod q_contours;
 pub mod random_baseline;
 pub mod report;
 pub mod run_end;
+pub mod settings;

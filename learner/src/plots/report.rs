@@ -1,7 +1,8 @@
 //! `hiu report DIR`: per env of a sweep's run folders the paper's learning-curve figure (one
 //! panel per task: HIUSAC-1, HIUSAC-2 and single-task SAC trained on that task) and its table
-//! of final returns, and the final evaluations of the runs that made one. A pure function of
-//! each run's `config.toml`, `progress.csv` and `final_eval_episodes.csv`.
+//! of final returns, and the final evaluations of the runs that made one; per env, budget and,
+//! where the runs differ in other settings, each combination of them (`settings.rs`). A pure
+//! function of each run's `config.toml`, `progress.csv` and `final_eval_episodes.csv`.
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -14,6 +15,7 @@ use crate::config::{Algo, Config};
 use crate::plots::curves::{draw_panels, method_colour, spec_and_sac_task, Curve, Panel, Series};
 use crate::plots::final_evaluation::FinalEvaluation;
 use crate::plots::random_baseline::{random_policy, random_row};
+use crate::plots::settings::by_setting;
 use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
 
@@ -150,8 +152,13 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
         dir.display()
     );
     let figures = out.parent().unwrap_or(Path::new("")).join("figures");
-    for runs in sections.values() {
-        text.push_str(&section(runs, &figures)?);
+    for runs in sections.into_values() {
+        let settings = by_setting(runs, |r| &r.config);
+        let several = settings.len() > 1;
+        for (n, (setting, runs)) in settings.iter().enumerate() {
+            let setting = several.then(|| (n + 1, setting.as_str()));
+            text.push_str(&section(runs, setting, &figures)?);
+        }
     }
     if !unreadable.is_empty() {
         text.push_str(&format!(
@@ -162,11 +169,18 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
     std::fs::write(out, text).map_err(|e| format!("cannot write {}: {e}", out.display()))
 }
 
-/// The report of one env at one budget: figure, table of final returns, runs.
-fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
+/// The report of one env at one budget, and of its `setting` (number and label) where the
+/// runs at that budget differ in settings: figure, table of final returns, runs.
+fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Result<String, String> {
     let (spec, config) = (&runs[0].spec, &runs[0].config);
     let steps = config.total_env_steps();
-    let mut text = format!("\n## {} ({steps} env steps)\n\n", spec.id);
+    let mut text = match setting {
+        None => format!("\n## {} ({steps} env steps)\n\n", spec.id),
+        Some((n, label)) => format!(
+            "\n## {} ({steps} env steps), setting {n}: {label}\n\n",
+            spec.id
+        ),
+    };
     let unfinished: Vec<&str> = runs
         .iter()
         .filter(|r| !r.complete())
@@ -189,7 +203,10 @@ fn section(runs: &[Run], figures: &Path) -> Result<String, String> {
     let order: Vec<usize> = std::iter::once(spec.compound_index())
         .chain(0..spec.compound_index())
         .collect();
-    let figure = format!("{}-{steps}.png", file_name_of(&spec.id));
+    let figure = match setting {
+        None => format!("{}-{steps}.png", file_name_of(&spec.id)),
+        Some((n, _)) => format!("{}-{steps}-setting-{n}.png", file_name_of(&spec.id)),
+    };
     let panels = order
         .iter()
         .map(|&task| panel(&complete, spec, task))
