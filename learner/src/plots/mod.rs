@@ -9,3 +9,4 @@ pub mod random_baseline;
 pub mod report;
 pub mod run_end;
 pub mod settings;
+pub mod statistics;

@@ -8,7 +8,7 @@ use hiu_shared::EnvSpec;
 
 use crate::config::Config;
 use crate::eval::{eval_spec, evaluate_random, EvalResult};
-use crate::plots::report::cell;
+use crate::plots::statistics::cell;
 
 /// Salt of the random baseline's action stream (its start states are the evaluation's).
 pub const RANDOM_SEED_SALT: u64 = 0x0A11_D1CE;

@@ -16,11 +16,9 @@ use crate::plots::curves::{draw_panels, method_colour, spec_and_sac_task, Curve,
 use crate::plots::final_evaluation::FinalEvaluation;
 use crate::plots::random_baseline::{random_policy, random_row};
 use crate::plots::settings::by_setting;
+use crate::plots::statistics::{cell, final_value, mean_std, FINAL_EVALUATIONS};
 use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
-
-/// Evaluations at the end of a run that its final return averages.
-pub const FINAL_EVALUATIONS: usize = 10;
 
 /// One run folder as the report sees it.
 struct Run {
@@ -89,24 +87,6 @@ impl Run {
             .copied()
             .flatten()
     }
-}
-
-/// The mean of a run's last `FINAL_EVALUATIONS` evaluations after training began (row 0, the
-/// untrained policy, is not one of them).
-pub fn final_value(column: &[f64]) -> f64 {
-    let trained = &column[1.min(column.len())..];
-    let last = &trained[trained.len().saturating_sub(FINAL_EVALUATIONS)..];
-    last.iter().sum::<f64>() / last.len() as f64
-}
-
-/// Mean and standard deviation (population form, as the figure's band) of `values`.
-pub fn mean_std(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    (
-        mean,
-        (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt(),
-    )
 }
 
 /// A method of the report's rows: HIU-SAC, or SAC trained on one env task.
@@ -305,10 +285,6 @@ fn finals(runs: &[&Run], column: &str) -> Option<Vec<f64>> {
     runs.iter()
         .map(|r| r.values(column).map(|v| final_value(&v)))
         .collect()
-}
-
-pub(super) fn cell((mean, std): (f64, f64)) -> String {
-    format!("{mean:.2} ± {std:.2}")
 }
 
 /// The table of the final evaluations (`eval.final_episodes`) that complete runs made: per task
