@@ -94,6 +94,40 @@ fn a_start_curriculum_survives_its_values_and_refuses_malformed_ones() {
     assert!(refusal(&nan).contains("outside [0, 1]"));
 }
 
+#[test]
+fn an_episode_is_scored_in_the_bin_it_started_in_not_the_one_drawn() {
+    let mut curriculum = StartCurriculum::default();
+    let mut rng = Rng::new(2);
+    let drawn = bin_of(curriculum.draw(&mut rng));
+    // A way back that halved: the start lies in a nearer bin than drawn (or farther, for a
+    // draw in bin 0).
+    let started = if drawn == 0 {
+        0.35
+    } else {
+        drawn as f64 / BINS as f64 / 2.0
+    };
+    assert_ne!(bin_of(started), drawn);
+    curriculum.started_at(started);
+    curriculum.observe(true);
+    curriculum.episode_ended();
+    let counts = |c: &StartCurriculum| c.to_values()[BINS..].to_vec();
+    let mut expected = vec![0.0; BINS];
+    expected[bin_of(started)] = 1.0;
+    assert_eq!(counts(&curriculum), expected);
+    assert_eq!(curriculum.rates()[bin_of(started)], 1.0);
+    assert_eq!(curriculum.rates()[drawn], 0.5, "the drawn bin is untouched");
+    // No capture pose fits: the episode starts at the paper's pose, all the way back.
+    curriculum.draw(&mut rng);
+    curriculum.started_at(1.0);
+    curriculum.episode_ended();
+    expected[BINS - 1] += 1.0;
+    assert_eq!(counts(&curriculum), expected);
+    // Between episodes it changes nothing.
+    curriculum.started_at(0.0);
+    curriculum.episode_ended();
+    assert_eq!(counts(&curriculum), expected);
+}
+
 fn frontier() -> CaptureStarts {
     CaptureStarts {
         fraction: 1.0,
@@ -123,7 +157,8 @@ fn a_frontier_pusher_scores_each_episode_by_its_capture_and_draws_more_where_som
     eprintln!("rates {rates:.2?}, episodes per bin {counts:?}");
     // Every episode was scored. Bin 0 (up to 5 cm of retreat) holds the starts whose
     // cylinder lies inside the 3 cm gate; from half the way back on, an arm that holds still
-    // never captures (nearer bins now and then, where an overlap halves the way back).
+    // never captures. (A start whose drawn way back overlaps the cylinder halves it, and is
+    // scored in the nearer bin it starts in: 73 of these 400.)
     assert_eq!(counts.iter().sum::<f64>(), 400.0);
     assert!(rates[0] > 0.1, "{rates:?}");
     assert!(rates[5..].iter().all(|&r| r == 0.0), "{rates:?}");

@@ -260,9 +260,15 @@ impl Pusher {
                     CaptureHeading::Goal => Self::capture_heading(obj, self.goal(), q),
                     CaptureHeading::Any => Self::drawn_heading(obj, self.goal(), q, rng),
                 };
-                heading
-                    .and_then(|heading| self.arm_near_cylinder(q, obj, heading, back))
-                    .map_or((q, obj), |q| (q, obj))
+                let start =
+                    heading.and_then(|heading| self.arm_near_cylinder(q, obj, heading, back));
+                // Scored where it starts: nearer than drawn where the way back halved, at the
+                // paper's pose (all the way back) where no capture pose fits.
+                if starts.curriculum == CaptureCurriculum::Frontier {
+                    let started = start.map_or(1.0, |(_, back)| back);
+                    self.start_curriculum.started_at(started);
+                }
+                start.map_or((q, obj), |(q, _)| (q, obj))
             }
         }
     }
@@ -289,15 +295,16 @@ impl Pusher {
     /// cylinder lies `RETREAT` ahead of the pocket (the last stretch of an approach, on which the fingers
     /// never touch it); the rest runs on the joint-space line from there to `paper`. Where a
     /// pose would overlap the cylinder, put the end effector behind the done line or is out of
-    /// reach, `back` halves (`BACK_HALVINGS` times, then the capture pose itself). None where
-    /// even the capture pose overlaps. The arm is rebuilt at each pose tried.
+    /// reach, `back` halves (`BACK_HALVINGS` times, then the capture pose itself). Returns the
+    /// pose and the way back it lies at; None where even the capture pose overlaps. The arm is
+    /// rebuilt at each pose tried.
     fn arm_near_cylinder(
         &mut self,
         paper: [f64; 3],
         obj: [f64; 2],
         heading: f64,
         back: f64,
-    ) -> Option<[f64; 3]> {
+    ) -> Option<([f64; 3], f64)> {
         let behind = |ahead: f64, near: [f64; 3]| Self::pose_behind(obj, heading, ahead, near);
         let capture = behind(POCKET_OFFSET, paper)?;
         let retreat = behind(POCKET_OFFSET + RETREAT, capture)?;
@@ -317,7 +324,7 @@ impl Pusher {
                 return None;
             }
             self.rebuild(q, obj);
-            (!self.arm_within(obj, POCKET_CLEARANCE)).then_some(q)
+            (!self.arm_within(obj, POCKET_CLEARANCE)).then_some((q, back))
         })
     }
 

@@ -2,7 +2,8 @@
 //! (`CaptureCurriculum::Frontier`): a reverse curriculum in the manner of Florensa et al.
 //! (2017), which trains from the starts of intermediate difficulty. The way back l in [0, 1)
 //! (0 the capture pose, 1 the paper's pose) is cut into `BINS` equal bins; each keeps the rate
-//! at which its recent episodes captured the cylinder (the gate opened at some step), and a
+//! at which its recent episodes captured the cylinder (the gate opened at some step; an
+//! episode counts where it started, which a start pulled nearer than drawn moves), and a
 //! start draws its bin with weight `FLOOR + p (1 - p)`: starts that always capture (the pocket
 //! itself once holding is learned) and starts that never do (far poses before the approach is
 //! learned) teach little, those that capture about half the time the most. As the policy
@@ -62,6 +63,14 @@ impl StartCurriculum {
             .unwrap_or(BINS - 1);
         self.running = Some((bin, false));
         (bin as f64 + rng.uniform()) / BINS as f64
+    }
+
+    /// Moves the running episode to the bin of the way back `back` (in [0, 1]) it actually
+    /// started at, where that is not the drawn one; a no-op between episodes.
+    pub fn started_at(&mut self, back: f64) {
+        if let Some((bin, _)) = &mut self.running {
+            *bin = ((back * BINS as f64) as usize).min(BINS - 1);
+        }
     }
 
     /// Notes the running episode's gate (called every step); a no-op between episodes.
