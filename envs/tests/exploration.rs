@@ -119,14 +119,25 @@ fn spread(mut eps: impl FnMut(u64, &mut [f32; 3])) -> f64 {
 fn correlated_noise_moves_a_damped_arm_farther_than_independent_noise() {
     let mut rng = Rng::new(3);
     let white = spread(|_, draw| draw.iter_mut().for_each(|e| *e = rng.normal() as f32));
-    let mut noise = CorrelatedNoise::new(20.0, 3);
-    let red = spread(|t, draw| {
-        if t % 1000 == 0 {
-            noise.start_episode(t);
-        }
-        noise.draw(draw)
-    });
-    eprintln!("joint-space spread in 200 steps: independent {white:.3} rad, correlated over 20 steps {red:.3} rad");
+    // The spreads docs/algorithm.md quotes (`-- --nocapture` prints them).
+    let correlated = |steps: f64| {
+        let mut noise = CorrelatedNoise::new(steps, 3);
+        spread(|t, draw| {
+            if t % 1000 == 0 {
+                noise.start_episode(t);
+            }
+            noise.draw(draw)
+        })
+    };
+    eprintln!("joint-space spread in 200 steps: independent {white:.3} rad");
+    for steps in [5.0, 10.0, 40.0, 80.0] {
+        eprintln!(
+            "correlated over {steps} steps: {:.3} rad",
+            correlated(steps)
+        );
+    }
+    let red = correlated(20.0);
+    eprintln!("correlated over 20 steps: {red:.3} rad");
     assert!(
         red > 3.0 * white,
         "correlated {red} against independent {white}"

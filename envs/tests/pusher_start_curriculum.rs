@@ -158,7 +158,7 @@ fn a_frontier_pusher_scores_each_episode_by_its_capture_and_draws_more_where_som
     // Every episode was scored. Bin 0 (up to 5 cm of retreat) holds the starts whose
     // cylinder lies inside the 3 cm gate; from half the way back on, an arm that holds still
     // never captures. (A start whose drawn way back overlaps the cylinder halves it, and is
-    // scored in the nearer bin it starts in: 73 of these 400.)
+    // scored in the nearer bin it starts in: 73 of these 400, counted once by a print.)
     assert_eq!(counts.iter().sum::<f64>(), 400.0);
     assert!(rates[0] > 0.1, "{rates:?}");
     assert!(rates[5..].iter().all(|&r| r == 0.0), "{rates:?}");
