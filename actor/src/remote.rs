@@ -21,8 +21,10 @@ use iceoryx2::service::ipc;
 
 use crate::training_starts_file::{StartsKeeper, TrainingStartsFile};
 
-/// How long an actor waits for an unresponsive learner before it gives up.
-const LEARNER_GONE_AFTER: Duration = Duration::from_secs(2);
+/// How long a silent learner goes unchecked, and how often it is checked after that: an
+/// actor leaves within 2 s of its learner's death (resume waits for that).
+const LEARNER_SILENT_FOR: Duration = Duration::from_secs(1);
+const LEARNER_CHECK_EVERY: Duration = Duration::from_millis(250);
 /// How long a stopping actor waits for the learner to acknowledge its last batch.
 const LINGER: Duration = Duration::from_secs(10);
 /// A throttled actor's waits double from the first to the longest: an actor polling every
@@ -95,11 +97,11 @@ pub fn run_remote_actor(
             break why;
         }
         if let Some(k) = keeper.as_mut().filter(|k| k.due()) {
-            k.save(actor, log);
+            k.save(actor, false, log);
         }
     };
     if let Some(k) = keeper.as_mut() {
-        k.save(actor, log);
+        k.save(actor, true, log);
     }
     let acknowledged = link.linger();
     let report = RemoteActorReport {
@@ -137,6 +139,8 @@ struct Link<'a> {
     learner: LearnerWatch<'a>,
     /// The newest weights taken, and their version (0: none yet).
     params: Vec<f32>,
+    /// Where a weights sample is copied before it is checked (then swapped with `params`).
+    staged: Vec<f32>,
     version: u64,
     /// Whether the learner's policy fits this env (else the actor acts at random).
     weights_fit: bool,
@@ -162,13 +166,16 @@ impl<'a> Link<'a> {
         pid: u32,
     ) -> Result<Self, String> {
         let batch_floats = options.batch_transitions * actor.layout().record_len();
+        let ports = transport.actor_ports(node, batch_floats)?;
+        // Weights and status are taken from the learner's node only, by its unique id: a
+        // learner started after this one died is not this actor's learner.
+        let learner_node = transport.live_node_id(LEARNER_NODE);
         Ok(Link {
-            ports: transport.actor_ports(node, batch_floats)?,
-            // Weights and status are taken from the learner's node only (a second learner is
-            // refused by the learner itself, so the name is unique while one runs).
-            learner_node: transport.live_node_id(LEARNER_NODE),
-            learner: LearnerWatch::new(transport),
+            ports,
+            learner_node,
+            learner: LearnerWatch::new(transport, learner_node),
             params: vec![0.0f32; actor.param_count()],
+            staged: vec![0.0f32; actor.param_count()],
             version: 0,
             weights_fit: true,
             status: LearnerStatus::default(),
@@ -204,9 +211,20 @@ impl<'a> Link<'a> {
             .receive()
             .map_err(|e| format!("weights: {e:?}"))?
         {
-            let w = sample.user_header();
+            // Copied first, then checked: the sample is shared memory, which a process of the
+            // same user could change between a check and a copy.
+            let w = *sample.user_header();
             let from_learner = self.is_learner(sample.header().node_id().value());
-            if let Err(why) = acceptable(w, sample.payload(), self.version, from_learner) {
+            let fits = sample.payload().len() == self.params.len();
+            let verdict = match fits {
+                true => {
+                    self.staged.copy_from_slice(sample.payload());
+                    acceptable(&w, &self.staged, self.version, from_learner)
+                }
+                // Not used for acting (the actor acts at random): checked where it lies.
+                false => acceptable(&w, sample.payload(), self.version, from_learner),
+            };
+            if let Err(why) = verdict {
                 self.refused(
                     format!("ignoring weights version {}: {why}", w.version),
                     log,
@@ -214,9 +232,8 @@ impl<'a> Link<'a> {
                 continue;
             }
             self.learner.heard();
-            let fits = sample.payload().len() == self.params.len();
             if fits {
-                self.params.copy_from_slice(sample.payload());
+                std::mem::swap(&mut self.params, &mut self.staged);
             } else if self.weights_fit {
                 log(&format!(
                     "the run's policy has {} parameters, this env's ({}) needs {}: acting at random",
@@ -386,16 +403,22 @@ fn acceptable(
 /// enough, so after a silent spell the actor looks for the learner's node.
 struct LearnerWatch<'a> {
     transport: &'a Transport,
+    /// The node id of this actor's learner (none: there was no learner to follow).
+    learner: Option<u128>,
     last_heard: Instant,
     last_checked: Instant,
+    /// Once seen dead, it stays gone.
+    dead: bool,
 }
 
 impl<'a> LearnerWatch<'a> {
-    fn new(transport: &'a Transport) -> Self {
+    fn new(transport: &'a Transport, learner: Option<u128>) -> Self {
         LearnerWatch {
             transport,
+            learner,
             last_heard: Instant::now(),
             last_checked: Instant::now(),
+            dead: false,
         }
     }
 
@@ -404,19 +427,20 @@ impl<'a> LearnerWatch<'a> {
     }
 
     fn gone(&mut self) -> bool {
-        if self.last_heard.elapsed() < LEARNER_GONE_AFTER
-            || self.last_checked.elapsed() < LEARNER_GONE_AFTER
+        if self.dead {
+            return true;
+        }
+        if self.last_heard.elapsed() < LEARNER_SILENT_FOR
+            || self.last_checked.elapsed() < LEARNER_CHECK_EVERY
         {
             return false;
         }
         self.last_checked = Instant::now();
-        let alive = self.transport.nodes().iter().any(|(name, state)| {
-            name == LEARNER_NODE && matches!(state, iceoryx2::prelude::NodeState::Alive(_))
-        });
-        if alive {
-            self.heard();
+        match self.learner {
+            Some(id) if self.transport.node_is_alive(id) => self.heard(),
+            _ => self.dead = true,
         }
-        !alive
+        self.dead
     }
 }
 

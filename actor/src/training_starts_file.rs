@@ -14,10 +14,15 @@ use std::time::{Duration, Instant};
 
 use hiu_envs::acting::Actor;
 
+use crate::slot_file;
+
 /// How often an actor writes its training starts (after its first batch, then at this
 /// interval and once more when it stops): a killed actor's successor loses at most this much
 /// of them.
 const SAVE_EVERY: Duration = Duration::from_secs(5);
+/// How often an actor's log shows what its training starts have learned (the frontier
+/// curriculum's capture rates), as an in-process run's train.log does every iteration.
+const SUMMARY_EVERY: Duration = Duration::from_secs(60);
 
 /// Where one actor slot keeps its training starts.
 #[derive(Clone, Debug)]
@@ -36,9 +41,7 @@ impl TrainingStartsFile {
     /// The file of actor slot `actor_id` in the run folder's `actors/`.
     pub fn of_slot(run_dir: &Path, actor_id: u32) -> Self {
         TrainingStartsFile {
-            path: run_dir
-                .join("actors")
-                .join(format!("actor-{actor_id}.training_starts")),
+            path: slot_file(run_dir, actor_id, "training_starts"),
         }
     }
 
@@ -68,9 +71,7 @@ impl TrainingStartsFile {
         if let Some(dir) = self.path.parent() {
             std::fs::create_dir_all(dir).map_err(fail)?;
         }
-        let partial = self.path.with_extension("training_starts.partial");
-        std::fs::write(&partial, text).map_err(fail)?;
-        std::fs::rename(&partial, &self.path).map_err(fail)
+        hiu_shared::file::replace(&self.path, text.as_bytes()).map_err(fail)
     }
 }
 
@@ -79,6 +80,8 @@ pub(crate) struct StartsKeeper<'a> {
     file: &'a TrainingStartsFile,
     /// When it last wrote them (`None`: not yet, so the first batch writes them at once).
     saved: Option<Instant>,
+    /// When it last logged their summary (`None`: not yet).
+    summarized: Option<Instant>,
     /// A failed write is logged once; the actor goes on without the file.
     failed: bool,
 }
@@ -112,6 +115,7 @@ impl<'a> StartsKeeper<'a> {
         StartsKeeper {
             file,
             saved: None,
+            summarized: None,
             failed: false,
         }
     }
@@ -121,8 +125,18 @@ impl<'a> StartsKeeper<'a> {
         self.saved.is_none_or(|t| t.elapsed() >= SAVE_EVERY)
     }
 
-    pub(crate) fn save(&mut self, actor: &Actor, log: &mut dyn FnMut(&str)) {
+    /// Writes the starts; their summary goes to `log` every `SUMMARY_EVERY` and, with `last`
+    /// (the actor stops), once more.
+    pub(crate) fn save(&mut self, actor: &Actor, last: bool, log: &mut dyn FnMut(&str)) {
         self.saved = Some(Instant::now());
+        let summary_due = self.summarized.is_none_or(|t| t.elapsed() >= SUMMARY_EVERY);
+        if let Some(summary) = actor
+            .training_starts_summary()
+            .filter(|_| last || summary_due)
+        {
+            self.summarized = self.saved;
+            log(&format!("training starts: {summary}"));
+        }
         let starts = TrainingStarts {
             episodes_finished: actor.episodes_finished,
             values: actor.training_starts_state(),
@@ -203,6 +217,51 @@ mod tests {
             assert!(err.ends_with(why), "{err}");
             assert!(err.contains("actor-3.training_starts"), "{err}");
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_actor_log_shows_what_its_frontier_curriculum_learned() {
+        use hiu_envs::pusher::{CaptureAnchor, CaptureCurriculum, CaptureStarts};
+        use hiu_envs::{build_env, EnvOptions};
+        use hiu_shared::policy::PolicyNet;
+
+        let options = EnvOptions {
+            max_episode_steps: Some(5),
+            capture_starts: CaptureStarts {
+                fraction: 1.0,
+                anchor: CaptureAnchor::Cylinder,
+                curriculum: CaptureCurriculum::Frontier,
+                ..CaptureStarts::default()
+            },
+            ..EnvOptions::default()
+        };
+        let env = build_env("pusher", &options).unwrap();
+        let policy = PolicyNet::new(10, 3, 8, 0, None).unwrap();
+        let mut actor = Actor::new(env, policy, 0, 1);
+        let dir = std::env::temp_dir().join(format!("hiu-summary-{}", std::process::id()));
+        let file = TrainingStartsFile::of_slot(&dir, 0);
+        let mut lines = Vec::new();
+        let mut keeper = StartsKeeper::resume(&file, &mut actor, &mut |l| lines.push(l.into()));
+        let mut record = vec![0.0; actor.layout().record_len()];
+        for _ in 0..12 {
+            actor.step_random(&mut record);
+        }
+        // The first save shows the summary, the next ones within a minute do not, the last does.
+        for last in [false, false, true] {
+            keeper.save(&actor, last, &mut |l| lines.push(l.to_string()));
+        }
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        for line in &lines {
+            assert!(
+                line.starts_with("training starts: frontier curriculum, capture rate"),
+                "{line}"
+            );
+        }
+        // Two episodes of five steps ended: one or two bins hold a rate, the rest show "-".
+        let tried = lines[1].split(": ").last().unwrap();
+        let rated = tried.split(' ').filter(|r| *r != "-").count();
+        assert!((1..=2).contains(&rated), "{tried}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -13,6 +13,7 @@ pub const VERSION: &str = concat!(
 
 pub mod algo;
 pub mod config;
+pub mod console;
 pub mod distributed;
 pub mod eval;
 pub mod plots;

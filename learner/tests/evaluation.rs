@@ -3,16 +3,17 @@
 
 use std::path::Path;
 
-use hiu_envs::acting::{rollout, Driver};
+use hiu_envs::acting::{rollout, CorrelatedNoise, Driver, Exploration, Stepper};
 use hiu_envs::pusher::CaptureStarts;
 use hiu_envs::{build_env, EnvOptions};
 use hiu_learner::algo::lanes::Lanes;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config};
 use hiu_learner::eval::{
-    evaluate, evaluate_tasks, outcome_table, scored_policy, task_episodes, EpisodeRecord,
+    evaluate_episodes, evaluate_tasks, outcome_table, scored_policy, task_episodes, EpisodeRecord,
     EvalResult, EvalSpec, Outcome, AGAINST_ARM_DISTANCE,
 };
+use hiu_shared::policy::PolicyBuffers;
 use hiu_shared::Rng;
 
 fn config(name: &str, algo: Algo) -> Config {
@@ -32,6 +33,7 @@ fn protocol(episodes: usize, horizon: usize, ignore_done: bool) -> EvalSpec {
         ignore_done,
         seed: 11,
         sampled: false,
+        noise_correlation_steps: 0.0,
     }
 }
 
@@ -51,7 +53,7 @@ fn evaluate_with(config: &Config, eval: &EvalSpec, lanes: usize) -> Vec<EvalResu
             episodes: 1,
             ..*eval
         };
-        evaluate(env.as_mut(), &policy, &params, 0, 0, &other);
+        evaluate_episodes(env.as_mut(), &policy, &params, 0, 0, &other);
     }
     let results = evaluate_tasks(
         &mut envs,
@@ -65,7 +67,8 @@ fn evaluate_with(config: &Config, eval: &EvalSpec, lanes: usize) -> Vec<EvalResu
     let one_by_one: Vec<_> = (0..spec.n_tasks())
         .map(|column| {
             let task = scored_policy(&tasks, &policy, column);
-            evaluate(fresh.as_mut(), &policy, &params, task, column, eval)
+            let episodes = evaluate_episodes(fresh.as_mut(), &policy, &params, task, column, eval);
+            EpisodeRecord::summary(&episodes)
         })
         .collect();
     assert_eq!(results, one_by_one, "{lanes} lanes");
@@ -116,6 +119,48 @@ fn a_sampled_evaluation_with_two_threads_is_the_one_noise_stream_per_task_of_one
         2,
     );
     assert_ne!(sampled, deterministic);
+}
+
+#[test]
+fn a_sampled_evaluation_draws_correlated_noise_as_its_runs_actors_do() {
+    // It drew independent noise whatever `train.noise_correlation_steps` said.
+    let reacher = config("reacher.toml", Algo::HiuSac2);
+    let eval = EvalSpec {
+        sampled: true,
+        noise_correlation_steps: 20.0,
+        ..protocol(3, 60, false)
+    };
+    let mut env = reacher.env.make(Some(eval.horizon)).unwrap();
+    let spec = env.spec().clone();
+    let (policy, _) = build_policy(&reacher, &spec).unwrap();
+    let params = policy.init::<f32>(&mut Rng::new(5));
+    let compound = spec.compound_index();
+    let task = policy.behaviour_task();
+    let records = evaluate_episodes(env.as_mut(), &policy, &params, task, compound, &eval);
+    // Each episode as an actor steps it: the noise's stream starts from the episode's seed.
+    let mut s = Stepper::new(&spec);
+    let mut buffers = PolicyBuffers::new(&policy, 1);
+    let mut noise = CorrelatedNoise::new(20.0, spec.action_dim());
+    for (episode, record) in records.iter().enumerate() {
+        let seed = eval.seed + episode as u64;
+        env.reset(seed, &mut s.obs);
+        noise.start_episode(seed);
+        let mut total = 0.0f64;
+        for _ in 0..record.steps {
+            let explore = Exploration::Correlated(&mut noise);
+            s.choose(&spec, (&policy, &params), task, &mut buffers, explore);
+            s.step(env.as_mut());
+            total += s.reward[compound] as f64;
+            s.advance();
+        }
+        assert_eq!(record.total, total, "episode {episode}");
+    }
+    let independent = EvalSpec {
+        noise_correlation_steps: 0.0,
+        ..eval
+    };
+    let other = evaluate_episodes(env.as_mut(), &policy, &params, task, compound, &independent);
+    assert_ne!(records, other);
 }
 
 #[test]

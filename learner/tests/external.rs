@@ -9,12 +9,15 @@ use std::time::{Duration, Instant};
 
 use common::{hiu, temp_dir, workspace_root};
 use run_tables::{kill_evaluator_after, table};
+use waiting::output_within;
 
 #[allow(dead_code)]
 mod common;
 #[allow(dead_code)]
 #[path = "common/run_tables.rs"]
 mod run_tables;
+#[path = "common/waiting.rs"]
+mod waiting;
 
 /// Navigation2D's spec, as an external env's config gives it.
 const NAV2D_SPEC: &str = "external = true\nobs_dim = 2\naction_low = [-1.0, -1.0]\n\
@@ -77,9 +80,9 @@ fn an_external_env_needs_its_whole_spec_and_actor_processes() {
     let _ = std::fs::remove_file(run.with_extension("toml"));
 }
 
-/// `hiu eval` of `checkpoint` with the env in this process: the run's config without its
-/// external spec. Returns the table's mean return per task, compound first.
-fn local_returns(run: &Path, checkpoint: &str) -> Vec<String> {
+/// `hiu eval` of the weights `weights` (a checkpoint folder or a policy file) with the env in
+/// this process: the run's config without its external spec, and `args`. Returns its output.
+fn local_eval(run: &Path, weights: &Path, args: &[&str]) -> String {
     let local = run.with_file_name(format!(
         "{}-local",
         run.file_name().unwrap().to_string_lossy()
@@ -107,16 +110,21 @@ fn local_returns(run: &Path, checkpoint: &str) -> Vec<String> {
         })
         .collect();
     std::fs::write(local.join("config.toml"), kept.join("\n")).unwrap();
-    let from = run.join("checkpoints").join(checkpoint);
-    let out = hiu(&[
+    let mut all = vec![
         "eval",
         local.to_str().unwrap(),
         "--checkpoint",
-        from.to_str().unwrap(),
-    ]);
+        weights.to_str().unwrap(),
+    ];
+    all.extend(args);
+    let out = hiu(&all);
     assert!(out.status.success(), "{out:?}");
     let _ = std::fs::remove_dir_all(&local);
-    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+/// The mean return per task (compound first) of `hiu eval`'s table `text`.
+fn table_returns(text: &str) -> Vec<String> {
     text.lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| task"))
         .map(|l| l.split('|').nth(3).unwrap().trim().to_string())
@@ -141,16 +149,8 @@ fn start_external(run: &Path, steps: usize) -> Child {
 }
 
 /// Waits up to 300 s for `child` to succeed.
-fn finish(mut child: Child) {
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(300) {
-            let _ = child.kill();
-            panic!("the run did not finish");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let out = child.wait_with_output().unwrap();
+fn finish(child: Child) {
+    let out = output_within(child, Duration::from_secs(300), "the run");
     assert!(
         out.status.success(),
         "{}",
@@ -171,9 +171,26 @@ fn assert_rows_are_the_evaluators_and_remove(run: &Path, last: usize, checkpoint
             .iter()
             .map(|c| format!("{:.3}", rows[row][*c].parse::<f64>().unwrap()))
             .collect();
-        let checkpoint = format!("iter-{row:06}");
-        assert_eq!(by_evaluator, local_returns(run, &checkpoint), "row {row}");
+        let checkpoint = run.join("checkpoints").join(format!("iter-{row:06}"));
+        let local = table_returns(&local_eval(run, &checkpoint, &[]));
+        assert_eq!(by_evaluator, local, "row {row}");
     }
+    // The final evaluation (configs/nav2d.toml asks for 100 episodes per task) came from the
+    // evaluator too: every episode as the learner's own `hiu eval` runs it.
+    let csv = run.with_extension("local.csv");
+    let policy = run.join("policy.safetensors");
+    let args = ["--episodes", "100", "--episodes-csv", csv.to_str().unwrap()];
+    let local = local_eval(run, &policy, &args);
+    let final_csv = std::fs::read_to_string(run.join("final_eval_episodes.csv")).unwrap();
+    assert_eq!(
+        final_csv.lines().count(),
+        301,
+        "a header and 3 x 100 episodes"
+    );
+    assert_eq!(final_csv, std::fs::read_to_string(&csv).unwrap());
+    let final_table = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
+    assert_eq!(table_returns(&final_table), table_returns(&local));
+    let _ = std::fs::remove_file(&csv);
     let transport = hiu_shared::wire::Transport::for_run(run).unwrap();
     assert!(!transport.has_files(), "iceoryx2 files remain");
     std::fs::remove_dir_all(run).unwrap();
@@ -252,16 +269,25 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
     let child = start_external(&run, 3000);
     // A buggy second evaluator: it answers the first request it sees with broken scores, and
     // with good-looking ones.
+    let start = Instant::now();
+    let within_a_minute = |what: &str| {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{what} after 60 s"
+        )
+    };
     while !run.join("train.log").exists() {
+        within_a_minute("no train.log");
         std::thread::sleep(Duration::from_millis(5));
     }
     let transport = Transport::for_run(&run).unwrap();
     let node = transport.node(&evaluator_node_name(4_000_000)).unwrap();
-    let ports = transport.evaluator_ports(&node).unwrap();
+    let ports = transport.evaluator_ports(&node, 3, 100).unwrap();
     let request = loop {
         if let Some(sample) = ports.requests.receive().unwrap() {
             break *sample.user_header();
         }
+        within_a_minute("no evaluation request");
         std::thread::sleep(Duration::from_millis(1));
     };
     let good = EvalResultHeader {
@@ -274,19 +300,23 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
         request_id: request.request_id,
     };
     let nan = f64::NAN;
+    // Every episode of every task alike: 30 steps, the return, the success, no gate.
+    let episodes = |tasks: usize, total: f64, success: f64| {
+        [30.0, total, success, nan].repeat(tasks * request.episodes as usize)
+    };
     let broken: [(EvalResultHeader, Vec<f64>); 5] = [
         (
             EvalResultHeader { format: 7, ..good },
-            [-1.0, 0.0, nan, nan].repeat(3),
+            episodes(3, -1.0, nan),
         ),
-        (good, [nan, 0.0, nan, nan].repeat(3)),
+        (good, episodes(3, nan, nan)),
         (
             EvalResultHeader { n_tasks: 2, ..good },
-            [-1.0, 0.0, nan, nan].repeat(2),
+            episodes(2, -1.0, nan),
         ),
-        (good, [-1.0, 0.0, 1.5, nan].repeat(3)),
-        // Well-formed scores for a request the run waits for, but not from its evaluator.
-        (good, [12_345.0, 0.0, nan, nan].repeat(3)),
+        (good, episodes(3, -1.0, 1.5)),
+        // Well-formed episodes for a request the run waits for, but not from its evaluator.
+        (good, episodes(3, 12_345.0, nan)),
     ];
     for (header, values) in &broken {
         let sample = ports.results.loan_slice_uninit(values.len()).unwrap();
@@ -323,11 +353,12 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
         .filter(|l| l.contains("rejected the evaluation result"))
         .collect();
     assert_eq!(rejected.len(), 5, "{log}");
+    let two_tasks = format!("2 tasks and {} values", 2 * 4 * request.episodes);
     for why in [
-        "format 7, expected 2",
-        "mean NaN",
-        "2 tasks and 8 values",
-        "a success or capture fraction of 1.5",
+        "format 7, expected 3",
+        "task x: episode 0: a return of NaN",
+        &two_tasks,
+        "task x: episode 0: a success of 1.5",
         "not from the run's evaluator (pid ",
     ] {
         assert!(

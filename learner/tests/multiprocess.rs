@@ -13,8 +13,14 @@ use hiu_shared::wire::{
     env_id_bytes, ActorPorts, TransitionBatchHeader, Transport, TRANSITION_QUEUE, WIRE_FORMAT,
 };
 use iceoryx2::prelude::*;
-use run_tables::{num, table, wait_for_env_steps, wait_for_live_actors};
+use run_tables::{
+    assert_navigation2d_learned, num, table, wait_for_env_steps, wait_for_live_actors,
+    wait_for_successor,
+};
+use waiting::{output_within, wait_until};
 
+#[path = "common/waiting.rs"]
+mod waiting;
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
@@ -71,23 +77,15 @@ fn finish_failing(child: Child, timeout: Duration) -> String {
 /// Whether the process exited with success, and its stderr.
 fn wait_for(child: Child, timeout: Duration) -> (bool, String) {
     let start = Instant::now();
-    let mut child = child;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let out = child.wait_with_output().unwrap();
-            let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-            println!(
-                "hiu train ended after {:.1} s",
-                start.elapsed().as_secs_f64()
-            );
-            return (status.success(), stderr);
-        }
-        if start.elapsed() > timeout {
-            let _ = child.kill();
-            panic!("hiu train did not finish in {timeout:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let out = output_within(child, timeout, "hiu train");
+    println!(
+        "hiu train ended after {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
 }
 
 /// The progress.csv columns by name.
@@ -133,32 +131,8 @@ fn two_actors_learn_navigation2d_within_12000_env_steps() {
     let transport = transport_of(&run);
     let child = start_training(&run, &["--actors", "2", "--utd", "1", "--steps", "12000"]);
     finish(child, Duration::from_secs(600));
-    let rows = progress(&run);
-    assert_eq!(rows.len(), 121);
-    let last = &rows[120];
-    assert_eq!(num(last, "env_steps"), 12000.0);
-    // Reaching a threshold: some 10 consecutive evaluations average above it (the actors make
-    // the run non-deterministic, and composable returns oscillate between evaluations).
-    let best_mean_of_10 = |key: &str| {
-        let v: Vec<f64> = rows.iter().map(|r| num(r, key)).collect();
-        v.windows(10)
-            .map(|w| w.iter().sum::<f64>() / 10.0)
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
-    let (compound, x, y) = (
-        best_mean_of_10("return_compound"),
-        best_mean_of_10("return_task_0"),
-        best_mean_of_10("return_task_1"),
-    );
-    println!("best mean of 10 evaluations: compound {compound:.1}, x {x:.1}, y {y:.1}");
-    assert!(compound >= -195.0, "compound {compound}");
-    assert!(x >= -140.0 && y >= -140.0, "x {x}, y {y}");
-    // utd 1: gradient steps track inserted transitions within the tolerance.
-    let grad = num(last, "grad_steps");
-    assert!((11000.0..=12000.0).contains(&grad), "grad steps {grad}");
-    assert_eq!(num(last, "batches_missing"), 0.0);
-    assert_eq!(num(last, "batches_rejected"), 0.0);
-    assert!(num(last, "policy_lag_max") >= 0.0);
+    let last = assert_navigation2d_learned(&run);
+    assert!(num(&last, "policy_lag_max") >= 0.0);
     let a = actors(&run);
     assert_eq!(a.len(), 2);
     let received: f64 = a.iter().map(|r| num(r, "batches_received")).sum();
@@ -195,7 +169,8 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("kill");
     let transport = transport_of(&run);
-    let child = start_training(&run, &["--actors", "2", "--steps", "6000"]);
+    // Enough steps after the kill for the successor to start on a fast machine.
+    let child = start_training(&run, &["--actors", "2", "--steps", "10000"]);
     wait_for_env_steps(&run, 1000.0, Duration::from_secs(120));
     let victim = wait_for_live_actors(&run, 2, Duration::from_secs(60))
         .into_iter()
@@ -222,11 +197,12 @@ fn a_killed_actor_is_restarted_and_nothing_is_lost() {
         .status()
         .unwrap()
         .success());
+    wait_for_successor(&run, "0", &pid.to_string(), Duration::from_secs(60));
     finish(child, Duration::from_secs(300));
 
     let rows = progress(&run);
     let last = rows.last().unwrap();
-    assert_eq!(num(last, "env_steps"), 6000.0);
+    assert_eq!(num(last, "env_steps"), 10000.0);
     assert!(num(last, "actor_restarts") >= 1.0);
     assert_eq!(num(last, "batches_missing"), 0.0);
     let a = actors(&run);
@@ -284,7 +260,9 @@ fn an_actor_joins_by_hand_and_a_mismatched_env_is_rejected() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("join");
     let transport = transport_of(&run);
-    let child = start_training(&run, &["--actors", "1", "--steps", "8000"]);
+    // A budget no machine finishes before the test stops the run (SIGTERM) itself: with
+    // 8000 steps a fast machine ended the training while the joined actors were starting.
+    let child = start_training(&run, &["--actors", "1", "--steps", "1000000"]);
     wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
     let hiu_actor = |args: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_hiu"))
@@ -298,7 +276,38 @@ fn an_actor_joins_by_hand_and_a_mismatched_env_is_rejected() {
     };
     let joined = hiu_actor(&["--id", "7", "--seed", "5"]);
     let foreign = hiu_actor(&["--id", "8", "--env", "reacher"]);
-    std::thread::sleep(Duration::from_secs(3));
+    let unnamed = hiu_actor(&["--seed", "6"]);
+    // Until the learner counts all three (a loaded machine starts them late): a twin started
+    // before actor 7 held its slot would take it and run on.
+    let train_log = || std::fs::read_to_string(run.join("train.log")).unwrap_or_default();
+    let start = Instant::now();
+    let all_counted = |rows: Vec<HashMap<String, String>>| {
+        let row = |id: &str| rows.iter().find(|r| r["actor_id"] == id);
+        row("7").is_some_and(|r| r["state"] == "live")
+            && row("1000").is_some()
+            && row("8").is_some_and(|r| num(r, "batches_rejected") > 0.0)
+    };
+    while !all_counted(actors(&run)) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "actors 7, 8 and 1000 not all counted after 60 s; train.log:\n{}",
+            train_log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Slot 7 (its training-starts file) is the joined actor's while it runs.
+    let twin = hiu_actor(&["--id", "7"]).wait_with_output().unwrap();
+    let twin_err = String::from_utf8_lossy(&twin.stderr);
+    assert!(!twin.status.success(), "{twin_err}");
+    assert!(
+        twin_err.contains(&format!(
+            "actor slot 7 of {} is taken by a running actor (pid {})",
+            run.display(),
+            joined.id()
+        )),
+        "{twin_err}\ntrain.log:\n{}",
+        train_log()
+    );
     // Stopped by hand (SIGTERM): it hands in its last batches before it exits.
     let sigterm = |c: &Child| {
         Command::new("kill")
@@ -314,6 +323,17 @@ fn an_actor_joins_by_hand_and_a_mismatched_env_is_rejected() {
     sigterm(&foreign);
     let foreign_out = foreign.wait_with_output().unwrap();
     assert!(foreign_out.status.success());
+    // Without --id: the first free slot from 1000.
+    let unnamed_pid = unnamed.id();
+    sigterm(&unnamed);
+    let unnamed_out = unnamed.wait_with_output().unwrap();
+    let unnamed_log = String::from_utf8_lossy(&unnamed_out.stdout).to_string();
+    assert!(unnamed_out.status.success(), "{unnamed_log}");
+    assert!(
+        unnamed_log.starts_with(&format!("actor 1000 (pid {unnamed_pid})")),
+        "{unnamed_log}"
+    );
+    sigterm(&child);
     finish(child, Duration::from_secs(300));
 
     let a = actors(&run);
@@ -352,7 +372,8 @@ fn malformed_batches_are_rejected_and_counted_while_training_goes_on() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("malformed");
     let transport = transport_of(&run);
-    let child = start_training(&run, &["--actors", "1", "--steps", "4000"]);
+    // Budgets here leave a fast machine seconds for the test's own steps before the run ends.
+    let child = start_training(&run, &["--actors", "1", "--steps", "10000"]);
     wait_for_env_steps(&run, 200.0, Duration::from_secs(120));
     {
         // A foreign publisher that follows the handshake, then misbehaves.
@@ -438,7 +459,7 @@ fn malformed_batches_are_rejected_and_counted_while_training_goes_on() {
     finish(child, Duration::from_secs(300));
     let rows = progress(&run);
     let last = rows.last().unwrap();
-    assert_eq!(num(last, "env_steps"), 4000.0, "training went on");
+    assert_eq!(num(last, "env_steps"), 10000.0, "training went on");
     assert_eq!(num(last, "batches_rejected"), 3.0);
     assert_eq!(num(last, "transitions_rejected"), 12.0);
     let a = actors(&run);
@@ -532,6 +553,125 @@ fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
     }
     let final_eval = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
     assert!(final_eval.contains("| 100 |"), "{final_eval}");
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_second_learner_on_a_live_run_is_refused_before_it_writes_anything() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("second-learner");
+    let transport = transport_of(&run);
+    let child = start_training(&run, &["--actors", "1", "--steps", "1000000"]);
+    // A checkpoint behind the live rows: a resume would cut progress.csv back to it.
+    wait_for_path(
+        &run.join("checkpoints/iter-000010"),
+        Duration::from_secs(120),
+    );
+    wait_until(
+        Duration::from_secs(60),
+        || (progress(&run).len() >= 14).then_some(()),
+        || "no rows past the checkpoint".to_string(),
+    );
+    let before = std::fs::read(run.join("progress.csv")).unwrap();
+    let log_before = std::fs::read(run.join("train.log")).unwrap();
+    let refused = format!(
+        "error: another learner (pid {}) is training in {}: stop it, or wait for it to end",
+        child.id(),
+        run.display()
+    );
+    let config = workspace_root().join("configs/nav2d.toml");
+    let attempts: [Vec<&std::ffi::OsStr>; 2] = [
+        vec!["train".as_ref(), "--resume".as_ref(), run.as_os_str()],
+        vec![
+            "train".as_ref(),
+            "--config".as_ref(),
+            config.as_os_str(),
+            "--run-dir".as_ref(),
+            run.as_os_str(),
+        ],
+    ];
+    for args in attempts {
+        let out = Command::new(env!("CARGO_BIN_EXE_hiu"))
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim_end(), refused, "{args:?}");
+    }
+    // The live run's files only grew: nothing cut, nothing written by the refused learners.
+    let after = std::fs::read(run.join("progress.csv")).unwrap();
+    assert!(after.starts_with(&before) && !after.contains(&0), "progress.csv changed");
+    let log_after = std::fs::read(run.join("train.log")).unwrap();
+    assert!(log_after.starts_with(&log_before));
+    assert!(!String::from_utf8_lossy(&log_after).contains("resumed from"));
+    signal(&child.id().to_string(), "-TERM");
+    finish(child, Duration::from_secs(60));
+    for (i, row) in progress(&run).iter().enumerate() {
+        assert_eq!(num(row, "iteration"), i as f64, "one row per iteration");
+    }
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
+fn a_resume_right_after_kill_9_of_the_learner_sees_its_actors_off_and_finishes() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("kill9-resume");
+    let transport = transport_of(&run);
+    let mut child = start_training(&run, &["--actors", "2", "--steps", "1000000"]);
+    wait_for_path(
+        &run.join("checkpoints/iter-000010"),
+        Duration::from_secs(120),
+    );
+    let old: Vec<String> = wait_for_live_actors(&run, 2, Duration::from_secs(60))
+        .iter()
+        .map(|r| r["pid"].clone())
+        .collect();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // Its actors live on; the resume goes a few iterations past the newest checkpoint.
+    let newest = std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            name.strip_prefix("iter-")?.parse::<u64>().ok()
+        })
+        .max()
+        .unwrap();
+    let steps = ((newest + 5) * 100).to_string();
+    let resumed = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--steps", &steps, "--resume"])
+        .arg(&run)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    finish(resumed, Duration::from_secs(120));
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    let waited = log
+        .lines()
+        .find(|l| l.contains("actor(s) of a learner that is gone to leave"))
+        .unwrap_or_else(|| panic!("{log}"));
+    for pid in &old {
+        assert!(waited.contains(&format!("-{pid}")), "{waited}");
+    }
+    // They left on their own, having noticed their learner's death.
+    let left = log.lines().find(|l| l.contains("they left after"));
+    println!("{waited}\n{left:?}");
+    assert!(left.is_some(), "{log}");
+    for id in [0, 1] {
+        let actor_log = std::fs::read_to_string(run.join(format!("actors/actor-{id}.log"))).unwrap();
+        let own = actor_log
+            .lines()
+            .find(|l| old.iter().any(|pid| l.contains(&format!("(pid {pid}) stopped"))))
+            .unwrap_or_else(|| panic!("{actor_log}"));
+        assert!(own.contains("(the learner is gone)"), "{own}");
+    }
+    let rows = progress(&run);
+    assert_eq!(num(rows.last().unwrap(), "env_steps"), (newest + 5) as f64 * 100.0);
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(num(row, "iteration"), i as f64, "one row per iteration");
+    }
     assert_clean_and_remove(&transport, &run);
 }
 
@@ -660,7 +800,7 @@ fn an_observer_reads_the_tap_and_neither_a_stuck_nor_a_killed_one_stalls_the_run
     let run = temp_dir("observer");
     let transport = transport_of(&run);
     let config = nav2d_config_with(&run, "[ingress]\ntap = true");
-    let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "4000"]);
+    let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "10000"]);
     wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
     let node = transport.node("hiu-watcher").unwrap();
     // The learner is the only subscriber of the transitions: an observer is refused.
@@ -703,7 +843,7 @@ fn an_observer_reads_the_tap_and_neither_a_stuck_nor_a_killed_one_stalls_the_run
     finish(child, Duration::from_secs(180));
 
     let last = progress(&run).pop().unwrap();
-    assert_eq!(num(&last, "env_steps"), 4000.0);
+    assert_eq!(num(&last, "env_steps"), 10000.0);
     assert_eq!(num(&last, "batches_rejected"), 0.0);
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(
@@ -719,9 +859,11 @@ fn extreme_values_and_spoofed_sequences_are_rejected_and_lock_no_actor_out() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("spoof");
     let transport = transport_of(&run);
-    let child = start_training(&run, &["--actors", "1", "--steps", "3000"]);
+    let child = start_training(&run, &["--actors", "1", "--steps", "10000"]);
     wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
-    let victim: u32 = actors(&run)[0]["pid"].parse().unwrap();
+    let victim: u32 = wait_for_live_actors(&run, 1, Duration::from_secs(60))[0]["pid"]
+        .parse()
+        .unwrap();
     {
         // Another process claiming actor 0's id and pid.
         let node = transport.node("spoofer").unwrap();
@@ -762,7 +904,7 @@ fn extreme_values_and_spoofed_sequences_are_rejected_and_lock_no_actor_out() {
     finish(child, Duration::from_secs(180));
 
     let last = progress(&run).pop().unwrap();
-    assert_eq!(num(&last, "env_steps"), 3000.0, "the real actor went on");
+    assert_eq!(num(&last, "env_steps"), 10000.0, "the real actor went on");
     assert_eq!(num(&last, "batches_rejected"), 6.0);
     assert_eq!(num(&last, "batches_missing"), 10.0);
     let a = actors(&run);
@@ -801,17 +943,19 @@ fn extreme_values_and_spoofed_sequences_are_rejected_and_lock_no_actor_out() {
     assert_clean_and_remove(&transport, &run);
 }
 
-/// Sends `batches` batches of 16 records whose rewards are 3e38 (finite, and admitted by a
-/// config that allows them): the Q loss overflows.
-fn poison(transport: &Transport, batches: u64) {
+/// Sends one batch of 16 records whose rewards are 3e38 (finite, and admitted by a config that
+/// allows them): the Q loss overflows. One: the rollback restores a replay without it, where a
+/// second batch drained after the rollback would poison the run again.
+/// Sends one batch whose rewards overflow the losses, and waits until the learner has taken
+/// it; returns the poisoner's node and ports, which stay live until dropped.
+fn poison(transport: &Transport) -> (ActorPorts, Node<ipc::Service>) {
     let node = transport.node("poisoner").unwrap();
     let ports = foreign_ports(transport, &node);
     let mut record = NAV2D_RECORD;
     record[4..7].fill(3e38);
-    for sequence in 0..batches {
-        send_batch(&ports, nav2d_header(77, 1, sequence), &record, 16);
-    }
-    wait_for_ack(&ports, batches);
+    send_batch(&ports, nav2d_header(77, 1, 0), &record, 16);
+    wait_for_ack(&ports, 1);
+    (ports, node)
 }
 
 const ADMIT_ANYTHING_FINITE: &str = "[ingress]\nmax_abs_obs = 3.4e38\nmax_abs_reward = 3.4e38";
@@ -819,43 +963,62 @@ const ADMIT_ANYTHING_FINITE: &str = "[ingress]\nmax_abs_obs = 3.4e38\nmax_abs_re
 #[test]
 fn non_finite_losses_roll_back_to_the_newest_checkpoint_or_stop_the_run() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
-    // After the first checkpoint (iteration 10): rolled back, and the run finishes.
+    // After the first checkpoint (iteration 10): rolled back, and the run goes on. The budget is
+    // one no machine finishes before the poison arrives (a fast one ran past a 2500-step budget
+    // first); the test stops the run itself once it has gone on past the rollback.
     let run = temp_dir("poison");
     let transport = transport_of(&run);
     let config = nav2d_config_with(&run, ADMIT_ANYTHING_FINITE);
-    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "2500"]);
-    wait_for_env_steps(&run, 1100.0, Duration::from_secs(120));
-    poison(&transport, 4);
-    finish(child, Duration::from_secs(180));
+    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "1000000"]);
+    wait_for_path(
+        &run.join("checkpoints/iter-000010"),
+        Duration::from_secs(120),
+    );
+    drop(poison(&transport));
+    let line = wait_for_log_line(&run, "rollback 1 to checkpoint", Duration::from_secs(60));
+    assert!(line.contains("network"), "{line}");
+    // The iteration it failed in, redone and passed: 3 rows beyond it.
+    let failed_in = number_after(&line, "iteration ") as usize;
+    wait_until(
+        Duration::from_secs(60),
+        || (progress(&run).len() >= failed_in + 3).then_some(()),
+        || format!("the run did not go on after {line}"),
+    );
+    signal(&child.id().to_string(), "-TERM");
+    finish(child, Duration::from_secs(60));
     let rows = progress(&run);
-    assert_eq!(rows.len(), 26, "one row per iteration, none duplicated");
     for (i, row) in rows.iter().enumerate() {
-        assert_eq!(num(row, "iteration"), i as f64);
+        assert_eq!(
+            num(row, "iteration"),
+            i as f64,
+            "one row per iteration, none duplicated"
+        );
         assert!(num(row, "return_compound").is_finite(), "{row:?}");
     }
-    assert_eq!(num(&rows[25], "env_steps"), 2500.0);
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
-    let line = log
-        .lines()
-        .find(|l| l.contains("rollback 1 to checkpoint"))
-        .unwrap_or_else(|| panic!("no rollback in\n{log}"));
-    assert!(
-        line.contains("iteration 1") && line.contains("network"),
-        "{line}"
-    );
     assert!(
         log.contains("1 rollback(s) after non-finite values"),
         "{log}"
     );
     assert_clean_and_remove(&transport, &run);
 
-    // Before any checkpoint: the run stops with an error, and saves nothing poisoned.
+    // Before any checkpoint (none until the run's end): the run stops with an error, and saves
+    // nothing poisoned.
     let run = temp_dir("poison-early");
     let transport = transport_of(&run);
     let config = nav2d_config_with(&run, ADMIT_ANYTHING_FINITE);
-    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "2500"]);
+    let text = std::fs::read_to_string(&config).unwrap();
+    let without = text.replace("every_iterations = 10 ", "every_iterations = 0 ");
+    assert_ne!(
+        without, text,
+        "configs/nav2d.toml checkpoints every 10 iterations"
+    );
+    std::fs::write(&config, without).unwrap();
+    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "1000000"]);
     wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
-    poison(&transport, 4);
+    // The learner fails within moments of taking the batch: the poisoner is kept live until
+    // the run has ended (so the learner always finds it there, on any machine's timing).
+    let poisoner = poison(&transport);
     let stderr = finish_failing(child, Duration::from_secs(60));
     assert!(
         stderr.contains("network")
@@ -867,7 +1030,31 @@ fn non_finite_losses_roll_back_to_the_newest_checkpoint_or_stop_the_run() {
         !run.join("checkpoints").exists()
             || std::fs::read_dir(run.join("checkpoints")).unwrap().count() == 0
     );
+    // What a live foreign node holds stays, said so; `hiu clean` removes it once it has gone.
+    wait_for_log_line(&run, "left the run's shared memory", Duration::from_secs(1));
+    drop(poisoner);
+    let out = hiu(&["clean"]);
+    assert!(out.status.success());
     assert_clean_and_remove(&transport, &run);
+}
+
+/// Waits until `path` exists.
+fn wait_for_path(path: &Path, timeout: Duration) {
+    wait_until(
+        timeout,
+        || path.exists().then_some(()),
+        || format!("no {}", path.display()),
+    )
+}
+
+/// Waits until the run's train.log has a line containing `text`; returns the line.
+fn wait_for_log_line(run: &Path, text: &str, timeout: Duration) -> String {
+    let log = || std::fs::read_to_string(run.join("train.log")).unwrap_or_default();
+    wait_until(
+        timeout,
+        || log().lines().find(|l| l.contains(text)).map(String::from),
+        || format!("no {text:?} in\n{}", log()),
+    )
 }
 
 #[test]
@@ -901,7 +1088,10 @@ fn a_stalled_run_and_a_run_without_actors_stop_with_an_error() {
     let transport = transport_of(&run);
     let child = start_training(&run, &["--actors", "1", "--steps", "20000", "--no-respawn"]);
     wait_for_env_steps(&run, 300.0, Duration::from_secs(120));
-    signal(&actors(&run)[0]["pid"], "-9");
+    signal(
+        &wait_for_live_actors(&run, 1, Duration::from_secs(60))[0]["pid"],
+        "-9",
+    );
     let stderr = finish_failing(child, Duration::from_secs(60));
     assert!(
         stderr.contains("no actor is alive and none can be restarted"),

@@ -16,8 +16,14 @@ use hiu_shared::nn::Rows;
 use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet, LOG_STD_MAX, LOG_STD_MIN};
 use hiu_shared::wire::Transport;
 use hiu_shared::Rng;
-use run_tables::{kill_evaluator_after, num, table, wait_for_env_steps};
+use run_tables::{
+    assert_navigation2d_learned, kill_evaluator_after, num, table, wait_for_env_steps,
+    wait_for_live_actors, wait_for_successor,
+};
+use waiting::output_within;
 
+#[path = "common/waiting.rs"]
+mod waiting;
 // Not every helper of the shared test module serves these tests.
 #[allow(dead_code)]
 mod common;
@@ -168,7 +174,7 @@ fn the_python_package_tests_pass() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("8 passed"), "{text}");
+    assert!(text.contains("9 passed"), "{text}");
 }
 
 /// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the
@@ -179,16 +185,52 @@ fn start_training(run: &Path, count: usize, args: &[&str]) -> Child {
 
 /// As `start_training`, with `env_lines` opening the config's `[env]` table.
 fn start_training_on(run: &Path, env_lines: &str, count: usize, args: &[&str]) -> Child {
+    training(run, &TrainedOn::nav2d_port(env_lines), count, args)
+        .spawn()
+        .expect("hiu runs")
+}
+
+/// What a test's Python processes run on: their `--env`, the lines that open the config's
+/// `[env]` table and those that replace its `final_episodes` line, a folder for PYTHONPATH.
+struct TrainedOn<'a> {
+    port: &'a str,
+    env_lines: &'a str,
+    final_eval_lines: &'a str,
+    python_path: Option<&'a Path>,
+}
+
+impl<'a> TrainedOn<'a> {
+    fn nav2d_port(env_lines: &'a str) -> Self {
+        TrainedOn {
+            port: NAV2D_PORT,
+            env_lines,
+            final_eval_lines: "final_episodes = 100",
+            python_path: None,
+        }
+    }
+}
+
+/// The `hiu train` command of a run into `run` whose `count` actors are Python processes (and
+/// its evaluator too, for an external env) on `on`, with `args`; its config written next to `run`.
+fn training(run: &Path, on: &TrainedOn, count: usize, args: &[&str]) -> Command {
     std::fs::create_dir_all(run).unwrap();
     let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
-    let base = base.replace("[env]\n", &format!("[env]\n{env_lines}"));
+    assert!(base.contains("\nfinal_episodes = 100\n"));
+    let base = base
+        .replace("[env]\n", &format!("[env]\n{}", on.env_lines))
+        .replace(
+            "\nfinal_episodes = 100\n",
+            &format!("\n{}\n", on.final_eval_lines),
+        );
     let config = format!(
-        "{base}\n[actors]\ncount = {count}\ncommand = [{:?}, \"-m\", \"hiu_actor\", \"--env\", {NAV2D_PORT:?}]\n",
-        python().to_string_lossy()
+        "{base}\n[actors]\ncount = {count}\ncommand = [{:?}, \"-m\", \"hiu_actor\", \"--env\", {:?}]\n",
+        python().to_string_lossy(),
+        on.port
     );
     let config_path = run.with_extension("toml");
     std::fs::write(&config_path, config).unwrap();
-    Command::new(env!("CARGO_BIN_EXE_hiu"))
+    let mut command = Command::new(env!("CARGO_BIN_EXE_hiu"));
+    command
         .args(["train", "--quiet", "--config"])
         .arg(&config_path)
         .arg("--run-dir")
@@ -196,30 +238,20 @@ fn start_training_on(run: &Path, env_lines: &str, count: usize, args: &[&str]) -
         .args(args)
         .current_dir(workspace_root())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("hiu runs")
+        .stderr(Stdio::piped());
+    if let Some(dir) = on.python_path {
+        command.env("PYTHONPATH", dir);
+    }
+    command
 }
 
 fn finish(child: Child, timeout: Duration) {
-    let start = Instant::now();
-    let mut child = child;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let out = child.wait_with_output().unwrap();
-            assert!(
-                status.success(),
-                "hiu train failed: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-            return;
-        }
-        if start.elapsed() > timeout {
-            let _ = child.kill();
-            panic!("hiu train did not finish in {timeout:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let out = output_within(child, timeout, "hiu train");
+    assert!(
+        out.status.success(),
+        "hiu train failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn transport_of(run: &Path) -> Transport {
@@ -263,30 +295,8 @@ fn two_python_actors_learn_navigation2d_within_12000_env_steps() {
         start_training(&run, 2, &["--utd", "1", "--steps", "12000"]),
         Duration::from_secs(600),
     );
-    let rows = table(&run.join("progress.csv"));
-    assert_eq!(rows.len(), 121);
-    let last = &rows[120];
-    assert_eq!(num(last, "env_steps"), 12000.0);
-    // The thresholds of tests/multiprocess.rs (Rust actors): some 10 consecutive evaluations
-    // average above them.
-    let best_mean_of_10 = |key: &str| {
-        let v: Vec<f64> = rows.iter().map(|r| num(r, key)).collect();
-        v.windows(10)
-            .map(|w| w.iter().sum::<f64>() / 10.0)
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
-    let (compound, x, y) = (
-        best_mean_of_10("return_compound"),
-        best_mean_of_10("return_task_0"),
-        best_mean_of_10("return_task_1"),
-    );
-    println!("best mean of 10 evaluations: compound {compound:.1}, x {x:.1}, y {y:.1}");
-    assert!(compound >= -195.0, "compound {compound}");
-    assert!(x >= -140.0 && y >= -140.0, "x {x}, y {y}");
-    let grad = num(last, "grad_steps");
-    assert!((11000.0..=12000.0).contains(&grad), "grad steps {grad}");
-    assert_eq!(num(last, "batches_missing"), 0.0);
-    assert_eq!(num(last, "batches_rejected"), 0.0);
+    // The checks of tests/multiprocess.rs (Rust actors).
+    assert_navigation2d_learned(&run);
     let actors = table(&run.join("actors.csv"));
     assert_eq!(actors.len(), 2, "{actors:?}");
     for row in &actors {
@@ -333,7 +343,98 @@ fn python_actors_and_a_python_evaluator_train_an_external_env_and_a_killed_evalu
         "{log}"
     );
     let evaluator = std::fs::read_to_string(run.join("actors/evaluator.log")).unwrap();
-    assert!(evaluator.contains("iteration 40: "), "{evaluator}");
+    assert!(
+        evaluator.contains("iteration 40, 3 episodes per task: "),
+        "{evaluator}"
+    );
+    // The final evaluation (100 episodes per task in configs/nav2d.toml), by the evaluator too.
+    assert!(
+        evaluator.contains("iteration 40, 100 episodes per task: "),
+        "{evaluator}"
+    );
+    let episodes = table(&run.join("final_eval_episodes.csv"));
+    assert_eq!(episodes.len(), 300, "3 tasks x 100 episodes");
+    for row in &episodes {
+        assert_eq!(num(row, "steps"), 30.0, "{row:?}");
+        assert!((-600.0..=0.0).contains(&num(row, "return")), "{row:?}");
+    }
+    let final_table = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
+    assert!(final_table.contains("| 100 |"), "{final_table}");
+    assert_clean_and_remove(&transport, &run);
+}
+
+/// A test double for an evaluator whose env fails: Navigation2D that, in the evaluator, raises
+/// on any start beyond the first three of an evaluation (the per-iteration evaluations run
+/// three, the final one six), so that the evaluator fails on every final request.
+const FAILS_ON_THE_FINAL_EVALUATION: &str = r#"
+import sys
+
+from hiu_actor.envs import Navigation2D
+
+
+class FailsOnTheFinalEvaluation(Navigation2D):
+    first_seed = None
+
+    def reset(self, seed):
+        if "--evaluate" in sys.argv:
+            first = FailsOnTheFinalEvaluation.first_seed
+            if first is None:
+                FailsOnTheFinalEvaluation.first_seed = first = seed
+            if (seed - first) % (1 << 64) >= 3:
+                raise RuntimeError("this test's env has no start beyond the third")
+        return super().reset(seed)
+"#;
+
+#[test]
+fn an_evaluator_that_fails_the_final_evaluation_costs_only_the_final_evaluation() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-final-fails");
+    let transport = transport_of(&run);
+    let module_dir = run.with_extension("python");
+    std::fs::create_dir_all(&module_dir).unwrap();
+    std::fs::write(
+        module_dir.join("failing_final.py"),
+        FAILS_ON_THE_FINAL_EVALUATION,
+    )
+    .unwrap();
+    let on = TrainedOn {
+        port: "failing_final:FailsOnTheFinalEvaluation",
+        env_lines: "external = true\nobs_dim = 2\naction_low = [-1.0, -1.0]\n\
+                    action_high = [1.0, 1.0]\ntasks = [\"x\", \"y\", \"compound\"]\nhorizon = 30\n",
+        // Six episodes: the learner waits 4 s per 3 (eval.episodes), 8 s in all. The same 4 s
+        // bound the wait for the run's last rows, which a slow evaluator start takes from.
+        final_eval_lines: "final_episodes = 6\ntimeout_s = 4.0",
+        python_path: Some(&module_dir),
+    };
+    let child = training(&run, &on, 1, &["--steps", "1000"])
+        .spawn()
+        .expect("hiu runs");
+    finish(child, Duration::from_secs(300));
+    let rows = table(&run.join("progress.csv"));
+    let iterations: Vec<f64> = rows.iter().map(|r| num(r, "iteration")).collect();
+    assert_eq!(iterations, (0..=10).map(f64::from).collect::<Vec<_>>());
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.contains("final evaluation: asked the evaluator for 6 episodes per task"),
+        "{log}"
+    );
+    // Every restart fails the request again, until the wait is over.
+    assert!(
+        log.contains(") exited with code 1: restarting in 250 ms (1 of 5 restarts)"),
+        "{log}"
+    );
+    assert!(
+        log.contains("no final evaluation: the evaluator sent none within 8 s"),
+        "{log}"
+    );
+    let evaluator = std::fs::read_to_string(run.join("actors/evaluator.log")).unwrap();
+    assert!(
+        evaluator.contains("no start beyond the third"),
+        "{evaluator}"
+    );
+    assert!(!run.join("final_eval.txt").exists());
+    assert!(!run.join("final_eval_episodes.csv").exists());
+    std::fs::remove_dir_all(&module_dir).unwrap();
     assert_clean_and_remove(&transport, &run);
 }
 
@@ -342,8 +443,9 @@ fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("py-join");
     let transport = transport_of(&run);
-    // Long enough to outlast the joined actors: it is stopped by SIGTERM once they are done.
-    let child = start_training(&run, 1, &["--steps", "20000"]);
+    // A budget no machine finishes before the joined actors are done: the test stops the run
+    // itself (SIGTERM).
+    let child = start_training(&run, 1, &["--steps", "1000000"]);
     wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
     let join = |args: &[&str]| {
         Command::new(python())
@@ -447,9 +549,10 @@ fn a_killed_python_actor_is_restarted_and_nothing_is_lost() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("py-kill");
     let transport = transport_of(&run);
-    let child = start_training(&run, 2, &["--steps", "6000"]);
+    // Enough steps after the kill for a Python successor to start on a fast machine.
+    let child = start_training(&run, 2, &["--steps", "12000"]);
     wait_for_env_steps(&run, 1000.0, Duration::from_secs(120));
-    let victim = table(&run.join("actors.csv"))
+    let victim = wait_for_live_actors(&run, 2, Duration::from_secs(60))
         .into_iter()
         .find(|r| r["actor_id"] == "0")
         .expect("actor 0 has sent batches");
@@ -459,11 +562,12 @@ fn a_killed_python_actor_is_restarted_and_nothing_is_lost() {
         .status()
         .unwrap()
         .success());
+    wait_for_successor(&run, "0", &pid, Duration::from_secs(60));
     finish(child, Duration::from_secs(300));
 
     let rows = table(&run.join("progress.csv"));
     let last = rows.last().unwrap();
-    assert_eq!(num(last, "env_steps"), 6000.0);
+    assert_eq!(num(last, "env_steps"), 12000.0);
     assert!(num(last, "actor_restarts") >= 1.0);
     assert_eq!(num(last, "batches_missing"), 0.0);
     let actors = table(&run.join("actors.csv"));
@@ -497,6 +601,9 @@ fn a_python_actor_exits_when_the_learner_is_killed() {
     let transport = transport_of(&run);
     let mut child = start_training(&run, 1, &["--steps", "20000"]);
     wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
+    // Its row, read before the learner dies: the learner lists an actor within 100 ms of its
+    // first batch, and killed sooner it leaves a table without it (the CI failure this pins).
+    let pid = wait_for_live_actors(&run, 1, Duration::from_secs(60))[0]["pid"].clone();
     child.kill().unwrap();
     child.wait().unwrap();
     let log_path = run.join("actors/actor-0.log");
@@ -513,11 +620,6 @@ fn a_python_actor_exits_when_the_learner_is_killed() {
         std::thread::sleep(Duration::from_millis(100));
     };
     // And the process is gone (or a zombie waiting for whoever adopted it).
-    let pid = table(&run.join("actors.csv"))
-        .into_iter()
-        .find(|r| r["actor_id"] == "0")
-        .expect("actor 0 sent batches")["pid"]
-        .clone();
     let stat = Path::new("/proc").join(&pid).join("stat");
     let start = Instant::now();
     while std::fs::read_to_string(&stat).is_ok_and(|s| !s.contains(") Z ")) {

@@ -4,7 +4,9 @@
 //! the learner adds the backward pass on top of the same forward code.
 
 pub mod env_spec;
+pub mod file;
 pub mod nn;
+pub mod pid_lock;
 pub mod policy;
 pub mod real;
 pub mod rng;

@@ -12,6 +12,7 @@ from .actor import Actor, run_actor
 from .envs import make_env
 from .evaluator import run_evaluator
 from .policy import policy_for
+from .slot import claim_slot
 from .wire import Transport, WireError
 
 
@@ -26,7 +27,7 @@ def main(argv=None):
     )
     parser.add_argument("--tasks", help="module:function giving the reward vectors of a gymnasium env")
     parser.add_argument("--seed", type=int, help="default: from the clock and the pid")
-    parser.add_argument("--id", type=int, help="the actor's slot; default 1000 + pid %% 1000")
+    parser.add_argument("--id", type=int, help="the actor's slot; default the first free one from 1000")
     parser.add_argument(
         "--evaluate", action="store_true", help="be the run's evaluator instead of an actor"
     )
@@ -54,14 +55,17 @@ def _run(args):
     policy = policy_for(algo, spec.obs_dim, spec.action_dim, spec.n_tasks, config["network"]["hidden"])
     if args.evaluate:
         _check_external_spec(config["env"], spec)
-        run_evaluator(env, policy, Transport.for_run(args.run), log=lambda line: print(line, flush=True))
+        eval_config = config.get("eval", {})
+        max_episodes = max(eval_config.get("episodes", 1), eval_config.get("final_episodes", 0))
+        run_evaluator(env, policy, Transport.for_run(args.run), max_episodes, log=lambda line: print(line, flush=True))
         return 0
     done_column = spec.n_tasks - 1 if algo != "sac" else _sac_task(run.get("task"), spec)
     pid = os.getpid()
     seed = args.seed if args.seed is not None else (time.time_ns() ^ (pid << 32)) % (1 << 64)
     correlation = config.get("train", {}).get("noise_correlation_steps", 0.0)
     actor = Actor(env, policy, done_column, seed, noise_correlation_steps=correlation)
-    actor_id = args.id if args.id is not None else 1000 + pid % 1000
+    slot = claim_slot(args.run, args.id)
+    actor_id = slot.id
     batch = config.get("actors", {}).get("batch_transitions", 32)
     print(f"actor {actor_id} (pid {pid}) on {spec.id} (the run's env: {run_env}), seed {seed}, run {args.run}", flush=True)
     random_steps = config.get("train", {}).get("random_steps", 0)

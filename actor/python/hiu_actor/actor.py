@@ -19,7 +19,10 @@ import numpy as np
 from . import wire
 
 # How long an actor waits for an unresponsive learner before it gives up.
-LEARNER_GONE_AFTER_S = 2.0
+# How long a silent learner goes unchecked, and how often it is checked after that: an actor
+# leaves within 2 s of its learner's death (a resume waits for that).
+LEARNER_SILENT_FOR_S = 1.0
+LEARNER_CHECK_EVERY_S = 0.25
 # How long a stopping actor waits for the learner to acknowledge its last batch.
 LINGER_S = 10.0
 # Refused weights or status samples logged before the log goes quiet.
@@ -114,24 +117,30 @@ class _Stop:
 
 class _LearnerWatch:
     """Tells a busy learner (evaluating, say) from a gone one: after a silent spell the actor
-    looks for the learner's node."""
+    looks for its learner's node, by the node's unique id (a learner started after this one
+    died is not this actor's learner)."""
 
-    def __init__(self, transport):
+    def __init__(self, transport, learner_node):
         self.transport = transport
+        self.learner_node = learner_node
         self.last_heard = self.last_checked = time.monotonic()
+        self.dead = False
 
     def heard(self):
         self.last_heard = time.monotonic()
 
     def gone(self):
+        if self.dead:
+            return True
         now = time.monotonic()
-        if now - self.last_heard < LEARNER_GONE_AFTER_S or now - self.last_checked < LEARNER_GONE_AFTER_S:
+        if now - self.last_heard < LEARNER_SILENT_FOR_S or now - self.last_checked < LEARNER_CHECK_EVERY_S:
             return False
         self.last_checked = now
-        alive = self.transport.live_node_id(wire.LEARNER_NODE) is not None
-        if alive:
+        if self.learner_node is not None and self.transport.node_is_alive(self.learner_node):
             self.heard()
-        return not alive
+        else:
+            self.dead = True
+        return self.dead
 
 
 def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_steps=0):
@@ -185,7 +194,7 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
     status = wire.LearnerStatus()  # credit 0 until the learner has spoken
     ack = wire.ActorAck()
     sequence = transitions_sent = 0
-    learner = _LearnerWatch(transport)
+    learner = _LearnerWatch(transport, learner_node)
 
     def take_acks(sample):
         nonlocal ack
@@ -205,11 +214,13 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
                 sample.delete()
                 continue
             learner.heard()
-            w = sample.user_header().contents
+            # Copied first, then checked: the sample is shared memory, which a process of the
+            # same user could change between a check and a copy.
+            w = wire.PolicyWeightsHeader.from_buffer_copy(sample.user_header().contents)
             # The binding's `payload().len()` counts bytes; the header counts elements.
             n = sample.header.number_of_elements
             if w.version > version:
-                payload = np.ctypeslib.as_array((ctypes.c_float * n).from_address(sample.payload_ptr))
+                payload = np.ctypeslib.as_array((ctypes.c_float * n).from_address(sample.payload_ptr)).copy()
                 fits = n == param_count and w.param_count == n and bool(np.isfinite(payload).all())
                 if fits:
                     params[:] = payload

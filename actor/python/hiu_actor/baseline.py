@@ -11,16 +11,17 @@ from types import SimpleNamespace
 import numpy as np
 
 from .envs import make_env
-from .evaluator import rollouts
+from .evaluator import rollouts, summary
 
 
 def random_scores(env, episodes, horizon, seed):
-    """Per task `mean, std, success, capture` of uniformly random actions."""
+    """Per task (mean return, std, success) of uniformly random actions."""
     rng = np.random.default_rng(seed)
     protocol = SimpleNamespace(
         n_tasks=env.spec.n_tasks, episodes=episodes, horizon=horizon, seed=seed, ignore_done=0
     )
-    return rollouts(env, protocol, lambda obs, column: rng.uniform(-1.0, 1.0, env.spec.action_dim))
+    values = rollouts(env, protocol, lambda obs, column: rng.uniform(-1.0, 1.0, env.spec.action_dim))
+    return summary(values, env.spec.n_tasks)
 
 
 def main(argv=None):
@@ -32,10 +33,10 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     env = make_env(args.env, max_episode_steps=args.horizon, tasks=args.tasks)
-    values = random_scores(env, args.episodes, args.horizon, args.seed)
+    scores = random_scores(env, args.episodes, args.horizon, args.seed)
     print(f"random policy on {env.spec.id}, {args.episodes} episodes per task (mean +- std):")
-    for c, name in enumerate(env.spec.task_names):
-        print(f"  {name}: {values[4 * c]:.2f} +- {values[4 * c + 1]:.2f}")
+    for name, (mean, std, _) in zip(env.spec.task_names, scores):
+        print(f"  {name}: {mean:.2f} +- {std:.2f}")
     return 0
 
 

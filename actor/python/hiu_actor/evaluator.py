@@ -2,8 +2,8 @@
 `learner/src/distributed/evaluator.rs` is for Rust envs: it takes each policy the learner sends
 on ``hiu/eval_requests``, runs the run's evaluation protocol on its own env (per task, the
 deterministic action tanh(mean) of the policy scored on that task's reward, episode e from the
-reset with seed `seed + e`), and sends per task the mean return, its standard deviation, and
-success where the env measures it (NaN otherwise) on ``hiu/eval_results``.
+reset with seed `seed + e`), and sends every episode's steps, return and success where the env
+measures it (NaN otherwise) on ``hiu/eval_results``; the learner scores them.
 """
 
 import ctypes
@@ -20,7 +20,7 @@ LEARNER_CHECK_S = 0.5
 
 
 def scores(env, policy, params, request):
-    """Per task `mean, std, success, capture` of the request's protocol (a flat list)."""
+    """Every episode of the request's protocol as the wire carries it (`rollouts`)."""
     zeros = np.zeros((1, env.spec.action_dim), np.float32)
 
     def deterministic(obs, column):
@@ -31,35 +31,43 @@ def scores(env, policy, params, request):
 
 
 def rollouts(env, protocol, choose):
-    """Per task `mean, std, success, capture` of `protocol`'s episodes (it has `n_tasks`,
-    `episodes`, `horizon`, `seed`, `ignore_done`), the squashed action in [-1, 1] for task
-    `column` at `obs` being `choose(obs, column)`."""
+    """`protocol`'s episodes (it has `n_tasks`, `episodes`, `horizon`, `seed`, `ignore_done`),
+    task by task, each as `wire.EVAL_EPISODE_VALUES` values: steps, return, success (1, 0, or
+    NaN without `env.success`) and gate-open steps (NaN: these envs have no gate), in a flat
+    list; the squashed action in [-1, 1] for task `column` at `obs` is `choose(obs, column)`."""
     spec = env.spec
     low = spec.action_low.astype(np.float32)
     span = (spec.action_high - spec.action_low).astype(np.float32)
     out = []
     for column in range(protocol.n_tasks):
-        returns, successes = [], []
         for episode in range(protocol.episodes):
             obs = np.asarray(env.reset((protocol.seed + episode) % (1 << 64)), np.float32)
-            total = 0.0
+            total, steps = 0.0, 0
             for _ in range(protocol.horizon):
                 action = choose(obs, column)
                 obs, rewards, dones, truncated = env.step(low + (action + 1.0) * 0.5 * span)
                 obs = np.asarray(obs, np.float32)
                 total += float(rewards[column])
+                steps += 1
                 if (not protocol.ignore_done and dones[column]) or truncated:
                     break
-            returns.append(total)
-            if hasattr(env, "success"):
-                successes.append(bool(env.success(column)))
-        r = np.asarray(returns, np.float64)
-        success = float(np.mean(successes)) if successes else float("nan")
-        out += [float(r.mean()), float(r.std()), success, float("nan")]
+            success = float(bool(env.success(column))) if hasattr(env, "success") else float("nan")
+            out += [float(steps), total, success, float("nan")]
     return out
 
 
-def _problem(request, n_values, spec, policy):
+def summary(values, n_tasks):
+    """Per task (mean return, std, success fraction or NaN) of `rollouts`' values."""
+    per_task = np.asarray(values, np.float64).reshape(n_tasks, -1, wire.EVAL_EPISODE_VALUES)
+    out = []
+    for episodes in per_task:
+        returns, success = episodes[:, 1], episodes[:, 2]
+        fraction = float("nan") if np.isnan(success).any() else float(success.mean())
+        out.append((float(returns.mean()), float(returns.std()), fraction))
+    return out
+
+
+def _problem(request, n_values, spec, policy, max_episodes):
     """Why the evaluator cannot answer `request`, or None."""
     if request.format != wire.WIRE_FORMAT:
         return f"format {request.format}, expected {wire.WIRE_FORMAT}"
@@ -71,17 +79,25 @@ def _problem(request, n_values, spec, policy):
         return "a policy index beyond the run's policies"
     if request.episodes == 0 or request.horizon == 0:
         return "no episodes or no steps"
+    if request.episodes > max_episodes:
+        return (
+            f"{request.episodes} episodes, more than the run's config asks for ({max_episodes}, "
+            "which sized this evaluator's results)"
+        )
     return None
 
 
-def run_evaluator(env, policy, transport, log=print):
-    """Answers the learner's requests until it is gone or the process is asked to stop.
-    Returns the number of evaluations sent."""
+def run_evaluator(env, policy, transport, max_episodes, log=print):
+    """Answers the learner's requests (of up to `max_episodes` episodes per task, which sizes
+    its results) until the learner is gone or the process is asked to stop. Returns the number
+    of evaluations sent."""
     stop = _Stop()
     pid = os.getpid()
     node = transport.node(f"hiu-evaluator-{pid}")
-    requests, results = transport.evaluator_ports(node)
+    requests, results = transport.evaluator_ports(node, env.spec.n_tasks, max_episodes)
     log(f"evaluator (pid {pid}) on {env.spec.id}")
+    # Followed by its unique id: a learner started after this one died is not this run's.
+    learner_node = transport.live_node_id(wire.LEARNER_NODE)
     answered = set()
     last_check = time.monotonic()
     while not stop.requested:
@@ -89,7 +105,7 @@ def run_evaluator(env, policy, transport, log=print):
         if sample is None:
             if time.monotonic() - last_check >= LEARNER_CHECK_S:
                 last_check = time.monotonic()
-                if transport.live_node_id(wire.LEARNER_NODE) is None:
+                if learner_node is None or not transport.node_is_alive(learner_node):
                     log("the learner is gone: stopping")
                     break
             time.sleep(0.001)
@@ -100,7 +116,7 @@ def run_evaluator(env, policy, transport, log=print):
         sample.delete()
         if request.request_id in answered:
             continue
-        problem = _problem(request, n, env.spec, policy)
+        problem = _problem(request, n, env.spec, policy, max_episodes)
         if problem is not None:
             log(f"ignored the request for iteration {request.iteration}: {problem}")
             continue
@@ -119,5 +135,6 @@ def run_evaluator(env, policy, transport, log=print):
         )
         out.assume_init().send()
         answered.add(request.request_id)
-        log(f"iteration {request.iteration}: " + " ".join(f"{values[4 * c]:.1f}" for c in range(request.n_tasks)))
+        means = " ".join(f"{mean:.1f}" for mean, _, _ in summary(values, request.n_tasks))
+        log(f"iteration {request.iteration}, {request.episodes} episodes per task: {means}")
     return len(answered)

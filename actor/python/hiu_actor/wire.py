@@ -10,7 +10,8 @@ exactly as Rust does, without padding) and three publish-subscribe services over
   (its publisher port's stream, found by the port's unique id);
 - ``hiu/eval_requests`` and ``hiu/eval_results`` (runs of an external env): learner ->
   evaluator, an `EvalRequestHeader` over the policy's f32 parameters; evaluator -> learner, an
-  `EvalResultHeader` over `4 * n_tasks` f64 (per task mean, std, success, capture).
+  `EvalResultHeader` over `n_tasks * episodes * EVAL_EPISODE_VALUES` f64 (per task and
+  episode its steps, return, success, gate-open steps; NaN where not measured).
 
 Services are opened with only their types: the learner alone creates them and owns their
 limits, and weights and status count only from its node (docs/multiprocess.md).
@@ -22,7 +23,9 @@ import time
 
 import iceoryx2 as iox2
 
-WIRE_FORMAT = 2
+WIRE_FORMAT = 3
+# Per evaluation episode on hiu/eval_results: steps, return, success, gate-open steps.
+EVAL_EPISODE_VALUES = 4
 ENV_ID_LEN = 32
 TRANSITIONS = "hiu/transitions"
 WEIGHTS = "hiu/weights"
@@ -148,8 +151,8 @@ class EvalRequestHeader(ctypes.Structure):
 
 
 class EvalResultHeader(ctypes.Structure):
-    """Precedes `4 * n_tasks` f64: per task mean return, std, success and capture (NaN: not
-    measured)."""
+    """Precedes `n_tasks * episodes * EVAL_EPISODE_VALUES` f64: every episode, task by task,
+    as its steps, return, success (1 or 0) and gate-open steps (NaN: not measured)."""
 
     _fields_ = [
         ("format", ctypes.c_uint32),
@@ -227,6 +230,13 @@ class Transport:
                     return view.id.value
         return None
 
+    def node_is_alive(self, node_id):
+        """Whether this run's node with unique id `node_id` (an int) is alive."""
+        for state in iox2.Node.list(iox2.ServiceType.Ipc, self.config):
+            if isinstance(state, iox2.NodeState.Alive) and state[0].id.value == node_id:
+                return True
+        return False
+
     def _opened(self, node, services):
         """The services `(name, element, header)`, once the learner has created them."""
         start = time.monotonic()
@@ -240,8 +250,8 @@ class Transport:
                     ) from e
                 time.sleep(0.02)
 
-    def evaluator_ports(self, node):
-        """Evaluation requests in, results out."""
+    def evaluator_ports(self, node, n_tasks, max_episodes):
+        """Evaluation requests in, results (up to `max_episodes` per task) out."""
         requests, results = self._opened(
             node,
             [
@@ -251,7 +261,9 @@ class Transport:
         )
         return (
             requests.subscriber_builder().buffer_size(16).create(),
-            results.publisher_builder().initial_max_slice_len(4 * MAX_EVAL_TASKS).create(),
+            results.publisher_builder()
+            .initial_max_slice_len(max(1, n_tasks * max_episodes * EVAL_EPISODE_VALUES))
+            .create(),
         )
 
     def actor_ports(self, node, max_batch_floats):

@@ -6,7 +6,7 @@ import numpy as np
 
 from hiu_actor import wire
 from hiu_actor.envs import EnvSpec
-from hiu_actor.evaluator import scores
+from hiu_actor.evaluator import scores, summary
 
 
 class Counter:
@@ -50,17 +50,22 @@ def request(ignore_done):
 def test_each_task_is_scored_on_its_reward_with_its_policy_and_stops_when_done():
     env = Counter()
     params = np.array([0.5, -0.25], np.float32)
-    got = scores(env, FixedMeans(), params, request(ignore_done=0))
+    got = np.array(scores(env, FixedMeans(), params, request(ignore_done=0))).reshape(3, 2, wire.EVAL_EPISODE_VALUES)
     # Env action: 0 + (tanh(m) + 1) / 2 * 2 = tanh(m) + 1.
     a0, a1 = math.tanh(0.5) + 1, math.tanh(-0.25) + 1
-    expected = [2 * a0, 0.0, 3 * -a1, 0.0, 3 * 2 * a1, 0.0]  # task 0 done after 2 of 3 steps
-    assert np.allclose([got[0], got[1], got[4], got[5], got[8], got[9]], expected, atol=1e-6)
+    # Per task (both episodes alike): steps, return; task 0 is done after 2 of 3 steps.
+    expected = [(2, 2 * a0), (3, 3 * -a1), (3, 3 * 2 * a1)]
+    for task, (steps, total) in enumerate(expected):
+        assert np.allclose(got[task, :, 0], steps) and np.allclose(got[task, :, 1], total, atol=1e-6)
     # No success measure, no gate: NaN, as the learner expects.
-    assert all(math.isnan(got[i]) for i in (2, 3, 6, 7, 10, 11))
+    assert np.isnan(got[:, :, 2:]).all()
     # Episode e starts from seed + e (wrapping at 2^64), for every task.
     assert env.resets == [(1 << 64) - 1, 0] * 3
+    # The baseline's and the log's reduction of them.
+    means = [mean for mean, _, _ in summary(got.ravel(), 3)]
+    assert np.allclose(means, [total for _, total in expected], atol=1e-6)
 
 
 def test_ignore_done_runs_the_whole_horizon():
     got = scores(Counter(), FixedMeans(), np.array([0.5, -0.25], np.float32), request(ignore_done=1))
-    assert math.isclose(got[0], 3 * (math.tanh(0.5) + 1), rel_tol=1e-6)
+    assert got[0] == 3.0 and math.isclose(got[1], 3 * (math.tanh(0.5) + 1), rel_tol=1e-6)

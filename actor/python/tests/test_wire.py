@@ -46,7 +46,9 @@ def test_every_header_is_laid_out_as_the_page_says():
         offset, size, _, _ = doc[-1]
         assert ctypes.sizeof(struct) == offset + size
     assert ctypes.sizeof(wire.ActorAck) == 40
-    assert wire.WIRE_FORMAT == 2
+    # The constants the page lists, as shared/tests/wire_doc.rs reads them for Rust.
+    text = DOC.read_text(encoding="utf-8")
+    assert re.search(rf"^\| `WIRE_FORMAT` \| {wire.WIRE_FORMAT} \|", text, re.M)
 
 
 def test_an_ack_is_found_by_its_publisher_id_not_by_actor_and_pid():

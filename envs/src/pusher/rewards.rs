@@ -6,10 +6,16 @@ use crate::reacher::EE_X_MIN;
 /// The cylinder is "inside" the gripper when its centre is this close to the end effector (m).
 pub const INSIDE_RADIUS: f64 = 0.03;
 
+/// The end effector's distance to the cylinder's centre in the table plane (m): the goal term's
+/// gate is open below `INSIDE_RADIUS`; the start curriculum counts a capture by the same test.
+pub fn reach(ee: [f64; 2], obj: [f64; 2]) -> f64 {
+    ((obj[0] - ee[0]).powi(2) + (obj[1] - ee[1]).powi(2)).sqrt()
+}
+
 /// Rewards of a state with end effector `ee`, cylinder `obj` and goal `goal` under torques `tau`
 /// (N m): [task x, task y, compound].
 pub fn pusher_rewards(ee: [f64; 2], obj: [f64; 2], goal: [f64; 2], tau: [f64; 3]) -> [f64; 3] {
-    let reach = ((obj[0] - ee[0]).powi(2) + (obj[1] - ee[1]).powi(2)).sqrt();
+    let reach = reach(ee, obj);
     let inside = if reach < INSIDE_RADIUS { 1.0 } else { 0.0 };
     let g = |d: f64| 8.0 * (-d / 0.1).exp() * inside;
     let e = 0.5 * (-reach / 0.6).exp();

@@ -13,7 +13,7 @@ use crate::success::planar_success;
 
 use super::friction::COMBINE;
 use super::layout::DECIMETRES_PER_METRE;
-use super::rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};
+use super::rewards::{pusher_dones, pusher_rewards, reach, INSIDE_RADIUS};
 use super::start_curriculum::StartCurriculum;
 use super::{CaptureStarts, Friction, ObsLayout};
 
@@ -405,8 +405,8 @@ impl Env for Pusher {
         let ee = self.end_effector();
         let obj = self.cylinder_position();
         let obj = [obj[0], obj[1]];
-        let reach = (obj[0] - ee[0]).hypot(obj[1] - ee[1]);
-        self.start_curriculum.observe(reach < INSIDE_RADIUS);
+        self.start_curriculum
+            .observe(reach(ee, obj) < INSIDE_RADIUS);
         for (r, value) in reward
             .iter_mut()
             .zip(pusher_rewards(ee, obj, self.goal, tau))

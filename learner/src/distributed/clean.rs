@@ -4,7 +4,6 @@
 //! folder does, and `clean` does it for every run at once.
 
 use hiu_shared::wire::Transport;
-use iceoryx2::prelude::NodeState;
 
 /// Removes the files of every run (iceoryx2 prefix `hiu_HASH_`) whose nodes are all dead;
 /// a run with a live node is left alone. One line per run found, saying what was done.
@@ -12,12 +11,7 @@ pub fn clean_leftovers() -> Vec<String> {
     Transport::runs_with_files()
         .into_iter()
         .map(|transport| {
-            let live: Vec<String> = transport
-                .nodes()
-                .into_iter()
-                .filter(|(_, state)| matches!(state, NodeState::Alive(_)))
-                .map(|(name, _)| name)
-                .collect();
+            let live = transport.live_node_names();
             if !live.is_empty() {
                 return format!(
                     "kept {}: live node(s) {}",

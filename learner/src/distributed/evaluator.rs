@@ -1,6 +1,7 @@
 //! The evaluator process of an external env's run (`hiu actor --evaluate`): it takes each
 //! policy the learner sends, runs the run's evaluation protocol (docs/evaluation.md) on its own
-//! env, and sends the scores back. The Python actor has the same role, for envs in Python.
+//! env, and sends the episodes back (the learner scores them). The Python actor has the same
+//! role, for envs in Python.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -10,12 +11,12 @@ use hiu_envs::Env;
 use hiu_shared::policy::PolicyNet;
 use hiu_shared::wire::{
     evaluator_node_name, EvalRequestHeader, EvalResultHeader, EvaluatorPorts, Transport,
-    LEARNER_NODE, MAX_EVAL_TASKS, WIRE_FORMAT,
+    LEARNER_NODE, WIRE_FORMAT,
 };
 
 use crate::algo::tasks::build_policy;
 use crate::config::{Config, ConfigError};
-use crate::eval::{evaluate, EvalSpec};
+use crate::eval::{episodes_to_wire, evaluate_episodes, EpisodeRecord, EvalSpec};
 use crate::run::error::TrainError;
 
 /// How often an idle evaluator looks whether the learner is still there.
@@ -45,11 +46,17 @@ pub fn run_evaluator(
     let node = transport
         .node(&evaluator_node_name(pid))
         .map_err(TrainError::Io)?;
-    let ports = transport.evaluator_ports(&node).map_err(TrainError::Io)?;
+    // Results hold the largest request the run makes: its final evaluation's, or an iteration's.
+    let max_episodes = config.eval.episodes.max(config.eval.final_episodes);
+    let ports = transport
+        .evaluator_ports(&node, spec.n_tasks(), max_episodes)
+        .map_err(TrainError::Io)?;
     log(&format!(
         "evaluator (pid {pid}) on {name}, run {}",
         run_dir.display()
     ));
+    // Followed by its unique id: a learner started after this one died is not this run's.
+    let learner = transport.live_node_id(LEARNER_NODE);
     let mut answered = BTreeSet::new();
     let mut last_check = Instant::now();
     while node.wait(Duration::ZERO).is_ok() {
@@ -58,7 +65,7 @@ pub fn run_evaluator(
             Ok(None) => {
                 if last_check.elapsed() >= LEARNER_CHECK_EVERY {
                     last_check = Instant::now();
-                    if transport.live_node_id(LEARNER_NODE).is_none() {
+                    if !learner.is_some_and(|id| transport.node_is_alive(id)) {
                         log("the learner is gone: stopping");
                         break;
                     }
@@ -72,20 +79,18 @@ pub fn run_evaluator(
         if answered.contains(&request.request_id) {
             continue;
         }
-        match check_request(&request, sample.payload().len(), &spec, &policy) {
+        match check_request(
+            &request,
+            sample.payload().len(),
+            &spec,
+            &policy,
+            max_episodes,
+        ) {
             Ok(()) => {
-                let scores = scores(env.as_mut(), &policy, sample.payload(), &request);
-                send_scores(&ports, &request, &scores)?;
+                let episodes = episodes(env.as_mut(), &policy, sample.payload(), &request);
+                send_episodes(&ports, &request, &episodes_to_wire(&episodes))?;
                 answered.insert(request.request_id);
-                log(&format!(
-                    "iteration {}: {}",
-                    request.iteration,
-                    scores
-                        .chunks_exact(4)
-                        .map(|s| format!("{:.1}", s[0]))
-                        .collect::<Vec<_>>()
-                        .join(" ")
-                ));
+                log(&answered_line(&request, &episodes));
             }
             Err(why) => log(&format!(
                 "ignored the request for iteration {}: {why}",
@@ -135,6 +140,7 @@ fn check_request(
     values: usize,
     spec: &hiu_shared::EnvSpec,
     policy: &PolicyNet,
+    max_episodes: usize,
 ) -> Result<(), String> {
     if request.format != WIRE_FORMAT {
         return Err(format!("format {}, expected {WIRE_FORMAT}", request.format));
@@ -164,49 +170,64 @@ fn check_request(
     if request.episodes == 0 || request.horizon == 0 {
         return Err("no episodes or no steps".into());
     }
+    if request.episodes as usize > max_episodes {
+        return Err(format!(
+            "{} episodes, more than the run's config asks for ({max_episodes}, which sized \
+             this evaluator's results)",
+            request.episodes
+        ));
+    }
     Ok(())
 }
 
-/// Per task `mean, std, success, capture` (NaN where the env does not measure them).
-fn scores(
+/// Every task's episodes of the request's protocol, task by task (env order).
+fn episodes(
     env: &mut dyn Env,
     policy: &PolicyNet,
     params: &[f32],
     request: &EvalRequestHeader,
-) -> Vec<f64> {
+) -> Vec<EpisodeRecord> {
     let eval = EvalSpec {
         episodes: request.episodes as usize,
         horizon: request.horizon as usize,
         ignore_done: request.ignore_done != 0,
         seed: request.seed,
         sampled: false,
+        noise_correlation_steps: 0.0,
     };
     (0..request.n_tasks as usize)
         .flat_map(|column| {
             let task = request.policy_of_task[column] as usize;
-            let r = evaluate(env, policy, params, task, column, &eval);
-            [
-                r.mean,
-                r.std,
-                r.success.unwrap_or(f64::NAN),
-                r.capture.unwrap_or(f64::NAN),
-            ]
+            evaluate_episodes(env, policy, params, task, column, &eval)
         })
         .collect()
 }
 
-fn send_scores(
+/// The log line of an answered request: each task's mean return.
+fn answered_line(request: &EvalRequestHeader, episodes: &[EpisodeRecord]) -> String {
+    let means: Vec<String> = episodes
+        .chunks_exact(request.episodes as usize)
+        .map(|task| format!("{:.1}", EpisodeRecord::summary(task).mean))
+        .collect();
+    format!(
+        "iteration {}, {} episodes per task: {}",
+        request.iteration,
+        request.episodes,
+        means.join(" ")
+    )
+}
+
+fn send_episodes(
     ports: &EvaluatorPorts,
     request: &EvalRequestHeader,
-    scores: &[f64],
+    values: &[f64],
 ) -> Result<(), TrainError> {
-    debug_assert!(scores.len() <= 4 * MAX_EVAL_TASKS);
-    let failed = |e: String| TrainError::Io(format!("cannot send the scores: {e}"));
+    let failed = |e: String| TrainError::Io(format!("cannot send the episodes: {e}"));
     let sample = ports
         .results
-        .loan_slice_uninit(scores.len())
+        .loan_slice_uninit(values.len())
         .map_err(|e| failed(format!("{e:?}")))?;
-    let mut sample = sample.write_from_slice(scores);
+    let mut sample = sample.write_from_slice(values);
     *sample.user_header_mut() = EvalResultHeader {
         format: WIRE_FORMAT,
         n_tasks: request.n_tasks,

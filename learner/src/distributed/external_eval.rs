@@ -1,19 +1,20 @@
 //! The learner's side of an external env's evaluation: after each iteration it sends the
 //! policy to the evaluator process (`hiu/eval_requests`), and writes the iteration's row when the
-//! scores come back (`hiu/eval_results`), checked like any other input and taken only from the
-//! evaluator the launcher runs.
+//! episodes come back (`hiu/eval_results`), checked like any other input and taken only from the
+//! evaluator the launcher runs; at the end, the final evaluation's episodes
+//! (`eval.final_episodes`) come the same way.
 
 use std::time::{Duration, Instant};
 
 use hiu_shared::wire::{
     evaluator_node_name, EvalRequestHeader, EvalResultHeader, LearnerEvalPorts, Transport,
-    EVAL_QUEUE, MAX_EVAL_TASKS, WIRE_FORMAT,
+    EVAL_EPISODE_VALUES, EVAL_QUEUE, MAX_EVAL_TASKS, WIRE_FORMAT,
 };
 use iceoryx2::node::Node;
 use iceoryx2::prelude::ipc;
 use iceoryx2::service::header::payload_header::PayloadHeader;
 
-use crate::eval::{scored_policy, EvalResult};
+use crate::eval::{episodes_from_wire, scored_policy, EpisodeRecord};
 use crate::run::error::TrainError;
 use crate::run::session::Session;
 
@@ -40,6 +41,26 @@ pub struct ExternalEvaluations {
     /// That evaluator's iceoryx2 node id, once one of its results has arrived.
     evaluator_node: Option<u128>,
     transport: Transport,
+    /// The final evaluation's request, once asked for.
+    final_request: Option<FinalRequest>,
+}
+
+/// The final policy, to be evaluated on `eval.final_episodes` episodes per task: the session's
+/// parameters and counters once training has ended, so they are read from it, not kept.
+struct FinalRequest {
+    request_id: u64,
+    requested: bool,
+    /// Its episodes arrived (later answers are repeats).
+    answered: bool,
+}
+
+/// What one request asks for.
+struct Request<'a> {
+    params: &'a [f32],
+    iteration: u64,
+    grad_steps: u64,
+    request_id: u64,
+    episodes: usize,
 }
 
 impl ExternalEvaluations {
@@ -62,6 +83,7 @@ impl ExternalEvaluations {
             evaluator: None,
             evaluator_node: None,
             transport: transport.clone(),
+            final_request: None,
         })
     }
 
@@ -91,6 +113,17 @@ impl ExternalEvaluations {
         }
     }
 
+    /// Asks for the final evaluation of the session's policy (`eval.final_episodes` episodes
+    /// per task); its episodes land in `session.external_final`.
+    pub fn request_final(&mut self) {
+        self.final_request = Some(FinalRequest {
+            request_id: self.next_id,
+            requested: false,
+            answered: false,
+        });
+        self.next_id += 1;
+    }
+
     /// Sends the requests not sent yet, and every unanswered one again when `RESEND_EVERY` has
     /// passed; then takes the results that arrived.
     pub fn turn(&mut self, session: &mut Session) -> Result<(), TrainError> {
@@ -104,54 +137,47 @@ impl ExternalEvaluations {
             .take(EVAL_QUEUE / 2)
             .collect();
         for i in due {
-            self.send(session, i)?;
+            if session.pending[i].request_id == 0 {
+                session.pending[i].request_id = self.next_id;
+                self.next_id += 1;
+            }
+            let p = &session.pending[i];
+            let request = Request {
+                params: &p.params,
+                iteration: p.facts.iteration as u64,
+                grad_steps: p.facts.grad_steps,
+                request_id: p.request_id,
+                episodes: session.eval.episodes,
+            };
+            send(&self.ports, session, &request)?;
+            self.last_sent = Instant::now();
+            session.pending[i].requested = true;
+        }
+        if let Some(f) = &mut self.final_request {
+            if !f.answered && (resend || !f.requested) {
+                let request = Request {
+                    params: &session.agent.policy_params,
+                    iteration: session.iteration as u64,
+                    grad_steps: session.grad_steps,
+                    request_id: f.request_id,
+                    episodes: session.config.eval.final_episodes,
+                };
+                send(&self.ports, session, &request)?;
+                self.last_sent = Instant::now();
+                f.requested = true;
+            }
         }
         self.receive(session)
     }
 
     /// Marks every unanswered request as not sent (the evaluator restarted).
-    pub fn forget_sent(session: &mut Session) {
+    pub fn forget_sent(&mut self, session: &mut Session) {
         for p in &mut session.pending {
             p.requested = false;
         }
-    }
-
-    fn send(&mut self, session: &mut Session, index: usize) -> Result<(), TrainError> {
-        if session.pending[index].request_id == 0 {
-            session.pending[index].request_id = self.next_id;
-            self.next_id += 1;
+        if let Some(f) = &mut self.final_request {
+            f.requested = false;
         }
-        let pending = &session.pending[index];
-        let mut header = EvalRequestHeader {
-            format: WIRE_FORMAT,
-            n_tasks: session.spec.n_tasks() as u32,
-            episodes: session.eval.episodes as u32,
-            horizon: session.eval.horizon as u32,
-            iteration: pending.facts.iteration as u64,
-            grad_steps: pending.facts.grad_steps,
-            request_id: pending.request_id,
-            param_count: pending.params.len() as u64,
-            seed: session.eval.seed,
-            ignore_done: session.eval.ignore_done as u64,
-            policy_of_task: [0; MAX_EVAL_TASKS],
-        };
-        for column in 0..session.spec.n_tasks() {
-            header.policy_of_task[column] =
-                scored_policy(&session.tasks, &session.agent.policy, column) as u32;
-        }
-        let sample = self
-            .ports
-            .requests
-            .loan_slice_uninit(pending.params.len())
-            .map_err(|e| TrainError::Io(format!("cannot send an evaluation request: {e:?}")))?;
-        let mut sample = sample.write_from_slice(&pending.params);
-        *sample.user_header_mut() = header;
-        sample
-            .send()
-            .map_err(|e| TrainError::Io(format!("cannot send an evaluation request: {e:?}")))?;
-        session.pending[index].requested = true;
-        self.last_sent = Instant::now();
-        Ok(())
     }
 
     fn receive(&mut self, session: &mut Session) -> Result<(), TrainError> {
@@ -166,10 +192,31 @@ impl ExternalEvaluations {
             };
             let header = *sample.user_header();
             let sender = sample.header().node_id().value();
-            let checked = results_of(&header, sample.payload(), session)
-                .and_then(|results| self.check_sender_is_the_evaluator(sender).map(|()| results));
+            let is_final = self
+                .final_request
+                .as_ref()
+                .is_some_and(|f| f.request_id == header.request_id);
+            let episodes = match is_final {
+                true => session.config.eval.final_episodes,
+                false => session.eval.episodes,
+            };
+            let checked = episodes_of(&header, sample.payload(), session, episodes)
+                .and_then(|records| self.check_sender_is_the_evaluator(sender).map(|()| records));
             match checked {
-                Ok(results) => {
+                Ok(records) if is_final => {
+                    let f = self.final_request.as_mut().expect("the final request");
+                    if f.answered {
+                        self.repeated += 1;
+                    } else {
+                        f.answered = true;
+                        session.external_final = Some(records);
+                    }
+                }
+                Ok(records) => {
+                    let results = records
+                        .chunks_exact(episodes)
+                        .map(EpisodeRecord::summary)
+                        .collect();
                     if !session.record_external(header.request_id, results)? {
                         self.repeated += 1;
                     }
@@ -188,55 +235,72 @@ impl ExternalEvaluations {
     }
 }
 
-/// The scores a result carries, if it is well-formed and answers one of `session`'s requests:
-/// per task `mean, std, success, capture`, NaN where not measured.
-fn results_of(
+/// Sends `request` for `session`'s run.
+fn send(ports: &LearnerEvalPorts, session: &Session, request: &Request) -> Result<(), TrainError> {
+    let mut header = EvalRequestHeader {
+        format: WIRE_FORMAT,
+        n_tasks: session.spec.n_tasks() as u32,
+        episodes: request.episodes as u32,
+        horizon: session.eval.horizon as u32,
+        iteration: request.iteration,
+        grad_steps: request.grad_steps,
+        request_id: request.request_id,
+        param_count: request.params.len() as u64,
+        seed: session.eval.seed,
+        ignore_done: session.eval.ignore_done as u64,
+        policy_of_task: [0; MAX_EVAL_TASKS],
+    };
+    for column in 0..session.spec.n_tasks() {
+        header.policy_of_task[column] =
+            scored_policy(&session.tasks, &session.agent.policy, column) as u32;
+    }
+    let sample = ports
+        .requests
+        .loan_slice_uninit(request.params.len())
+        .map_err(|e| TrainError::Io(format!("cannot send an evaluation request: {e:?}")))?;
+    let mut sample = sample.write_from_slice(request.params);
+    *sample.user_header_mut() = header;
+    sample
+        .send()
+        .map_err(|e| TrainError::Io(format!("cannot send an evaluation request: {e:?}")))?;
+    Ok(())
+}
+
+/// The episodes a result carries (task by task, env order), if it is well-formed and has the
+/// `episodes` per task of the request it answers.
+fn episodes_of(
     header: &EvalResultHeader,
     values: &[f64],
     session: &Session,
-) -> Result<Vec<EvalResult>, String> {
+    episodes: usize,
+) -> Result<Vec<EpisodeRecord>, String> {
     let tasks = session.spec.n_tasks();
     if header.format != WIRE_FORMAT {
         return Err(format!("format {}, expected {WIRE_FORMAT}", header.format));
     }
-    if header.n_tasks as usize != tasks || values.len() != 4 * tasks {
+    if header.episodes as usize != episodes {
         return Err(format!(
-            "{} tasks and {} values; the run's env has {tasks} tasks, so {} values",
+            "{} episodes, the request asked for {episodes}",
+            header.episodes
+        ));
+    }
+    let expected = tasks * episodes * EVAL_EPISODE_VALUES;
+    if header.n_tasks as usize != tasks || values.len() != expected {
+        return Err(format!(
+            "{} tasks and {} values; the run's env has {tasks} tasks, so {expected} values \
+             ({EVAL_EPISODE_VALUES} per episode)",
             header.n_tasks,
             values.len(),
-            4 * tasks
         ));
     }
-    if header.episodes as usize != session.eval.episodes {
-        return Err(format!(
-            "{} episodes, the run evaluates {}",
-            header.episodes, session.eval.episodes
-        ));
+    let mut records = Vec::with_capacity(tasks * episodes);
+    for (task, values) in values
+        .chunks_exact(episodes * EVAL_EPISODE_VALUES)
+        .enumerate()
+    {
+        let task_records = episodes_from_wire(values, session.eval.horizon)
+            .map_err(|why| format!("task {}: {why}", session.spec.task_names[task]))?;
+        records.extend(task_records);
     }
-    let fraction = |x: f64| -> Result<Option<f64>, String> {
-        match x {
-            x if x.is_nan() => Ok(None),
-            x if (0.0..=1.0).contains(&x) => Ok(Some(x)),
-            x => Err(format!("a success or capture fraction of {x}")),
-        }
-    };
-    values
-        .chunks_exact(4)
-        .map(|v| {
-            if !(v[0].is_finite() && v[1].is_finite() && v[1] >= 0.0) {
-                return Err(format!(
-                    "mean {} and std {} (must be finite, std >= 0)",
-                    v[0], v[1]
-                ));
-            }
-            Ok(EvalResult {
-                mean: v[0],
-                std: v[1],
-                episodes: header.episodes as usize,
-                success: fraction(v[2])?,
-                capture: fraction(v[3])?,
-                captured: None,
-            })
-        })
-        .collect()
+    Ok(records)
 }

@@ -350,7 +350,9 @@ impl ActorFeed {
         for exit in exits {
             if exit.evaluator {
                 // Its successor has not seen the unanswered requests.
-                ExternalEvaluations::forget_sent(session);
+                if let Some(evaluations) = &mut self.evaluations {
+                    evaluations.forget_sent(session);
+                }
                 continue;
             }
             let state = if exit.clean {
@@ -402,7 +404,8 @@ impl ActorFeed {
 
     fn write_actors_csv(&self, session: &mut Session) {
         let csv = session.run_dir.join("actors.csv");
-        if let Err(e) = std::fs::write(&csv, self.ingress.csv()) {
+        // Replaced whole: a learner killed mid-write leaves the previous table, not an empty one.
+        if let Err(e) = hiu_shared::file::replace(&csv, self.ingress.csv().as_bytes()) {
             session.log(&format!("cannot write {}: {e}", csv.display()));
         }
     }

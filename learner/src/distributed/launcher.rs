@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use hiu_actor::slot_file;
 use hiu_shared::Rng;
 
 /// The first restart waits this long; each further one twice as long.
@@ -93,11 +94,10 @@ impl Launcher {
 
     fn spawn(&mut self, slot: usize) -> Result<(), String> {
         let Slot { id, evaluator, .. } = self.slots[slot];
-        let log_name = match evaluator {
-            true => "evaluator.log".to_string(),
-            false => format!("actor-{id}.log"),
+        let log_path = match evaluator {
+            true => evaluator_log(&self.run_dir),
+            false => slot_file(&self.run_dir, id, "log"),
         };
-        let log_path = self.run_dir.join("actors").join(log_name);
         let log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -264,6 +264,11 @@ impl Drop for Launcher {
 }
 
 /// How logs name a slot's process.
+/// Where the launched evaluator's output goes (the learner's messages name it).
+pub fn evaluator_log(run_dir: &Path) -> PathBuf {
+    run_dir.join("actors").join("evaluator.log")
+}
+
 fn label(id: u32, evaluator: bool) -> String {
     match evaluator {
         true => "the evaluator".to_string(),

@@ -7,11 +7,12 @@ use std::time::{Duration, Instant};
 
 use hiu_shared::wire::{Transport, LEARNER_NODE};
 use iceoryx2::node::Node;
-use iceoryx2::prelude::{ipc, NodeState};
+use iceoryx2::prelude::ipc;
 
+use super::claim::claim_prefix;
 use super::feed::ActorFeed;
 use super::ingress::StreamState;
-use super::launcher::Launcher;
+use super::launcher::{evaluator_log, Launcher};
 use crate::plots::run_end::draw_run_end;
 use crate::run::error::TrainError;
 use crate::run::session::{Session, TrainOutcome};
@@ -72,16 +73,29 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
             ending = Ending::failed(e, true);
         }
     }
+    if ending.failure.is_none() {
+        if let Err(e) =
+            final_external_evaluation(&mut session, &mut feed, &transport, &mut launcher)
+        {
+            // The run itself is whole: it ends normally, without the extra evaluation.
+            session.log(&format!("no final evaluation: {e}"));
+        }
+    }
     let resumable = stop_actors(&mut session, &mut feed, &transport, &mut launcher, &ending)?;
     drop(feed);
     drop(node);
     transport.remove_dead_nodes();
-    if !transport
-        .nodes()
-        .iter()
-        .any(|(_, s)| matches!(s, NodeState::Alive(_)))
-    {
+    let live = transport.live_node_names();
+    if live.is_empty() {
         transport.remove_files();
+    } else {
+        // An observer (or any other process) still attached keeps what it uses.
+        session.log(&format!(
+            "left the run's shared memory (iceoryx2 prefix {}) to the live node(s) {}: the next \
+             run on this folder, or hiu clean once they have ended, removes it",
+            transport.prefix(),
+            live.join(", ")
+        ));
     }
     match ending.failure {
         Some(e) if resumable => Err(TrainError::Io(format!(
@@ -199,25 +213,83 @@ fn settle_evaluations(
     transport: &Transport,
     launcher: &mut Launcher,
 ) -> Result<(), TrainError> {
-    let timeout_s = session
+    let timeout_s = evaluation_timeout_s(session);
+    let settled = serve_evaluator_until(session, feed, transport, launcher, timeout_s, |s| {
+        s.pending.is_empty()
+    })?;
+    match session.pending.front() {
+        Some(waiting) if !settled => Err(TrainError::Io(format!(
+            "no evaluation of iteration {} arrived within {timeout_s} s (eval.timeout_s): is \
+             the evaluator running? (its log: {})",
+            waiting.facts.iteration,
+            evaluator_log(&session.run_dir).display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// An external env's final evaluation (`eval.final_episodes` episodes per task of the final
+/// policy), asked of the evaluator once a complete run's rows are in; it waits
+/// `eval.timeout_s` for each iteration's worth of episodes. A run whose evaluator does not
+/// answer in time ends without one and says so: its training and rows are whole.
+fn final_external_evaluation(
+    session: &mut Session,
+    feed: &mut ActorFeed,
+    transport: &Transport,
+    launcher: &mut Launcher,
+) -> Result<(), TrainError> {
+    let episodes = session.config.eval.final_episodes;
+    let complete = session.iteration >= session.config.train.iterations;
+    let Some(evaluations) = feed.evaluations.as_mut() else {
+        return Ok(());
+    };
+    if episodes == 0 || !complete {
+        return Ok(());
+    }
+    evaluations.request_final();
+    let timeout_s = evaluation_timeout_s(session) * episodes.div_ceil(session.eval.episodes) as f64;
+    session.log(&format!(
+        "final evaluation: asked the evaluator for {episodes} episodes per task (waiting at \
+         most {timeout_s} s)"
+    ));
+    let arrived = serve_evaluator_until(session, feed, transport, launcher, timeout_s, |s| {
+        s.external_final.is_some()
+    })?;
+    if !arrived {
+        session.log(&format!(
+            "no final evaluation: the evaluator sent none within {timeout_s} s (eval.timeout_s \
+             per {} episodes; its log: {})",
+            session.eval.episodes,
+            evaluator_log(&session.run_dir).display()
+        ));
+    }
+    Ok(())
+}
+
+fn evaluation_timeout_s(session: &Session) -> f64 {
+    session
         .config
         .eval
         .timeout_s
-        .unwrap_or(crate::config::DEFAULT_EVAL_TIMEOUT_S);
+        .unwrap_or(crate::config::DEFAULT_EVAL_TIMEOUT_S)
+}
+
+/// Keeps the evaluator served (requests out, results in), the actors informed and the
+/// evaluator restarted until `done` holds or `timeout_s` has passed; returns whether `done`
+/// held.
+fn serve_evaluator_until(
+    session: &mut Session,
+    feed: &mut ActorFeed,
+    transport: &Transport,
+    launcher: &mut Launcher,
+    timeout_s: f64,
+    done: impl Fn(&Session) -> bool,
+) -> Result<bool, TrainError> {
     let start = Instant::now();
     let mut last_housekeeping = Instant::now();
-    while let Some(waiting) = session.pending.front() {
+    while !done(session) {
         if start.elapsed().as_secs_f64() > timeout_s {
-            return Err(TrainError::Io(format!(
-                "no evaluation of iteration {} arrived within {timeout_s} s (eval.timeout_s): is \
-                 the evaluator running? (its log: {})",
-                waiting.facts.iteration,
-                session
-                    .run_dir
-                    .join("actors")
-                    .join("evaluator.log")
-                    .display()
-            )));
+            return Ok(false);
         }
         feed.evaluation_turn(session)?;
         feed.publish_status(session, false);
@@ -228,7 +300,7 @@ fn settle_evaluations(
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    Ok(())
+    Ok(true)
 }
 
 /// Stops the actors: they hand in what they sent while the learner keeps answering; then the
@@ -286,32 +358,4 @@ fn stop_actors(
 /// resumed run's actors do not repeat the first run's episodes.
 fn actor_seed_base(session: &Session) -> u64 {
     session.config.run.seed ^ 0xAC70 ^ session.env_steps.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-}
-
-/// Makes the run's iceoryx2 prefix ours: removes what a killed run left, and refuses to share
-/// it with live processes of another learner.
-fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), TrainError> {
-    let removed = transport.remove_dead_nodes();
-    if !removed.is_empty() {
-        session.log(&format!(
-            "removed stale iceoryx2 resources of dead node(s): {}",
-            removed.join(", ")
-        ));
-    }
-    let alive: Vec<String> = transport
-        .nodes()
-        .into_iter()
-        .filter(|(_, s)| matches!(s, NodeState::Alive(_)))
-        .map(|(name, _)| name)
-        .collect();
-    if alive.iter().any(|n| n == LEARNER_NODE) {
-        return Err(TrainError::Io(format!(
-            "another learner is running on this run dir (iceoryx2 prefix {})",
-            transport.prefix()
-        )));
-    }
-    if alive.is_empty() {
-        transport.remove_files();
-    }
-    Ok(())
 }

@@ -1,5 +1,6 @@
 //! The multi-process mode: actor processes feed the learner through iceoryx2 shared memory.
 
+mod claim;
 mod clean;
 mod evaluator;
 mod external_eval;

@@ -4,7 +4,7 @@
 
 use std::ops::Range;
 
-use hiu_envs::acting::{Exploration, Stepper};
+use hiu_envs::acting::{CorrelatedNoise, Exploration, Stepper};
 use hiu_envs::Env;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::Rng;
@@ -25,45 +25,71 @@ pub struct EvalResult {
     pub capture: Option<f64>,
     /// The fraction of the episodes in which the gate opened at all: with `capture` it tells a
     /// policy that seldom reaches the gate from one that reaches it and loses it. `None`
-    /// without a gate, and from an evaluator process (its results do not carry it).
+    /// without a gate.
     pub captured: Option<f64>,
 }
 
 /// Rolls out the deterministic action tanh(mean) of policy `task` (with `eval.sampled`, actions
 /// drawn from it) and sums the env reward `reward_column` per episode; success is judged for
-/// task `reward_column` at each episode's end.
-pub fn evaluate(
+/// task `reward_column` at each episode's end. `EpisodeRecord::summary` scores them.
+pub fn evaluate_episodes(
     env: &mut dyn Env,
     policy: &PolicyNet,
     params: &[f32],
     task: usize,
     reward_column: usize,
     eval: &EvalSpec,
-) -> EvalResult {
-    let mut noise = sampling_noise(eval);
-    let episodes = 0..eval.episodes;
-    let scores = policy_episodes(
+) -> Vec<EpisodeRecord> {
+    let mut noise = sampling_noise(eval, policy.action_dim);
+    policy_episodes(
         env,
         (policy, params),
         (task, reward_column),
         eval,
-        episodes,
+        0..eval.episodes,
         noise.as_mut(),
-    );
-    EpisodeRecord::summary(&scores)
+    )
 }
 
 /// Mixed into the evaluation seed for the sampled actions' noise, so that it is not the start
 /// states' stream.
 const NOISE_SALT: u64 = 0xA11_0153;
 
-/// A sampled evaluation's noise for one task, the same stream for every task; none for the
-/// deterministic protocol.
-pub(super) fn sampling_noise(eval: &EvalSpec) -> Option<Rng> {
-    eval.sampled.then(|| Rng::new(eval.seed ^ NOISE_SALT))
+/// Where a sampled evaluation's draws come from: as training draws them, independent or
+/// correlated over steps (`train.noise_correlation_steps`).
+pub(super) enum SampledNoise {
+    /// One stream over all of a task's episodes.
+    Independent(Rng),
+    /// Each episode's stream from its start seed, as an actor's is.
+    Correlated(CorrelatedNoise),
 }
 
-/// As `evaluate`, with actions drawn uniformly from the action box (the random-policy
+impl SampledNoise {
+    fn start_episode(&mut self, episode_seed: u64) {
+        if let SampledNoise::Correlated(noise) = self {
+            noise.start_episode(episode_seed);
+        }
+    }
+
+    fn exploration(&mut self) -> Exploration<'_> {
+        match self {
+            SampledNoise::Independent(rng) => Exploration::Independent(rng),
+            SampledNoise::Correlated(noise) => Exploration::Correlated(noise),
+        }
+    }
+}
+
+/// A sampled evaluation's noise for one task (of a policy with `action_dim` actions), the same
+/// stream for every task; none for the deterministic protocol.
+pub(super) fn sampling_noise(eval: &EvalSpec, action_dim: usize) -> Option<SampledNoise> {
+    let steps = eval.noise_correlation_steps;
+    eval.sampled.then(|| match steps > 0.0 {
+        true => SampledNoise::Correlated(CorrelatedNoise::new(steps, action_dim)),
+        false => SampledNoise::Independent(Rng::new(eval.seed ^ NOISE_SALT)),
+    })
+}
+
+/// As `evaluate_episodes` (scored), with actions drawn uniformly from the action box (the random-policy
 /// baseline) by a generator seeded with `seed`.
 pub fn evaluate_random(
     env: &mut dyn Env,
@@ -73,7 +99,7 @@ pub fn evaluate_random(
 ) -> EvalResult {
     let spec = env.spec().clone();
     let mut rng = Rng::new(seed);
-    let scores = episodes_of(env, reward_column, eval, 0..eval.episodes, |s| {
+    let scores = episodes_of(env, reward_column, eval, 0..eval.episodes, |s, _| {
         for a in &mut s.squashed {
             *a = rng.uniform_in(-1.0, 1.0) as f32;
         }
@@ -82,7 +108,7 @@ pub fn evaluate_random(
     EpisodeRecord::summary(&scores)
 }
 
-/// Episodes `episodes` of `evaluate`'s rollouts of policy `task` on reward `reward_column`,
+/// Episodes `episodes` of `evaluate_episodes`' rollouts of policy `task` on reward `reward_column`,
 /// each scored on its own; actions drawn with `noise`, the deterministic ones without.
 pub(super) fn policy_episodes(
     env: &mut dyn Env,
@@ -90,26 +116,32 @@ pub(super) fn policy_episodes(
     (task, reward_column): (usize, usize),
     eval: &EvalSpec,
     episodes: Range<usize>,
-    mut noise: Option<&mut Rng>,
+    mut noise: Option<&mut SampledNoise>,
 ) -> Vec<EpisodeRecord> {
     let spec = env.spec().clone();
     let mut buffers = PolicyBuffers::new(policy, 1);
-    episodes_of(env, reward_column, eval, episodes, |s| {
-        let explore = noise
-            .as_deref_mut()
-            .map_or(Exploration::Deterministic, Exploration::Independent);
+    episodes_of(env, reward_column, eval, episodes, |s, episode_seed| {
+        let explore = match noise.as_deref_mut() {
+            Some(noise) => {
+                if let Some(seed) = episode_seed {
+                    noise.start_episode(seed);
+                }
+                noise.exploration()
+            }
+            None => Exploration::Deterministic,
+        };
         s.choose(&spec, (policy, params), task, &mut buffers, explore)
     })
 }
 
-/// Episodes `episodes` of the protocol with the actions `choose` puts into the stepper, scored
-/// on reward `reward_column`.
+/// Episodes `episodes` of the protocol with the actions `choose` puts into the stepper (told
+/// the episode's start seed at its first step), scored on reward `reward_column`.
 fn episodes_of(
     env: &mut dyn Env,
     reward_column: usize,
     eval: &EvalSpec,
     episodes: Range<usize>,
-    mut choose: impl FnMut(&mut Stepper),
+    mut choose: impl FnMut(&mut Stepper, Option<u64>),
 ) -> Vec<EpisodeRecord> {
     let mut s = Stepper::new(env.spec());
     episodes
@@ -143,6 +175,27 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// An episode known by its scores alone, without the object's measures (where no env in
+    /// this process ran it, or a test made it up).
+    pub fn scored(
+        total: f64,
+        steps: usize,
+        success: Option<bool>,
+        gate_open_steps: Option<usize>,
+    ) -> Self {
+        EpisodeRecord {
+            total,
+            steps,
+            success,
+            gate_open_steps,
+            first_gate_open: None,
+            object_moved: None,
+            object_to_effector: None,
+            object_to_arm: None,
+            object_to_goal: None,
+        }
+    }
+
     /// The scores of a task's episodes, in episode order (so that the mean's sum runs in the
     /// same order however the episodes were shared out).
     pub fn summary(records: &[EpisodeRecord]) -> EvalResult {
@@ -183,15 +236,16 @@ fn run_episode(
     reward_column: usize,
     eval: &EvalSpec,
     episode: usize,
-    choose: &mut impl FnMut(&mut Stepper),
+    choose: &mut impl FnMut(&mut Stepper, Option<u64>),
 ) -> EpisodeRecord {
-    env.reset(eval.seed.wrapping_add(episode as u64), &mut s.obs);
+    let seed = eval.seed.wrapping_add(episode as u64);
+    env.reset(seed, &mut s.obs);
     let object_start = env.snapshot().object;
     let mut total = 0.0f64;
     let mut steps = 0;
     let (mut gate_open_steps, mut first_gate_open) = (None, None);
     for step in 0..eval.horizon {
-        choose(s);
+        choose(s, (step == 0).then_some(seed));
         s.step(env);
         steps += 1;
         total += s.reward[reward_column] as f64;
@@ -253,17 +307,7 @@ mod tests {
         gate: Option<usize>,
         steps: usize,
     ) -> EpisodeRecord {
-        EpisodeRecord {
-            total,
-            steps,
-            success,
-            gate_open_steps: gate,
-            first_gate_open: None,
-            object_moved: None,
-            object_to_effector: None,
-            object_to_arm: None,
-            object_to_goal: None,
-        }
+        EpisodeRecord::scored(total, steps, success, gate)
     }
 
     #[test]

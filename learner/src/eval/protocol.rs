@@ -6,7 +6,7 @@ use crate::config::Config;
 const EVAL_SEED_SALT: u64 = 0x5EED_E7A1;
 
 /// How evaluation episodes run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EvalSpec {
     pub episodes: usize,
     /// Steps per episode.
@@ -20,6 +20,9 @@ pub struct EvalSpec {
     /// generator seeded by `seed`, instead of the deterministic tanh(mean): a diagnostic, e.g.
     /// for a sparse gate that training opens and the deterministic policy does not.
     pub sampled: bool,
+    /// With `sampled`, the draws' correlation time in control steps, as training's
+    /// (`train.noise_correlation_steps`; 0: independent from step to step).
+    pub noise_correlation_steps: f64,
 }
 
 /// The evaluation protocol (docs/evaluation.md) of `config` with `episodes` rollouts per task. The
@@ -31,5 +34,6 @@ pub fn eval_spec(config: &Config, episodes: usize) -> EvalSpec {
         ignore_done: config.eval.ignore_done,
         seed: config.run.seed ^ EVAL_SEED_SALT,
         sampled: false,
+        noise_correlation_steps: config.train.noise_correlation_steps,
     }
 }

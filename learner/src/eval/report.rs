@@ -36,13 +36,26 @@ impl EvaluationReport {
     ) -> Self {
         let spec: EnvSpec = envs[0].spec().clone();
         let records = task_episodes(envs, lanes, net, tasks, eval);
+        Self::of_episodes(&spec, net.0, tasks, eval, title, &records)
+    }
+
+    /// The write-up of every task's episodes `records` (task by task, env order) of `policy`
+    /// under `eval`, wherever they were run (here, or by an external env's evaluator).
+    pub fn of_episodes(
+        spec: &EnvSpec,
+        policy: &PolicyNet,
+        tasks: &TaskMap,
+        eval: &EvalSpec,
+        title: &str,
+        records: &[EpisodeRecord],
+    ) -> Self {
         let results: Vec<EvalResult> = records
             .chunks_exact(eval.episodes)
             .map(EpisodeRecord::summary)
             .collect();
-        let mut table = results_table(title, &spec, net.0, tasks, &results);
-        table.push_str(&outcome_table(&spec, eval, &records));
-        let csv = episodes_csv(&spec, eval, &records);
+        let mut table = results_table(title, spec, policy, tasks, &results);
+        table.push_str(&outcome_table(spec, eval, records));
+        let csv = episodes_csv(spec, eval, records);
         EvaluationReport { table, csv }
     }
 }

@@ -44,7 +44,7 @@ pub fn task_episodes(
         return (0..n_tasks)
             .flat_map(|column| {
                 let task = scored_policy(tasks, policy, column);
-                let mut noise = sampling_noise(eval);
+                let mut noise = sampling_noise(eval, policy.action_dim);
                 let episodes = 0..eval.episodes;
                 let net = (policy, params);
                 policy_episodes(env, net, (task, column), eval, episodes, noise.as_mut())

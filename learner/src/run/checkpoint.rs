@@ -19,7 +19,7 @@ use safetensors::tensor::{Dtype, TensorView};
 use safetensors::SafeTensors;
 use serde::{Deserialize, Serialize};
 
-use crate::run::policy_file::write_synced;
+use hiu_shared::file::write_synced;
 
 pub const CHECKPOINTS_DIR: &str = "checkpoints";
 pub const META_FILE: &str = "checkpoint.toml";

@@ -2,7 +2,6 @@
 //! (`eval.final_episodes`): every iteration's few episodes score the same starts, and a final
 //! policy deserves a larger sample before anyone quotes it.
 
-use std::fs;
 use std::path::Path;
 
 use super::error::{io_error, TrainError};
@@ -17,17 +16,10 @@ impl Session {
     /// The larger evaluation of the final policy (saved at `policy_path`) that
     /// `eval.final_episodes` asks for: the same starts and tables as `hiu eval RUN --episodes
     /// N`, logged and written to RUN_DIR/final_eval.txt and final_eval_episodes.csv. An
-    /// external env has no env in this process to roll out: its run says so and goes without.
+    /// external env's episodes come from its evaluator (`external_final`), before this.
     pub(super) fn final_evaluation(&mut self, policy_path: &Path) -> Result<(), TrainError> {
         let episodes = self.config.eval.final_episodes;
         if episodes == 0 {
-            return Ok(());
-        }
-        if self.eval_envs.is_empty() {
-            self.log.line(
-                "no final evaluation: an external env steps only in its own processes \
-                 (eval.final_episodes applies to the built-in envs)",
-            );
             return Ok(());
         }
         let eval = EvalSpec {
@@ -36,17 +28,30 @@ impl Session {
         };
         let title = report_title(&self.config, &self.spec, policy_path, false);
         let agent = &self.agent;
-        let report = EvaluationReport::run(
-            &mut self.eval_envs,
-            agent.lanes(),
-            (&agent.policy, &agent.policy_params),
-            &self.tasks,
-            &eval,
-            &title,
-        );
+        let report = match self.external_final.take() {
+            Some(records) => EvaluationReport::of_episodes(
+                &self.spec,
+                &agent.policy,
+                &self.tasks,
+                &eval,
+                &title,
+                &records,
+            ),
+            // An external run whose evaluator did not answer has logged why.
+            None if self.eval_envs.is_empty() => return Ok(()),
+            None => EvaluationReport::run(
+                &mut self.eval_envs,
+                agent.lanes(),
+                (&agent.policy, &agent.policy_params),
+                &self.tasks,
+                &eval,
+                &title,
+            ),
+        };
         let write = |name: &str, text: &str| {
             let path = self.run_dir.join(name);
-            fs::write(&path, text).map_err(|e| io_error("write", &path, e))
+            hiu_shared::file::replace(&path, text.as_bytes())
+                .map_err(|e| io_error("write", &path, e))
         };
         write(FINAL_EVAL_FILE, &report.table)?;
         write(FINAL_EVAL_EPISODES_FILE, &report.csv)?;

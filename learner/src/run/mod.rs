@@ -10,6 +10,7 @@ pub mod policy_file;
 pub mod progress;
 pub mod progress_file;
 mod resume;
+pub mod run_lock;
 pub mod run_log;
 pub mod session;
 pub mod state;

@@ -4,9 +4,9 @@
 //! belongs to, so a file is never loaded into a network of another shape.
 
 use std::fs;
-use std::io::Write;
 use std::path::Path;
 
+use hiu_shared::file::replace_synced;
 use hiu_shared::policy::{Composition, PolicyNet};
 use safetensors::tensor::Dtype;
 use safetensors::SafeTensors;
@@ -32,13 +32,10 @@ fn shape_metadata(policy: &PolicyNet) -> Vec<(&'static str, String)> {
     ]
 }
 
-/// Writes the weights atomically: a temporary file, fsync, then rename over `path`.
+/// Writes the weights atomically: a synced file beside `path`, renamed over it.
 pub fn save_policy(path: &Path, policy: &PolicyNet, params: &[f32]) -> Result<(), String> {
     let data = policy_bytes(&shape_metadata(policy), params);
-    let tmp = path.with_extension("safetensors.tmp");
-    write_synced(&tmp, &data)
-        .and_then(|_| fs::rename(&tmp, path))
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    replace_synced(path, &data).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// The safetensors file of one f32 tensor, its header written here with the metadata keys in
@@ -68,13 +65,6 @@ fn policy_bytes(metadata: &[(&str, String)], params: &[f32]) -> Vec<u8> {
     bytes.extend_from_slice(header.as_bytes());
     bytes.extend_from_slice(bytemuck::cast_slice(params));
     bytes
-}
-
-/// Writes `data` to `path` and waits until it is on disk.
-pub(crate) fn write_synced(path: &Path, data: &[u8]) -> std::io::Result<()> {
-    let mut file = fs::File::create(path)?;
-    file.write_all(data)?;
-    file.sync_all()
 }
 
 /// Reads weights for `policy`, refusing a file that is damaged or made for another network.

@@ -5,8 +5,9 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
+use hiu_shared::file::replace_synced;
+
 use super::error::{io_error, TrainError};
-use super::policy_file::write_synced;
 
 /// The file's name in a run folder.
 pub const PROGRESS_FILE: &str = "progress.csv";
@@ -81,10 +82,7 @@ impl ProgressFile {
             let (text, added) = widen(old_header, header, &kept[1..])
                 .map_err(|e| TrainError::Io(format!("{}: {e}", path.display())))?;
             // A synced copy renamed over the file: a crash leaves the old file or the new one.
-            let tmp = path.with_extension("csv.tmp");
-            write_synced(&tmp, text.as_bytes())
-                .and_then(|_| fs::rename(&tmp, path))
-                .map_err(|e| io_error("write", path, e))?;
+            replace_synced(path, text.as_bytes()).map_err(|e| io_error("write", path, e))?;
             let file = OpenOptions::new()
                 .append(true)
                 .open(path)

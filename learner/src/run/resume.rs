@@ -11,7 +11,8 @@ use super::error::{io_error, TrainError};
 use super::progress::{progress_header, DataCounters};
 use super::progress_file::ProgressFile;
 use super::run_log::{Display, RunLog};
-use super::session::Session;
+use super::run_lock::lock_run;
+use super::session::{RunFiles, Session};
 use super::state::{Refusal, Restored};
 use crate::algo::tasks::nets_of;
 use crate::config::{kernel_name, Config, ConfigError, Precision};
@@ -34,6 +35,8 @@ impl Session {
     ) -> Result<(Session, Vec<ActorState>), TrainError> {
         let config_path = run_dir.join("config.toml");
         let mut config = Config::load(&config_path)?;
+        // Read only so far: nothing is written before the lock is held.
+        let lock = lock_run(run_dir)?;
         if config.run.kernel.is_none() {
             // Written before `train.precision` existed, when every product was f32: resume
             // in f32, not in the default that came later.
@@ -59,7 +62,12 @@ impl Session {
             .map_err(|e| io_error("open", &log_path, e))?;
         let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
         let progress = ProgressFile::open(run_dir)?;
-        let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, log, progress)?;
+        let files = RunFiles {
+            lock,
+            log,
+            progress,
+        };
+        let mut session = Session::assemble(&config, spec, policy, tasks, run_dir, files)?;
 
         let (path, restored) = session.newest_checkpoint("resuming from")?;
         if config.train.iterations != recorded_iterations {
@@ -115,7 +123,9 @@ impl Session {
         }
         let mut on_disk = Config::load(config_path)?;
         on_disk.train.iterations = self.config.train.iterations;
-        fs::write(config_path, on_disk.to_toml()).map_err(|e| io_error("write", config_path, e))?;
+        // Replaced whole: a kill mid-write must not leave a run without its config.
+        hiu_shared::file::replace_synced(config_path, on_disk.to_toml().as_bytes())
+            .map_err(|e| io_error("write", config_path, e))?;
         self.log(&format!(
             "the run's length changes from {recorded} to {} iterations ({} to {total} env steps), \
              recorded in {}",

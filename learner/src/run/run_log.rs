@@ -4,6 +4,8 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 
+use crate::console;
+
 /// How `hiu train` shows progress.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Display {
@@ -57,7 +59,7 @@ impl RunLog {
     pub fn line(&mut self, text: &str) {
         match (&self.bar, self.display) {
             (Some(bar), _) => bar.println(text),
-            (None, Display::Lines) => println!("{text}"),
+            (None, Display::Lines) => console::out(text),
             _ => {}
         }
         // The log is a convenience copy of what was printed; a full disk must not stop training.
@@ -67,8 +69,8 @@ impl RunLog {
     /// A line the user must see whatever the display (stderr, even when quiet), and the log's.
     pub fn warning(&mut self, text: &str) {
         match &self.bar {
-            Some(bar) => bar.suspend(|| eprintln!("warning: {text}")),
-            None => eprintln!("warning: {text}"),
+            Some(bar) => bar.suspend(|| console::err(&format!("warning: {text}"))),
+            None => console::err(&format!("warning: {text}")),
         }
         let _ = writeln!(self.file, "warning: {text}").and_then(|_| self.file.flush());
     }

@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use hiu_envs::Env;
 use hiu_shared::nn::bf16::Bf16Kernel;
+use hiu_shared::pid_lock::PidLock;
 use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
@@ -23,13 +24,14 @@ use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, RowFacts,
 };
 use super::progress_file::{ProgressFile, PROGRESS_FILE};
+use super::run_lock::lock_run;
 use super::run_log::{Display, RunLog};
 use crate::algo::batch::Batch;
 use crate::algo::hiusac::HiuSac;
 use crate::algo::replay::{InvalidTransition, RecordLimits, ReplayBuffer, ValidRecord};
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
-use crate::eval::{eval_spec, evaluate_tasks, EvalResult, EvalSpec};
+use crate::eval::{eval_spec, evaluate_tasks, EpisodeRecord, EvalResult, EvalSpec};
 
 pub struct Session {
     pub config: Config,
@@ -59,6 +61,12 @@ pub struct Session {
     /// External env: the closed iterations whose scores have not all arrived, oldest first
     /// (their rows are written in order as they complete).
     pub pending: VecDeque<PendingEvaluation>,
+    /// External env: the final evaluation's episodes (`eval.final_episodes`), task by task,
+    /// once the evaluator has sent them; the multi-process learner asks for them before
+    /// `finish`.
+    pub external_final: Option<Vec<EpisodeRecord>>,
+    /// The run folder's lock (`run_lock.rs`), held for the session's life.
+    _lock: PidLock,
     pub(super) log: RunLog,
     pub(super) progress: ProgressFile,
     pub(super) start: Instant,
@@ -71,6 +79,13 @@ pub struct Session {
     pub(super) checkpointed_grad_steps: u64,
     /// Rollbacks to a checkpoint after non-finite values, by this process.
     pub rollbacks: u64,
+}
+
+/// What a session holds open in its run folder, the lock taken before the others were opened.
+pub(super) struct RunFiles {
+    pub lock: PidLock,
+    pub log: RunLog,
+    pub progress: ProgressFile,
 }
 
 /// The log line naming the learner's matrix products.
@@ -96,13 +111,13 @@ impl Session {
         let (spec, policy, tasks) = nets_of(config)?;
         let kernel = config.train.precision.kernel()?;
 
+        let lock = lock_run(run_dir)?;
         if run_dir.join(PROGRESS_FILE).exists() {
             return Err(TrainError::Io(format!(
                 "{} already holds a run (progress.csv exists): choose another --run-dir",
                 run_dir.display()
             )));
         }
-        fs::create_dir_all(run_dir).map_err(|e| io_error("create run dir", run_dir, e))?;
         let mut resolved = config.resolved()?;
         resolved.run.version = Some(crate::VERSION.to_string());
         let config_path = run_dir.join("config.toml");
@@ -112,7 +127,12 @@ impl Session {
         let log_file = File::create(&log_path).map_err(|e| io_error("create", &log_path, e))?;
         let log = RunLog::new(log_file, display, config.total_env_steps() as u64);
         let progress = ProgressFile::create(run_dir)?;
-        let mut session = Session::assemble(config, spec, policy, tasks, run_dir, log, progress)?;
+        let files = RunFiles {
+            lock,
+            log,
+            progress,
+        };
+        let mut session = Session::assemble(config, spec, policy, tasks, run_dir, files)?;
         let header = progress_header(&session.spec, &session.tasks);
         session.progress.append(&header)?;
         session.log(&format!(
@@ -139,9 +159,13 @@ impl Session {
         policy: PolicyNet,
         tasks: TaskMap,
         run_dir: &Path,
-        log: RunLog,
-        progress: ProgressFile,
+        files: RunFiles,
     ) -> Result<Session, TrainError> {
+        let RunFiles {
+            lock,
+            log,
+            progress,
+        } = files;
         let mut seeds = Rng::new(config.run.seed);
         let mut agent = HiuSac::<f32>::new(
             policy,
@@ -174,6 +198,7 @@ impl Session {
             stats: IterationStats::new(tasks.columns.len()),
             config: config.clone(),
             run_dir: run_dir.to_path_buf(),
+            _lock: lock,
             progress,
             start: Instant::now(),
             wall_offset: 0.0,
@@ -193,6 +218,7 @@ impl Session {
             replay_rng,
             eval_envs,
             pending: VecDeque::new(),
+            external_final: None,
             log,
         })
     }

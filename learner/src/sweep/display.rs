@@ -71,7 +71,7 @@ impl SweepDisplay {
     pub fn line(&self, text: &str) {
         match &self.bar {
             Some(bar) => bar.println(text),
-            None => println!("{text}"),
+            None => crate::console::out(text),
         }
     }
 

@@ -5,6 +5,8 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use crate::waiting::wait_until;
+
 /// The rows of a CSV file another process may be writing, by column name: a partial last line
 /// is skipped, a file not there yet has no rows.
 pub fn table(path: &Path) -> Vec<HashMap<String, String>> {
@@ -31,6 +33,37 @@ pub fn num(row: &HashMap<String, String>, key: &str) -> f64 {
     row[key]
         .parse()
         .unwrap_or_else(|_| panic!("{key} = {:?}", row[key]))
+}
+
+/// Checks a finished 12,000-step Navigation2D run with actor processes at utd 1 (Rust or
+/// Python ones): 121 rows, returns above the learning thresholds in some 10 consecutive
+/// evaluations (the actors make the run non-deterministic, and composable returns oscillate
+/// between evaluations), gradient steps within the tolerance of the inserted transitions, no
+/// batch missing or rejected. Returns the last row.
+pub fn assert_navigation2d_learned(run: &Path) -> HashMap<String, String> {
+    let rows = table(&run.join("progress.csv"));
+    assert_eq!(rows.len(), 121);
+    let last = rows[120].clone();
+    assert_eq!(num(&last, "env_steps"), 12000.0);
+    let best_mean_of_10 = |key: &str| {
+        let v: Vec<f64> = rows.iter().map(|r| num(r, key)).collect();
+        v.windows(10)
+            .map(|w| w.iter().sum::<f64>() / 10.0)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let (compound, x, y) = (
+        best_mean_of_10("return_compound"),
+        best_mean_of_10("return_task_0"),
+        best_mean_of_10("return_task_1"),
+    );
+    println!("best mean of 10 evaluations: compound {compound:.1}, x {x:.1}, y {y:.1}");
+    assert!(compound >= -195.0, "compound {compound}");
+    assert!(x >= -140.0 && y >= -140.0, "x {x}, y {y}");
+    let grad = num(&last, "grad_steps");
+    assert!((11000.0..=12000.0).contains(&grad), "grad steps {grad}");
+    assert_eq!(num(&last, "batches_missing"), 0.0);
+    assert_eq!(num(&last, "batches_rejected"), 0.0);
+    last
 }
 
 /// Waits until the run has inserted `steps` env steps (per its latest progress row) and written
@@ -73,6 +106,25 @@ pub fn wait_for_live_actors(
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Waits until actors.csv lists a successor of actor `actor_id`'s incarnation `pid` (the
+/// launcher restarted it) that has had batches received; returns its row.
+pub fn wait_for_successor(
+    run: &Path,
+    actor_id: &str,
+    pid: &str,
+    timeout: Duration,
+) -> HashMap<String, String> {
+    wait_until(
+        timeout,
+        || {
+            table(&run.join("actors.csv")).into_iter().find(|r| {
+                r["actor_id"] == actor_id && r["pid"] != pid && num(r, "batches_received") > 0.0
+            })
+        },
+        || format!("actor {actor_id} (pid {pid}) not restarted"),
+    )
 }
 
 /// Waits until the run's evaluator (named by the first line of `actors/evaluator.log`) has

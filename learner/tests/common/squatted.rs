@@ -5,6 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::waiting::output_within;
 use hiu_shared::wire::{
     ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader, Transport, MAX_ACTORS,
     TRANSITION_QUEUE,
@@ -18,7 +19,9 @@ type Ipc = ipc::Service;
 /// Runs `actor` (an actor process of the run in `run`, which holds its config.toml) against
 /// a stand-in `hiu-learner` node whose weights and status services have room for a second
 /// publisher, as if squatted, and a spoofer node publishing weights version 9 and a stop on
-/// both. Asserts that the actor outlives the spoofed stop for 3 s, logs both refusals, connects
+/// both. Asserts that the actor outlives the spoofed stop for 3 s once it has subscribed to
+/// both services (a slow start would otherwise miss the learner's weights and stop, and hang the
+/// test), logs both refusals, connects
 /// with the learner's version 1 and stops on the learner's stop; removes the services' files.
 pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
     let transport = Transport::for_run(run).unwrap();
@@ -51,9 +54,6 @@ pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
             .enable_safe_overflow(true)
             .open_or_create()
             .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap()
     };
     let status = |node: &Node<Ipc>| {
         node.service_builder(&name("hiu/status"))
@@ -67,12 +67,16 @@ pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
             .enable_safe_overflow(true)
             .open_or_create()
             .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap()
     };
-    let (learner_weights, learner_status) = (weights(&learner), status(&learner));
-    let (spoofed_weights, spoofed_status) = (weights(&spoofer), status(&spoofer));
+    let (weights_service, status_service) = (weights(&learner), status(&learner));
+    let learner_weights = weights_service.publisher_builder().create().unwrap();
+    let learner_status = status_service.publisher_builder().create().unwrap();
+    let spoofed_weights = weights(&spoofer).publisher_builder().create().unwrap();
+    let spoofed_status = status(&spoofer).publisher_builder().create().unwrap();
+    let subscribed = || {
+        weights_service.dynamic_config().number_of_subscribers() > 0
+            && status_service.dynamic_config().number_of_subscribers() > 0
+    };
     let mut actor = actor.stdout(Stdio::piped()).spawn().unwrap();
     let send_weights = |publisher: &Publisher<Ipc, [f32], PolicyWeightsHeader>, version| {
         publisher.update_connections().unwrap();
@@ -94,10 +98,18 @@ pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
         sample.write_from_slice(&[]).send().unwrap();
     };
     let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(3) {
+    let mut subscribed_at = None;
+    while subscribed_at.is_none_or(|at: Instant| at.elapsed() < Duration::from_secs(3)) {
         send_weights(&spoofed_weights, 9);
         send_weights(&learner_weights, 1);
         send_stop(&spoofed_status);
+        if subscribed_at.is_none() && subscribed() {
+            subscribed_at = Some(Instant::now());
+        }
+        if subscribed_at.is_none() && start.elapsed() > Duration::from_secs(60) {
+            let _ = actor.kill();
+            panic!("the actor did not subscribe within 60 s");
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(
@@ -105,7 +117,11 @@ pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
         "a spoofed stop stopped the actor"
     );
     send_stop(&learner_status);
-    let out = actor.wait_with_output().unwrap();
+    let out = output_within(
+        actor,
+        Duration::from_secs(60),
+        "the actor, sent the learner's stop,",
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}");
     let spoofer_id = format!("{:x}", spoofer.id().value());

@@ -5,7 +5,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the layouts below; a batch carrying another value is rejected.
-pub const WIRE_FORMAT: u32 = 2;
+pub const WIRE_FORMAT: u32 = 3;
 
 /// Bytes of the env id in a batch header (UTF-8, zero-padded).
 pub const ENV_ID_LEN: usize = 32;
@@ -117,6 +117,11 @@ impl ActorAck {
 /// Most tasks (K composable and the compound) an evaluation request or result carries.
 pub const MAX_EVAL_TASKS: usize = 16;
 
+/// The `f64` values of one episode in an evaluation result: its steps, its return, its success
+/// (1 or 0; NaN where the env has no success measure) and its steps with the sparse-reward gate
+/// open (NaN where the env has no gate).
+pub const EVAL_EPISODE_VALUES: usize = 4;
+
 /// Precedes the policy's `param_count` `f32` parameters on `hiu/eval_requests`: evaluate these
 /// weights, the policy at the end of `iteration`, with the run's protocol (docs/evaluation.md).
 #[repr(C)]
@@ -147,9 +152,10 @@ pub struct EvalRequestHeader {
     pub policy_of_task: [u32; MAX_EVAL_TASKS],
 }
 
-/// Precedes `4 * n_tasks` `f64` on `hiu/eval_results`: per task its mean return, the returns'
-/// standard deviation, the success fraction and the capture fraction (NaN where the env does
-/// not measure them).
+/// Precedes `n_tasks * episodes * EVAL_EPISODE_VALUES` `f64` on `hiu/eval_results`: every
+/// episode of the request, task by task (env order), each task's in episode order. The learner
+/// computes the scores (mean, std, success and capture fractions) from them as it does for its
+/// own evaluations, and writes them per episode for a final evaluation.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[type_name("HiuEvalResultHeader")]

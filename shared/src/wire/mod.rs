@@ -18,7 +18,8 @@ mod transport;
 
 pub use headers::{
     env_id_bytes, env_id_str, ActorAck, EvalRequestHeader, EvalResultHeader, LearnerStatus,
-    PolicyWeightsHeader, TransitionBatchHeader, ENV_ID_LEN, MAX_EVAL_TASKS, WIRE_FORMAT,
+    PolicyWeightsHeader, TransitionBatchHeader, ENV_ID_LEN, EVAL_EPISODE_VALUES, MAX_EVAL_TASKS,
+    WIRE_FORMAT,
 };
 pub use nodes::{actor_node_name, evaluator_node_name, parse_actor_node_name, LEARNER_NODE};
 pub use services::{EVAL_QUEUE, MAX_ACTORS, TRANSITION_QUEUE};

@@ -17,7 +17,7 @@ use iceoryx2::sample::Sample;
 
 use super::headers::{
     ActorAck, EvalRequestHeader, EvalResultHeader, LearnerStatus, PolicyWeightsHeader,
-    TransitionBatchHeader, MAX_EVAL_TASKS,
+    TransitionBatchHeader, EVAL_EPISODE_VALUES,
 };
 use super::services::{
     broadcast_service, eval_requests_service, eval_results_service, tap_service,
@@ -273,8 +273,14 @@ impl Transport {
         })
     }
 
-    /// An evaluator's ports, once the learner has created the services (waits up to 30 s).
-    pub fn evaluator_ports(&self, node: &Node<Ipc>) -> Result<EvaluatorPorts, String> {
+    /// An evaluator's ports, once the learner has created the services (waits up to 30 s);
+    /// its results hold up to `max_episodes` episodes of `n_tasks` tasks.
+    pub fn evaluator_ports(
+        &self,
+        node: &Node<Ipc>,
+        n_tasks: usize,
+        max_episodes: usize,
+    ) -> Result<EvaluatorPorts, String> {
         let (requests, results) = self.opened(|| {
             Ok((
                 eval_requests_service(node, Access::Open)?,
@@ -289,7 +295,7 @@ impl Transport {
                 .map_err(|e| format!("cannot subscribe to {EVAL_REQUESTS}: {e:?}"))?,
             results: results
                 .publisher_builder()
-                .initial_max_slice_len(4 * MAX_EVAL_TASKS)
+                .initial_max_slice_len((n_tasks * max_episodes * EVAL_EPISODE_VALUES).max(1))
                 .create()
                 .map_err(|e| format!("cannot publish {EVAL_RESULTS}: {e:?}"))?,
         })
@@ -311,6 +317,14 @@ impl Transport {
         self.nodes().iter().find_map(|(n, state)| match state {
             NodeState::Alive(view) if n == name => Some(view.id().value()),
             _ => None,
+        })
+    }
+
+    /// Whether the node with unique id `id` is alive.
+    pub fn node_is_alive(&self, id: u128) -> bool {
+        self.nodes().iter().any(|(_, state)| match state {
+            NodeState::Alive(view) => view.id().value() == id,
+            _ => false,
         })
     }
 
@@ -350,6 +364,15 @@ impl Transport {
             CallbackProgression::Continue
         });
         nodes
+    }
+
+    /// The names of this run's live nodes.
+    pub fn live_node_names(&self) -> Vec<String> {
+        self.nodes()
+            .into_iter()
+            .filter(|(_, state)| matches!(state, NodeState::Alive(_)))
+            .map(|(name, _)| name)
+            .collect()
     }
 
     /// Removes the resources of this run's dead nodes; returns the names of the nodes removed.

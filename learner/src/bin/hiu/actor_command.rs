@@ -2,10 +2,14 @@
 
 use std::path::PathBuf;
 
-use hiu_actor::{run_remote_actor, RemoteActorOptions, RemoteActorReport, TrainingStartsFile};
+use hiu_actor::{
+    run_remote_actor, RemoteActorOptions, RemoteActorReport, SlotClaim, TrainingStartsFile,
+    FIRST_HAND_STARTED_SLOT,
+};
 use hiu_envs::acting::Actor;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Config, ConfigError};
+use hiu_learner::console;
 use hiu_learner::run::error::TrainError;
 use hiu_learner::train::make_train_env;
 use hiu_shared::wire::Transport;
@@ -18,7 +22,8 @@ pub struct ActorCommand {
     /// Another env than the run's (the learner rejects it if the specs differ).
     pub env: Option<String>,
     pub seed: Option<u64>,
-    /// The actor's slot; by hand, defaults to 1000 + pid % 1000 (the launcher uses 0..N).
+    /// The actor's slot (the launcher uses 0..N); by hand, defaults to the first free one from
+    /// 1000. A slot taken by a running actor is refused.
     pub id: Option<u32>,
 }
 
@@ -31,6 +36,12 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
         .map_err(|e| ConfigError(format!("--env {env_name}: {}", e.0)))?;
     let (policy, tasks) = build_policy(&config, env.spec())?;
     let done_column = tasks.behaviour_column();
+    // Before anything is sent: a slot is one process's (its training-starts file).
+    let slot = match command.id {
+        Some(id) => SlotClaim::claim(&command.run_dir, id),
+        None => SlotClaim::first_free(&command.run_dir, FIRST_HAND_STARTED_SLOT),
+    }
+    .map_err(TrainError::Io)?;
     let pid = std::process::id();
     let seed = command.seed.unwrap_or_else(|| {
         let now = std::time::SystemTime::now()
@@ -42,22 +53,22 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
         .with_correlated_noise(config.train.noise_correlation_steps);
     let transport = Transport::for_run(&command.run_dir).map_err(TrainError::Io)?;
     let options = RemoteActorOptions {
-        actor_id: command.id.unwrap_or(1000 + pid % 1000),
+        actor_id: slot.id(),
         batch_transitions: config.actors.batch_transitions,
         random_steps: config.train.random_steps as u64,
     };
-    println!(
+    console::out(&format!(
         "actor {} (pid {pid}) on {env_name}, seed {seed}, run {}",
         options.actor_id,
         command.run_dir.display()
-    );
+    ));
     let starts = TrainingStartsFile::of_slot(&command.run_dir, options.actor_id);
     run_remote_actor(
         &mut actor,
         &transport,
         options,
         Some(&starts),
-        &mut |line| println!("{line}"),
+        &mut |line| console::out(line),
     )
     .map_err(TrainError::Io)
 }

@@ -9,6 +9,7 @@ use hiu_learner::algo::lanes::Lanes;
 use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::build_policy;
 use hiu_learner::config::{Algo, Config, Precision};
+use hiu_learner::console;
 use hiu_learner::distributed::clean_leftovers;
 use hiu_learner::eval::{eval_spec, report_title, EvalSpec, EvaluationReport};
 use hiu_learner::plots::curves::plot_learning_curves;
@@ -122,7 +123,8 @@ enum Command {
         /// The env and exploration seed (default: from the clock and the pid).
         #[arg(long)]
         seed: Option<u64>,
-        /// The actor's slot in the learner's counters (default: 1000 + pid % 1000).
+        /// The actor's slot: its training starts and its label in the learner's counters
+        /// (default: the first free slot from 1000; a slot a running actor holds is refused).
         #[arg(long)]
         id: Option<u32>,
         /// Be the run's evaluator instead (an external env's run: evaluate each policy the
@@ -207,7 +209,7 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            eprintln!("{}", one_line(&e.render().to_string()));
+            console::err(&one_line(&e.render().to_string()));
             return ExitCode::from(2);
         }
     };
@@ -229,7 +231,7 @@ fn main() -> ExitCode {
         Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
             Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
             Err(e) => {
-                eprintln!("error: {e}");
+                console::err(&format!("error: {e}"));
                 ExitCode::from(e.exit_code())
             }
         },
@@ -252,7 +254,7 @@ fn main() -> ExitCode {
             evaluate: true,
             ..
         } => {
-            let ran = run_evaluator(&run_dir, env.as_deref(), &mut |line| println!("{line}"));
+            let ran = run_evaluator(&run_dir, env.as_deref(), &mut |line| console::out(line));
             print_or_fail(ran.map(|_| String::new()).map_err(|e| e.to_string()))
         }
         Command::Actor {
@@ -279,10 +281,10 @@ fn main() -> ExitCode {
 fn clean_command() -> ExitCode {
     let lines = clean_leftovers();
     if lines.is_empty() {
-        println!("no leftovers of hiu runs");
+        console::out("no leftovers of hiu runs");
     }
     for line in lines {
-        println!("{line}");
+        console::out(&line);
     }
     ExitCode::SUCCESS
 }
@@ -291,11 +293,11 @@ fn clean_command() -> ExitCode {
 fn print_or_fail(result: Result<String, String>) -> ExitCode {
     match result {
         Ok(text) => {
-            print!("{text}");
+            console::out_text(&text);
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            console::err(&format!("error: {e}"));
             ExitCode::from(1)
         }
     }
@@ -319,12 +321,12 @@ fn train_command(args: &TrainArgs) -> ExitCode {
     match result {
         Ok(outcome) => {
             if args.quiet {
-                println!("{}", outcome.run_dir.display());
+                console::out(&outcome.run_dir.display().to_string());
             }
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            console::err(&format!("error: {e}"));
             ExitCode::from(match e {
                 TrainError::Config(_) => 2,
                 TrainError::Io(_) => 1,
