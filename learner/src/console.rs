@@ -12,7 +12,9 @@ pub fn out(text: &str) {
 /// `text` as it is on stdout.
 pub fn out_text(text: &str) {
     let mut stdout = io::stdout().lock();
-    let _ = stdout.write_all(text.as_bytes()).and_then(|()| stdout.flush());
+    let _ = stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush());
 }
 
 /// `text` and a newline on stderr.

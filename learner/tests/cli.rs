@@ -3,7 +3,7 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Output;
+use std::process::{Command, Output, Stdio};
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
 use hiu_learner::plots::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
@@ -171,6 +171,11 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
             "checkpoint.keep_last = 0: must be at least 1",
         ),
         (
+            "batch_size = 64\nreplay_capacity = 1_000_000",
+            "batch_size = 1_000_000_000\nreplay_capacity = 2_000_000_000",
+            "train.replay_capacity = 2000000000 and train.batch_size = 1000000000 need",
+        ),
+        (
             "include_replay = true",
             "include_replay = 1",
             "invalid type: integer `1`, expected a boolean",
@@ -262,6 +267,66 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
     let out = hiu(&["train", "--resume", "no/such/run"]);
     assert_one_line_error(&out, "cannot read config no/such/run/config.toml");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_full_or_closed_terminal_does_not_stop_a_run() {
+    let full = || {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap()
+    };
+    let train = |run: &Path, config: &str| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_hiu"));
+        command
+            .args([
+                "train", "--config", config, "--steps", "300", "--actors", "0",
+            ])
+            .arg("--run-dir")
+            .arg(run)
+            .current_dir(workspace_root());
+        command
+    };
+    // Every write to stdout and stderr fails (ENOSPC): the run goes on and finishes.
+    let run = temp_dir("full-terminal");
+    let status = train(&run, "configs/nav2d.toml")
+        .stdout(full())
+        .stderr(full())
+        .status()
+        .unwrap();
+    assert!(status.success(), "{status}");
+    assert_eq!(
+        table_rows(&run.join("progress.csv")),
+        4,
+        "rows of iterations 0-3"
+    );
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("final evaluation"), "{log}");
+    std::fs::remove_dir_all(&run).unwrap();
+    // A refused config on a full stderr: its exit code, not a panic's (101).
+    let status = train(&run, "configs/no-such-config.toml")
+        .stdout(full())
+        .stderr(full())
+        .status()
+        .unwrap();
+    assert_eq!(status.code(), Some(2), "{status}");
+    // stdout closed by its reader (a pipe whose read end is gone: EPIPE).
+    let mut child = train(&run, "configs/nav2d.toml")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status}");
+    assert_eq!(table_rows(&run.join("progress.csv")), 4);
+    std::fs::remove_dir_all(&run).unwrap();
+}
+
+/// The data rows of a CSV file.
+fn table_rows(path: &Path) -> usize {
+    std::fs::read_to_string(path).unwrap().lines().count() - 1
 }
 
 #[test]

@@ -601,7 +601,10 @@ fn a_second_learner_on_a_live_run_is_refused_before_it_writes_anything() {
     }
     // The live run's files only grew: nothing cut, nothing written by the refused learners.
     let after = std::fs::read(run.join("progress.csv")).unwrap();
-    assert!(after.starts_with(&before) && !after.contains(&0), "progress.csv changed");
+    assert!(
+        after.starts_with(&before) && !after.contains(&0),
+        "progress.csv changed"
+    );
     let log_after = std::fs::read(run.join("train.log")).unwrap();
     assert!(log_after.starts_with(&log_before));
     assert!(!String::from_utf8_lossy(&log_after).contains("resumed from"));
@@ -660,15 +663,22 @@ fn a_resume_right_after_kill_9_of_the_learner_sees_its_actors_off_and_finishes()
     println!("{waited}\n{left:?}");
     assert!(left.is_some(), "{log}");
     for id in [0, 1] {
-        let actor_log = std::fs::read_to_string(run.join(format!("actors/actor-{id}.log"))).unwrap();
+        let actor_log =
+            std::fs::read_to_string(run.join(format!("actors/actor-{id}.log"))).unwrap();
         let own = actor_log
             .lines()
-            .find(|l| old.iter().any(|pid| l.contains(&format!("(pid {pid}) stopped"))))
+            .find(|l| {
+                old.iter()
+                    .any(|pid| l.contains(&format!("(pid {pid}) stopped")))
+            })
             .unwrap_or_else(|| panic!("{actor_log}"));
         assert!(own.contains("(the learner is gone)"), "{own}");
     }
     let rows = progress(&run);
-    assert_eq!(num(rows.last().unwrap(), "env_steps"), (newest + 5) as f64 * 100.0);
+    assert_eq!(
+        num(rows.last().unwrap(), "env_steps"),
+        (newest + 5) as f64 * 100.0
+    );
     for (i, row) in rows.iter().enumerate() {
         assert_eq!(num(row, "iteration"), i as f64, "one row per iteration");
     }

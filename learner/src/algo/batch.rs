@@ -17,6 +17,15 @@ pub struct Batch<R> {
 }
 
 impl<R: Real> Batch<R> {
+    /// The values the batch holds (the memory check counts them).
+    pub fn floats(&self) -> usize {
+        self.obs.len()
+            + self.action.len()
+            + self.reward.len()
+            + self.done.len()
+            + self.next_obs.len()
+    }
+
     pub fn new(rows: usize, obs_dim: usize, action_dim: usize, n_tasks: usize) -> Self {
         Batch {
             rows,

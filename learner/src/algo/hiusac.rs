@@ -79,6 +79,20 @@ pub struct HiuSac<R: Real> {
 }
 
 impl<R: Real> HiuSac<R> {
+    /// The bytes of the gradient step's buffers per batch row, the batch itself included:
+    /// every one of them grows linearly with the batch, so `new` for `batch_size` rows
+    /// allocates this times `batch_size` beside the parameters and their optimiser state.
+    /// Measured on the buffers `new` makes, built for one row.
+    pub fn bytes_per_batch_row(policy: &PolicyNet) -> usize {
+        let q = QNet::for_policy(policy).buffers::<R>(1).floats();
+        let pi = PolicyBuffers::<R>::new(policy, 1).floats();
+        let t = policy.n_tasks();
+        let batch = Batch::<R>::new(1, policy.obs_dim, policy.action_dim, t).floats();
+        // `critic` and `per_task` hold two Q passes each; `pi_now` and `pi_next` two policy
+        // passes of half the batch each; `soft_target` one value per task.
+        (4 * q + 2 * pi + t + batch) * std::mem::size_of::<R>()
+    }
+
     /// Builds the nets of docs/algorithm.md, section 2, for `policy` (its tasks fix the Q heads)
     /// with fresh parameters drawn from `rng`; target nets start as copies.
     pub fn new(policy: PolicyNet, batch_size: usize, hyper: Hyper, rng: &mut Rng) -> Self {

@@ -50,6 +50,23 @@ pub struct QBuffers<R> {
     d_hidden2: Vec<R>,
 }
 
+impl<R> QBuffers<R> {
+    /// The values these buffers hold (the memory check counts them).
+    pub fn floats(&self) -> usize {
+        let nested = |v: &[Vec<R>]| v.iter().map(Vec::len).sum::<usize>();
+        self.input.len()
+            + nested(&self.q)
+            + nested(&self.d_q)
+            + self.d_input.len()
+            + self.trunk.len()
+            + nested(&self.hidden1)
+            + nested(&self.hidden2)
+            + self.d_trunk.len()
+            + self.d_hidden1.len()
+            + self.d_hidden2.len()
+    }
+}
+
 impl QNet {
     /// The critic of `policy`: its observations and actions in, its width, a head per task.
     pub fn for_policy(policy: &PolicyNet) -> Self {

@@ -25,7 +25,11 @@ pub fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), 
             removed.join(", ")
         ));
     }
-    if transport.live_node_names().iter().any(|n| n == LEARNER_NODE) {
+    if transport
+        .live_node_names()
+        .iter()
+        .any(|n| n == LEARNER_NODE)
+    {
         return Err(TrainError::Io(format!(
             "another learner is running on this run dir (iceoryx2 prefix {})",
             transport.prefix()

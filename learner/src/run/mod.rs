@@ -5,6 +5,7 @@ pub mod checkpoint;
 pub mod error;
 pub mod final_eval;
 pub mod iteration_stats;
+pub mod memory_check;
 mod pending;
 pub mod policy_file;
 pub mod progress;

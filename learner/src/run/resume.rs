@@ -8,10 +8,11 @@ use hiu_envs::acting::ActorState;
 
 use super::checkpoint::{self, CHECKPOINTS_DIR};
 use super::error::{io_error, TrainError};
+use super::memory_check::check_memory;
 use super::progress::{progress_header, DataCounters};
 use super::progress_file::ProgressFile;
-use super::run_log::{Display, RunLog};
 use super::run_lock::lock_run;
+use super::run_log::{Display, RunLog};
 use super::session::{RunFiles, Session};
 use super::state::{Refusal, Restored};
 use crate::algo::tasks::nets_of;
@@ -47,6 +48,7 @@ impl Session {
             config.set_total_env_steps(&format!("--steps {steps}"), steps)?;
         }
         let (spec, policy, tasks) = nets_of(&config)?;
+        check_memory(&config, &spec, &policy)?;
         let dir = run_dir.join(CHECKPOINTS_DIR);
         if checkpoint::list(&dir).is_empty() {
             return Err(TrainError::Io(format!(

@@ -19,6 +19,7 @@ use hiu_shared::{EnvSpec, Rng};
 
 use super::error::{io_error, TrainError};
 use super::iteration_stats::IterationStats;
+use super::memory_check::check_memory;
 pub use super::pending::PendingEvaluation;
 use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, RowFacts,
@@ -109,6 +110,7 @@ impl Session {
     ) -> Result<Session, TrainError> {
         config.validate()?;
         let (spec, policy, tasks) = nets_of(config)?;
+        check_memory(config, &spec, &policy)?;
         let kernel = config.train.precision.kernel()?;
 
         let lock = lock_run(run_dir)?;

@@ -37,6 +37,27 @@ pub struct PolicyBuffers<R> {
 }
 
 impl<R: Real> PolicyBuffers<R> {
+    /// The values these buffers hold (the learner's memory check counts them).
+    pub fn floats(&self) -> usize {
+        let nested = |v: &[Vec<R>]| v.iter().map(Vec::len).sum::<usize>();
+        self.eps.len()
+            + [&self.mean, &self.std, &self.action, &self.log_prob]
+                .into_iter()
+                .chain([&self.d_action, &self.d_log_prob])
+                .map(|v| nested(v))
+                .sum::<usize>()
+            + self.activation.len()
+            + self.variance.len()
+            + self.trunk.len()
+            + nested(&self.hidden1)
+            + nested(&self.hidden2)
+            + nested(&self.head_out)
+            + nested(&self.d_head_out)
+            + self.d_trunk.len()
+            + self.d_hidden1.len()
+            + self.d_hidden2.len()
+    }
+
     pub fn new(net: &PolicyNet, capacity: usize) -> Self {
         let a = net.action_dim;
         let h = net.hidden;
