@@ -1,6 +1,7 @@
 //! `hiu sweep` and `hiu report`: a grid runs to completion, a second invocation skips what is
 //! finished, a sweep killed with SIGKILL resumes to the uninterrupted result, a malformed
-//! sweep file is refused before any run, and the report's numbers are the CSVs'.
+//! sweep file is refused before any run, the report's numbers are the CSVs', and the committed
+//! reproduction report is what `hiu report` writes.
 
 mod common;
 
@@ -85,7 +86,8 @@ fn final_mean_std(out: &Path, runs: &[&str], name: &str) -> (f64, f64) {
         })
         .collect();
     let mean = finals.iter().sum::<f64>() / finals.len() as f64;
-    let var = finals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / finals.len() as f64;
+    // The report's spread over runs: the sample std (n - 1).
+    let var = finals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (finals.len() - 1) as f64;
     (mean, var.sqrt())
 }
 
@@ -178,7 +180,7 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         })
         .collect();
     let mean = x_final.iter().sum::<f64>() / 2.0;
-    let std = (x_final.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
+    let std = (x_final.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 1.0).sqrt();
     let final_row = format!("| x | hiusac-1 | 2 | 100 | {} | – |", cell((mean, std)));
     assert!(
         md.lines().any(|l| l == final_row),
@@ -195,7 +197,7 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         })
         .collect();
     let mean = row0.iter().sum::<f64>() / 4.0;
-    let std = (row0.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 4.0).sqrt();
+    let std = (row0.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
     let untrained = format!(
         "| x | untrained (iteration 0) | 4 | {} | – | – |",
         cell((mean, std))
@@ -566,17 +568,19 @@ fn the_report_averages_the_last_ten_evaluations_quotes_final_evaluations_and_lis
     );
     final_eval("e", "task,return,success\nx,1\n");
     let md = report(&dir, &dir.join("report.md"));
-    // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5.
+    // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5, a
+    // sample std of 7.5 sqrt(2) = 10.61; the one SAC run has no spread.
     let expected = [
-        "| compound | hiusac-2 | 2 | 15.00 ± 7.50 | 0.70 ± 0.00 | 1.000 |",
-        "| compound | sac (trained on compound) | 1 | 15.00 ± 0.00 | – | – |",
+        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | 0.70 ± 0.00 | 1.000 |",
+        "| compound | sac (trained on compound) | 1 | 15.00 (n = 1) | – | – |",
         "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – |",
-        "| x | hiusac-2 | 2 | 15.00 ± 7.50 | – | – |",
+        "| x | hiusac-2 | 2 | 15.00 ± 10.61 | – | – |",
         "| `c` | partial (4/12 iterations) | 400 | 6.0 |",
         "| `d` | not started | – | – |",
         "| `e` | complete | 1200 | 18.0 |",
-        "| compound | hiusac-2 | 2 | 2 | 27.50 ± 12.50 | 0.75 ± 0.25 |",
-        "| y | hiusac-2 | 2 | 2 | 27.50 ± 12.50 | 0.75 ± 0.25 |",
+        // Means 15 and 40, successes 1 and 0.5: sample stds 12.5 sqrt(2), 0.25 sqrt(2).
+        "| compound | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | 0.75 ± 0.35 |",
+        "| y | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | 0.75 ± 0.35 |",
     ];
     for line in expected {
         assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
@@ -616,10 +620,10 @@ fn the_report_gives_runs_that_differ_in_a_setting_sections_of_their_own() {
     let md = report(&dir, &dir.join("report.md"));
     let expected = [
         "## navigation2d (1200 env steps), setting 1: sac.gamma = 0.99",
-        "| compound | hiusac-2 | 2 | 15.00 ± 7.50 | 0.70 ± 0.00 | – |",
+        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | 0.70 ± 0.00 | – |",
         "| `a` | complete | 1200 | 18.0 |",
         "## navigation2d (1200 env steps), setting 2: sac.gamma = 0.995",
-        "| compound | hiusac-2 | 1 | 15.00 ± 0.00 | 0.70 ± 0.00 | – |",
+        "| compound | hiusac-2 | 1 | 15.00 (n = 1) | 0.70 (n = 1) | – |",
         "| `g` | complete | 1200 | 18.0 |",
     ];
     let mut lines = md.lines();
@@ -679,5 +683,21 @@ fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
     let log = fs::read_to_string(run.join("train.log")).unwrap();
     assert!(log.contains("stopped by a signal after"), "{log}");
     assert!(!run_progress(&run).1);
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_committed_report_is_what_hiu_report_writes_from_the_committed_runs() {
+    // Run from the workspace root, as docs/reproduction/README.md gives the command.
+    let dir = temp_dir("committed-report");
+    fs::create_dir_all(&dir).unwrap();
+    let written = report(Path::new("docs/reproduction/runs"), &dir.join("report.md"));
+    let committed =
+        fs::read_to_string(workspace_root().join("docs/reproduction/report.md")).unwrap();
+    assert!(
+        written == committed,
+        "docs/reproduction/report.md is stale: regenerate it with `hiu report \
+         docs/reproduction/runs --out docs/reproduction/report.md`"
+    );
     fs::remove_dir_all(&dir).unwrap();
 }

@@ -8,7 +8,6 @@ use hiu_shared::EnvSpec;
 
 use crate::config::Config;
 use crate::eval::{eval_spec, evaluate_random, EvalResult};
-use crate::plots::statistics::cell;
 
 /// Salt of the random baseline's action stream (its start states are the evaluation's).
 pub const RANDOM_SEED_SALT: u64 = 0x0A11_D1CE;
@@ -68,9 +67,7 @@ fn pooled(parts: &[EvalResult]) -> EvalResult {
 pub fn random_row(spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
     let success = r.success.map_or("–".into(), |s| format!("{s:.2}"));
     format!(
-        "| {} | uniform random actions | {} episodes | {} | {success} | – |\n",
-        spec.task_names[task],
-        r.episodes,
-        cell((r.mean, r.std))
+        "| {} | uniform random actions | {} episodes | {:.2} ± {:.2} | {success} | – |\n",
+        spec.task_names[task], r.episodes, r.mean, r.std
     )
 }

@@ -123,8 +123,9 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
     }
     let mut text = format!(
         "# Results of {}\n\nFinal return: per run the mean of its last {FINAL_EVALUATIONS} \
-         evaluations (iteration 1 on), then mean ± std over runs (seeds). Curves: mean over \
-         runs with the 80% band, mean ± 1.282 std / sqrt(n). The ratio divides by single-task \
+         evaluations (iteration 1 on), then mean ± sample std (n - 1) over runs (seeds), or \
+         \"(n = 1)\" for a single run. Curves: mean over runs with the paper's 80% band, \
+         mean ± 1.282 std / sqrt(n) (population std). The ratio divides by single-task \
          SAC trained on that task; with negative returns a ratio above 1 is worse. The \
          untrained row is every shown run's evaluation before training (iteration 0); the \
          random row is the evaluation protocol of every seed in the section (their start states) \
@@ -304,8 +305,8 @@ fn final_evaluations(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
     let mut text = String::from(
         "\nFinal evaluation of the runs that made one (`eval.final_episodes`, \
          `final_eval_episodes.csv`): each run's final policy over more episodes per task than \
-         an iteration's evaluation (its starts and more); mean ± std over runs of each run's \
-         mean.\n\n\
+         an iteration's evaluation (its starts and more); mean ± sample std over runs of each \
+         run's mean.\n\n\
          | task | method | runs | episodes per run | return | success |\n|---|---|---|---|---|---|\n",
     );
     for &task in order {

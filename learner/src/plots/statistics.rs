@@ -11,17 +11,20 @@ pub fn final_value(column: &[f64]) -> f64 {
     last.iter().sum::<f64>() / last.len() as f64
 }
 
-/// Mean and standard deviation (population form, as the figure's band) of `values`.
-pub fn mean_std(values: &[f64]) -> (f64, f64) {
+/// Mean and sample standard deviation (n - 1) of `values`, runs of one set-up (seeds); a
+/// single value has no spread.
+pub fn mean_std(values: &[f64]) -> (f64, Option<f64>) {
     let n = values.len() as f64;
     let mean = values.iter().sum::<f64>() / n;
-    (
-        mean,
-        (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt(),
-    )
+    let spread = (values.len() > 1)
+        .then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+    (mean, spread)
 }
 
-/// A table cell: mean ± std, two decimals.
-pub fn cell((mean, std): (f64, f64)) -> String {
-    format!("{mean:.2} ± {std:.2}")
+/// A table cell: mean ± std, two decimals; "(n = 1)" instead of a spread one value cannot have.
+pub fn cell((mean, std): (f64, Option<f64>)) -> String {
+    match std {
+        Some(std) => format!("{mean:.2} ± {std:.2}"),
+        None => format!("{mean:.2} (n = 1)"),
+    }
 }

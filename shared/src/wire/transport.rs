@@ -123,17 +123,17 @@ impl Transport {
                 .subscriber_builder()
                 .buffer_size(TRANSITION_QUEUE)
                 .create()
-                .map_err(|e| format!("cannot subscribe to {TRANSITIONS}: {e:?}"))?,
+                .map_err(|e| self.port_refused(node, &format!("subscribe to {TRANSITIONS}"), e))?,
             weights: weights
                 .publisher_builder()
                 .initial_max_slice_len(param_count.max(1))
                 .create()
-                .map_err(|e| format!("cannot publish {WEIGHTS}: {e:?}"))?,
+                .map_err(|e| self.port_refused(node, &format!("publish {WEIGHTS}"), e))?,
             status: status
                 .publisher_builder()
                 .initial_max_slice_len(MAX_ACTORS)
                 .create()
-                .map_err(|e| format!("cannot publish {STATUS}: {e:?}"))?,
+                .map_err(|e| self.port_refused(node, &format!("publish {STATUS}"), e))?,
             tap,
         })
     }
@@ -173,6 +173,21 @@ impl Transport {
             }
             std::thread::sleep(Duration::from_millis(50));
         }
+    }
+
+    /// Why the learner could not take a port of a service it has just created: another
+    /// process took the one slot in between (the live nodes named), or iceoryx2's error.
+    fn port_refused(&self, node: &Node<Ipc>, what: &str, e: impl std::fmt::Debug) -> String {
+        let others = self.live_nodes_except(node);
+        if others.is_empty() {
+            return format!("cannot {what}: {e:?}");
+        }
+        format!(
+            "cannot {what}: {e:?}; live node(s) of this run (iceoryx2 prefix {}) that may hold \
+             its slot: {}",
+            self.prefix,
+            others.join(", ")
+        )
     }
 
     /// "NAME (pid P)" of every live node of this run but `node`.
