@@ -93,6 +93,19 @@ fn progress(run: &Path) -> Vec<HashMap<String, String>> {
     table(&run.join("progress.csv"))
 }
 
+/// The progress.csv rows, asserted to be one per iteration from 0, none duplicated.
+fn contiguous_rows(run: &Path) -> Vec<HashMap<String, String>> {
+    let rows = progress(run);
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(
+            num(row, "iteration"),
+            i as f64,
+            "one row per iteration, none duplicated"
+        );
+    }
+    rows
+}
+
 /// The number that follows the first `marker` in `text` (up to the next space).
 fn number_after(text: &str, marker: &str) -> f64 {
     let after = text
@@ -540,11 +553,8 @@ fn sigterm_stops_the_actors_checkpoints_and_resume_finishes_the_run() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let rows = progress(&run);
-    assert_eq!(rows.len(), 41, "one row per iteration, none duplicated");
-    for (i, row) in rows.iter().enumerate() {
-        assert_eq!(num(row, "iteration"), i as f64);
-    }
+    let rows = contiguous_rows(&run);
+    assert_eq!(rows.len(), 41);
     assert_eq!(num(&rows[40], "env_steps"), 4000.0);
     // The resumed run's actors went on from the training starts the stopped ones kept.
     for id in [0, 1] {
@@ -610,9 +620,7 @@ fn a_second_learner_on_a_live_run_is_refused_before_it_writes_anything() {
     assert!(!String::from_utf8_lossy(&log_after).contains("resumed from"));
     signal(&child.id().to_string(), "-TERM");
     finish(child, Duration::from_secs(60));
-    for (i, row) in progress(&run).iter().enumerate() {
-        assert_eq!(num(row, "iteration"), i as f64, "one row per iteration");
-    }
+    contiguous_rows(&run);
     assert_clean_and_remove(&transport, &run);
 }
 
@@ -674,14 +682,11 @@ fn a_resume_right_after_kill_9_of_the_learner_sees_its_actors_off_and_finishes()
             .unwrap_or_else(|| panic!("{actor_log}"));
         assert!(own.contains("(the learner is gone)"), "{own}");
     }
-    let rows = progress(&run);
+    let rows = contiguous_rows(&run);
     assert_eq!(
         num(rows.last().unwrap(), "env_steps"),
         (newest + 5) as f64 * 100.0
     );
-    for (i, row) in rows.iter().enumerate() {
-        assert_eq!(num(row, "iteration"), i as f64, "one row per iteration");
-    }
     assert_clean_and_remove(&transport, &run);
 }
 
@@ -996,14 +1001,8 @@ fn non_finite_losses_roll_back_to_the_newest_checkpoint_or_stop_the_run() {
     );
     signal(&child.id().to_string(), "-TERM");
     finish(child, Duration::from_secs(60));
-    let rows = progress(&run);
-    for (i, row) in rows.iter().enumerate() {
-        assert_eq!(
-            num(row, "iteration"),
-            i as f64,
-            "one row per iteration, none duplicated"
-        );
-        assert!(num(row, "return_compound").is_finite(), "{row:?}");
+    for row in contiguous_rows(&run) {
+        assert!(num(&row, "return_compound").is_finite(), "{row:?}");
     }
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(

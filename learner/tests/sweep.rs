@@ -217,7 +217,13 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
             &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
             "wall_s",
         );
-        let line = format!("| `{run}` | complete | 200 | {:.1} |", wall[2]);
+        // Built by this test's `hiu`: its commit, as the run's config.toml records it.
+        let commit = hiu_learner::VERSION
+            .split_once("(commit ")
+            .unwrap()
+            .1
+            .trim_end_matches(')');
+        let line = format!("| `{run}` | complete | 200 | {:.1} | `{commit}` |", wall[2]);
         assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
     }
 }
@@ -575,9 +581,11 @@ fn the_report_averages_the_last_ten_evaluations_quotes_final_evaluations_and_lis
         "| compound | sac (trained on compound) | 1 | 15.00 (n = 1) | – | – |",
         "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – |",
         "| x | hiusac-2 | 2 | 15.00 ± 10.61 | – | – |",
-        "| `c` | partial (4/12 iterations) | 400 | 6.0 |",
-        "| `d` | not started | – | – |",
-        "| `e` | complete | 1200 | 18.0 |",
+        // Written here without `run.version`: no commit to name.
+        "| `c` | partial (4/12 iterations) | 400 | 6.0 | **no commit** |",
+        "| `d` | not started | – | – | **no commit** |",
+        "| `e` | complete | 1200 | 18.0 | **no commit** |",
+        "5 of 5 runs record no commit (their `hiu` predates the stamp): the code they ran cannot be named.",
         // Means 15 and 40, successes 1 and 0.5: sample stds 12.5 sqrt(2), 0.25 sqrt(2).
         "| compound | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | 0.75 ± 0.35 |",
         "| y | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | 0.75 ± 0.35 |",
@@ -621,10 +629,10 @@ fn the_report_gives_runs_that_differ_in_a_setting_sections_of_their_own() {
     let expected = [
         "## navigation2d (1200 env steps), setting 1: sac.gamma = 0.99",
         "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | 0.70 ± 0.00 | – |",
-        "| `a` | complete | 1200 | 18.0 |",
+        "| `a` | complete | 1200 | 18.0 | **no commit** |",
         "## navigation2d (1200 env steps), setting 2: sac.gamma = 0.995",
         "| compound | hiusac-2 | 1 | 15.00 (n = 1) | 0.70 (n = 1) | – |",
-        "| `g` | complete | 1200 | 18.0 |",
+        "| `g` | complete | 1200 | 18.0 | **no commit** |",
     ];
     let mut lines = md.lines();
     for line in expected {

@@ -215,7 +215,9 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
         );
     }
     text.push_str(&final_evaluations(&complete, spec, &order));
-    text.push_str("\n| run | status | env steps | wall-clock (s) |\n|---|---|---|---|\n");
+    text.push_str(
+        "\n| run | status | env steps | wall-clock (s) | built from |\n|---|---|---|---|---|\n",
+    );
     for run in runs {
         let status = match run.iterations_done() {
             None => "not started".to_string(),
@@ -227,9 +229,32 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
             .last()
             .map_or("–".into(), |s| format!("{s:.0}"));
         let wall = run.wall_s().map_or("–".into(), |w| format!("{w:.1}"));
-        writeln!(text, "| `{}` | {status} | {env_steps} | {wall} |", run.name).unwrap();
+        let commit = commit_of(run).map_or("**no commit**".into(), |c| format!("`{c}`"));
+        writeln!(
+            text,
+            "| `{}` | {status} | {env_steps} | {wall} | {commit} |",
+            run.name
+        )
+        .unwrap();
+    }
+    let unnamed = runs.iter().filter(|r| commit_of(r).is_none()).count();
+    if unnamed > 0 {
+        writeln!(
+            text,
+            "\n{unnamed} of {} runs record no commit (their `hiu` predates the stamp): the code \
+             they ran cannot be named.",
+            runs.len()
+        )
+        .unwrap();
     }
     Ok(text)
+}
+
+/// The git commit (with `-dirty` for uncommitted sources) of the `hiu` that wrote a run's
+/// config.toml, as its `run.version` records it.
+fn commit_of(run: &Run) -> Option<&str> {
+    let version = run.config.run.version.as_deref()?;
+    version.split_once("(commit ")?.1.strip_suffix(')')
 }
 
 /// The runs of `method` that learned env task `task` (all HIU-SAC runs of the algorithm).
