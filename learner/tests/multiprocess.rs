@@ -638,9 +638,15 @@ fn a_resume_right_after_kill_9_of_the_learner_sees_its_actors_off_and_finishes()
         .iter()
         .map(|r| r["pid"].clone())
         .collect();
+    // The actors are held (SIGSTOP) until the resumed learner has found them, so that they
+    // are still there on any machine's timing; then they go on and must notice by themselves
+    // that their learner is dead.
+    for pid in &old {
+        signal(pid, "-STOP");
+    }
     child.kill().unwrap();
     child.wait().unwrap();
-    // Its actors live on; the resume goes a few iterations past the newest checkpoint.
+    // The resume goes a few iterations past the newest checkpoint.
     let newest = std::fs::read_dir(run.join("checkpoints"))
         .unwrap()
         .filter_map(|e| {
@@ -657,19 +663,19 @@ fn a_resume_right_after_kill_9_of_the_learner_sees_its_actors_off_and_finishes()
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    finish(resumed, Duration::from_secs(120));
-    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
-    let waited = log
-        .lines()
-        .find(|l| l.contains("actor(s) of a learner that is gone to leave"))
-        .unwrap_or_else(|| panic!("{log}"));
+    let waited = wait_for_log_line(
+        &run,
+        "actor(s) of a learner that is gone to leave",
+        Duration::from_secs(60),
+    );
     for pid in &old {
+        signal(pid, "-CONT");
         assert!(waited.contains(&format!("-{pid}")), "{waited}");
     }
+    finish(resumed, Duration::from_secs(120));
     // They left on their own, having noticed their learner's death.
-    let left = log.lines().find(|l| l.contains("they left after"));
-    println!("{waited}\n{left:?}");
-    assert!(left.is_some(), "{log}");
+    let left = wait_for_log_line(&run, "they left after", Duration::from_secs(1));
+    println!("{waited}\n{left}");
     for id in [0, 1] {
         let actor_log =
             std::fs::read_to_string(run.join(format!("actors/actor-{id}.log"))).unwrap();
