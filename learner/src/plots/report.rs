@@ -215,6 +215,14 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
         );
     }
     text.push_str(&final_evaluations(&complete, spec, &order));
+    text.push_str(&run_table(runs));
+    Ok(text)
+}
+
+/// Every run of a section: its status, env steps, wall-clock and the commit it was built from;
+/// then how many record no commit.
+fn run_table(runs: &[Run]) -> String {
+    let mut text = String::new();
     text.push_str(
         "\n| run | status | env steps | wall-clock (s) | built from |\n|---|---|---|---|---|\n",
     );
@@ -247,7 +255,7 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
         )
         .unwrap();
     }
-    Ok(text)
+    text
 }
 
 /// The git commit (with `-dirty` for uncommitted sources) of the `hiu` that wrote a run's

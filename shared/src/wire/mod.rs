@@ -12,6 +12,7 @@
 //!   the policies to evaluate; evaluator -> learner, their scores.
 
 mod headers;
+mod node_list;
 mod nodes;
 mod services;
 mod transport;

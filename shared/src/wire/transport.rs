@@ -8,7 +8,6 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
-use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::BackpressureAction;
@@ -48,7 +47,7 @@ const HOLDER_WAIT: Duration = Duration::from_secs(5);
 /// The iceoryx2 configuration and names of one run.
 #[derive(Clone, Debug)]
 pub struct Transport {
-    config: Config,
+    pub(super) config: Config,
     prefix: String,
 }
 
@@ -190,24 +189,6 @@ impl Transport {
         )
     }
 
-    /// "NAME (pid P)" of every live node of this run but `node`.
-    fn live_nodes_except(&self, node: &Node<Ipc>) -> Vec<String> {
-        let mut live = Vec::new();
-        let _ = Node::<Ipc>::list(&self.config, |state| {
-            if let NodeState::Alive(view) = &state {
-                if view.id() != node.id() {
-                    let pid = view
-                        .id()
-                        .pid::<Ipc>()
-                        .map_or("?".to_string(), |p| p.value().to_string());
-                    live.push(format!("{} (pid {pid})", node_name(view)));
-                }
-            }
-            CallbackProgression::Continue
-        });
-        live
-    }
-
     /// An actor's ports, once the learner has created the services (waits up to 30 s).
     /// Batches hold up to `max_batch_floats` values.
     pub fn actor_ports(
@@ -327,22 +308,6 @@ impl Transport {
             .map_err(|e| format!("cannot subscribe to {TAP}: {e:?}"))
     }
 
-    /// The unique id of the live node named `name`, if there is one.
-    pub fn live_node_id(&self, name: &str) -> Option<u128> {
-        self.nodes().iter().find_map(|(n, state)| match state {
-            NodeState::Alive(view) if n == name => Some(view.id().value()),
-            _ => None,
-        })
-    }
-
-    /// Whether the node with unique id `id` is alive.
-    pub fn node_is_alive(&self, id: u128) -> bool {
-        self.nodes().iter().any(|(_, state)| match state {
-            NodeState::Alive(view) => view.id().value() == id,
-            _ => false,
-        })
-    }
-
     /// The runs whose files are in /dev/shm or iceoryx2's folder, by prefix (`hiu clean`).
     pub fn runs_with_files() -> Vec<Transport> {
         let mut prefixes: Vec<String> = Transport::with_prefix("hiu_")
@@ -364,43 +329,6 @@ impl Transport {
             .iter()
             .filter_map(|p| Transport::with_prefix(p).ok())
             .collect()
-    }
-
-    /// Names and states of this run's nodes.
-    pub fn nodes(&self) -> Vec<(String, NodeState<Ipc>)> {
-        let mut nodes = Vec::new();
-        let _ = Node::<Ipc>::list(&self.config, |state| {
-            let name = match &state {
-                NodeState::Alive(view) => node_name(view),
-                NodeState::Dead(view) => node_name(view),
-                _ => String::new(),
-            };
-            nodes.push((name, state));
-            CallbackProgression::Continue
-        });
-        nodes
-    }
-
-    /// The names of this run's live nodes.
-    pub fn live_node_names(&self) -> Vec<String> {
-        self.nodes()
-            .into_iter()
-            .filter(|(_, state)| matches!(state, NodeState::Alive(_)))
-            .map(|(name, _)| name)
-            .collect()
-    }
-
-    /// Removes the resources of this run's dead nodes; returns the names of the nodes removed.
-    pub fn remove_dead_nodes(&self) -> Vec<String> {
-        let mut removed = Vec::new();
-        for (name, state) in self.nodes() {
-            if let NodeState::Dead(view) = state {
-                if view.try_remove_stale_resources().is_ok() {
-                    removed.push(name);
-                }
-            }
-        }
-        removed
     }
 
     /// Deletes every file under this run's prefix in /dev/shm and iceoryx2's root folder: what
@@ -452,13 +380,6 @@ pub struct LearnerEvalPorts {
 pub struct EvaluatorPorts {
     pub requests: EvalRequestSubscriber,
     pub results: EvalResultPublisher,
-}
-
-fn node_name(view: &impl NodeView) -> String {
-    view.details()
-        .as_ref()
-        .map(|d| d.name().to_string())
-        .unwrap_or_default()
 }
 
 /// A full learner queue: wait for room, unless this process is asked to terminate.
