@@ -487,6 +487,10 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
             );
             // | task | policy | mean return | std | success | capture | captured | episodes |
             assert_eq!(cells[8], "3");
+            // Beside it, what doing nothing scores on the same three starts.
+            let zero = format!("| {task} | zero action |");
+            let zero_row = table.lines().find(|l| l.starts_with(&zero));
+            assert!(zero_row.is_some_and(|l| l.ends_with("| 3 |")), "{table}");
         }
         // More episodes are a different (larger) sample, and each one is a row of the CSV
         // whose returns average to the table's.

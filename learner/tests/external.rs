@@ -127,6 +127,8 @@ fn local_eval(run: &Path, weights: &Path, args: &[&str]) -> String {
 fn table_returns(text: &str) -> Vec<String> {
     text.lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| task"))
+        // The policies' rows, not what doing nothing scores beside them.
+        .filter(|l| !l.contains("| zero action |"))
         .map(|l| l.split('|').nth(3).unwrap().trim().to_string())
         .collect()
 }

@@ -11,6 +11,7 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
+use hiu_learner::plots::baselines::{Baseline, RANDOM_SEED_SALT};
 
 /// A sweep file in `dir` over Navigation2D (the workspace's config): `body` after the
 /// `configs` line, or with it in place of each `CONFIGS`, or alone if it has its own.
@@ -207,11 +208,10 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         "no line {untrained} in:\n{md}"
     );
     // RUNS[0] and RUNS[1]: seeds 1 and 2.
-    let random = random_row_of_task_x([&out.join(RUNS[0]), &out.join(RUNS[1])]);
-    assert!(
-        md.lines().any(|l| l == random),
-        "no line {random} in:\n{md}"
-    );
+    for baseline in [Baseline::ZeroAction, Baseline::UniformRandom] {
+        let row = baseline_row_of_task_x([&out.join(RUNS[0]), &out.join(RUNS[1])], baseline);
+        assert!(md.lines().any(|l| l == row), "no line {row} in:\n{md}");
+    }
     for run in RUNS {
         let wall = column(
             &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
@@ -228,11 +228,11 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     }
 }
 
-/// The random baseline's row for task x, computed here from the configs of the runs' two seeds:
-/// each seed's evaluation episodes (start states `eval.seed + e`) with actions uniform in
-/// [-1, 1] from the baseline's own stream, the x reward summed over the full horizon
+/// A baseline's row for task x, computed here from the configs of the runs' two seeds: each
+/// seed's evaluation episodes (start states `eval.seed + e`) with zero actions, or with actions
+/// uniform in [-1, 1] from the baseline's own stream, the x reward summed over the full horizon
 /// (Navigation2D's protocol ignores dones), mean and std over the episodes of both seeds.
-fn random_row_of_task_x(runs: [&Path; 2]) -> String {
+fn baseline_row_of_task_x(runs: [&Path; 2], baseline: Baseline) -> String {
     use hiu_learner::config::Config;
     let mut returns = Vec::new();
     for run in runs {
@@ -241,19 +241,20 @@ fn random_row_of_task_x(runs: [&Path; 2]) -> String {
         assert!(eval.ignore_done);
         let mut env = config.env.make(Some(eval.horizon)).unwrap();
         let spec = env.spec().clone();
-        let mut rng =
-            hiu_shared::Rng::new(eval.seed ^ hiu_learner::plots::random_baseline::RANDOM_SEED_SALT);
+        let mut rng = hiu_shared::Rng::new(eval.seed ^ RANDOM_SEED_SALT);
         let (mut obs, mut next) = (vec![0.0; spec.obs_dim], vec![0.0; spec.obs_dim]);
         let (mut reward, mut done) = (vec![0.0; spec.n_tasks()], vec![false; spec.n_tasks()]);
         for episode in 0..eval.episodes {
             env.reset(eval.seed + episode as u64, &mut obs);
             let mut total = 0.0;
             for _ in 0..eval.horizon {
-                let squashed: Vec<f32> = (0..spec.action_dim())
-                    .map(|_| rng.uniform_in(-1.0, 1.0) as f32)
-                    .collect();
                 let mut action = vec![0.0; spec.action_dim()];
-                spec.scale_action(&squashed, &mut action);
+                if baseline == Baseline::UniformRandom {
+                    let squashed: Vec<f32> = (0..spec.action_dim())
+                        .map(|_| rng.uniform_in(-1.0, 1.0) as f32)
+                        .collect();
+                    spec.scale_action(&squashed, &mut action);
+                }
                 env.step(&action, &mut next, &mut reward, &mut done);
                 total += reward[0] as f64;
                 std::mem::swap(&mut obs, &mut next);
@@ -265,7 +266,8 @@ fn random_row_of_task_x(runs: [&Path; 2]) -> String {
     let mean = returns.iter().sum::<f64>() / n;
     let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
     format!(
-        "| x | uniform random actions | {} episodes | {mean:.2} ± {std:.2} | – | – |",
+        "| x | {} | {} episodes | {mean:.2} ± {std:.2} | – | – |",
+        baseline.label(),
         returns.len()
     )
 }

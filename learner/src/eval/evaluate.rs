@@ -108,6 +108,27 @@ pub fn evaluate_random(
     EpisodeRecord::summary(&scores)
 }
 
+/// As `evaluate_episodes` (scored), doing nothing: every action 0 (the nearest bound where an
+/// action box leaves 0 out), the floor a learned policy must beat.
+pub fn evaluate_zero_action(
+    env: &mut dyn Env,
+    reward_column: usize,
+    eval: &EvalSpec,
+) -> EvalResult {
+    let spec = env.spec().clone();
+    let zero: Vec<f32> = spec
+        .action_low
+        .iter()
+        .zip(&spec.action_high)
+        .map(|(&lo, &hi)| (2.0 * (0.0 - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0))
+        .collect();
+    let scores = episodes_of(env, reward_column, eval, 0..eval.episodes, |s, _| {
+        s.squashed.copy_from_slice(&zero);
+        s.scale(&spec);
+    });
+    EpisodeRecord::summary(&scores)
+}
+
 /// Episodes `episodes` of `evaluate_episodes`' rollouts of policy `task` on reward `reward_column`,
 /// each scored on its own; actions drawn with `noise`, the deterministic ones without.
 pub(super) fn policy_episodes(

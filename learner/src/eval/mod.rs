@@ -15,7 +15,9 @@ pub use critic_fit::{
     critic_fit, critic_table, known_after, CriticGroup, StoredEpisodes, TaskCritic,
 };
 pub use episodes_csv::episodes_csv;
-pub use evaluate::{evaluate_episodes, evaluate_random, EpisodeRecord, EvalResult};
+pub use evaluate::{
+    evaluate_episodes, evaluate_random, evaluate_zero_action, EpisodeRecord, EvalResult,
+};
 pub use outcome::{outcome_table, Outcome, AGAINST_ARM_DISTANCE, UNTOUCHED_DISTANCE};
 pub use protocol::{eval_spec, EvalSpec};
 pub use report::{report_title, EvaluationReport};

@@ -9,7 +9,8 @@ use hiu_shared::policy::PolicyNet;
 use hiu_shared::EnvSpec;
 
 use super::{
-    episodes_csv, outcome_table, results_table, task_episodes, EpisodeRecord, EvalResult, EvalSpec,
+    episodes_csv, evaluate_zero_action, outcome_table, results_table, task_episodes, EpisodeRecord,
+    EvalResult, EvalSpec,
 };
 use crate::algo::lanes::Lanes;
 use crate::algo::tasks::TaskMap;
@@ -36,7 +37,10 @@ impl EvaluationReport {
     ) -> Self {
         let spec: EnvSpec = envs[0].spec().clone();
         let records = task_episodes(envs, lanes, net, tasks, eval);
-        Self::of_episodes(&spec, net.0, tasks, eval, title, &records)
+        let zero: Vec<EvalResult> = (0..spec.n_tasks())
+            .map(|column| evaluate_zero_action(envs[0].as_mut(), column, eval))
+            .collect();
+        Self::of_episodes(&spec, net.0, tasks, eval, title, &records, Some(&zero))
     }
 
     /// The write-up of every task's episodes `records` (task by task, env order) of `policy`
@@ -48,12 +52,13 @@ impl EvaluationReport {
         eval: &EvalSpec,
         title: &str,
         records: &[EpisodeRecord],
+        zero: Option<&[EvalResult]>,
     ) -> Self {
         let results: Vec<EvalResult> = records
             .chunks_exact(eval.episodes)
             .map(EpisodeRecord::summary)
             .collect();
-        let mut table = results_table(title, spec, policy, tasks, &results);
+        let mut table = results_table(title, spec, policy, tasks, &results, zero);
         table.push_str(&outcome_table(spec, eval, records));
         let csv = episodes_csv(spec, eval, records);
         EvaluationReport { table, csv }

@@ -100,13 +100,15 @@ pub fn scored_policy(tasks: &TaskMap, policy: &PolicyNet, column: usize) -> usiz
 }
 
 /// `hiu eval`'s table of `evaluate_tasks`' `results`, compound first as in progress.csv, under
-/// a title naming the run (`title`) and what each row's policy is.
+/// a title naming the run (`title`) and what each row's policy is; each task's row is followed
+/// by what doing nothing scores on the same starts (`zero`, where the env could be stepped).
 pub fn results_table(
     title: &str,
     spec: &EnvSpec,
     policy: &PolicyNet,
     tasks: &TaskMap,
     results: &[EvalResult],
+    zero: Option<&[EvalResult]>,
 ) -> String {
     let optional = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
     let mut table = format!(
@@ -122,17 +124,20 @@ pub fn results_table(
             Some(_) => "sac".to_string(),
             None => format!("sac (trained on {})", spec.task_names[tasks.columns[0]]),
         };
-        let r = &results[column];
-        table.push_str(&format!(
-            "| {} | {who} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
-            spec.task_names[column],
-            r.mean,
-            r.std,
-            optional(r.success),
-            optional(r.capture),
-            optional(r.captured),
-            r.episodes
-        ));
+        let rows = std::iter::once((who, &results[column]))
+            .chain(zero.map(|z| ("zero action".to_string(), &z[column])));
+        for (who, r) in rows {
+            table.push_str(&format!(
+                "| {} | {who} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
+                spec.task_names[column],
+                r.mean,
+                r.std,
+                optional(r.success),
+                optional(r.capture),
+                optional(r.captured),
+                r.episodes
+            ));
+        }
     }
     table.push_str(
         "\nsuccess: the fraction of episodes that end at the env's success measure; capture: the \

@@ -12,9 +12,9 @@ use hiu_shared::EnvSpec;
 
 use crate::algo::tasks::task_label;
 use crate::config::{Algo, Config};
+use crate::plots::baselines::{baseline_row, baseline_scores, Baseline};
 use crate::plots::curves::{draw_panels, method_colour, spec_and_sac_task, Curve, Panel, Series};
 use crate::plots::final_evaluation::FinalEvaluation;
-use crate::plots::random_baseline::{random_policy, random_row};
 use crate::plots::settings::by_setting;
 use crate::plots::statistics::{cell, final_value, mean_std, FINAL_EVALUATIONS};
 use crate::run::progress::ProgressTable;
@@ -128,8 +128,9 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
          mean ± 1.282 std / sqrt(n) (population std). The ratio divides by single-task \
          SAC trained on that task; with negative returns a ratio above 1 is worse. The \
          untrained row is every shown run's evaluation before training (iteration 0); the \
-         random row is the evaluation protocol of every seed in the section (their start states) \
-         with actions drawn uniformly from the action box, mean ± std over all those episodes.\n",
+         zero-action and random rows are the evaluation protocol of every seed in the section \
+         (their start states) with every action 0 and with actions drawn uniformly from the \
+         action box, mean ± std over all those episodes.\n",
         dir.display()
     );
     let figures = out.parent().unwrap_or(Path::new("")).join("figures");
@@ -198,17 +199,20 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
     }
     text.push_str("| task | method | runs | final return | success | ratio to SAC |\n|---|---|---|---|---|---|\n");
     // An external env cannot be stepped here: its random row is the Python baseline's.
-    let random = match config.env.external {
-        true => None,
-        false => Some(random_policy(runs.iter().map(|r| &r.config))?),
+    let baselines = match config.env.external {
+        true => Vec::new(),
+        false => [Baseline::ZeroAction, Baseline::UniformRandom]
+            .into_iter()
+            .map(|b| Ok((b, baseline_scores(b, runs.iter().map(|r| &r.config))?)))
+            .collect::<Result<Vec<_>, String>>()?,
     };
     for &task in &order {
         text.push_str(&task_rows(&complete, spec, task));
-        if let Some(random) = &random {
-            text.push_str(&random_row(spec, task, &random[task]));
+        for (baseline, scores) in &baselines {
+            text.push_str(&baseline_row(*baseline, spec, task, &scores[task]));
         }
     }
-    if random.is_none() {
+    if baselines.is_empty() {
         text.push_str(
             "\nNo random-policy row: the env is external (`python -m hiu_actor.baseline` gives \
              one by the evaluator's protocol).\n",

@@ -36,6 +36,8 @@ impl Session {
                 &eval,
                 &title,
                 &records,
+                // An external env cannot be stepped here: no zero-action rows.
+                None,
             ),
             // An external run whose evaluator did not answer has logged why.
             None if self.eval_envs.is_empty() => return Ok(()),

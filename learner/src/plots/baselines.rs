@@ -1,20 +1,41 @@
-//! The report's baseline: every env task scored under uniformly random actions, by the
-//! evaluation protocol (start states) of each seed a section's runs used, so that it too
-//! follows from the run folders alone.
+//! The report's baselines: every env task scored doing nothing (zero action) and under
+//! uniformly random actions, by the evaluation protocol (start states) of each seed a section's
+//! runs used, so that they too follow from the run folders alone. A learned score means
+//! something only above both.
 
 use std::collections::BTreeMap;
 
 use hiu_shared::EnvSpec;
 
 use crate::config::Config;
-use crate::eval::{eval_spec, evaluate_random, EvalResult};
+use crate::eval::{eval_spec, evaluate_random, evaluate_zero_action, EvalResult};
 
 /// Salt of the random baseline's action stream (its start states are the evaluation's).
 pub const RANDOM_SEED_SALT: u64 = 0x0A11_D1CE;
 
-/// Every env task scored under uniformly random actions, by the evaluation protocol of each
-/// seed among `configs` (their start states), the episodes of all seeds pooled.
-pub fn random_policy<'a>(
+/// A policy that learns nothing, which the report scores beside the learned ones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Baseline {
+    /// Every action 0.
+    ZeroAction,
+    /// Actions uniform in the action box, from a stream seeded per seed.
+    UniformRandom,
+}
+
+impl Baseline {
+    /// How its table row names it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Baseline::ZeroAction => "zero action",
+            Baseline::UniformRandom => "uniform random actions",
+        }
+    }
+}
+
+/// Every env task scored by `baseline`, by the evaluation protocol of each seed among
+/// `configs` (their start states), the episodes of all seeds pooled.
+pub fn baseline_scores<'a>(
+    baseline: Baseline,
     configs: impl IntoIterator<Item = &'a Config>,
 ) -> Result<Vec<EvalResult>, String> {
     let mut by_seed = BTreeMap::new();
@@ -30,8 +51,11 @@ pub fn random_policy<'a>(
         let eval = eval_spec(config, config.eval.episodes);
         per_seed.push(
             (0..env.spec().n_tasks())
-                .map(|column| {
-                    evaluate_random(env.as_mut(), column, &eval, eval.seed ^ RANDOM_SEED_SALT)
+                .map(|column| match baseline {
+                    Baseline::ZeroAction => evaluate_zero_action(env.as_mut(), column, &eval),
+                    Baseline::UniformRandom => {
+                        evaluate_random(env.as_mut(), column, &eval, eval.seed ^ RANDOM_SEED_SALT)
+                    }
                 })
                 .collect::<Vec<_>>(),
         );
@@ -63,11 +87,15 @@ fn pooled(parts: &[EvalResult]) -> EvalResult {
     }
 }
 
-/// The random baseline's row of env task `task`.
-pub fn random_row(spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
+/// `baseline`'s row of env task `task`.
+pub fn baseline_row(baseline: Baseline, spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
     let success = r.success.map_or("–".into(), |s| format!("{s:.2}"));
     format!(
-        "| {} | uniform random actions | {} episodes | {:.2} ± {:.2} | {success} | – |\n",
-        spec.task_names[task], r.episodes, r.mean, r.std
+        "| {} | {} | {} episodes | {:.2} ± {:.2} | {success} | – |\n",
+        spec.task_names[task],
+        baseline.label(),
+        r.episodes,
+        r.mean,
+        r.std
     )
 }
