@@ -42,6 +42,8 @@ const RUNS: [&str; 4] = [
 fn sweep(file: &Path, out: &Path) -> Output {
     hiu(&[
         "sweep",
+        // A development tree is dirty; the refusal itself is the runner's unit test.
+        "--allow-dirty",
         file.to_str().unwrap(),
         "--jobs",
         "2",
@@ -322,6 +324,7 @@ fn a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result() {
     let mut sweep_process = Command::new(env!("CARGO_BIN_EXE_hiu"))
         .args([
             "sweep",
+            "--allow-dirty",
             file.to_str().unwrap(),
             "--jobs",
             "2",
@@ -664,6 +667,7 @@ fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
     let sweep_process = Command::new(env!("CARGO_BIN_EXE_hiu"))
         .args([
             "sweep",
+            "--allow-dirty",
             file.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),

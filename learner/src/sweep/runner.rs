@@ -57,7 +57,11 @@ pub fn run_sweep(
     file: &Path,
     out: Option<&Path>,
     jobs: Option<usize>,
+    allow_dirty: bool,
 ) -> Result<String, SweepError> {
+    if let Some(why) = dirty_refusal(crate::VERSION, allow_dirty) {
+        return Err(SweepError::Refused(why));
+    }
     let runs = load_grid(file).map_err(|e| SweepError::Refused(e.to_string()))?;
     let out = out.map_or_else(|| default_out(file), Path::to_path_buf);
     let jobs = match jobs {
@@ -370,4 +374,35 @@ fn spawn(exe: &Path, dir: &Path, resume: Option<usize>, lock: &File) -> std::io:
         });
     }
     command.spawn()
+}
+
+/// Why a sweep must not start from a `hiu` of `version`: built from uncommitted sources
+/// (`-dirty`), its runs could not name the code they ran; `allow_dirty` runs it anyway.
+pub fn dirty_refusal(version: &str, allow_dirty: bool) -> Option<String> {
+    (version.contains("-dirty)") && !allow_dirty).then(|| {
+        format!(
+            "this hiu ({version}) was built from uncommitted sources, so the sweep's runs could \
+             not name their code: commit and rebuild, or pass --allow-dirty"
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dirty_refusal;
+
+    #[test]
+    fn a_dirty_build_refuses_a_sweep_unless_allowed() {
+        let dirty = "0.1.0 (commit 0cd45a9a1b2c-dirty)";
+        let why = dirty_refusal(dirty, false).unwrap();
+        assert_eq!(
+            why,
+            "this hiu (0.1.0 (commit 0cd45a9a1b2c-dirty)) was built from uncommitted sources, so \
+             the sweep's runs could not name their code: commit and rebuild, or pass --allow-dirty"
+        );
+        assert_eq!(dirty_refusal(dirty, true), None);
+        assert_eq!(dirty_refusal("0.1.0 (commit 0cd45a9a1b2c)", false), None);
+        // Outside a git checkout there is no commit to name, nor a dirty one.
+        assert_eq!(dirty_refusal("0.1.0 (commit unknown)", false), None);
+    }
 }

@@ -171,6 +171,10 @@ enum Command {
         /// Where the run folders go (default: runs/sweeps/FILE_STEM).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Run even though this hiu was built from uncommitted sources (its runs then record
+        /// a commit marked -dirty, which does not name their code).
+        #[arg(long)]
+        allow_dirty: bool,
     },
     /// Write the learning-curve figures and the table of final returns of a sweep's runs.
     Report {
@@ -228,7 +232,12 @@ fn main() -> ExitCode {
             checkpoint.as_deref(),
             replay.as_deref(),
         )),
-        Command::Sweep { file, jobs, out } => match run_sweep(&file, out.as_deref(), jobs) {
+        Command::Sweep {
+            file,
+            jobs,
+            out,
+            allow_dirty,
+        } => match run_sweep(&file, out.as_deref(), jobs, allow_dirty) {
             Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
             Err(e) => {
                 console::err(&format!("error: {e}"));
