@@ -415,3 +415,48 @@ fn a_report_and_a_plot_of_an_external_run_need_no_env_in_the_learner() {
     std::fs::remove_dir_all(&parent).unwrap();
     let _ = std::fs::remove_file(parent.with_extension("toml"));
 }
+
+#[test]
+fn an_evaluator_that_cannot_run_ends_the_run_at_once_not_after_the_timeout() {
+    let run = temp_dir("external-no-evaluator");
+    // The actors are `hiu actor`; the evaluator (the same command with --evaluate) fails.
+    let script = "case \"$*\" in *--evaluate*) echo 'evaluator: cannot load the env' >&2; \
+                  exit 4;; esac; exec \"$0\" actor \"$@\"";
+    let config = nav2d_config(&run, NAV2D_SPEC);
+    let text = std::fs::read_to_string(&config).unwrap();
+    let extra = format!(
+        "\n[actors]\ncommand = [\"sh\", \"-c\", {script:?}, {:?}]\nmax_restarts = 1\n",
+        env!("CARGO_BIN_EXE_hiu")
+    );
+    let text = text.replace("[eval]\n", "[eval]\ntimeout_s = 120.0\n") + &extra;
+    std::fs::write(&config, text).unwrap();
+    let start = Instant::now();
+    let child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&run)
+        .args(["--actors", "1", "--steps", "2000"])
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = output_within(child, Duration::from_secs(120), "the run");
+    let took = start.elapsed();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("the evaluator is not running and cannot be restarted"),
+        "{stderr}"
+    );
+    // Far sooner than the 120 s the learner would otherwise wait for the rows it owes.
+    assert!(took < Duration::from_secs(60), "{took:?}");
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(
+        log.contains("the evaluator (pid") && log.contains("ends: evaluator: cannot load the env"),
+        "{log}"
+    );
+    std::fs::remove_dir_all(&run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}

@@ -1116,6 +1116,48 @@ fn a_stalled_run_and_a_run_without_actors_stop_with_an_error() {
 }
 
 #[test]
+fn an_actor_that_cannot_start_shows_why_and_the_run_stops() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("no-start");
+    let transport = transport_of(&run);
+    // An actor program that fails as a Python actor whose tasks module is missing does.
+    let why = "ModuleNotFoundError: No module named 'pusher_tasks'";
+    let extra = format!(
+        "[actors]\ncommand = [\"sh\", \"-c\", \"echo starting; echo \\\"{why}\\\" >&2; exit 3\"]\n\
+         max_restarts = 1"
+    );
+    let config = nav2d_config_with(&run, &extra);
+    let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "20000"]);
+    let stderr = finish_failing(child, Duration::from_secs(60));
+    assert!(
+        stderr.contains("no actor is alive and none can be restarted"),
+        "{stderr}"
+    );
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    let actor_log = run.join("actors/actor-0.log");
+    for (line, end) in [
+        ("restarting in 250 ms (1 of 1 restarts)", 0),
+        ("not restarted (limit of 1 restarts reached)", 1),
+    ] {
+        let found = log
+            .lines()
+            .find(|l| l.contains(line))
+            .unwrap_or_else(|| panic!("no {line:?} in\n{log}"));
+        // The log's last lines, the second time those of both attempts.
+        let tail = match end {
+            0 => format!("starting / {why}"),
+            _ => format!("{why} / starting / {why}"),
+        };
+        assert!(
+            found.contains("exited with code 3")
+                && found.ends_with(&format!("its log {} ends: {tail}", actor_log.display())),
+            "{found}"
+        );
+    }
+    assert_clean_and_remove(&transport, &run);
+}
+
+#[test]
 fn a_squatted_service_refuses_the_start_and_hiu_clean_removes_a_killed_runs_files() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
     let run = temp_dir("squat");

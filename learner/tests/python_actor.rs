@@ -153,8 +153,9 @@ fn the_numpy_forward_pass_matches_rust_to_1e_5() {
 #[test]
 fn the_python_package_tests_pass() {
     // The reward-vector protocol on Gymnasium's Reacher-v5, the evaluator's protocol, the
-    // actor's exploration noise, and the ctypes headers against docs/multiprocess.md
-    // (actor/python/tests): all eight of them, so that a file pytest no longer collects fails.
+    // actor's exploration noise, its slot, the action-box check, and the ctypes headers against
+    // docs/multiprocess.md (actor/python/tests): all eleven of them, so that a file pytest no
+    // longer collects fails.
     let out = Command::new(python())
         .args([
             "-m",
@@ -174,7 +175,7 @@ fn the_python_package_tests_pass() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("9 passed"), "{text}");
+    assert!(text.contains("11 passed"), "{text}");
 }
 
 /// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the

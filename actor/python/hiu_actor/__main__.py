@@ -8,6 +8,8 @@ import sys
 import time
 import tomllib
 
+import numpy as np
+
 from .actor import Actor, run_actor
 from .envs import make_env
 from .evaluator import run_evaluator
@@ -59,6 +61,8 @@ def _run(args):
         max_episodes = max(eval_config.get("episodes", 1), eval_config.get("final_episodes", 0))
         run_evaluator(env, policy, Transport.for_run(args.run), max_episodes, log=lambda line: print(line, flush=True))
         return 0
+    if config["env"].get("external"):
+        _check_action_box(config["env"], spec)
     done_column = spec.n_tasks - 1 if algo != "sac" else _sac_task(run.get("task"), spec)
     pid = os.getpid()
     seed = args.seed if args.seed is not None else (time.time_ns() ^ (pid << 32)) % (1 << 64)
@@ -91,6 +95,20 @@ def _check_external_spec(run_env, spec):
             f"env {spec.id} ({spec.obs_dim} observations, {spec.action_dim} actions, tasks "
             f"{' '.join(spec.task_names)}) is not the run's ({run[0]}, {run[1]}, {run[2]}, tasks {' '.join(run[3])})"
         )
+    _check_action_box(run_env, spec)
+
+
+def _check_action_box(run_env, spec):
+    """The env's action box must be the one the run's config gives (`[env] action_low`,
+    `action_high`): the learner scales and reports actions by the config's."""
+    for side in ("action_low", "action_high"):
+        env_side = [float(x) for x in getattr(spec, side)]
+        run_side = [float(x) for x in run_env[side]]
+        # Compared at f32 precision, as the config's values reach the learner.
+        if len(env_side) != len(run_side) or any(
+            np.float32(a) != np.float32(b) for a, b in zip(env_side, run_side)
+        ):
+            raise ValueError(f"env {spec.id} has {side} {env_side}, the run's config says {run_side}")
 
 
 def _sac_task(task, spec):

@@ -32,7 +32,12 @@ def main(argv=None):
     parser.add_argument("--horizon", type=int, default=1000, help="at most this many steps per episode")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    env = make_env(args.env, max_episode_steps=args.horizon, tasks=args.tasks)
+    try:
+        env = make_env(args.env, max_episode_steps=args.horizon, tasks=args.tasks)
+    except (OSError, ValueError) as e:
+        # A user's mistake (no such env, a tasks module that does not load): one line.
+        print(f"hiu_actor.baseline: {e}", file=sys.stderr)
+        return 2
     scores = random_scores(env, args.episodes, args.horizon, args.seed)
     print(f"random policy on {env.spec.id}, {args.episodes} episodes per task (mean +- std):")
     for name, (mean, std, _) in zip(env.spec.task_names, scores):

@@ -92,12 +92,18 @@ impl Launcher {
         Ok(launcher)
     }
 
-    fn spawn(&mut self, slot: usize) -> Result<(), String> {
+    /// Where slot `slot`'s process writes its output.
+    fn log_path(&self, slot: usize) -> PathBuf {
         let Slot { id, evaluator, .. } = self.slots[slot];
-        let log_path = match evaluator {
+        match evaluator {
             true => evaluator_log(&self.run_dir),
             false => slot_file(&self.run_dir, id, "log"),
-        };
+        }
+    }
+
+    fn spawn(&mut self, slot: usize) -> Result<(), String> {
+        let Slot { id, evaluator, .. } = self.slots[slot];
+        let log_path = self.log_path(slot);
         let log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -134,6 +140,7 @@ impl Launcher {
     pub fn poll(&mut self, log: &mut dyn FnMut(String)) -> Vec<ActorExit> {
         let mut exits = Vec::new();
         for i in 0..self.slots.len() {
+            let log_path = self.log_path(i);
             let slot = &mut self.slots[i];
             if let Some(child) = &mut slot.child {
                 if let Ok(Some(status)) = child.try_wait() {
@@ -147,12 +154,13 @@ impl Launcher {
                     let who = label(slot.id, slot.evaluator);
                     slot.child = None;
                     if !exit.clean {
+                        let why = log_tail(&log_path);
                         if slot.restarts < self.max_restarts {
                             let backoff = (FIRST_BACKOFF * 2u32.pow(slot.restarts.min(5) as u32))
                                 .min(MAX_BACKOFF);
                             slot.restart_at = Some(Instant::now() + backoff);
                             log(format!(
-                                "{who} (pid {}) {}: restarting in {} ms ({} of {} restarts)",
+                                "{who} (pid {}) {}: restarting in {} ms ({} of {} restarts); {why}",
                                 exit.pid,
                                 exit.description,
                                 backoff.as_millis(),
@@ -161,7 +169,8 @@ impl Launcher {
                             ));
                         } else {
                             log(format!(
-                                "{who} (pid {}) {}: not restarted (limit of {} restarts reached)",
+                                "{who} (pid {}) {}: not restarted (limit of {} restarts \
+                                 reached); {why}",
                                 exit.pid, exit.description, self.max_restarts
                             ));
                         }
@@ -235,6 +244,14 @@ impl Launcher {
             .all(|s| s.child.is_none() && s.restart_at.is_none())
     }
 
+    /// Whether the run's evaluator has ended for good: not running, and no restart due (it
+    /// crashed past the restart limit). False for a run without one.
+    pub fn evaluator_exhausted(&self) -> bool {
+        self.slots
+            .iter()
+            .any(|s| s.evaluator && s.child.is_none() && s.restart_at.is_none())
+    }
+
     /// The pid of the running evaluator, if the run has one and it runs now.
     pub fn evaluator_pid(&self) -> Option<u32> {
         let slot = self.slots.iter().find(|s| s.evaluator)?;
@@ -263,7 +280,28 @@ impl Drop for Launcher {
     }
 }
 
-/// How logs name a slot's process.
+/// Lines of a crashed process's log shown where the crash is logged.
+const LOG_TAIL_LINES: usize = 3;
+/// At most this many characters of each.
+const LOG_TAIL_WIDTH: usize = 300;
+
+/// "its log PATH ends: LINE / LINE / LINE": why a process ended is mostly in its last lines
+/// (a Python traceback's last is the error), which the terminal would otherwise never show.
+fn log_tail(path: &Path) -> String {
+    let text = fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<String> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .map(|l| l.chars().take(LOG_TAIL_WIDTH).collect())
+        .collect();
+    let tail = &lines[lines.len().saturating_sub(LOG_TAIL_LINES)..];
+    match tail.is_empty() {
+        true => format!("its log {} is empty", path.display()),
+        false => format!("its log {} ends: {}", path.display(), tail.join(" / ")),
+    }
+}
+
 /// Where the launched evaluator's output goes (the learner's messages name it).
 pub fn evaluator_log(run_dir: &Path) -> PathBuf {
     run_dir.join("actors").join("evaluator.log")

@@ -297,6 +297,14 @@ fn serve_evaluator_until(
             last_housekeeping = Instant::now();
             let exits = launcher.poll(&mut |line| session.log(&line));
             feed.housekeeping(session, transport, launcher, &exits)?;
+            // Nothing more can come: say so now, not after the timeout.
+            if launcher.evaluator_exhausted() {
+                return Err(TrainError::Io(format!(
+                    "the evaluator is not running and cannot be restarted \
+                     (actors.max_restarts; its log: {})",
+                    evaluator_log(&session.run_dir).display()
+                )));
+            }
         }
         std::thread::sleep(Duration::from_millis(1));
     }

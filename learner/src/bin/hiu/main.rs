@@ -237,13 +237,7 @@ fn main() -> ExitCode {
             jobs,
             out,
             allow_dirty,
-        } => match run_sweep(&file, out.as_deref(), jobs, allow_dirty) {
-            Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
-            Err(e) => {
-                console::err(&format!("error: {e}"));
-                ExitCode::from(e.exit_code())
-            }
-        },
+        } => sweep_command(&file, out.as_deref(), jobs, allow_dirty),
         Command::Clean => clean_command(),
         Command::Plot { run_dirs, out } => print_or_fail(plot(&run_dirs, out)),
         Command::Eval(args) => print_or_fail(evaluate_run(&args)),
@@ -283,6 +277,22 @@ fn main() -> ExitCode {
             print_or_fail(ran.map_err(|e| e.to_string()))
         }
         Command::Train(args) => train_command(&args),
+    }
+}
+
+/// `hiu sweep`: its summary, or its error with the sweep's exit code.
+fn sweep_command(
+    file: &std::path::Path,
+    out: Option<&std::path::Path>,
+    jobs: Option<usize>,
+    allow_dirty: bool,
+) -> ExitCode {
+    match run_sweep(file, out, jobs, allow_dirty) {
+        Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
+        Err(e) => {
+            console::err(&format!("error: {e}"));
+            ExitCode::from(e.exit_code())
+        }
     }
 }
 
