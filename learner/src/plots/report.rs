@@ -130,7 +130,8 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
          untrained row is every shown run's evaluation before training (iteration 0); the \
          zero-action and random rows are the evaluation protocol of every seed in the section \
          (their start states) with every action 0 and with actions drawn uniformly from the \
-         action box, mean ± std over all those episodes.\n",
+         action box, mean ± std over all those episodes. Where doing nothing succeeds on more \
+         than 5% of those starts, a success cell also gives its mean net of that floor.\n",
         dir.display()
     );
     let figures = out.parent().unwrap_or(Path::new("")).join("figures");
@@ -207,7 +208,11 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
             .collect::<Result<Vec<_>, String>>()?,
     };
     for &task in &order {
-        text.push_str(&task_rows(&complete, spec, task));
+        let floor = baselines
+            .iter()
+            .find(|(b, _)| *b == Baseline::ZeroAction)
+            .and_then(|(_, scores)| scores[task].success);
+        text.push_str(&task_rows(&complete, spec, task, floor));
         for (baseline, scores) in &baselines {
             text.push_str(&baseline_row(*baseline, spec, task, &scores[task]));
         }
@@ -398,7 +403,7 @@ fn file_name_of(env_id: &str) -> String {
 }
 
 /// The table rows of env task `task`: each method, then the untrained policies.
-fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize) -> String {
+fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize, floor: Option<f64>) -> String {
     let name = &spec.task_names[task];
     let returns = format!("return_{}", task_label(spec, task));
     let success = format!("success_{}", task_label(spec, task));
@@ -412,7 +417,7 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize) -> String {
         };
         shown.extend(members.iter().copied());
         let (mean, std) = mean_std(&values);
-        let success = finals(&members, &success).map_or("–".into(), |v| cell(mean_std(&v)));
+        let success = finals(&members, &success).map_or("–".into(), |v| success_cell(&v, floor));
         let ratio = match (&sac, method) {
             (Some(sac), Method::Hiu(_)) => format!("{:.3}", mean / mean_std(sac).0),
             _ => "–".to_string(),
@@ -442,9 +447,35 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize) -> String {
     text
 }
 
+/// Doing nothing succeeding on more than this fraction of the starts makes a success cell
+/// give its mean net of that floor too.
+const NET_OF_FLOOR_ABOVE: f64 = 0.05;
+
+/// The success cell of runs whose success fractions are `values`, beside the zero action's
+/// `floor` on the same starts.
+fn success_cell(values: &[f64], floor: Option<f64>) -> String {
+    let (mean, std) = mean_std(values);
+    match floor {
+        Some(floor) if floor > NET_OF_FLOOR_ABOVE => {
+            format!("{} (net {:+.2})", cell((mean, std)), mean - floor)
+        }
+        _ => cell((mean, std)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::file_name_of;
+    use super::{file_name_of, success_cell};
+
+    #[test]
+    fn success_is_given_net_of_a_do_nothing_floor_above_5_percent() {
+        // Three runs at 0.10, 0.20, 0.30: mean 0.20, sample std 0.10.
+        let runs = [0.1, 0.2, 0.3];
+        assert_eq!(success_cell(&runs, None), "0.20 ± 0.10");
+        assert_eq!(success_cell(&runs, Some(0.05)), "0.20 ± 0.10");
+        assert_eq!(success_cell(&runs, Some(0.3)), "0.20 ± 0.10 (net -0.10)");
+        assert_eq!(success_cell(&[0.5], Some(0.25)), "0.50 (n = 1) (net +0.25)");
+    }
 
     #[test]
     fn a_gymnasium_id_makes_a_plain_figure_name() {
