@@ -696,6 +696,46 @@ fn a_resume_right_after_kill_9_of_the_learner_sees_its_actors_off_and_finishes()
     assert_clean_and_remove(&transport, &run);
 }
 
+#[test]
+fn an_actor_started_before_the_learner_waits_for_it_and_is_not_taken_for_a_stale_one() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("early-actor");
+    let transport = transport_of(&run);
+    // Run's config first: the actor reads it; then the actor; then the learner.
+    std::fs::copy(
+        workspace_root().join("configs/nav2d.toml"),
+        run.join("config.toml"),
+    )
+    .unwrap();
+    let early = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["actor", "--run"])
+        .arg(&run)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_until(
+        Duration::from_secs(30),
+        || (!transport.live_node_names().is_empty()).then_some(()),
+        || "the early actor made no node".to_string(),
+    );
+    std::fs::remove_file(run.join("config.toml")).unwrap();
+    let child = start_training(&run, &["--actors", "1", "--steps", "3000"]);
+    finish(child, Duration::from_secs(120));
+    let out = output_within(early, Duration::from_secs(30), "the early actor");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("(the learner finished the run)"),
+        "{stdout}"
+    );
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(!log.contains("of a learner that is gone"), "{log}");
+    // It fed the run: two streams, its own among them.
+    assert_eq!(actors(&run).len(), 2, "{:?}", actors(&run));
+    assert_clean_and_remove(&transport, &run);
+}
+
 /// Not a test: the body of a foreign process that other tests start from this test binary
 /// (with `HIU_FOREIGN_RUN` set), so that they can `kill -9` it. It creates a node and, with
 /// `HIU_FOREIGN_SUBSCRIBE`, subscribes to the run's tap and weights; then it says "ready" and

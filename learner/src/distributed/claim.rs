@@ -54,10 +54,12 @@ fn stale_actors(transport: &Transport) -> Vec<(String, u32)> {
 }
 
 /// Waits up to `STALE_ACTORS_LEAVE` for the actors of a dead learner to leave, then stops
-/// those left: SIGTERM, and SIGKILL after `STALE_ACTORS_STOP`. Each step is logged.
+/// those left: SIGTERM, and SIGKILL after `STALE_ACTORS_STOP`. Each step is logged. Only while
+/// the dead learner's `transitions` service exists: an actor started before any learner holds
+/// no service and waits for this one to create them.
 fn see_off_stale_actors(transport: &Transport, session: &mut Session) {
     let stale = stale_actors(transport);
-    if stale.is_empty() {
+    if stale.is_empty() || !transport.has_transitions_service() {
         return;
     }
     let names: Vec<&str> = stale.iter().map(|(n, _)| n.as_str()).collect();

@@ -9,6 +9,12 @@ use super::transport::Transport;
 type Ipc = ipc::Service;
 
 impl Transport {
+    /// Whether the run's `transitions` service exists (a learner created it, and it or a
+    /// process attached to it is alive, or a killed run left it).
+    pub fn has_transitions_service(&self) -> bool {
+        super::services::transitions_exist(&self.config)
+    }
+
     /// Names and states of this run's nodes.
     pub fn nodes(&self) -> Vec<(String, NodeState<Ipc>)> {
         let mut nodes = Vec::new();

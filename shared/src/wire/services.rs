@@ -190,6 +190,14 @@ where
     access(builder, name, how)
 }
 
+/// Whether the run's `transitions` service exists: a learner created it, and it or a process
+/// attached to it is still alive (or a killed one left it).
+pub(super) fn transitions_exist(config: &iceoryx2::config::Config) -> bool {
+    service_name(TRANSITIONS).is_ok_and(|name| {
+        Ipc::does_exist(&name, config, MessagingPattern::PublishSubscribe).unwrap_or(false)
+    })
+}
+
 fn service_name(name: &str) -> Result<ServiceName, String> {
     ServiceName::new(name).map_err(|e| format!("service name {name:?}: {e:?}"))
 }
