@@ -363,7 +363,7 @@ pub struct ActorsConfig {
     /// Restarts of one actor slot after crashes before the launcher gives up on it.
     pub max_restarts: usize,
     /// The actor program and its first arguments, e.g. the Python actor of `actor/python/`
-    /// (README, "Python actors": its interpreter, `-m`, the package, `--env`, an env); the
+    /// (docs/usage.md, "Python actors": its interpreter, `-m`, the package, `--env`, an env); the
     /// launcher appends `--run RUN_DIR --id I --seed S`. Empty: this `hiu` binary's `actor`
     /// subcommand.
     #[serde(skip_serializing_if = "Vec::is_empty")]

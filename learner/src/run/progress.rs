@@ -1,4 +1,4 @@
-//! The rows of `progress.csv` (one per evaluation, columns documented in the README) and the
+//! The rows of `progress.csv` (one per evaluation, columns documented in docs/usage.md and docs/evaluation.md) and the
 //! matching log and status lines.
 
 use crate::eval::EvalResult;

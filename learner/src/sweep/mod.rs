@@ -1,4 +1,4 @@
-//! Experiment grids: `hiu sweep` (see the README's "Sweeps and reports").
+//! Experiment grids: `hiu sweep` (see docs/usage.md, "Sweeps and reports").
 
 mod display;
 pub mod grid;
