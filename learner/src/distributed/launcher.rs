@@ -92,18 +92,9 @@ impl Launcher {
         Ok(launcher)
     }
 
-    /// Where slot `slot`'s process writes its output.
-    fn log_path(&self, slot: usize) -> PathBuf {
-        let Slot { id, evaluator, .. } = self.slots[slot];
-        match evaluator {
-            true => evaluator_log(&self.run_dir),
-            false => slot_file(&self.run_dir, id, "log"),
-        }
-    }
-
     fn spawn(&mut self, slot: usize) -> Result<(), String> {
         let Slot { id, evaluator, .. } = self.slots[slot];
-        let log_path = self.log_path(slot);
+        let log_path = slot_log(&self.run_dir, id, evaluator);
         let log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -140,7 +131,6 @@ impl Launcher {
     pub fn poll(&mut self, log: &mut dyn FnMut(String)) -> Vec<ActorExit> {
         let mut exits = Vec::new();
         for i in 0..self.slots.len() {
-            let log_path = self.log_path(i);
             let slot = &mut self.slots[i];
             if let Some(child) = &mut slot.child {
                 if let Ok(Some(status)) = child.try_wait() {
@@ -154,7 +144,7 @@ impl Launcher {
                     let who = label(slot.id, slot.evaluator);
                     slot.child = None;
                     if !exit.clean {
-                        let why = log_tail(&log_path);
+                        let why = log_tail(&slot_log(&self.run_dir, slot.id, slot.evaluator));
                         if slot.restarts < self.max_restarts {
                             let backoff = (FIRST_BACKOFF * 2u32.pow(slot.restarts.min(5) as u32))
                                 .min(MAX_BACKOFF);
@@ -277,6 +267,14 @@ impl Drop for Launcher {
                 let _ = child.wait();
             }
         }
+    }
+}
+
+/// Where a slot's process writes its output: an actor's slot file, or the evaluator's log.
+fn slot_log(run_dir: &Path, id: u32, evaluator: bool) -> PathBuf {
+    match evaluator {
+        true => evaluator_log(run_dir),
+        false => slot_file(run_dir, id, "log"),
     }
 }
 
