@@ -73,6 +73,12 @@ pub trait Env: Send {
     /// envs whose starts do not change ignore it.
     fn set_training_episode(&mut self, _episode: u64) {}
 
+    /// Tells the env whose policy acts from its next reset on: task `task` (env order), or no
+    /// single task (`None`), for envs whose physics follow it: TrayBalance welds the cylinder to
+    /// the tray while `reach` acts, as its reference does. An actor says its behaviour task, an
+    /// evaluation the task it scores; other envs ignore it.
+    fn set_active_task(&mut self, _task: Option<usize>) {}
+
     /// Tells a training env that its episode ended, before the next `set_training_episode`
     /// and reset, for envs whose training starts learn from their episodes (Pusher's frontier
     /// curriculum). The actor stepping a training env calls it; evaluations never do.

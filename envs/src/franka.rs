@@ -6,8 +6,10 @@
 //! modified Denavit-Hartenberg parameters (d1 = 0.333, d3 = 0.316, a4 = 0.0825, a5 = -0.0825,
 //! d5 = 0.384, a7 = 0.088, flange d = 0.107 m, alternating +-90 degree twists), its joint limits
 //! are Franka's datasheet limits, and its inertial parameters (masses, centres of mass and full
-//! inertia tensors per link) are those of `franka_description`. Joint damping 1 N m s/rad and
-//! armature 0.1 kg m^2 are Menagerie's too. The hand is left off: the tray takes its place.
+//! inertia tensors per link) are those of `franka_description`. Its armature 0.1 kg m^2 (the
+//! motors' reflected inertia) is kept; its joint damping (1 N m s/rad) is not: the reference
+//! arm's joints have none, and with it zero torque would hold the tray still. The hand is left
+//! off: the tray takes its place.
 //!
 //! The base stands `BASE_HEIGHT` above the floor; every position here is in the world frame
 //! (base frame shifted up by that height).
@@ -31,7 +33,6 @@ pub const JOINT_LIMITS: [[f64; 2]; DOF] = [
     [-0.0175, 3.7525],
     [-2.8973, 2.8973],
 ];
-pub const JOINT_DAMPING: f64 = 1.0;
 pub const ARMATURE: f64 = 0.1;
 
 /// One link as Menagerie gives it: offset from the parent's frame, twist about the parent's x
@@ -121,7 +122,7 @@ fn joints() -> Vec<Joint> {
                 pose,
                 axis: Vector::Z,
                 limits: Some([limits[0] as f32, limits[1] as f32]),
-                damping: JOINT_DAMPING as f32,
+                damping: 0.0,
                 armature: ARMATURE as f32,
                 mass: MassProperties::with_inertia_matrix(
                     Vector::from(link.com),

@@ -1,14 +1,15 @@
 //! TrayBalance and its Franka Panda against docs/environments.md: kinematics, gravity compensation,
-//! rewards, dones, observation layout, resets and determinism.
+//! balance as an active skill, the reach weld, rewards, dones, observation layout, resets and
+//! determinism.
 
 use hiu_envs::franka::{Franka, BASE_HEIGHT, DOF, FLANGE_OFFSET};
 use hiu_envs::tray_balance::{
-    cylinder_on_tray, tray_dones, tray_rewards, tray_success, tray_success_in, CONTROL_DT, HOME,
-    SUBSTEPS, TARGET_BOX, TARGET_DISTANCE, TARGET_YAW, TRAY_REACH,
+    orientation_error, tray_dones, tray_rewards, tray_success, CONTROL_DT, CYLINDER_LIFT, HOME,
+    REACH, SUBSTEPS, TARGET_BOX, TARGET_DISTANCE, TARGET_YAW, TRAY_REACH,
 };
 use hiu_envs::{make_env, Env, TrayBalance};
 use hiu_shared::Rng;
-use rapier3d::prelude::Vector;
+use rapier3d::prelude::{Pose, Rotation, Vector};
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
@@ -64,49 +65,135 @@ fn panda_forward_kinematics_match_the_published_parameters() {
     assert!(close(dist(flange.translation, j7), FLANGE_OFFSET, 1e-6));
 }
 
+/// Runs one episode of `policy` (observation to torques) from seed 3 for at most the horizon:
+/// the steps it lasted and its return per task.
+fn episode(
+    env: &mut TrayBalance,
+    mut policy: impl FnMut(&[f32]) -> [f32; DOF],
+) -> (usize, [f64; 3]) {
+    let mut obs = [0.0f32; TrayBalance::OBS_DIM];
+    env.reset(3, &mut obs);
+    let (mut reward, mut done, mut total) = ([0.0f32; 3], [false; 3], [0.0; 3]);
+    for t in 0..TrayBalance::HORIZON {
+        let a = policy(&obs);
+        env.step(&a, &mut obs, &mut reward, &mut done);
+        for j in 0..3 {
+            total[j] += reward[j] as f64;
+        }
+        if done[2] {
+            return (t + 1, total);
+        }
+    }
+    (TrayBalance::HORIZON, total)
+}
+
+/// A PD law holding the home pose, and with it the tray's attitude: a = 20 (q_home - q) - 2 qdot.
+fn hold(obs: &[f32]) -> [f32; DOF] {
+    std::array::from_fn(|i| {
+        (20.0 * (HOME[i] - obs[i] as f64) - 2.0 * obs[DOF + i] as f64).clamp(-5.0, 5.0) as f32
+    })
+}
+
 #[test]
-fn zero_action_holds_still_and_the_cylinder_stays_on_the_level_tray() {
+fn the_scene_starts_level_with_the_cylinder_at_its_nominal_pose() {
     let mut env = TrayBalance::new(TrayBalance::HORIZON);
     let mut obs = [0.0f32; 38];
     env.reset(0, &mut obs);
-    let tray0 = env.tray_pose();
-    // The tray starts level, TRAY_REACH beyond the flange, with the cylinder at its centre.
-    assert!(dist(tray0.rotation * Vector::Z, Vector::Z) < 1e-5);
+    let tray = env.tray_pose();
+    assert!(dist(tray.rotation * Vector::Z, Vector::Z) < 1e-5);
     let flange = env.arm().flange_pose();
     assert!(close(
-        dist(tray0.translation, flange.translation),
+        dist(tray.translation, flange.translation),
         TRAY_REACH,
         1e-5
     ));
-    let start = dist(env.cylinder_pose().translation, env.cylinder_nominal());
-    assert!(start < 1e-5, "{start}");
-
-    let (mut reward, mut done) = ([0.0f32; 3], [false; 3]);
-    let one_second = (1.0 / CONTROL_DT) as usize;
-    let mut worst_tray: f64 = 0.0;
-    let mut worst_cyl: f64 = 0.0;
-    for _ in 0..one_second {
-        env.step(&[0.0; DOF], &mut obs, &mut reward, &mut done);
-        assert_eq!(done, [false; 3]);
-        worst_tray = worst_tray.max(dist(env.tray_pose().translation, tray0.translation));
-        worst_cyl = worst_cyl.max(dist(
-            env.cylinder_pose().translation,
-            env.cylinder_nominal(),
-        ));
-    }
-    println!("zero action over 1 s: tray moved {worst_tray:.2e} m, cylinder off nominal {worst_cyl:.2e} m");
-    assert!(worst_tray < 1e-3, "the tray moved {worst_tray} m");
+    let lift = env.cylinder_pose().translation - tray.translation;
     assert!(
-        worst_cyl < 1e-3,
-        "the cylinder moved {worst_cyl} m on the tray"
+        dist(lift, Vector::new(0.0, 0.0, CYLINDER_LIFT as f32)) < 1e-5,
+        "{lift:?}"
     );
-    let tilt = env.tray_pose().rotation * Vector::Z;
-    assert!(dist(tilt, Vector::Z) < 1e-3, "tray tilted: {tilt:?}");
+    assert!(!env.cylinder_welded());
+}
+
+/// Nothing compensates the cylinder and the joints have no damping: under zero torque its
+/// 0.49 N collapses the wrist, the cylinder rides the tray down and the episode ends on its
+/// height within 2 s (1.45 s measured); the reference's ends within one.
+#[test]
+fn zero_torque_lets_the_cylinder_fall_within_two_seconds() {
+    let mut env = TrayBalance::new(TrayBalance::HORIZON);
+    let (steps, total) = episode(&mut env, |_| [0.0; DOF]);
+    println!(
+        "zero torque: done after {steps} steps, balance return {:.1}",
+        total[0]
+    );
+    assert!(steps <= 200, "{steps} steps");
+    assert!(total[0] < 150.0, "{total:?}");
+}
+
+/// Balance is an achievable active skill: a PD law on the home pose keeps the cylinder level
+/// on the tray for the whole horizon and earns over 8 times the balance return of doing nothing.
+#[test]
+fn a_pd_hold_keeps_the_cylinder_on_the_tray_for_1000_steps() {
+    let mut env = TrayBalance::new(TrayBalance::HORIZON);
+    let (steps, total) = episode(&mut env, hold);
     let rp = env.cylinder_roll_pitch();
-    assert!(rp[0].abs() < 1e-3 && rp[1].abs() < 1e-3, "{rp:?}");
-    let mut qdot = [0.0; DOF];
-    env.arm().velocities(&mut qdot);
-    assert!(qdot.iter().all(|v| v.abs() < 1e-3), "{qdot:?}");
+    let (_, nothing) = episode(&mut env, |_| [0.0; DOF]);
+    println!(
+        "PD hold: {steps} steps, balance return {:.1} (zero torque {:.1})",
+        total[0], nothing[0]
+    );
+    assert_eq!(steps, TrayBalance::HORIZON);
+    assert!(
+        total[0] > 8.0 * nothing[0] && total[0] > 700.0,
+        "{total:?} vs {nothing:?}"
+    );
+    assert!(rp[0].abs() < 0.05 && rp[1].abs() < 0.05, "{rp:?}");
+}
+
+/// While reach is the active task the cylinder is welded at its nominal pose, whatever the arm
+/// does, and its weight still loads the arm (zero torque still collapses it); any other
+/// active task, or none, leaves it loose.
+#[test]
+fn the_reach_weld_holds_the_cylinder_whenever_reach_is_active() {
+    let mut env = TrayBalance::new(TrayBalance::HORIZON);
+    env.set_active_task(Some(REACH));
+    let mut rng = Rng::new(9);
+    let mut worst: f64 = 0.0;
+    let mut seen = 0;
+    let (steps, _) = episode(&mut env, |_| {
+        std::array::from_fn(|_| rng.uniform_in(-5.0, 5.0) as f32)
+    });
+    assert!(env.cylinder_welded());
+    let mut obs = [0.0f32; 38];
+    env.reset(5, &mut obs);
+    let (mut reward, mut done) = ([0.0f32; 3], [false; 3]);
+    while !done[2] && seen < 1000 {
+        let a: [f32; DOF] = std::array::from_fn(|_| rng.uniform_in(-5.0, 5.0) as f32);
+        env.step(&a, &mut obs, &mut reward, &mut done);
+        let nominal = env.cylinder_nominal();
+        worst = worst.max(dist(env.cylinder_pose().translation, nominal.translation));
+        worst = worst.max(
+            obs[26..32]
+                .iter()
+                .map(|&x| x.abs() as f64)
+                .fold(0.0, f64::max),
+        );
+        seen += 1;
+    }
+    assert!(
+        worst < 1e-6 && steps > 0,
+        "the welded cylinder moved {worst} m"
+    );
+    let (welded_zero, _) = episode(&mut env, |_| [0.0; DOF]);
+    assert!(
+        welded_zero <= 200,
+        "{welded_zero} steps: the weld hid the cylinder's weight"
+    );
+    for task in [Some(0), Some(2), None] {
+        env.set_active_task(task);
+        env.reset(5, &mut obs);
+        assert!(!env.cylinder_welded(), "{task:?}");
+    }
 }
 
 #[test]
@@ -123,9 +210,9 @@ fn without_compensation_the_arm_would_sag() {
 }
 
 #[test]
-fn rewards_match_hand_computed_values() {
-    // e_tgt = (0.1, -0.2, 0.2 | 0.1, 0, 0.2): |(0.1, -0.2, 0.3)| = sqrt 0.14,
-    // |(0.1, 0, 1.0)| = sqrt 1.01; cylinder 2 mm low, tilted (0.03, 0.04): |.| = 0.05;
+fn rewards_match_hand_computed_values_at_three_states() {
+    // 1. e_tgt = (0.1, -0.2, 0.2 | 0.1, 0, 0.2): |(0.1, -0.2, 0.3)| = sqrt 0.14,
+    // |(0.1, 0, 1.0)| = sqrt 1.01; cylinder 2 mm off, tilted (0.03, 0.04): |.| = 0.05;
     // a = (1, 2, 0, ..): ctrl = 0.005 * 5 = 0.025.
     let e_tgt = [0.1, -0.2, 0.2, 0.1, 0.0, 0.2];
     let a = [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -139,21 +226,73 @@ fn rewards_match_hand_computed_values() {
     // Numerically: bal 0.219485, fall 0.542902, tgt 5.929057.
     assert!(close(bal, 0.219_485, 1e-6) && close(fall, 0.542_902, 1e-6));
     assert!(close(tgt, 5.929_057, 1e-6), "{tgt}");
-    // Perfect state, no torque: 0.3 + 0.6, 15.15 and their sum.
+    // 2. Perfect state, no torque: 0.3 + 0.6, 15.15 and their sum.
     let r = tray_rewards([0.0; 6], 0.0, [0.0; 2], &[0.0; DOF]);
     assert!(close(r[0], 0.9, 1e-12) && close(r[1], 15.15, 1e-12) && close(r[2], 16.05, 1e-12));
+    // 3. A fresh episode's state: the level cylinder at its nominal pose (bal 0.3, fall 0.6),
+    // the target 0.3 m ahead and 0.4 m left at the tray's height, turned 0.5 rad about z:
+    // e_tgt,ori = (0, 0, sin 0.25), |(1, 1, 5) e_ori| = 5 sin 0.25 = 1.237, so tgt =
+    // 15 (exp(-0.5 / 0.4) + 0.01 exp(-1.237 / 0.8)) = 4.3295; all torques 5: ctrl = 0.875.
+    let mut env = TrayBalance::new(TrayBalance::HORIZON);
+    let mut obs = [0.0f32; 38];
+    env.reset(0, &mut obs);
+    let tray = env.tray_pose();
+    let turn = Rotation::from_rotation_z(0.5);
+    env.set_target(Pose::from_parts(
+        tray.translation + Vector::new(0.3, 0.4, 0.0),
+        turn,
+    ));
+    let e = env.target_error();
+    assert!(
+        close(e[5], 0.25f64.sin(), 1e-6) && close(e[0], 0.3, 1e-6),
+        "{e:?}"
+    );
+    let tgt = 15.0 * ((-0.5f64 / 0.4).exp() + 0.01 * (-5.0 * 0.25f64.sin() / 0.8).exp());
+    assert!(close(tgt, 4.3295, 1e-4), "{tgt}");
+    let r = tray_rewards(
+        e,
+        env.cylinder_error()[2],
+        env.cylinder_roll_pitch(),
+        &[5.0; DOF],
+    );
+    assert!(close(r[0], 0.9 - 0.875, 1e-4), "{r:?}");
+    assert!(close(r[1], tgt - 0.875, 1e-4), "{r:?}");
 }
 
 #[test]
-fn dones_on_height_band_distance_and_workspace() {
-    let inside = [0.7, 0.0, 0.8];
-    assert_eq!(tray_dones(0.0, 0.0, inside), [false; 3]);
-    assert_eq!(tray_dones(-0.051, 0.05, inside), [true; 3]);
-    assert_eq!(tray_dones(0.049, 0.19, inside), [false; 3]);
-    assert_eq!(tray_dones(0.0, 0.21, inside), [true; 3]);
-    assert_eq!(tray_dones(0.0, 0.0, [1.0, 0.0, 0.8]), [true; 3]);
-    assert_eq!(tray_dones(0.0, 0.0, [0.7, -0.5, 0.8]), [true; 3]);
-    assert_eq!(tray_dones(0.0, 0.0, [0.7, 0.0, 0.3]), [true; 3]);
+fn orientation_errors_are_the_quaternion_vector_part_desired_over_current() {
+    // Turning 0.8 rad about x from the current to the desired: (sin 0.4, 0, 0).
+    let current = Rotation::from_rotation_z(0.3);
+    let desired = Rotation::from_rotation_x(0.8) * current;
+    let e = orientation_error(desired, current);
+    assert!(close(e[0], 0.4f64.sin(), 1e-6), "{e:?}");
+    assert!(e[1].abs() < 1e-6 && e[2].abs() < 1e-6, "{e:?}");
+    // The other sign for the other way, and the short way round past pi (w kept >= 0).
+    let e = orientation_error(current, desired);
+    assert!(close(e[0], -(0.4f64.sin()), 1e-6), "{e:?}");
+    let e = orientation_error(Rotation::from_rotation_z(3.5), Rotation::IDENTITY);
+    let short = (2.0 * std::f64::consts::PI - 3.5) / 2.0;
+    assert!(close(e[2], -short.sin(), 1e-6), "{e:?}");
+}
+
+/// Absolute geometry in the base frame: the cylinder's height in [0.43, 1.10] m and within
+/// 0.2 m of the tray's centre; the tray's x at least 0.36 m (no upper wall), y in
+/// [-0.29, 0.50] m, z in [0.38, 1.40] m.
+#[test]
+fn dones_on_cylinder_height_distance_and_workspace() {
+    let home = [0.72, 0.0, 0.82];
+    assert_eq!(tray_dones(0.88, 0.06, home), [false; 3]);
+    assert_eq!(tray_dones(0.429, 0.06, home), [true; 3]);
+    assert_eq!(tray_dones(0.431, 0.06, home), [false; 3]);
+    assert_eq!(tray_dones(1.101, 0.06, home), [true; 3]);
+    assert_eq!(tray_dones(0.88, 0.199, home), [false; 3]);
+    assert_eq!(tray_dones(0.88, 0.201, home), [true; 3]);
+    assert_eq!(tray_dones(0.88, 0.06, [0.35, 0.0, 0.82]), [true; 3]);
+    assert_eq!(tray_dones(0.88, 0.06, [5.0, 0.0, 0.82]), [false; 3]);
+    assert_eq!(tray_dones(0.88, 0.06, [0.72, -0.3, 0.82]), [true; 3]);
+    assert_eq!(tray_dones(0.88, 0.06, [0.72, 0.51, 0.82]), [true; 3]);
+    assert_eq!(tray_dones(0.88, 0.06, [0.72, 0.0, 0.37]), [true; 3]);
+    assert_eq!(tray_dones(0.88, 0.06, [0.72, 0.0, 1.41]), [true; 3]);
 }
 
 #[test]
@@ -171,7 +310,7 @@ fn observation_layout_after_reset_and_a_step() {
     let dp = target.translation - tray.translation;
     let (axis, yaw) = target.rotation.to_axis_angle();
     assert!(dist(axis, Vector::Z) < 1e-6 || yaw.abs() < 1e-6);
-    let expected = [dp.x, dp.y, dp.z, 0.0, 0.0, yaw];
+    let expected = [dp.x, dp.y, dp.z, 0.0, 0.0, (yaw / 2.0).sin()];
     for i in 0..6 {
         assert!(
             close(obs[14 + i] as f64, expected[i] as f64, 1e-5),
@@ -316,19 +455,16 @@ fn the_same_seed_gives_bit_identical_episodes() {
     assert_eq!(spec.task_names, ["balance", "reach", "compound"]);
 }
 
-/// Success at an episode's end: balance keeps the cylinder on the tray, reach brings the tray
-/// within 5 cm of the target, the compound task does both.
+/// Success at an episode's end: none for a terminated episode; otherwise balance, and reach
+/// and the compound task with the tray within 5 cm of the target.
 #[test]
-fn success_is_the_cylinder_on_the_tray_and_the_tray_within_5_cm() {
+fn success_needs_a_whole_episode_and_the_tray_within_5_cm() {
     let near = [0.03, -0.02, 0.03, 0.5, 0.0, 0.0]; // 4.7 cm; orientation does not count
     let far = [0.03, -0.02, 0.04, 0.0, 0.0, 0.0]; // 5.4 cm
-    assert_eq!(tray_success(near, true), [true, true, true]);
-    assert_eq!(tray_success(far, true), [true, false, false]);
-    assert_eq!(tray_success(near, false), [false, true, false]);
-    assert!(cylinder_on_tray(0.049, 0.19));
-    assert!(!cylinder_on_tray(-0.051, 0.05));
-    assert!(!cylinder_on_tray(0.0, 0.21));
-    // A fresh episode: the cylinder rests on the tray, the target 0.2-0.6 m away.
+    assert_eq!(tray_success(near, false), [true, true, true]);
+    assert_eq!(tray_success(far, false), [true, false, false]);
+    assert_eq!(tray_success(near, true), [false, false, false]);
+    // A fresh episode: the cylinder on the tray, the target 0.2-0.6 m away.
     let mut env = TrayBalance::new(TrayBalance::HORIZON);
     let mut obs = [0.0f32; TrayBalance::OBS_DIM];
     env.reset(4, &mut obs);
@@ -339,86 +475,72 @@ fn success_is_the_cylinder_on_the_tray_and_the_tray_within_5_cm() {
 }
 
 /// What a learner reads off a training episode's last observation and done flag agrees with
-/// the env's own success wherever it decides, over episodes of random torques that end both
-/// ways (the cylinder falling, the horizon); and the observation-only cases by hand.
+/// the env's own success, over episodes that end both ways (random torques terminate, a hold
+/// is truncated), some of them holding the tray at its target.
 #[test]
 fn success_read_off_the_last_observation_and_done_matches_the_env() {
     let mut env = TrayBalance::new(300);
     let spec = env.spec().clone();
     let (mut obs, mut reward, mut done) = ([0.0f32; TrayBalance::OBS_DIM], [0.0f32; 3], [false; 3]);
-    let (mut terminated, mut truncated, mut decided) = (0, 0, 0);
+    let (mut terminated, mut truncated, mut reached) = (0, 0, 0);
     for seed in 0..24u64 {
         env.reset(seed, &mut obs);
+        if seed % 3 == 1 {
+            let tray = env.tray_pose();
+            env.set_target(tray);
+        }
         let mut rng = Rng::new(100 + seed);
-        // Half the episodes shake the arm at full torque (the cylinder falls), half barely.
-        let scale = if seed % 2 == 0 { 1.0 } else { 0.02 };
         loop {
-            let a: Vec<f32> = (0..DOF)
-                .map(|i| (scale * rng.uniform_in(-1.0, 1.0)) as f32 * spec.action_high[i])
-                .collect();
+            let a: Vec<f32> = match seed % 3 {
+                0 => (0..DOF)
+                    .map(|i| rng.uniform_in(-1.0, 1.0) as f32 * spec.action_high[i])
+                    .collect(),
+                _ => hold(&obs).to_vec(),
+            };
             let cut = env.step(&a, &mut obs, &mut reward, &mut done);
             if done[2] || cut {
                 break;
             }
         }
-        if done[2] {
-            terminated += 1;
-        } else {
-            truncated += 1;
+        match done[2] {
+            true => terminated += 1,
+            false => truncated += 1,
         }
+        reached += (env.success(1) == Some(true)) as usize;
         for task in 0..3 {
             let seen = env.success_in(&obs, done[2], task);
-            if let Some(seen) = seen {
-                decided += 1;
-                assert_eq!(Some(seen), env.success(task), "seed {seed} task {task}");
-            }
+            assert_eq!(seen, env.success(task), "seed {seed} task {task}");
         }
     }
+    let counts = (terminated, truncated, reached);
     assert!(
-        terminated >= 6 && truncated >= 6,
-        "{terminated} / {truncated}"
+        terminated >= 6 && truncated >= 6 && reached >= 6,
+        "{counts:?}"
     );
-    // Undecided only for a terminated balance whose cylinder sits near the 0.20 m limit.
-    assert!(decided >= 3 * 24 - 6, "{decided} of 72 decided");
+}
 
-    // By hand: e_tgt at 14..20, e_obj at 26..32.
-    let with = |e_tgt: [f32; 3], e_obj: [f32; 3]| {
-        let mut o = [0.0f32; TrayBalance::OBS_DIM];
-        o[14..17].copy_from_slice(&e_tgt);
-        o[26..29].copy_from_slice(&e_obj);
-        o
+/// An actor tells its env the behaviour task: a single-task actor on reach steps a welded
+/// cylinder (e_obj stays 0 under random torques), a compound one a loose cylinder.
+#[test]
+fn an_actor_on_reach_steps_the_welded_cylinder() {
+    use hiu_envs::acting::Actor;
+    use hiu_shared::policy::PolicyNet;
+    let largest_e_obj = |done_column: usize| {
+        let env = make_env("tray", None).unwrap();
+        let policy = PolicyNet::new(38, DOF, 16, 0, None).unwrap();
+        let mut actor = Actor::new(env, policy, done_column, 7);
+        let layout = actor.layout();
+        let mut record = vec![0.0f32; layout.record_len()];
+        let mut worst: f32 = 0.0;
+        for _ in 0..300 {
+            actor.step_random(&mut record);
+            let obs = &record[layout.next_obs()];
+            worst = obs[26..32].iter().fold(worst, |w, x| w.max(x.abs()));
+        }
+        worst
     };
-    let near = [0.03, -0.02, 0.03]; // 4.7 cm from the target
-    let far = [0.03, -0.02, 0.04]; // 5.4 cm
-    let resting = [0.0; 3];
-    // Not terminated: the cylinder is on the tray.
-    assert_eq!(
-        tray_success_in(&with(near, resting), false),
-        [Some(true); 3]
-    );
-    assert_eq!(
-        tray_success_in(&with(far, resting), false),
-        [Some(true), Some(false), Some(false)]
-    );
-    // Terminated with the cylinder fallen below the band: off the tray.
-    assert_eq!(
-        tray_success_in(&with(near, [0.0, 0.0, -0.06]), true),
-        [Some(false), Some(true), Some(false)]
-    );
-    // Terminated with it resting at the tray's centre: the tray left the workspace.
-    assert_eq!(tray_success_in(&with(near, resting), true), [Some(true); 3]);
-    // Terminated with it at the height but 0.3 m across: off the tray, however the tray tilts.
-    assert_eq!(
-        tray_success_in(&with(far, [0.3, 0.0, 0.0]), true),
-        [Some(false), Some(false), Some(false)]
-    );
-    // At 0.2 m across the tray's rotation decides, which the observation does not show.
-    assert_eq!(
-        tray_success_in(&with(near, [0.2, 0.0, 0.0]), true),
-        [None, Some(true), None]
-    );
-    assert_eq!(
-        tray_success_in(&with(far, [0.2, 0.0, 0.0]), true),
-        [None, Some(false), Some(false)]
-    );
+    let welded = largest_e_obj(REACH);
+    let loose = largest_e_obj(2);
+    assert!(welded < 1e-6, "{welded}");
+    assert!(loose > 1e-3, "{loose}");
 }

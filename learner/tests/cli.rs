@@ -485,8 +485,9 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
                 (mean - value).abs() < 1e-3,
                 "{algo} {task}: eval {mean} vs progress.csv {value}\n{table}"
             );
-            // | task | policy | mean return | std | success | capture | captured | episodes |
-            assert_eq!(cells[8], "3");
+            // | task | policy | mean return | std | mean length | success | capture | captured
+            // | episodes |: Navigation2D runs its whole horizon.
+            assert_eq!((cells[5], cells[9]), ("30.0", "3"), "{table}");
             // Beside it, what doing nothing scores on the same three starts.
             let zero = format!("| {task} | zero action |");
             let zero_row = table.lines().find(|l| l.starts_with(&zero));

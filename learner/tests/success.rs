@@ -170,7 +170,14 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
     );
     // Captured episodes: a third of the 3 episodes each, and some exactly when some steps are.
     let cells: Vec<&str> = compound_line.split('|').map(str::trim).collect();
-    let (capture, captured) = (cells[6], cells[7]);
+    let (capture, captured) = (cells[7], cells[8]);
+    // The mean episode length is progress.csv's.
+    let length: f64 = cells[5].parse().unwrap();
+    let logged: f64 = last[col("length_compound")].parse().unwrap();
+    assert!(
+        (length - logged).abs() < 0.05,
+        "{length} vs {logged}: {table}"
+    );
     assert!(
         ["0.0%", "33.3%", "66.7%", "100.0%"].contains(&captured),
         "{table}"

@@ -148,16 +148,23 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     let sac = &RUNS[2..];
     let x_hiu = final_mean_std(out, hiu1, "return_task_0");
     let x_sac = final_mean_std(out, sac, "return_task_0");
+    let length = |runs, task| format!("{:.0}", final_mean_std(out, runs, task).0);
     let rows = [
         format!(
-            "| x | hiusac-1 | 2 | {} | – | {:.3} |",
+            "| x | hiusac-1 | 2 | {} | {} | – | {:.3} |",
             cell(x_hiu),
+            length(hiu1, "length_task_0"),
             x_hiu.0 / x_sac.0
         ),
-        format!("| x | sac (trained on x) | 2 | {} | – | – |", cell(x_sac)),
         format!(
-            "| compound | hiusac-1 | 2 | {} | – | – |",
-            cell(final_mean_std(out, hiu1, "return_compound"))
+            "| x | sac (trained on x) | 2 | {} | {} | – | – |",
+            cell(x_sac),
+            length(sac, "length_task_0")
+        ),
+        format!(
+            "| compound | hiusac-1 | 2 | {} | {} | – | – |",
+            cell(final_mean_std(out, hiu1, "return_compound")),
+            length(hiu1, "length_compound")
         ),
     ];
     for row in rows {
@@ -165,26 +172,33 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     }
     // Final evaluations (configs/nav2d.toml asks for 100 episodes; Navigation2D defines no
     // success): per run the mean return of its x episodes.
-    let x_final: Vec<f64> = hiu1
+    // Per run: the mean return and the mean episode length of task x.
+    let x_final: Vec<(f64, f64)> = hiu1
         .iter()
         .map(|run| {
             let csv = fs::read_to_string(out.join(run).join("final_eval_episodes.csv")).unwrap();
             let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-            let (task, ret) = (0, header.iter().position(|&c| c == "return").unwrap());
-            let x: Vec<f64> = csv
+            let at = |name| header.iter().position(|&c| c == name).unwrap();
+            let (ret, steps) = (at("return"), at("steps"));
+            let x: Vec<(f64, f64)> = csv
                 .lines()
                 .skip(1)
                 .map(|l| l.split(',').collect::<Vec<_>>())
-                .filter(|cells| cells[task] == "x")
-                .map(|cells| cells[ret].parse().unwrap())
+                .filter(|cells| cells[0] == "x")
+                .map(|cells| (cells[ret].parse().unwrap(), cells[steps].parse().unwrap()))
                 .collect();
             assert_eq!(x.len(), 100, "{run}");
-            x.iter().sum::<f64>() / 100.0
+            let sum = x.iter().fold((0.0, 0.0), |(r, s), (a, b)| (r + a, s + b));
+            (sum.0 / 100.0, sum.1 / 100.0)
         })
         .collect();
-    let mean = x_final.iter().sum::<f64>() / 2.0;
-    let std = (x_final.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 1.0).sqrt();
-    let final_row = format!("| x | hiusac-1 | 2 | 100 | {} | – |", cell((mean, std)));
+    let mean = (x_final[0].0 + x_final[1].0) / 2.0;
+    let std = (x_final.iter().map(|v| (v.0 - mean).powi(2)).sum::<f64>() / 1.0).sqrt();
+    let length = (x_final[0].1 + x_final[1].1) / 2.0;
+    let final_row = format!(
+        "| x | hiusac-1 | 2 | 100 | {} | {length:.0} | – |",
+        cell((mean, std))
+    );
     assert!(
         md.lines().any(|l| l == final_row),
         "no line {final_row} in:\n{md}"
@@ -202,7 +216,7 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     let mean = row0.iter().sum::<f64>() / 4.0;
     let std = (row0.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
     let untrained = format!(
-        "| x | untrained (iteration 0) | 4 | {} | – | – |",
+        "| x | untrained (iteration 0) | 4 | {} | – | – | – |",
         cell((mean, std))
     );
     assert!(
@@ -236,10 +250,11 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
 /// (Navigation2D's protocol ignores dones), mean and std over the episodes of both seeds.
 fn baseline_row_of_task_x(runs: [&Path; 2], baseline: Baseline) -> String {
     use hiu_learner::config::Config;
-    let mut returns = Vec::new();
+    let (mut returns, mut horizon) = (Vec::new(), 0);
     for run in runs {
         let config = Config::load(&run.join("config.toml")).unwrap();
         let eval = hiu_learner::eval::eval_spec(&config, config.eval.episodes);
+        horizon = eval.horizon;
         assert!(eval.ignore_done);
         let mut env = config.env.make(Some(eval.horizon)).unwrap();
         let spec = env.spec().clone();
@@ -267,10 +282,12 @@ fn baseline_row_of_task_x(runs: [&Path; 2], baseline: Baseline) -> String {
     let n = returns.len() as f64;
     let mean = returns.iter().sum::<f64>() / n;
     let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+    // The episodes ignore done: each runs the whole horizon.
     format!(
-        "| x | {} | {} episodes | {mean:.2} ± {std:.2} | – | – |",
+        "| x | {} | {} episodes | {mean:.2} ± {std:.2} | {} | – | – |",
         baseline.label(),
-        returns.len()
+        returns.len(),
+        horizon
     )
 }
 
@@ -582,18 +599,18 @@ fn the_report_averages_the_last_ten_evaluations_quotes_final_evaluations_and_lis
     // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5, a
     // sample std of 7.5 sqrt(2) = 10.61; the one SAC run has no spread.
     let expected = [
-        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | 0.70 ± 0.00 | 1.000 |",
-        "| compound | sac (trained on compound) | 1 | 15.00 (n = 1) | – | – |",
-        "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – |",
-        "| x | hiusac-2 | 2 | 15.00 ± 10.61 | – | – |",
+        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | – | 0.70 ± 0.00 | 1.000 |",
+        "| compound | sac (trained on compound) | 1 | 15.00 (n = 1) | – | – | – |",
+        "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – | – |",
+        "| x | hiusac-2 | 2 | 15.00 ± 10.61 | – | – | – |",
         // Written here without `run.version`: no commit to name.
         "| `c` | partial (4/12 iterations) | 400 | 6.0 | **no commit** |",
         "| `d` | not started | – | – | **no commit** |",
         "| `e` | complete | 1200 | 18.0 | **no commit** |",
         "5 of 5 runs record no commit (their `hiu` predates the stamp): the code they ran cannot be named.",
         // Means 15 and 40, successes 1 and 0.5: sample stds 12.5 sqrt(2), 0.25 sqrt(2).
-        "| compound | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | 0.75 ± 0.35 |",
-        "| y | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | 0.75 ± 0.35 |",
+        "| compound | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | – | 0.75 ± 0.35 |",
+        "| y | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | – | 0.75 ± 0.35 |",
     ];
     for line in expected {
         assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
@@ -633,10 +650,10 @@ fn the_report_gives_runs_that_differ_in_a_setting_sections_of_their_own() {
     let md = report(&dir, &dir.join("report.md"));
     let expected = [
         "## navigation2d (1200 env steps), setting 1: sac.gamma = 0.99",
-        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | 0.70 ± 0.00 | – |",
+        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | – | 0.70 ± 0.00 | – |",
         "| `a` | complete | 1200 | 18.0 | **no commit** |",
         "## navigation2d (1200 env steps), setting 2: sac.gamma = 0.995",
-        "| compound | hiusac-2 | 1 | 15.00 (n = 1) | 0.70 (n = 1) | – |",
+        "| compound | hiusac-2 | 1 | 15.00 (n = 1) | – | 0.70 (n = 1) | – |",
         "| `g` | complete | 1200 | 18.0 | **no commit** |",
     ];
     let mut lines = md.lines();

@@ -77,6 +77,7 @@ impl Actor {
         let mut rng = Rng::new(seed);
         let mut stepper = Stepper::new(&spec);
         let episode_seed = rng.next_u64();
+        env.set_active_task(Some(done_column));
         env.set_training_episode(0);
         env.reset(episode_seed, &mut stepper.obs);
         Actor {

@@ -17,6 +17,10 @@ pub struct EvalResult {
     pub mean: f64,
     pub std: f64,
     pub episodes: usize,
+    /// The mean episode length in steps: the horizon, or fewer where the task terminated
+    /// (where an episode's return mostly counts its steps, as Tray's balance, this tells them
+    /// apart).
+    pub length: f64,
     /// The fraction of episodes whose end state is a success for the scored task (`Env::success`);
     /// `None` where the env defines no success measure.
     pub success: Option<f64>,
@@ -165,6 +169,7 @@ fn episodes_of(
     mut choose: impl FnMut(&mut Stepper, Option<u64>),
 ) -> Vec<EpisodeRecord> {
     let mut s = Stepper::new(env.spec());
+    env.set_active_task(Some(reward_column));
     episodes
         .map(|episode| run_episode(env, &mut s, reward_column, eval, episode, &mut choose))
         .collect()
@@ -242,6 +247,7 @@ impl EpisodeRecord {
             mean,
             std: var.sqrt(),
             episodes: records.len(),
+            length: records.iter().map(|r| r.steps as f64).sum::<f64>() / n,
             success: successes.fraction(),
             capture: gate.fraction(),
             captured: captured.fraction(),

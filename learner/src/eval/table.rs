@@ -112,7 +112,7 @@ pub fn results_table(
 ) -> String {
     let optional = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
     let mut table = format!(
-        "{title}\n\n| task | policy | mean return | std | success | capture | captured | episodes |\n|---|---|---|---|---|---|---|---|\n"
+        "{title}\n\n| task | policy | mean return | std | mean length | success | capture | captured | episodes |\n|---|---|---|---|---|---|---|---|---|\n"
     );
     let order = std::iter::once(spec.compound_index()).chain(0..spec.compound_index());
     for column in order {
@@ -128,10 +128,11 @@ pub fn results_table(
             .chain(zero.map(|z| ("zero action".to_string(), &z[column])));
         for (who, r) in rows {
             table.push_str(&format!(
-                "| {} | {who} | {:.3} | {:.3} | {} | {} | {} | {} |\n",
+                "| {} | {who} | {:.3} | {:.3} | {:.1} | {} | {} | {} | {} |\n",
                 spec.task_names[column],
                 r.mean,
                 r.std,
+                r.length,
                 optional(r.success),
                 optional(r.capture),
                 optional(r.captured),
@@ -140,7 +141,7 @@ pub fn results_table(
         }
     }
     table.push_str(
-        "\nsuccess: the fraction of episodes that end at the env's success measure; capture: the \
+        "\nmean length: steps per episode (the horizon unless the task terminated); success: the fraction of episodes that end at the env's success measure; capture: the \
          fraction of steps with the sparse-reward gate open (docs/environments.md); captured: the \
          fraction of episodes in which it opened at all; - where the env defines none.\n",
     );

@@ -81,6 +81,7 @@ fn pooled(parts: &[EvalResult]) -> EvalResult {
         mean,
         std: (square - mean * mean).max(0.0).sqrt(),
         episodes,
+        length: parts.iter().map(|r| weight(r) * r.length).sum(),
         success: parts.iter().map(|r| r.success.map(|s| weight(r) * s)).sum(),
         capture: None,
         captured: None,
@@ -91,11 +92,12 @@ fn pooled(parts: &[EvalResult]) -> EvalResult {
 pub fn baseline_row(baseline: Baseline, spec: &EnvSpec, task: usize, r: &EvalResult) -> String {
     let success = r.success.map_or("–".into(), |s| format!("{s:.2}"));
     format!(
-        "| {} | {} | {} episodes | {:.2} ± {:.2} | {success} | – |\n",
+        "| {} | {} | {} episodes | {:.2} ± {:.2} | {:.0} | {success} | – |\n",
         spec.task_names[task],
         baseline.label(),
         r.episodes,
         r.mean,
-        r.std
+        r.std,
+        r.length
     )
 }

@@ -14,6 +14,8 @@ use crate::run::final_eval::FINAL_EVAL_EPISODES_FILE;
 pub struct TaskScore {
     pub episodes: usize,
     pub mean_return: f64,
+    /// The mean episode length in steps (`None` in a file without a steps column).
+    pub mean_steps: Option<f64>,
     /// The fraction of its episodes that succeeded (`None`: the env defines no success).
     pub success: Option<f64>,
 }
@@ -49,8 +51,10 @@ impl FinalEvaluation {
                 .ok_or_else(|| format!("no {name} column"))
         };
         let (task_at, return_at, success_at) = (at("task")?, at("return")?, at("success")?);
+        let steps_at = at("steps").ok();
         // Per env task: episodes, summed return, successes, episodes with a success value.
         let mut sums = vec![(0usize, 0.0f64, 0usize, 0usize); spec.n_tasks()];
+        let mut steps = vec![0.0f64; spec.n_tasks()];
         for (n, line) in lines.enumerate() {
             let row = n + 2;
             let cells: Vec<&str> = line.split(',').collect();
@@ -77,6 +81,12 @@ impl FinalEvaluation {
                 "1" => Some(true),
                 other => return Err(format!("line {row}: bad success \"{other}\"")),
             };
+            if let Some(at) = steps_at {
+                let n: usize = cells[at]
+                    .parse()
+                    .map_err(|_| format!("line {row}: bad steps \"{}\"", cells[at]))?;
+                steps[task] += n as f64;
+            }
             let sum = &mut sums[task];
             sum.0 += 1;
             sum.1 += total;
@@ -88,12 +98,14 @@ impl FinalEvaluation {
         let tasks = sums
             .iter()
             .zip(&spec.task_names)
+            .zip(&steps)
             .map(
-                |(&(episodes, total, successes, decided), name)| match episodes {
+                |((&(episodes, total, successes, decided), name), steps)| match episodes {
                     0 => Err(format!("no episodes of task {name}")),
                     _ => Ok(TaskScore {
                         episodes,
                         mean_return: total / episodes as f64,
+                        mean_steps: steps_at.map(|_| steps / episodes as f64),
                         success: (decided > 0).then(|| successes as f64 / decided as f64),
                     }),
                 },
@@ -118,25 +130,30 @@ mod tests {
         }
     }
 
-    const HEADER: &str = "task,episode,return,success,outcome\n";
+    const HEADER: &str = "task,episode,steps,return,success,outcome\n";
 
     #[test]
-    fn each_task_gets_its_mean_return_and_success_fraction() {
-        let text = format!("{HEADER}x,0,-10.0,1,\nx,1,-20.0,0,\ny,0,-5.5,0,\ncompound,0,-1,1,\n");
-        let read = FinalEvaluation::parse(&text, &spec()).unwrap();
-        let score = |episodes, mean_return, success| TaskScore {
+    fn each_task_gets_its_mean_return_length_and_success_fraction() {
+        let rows = "x,0,30,-10.0,1,\nx,1,10,-20.0,0,\ny,0,30,-5.5,0,\ncompound,0,7,-1,1,\n";
+        let read = FinalEvaluation::parse(&format!("{HEADER}{rows}"), &spec()).unwrap();
+        let score = |episodes, mean_return, steps, success| TaskScore {
             episodes,
             mean_return,
+            mean_steps: Some(steps),
             success: Some(success),
         };
         assert_eq!(
             read.tasks,
             [
-                score(2, -15.0, 0.5),
-                score(1, -5.5, 0.0),
-                score(1, -1.0, 1.0)
+                score(2, -15.0, 20.0, 0.5),
+                score(1, -5.5, 30.0, 0.0),
+                score(1, -1.0, 7.0, 1.0)
             ]
         );
+        // A file without a steps column (written before it) has no lengths.
+        let old = "task,return,success\nx,1,0\ny,1,0\ncompound,1,0\n";
+        let read = FinalEvaluation::parse(old, &spec()).unwrap();
+        assert!(read.tasks.iter().all(|t| t.mean_steps.is_none()));
     }
 
     #[test]

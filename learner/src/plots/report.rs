@@ -198,7 +198,7 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
         draw_panels(&panels, &figures.join(&figure))?;
         writeln!(text, "![{} learning curves](figures/{figure})\n", spec.id).unwrap();
     }
-    text.push_str("| task | method | runs | final return | success | ratio to SAC |\n|---|---|---|---|---|---|\n");
+    text.push_str("| task | method | runs | final return | length | success | ratio to SAC |\n|---|---|---|---|---|---|---|\n");
     // An external env cannot be stepped here: its random row is the Python baseline's.
     let baselines = match config.env.external {
         true => Vec::new(),
@@ -349,7 +349,7 @@ fn final_evaluations(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
          `final_eval_episodes.csv`): each run's final policy over more episodes per task than \
          an iteration's evaluation (its starts and more); mean ± sample std over runs of each \
          run's mean.\n\n\
-         | task | method | runs | episodes per run | return | success |\n|---|---|---|---|---|---|\n",
+         | task | method | runs | episodes per run | return | length | success |\n|---|---|---|---|---|---|---|\n",
     );
     for &task in order {
         for method in METHODS {
@@ -362,6 +362,7 @@ fn final_evaluations(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
             }
             let returns: Vec<f64> = scores.iter().map(|s| s.mean_return).collect();
             let success: Option<Vec<f64>> = scores.iter().map(|s| s.success).collect();
+            let length: Option<Vec<f64>> = scores.iter().map(|s| s.mean_steps).collect();
             let (fewest, most) = scores.iter().fold((usize::MAX, 0), |(lo, hi), s| {
                 (lo.min(s.episodes), hi.max(s.episodes))
             });
@@ -371,11 +372,12 @@ fn final_evaluations(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
             };
             writeln!(
                 text,
-                "| {} | {} | {} | {episodes} | {} | {} |",
+                "| {} | {} | {} | {episodes} | {} | {} | {} |",
                 spec.task_names[task],
                 label(method, spec, task),
                 scores.len(),
                 cell(mean_std(&returns)),
+                length.map_or("–".into(), |v| length_cell(&v)),
                 success.map_or("–".into(), |v| cell(mean_std(&v)))
             )
             .unwrap();
@@ -407,6 +409,7 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize, floor: Option<f64>) -> 
     let name = &spec.task_names[task];
     let returns = format!("return_{}", task_label(spec, task));
     let success = format!("success_{}", task_label(spec, task));
+    let lengths = format!("length_{}", task_label(spec, task));
     let sac = finals(&group(runs, Method::Sac, task), &returns).filter(|v| !v.is_empty());
     let mut text = String::new();
     let mut shown = Vec::new();
@@ -418,6 +421,7 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize, floor: Option<f64>) -> 
         shown.extend(members.iter().copied());
         let (mean, std) = mean_std(&values);
         let success = finals(&members, &success).map_or("–".into(), |v| success_cell(&v, floor));
+        let length = finals(&members, &lengths).map_or("–".into(), |v| length_cell(&v));
         let ratio = match (&sac, method) {
             (Some(sac), Method::Hiu(_)) => format!("{:.3}", mean / mean_std(sac).0),
             _ => "–".to_string(),
@@ -426,7 +430,7 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize, floor: Option<f64>) -> 
         let n = values.len();
         writeln!(
             text,
-            "| {name} | {label} | {n} | {} | {success} | {ratio} |",
+            "| {name} | {label} | {n} | {} | {length} | {success} | {ratio} |",
             cell((mean, std))
         )
         .unwrap();
@@ -440,11 +444,16 @@ fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize, floor: Option<f64>) -> 
         let value = cell(mean_std(&values));
         writeln!(
             text,
-            "| {name} | untrained (iteration 0) | {n} | {value} | – | – |"
+            "| {name} | untrained (iteration 0) | {n} | {value} | – | – | – |"
         )
         .unwrap();
     }
     text
+}
+
+/// The mean episode length of runs whose final lengths are `values`, whole steps.
+fn length_cell(values: &[f64]) -> String {
+    format!("{:.0}", mean_std(values).0)
 }
 
 /// Doing nothing succeeding on more than this fraction of the starts makes a success cell

@@ -140,7 +140,7 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
     ]
     .map(String::from)
     .to_vec();
-    for measure in ["return", "success", "capture", "captured"] {
+    for measure in ["return", "success", "capture", "captured", "length"] {
         cols.push(format!("{measure}_compound"));
         cols.extend((0..spec.n_composable()).map(|k| format!("{measure}_task_{k}")));
     }
@@ -196,11 +196,12 @@ pub fn progress_row(facts: &RowFacts, results: &[EvalResult]) -> String {
         grad_steps.to_string(),
         format!("{wall_s:.3}"),
     ];
-    let measures: [fn(&EvalResult) -> f64; 4] = [
+    let measures: [fn(&EvalResult) -> f64; 5] = [
         |r| r.mean,
         |r| r.success.unwrap_or(f64::NAN),
         |r| r.capture.unwrap_or(f64::NAN),
         |r| r.captured.unwrap_or(f64::NAN),
+        |r| r.length,
     ];
     for measure in measures {
         cells.push(cell(measure(&results[compound])));
