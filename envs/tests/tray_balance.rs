@@ -135,7 +135,13 @@ fn zero_torque_lets_the_cylinder_fall_within_two_seconds() {
 #[test]
 fn a_pd_hold_keeps_the_cylinder_on_the_tray_for_1000_steps() {
     let mut env = TrayBalance::new(TrayBalance::HORIZON);
-    let (steps, total) = episode(&mut env, hold);
+    let mut fastest: f32 = 0.0;
+    let (steps, total) = episode(&mut env, |obs| {
+        fastest = obs[DOF..2 * DOF]
+            .iter()
+            .fold(fastest, |f, v| f.max(v.abs()));
+        hold(obs)
+    });
     let rp = env.cylinder_roll_pitch();
     let (_, nothing) = episode(&mut env, |_| [0.0; DOF]);
     println!(
@@ -148,6 +154,8 @@ fn a_pd_hold_keeps_the_cylinder_on_the_tray_for_1000_steps() {
         "{total:?} vs {nothing:?}"
     );
     assert!(rp[0].abs() < 0.05 && rp[1].abs() < 0.05, "{rp:?}");
+    // Slow enough that the uncompensated Coriolis forces are second order.
+    assert!(fastest < 0.1, "a joint reached {fastest} rad/s");
 }
 
 /// While reach is the active task the cylinder is welded at its nominal pose, whatever the arm

@@ -193,7 +193,7 @@ fn assert_rows_are_the_evaluators_and_remove(run: &Path, last: usize, checkpoint
     let final_table = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
     assert_eq!(table_returns(&final_table), table_returns(&local));
     let _ = std::fs::remove_file(&csv);
-    let transport = hiu_shared::wire::Transport::for_run(run).unwrap();
+    let transport = hiu_shared::wire::Transport::create_for_run(run).unwrap();
     assert!(!transport.has_files(), "iceoryx2 files remain");
     std::fs::remove_dir_all(run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));
@@ -239,7 +239,7 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
         "checkpoint 20 holds no pending evaluation"
     );
     // Its actors and evaluator notice the learner is gone and leave.
-    let transport = hiu_shared::wire::Transport::for_run(&run).unwrap();
+    let transport = hiu_shared::wire::Transport::create_for_run(&run).unwrap();
     let live = || {
         let nodes = transport.nodes();
         nodes
@@ -282,7 +282,7 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
         within_a_minute("no train.log");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let transport = Transport::for_run(&run).unwrap();
+    let transport = Transport::create_for_run(&run).unwrap();
     let node = transport.node(&evaluator_node_name(4_000_000)).unwrap();
     let ports = transport.evaluator_ports(&node, 3, 100).unwrap();
     let request = loop {

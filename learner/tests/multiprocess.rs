@@ -134,7 +134,7 @@ fn assert_clean_and_remove(transport: &Transport, run: &Path) {
 
 fn transport_of(run: &Path) -> Transport {
     std::fs::create_dir_all(run).unwrap();
-    Transport::for_run(run).unwrap()
+    Transport::create_for_run(run).unwrap()
 }
 
 #[test]
@@ -745,7 +745,7 @@ fn foreign_observer_process() {
     let Ok(run) = std::env::var("HIU_FOREIGN_RUN") else {
         return;
     };
-    let transport = Transport::for_run(Path::new(&run)).unwrap();
+    let transport = Transport::create_for_run(Path::new(&run)).unwrap();
     let node = transport.node("hiu-observer").unwrap();
     let ports = std::env::var("HIU_FOREIGN_SUBSCRIBE").is_ok().then(|| {
         (
@@ -1194,6 +1194,66 @@ fn an_actor_that_cannot_start_shows_why_and_the_run_stops() {
             "{found}"
         );
     }
+    assert_clean_and_remove(&transport, &run);
+}
+
+/// A process that knows only the run folder polls for the transitions service to take the
+/// learner's one subscriber slot before the learner subscribes: the services are named with the
+/// run's secret key (written mode 0600), so it never finds them and the run finishes.
+#[test]
+fn a_racer_that_knows_only_the_run_folder_never_finds_the_learners_services() {
+    use std::os::unix::fs::PermissionsExt;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("race");
+    std::fs::create_dir_all(&run).unwrap();
+    // The prefix that the folder alone named before the key: FNV-1a of its canonical path.
+    let canonical = std::fs::canonicalize(&run).unwrap();
+    let hash = canonical
+        .to_string_lossy()
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+        });
+    let guess = Transport::with_prefix(&format!("hiu_{hash:016x}_")).unwrap();
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let racer = {
+        let (guess, stop) = (guess.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let node = guess.node("racer").unwrap();
+            let name = ServiceName::new("hiu/transitions").unwrap();
+            let mut tries = 0u64;
+            while !stop.load(Ordering::Relaxed) {
+                tries += 1;
+                let service = node
+                    .service_builder(&name)
+                    .publish_subscribe::<[f32]>()
+                    .user_header::<TransitionBatchHeader>()
+                    .open();
+                if let Ok(service) = service {
+                    if service.subscriber_builder().create().is_ok() {
+                        return Err(tries);
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(200));
+            }
+            Ok(tries)
+        })
+    };
+    let child = start_training(&run, &["--actors", "1", "--steps", "2000"]);
+    finish(child, Duration::from_secs(120));
+    stop.store(true, Ordering::Relaxed);
+    let tries = racer
+        .join()
+        .unwrap()
+        .expect("the racer took the learner's slot");
+    assert!(tries > 100, "the racer polled only {tries} times");
+    let key = run.join(hiu_shared::wire::RUN_KEY_FILE);
+    let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600, "{}", key.display());
+    let transport = transport_of(&run);
+    assert_ne!(transport.prefix(), guess.prefix());
+    guess.remove_files();
     assert_clean_and_remove(&transport, &run);
 }
 

@@ -257,7 +257,7 @@ fn finish(child: Child, timeout: Duration) {
 
 fn transport_of(run: &Path) -> Transport {
     std::fs::create_dir_all(run).unwrap();
-    Transport::for_run(run).unwrap()
+    Transport::create_for_run(run).unwrap()
 }
 
 /// Nothing of the run's prefix is left in shared memory; removes the run and its config.

@@ -186,12 +186,30 @@ def fnv1a64(data):
     return h
 
 
+RUN_KEY_FILE = ".transport_key"
+
+
 def run_prefix(run_dir):
-    """The iceoryx2 file prefix of the run in `run_dir`: `hiu_<fnv1a64 of its canonical path>_`."""
+    """The iceoryx2 file prefix of the run in `run_dir`: `hiu_<fnv1a64 of its canonical path,
+    a zero byte and the run's transport key>_`, the key being what the learner wrote to
+    `RUN_DIR/.transport_key` (as the Rust side's `Transport::for_run`)."""
     canonical = os.path.realpath(run_dir)
     if not os.path.isdir(canonical):
         raise WireError(f"cannot resolve run dir {run_dir}: not a folder")
-    return f"hiu_{fnv1a64(canonical.encode('utf-8')):016x}_"
+    path = os.path.join(canonical, RUN_KEY_FILE)
+    try:
+        with open(path, encoding="ascii") as f:
+            key = f.read().strip()
+    except FileNotFoundError:
+        raise WireError(
+            f"{canonical} has no transport key ({RUN_KEY_FILE}): no learner has started there"
+        ) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise WireError(f"cannot read {path}: {e}") from None
+    if len(key) != 32 or any(c not in "0123456789abcdefABCDEF" for c in key):
+        raise WireError(f"{path}: not a transport key (32 hex digits)")
+    named = canonical.encode("utf-8") + b"\0" + key.encode("ascii")
+    return f"hiu_{fnv1a64(named):016x}_"
 
 
 class WireError(Exception):
@@ -208,6 +226,12 @@ class Transport:
 
     @staticmethod
     def for_run(run_dir):
+        """The run's transport; waits up to `OPEN_TIMEOUT_S` for its learner to write the key
+        (an actor may start first)."""
+        deadline = time.monotonic() + OPEN_TIMEOUT_S
+        key = os.path.join(run_dir, RUN_KEY_FILE)
+        while not os.path.exists(key) and time.monotonic() < deadline:
+            time.sleep(0.05)
         return Transport(run_prefix(run_dir))
 
     def node(self, name):

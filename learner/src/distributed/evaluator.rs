@@ -42,7 +42,7 @@ pub fn run_evaluator(
     let (mut env, policy) = env_and_policy(&config, name)?;
     let spec = env.spec().clone();
     let pid = std::process::id();
-    let transport = Transport::for_run(run_dir).map_err(TrainError::Io)?;
+    let transport = Transport::await_run(run_dir).map_err(TrainError::Io)?;
     let node = transport
         .node(&evaluator_node_name(pid))
         .map_err(TrainError::Io)?;

@@ -59,7 +59,7 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
         session.config.actors.count
     ));
 
-    let transport = Transport::for_run(&session.run_dir).map_err(TrainError::Io)?;
+    let transport = Transport::create_for_run(&session.run_dir).map_err(TrainError::Io)?;
     claim_prefix(&transport, &mut session)?;
     let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
     let mut feed = ActorFeed::open(&mut session, &transport, &node)?;

@@ -24,7 +24,7 @@ type Ipc = ipc::Service;
 /// test), logs both refusals, connects
 /// with the learner's version 1 and stops on the learner's stop; removes the services' files.
 pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
-    let transport = Transport::for_run(run).unwrap();
+    let transport = Transport::create_for_run(run).unwrap();
     let ports = MAX_ACTORS + 4;
     let learner = transport.node("hiu-learner").unwrap();
     let spoofer = transport.node("spoofer").unwrap();

@@ -28,5 +28,5 @@ pub use transport::{
     ActorPorts, EvalRequestPublisher, EvalRequestSubscriber, EvalResultPublisher,
     EvalResultSubscriber, EvaluatorPorts, LearnerEvalPorts, LearnerPorts, StatusPublisher,
     StatusSubscriber, TransitionPublisher, TransitionSample, TransitionSubscriber, Transport,
-    WeightsPublisher, WeightsSubscriber,
+    WeightsPublisher, WeightsSubscriber, RUN_KEY_FILE,
 };

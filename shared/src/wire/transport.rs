@@ -1,8 +1,10 @@
 //! The iceoryx2 services of one run, opened the same way by every process.
 //!
-//! Each run has its own file prefix, derived from its run folder, so that concurrent runs (and
-//! parallel tests) never see each other's services, and leftovers of a killed run can be found
-//! and removed by name.
+//! Each run has its own file prefix, derived from its run folder and a secret key the learner
+//! writes there (`RUN_KEY_FILE`, mode 0600), so that concurrent runs (and parallel tests) never
+//! see each other's services, leftovers of a killed run can be found and removed by name, and a
+//! process that knows only the folder cannot find the services to take the learner's subscriber
+//! slot before the learner subscribes.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -51,14 +53,69 @@ pub struct Transport {
     prefix: String,
 }
 
+/// The run folder's file holding its transport key: 32 hex digits from the OS's random source,
+/// written once by the run's first learner, read by every process of the run.
+pub const RUN_KEY_FILE: &str = ".transport_key";
+
 impl Transport {
-    /// The transport of the run in `run_dir` (which must exist): its prefix hashes the
-    /// canonical path, so every process that names the same folder meets the same services.
+    /// The transport of the run in `run_dir` (which must exist and hold the key a learner
+    /// wrote): its prefix hashes the canonical path and the key, so every process that reads
+    /// the same folder meets the same services.
     pub fn for_run(run_dir: &Path) -> Result<Transport, String> {
         let canonical = std::fs::canonicalize(run_dir)
             .map_err(|e| format!("cannot resolve run dir {}: {e}", run_dir.display()))?;
-        let hash = fnv1a64(canonical.to_string_lossy().as_bytes());
-        Transport::with_prefix(&format!("hiu_{hash:016x}_"))
+        let path = canonical.join(RUN_KEY_FILE);
+        let key = std::fs::read_to_string(&path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => format!(
+                "{} has no transport key ({RUN_KEY_FILE}): no learner has started there",
+                canonical.display()
+            ),
+            _ => format!("cannot read {}: {e}", path.display()),
+        })?;
+        let key = key.trim();
+        if key.len() != 32 || !key.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(format!(
+                "{}: not a transport key (32 hex digits)",
+                path.display()
+            ));
+        }
+        let mut named = canonical.to_string_lossy().into_owned().into_bytes();
+        named.push(0);
+        named.extend_from_slice(key.as_bytes());
+        Transport::with_prefix(&format!("hiu_{:016x}_", fnv1a64(&named)))
+    }
+
+    /// As `for_run` for an actor or evaluator, which may start before the learner: waits up to
+    /// `OPEN_TIMEOUT` for the learner to write the run's key.
+    pub fn await_run(run_dir: &Path) -> Result<Transport, String> {
+        let start = Instant::now();
+        while !run_dir.join(RUN_KEY_FILE).exists() && start.elapsed() < OPEN_TIMEOUT {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Transport::for_run(run_dir)
+    }
+
+    /// As `for_run`, first writing the run's key where there is none yet (the learner, which
+    /// holds the run's lock; a resumed run keeps its key).
+    pub fn create_for_run(run_dir: &Path) -> Result<Transport, String> {
+        use std::io::{Read, Write};
+        use std::os::unix::fs::OpenOptionsExt;
+        let path = run_dir.join(RUN_KEY_FILE);
+        if !path.exists() {
+            let mut random = [0u8; 16];
+            std::fs::File::open("/dev/urandom")
+                .and_then(|mut f| f.read_exact(&mut random))
+                .map_err(|e| format!("cannot read /dev/urandom for a transport key: {e}"))?;
+            let key: String = random.iter().map(|b| format!("{b:02x}")).collect();
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(&path)
+                .and_then(|mut f| f.write_all(key.as_bytes()))
+                .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        }
+        Transport::for_run(run_dir)
     }
 
     /// A transport under an explicit file prefix (benchmarks, tests).

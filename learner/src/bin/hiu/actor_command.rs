@@ -51,7 +51,7 @@ pub fn run_actor(command: &ActorCommand) -> Result<RemoteActorReport, TrainError
     });
     let mut actor = Actor::new(env, policy, done_column, seed)
         .with_correlated_noise(config.train.noise_correlation_steps);
-    let transport = Transport::for_run(&command.run_dir).map_err(TrainError::Io)?;
+    let transport = Transport::await_run(&command.run_dir).map_err(TrainError::Io)?;
     let options = RemoteActorOptions {
         actor_id: slot.id(),
         batch_transitions: config.actors.batch_transitions,
