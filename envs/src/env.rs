@@ -21,6 +21,24 @@ pub struct Snapshot {
     pub goal: Option<[f64; 2]>,
 }
 
+/// The largest magnitudes an env's observation entries and rewards can take, with room to
+/// spare: the learner admits no transition beyond them (`ingress`), so that a batch far outside
+/// anything the env makes, yet inside a float's range, cannot poison the networks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValueBounds {
+    pub obs: f32,
+    pub reward: f32,
+}
+
+impl ValueBounds {
+    /// For an env that declares none (an external one): far beyond any env's values, short of
+    /// overflowing the losses.
+    pub const UNDECLARED: ValueBounds = ValueBounds {
+        obs: 1e6,
+        reward: 1e6,
+    };
+}
+
 /// A seeded, allocation-free environment with K composable tasks and one compound task.
 ///
 /// Buffers are the caller's so that a tight actor loop allocates nothing. Reward and done
@@ -115,6 +133,11 @@ pub trait Env: Send {
     /// other processes stepped.
     fn gate_open(&self, _obs: &[f32]) -> Option<bool> {
         None
+    }
+
+    /// The bounds of this env's observations and rewards (each env's module docs say why).
+    fn value_bounds(&self) -> ValueBounds {
+        ValueBounds::UNDECLARED
     }
 
     /// The smallest distance (m) between the loose object and the robot's shapes (negative

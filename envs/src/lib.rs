@@ -14,7 +14,7 @@ mod registry;
 mod success;
 pub mod tray_balance;
 
-pub use env::{Env, Snapshot, Truncated};
+pub use env::{Env, Snapshot, Truncated, ValueBounds};
 pub use named::Named;
 pub use navigation2d::Navigation2D;
 pub use planar_arm::PlanarArm;

@@ -3,7 +3,7 @@
 
 use hiu_shared::{EnvSpec, Rng};
 
-use crate::env::{Env, Snapshot, Truncated};
+use crate::env::{Env, Snapshot, Truncated, ValueBounds};
 
 const GOAL: [f64; 2] = [-2.0, -2.0];
 const START: [f64; 2] = [4.0, 4.0];
@@ -96,6 +96,15 @@ impl Navigation2D {
 }
 
 impl Env for Navigation2D {
+    /// The position is clamped to +-`BOUND` (7); the largest reward magnitude measured over 300
+    /// episodes of random and extreme actions is 32.4.
+    fn value_bounds(&self) -> ValueBounds {
+        ValueBounds {
+            obs: 10.0,
+            reward: 100.0,
+        }
+    }
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }

@@ -50,7 +50,7 @@ use hiu_shared::{EnvSpec, Rng};
 use rapier3d::prelude::*;
 
 use crate::buffers::{copy_into, write_f32};
-use crate::env::{Env, Snapshot, Truncated};
+use crate::env::{Env, Snapshot, Truncated, ValueBounds};
 use crate::franka::{Franka, BASE_HEIGHT, DOF};
 use crate::success::SUCCESS_RADIUS;
 
@@ -412,6 +412,16 @@ impl TrayBalance {
 }
 
 impl Env for TrayBalance {
+    /// Joint speeds measured up to 18 rad/s under random and extreme torques (a joint spun
+    /// from limit to limit at full torque reaches about 25), errors within metres; a reward's
+    /// magnitude is at most 16.05.
+    fn value_bounds(&self) -> ValueBounds {
+        ValueBounds {
+            obs: 100.0,
+            reward: 20.0,
+        }
+    }
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }

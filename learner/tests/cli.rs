@@ -721,3 +721,27 @@ fn q_contours_are_drawn_at_the_end_of_a_run_and_again_by_plot() {
     assert_eq!(std::fs::read(&png).unwrap(), first);
     std::fs::remove_dir_all(&run).unwrap();
 }
+
+/// A run's ingress bounds: the env's own (`Env::value_bounds`) where the config leaves them
+/// unset, recorded in the resolved config; a config's own value replaces them; an external env
+/// declares none (1e6).
+#[test]
+fn ingress_bounds_are_the_envs_unless_the_config_gives_its_own() {
+    use hiu_learner::config::Config;
+    let bounds = |name: &str, extra: &str| {
+        let dir = temp_dir(&format!("bounds-{}", name.replace('.', "-")));
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = std::fs::read_to_string(workspace_root().join("configs").join(name)).unwrap();
+        let path = dir.join("config.toml");
+        std::fs::write(&path, format!("{base}\n{extra}\n")).unwrap();
+        let resolved = Config::load(&path).unwrap().resolved().unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let ingress = resolved.ingress;
+        (ingress.max_abs_obs, ingress.max_abs_reward)
+    };
+    assert_eq!(bounds("nav2d.toml", ""), (Some(10.0), Some(100.0)));
+    assert_eq!(bounds("tray.toml", ""), (Some(100.0), Some(20.0)));
+    let wide = "[ingress]\nmax_abs_obs = 1e6";
+    assert_eq!(bounds("nav2d.toml", wide), (Some(1e6), Some(100.0)));
+    assert_eq!(bounds("gym_reacher.toml", ""), (Some(1e6), Some(1e6)));
+}

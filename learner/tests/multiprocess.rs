@@ -936,8 +936,9 @@ fn extreme_values_and_spoofed_sequences_are_rejected_and_lock_no_actor_out() {
             r
         };
         send_batch(&ports, h(u64::MAX - 1), &NAV2D_RECORD, 4);
-        send_batch(&ports, h(0), &with(4, 3e38), 4);
-        send_batch(&ports, h(1), &with(0, 1e30), 4);
+        // Inside the wire's old 1e6 bounds, far beyond Navigation2D's own (obs 10, reward 100).
+        send_batch(&ports, h(0), &with(4, -9.9e5), 4);
+        send_batch(&ports, h(1), &with(0, 9.9e5), 4);
         send_batch(&ports, h(2), &with(2, 5.0), 4);
         send_batch(&ports, h(3), &with(3, -1.5), 4);
         // In order after four rejections: nothing missing.
@@ -993,8 +994,8 @@ fn extreme_values_and_spoofed_sequences_are_rejected_and_lock_no_actor_out() {
             "rejected batch {max} of actor 0 (pid {victim}): sequence {max}, expected 0: a jump \
              past the {TRANSITION_QUEUE} batches a publisher queues"
         ),
-        format!("rejected batch 0 of actor 0 (pid {victim}): record 0: reward[0] = 3e38, beyond the bound 1e6"),
-        format!("rejected batch 1 of actor 0 (pid {victim}): record 0: obs[0] = 1e30, beyond the bound 1e6"),
+        format!("rejected batch 0 of actor 0 (pid {victim}): record 0: reward[0] = -9.9e5, beyond the bound 1e2"),
+        format!("rejected batch 1 of actor 0 (pid {victim}): record 0: obs[0] = 9.9e5, beyond the bound 1e1"),
         format!("rejected batch 2 of actor 0 (pid {victim}): record 0: action[0] = 5e0, beyond the bound 1.0001e0"),
         format!("rejected batch 3 of actor 0 (pid {victim}): record 0: action[1] = -1.5e0, beyond the bound 1.0001e0"),
         "differs from the run's navigation2d (obs 2, actions 2, tasks 3) in record length 14 (the run's 13)".to_string(),

@@ -5,7 +5,7 @@ use rapier3d::parry::query;
 use rapier3d::prelude::*;
 
 use crate::buffers::{copy_into, write_f32};
-use crate::env::{Env, Snapshot, Truncated};
+use crate::env::{Env, Snapshot, Truncated, ValueBounds};
 use crate::planar_arm::{
     clip_torque, reference_shape_boxes, PlanarArm, CONTROL_DT, SEGMENTS, TAU_MAX,
 };
@@ -368,6 +368,15 @@ fn signed_distance(p1: &Pose, s1: &dyn Shape, p2: &Pose, s2: &dyn Shape) -> f64 
 }
 
 impl Env for Pusher {
+    /// Every layout's entries stay within a few metres or decimetres (2.2 measured in the
+    /// default one); rewards measured under 7.4 over 300 episodes of random and extreme torques.
+    fn value_bounds(&self) -> ValueBounds {
+        ValueBounds {
+            obs: 50.0,
+            reward: 50.0,
+        }
+    }
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }

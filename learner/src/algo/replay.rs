@@ -39,9 +39,9 @@ pub enum InvalidTransition {
     },
 }
 
-/// Magnitudes a record's values may have beyond being finite. No env comes near the defaults;
-/// a value past them is an actor's bug and would overflow the losses (a reward of 1e38
-/// squared is infinite in f32).
+/// Magnitudes a record's values may have beyond being finite: the env's own bounds
+/// (`Env::value_bounds`) unless the config replaces them. A value past them is an actor's bug
+/// or an attack, and could overflow the losses (a reward of 1e38 squared is infinite in f32).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RecordLimits {
     /// Bound on |x| of every observation and next-observation entry.
@@ -51,17 +51,21 @@ pub struct RecordLimits {
 }
 
 impl Default for RecordLimits {
-    /// The config's defaults (`[ingress]`).
+    /// The bounds of an env that declares none.
     fn default() -> Self {
         RecordLimits::from(&IngressConfig::default())
     }
 }
 
 impl From<&IngressConfig> for RecordLimits {
+    /// A resolved config's bounds (an unresolved one's unset bounds as an undeclared env's).
     fn from(ingress: &IngressConfig) -> Self {
+        let undeclared = hiu_envs::ValueBounds::UNDECLARED;
         RecordLimits {
-            max_abs_obs: ingress.max_abs_obs as f32,
-            max_abs_reward: ingress.max_abs_reward as f32,
+            max_abs_obs: ingress.max_abs_obs.map_or(undeclared.obs, |x| x as f32),
+            max_abs_reward: ingress
+                .max_abs_reward
+                .map_or(undeclared.reward, |x| x as f32),
         }
     }
 }

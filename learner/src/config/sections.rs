@@ -389,28 +389,22 @@ impl Default for ActorsConfig {
 }
 
 /// What the learner admits from actor processes, checked once per record on arrival.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IngressConfig {
-    /// Bound on |x| of observation entries: no env comes near 1e6; a batch with a larger one
-    /// is rejected whole.
-    pub max_abs_obs: f64,
-    /// Bound on |r| of reward entries (default 1e6, far beyond any env's).
-    pub max_abs_reward: f64,
+    /// Bound on |x| of observation entries; a batch with a larger one is rejected whole. Unset:
+    /// the env's own bound (`Env::value_bounds`; 1e6 for an external env), which the resolved
+    /// config records; set, it replaces it (to widen it, say).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_abs_obs: Option<f64>,
+    /// Bound on |r| of reward entries, as `max_abs_obs`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_abs_reward: Option<f64>,
     /// Publish every admitted batch again on `hiu/tap` for observers (lossy for them, never
     /// for the learner); costs one copy per batch.
     pub tap: bool,
 }
 
-impl Default for IngressConfig {
-    fn default() -> Self {
-        IngressConfig {
-            max_abs_obs: 1e6,
-            max_abs_reward: 1e6,
-            tap: false,
-        }
-    }
-}
 
 /// When `RUN_DIR/checkpoints/` gets a checkpoint. One is written at an iteration's end when
 /// either interval has passed (0 turns an interval off), and always at the end of the run.
@@ -466,6 +460,13 @@ impl Config {
     pub fn resolved(&self) -> Result<Config, ConfigError> {
         let mut resolved = self.clone();
         resolved.env = self.env.resolved();
+        let bounds = match self.env.external {
+            true => hiu_envs::ValueBounds::UNDECLARED,
+            false => self.env.make(Some(1))?.value_bounds(),
+        };
+        let ingress = &mut resolved.ingress;
+        ingress.max_abs_obs = ingress.max_abs_obs.or(Some(bounds.obs as f64));
+        ingress.max_abs_reward = ingress.max_abs_reward.or(Some(bounds.reward as f64));
         let kernel = self.train.precision.kernel()?;
         resolved.train.precision = Precision::of(kernel);
         resolved.run.kernel = Some(kernel_name(kernel).to_string());

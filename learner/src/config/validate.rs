@@ -110,7 +110,9 @@ impl Config {
             ("ingress.max_abs_obs", self.ingress.max_abs_obs),
             ("ingress.max_abs_reward", self.ingress.max_abs_reward),
         ] {
-            within(key, value, f64::MIN_POSITIVE, f32_max, "in (0, 3.4e38]")?;
+            if let Some(value) = value {
+                within(key, value, f64::MIN_POSITIVE, f32_max, "in (0, 3.4e38]")?;
+            }
         }
         at_least("eval.horizon", self.eval.horizon, 1)?;
         if let Some(timeout) = self.eval.timeout_s {

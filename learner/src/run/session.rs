@@ -187,7 +187,8 @@ impl Session {
         };
         let layout = TransitionLayout::of(&spec);
         let mut replay = ReplayBuffer::new(layout, config.train.replay_capacity);
-        replay.set_limits(RecordLimits::from(&config.ingress));
+        // The env's bounds where the config leaves them unset (a resumed run's are explicit).
+        replay.set_limits(RecordLimits::from(&config.resolved()?.ingress));
         Ok(Session {
             replay,
             batch: Batch::new(
