@@ -1116,22 +1116,34 @@ fn wait_for_log_line(run: &Path, text: &str, timeout: Duration) -> String {
 #[test]
 fn a_stalled_run_and_a_run_without_actors_stop_with_an_error() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
-    // Both actors frozen (SIGSTOP): no batch for stall_timeout_s.
+    // Both actors frozen (SIGSTOP), and only refused batches arriving (an actor of another
+    // env, streaming at full speed): no batch admitted for stall_timeout_s.
     let run = temp_dir("stall");
     let transport = transport_of(&run);
     let config = nav2d_config_with(&run, "[actors]\nstall_timeout_s = 3");
     let child = start_training_with(&config, &run, &["--actors", "2", "--steps", "20000"]);
     wait_for_env_steps(&run, 500.0, Duration::from_secs(120));
-    for row in wait_for_live_actors(&run, 2, Duration::from_secs(60)) {
+    let frozen = wait_for_live_actors(&run, 2, Duration::from_secs(60));
+    let foreign = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["actor", "--id", "8", "--env", "reacher", "--run"])
+        .arg(&run)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_log_line(&run, "none of its batches will enter the replay", Duration::from_secs(60));
+    for row in frozen {
         signal(&row["pid"], "-STOP");
     }
     let stderr = finish_failing(child, Duration::from_secs(60));
     assert!(
         stderr.contains(
-            "no batch arrived for 3 s while the learner waited for data (actors.stall_timeout_s)"
+            "no batch was admitted for 3 s while the learner waited for data \
+             (actors.stall_timeout_s; refused batches do not count"
         ),
         "{stderr}"
     );
+    output_within(foreign, Duration::from_secs(30), "the foreign actor");
     assert!(
         stderr.contains("continue with hiu train --resume"),
         "{stderr}"

@@ -405,7 +405,6 @@ pub struct IngressConfig {
     pub tap: bool,
 }
 
-
 /// When `RUN_DIR/checkpoints/` gets a checkpoint. One is written at an iteration's end when
 /// either interval has passed (0 turns an interval off), and always at the end of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

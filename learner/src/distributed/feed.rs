@@ -98,9 +98,10 @@ impl ActorFeed {
     /// Takes up to `limit` batches, in rounds of one batch from each actor that has one (so
     /// a busy actor's queue cannot starve another's). Each batch is admitted whole or
     /// refused whole, and its records are inserted one by one so that iterations close
-    /// exactly at their env-step boundary.
+    /// exactly at their env-step boundary. Returns how many were admitted: refused ones are no
+    /// progress (the stall watchdog's measure).
     pub fn drain(&mut self, session: &mut Session, limit: usize) -> Result<usize, TrainError> {
-        let mut taken = 0;
+        let (mut taken, mut admitted) = (0, 0);
         let mut round = std::mem::take(&mut self.round);
         while taken < limit {
             // The subscriber holds at most one sample per publisher: while this round's are
@@ -119,9 +120,10 @@ impl ActorFeed {
                 break;
             }
             taken += round.len();
-            let outcome = round
-                .drain(..)
-                .try_for_each(|sample| self.take(session, &sample));
+            let outcome = round.drain(..).try_for_each(|sample| {
+                admitted += self.take(session, &sample)? as usize;
+                Ok(())
+            });
             if let Err(e) = outcome {
                 self.round = round;
                 return Err(e);
@@ -130,11 +132,16 @@ impl ActorFeed {
         self.round = round;
         let missing = self.ingress.streams.iter().map(|s| s.missing);
         session.data.batches_mut().missing = missing.fold(self.missing_before, u64::saturating_add);
-        Ok(taken)
+        Ok(admitted)
     }
 
-    /// Admits or refuses one batch, inserts an admitted one, and shows it on the tap.
-    fn take(&mut self, session: &mut Session, sample: &TransitionSample) -> Result<(), TrainError> {
+    /// Admits or refuses one batch, inserts an admitted one, and shows it on the tap; says
+    /// whether it was admitted.
+    fn take(
+        &mut self,
+        session: &mut Session,
+        sample: &TransitionSample,
+    ) -> Result<bool, TrainError> {
         let header = *sample.user_header();
         let payload = sample.payload();
         let publisher = sample.header().publisher_id().value();
@@ -195,9 +202,10 @@ impl ActorFeed {
                 {
                     session.log(&line);
                 }
+                return Ok(false);
             }
         }
-        Ok(())
+        Ok(true)
     }
 
     /// One gradient step, then the checkpoint and the weights broadcast when due. A NaN or

@@ -156,7 +156,7 @@ fn run_loop(
                 watchdog: false,
             };
         }
-        let received = match feed.drain(session, DRAIN_PER_TURN) {
+        let admitted = match feed.drain(session, DRAIN_PER_TURN) {
             Ok(n) => n,
             Err(e) => return Ending::failed(e, false),
         };
@@ -183,12 +183,13 @@ fn run_loop(
                 return Ending::failed(TrainError::Io(why.to_string()), true);
             }
         }
-        if received == 0 && stepped == 0 {
+        if admitted == 0 && stepped == 0 {
             let since = *idle_since.get_or_insert_with(Instant::now);
             if since.elapsed() >= stall_timeout {
                 let why = format!(
-                    "no batch arrived for {stall_timeout_s} s while the learner waited for data \
-                     (actors.stall_timeout_s)"
+                    "no batch was admitted for {stall_timeout_s} s while the learner waited for \
+                     data (actors.stall_timeout_s; refused batches do not count: see the \
+                     rejected lines above)"
                 );
                 return Ending::failed(TrainError::Io(why), true);
             }
