@@ -63,6 +63,17 @@ fn an_external_env_needs_its_whole_spec_and_actor_processes() {
     let e = refusal(&nav2d_config(&run, &one_task), &[]);
     assert!(e.contains("env.tasks: 1 names"), "{e}");
     assert!(!run.exists(), "a refused run wrote {}", run.display());
+    // Every registered Gymnasium id fits after the Python actor's `gymnasium:` (the longest
+    // MuJoCo one is 35 bytes); an id past the wire's 64 bytes is refused in one line.
+    let mut config = hiu_learner::config::Config::load(&nav2d_config(&run, NAV2D_SPEC)).unwrap();
+    config.env.name = "gymnasium:InvertedDoublePendulum-v5".to_string();
+    assert_eq!(config.env.spec().unwrap().id, config.env.name);
+    config.env.name = format!("gymnasium:{}", "x".repeat(55));
+    let e = config.env.spec().unwrap_err().to_string();
+    assert!(
+        e.contains("an external env's id must be 1 to 64 bytes"),
+        "{e}"
+    );
     // An evaluator for a run whose learner evaluates itself says so at once.
     std::fs::create_dir_all(&run).unwrap();
     std::fs::copy(
@@ -357,7 +368,7 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
     assert_eq!(rejected.len(), 5, "{log}");
     let two_tasks = format!("2 tasks and {} values", 2 * 4 * request.episodes);
     for why in [
-        "format 7, expected 3",
+        &format!("format 7, expected {WIRE_FORMAT}"),
         "task x: episode 0: a return of NaN",
         &two_tasks,
         "task x: episode 0: a success of 1.5",

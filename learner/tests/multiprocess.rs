@@ -1131,7 +1131,11 @@ fn a_stalled_run_and_a_run_without_actors_stop_with_an_error() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    wait_for_log_line(&run, "none of its batches will enter the replay", Duration::from_secs(60));
+    wait_for_log_line(
+        &run,
+        "none of its batches will enter the replay",
+        Duration::from_secs(60),
+    );
     for row in frozen {
         signal(&row["pid"], "-STOP");
     }

@@ -23,10 +23,10 @@ import time
 
 import iceoryx2 as iox2
 
-WIRE_FORMAT = 3
+WIRE_FORMAT = 4
 # Per evaluation episode on hiu/eval_results: steps, return, success, gate-open steps.
 EVAL_EPISODE_VALUES = 4
-ENV_ID_LEN = 32
+ENV_ID_LEN = 64
 TRANSITIONS = "hiu/transitions"
 WEIGHTS = "hiu/weights"
 STATUS = "hiu/status"
@@ -173,7 +173,7 @@ U64_MAX = (1 << 64) - 1
 
 
 def env_id_bytes(name):
-    """`name` as a header's env id: UTF-8, truncated to 32 bytes, zero-padded."""
+    """`name` as a header's env id: UTF-8, truncated to `ENV_ID_LEN` bytes, zero-padded."""
     raw = name.encode("utf-8")[:ENV_ID_LEN]
     return (ctypes.c_uint8 * ENV_ID_LEN)(*raw)
 

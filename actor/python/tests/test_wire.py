@@ -11,7 +11,7 @@ DOC = pathlib.Path(__file__).resolve().parents[3] / "docs" / "multiprocess.md"
 CTYPES = {
     "u32": ctypes.c_uint32,
     "u64": ctypes.c_uint64,
-    "[u8; 32]": ctypes.c_uint8 * wire.ENV_ID_LEN,
+    "[u8; 64]": ctypes.c_uint8 * wire.ENV_ID_LEN,
     "[u32; 16]": ctypes.c_uint32 * wire.MAX_EVAL_TASKS,
 }
 

@@ -5,10 +5,12 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the layouts below; a batch carrying another value is rejected.
-pub const WIRE_FORMAT: u32 = 3;
+pub const WIRE_FORMAT: u32 = 4;
 
-/// Bytes of the env id in a batch header (UTF-8, zero-padded).
-pub const ENV_ID_LEN: usize = 32;
+/// Bytes of the env id in a batch header (UTF-8, zero-padded): room for every registered
+/// Gymnasium id after the Python actor's `gymnasium:` (the longest MuJoCo one,
+/// `gymnasium:InvertedDoublePendulum-v5`, has 35).
+pub const ENV_ID_LEN: usize = 64;
 
 /// Precedes `count * record_len` `f32`s: `count` transition records.
 #[repr(C)]
@@ -193,8 +195,8 @@ mod tests {
 
     #[test]
     fn header_layouts_have_no_padding() {
-        // 8 x u32, 2 x u64, 32 bytes: a Python ctypes struct with the same fields matches.
-        assert_eq!(std::mem::size_of::<TransitionBatchHeader>(), 80);
+        // 8 x u32, 2 x u64, 64 bytes: a Python ctypes struct with the same fields matches.
+        assert_eq!(std::mem::size_of::<TransitionBatchHeader>(), 112);
         assert_eq!(std::mem::size_of::<PolicyWeightsHeader>(), 24);
         assert_eq!(std::mem::size_of::<LearnerStatus>(), 40);
         // 4 x u32, 6 x u64, 16 x u32; 4 x u32, 3 x u64.
@@ -206,7 +208,7 @@ mod tests {
     #[test]
     fn env_ids_round_trip_and_truncate() {
         assert_eq!(env_id_str(&env_id_bytes("navigation2d")), "navigation2d");
-        let long = "x".repeat(40);
+        let long = "x".repeat(70);
         assert_eq!(env_id_str(&env_id_bytes(&long)), "x".repeat(ENV_ID_LEN));
     }
 }
