@@ -124,7 +124,7 @@ fn without_columns(csv: &str, prefix: &str) -> String {
 }
 
 #[test]
-fn a_progress_csv_of_a_build_without_the_captured_columns_gains_them_on_resume() {
+fn a_progress_csv_of_an_older_build_gains_its_new_columns_and_task_names_on_resume() {
     let mut config = nav_config();
     config.train.iterations = 4;
     let whole = temp_dir("whole-columns");
@@ -132,8 +132,16 @@ fn a_progress_csv_of_a_build_without_the_captured_columns_gains_them_on_resume()
     let run = temp_dir("older-columns");
     stopped_copy(&whole, &run, "iter-000002");
     let csv = fs::read_to_string(run.join("progress.csv")).unwrap();
+    // An older build: no captured columns, and tasks labelled by index.
     let older = without_columns(&csv, "captured_");
     assert!(older.len() < csv.len(), "no captured columns: {csv}");
+    let (header, rows) = older.split_once('\n').unwrap();
+    let legacy = header.replace("_x,", "_task_0,").replace("_y,", "_task_1,");
+    assert!(
+        legacy.contains("return_task_0,") && legacy.contains("alpha_task_1,"),
+        "{legacy}"
+    );
+    let older = format!("{legacy}\n{rows}");
     fs::write(run.join("progress.csv"), &older).unwrap();
     resume(&run, None, Display::Quiet).unwrap();
     // Navigation2D has no gate, so its captured cells are empty in every row anyway.
@@ -141,7 +149,7 @@ fn a_progress_csv_of_a_build_without_the_captured_columns_gains_them_on_resume()
     let log = fs::read_to_string(run.join("train.log")).unwrap();
     assert!(
         log.contains(
-            "progress.csv: new columns captured_compound, captured_task_0, captured_task_1 \
+            "progress.csv: new columns captured_compound, captured_x, captured_y \
              (empty in the rows before this resume)"
         ),
         "{log}"

@@ -463,8 +463,8 @@ fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
         let column = |name: &str| last[header.iter().position(|&c| c == name).unwrap()];
         let expected = [
             ("compound", column("return_compound")),
-            ("x", column("return_task_0")),
-            ("y", column("return_task_1")),
+            ("x", column("return_x")),
+            ("y", column("return_y")),
         ];
 
         let out = hiu(&["eval", run.to_str().unwrap()]);

@@ -180,7 +180,7 @@ fn assert_rows_are_the_evaluators_and_remove(run: &Path, last: usize, checkpoint
     let expected: Vec<String> = (0..=last).map(|i| i.to_string()).collect();
     assert_eq!(iterations, expected, "one row per iteration, in order");
     for &row in checkpoints {
-        let by_evaluator: Vec<String> = ["return_compound", "return_task_0", "return_task_1"]
+        let by_evaluator: Vec<String> = ["return_compound", "return_x", "return_y"]
             .iter()
             .map(|c| format!("{:.3}", rows[row][*c].parse::<f64>().unwrap()))
             .collect();

@@ -332,7 +332,7 @@ fn python_actors_and_a_python_evaluator_train_an_external_env_and_a_killed_evalu
     assert_eq!(iterations, (0..=40).map(f64::from).collect::<Vec<_>>());
     for row in &rows {
         // Navigation2D's returns over 30 steps lie in [-30 * 20, 0].
-        for task in ["return_compound", "return_task_0", "return_task_1"] {
+        for task in ["return_compound", "return_x", "return_y"] {
             assert!((-600.0..=0.0).contains(&num(row, task)), "{row:?}");
         }
     }

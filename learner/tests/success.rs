@@ -87,7 +87,7 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
     assert_eq!(rows.len(), 3);
     for row in &rows {
         for measure in ["success", "capture"] {
-            for task in ["compound", "task_0", "task_1"] {
+            for task in ["compound", "x", "y"] {
                 let v: f64 = row[col(&format!("{measure}_{task}"))].parse().unwrap();
                 assert!((0.0..=1.0).contains(&v), "{measure}_{task} = {v}");
                 if measure == "success" {

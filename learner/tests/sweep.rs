@@ -146,20 +146,20 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
     let hiu1 = &RUNS[..2];
     let sac = &RUNS[2..];
-    let x_hiu = final_mean_std(out, hiu1, "return_task_0");
-    let x_sac = final_mean_std(out, sac, "return_task_0");
+    let x_hiu = final_mean_std(out, hiu1, "return_x");
+    let x_sac = final_mean_std(out, sac, "return_x");
     let length = |runs, task| format!("{:.0}", final_mean_std(out, runs, task).0);
     let rows = [
         format!(
             "| x | hiusac-1 | 2 | {} | {} | – | {:.3} |",
             cell(x_hiu),
-            length(hiu1, "length_task_0"),
+            length(hiu1, "length_x"),
             x_hiu.0 / x_sac.0
         ),
         format!(
             "| x | sac (trained on x) | 2 | {} | {} | – | – |",
             cell(x_sac),
-            length(sac, "length_task_0")
+            length(sac, "length_x")
         ),
         format!(
             "| compound | hiusac-1 | 2 | {} | {} | – | – |",
@@ -209,7 +209,7 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         .map(|r| {
             column(
                 &fs::read_to_string(out.join(r).join("progress.csv")).unwrap(),
-                "return_task_0",
+                "return_x",
             )[0]
         })
         .collect();
@@ -730,5 +730,31 @@ fn the_committed_report_is_what_hiu_report_writes_from_the_committed_runs() {
         "docs/reproduction/report.md is stale: regenerate it with `hiu report \
          docs/reproduction/runs --out docs/reproduction/report.md`"
     );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// An external env's id holds a `:` (`gymnasium:Reacher-v5`): its run folders name it with a
+/// `-` instead, which scp and every shell take as it is.
+#[test]
+fn run_folders_of_an_external_env_have_no_colon() {
+    let dir = temp_dir("sweep-colon");
+    fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("gym.toml");
+    let config = workspace_root().join("configs/gym_reacher.toml");
+    fs::write(
+        &file,
+        format!(
+            "configs = [{:?}]\nmethods = [\"hiusac-2\", \"sac\"]\nseeds = [1]\nactors = 2\n",
+            config.display().to_string()
+        ),
+    )
+    .unwrap();
+    let runs = hiu_learner::sweep::load_grid(&file).unwrap();
+    let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
+    assert!(
+        names.contains(&"gymnasium-Reacher-v5-hiusac-2-s1"),
+        "{names:?}"
+    );
+    assert!(names.iter().all(|n| !n.contains(':')), "{names:?}");
     fs::remove_dir_all(&dir).unwrap();
 }

@@ -37,6 +37,16 @@ fn partial_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// `text` (an env id, a task name) as part of a file or folder name: every character other
+/// than a letter, digit, `-`, `_` or `.` becomes `-` (an external env's id holds a `:`, which
+/// breaks scp and some shells).
+pub fn name_part(text: &str) -> String {
+    let keep = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.';
+    text.chars()
+        .map(|c| if keep(c) { c } else { '-' })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

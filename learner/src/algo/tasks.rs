@@ -30,13 +30,49 @@ impl TaskMap {
     }
 }
 
-/// The progress.csv label of env task `column`.
+/// The progress.csv label of env task `column`: `compound`, or the composable task's name
+/// with every character other than a letter, digit, `-` or `_` made `_`. Where two names would
+/// make one label, or one would be `compound`, every composable task is `task_K` (its index),
+/// the label of every run before task names were used (`legacy_task_label`).
 pub fn task_label(spec: &EnvSpec, column: usize) -> String {
     if column == spec.compound_index() {
-        "compound".to_string()
-    } else {
-        format!("task_{column}")
+        return "compound".to_string();
     }
+    let clean = |name: &str| -> String {
+        let keep = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
+        name.chars()
+            .map(|c| if keep(c) { c } else { '_' })
+            .collect()
+    };
+    let labels: Vec<String> = spec.task_names[..spec.compound_index()]
+        .iter()
+        .map(|n| clean(n))
+        .collect();
+    let mut unique = labels.clone();
+    unique.sort();
+    unique.dedup();
+    let usable =
+        unique.len() == labels.len() && !labels.iter().any(|l| l.is_empty() || l == "compound");
+    match usable {
+        true => labels[column].clone(),
+        false => legacy_task_label(column),
+    }
+}
+
+/// The label of composable task `column` in the progress.csv of a run before task names.
+pub fn legacy_task_label(column: usize) -> String {
+    format!("task_{column}")
+}
+
+/// Column `name` of an older progress.csv under this build's name: `MEASURE_task_K` becomes
+/// `MEASURE_LABEL` of task K (`task_label`); other names stay.
+pub fn current_column_name(spec: &EnvSpec, name: &str) -> String {
+    for column in 0..spec.compound_index() {
+        if let Some(measure) = name.strip_suffix(&format!("_{}", legacy_task_label(column))) {
+            return format!("{measure}_{}", task_label(spec, column));
+        }
+    }
+    name.to_string()
 }
 
 /// The policy network an algorithm trains on `spec`, and its task map.

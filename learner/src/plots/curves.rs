@@ -56,16 +56,17 @@ pub(crate) fn spec_and_sac_task(config: &Config) -> Result<(EnvSpec, Option<usiz
 fn read_run(dir: &Path) -> Result<RunCurves, String> {
     let config = Config::load(&dir.join("config.toml")).map_err(|e| e.to_string())?;
     let path = dir.join(PROGRESS_FILE);
-    let table = ProgressTable::read(&path)?;
+    let (spec, sac_task) = spec_and_sac_task(&config)?;
+    let table = ProgressTable::read(&path)?.with_current_names(&spec);
     let at = |e: String| format!("{}: {e}", path.display());
     let mut returns = BTreeMap::new();
     for name in table.header.iter().filter(|c| c.starts_with("return_")) {
         returns.insert(name.clone(), table.numbers(name).map_err(at)?);
     }
     let algo = config.run.algo.name().to_string();
-    let label = match spec_and_sac_task(&config)? {
-        (spec, Some(task)) => format!("sac (trained on {})", spec.task_names[task]),
-        (_, None) => algo.clone(),
+    let label = match sac_task {
+        Some(task) => format!("sac (trained on {})", spec.task_names[task]),
+        None => algo.clone(),
     };
     Ok(RunCurves {
         algo,

@@ -40,7 +40,7 @@ impl Run {
         let csv = dir.join(PROGRESS_FILE);
         let table = csv
             .exists()
-            .then(|| ProgressTable::read(&csv))
+            .then(|| ProgressTable::read(&csv).map(|t| t.with_current_names(&spec)))
             .transpose()?;
         let final_eval = FinalEvaluation::read(dir, &spec);
         Ok(Run {
@@ -187,8 +187,11 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
         .chain(0..spec.compound_index())
         .collect();
     let figure = match setting {
-        None => format!("{}-{steps}.png", file_name_of(&spec.id)),
-        Some((n, _)) => format!("{}-{steps}-setting-{n}.png", file_name_of(&spec.id)),
+        None => format!("{}-{steps}.png", hiu_shared::file::name_part(&spec.id)),
+        Some((n, _)) => format!(
+            "{}-{steps}-setting-{n}.png",
+            hiu_shared::file::name_part(&spec.id)
+        ),
     };
     let panels = order
         .iter()
@@ -394,16 +397,6 @@ fn final_evaluations(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
     text
 }
 
-/// An env id as part of a file name: an external env's may hold characters a file name should
-/// not (`gymnasium:Reacher-v5`); each becomes `-`.
-fn file_name_of(env_id: &str) -> String {
-    let keep = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
-    env_id
-        .chars()
-        .map(|c| if keep(c) { c } else { '-' })
-        .collect()
-}
-
 /// The table rows of env task `task`: each method, then the untrained policies.
 fn task_rows(runs: &[&Run], spec: &EnvSpec, task: usize, floor: Option<f64>) -> String {
     let name = &spec.task_names[task];
@@ -474,7 +467,7 @@ fn success_cell(values: &[f64], floor: Option<f64>) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{file_name_of, success_cell};
+    use super::success_cell;
 
     #[test]
     fn success_is_given_net_of_a_do_nothing_floor_above_5_percent() {
@@ -488,8 +481,9 @@ mod tests {
 
     #[test]
     fn a_gymnasium_id_makes_a_plain_figure_name() {
-        assert_eq!(file_name_of("gymnasium:Reacher-v5"), "gymnasium-Reacher-v5");
-        assert_eq!(file_name_of("a/b c"), "a-b-c");
-        assert_eq!(file_name_of("navigation2d"), "navigation2d");
+        use hiu_shared::file::name_part;
+        assert_eq!(name_part("gymnasium:Reacher-v5"), "gymnasium-Reacher-v5");
+        assert_eq!(name_part("a/b c"), "a-b-c");
+        assert_eq!(name_part("navigation2d"), "navigation2d");
     }
 }

@@ -7,7 +7,7 @@ use hiu_shared::EnvSpec;
 use super::checkpoint::Tensors;
 use super::iteration_stats::IterationStats;
 use crate::algo::hiusac::HiuSac;
-use crate::algo::tasks::TaskMap;
+use crate::algo::tasks::{current_column_name, task_label, TaskMap};
 use crate::config::Config;
 
 /// The data path's counters: cumulative over the run, except the policy lag (per iteration).
@@ -142,7 +142,7 @@ pub fn progress_header(spec: &EnvSpec, tasks: &TaskMap) -> String {
     .to_vec();
     for measure in ["return", "success", "capture", "captured", "length"] {
         cols.push(format!("{measure}_compound"));
-        cols.extend((0..spec.n_composable()).map(|k| format!("{measure}_task_{k}")));
+        cols.extend((0..spec.n_composable()).map(|k| format!("{measure}_{}", task_label(spec, k))));
     }
     cols.extend(["gate_open_fraction", "train_success"].map(String::from));
     cols.extend(tasks.labels.iter().map(|l| format!("alpha_{l}")));
@@ -321,6 +321,15 @@ pub struct ProgressTable {
 }
 
 impl ProgressTable {
+    /// This table with an older build's column names as this build writes them (the task
+    /// labels of `current_column_name`) for an env with `spec`.
+    pub fn with_current_names(mut self, spec: &EnvSpec) -> Self {
+        for name in &mut self.header {
+            *name = current_column_name(spec, name);
+        }
+        self
+    }
+
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;

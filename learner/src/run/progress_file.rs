@@ -53,7 +53,13 @@ impl ProgressFile {
     /// header lacks columns `header` has since gained, is rewritten with them, empty in its
     /// rows (`widen`); the columns added are returned. Any other header is another run's
     /// file, an error.
-    pub fn truncate(&mut self, header: &str, rows: usize) -> Result<Vec<String>, TrainError> {
+    /// `rename` gives an older build's column names as this build writes them.
+    pub fn truncate(
+        &mut self,
+        header: &str,
+        rows: usize,
+        rename: impl Fn(&str) -> String,
+    ) -> Result<Vec<String>, TrainError> {
         let path = &self.path;
         self.file.flush().map_err(|e| io_error("write", path, e))?;
         let text = fs::read_to_string(path).map_err(|e| io_error("read", path, e))?;
@@ -70,6 +76,8 @@ impl ProgressFile {
             )));
         }
         let old_header = kept[0].trim_end_matches('\n');
+        let renamed: Vec<String> = old_header.split(',').map(&rename).collect();
+        let renamed = renamed.join(",");
         let added = if old_header == header {
             let bytes: usize = kept.iter().map(|l| l.len()).sum();
             OpenOptions::new()
@@ -79,7 +87,7 @@ impl ProgressFile {
                 .map_err(|e| io_error("truncate", path, e))?;
             vec![]
         } else {
-            let (text, added) = widen(old_header, header, &kept[1..])
+            let (text, added) = widen(&renamed, header, &kept[1..])
                 .map_err(|e| TrainError::Io(format!("{}: {e}", path.display())))?;
             // A synced copy renamed over the file: a crash leaves the old file or the new one.
             replace_synced(path, text.as_bytes()).map_err(|e| io_error("write", path, e))?;

@@ -15,7 +15,7 @@ use super::run_lock::lock_run;
 use super::run_log::{Display, RunLog};
 use super::session::{RunFiles, Session};
 use super::state::{Refusal, Restored};
-use crate::algo::tasks::nets_of;
+use crate::algo::tasks::{current_column_name, nets_of};
 use crate::config::{kernel_name, Config, ConfigError, Precision};
 
 /// Rollbacks one process does before it stops the run: data that poisons the networks once
@@ -229,7 +229,10 @@ impl Session {
     /// columns this build writes and an earlier one did not (logged; empty in earlier rows).
     fn truncate_progress(&mut self, rows: usize) -> Result<(), TrainError> {
         let header = progress_header(&self.spec, &self.tasks);
-        let added = self.progress.truncate(&header, rows)?;
+        let spec = &self.spec;
+        let added = self
+            .progress
+            .truncate(&header, rows, |name| current_column_name(spec, name))?;
         if !added.is_empty() {
             self.log(&format!(
                 "progress.csv: new columns {} (empty in the rows before this resume)",

@@ -12,8 +12,6 @@
 
 use std::path::Path;
 
-use hiu_envs::make_env;
-
 use crate::algo::tasks::build_policy;
 use crate::config::{Algo, Config, ConfigError};
 
@@ -258,15 +256,19 @@ impl Context<'_> {
         if method.algo != Algo::Sac {
             return Ok(vec![None]);
         }
-        let env = make_env(&config.env.name, None).map_err(|e| error(self.file, e.to_string()))?;
-        let names = &env.spec().task_names;
+        // The config's spec: an external env's is the config's own.
+        let spec = config
+            .env
+            .spec()
+            .map_err(|e| error(self.file, e.to_string()))?;
+        let names = &spec.task_names;
         match &method.task {
             None => Ok(names.iter().cloned().map(Some).collect()),
             Some(task) => {
                 let mut probe = config.clone();
                 probe.run.algo = Algo::Sac;
                 probe.run.task = Some(task.clone());
-                let (_, tasks) = build_policy(&probe, env.spec()).map_err(|e| {
+                let (_, tasks) = build_policy(&probe, &spec).map_err(|e| {
                     error(
                         self.file,
                         format!(
@@ -316,9 +318,10 @@ impl Context<'_> {
             }
             c.validate()
                 .map_err(|e| error(self.file, format!("{} with these overrides: {e}", self.key)))?;
-            let mut name = format!("{}-{}", c.env.name, c.run.algo.name());
+            let env = hiu_shared::file::name_part(&c.env.name);
+            let mut name = format!("{env}-{}", c.run.algo.name());
             if let Some(task) = single.task {
-                name.push_str(&format!("-{task}"));
+                name.push_str(&format!("-{}", hiu_shared::file::name_part(task)));
             }
             name.push_str(&format!("-s{}", single.seed));
             for ((o, key), value) in overrides.iter().zip(NAMES).zip(&combo) {

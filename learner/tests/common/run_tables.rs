@@ -53,8 +53,8 @@ pub fn assert_navigation2d_learned(run: &Path) -> HashMap<String, String> {
     };
     let (compound, x, y) = (
         best_mean_of_10("return_compound"),
-        best_mean_of_10("return_task_0"),
-        best_mean_of_10("return_task_1"),
+        best_mean_of_10("return_x"),
+        best_mean_of_10("return_y"),
     );
     println!("best mean of 10 evaluations: compound {compound:.1}, x {x:.1}, y {y:.1}");
     assert!(compound >= -195.0, "compound {compound}");

@@ -57,7 +57,7 @@ pub fn default_run_dir(config: &Config) -> PathBuf {
         .unwrap_or(0);
     PathBuf::from("runs").join(format!(
         "{}-{}-s{}-{}",
-        config.env.name,
+        hiu_shared::file::name_part(&config.env.name),
         config.run.algo.name(),
         config.run.seed,
         utc_timestamp(secs)
