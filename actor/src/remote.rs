@@ -59,6 +59,10 @@ pub struct RemoteActorReport {
 /// Runs until the learner says the run is over, the process is asked to terminate, or the
 /// learner is gone. With `starts`, the actor goes on from the training starts its slot left
 /// there and keeps its own in it. `log` receives progress lines.
+/// Why an actor whose every batch the learner refuses stops.
+const REFUSED: &str = "the learner refuses this actor's batches: its env spec differs from \
+                       the run's (the run's train.log names both)";
+
 pub fn run_remote_actor(
     actor: &mut Actor,
     transport: &Transport,
@@ -85,6 +89,9 @@ pub fn run_remote_actor(
         }
         if link.learner.gone() {
             break "the learner is gone".to_string();
+        }
+        if link.ack.refused != 0 {
+            break REFUSED.to_string();
         }
         // Handshake: stream only after the first weights.
         if link.version == 0 || link.throttled() {
@@ -122,7 +129,10 @@ pub fn run_remote_actor(
             "not all acknowledged"
         }
     ));
-    Ok(report)
+    match report.stop_reason == REFUSED {
+        true => Err(format!("actor {}: {REFUSED}", options.actor_id)),
+        false => Ok(report),
+    }
 }
 
 /// What became of a batch the env was stepped into.

@@ -333,9 +333,17 @@ fn an_actor_joins_by_hand_and_a_mismatched_env_is_rejected() {
     let joined_log = String::from_utf8_lossy(&joined_out.stdout).to_string();
     assert!(joined_out.status.success(), "{joined_log}");
     assert!(joined_log.contains("all acknowledged"), "{joined_log}");
-    sigterm(&foreign);
-    let foreign_out = foreign.wait_with_output().unwrap();
-    assert!(foreign_out.status.success());
+    // The actor of another env is told by its ack and exits by itself with the reason.
+    let foreign_out = output_within(foreign, Duration::from_secs(30), "the refused actor");
+    let foreign_err = String::from_utf8_lossy(&foreign_out.stderr);
+    assert!(!foreign_out.status.success(), "{foreign_err}");
+    assert!(
+        foreign_err.contains(
+            "actor 8: the learner refuses this actor's batches: its env spec \
+                              differs from the run's"
+        ),
+        "{foreign_err}"
+    );
     // Without --id: the first free slot from 1000.
     let unnamed_pid = unnamed.id();
     sigterm(&unnamed);

@@ -502,12 +502,13 @@ fn a_python_actor_joins_by_hand_hands_in_its_batches_on_sigterm_and_a_wrong_spec
     let (sent, acknowledged) = sent_batches(&joined_log, &joined_pid);
     assert!(acknowledged, "{joined_log}");
     assert!(sent > 0.0, "{joined_log}");
-    sigterm(&foreign);
+    // Told by its ack, the actor of another env exits by itself with the learner's reason.
     let out = foreign.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
     assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        err.contains("actor 8: the learner refuses this actor's batches"),
+        "{err}"
     );
     sigterm(&child);
     finish(child, Duration::from_secs(60));

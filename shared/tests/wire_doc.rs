@@ -155,6 +155,8 @@ fn every_header_table_gives_the_struct_fields_offsets_sizes_and_types() {
                 transitions,
                 publisher_low,
                 publisher_high,
+                refused,
+                reserved,
             }),
         ),
         (

@@ -29,6 +29,11 @@ LINGER_S = 10.0
 REFUSALS_LOGGED = 5
 # A throttled actor's waits double from the first to the longest, as the Rust actor's do
 # (docs/multiprocess.md, rate control).
+# Why an actor whose every batch the learner refuses stops.
+REFUSED = (
+    "the learner refuses this actor's batches: its env spec differs from the run's "
+    "(the run's train.log names both)"
+)
 MIN_WAIT_S = 0.0001
 MAX_WAIT_S = 0.004
 
@@ -250,6 +255,9 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
         if learner.gone():
             reason = "the learner is gone"
             break
+        if ack.refused:
+            reason = REFUSED
+            break
         # The learner's credit is shared evenly by the live actors; an actor with nothing in
         # flight may always send one batch while the credit covers it (so few actors never
         # starve), which bounds the overshoot by one batch per actor.
@@ -308,4 +316,6 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
         f"({transitions_sent} transitions), "
         f"{'all acknowledged' if acknowledged else 'not all acknowledged'}"
     )
+    if reason == REFUSED:
+        raise wire.WireError(f"actor {actor_id}: {REFUSED}")
     return sequence, transitions_sent, acknowledged, reason

@@ -114,6 +114,9 @@ class ActorAck(ctypes.Structure):
         # The stream's publisher port on hiu/transitions (its unique id): low and high 64 bits.
         ("publisher_low", ctypes.c_uint64),
         ("publisher_high", ctypes.c_uint64),
+        # 1 when the learner refuses every batch of this stream (its env spec differs).
+        ("refused", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
     ]
 
     def is_for(self, publisher):

@@ -80,6 +80,8 @@ impl Stream {
             transitions: self.transitions,
             publisher_low: self.publisher as u64,
             publisher_high: (self.publisher >> 64) as u64,
+            refused: self.spec_mismatch as u32,
+            reserved: 0,
         }
     }
 }

@@ -107,6 +107,10 @@ pub struct ActorAck {
     /// `Publisher::id().value()`): its low and high 64 bits. An actor finds its own ack by it.
     pub publisher_low: u64,
     pub publisher_high: u64,
+    /// 1 when the learner refuses every batch of this stream (its env spec differs from the
+    /// run's): the actor should stop with that reason; else 0.
+    pub refused: u32,
+    pub reserved: u32,
 }
 
 impl ActorAck {
@@ -202,7 +206,7 @@ mod tests {
         // 4 x u32, 6 x u64, 16 x u32; 4 x u32, 3 x u64.
         assert_eq!(std::mem::size_of::<EvalRequestHeader>(), 128);
         assert_eq!(std::mem::size_of::<EvalResultHeader>(), 40);
-        assert_eq!(std::mem::size_of::<ActorAck>(), 40);
+        assert_eq!(std::mem::size_of::<ActorAck>(), 48);
     }
 
     #[test]
