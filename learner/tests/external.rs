@@ -471,3 +471,55 @@ fn an_evaluator_that_cannot_run_ends_the_run_at_once_not_after_the_timeout() {
     std::fs::remove_dir_all(&run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));
 }
+
+/// SIGTERM while the evaluator owes rows (here it hangs) is heeded at once: the run stops
+/// within seconds, not after `eval.timeout_s`, with one line saying what is outstanding, and
+/// its checkpoint holds the request for a resume.
+#[test]
+fn sigterm_while_the_evaluator_owes_rows_stops_the_run_at_once() {
+    let run = temp_dir("external-sigterm");
+    let script = "case \"$*\" in *--evaluate*) exec sleep 600;; esac; exec \"$0\" actor \"$@\"";
+    let config = nav2d_config(&run, NAV2D_SPEC);
+    let text = std::fs::read_to_string(&config).unwrap();
+    let extra = format!(
+        "\n[actors]\ncommand = [\"sh\", \"-c\", {script:?}, {:?}]\n",
+        env!("CARGO_BIN_EXE_hiu")
+    );
+    let text = text.replace("[eval]\n", "[eval]\ntimeout_s = 120.0\n") + &extra;
+    std::fs::write(&config, text).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&run)
+        .args(["--actors", "1", "--steps", "100000"])
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !run.join("checkpoints").exists() || !run.join("train.log").exists() {
+        assert!(start.elapsed() < Duration::from_secs(120), "the run never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let signalled = Instant::now();
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = output_within(child, Duration::from_secs(120), "the run");
+    let took = signalled.elapsed();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("stopped by a signal with the evaluation of iteration"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("continue with hiu train --resume"), "{stderr}");
+    // The learner waited 1.5 s for the rows, not the 120 s of eval.timeout_s.
+    assert!(took < Duration::from_secs(30), "{took:?}");
+    std::fs::remove_dir_all(&run).unwrap();
+    let _ = std::fs::remove_file(run.with_extension("toml"));
+}

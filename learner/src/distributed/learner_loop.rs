@@ -27,6 +27,22 @@ const HOUSEKEEPING_EVERY: Duration = Duration::from_millis(100);
 const STOP_GRACE: Duration = Duration::from_secs(10);
 
 /// Why the loop ended.
+/// How a wait for the evaluator ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Wait {
+    Done,
+    TimedOut,
+    /// SIGINT or SIGTERM: a stop signal ends every wait at once.
+    Signalled,
+}
+
+/// The ending of a run stopped by SIGINT or SIGTERM.
+const SIGNAL_STOP: &str = "stopped by a signal";
+
+/// How long after a stop signal the evaluator may still deliver the rows it owes (s), so that
+/// a signal is heeded within 2 s in every state.
+const SIGNAL_GRACE_S: f64 = 1.5;
+
 struct Ending {
     reason: String,
     /// Set when the run cannot go on: the actors are stopped and the shared memory cleaned
@@ -66,17 +82,18 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     let mut launcher = start_actors(&mut session, &transport)?;
     feed.follow_evaluator(&launcher);
     let mut ending = run_loop(&mut session, &mut feed, &node, &transport, &mut launcher);
-    // The evaluator is still running: the rows it owes come before anything is saved.
-    if let Err(e) = settle_evaluations(&mut session, &mut feed, &transport, &mut launcher) {
+    // The evaluator is still running: the rows it owes come before anything is saved (after a
+    // stop signal, only what arrives within `SIGNAL_GRACE_S`).
+    let ports = (&node, &transport);
+    let signalled = ending.reason == SIGNAL_STOP;
+    if let Err(e) = settle_evaluations(&mut session, &mut feed, ports, &mut launcher, signalled) {
         if ending.failure.is_none() {
             // A checkpoint holds the outstanding evaluations: a resume asks for them again.
             ending = Ending::failed(e, true);
         }
     }
     if ending.failure.is_none() {
-        if let Err(e) =
-            final_external_evaluation(&mut session, &mut feed, &transport, &mut launcher)
-        {
+        if let Err(e) = final_external_evaluation(&mut session, &mut feed, ports, &mut launcher) {
             // The run itself is whole: it ends normally, without the extra evaluation.
             session.log(&format!("no final evaluation: {e}"));
         }
@@ -151,7 +168,7 @@ fn run_loop(
     while session.iteration < session.config.train.iterations {
         if node.wait(Duration::ZERO).is_err() {
             return Ending {
-                reason: "stopped by a signal".to_string(),
+                reason: SIGNAL_STOP.to_string(),
                 failure: None,
                 watchdog: false,
             };
@@ -211,14 +228,26 @@ fn run_loop(
 fn settle_evaluations(
     session: &mut Session,
     feed: &mut ActorFeed,
-    transport: &Transport,
+    ports: (&Node<ipc::Service>, &Transport),
     launcher: &mut Launcher,
+    signalled: bool,
 ) -> Result<(), TrainError> {
-    let timeout_s = evaluation_timeout_s(session);
-    let settled = serve_evaluator_until(session, feed, transport, launcher, timeout_s, |s| {
+    let timeout_s = match signalled {
+        true => SIGNAL_GRACE_S.min(evaluation_timeout_s(session)),
+        false => evaluation_timeout_s(session),
+    };
+    let wait = serve_evaluator_until(session, feed, ports, launcher, timeout_s, |s| {
         s.pending.is_empty()
     })?;
+    let settled = wait == Wait::Done;
     match session.pending.front() {
+        Some(waiting) if !settled && (signalled || wait == Wait::Signalled) => {
+            Err(TrainError::Io(format!(
+                "stopped by a signal with the evaluation of iteration {} outstanding (the \
+                 checkpoint holds the request: a resume asks for it again)",
+                waiting.facts.iteration
+            )))
+        }
         Some(waiting) if !settled => Err(TrainError::Io(format!(
             "no evaluation of iteration {} arrived within {timeout_s} s (eval.timeout_s): is \
              the evaluator running? (its log: {})",
@@ -236,7 +265,7 @@ fn settle_evaluations(
 fn final_external_evaluation(
     session: &mut Session,
     feed: &mut ActorFeed,
-    transport: &Transport,
+    ports: (&Node<ipc::Service>, &Transport),
     launcher: &mut Launcher,
 ) -> Result<(), TrainError> {
     let episodes = session.config.eval.final_episodes;
@@ -253,10 +282,12 @@ fn final_external_evaluation(
         "final evaluation: asked the evaluator for {episodes} episodes per task (waiting at \
          most {timeout_s} s)"
     ));
-    let arrived = serve_evaluator_until(session, feed, transport, launcher, timeout_s, |s| {
+    let wait = serve_evaluator_until(session, feed, ports, launcher, timeout_s, |s| {
         s.external_final.is_some()
     })?;
-    if !arrived {
+    if wait == Wait::Signalled {
+        session.log("no final evaluation: stopped by a signal while the evaluator ran it");
+    } else if wait == Wait::TimedOut {
         session.log(&format!(
             "no final evaluation: the evaluator sent none within {timeout_s} s (eval.timeout_s \
              per {} episodes; its log: {})",
@@ -281,16 +312,19 @@ fn evaluation_timeout_s(session: &Session) -> f64 {
 fn serve_evaluator_until(
     session: &mut Session,
     feed: &mut ActorFeed,
-    transport: &Transport,
+    (node, transport): (&Node<ipc::Service>, &Transport),
     launcher: &mut Launcher,
     timeout_s: f64,
     done: impl Fn(&Session) -> bool,
-) -> Result<bool, TrainError> {
+) -> Result<Wait, TrainError> {
     let start = Instant::now();
     let mut last_housekeeping = Instant::now();
     while !done(session) {
+        if node.wait(Duration::ZERO).is_err() {
+            return Ok(Wait::Signalled);
+        }
         if start.elapsed().as_secs_f64() > timeout_s {
-            return Ok(false);
+            return Ok(Wait::TimedOut);
         }
         feed.evaluation_turn(session)?;
         feed.publish_status(session, false);
@@ -309,7 +343,7 @@ fn serve_evaluator_until(
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    Ok(true)
+    Ok(Wait::Done)
 }
 
 /// Stops the actors: they hand in what they sent while the learner keeps answering; then the
