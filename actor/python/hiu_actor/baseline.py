@@ -1,5 +1,6 @@
-"""`python -m hiu_actor.baseline --env ENV`: the random-policy row of an env's results: the
-evaluation protocol (as the evaluator runs it) with actions drawn uniformly from the action box.
+"""`python -m hiu_actor.baseline --env ENV`: the untrained rows of an env's results: the
+evaluation protocol (as the evaluator runs it) with actions drawn uniformly from the action box,
+and doing nothing (every action 0, or the nearest bound where the box leaves 0 out).
 
     python -m hiu_actor.baseline --env gymnasium:Reacher-v5 --episodes 100 --horizon 50
 """
@@ -17,11 +18,21 @@ from .evaluator import rollouts, summary
 def random_scores(env, episodes, horizon, seed):
     """Per task (mean return, std, success) of uniformly random actions."""
     rng = np.random.default_rng(seed)
+    return _scores(env, episodes, horizon, seed, lambda obs, column: rng.uniform(-1.0, 1.0, env.spec.action_dim))
+
+
+def zero_action_scores(env, episodes, horizon, seed):
+    """Per task (mean return, std, success) of doing nothing: the squashed action of 0."""
+    low, high = env.spec.action_low, env.spec.action_high
+    zero = np.clip(2.0 * (0.0 - low) / (high - low) - 1.0, -1.0, 1.0)
+    return _scores(env, episodes, horizon, seed, lambda obs, column: zero)
+
+
+def _scores(env, episodes, horizon, seed, act):
     protocol = SimpleNamespace(
         n_tasks=env.spec.n_tasks, episodes=episodes, horizon=horizon, seed=seed, ignore_done=0
     )
-    values = rollouts(env, protocol, lambda obs, column: rng.uniform(-1.0, 1.0, env.spec.action_dim))
-    return summary(values, env.spec.n_tasks)
+    return summary(rollouts(env, protocol, act), env.spec.n_tasks)
 
 
 def main(argv=None):
@@ -38,10 +49,11 @@ def main(argv=None):
         # A user's mistake (no such env, a tasks module that does not load): one line.
         print(f"hiu_actor.baseline: {e}", file=sys.stderr)
         return 2
-    scores = random_scores(env, args.episodes, args.horizon, args.seed)
-    print(f"random policy on {env.spec.id}, {args.episodes} episodes per task (mean +- std):")
-    for name, (mean, std, _) in zip(env.spec.task_names, scores):
-        print(f"  {name}: {mean:.2f} +- {std:.2f}")
+    for label, scores_of in (("random policy", random_scores), ("zero action", zero_action_scores)):
+        scores = scores_of(env, args.episodes, args.horizon, args.seed)
+        print(f"{label} on {env.spec.id}, {args.episodes} episodes per task (mean +- std):")
+        for name, (mean, std, _) in zip(env.spec.task_names, scores):
+            print(f"  {name}: {mean:.2f} +- {std:.2f}")
     return 0
 
 

@@ -89,7 +89,7 @@ class Navigation2D:
 
 class GymEnv:
     """A Gymnasium env whose scalar reward becomes the reward and done vectors of `tasks`
-    (`tasks(obs, action, next_obs, info) -> (rewards[K+1], dones[K+1])`, see `tasks.py`).
+    (`tasks(obs, action, next_obs, info, reward) -> (rewards[K+1], dones[K+1])`, see `tasks.py`).
     Episodes end on the env's termination or its time limit (Gymnasium's truncation)."""
 
     def __init__(self, gym_id, tasks, task_names, max_episode_steps=None):
@@ -121,9 +121,9 @@ class GymEnv:
         return self.obs
 
     def step(self, action):
-        next_obs, _, terminated, truncated, info = self.env.step(action)
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
         next_obs = np.asarray(next_obs, np.float32).ravel()
-        rewards, dones = self.tasks(self.obs, action, next_obs, info)
+        rewards, dones = self.tasks(self.obs, action, next_obs, info, float(reward))
         if terminated:
             # The env's own termination ends the compound task whatever the tasks say.
             dones = np.asarray(dones, bool).copy()
@@ -145,7 +145,7 @@ def make_env(name, max_episode_steps=None, tasks=None):
         else:
             raise ValueError(
                 f"--env {name}: no built-in tasks for {gym_id} (built in: "
-                f"{', '.join(BUILTIN_TASKS)}); give --tasks module:function"
+                f"{', '.join(BUILTIN_TASKS)}); give --tasks module:function or file.py:function"
             )
         return GymEnv(gym_id, fn, task_names_of(fn, f"--env {name}"))
     module, sep, attr = name.partition(":")

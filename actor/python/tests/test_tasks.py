@@ -55,3 +55,46 @@ def test_the_compound_reward_is_the_env_reward():
         _, rewards, _, _ = ours.step(action)
         _, reward, _, _, _ = plain.step(action)
         assert abs(rewards[2] - reward) <= 1e-6 * max(1.0, abs(reward))
+
+
+def test_the_pusher_v5_example_tasks_file_gives_reach_push_and_the_env_reward():
+    """configs/gym_pusher_tasks.py, loaded by its path as `--tasks` gives it: reach and push
+    each with the control cost, the compound task the env's own scalar reward."""
+    import os
+
+    import gymnasium
+
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
+    tasks = os.path.join(repo, "configs", "gym_pusher_tasks.py") + ":pusher_v5"
+    ours = make_env("gymnasium:Pusher-v5", tasks=tasks)
+    assert ours.spec.task_names == ["reach", "push", "compound"]
+    assert (ours.spec.obs_dim, ours.spec.action_dim, ours.spec.horizon) == (23, 7, 100)
+    plain = gymnasium.make("Pusher-v5")
+    ours.reset(5)
+    plain.reset(seed=5)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        action = rng.uniform(-2.0, 2.0, 7).astype(np.float32)
+        _, rewards, dones, _ = ours.step(action)
+        _, reward, _, _, info = plain.step(action)
+        ctrl = info["reward_ctrl"]
+        expected = [info["reward_near"] + ctrl, info["reward_dist"] + ctrl, reward]
+        np.testing.assert_allclose(rewards, expected, rtol=1e-5, atol=1e-6)
+        assert not dones.any()
+
+
+def test_a_tasks_function_of_four_arguments_still_works_and_a_missing_file_is_named():
+    import pytest
+
+    from hiu_actor.tasks import load_tasks, with_reward
+
+    def four(obs, action, next_obs, info):
+        return np.ones(3, np.float32), np.zeros(3, bool)
+
+    four.task_names = ["a", "b", "compound"]
+    wrapped = with_reward(four)
+    assert wrapped.task_names == ["a", "b", "compound"]
+    rewards, _ = wrapped(None, None, None, {}, 1.5)
+    assert rewards.tolist() == [1.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="no file .*nowhere.py"):
+        load_tasks("nowhere.py:tasks")

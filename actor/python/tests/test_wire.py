@@ -45,7 +45,7 @@ def test_every_header_is_laid_out_as_the_page_says():
         assert [(o, s, CTYPES[t], n) for o, s, t, n in doc] == code, struct.type_name()
         offset, size, _, _ = doc[-1]
         assert ctypes.sizeof(struct) == offset + size
-    assert ctypes.sizeof(wire.ActorAck) == 40
+    assert ctypes.sizeof(wire.ActorAck) == 48
     # The constants the page lists, as shared/tests/wire_doc.rs reads them for Rust.
     text = DOC.read_text(encoding="utf-8")
     assert re.search(rf"^\| `WIRE_FORMAT` \| {wire.WIRE_FORMAT} \|", text, re.M)
