@@ -500,7 +500,10 @@ fn sigterm_while_the_evaluator_owes_rows_stops_the_run_at_once() {
         .unwrap();
     let start = Instant::now();
     while !run.join("checkpoints").exists() || !run.join("train.log").exists() {
-        assert!(start.elapsed() < Duration::from_secs(120), "the run never started");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the run never started"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_secs(2));
@@ -517,7 +520,10 @@ fn sigterm_while_the_evaluator_owes_rows_stops_the_run_at_once() {
         stderr.contains("stopped by a signal with the evaluation of iteration"),
         "{stderr}"
     );
-    assert!(stderr.contains("continue with hiu train --resume"), "{stderr}");
+    assert!(
+        stderr.contains("continue with hiu train --resume"),
+        "{stderr}"
+    );
     // The learner waited 1.5 s for the rows, not the 120 s of eval.timeout_s.
     assert!(took < Duration::from_secs(30), "{took:?}");
     std::fs::remove_dir_all(&run).unwrap();

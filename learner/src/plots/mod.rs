@@ -2,6 +2,7 @@
 //! a sweep's report (with the final evaluations it quotes).
 
 pub mod baselines;
+pub mod convergence;
 pub mod curves;
 pub mod final_evaluation;
 pub mod picture;

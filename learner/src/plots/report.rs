@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 use hiu_shared::EnvSpec;
 
+use super::convergence::convergence_table;
 use crate::algo::tasks::task_label;
 use crate::config::{Algo, Config};
 use crate::plots::baselines::{baseline_row, baseline_scores, Baseline};
@@ -226,6 +227,7 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
              one by the evaluator's protocol).\n",
         );
     }
+    text.push_str(&convergence_table(&panels, config.train.iterations));
     text.push_str(&final_evaluations(&complete, spec, &order));
     text.push_str(&run_table(runs));
     Ok(text)
