@@ -315,6 +315,31 @@ fn two_python_actors_learn_navigation2d_within_12000_env_steps() {
     assert_clean_and_remove(&transport, &run);
 }
 
+/// Free-running Python actors (`--utd 0`) stream until the very end: a batch sent as the
+/// learner's subscriber goes away ends the actor's run like the Rust actor's (no `SendError`
+/// traceback), and every actor is counted as stopped, not died.
+#[test]
+fn free_running_python_actors_stop_cleanly_at_the_end_of_a_run() {
+    let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
+    let run = temp_dir("py-free");
+    let transport = transport_of(&run);
+    finish(
+        start_training(&run, 2, &["--utd", "0", "--steps", "3000"]),
+        Duration::from_secs(300),
+    );
+    let actors = table(&run.join("actors.csv"));
+    assert_eq!(actors.len(), 2, "{actors:?}");
+    for row in &actors {
+        assert_eq!(row["state"], "stopped", "{row:?}");
+        let log =
+            std::fs::read_to_string(run.join(format!("actors/actor-{}.log", row["actor_id"])))
+                .unwrap();
+        assert!(!log.contains("Traceback") && !log.contains("SendError"), "{log}");
+        assert!(log.contains(") stopped ("), "{log}");
+    }
+    assert_clean_and_remove(&transport, &run);
+}
+
 #[test]
 fn python_actors_and_a_python_evaluator_train_an_external_env_and_a_killed_evaluator_loses_no_row()
 {

@@ -14,6 +14,7 @@ import os
 import signal
 import time
 
+import iceoryx2 as iox2
 import numpy as np
 
 from . import wire
@@ -291,7 +292,13 @@ def run_actor(actor, transport, actor_id, batch_transitions, log=print, random_s
         h[0] = header  # a copy into the sample's header
         h.contents.sequence = sequence
         h.contents.policy_version = version if acting else 0
-        sample.assume_init().send()
+        try:
+            sample.assume_init().send()
+        except iox2.SendError as e:
+            # The learner's subscriber is gone (a run ending while this actor streams): the
+            # actor's run ends here, as the Rust actor's does.
+            reason = f"send failed: {e!r}"
+            break
         sequence += 1
         transitions_sent += batch_transitions
 
