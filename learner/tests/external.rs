@@ -427,32 +427,39 @@ fn a_report_and_a_plot_of_an_external_run_need_no_env_in_the_learner() {
     let _ = std::fs::remove_file(parent.with_extension("toml"));
 }
 
+/// `hiu train` of external Navigation2D into `run` for `steps` env steps with one actor, whose
+/// command is `sh -c SCRIPT hiu ARGS...` (`script` decides what each launched process is) and
+/// `eval.timeout_s` 120 s, in the background.
+fn start_scripted(run: &Path, script: &str, extra_actors: &str, steps: usize) -> Child {
+    let config = nav2d_config(run, NAV2D_SPEC);
+    let text = std::fs::read_to_string(&config).unwrap();
+    let extra = format!(
+        "\n[actors]\ncommand = [\"sh\", \"-c\", {script:?}, {:?}]\n{extra_actors}",
+        env!("CARGO_BIN_EXE_hiu")
+    );
+    let text = text.replace("[eval]\n", "[eval]\ntimeout_s = 120.0\n") + &extra;
+    std::fs::write(&config, text).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_hiu"))
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(run)
+        .args(["--actors", "1", "--steps", &steps.to_string()])
+        .current_dir(workspace_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 #[test]
 fn an_evaluator_that_cannot_run_ends_the_run_at_once_not_after_the_timeout() {
     let run = temp_dir("external-no-evaluator");
     // The actors are `hiu actor`; the evaluator (the same command with --evaluate) fails.
     let script = "case \"$*\" in *--evaluate*) echo 'evaluator: cannot load the env' >&2; \
                   exit 4;; esac; exec \"$0\" actor \"$@\"";
-    let config = nav2d_config(&run, NAV2D_SPEC);
-    let text = std::fs::read_to_string(&config).unwrap();
-    let extra = format!(
-        "\n[actors]\ncommand = [\"sh\", \"-c\", {script:?}, {:?}]\nmax_restarts = 1\n",
-        env!("CARGO_BIN_EXE_hiu")
-    );
-    let text = text.replace("[eval]\n", "[eval]\ntimeout_s = 120.0\n") + &extra;
-    std::fs::write(&config, text).unwrap();
     let start = Instant::now();
-    let child = Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["train", "--quiet", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(&run)
-        .args(["--actors", "1", "--steps", "2000"])
-        .current_dir(workspace_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = start_scripted(&run, script, "max_restarts = 1\n", 2000);
     let out = output_within(child, Duration::from_secs(120), "the run");
     let took = start.elapsed();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -479,25 +486,7 @@ fn an_evaluator_that_cannot_run_ends_the_run_at_once_not_after_the_timeout() {
 fn sigterm_while_the_evaluator_owes_rows_stops_the_run_at_once() {
     let run = temp_dir("external-sigterm");
     let script = "case \"$*\" in *--evaluate*) exec sleep 600;; esac; exec \"$0\" actor \"$@\"";
-    let config = nav2d_config(&run, NAV2D_SPEC);
-    let text = std::fs::read_to_string(&config).unwrap();
-    let extra = format!(
-        "\n[actors]\ncommand = [\"sh\", \"-c\", {script:?}, {:?}]\n",
-        env!("CARGO_BIN_EXE_hiu")
-    );
-    let text = text.replace("[eval]\n", "[eval]\ntimeout_s = 120.0\n") + &extra;
-    std::fs::write(&config, text).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["train", "--quiet", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(&run)
-        .args(["--actors", "1", "--steps", "100000"])
-        .current_dir(workspace_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = start_scripted(&run, script, "", 100_000);
     let start = Instant::now();
     while !run.join("checkpoints").exists() || !run.join("train.log").exists() {
         assert!(

@@ -334,7 +334,10 @@ fn free_running_python_actors_stop_cleanly_at_the_end_of_a_run() {
         let log =
             std::fs::read_to_string(run.join(format!("actors/actor-{}.log", row["actor_id"])))
                 .unwrap();
-        assert!(!log.contains("Traceback") && !log.contains("SendError"), "{log}");
+        assert!(
+            !log.contains("Traceback") && !log.contains("SendError"),
+            "{log}"
+        );
         assert!(log.contains(") stopped ("), "{log}");
     }
     assert_clean_and_remove(&transport, &run);
