@@ -96,7 +96,7 @@ impl Navigation2D {
 }
 
 impl Env for Navigation2D {
-    /// The position is clamped to +-`BOUND` (7); the largest reward magnitude measured over 300
+    /// The position is clamped to +-`BOUND` (7); the largest reward magnitude measured over 150
     /// episodes of random and extreme actions is 32.4.
     fn value_bounds(&self) -> ValueBounds {
         ValueBounds {

@@ -136,7 +136,7 @@ impl Reacher {
 
 impl Env for Reacher {
     /// Angles within the joint limits (2.18 rad), speeds measured under 1 rad/s and rewards
-    /// under 3 over 300 episodes of random and extreme torques.
+    /// under 3 over 150 episodes of random and extreme torques.
     fn value_bounds(&self) -> ValueBounds {
         ValueBounds {
             obs: 10.0,

@@ -2,13 +2,15 @@
 //! ingress enforces) hold over episodes of random, held-extreme and bang-bang actions, with
 //! room to spare (at most three quarters of either bound reached).
 
-use hiu_envs::{make_env, ValueBounds, ENV_NAMES};
+use hiu_envs::pusher::ObsLayout;
+use hiu_envs::{build_env, make_env, EnvOptions, Named, ValueBounds, ENV_NAMES};
 use hiu_shared::Rng;
 
-/// The largest |observation entry| and |reward| over 150 episodes of `name`: a third each of
-/// uniform random actions, one extreme action held, and extremes drawn anew every step.
-fn largest_values(name: &str) -> (f32, f32) {
-    let mut env = make_env(name, None).unwrap();
+/// The largest |observation entry| and |reward| over 150 episodes of `name` built with
+/// `options`: a third each of uniform random actions, one extreme action held, and extremes
+/// drawn anew every step.
+fn largest_values(name: &str, options: &EnvOptions) -> (f32, f32) {
+    let mut env = build_env(name, options).unwrap();
     let spec = env.spec().clone();
     let (mut obs, mut next) = (vec![0.0f32; spec.obs_dim], vec![0.0f32; spec.obs_dim]);
     let (mut reward, mut done) = (vec![0.0f32; spec.n_tasks()], vec![false; spec.n_tasks()]);
@@ -53,7 +55,20 @@ fn every_env_stays_well_within_the_bounds_it_declares() {
     for &name in ENV_NAMES {
         let bounds = make_env(name, None).unwrap().value_bounds();
         assert_ne!(bounds, ValueBounds::UNDECLARED, "{name} declares no bounds");
-        let (obs, reward) = largest_values(name);
+        // Every Pusher observation layout, the others' one.
+        let layouts: Vec<Option<ObsLayout>> = match name == "pusher" {
+            true => ObsLayout::VARIANTS.iter().map(|&(_, l)| Some(l)).collect(),
+            false => vec![None],
+        };
+        let (mut obs, mut reward) = (0.0f32, 0.0f32);
+        for obs_layout in layouts {
+            let options = EnvOptions {
+                obs_layout,
+                ..EnvOptions::default()
+            };
+            let (o, r) = largest_values(name, &options);
+            (obs, reward) = (obs.max(o), reward.max(r));
+        }
         println!(
             "{name}: |obs| up to {obs} of {}, |reward| up to {reward} of {}",
             bounds.obs, bounds.reward

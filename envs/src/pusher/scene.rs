@@ -368,8 +368,8 @@ fn signed_distance(p1: &Pose, s1: &dyn Shape, p2: &Pose, s2: &dyn Shape) -> f64 
 }
 
 impl Env for Pusher {
-    /// Every layout's entries stay within a few metres or decimetres (2.2 measured in the
-    /// default one); rewards measured under 7.4 over 300 episodes of random and extreme torques.
+    /// Observation entries measured up to 2.2 in the default layout and 11.0 in decimetres,
+    /// rewards up to 7.2, over 150 episodes of random and extreme torques per layout.
     fn value_bounds(&self) -> ValueBounds {
         ValueBounds {
             obs: 50.0,
