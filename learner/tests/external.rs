@@ -8,7 +8,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{hiu, temp_dir, workspace_root};
-use run_tables::{kill_evaluator_after, table};
+use run_tables::{kill_evaluator_after, table, table_returns};
 use waiting::output_within;
 
 #[allow(dead_code)]
@@ -134,16 +134,6 @@ fn local_eval(run: &Path, weights: &Path, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).to_string()
 }
 
-/// The mean return per task (compound first) of `hiu eval`'s table `text`.
-fn table_returns(text: &str) -> Vec<String> {
-    text.lines()
-        .filter(|l| l.starts_with("| ") && !l.starts_with("| task"))
-        // The policies' rows, not what doing nothing scores beside them.
-        .filter(|l| !l.contains("| zero action |"))
-        .map(|l| l.split('|').nth(3).unwrap().trim().to_string())
-        .collect()
-}
-
 /// `hiu train` of external Navigation2D for `steps` env steps into `run`, 2 Rust actors and the
 /// Rust evaluator, in the background (stderr piped).
 fn start_external(run: &Path, steps: usize) -> Child {
@@ -203,11 +193,55 @@ fn assert_rows_are_the_evaluators_and_remove(run: &Path, last: usize, checkpoint
     assert_eq!(final_csv, std::fs::read_to_string(&csv).unwrap());
     let final_table = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
     assert_eq!(table_returns(&final_table), table_returns(&local));
+    assert_hiu_eval_repeats_the_final_evaluation(run, &csv, &final_csv);
     let _ = std::fs::remove_file(&csv);
     let transport = hiu_shared::wire::Transport::create_for_run(run).unwrap();
     assert!(!transport.has_files(), "iceoryx2 files remain");
     std::fs::remove_dir_all(run).unwrap();
     let _ = std::fs::remove_file(run.with_extension("toml"));
+}
+
+/// `hiu eval` of the external run itself, by its evaluator: the final evaluation's 100
+/// episodes per task again, episode by episode (`final_csv`); more episodes than the
+/// evaluator was sized for, and `--sampled`, are refused in one line.
+fn assert_hiu_eval_repeats_the_final_evaluation(run: &Path, csv: &Path, final_csv: &str) {
+    let dir = run.to_str().unwrap();
+    let out = hiu(&[
+        "eval",
+        dir,
+        "--episodes",
+        "100",
+        "--episodes-csv",
+        csv.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{out:?}");
+    assert!(
+        stderr.contains("evaluating on the run's evaluator (pid "),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read_to_string(csv).unwrap(), final_csv);
+    let table = String::from_utf8_lossy(&out.stdout);
+    let final_table = std::fs::read_to_string(run.join("final_eval.txt")).unwrap();
+    assert_eq!(table_returns(&table), table_returns(&final_table));
+    for (args, says) in [
+        (
+            vec!["--episodes", "101"],
+            "answers at most 100 episodes per task",
+        ),
+        (
+            vec!["--sampled"],
+            "--sampled: an external env's evaluator acts",
+        ),
+    ] {
+        let out = hiu(&[&["eval", dir][..], &args].concat());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{out:?}");
+        assert!(
+            stderr.contains(says) && stderr.lines().count() == 1,
+            "{stderr}"
+        );
+    }
 }
 
 #[test]

@@ -6,12 +6,12 @@
 //! The Python side lives in a virtual environment: `HIU_PYTHON` names its interpreter, else
 //! `<workspace>/.venv/bin/python`, which `bash .ci/setup-python` creates.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{temp_dir, workspace_root};
+use common::{python, temp_dir, workspace_root};
 use hiu_shared::nn::Rows;
 use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet, LOG_STD_MAX, LOG_STD_MIN};
 use hiu_shared::wire::Transport;
@@ -38,20 +38,6 @@ static MACHINE: Mutex<()> = Mutex::new(());
 
 /// The Python actor's `--env` for the Navigation2D port.
 const NAV2D_PORT: &str = "hiu_actor.envs:Navigation2D";
-
-/// The interpreter of the venv that holds `hiu_actor`.
-fn python() -> PathBuf {
-    let path = match std::env::var_os("HIU_PYTHON") {
-        Some(p) => PathBuf::from(p),
-        None => workspace_root().join(".venv/bin/python"),
-    };
-    assert!(
-        path.exists(),
-        "no Python for the Python actor at {} (HIU_PYTHON or <workspace>/.venv): run `bash .ci/setup-python` first",
-        path.display()
-    );
-    path
-}
 
 fn as_bytes(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()

@@ -3,6 +3,7 @@
 //! What a run used is written back, fully resolved, to `RUN_DIR/config.toml`; training with that
 //! file reproduces the run.
 
+mod actors;
 mod error;
 mod external;
 mod hyper;
@@ -10,10 +11,11 @@ mod precision;
 mod sections;
 mod validate;
 
+pub use actors::{ActorsConfig, IngressConfig};
 pub use error::ConfigError;
 pub use hyper::Hyper;
 pub use precision::{kernel_name, Precision};
 pub use sections::{
-    ActorsConfig, Algo, CheckpointConfig, Config, EnvConfig, EvalConfig, IngressConfig,
-    NetworkConfig, RunConfig, TrainConfig, DEFAULT_EVAL_TIMEOUT_S,
+    Algo, CheckpointConfig, Config, EnvConfig, EvalConfig, NetworkConfig, RunConfig, TrainConfig,
+    DEFAULT_EVAL_TIMEOUT_S,
 };

@@ -9,7 +9,7 @@ use hiu_envs::pusher::{CaptureStarts, ObsLayout};
 use hiu_envs::Named;
 use serde::{Deserialize, Serialize};
 
-use super::{kernel_name, ConfigError, Hyper, Precision};
+use super::{kernel_name, ActorsConfig, ConfigError, Hyper, IngressConfig, Precision};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -342,68 +342,6 @@ pub struct EvalConfig {
 
 /// Seconds the learner waits for an external evaluation by default.
 pub const DEFAULT_EVAL_TIMEOUT_S: f64 = 300.0;
-
-/// The multi-process mode: actor processes feeding the learner through shared memory.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ActorsConfig {
-    /// Actor processes `hiu train` starts; 0 steps the env inside the learner's process
-    /// (the paper's loop, deterministic).
-    pub count: usize,
-    /// Transitions per published batch.
-    pub batch_transitions: usize,
-    /// Update-to-data ratio: gradient steps per inserted transition (Reverb's
-    /// samples-per-insert); 0 lets both sides run free (throughput benchmarking).
-    pub utd: f64,
-    /// How far, in transitions, data may run ahead of (or behind) `utd` x gradient steps
-    /// before the side ahead waits.
-    pub utd_tolerance: usize,
-    /// Gradient steps between policy broadcasts.
-    pub weights_every: usize,
-    /// Restarts of one actor slot after crashes before the launcher gives up on it.
-    pub max_restarts: usize,
-    /// The actor program and its first arguments, e.g. the Python actor of `actor/python/`
-    /// (docs/usage.md, "Python actors": its interpreter, `-m`, the package, `--env`, an env); the
-    /// launcher appends `--run RUN_DIR --id I --seed S`. Empty: this `hiu` binary's `actor`
-    /// subcommand.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub command: Vec<String>,
-    /// Seconds without a batch while the learner waits for data before it checkpoints and
-    /// stops the run with an error (stuck or stopped actors).
-    pub stall_timeout_s: f64,
-}
-
-impl Default for ActorsConfig {
-    fn default() -> Self {
-        ActorsConfig {
-            count: 2,
-            batch_transitions: 32,
-            utd: 1.0,
-            utd_tolerance: 128,
-            weights_every: 20,
-            max_restarts: 5,
-            command: Vec::new(),
-            stall_timeout_s: 30.0,
-        }
-    }
-}
-
-/// What the learner admits from actor processes, checked once per record on arrival.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct IngressConfig {
-    /// Bound on |x| of observation entries; a batch with a larger one is rejected whole. Unset:
-    /// the env's own bound (`Env::value_bounds`; 1e6 for an external env), which the resolved
-    /// config records; set, it replaces it (to widen it, say).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_abs_obs: Option<f64>,
-    /// Bound on |r| of reward entries, as `max_abs_obs`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_abs_reward: Option<f64>,
-    /// Publish every admitted batch again on `hiu/tap` for observers (lossy for them, never
-    /// for the learner); costs one copy per batch.
-    pub tap: bool,
-}
 
 /// When `RUN_DIR/checkpoints/` gets a checkpoint. One is written at an iteration's end when
 /// either interval has passed (0 turns an interval off), and always at the end of the run.

@@ -7,7 +7,6 @@ use std::time::{Duration, Instant};
 use hiu_shared::wire::{parse_actor_node_name, Transport, LEARNER_NODE};
 
 use crate::run::error::TrainError;
-use crate::run::session::Session;
 
 /// How long the actors of a dead learner get to leave on their own (they check on their
 /// learner within 2 s of its death), and then after a SIGTERM, before a SIGKILL.
@@ -17,10 +16,10 @@ const STALE_ACTORS_STOP: Duration = Duration::from_secs(2);
 /// Makes the run's iceoryx2 prefix ours: removes what a killed run left, refuses to share
 /// it with live processes of another learner, and waits for (then stops) the actors of a
 /// learner that died.
-pub fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), TrainError> {
+pub fn claim_prefix(transport: &Transport, log: &mut dyn FnMut(&str)) -> Result<(), TrainError> {
     let removed = transport.remove_dead_nodes();
     if !removed.is_empty() {
-        session.log(&format!(
+        log(&format!(
             "removed stale iceoryx2 resources of dead node(s): {}",
             removed.join(", ")
         ));
@@ -35,7 +34,7 @@ pub fn claim_prefix(transport: &Transport, session: &mut Session) -> Result<(), 
             transport.prefix()
         )));
     }
-    see_off_stale_actors(transport, session);
+    see_off_stale_actors(transport, log);
     transport.remove_dead_nodes();
     if transport.live_node_names().is_empty() {
         transport.remove_files();
@@ -57,13 +56,13 @@ fn stale_actors(transport: &Transport) -> Vec<(String, u32)> {
 /// those left: SIGTERM, and SIGKILL after `STALE_ACTORS_STOP`. Each step is logged. Only while
 /// the dead learner's `transitions` service exists: an actor started before any learner holds
 /// no service and waits for this one to create them.
-fn see_off_stale_actors(transport: &Transport, session: &mut Session) {
+fn see_off_stale_actors(transport: &Transport, log: &mut dyn FnMut(&str)) {
     let stale = stale_actors(transport);
     if stale.is_empty() || !transport.has_transitions_service() {
         return;
     }
     let names: Vec<&str> = stale.iter().map(|(n, _)| n.as_str()).collect();
-    session.log(&format!(
+    log(&format!(
         "waiting up to {} s for {} actor(s) of a learner that is gone to leave: {}",
         STALE_ACTORS_LEAVE.as_secs(),
         stale.len(),
@@ -71,7 +70,7 @@ fn see_off_stale_actors(transport: &Transport, session: &mut Session) {
     ));
     let start = Instant::now();
     if wait_until_gone(transport, STALE_ACTORS_LEAVE) {
-        session.log(&format!(
+        log(&format!(
             "they left after {:.1} s",
             start.elapsed().as_secs_f64()
         ));
@@ -80,7 +79,7 @@ fn see_off_stale_actors(transport: &Transport, session: &mut Session) {
     for (signal, name) in [(libc::SIGTERM, "SIGTERM"), (libc::SIGKILL, "SIGKILL")] {
         let left = stale_actors(transport);
         let names: Vec<&str> = left.iter().map(|(n, _)| n.as_str()).collect();
-        session.log(&format!("stopping them with {name}: {}", names.join(", ")));
+        log(&format!("stopping them with {name}: {}", names.join(", ")));
         for (_, pid) in &left {
             // SAFETY: kill(2) with a pid read off a live node of this run's prefix.
             unsafe { libc::kill(*pid as libc::pid_t, signal) };

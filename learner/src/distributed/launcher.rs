@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 use hiu_actor::slot_file;
 use hiu_shared::Rng;
 
+use crate::config::ActorsConfig;
+
 /// The first restart waits this long; each further one twice as long.
 const FIRST_BACKOFF: Duration = Duration::from_millis(250);
 const MAX_BACKOFF: Duration = Duration::from_secs(8);
@@ -42,37 +44,52 @@ struct Slot {
 pub struct Launcher {
     /// The program and its first arguments.
     command: Vec<std::ffi::OsString>,
+    /// Where they run (`actors.workdir`; unset: where `hiu` runs).
+    workdir: Option<PathBuf>,
+    /// Absolute: the commands may run elsewhere.
     run_dir: PathBuf,
     slots: Vec<Slot>,
     max_restarts: usize,
     seeds: Rng,
     /// Restarts done, over all slots.
     pub restarts: u64,
+    /// The latest crash: who, how, and the end of its log (for the run's last word when no
+    /// actor is left).
+    pub last_crash: Option<String>,
 }
 
 impl Launcher {
-    /// Starts `count` actors: `command` (program, then its first arguments), or this `hiu`
-    /// binary's `actor` subcommand when `command` is empty; and an evaluator when `evaluator`.
+    /// Starts `actors.count` actors: `actors.command` (program, then its first arguments), or
+    /// this `hiu` binary's `actor` subcommand when it is empty; and an evaluator when
+    /// `evaluator`. Each slot restarts up to `actors.max_restarts` times.
     pub fn start(
         run_dir: &Path,
-        count: usize,
-        command: &[String],
-        max_restarts: usize,
+        actors: &ActorsConfig,
         seed: u64,
         evaluator: bool,
     ) -> Result<Launcher, String> {
-        let command = if command.is_empty() {
-            let exe =
-                std::env::current_exe().map_err(|e| format!("cannot find the hiu binary: {e}"))?;
-            vec![exe.into_os_string(), "actor".into()]
-        } else {
-            command.iter().map(Into::into).collect()
+        let command = match actors.program() {
+            None => {
+                let exe = std::env::current_exe()
+                    .map_err(|e| format!("cannot find the hiu binary: {e}"))?;
+                vec![exe.into_os_string(), "actor".into()]
+            }
+            Some(program) => std::iter::once(program.into_os_string())
+                .chain(actors.command[1..].iter().map(Into::into))
+                .collect(),
         };
+        if let Some(dir) = actors.workdir.as_ref().filter(|d| !d.is_dir()) {
+            return Err(format!("actors.workdir {}: no such folder", dir.display()));
+        }
+        let count = actors.count;
+        let run_dir = std::path::absolute(run_dir)
+            .map_err(|e| format!("cannot resolve {}: {e}", run_dir.display()))?;
         let logs = run_dir.join("actors");
         fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
         let mut launcher = Launcher {
             command,
-            run_dir: run_dir.to_path_buf(),
+            workdir: actors.workdir.clone(),
+            run_dir,
             slots: (0..count as u32 + evaluator as u32)
                 .map(|id| Slot {
                     id,
@@ -82,9 +99,10 @@ impl Launcher {
                     restart_at: None,
                 })
                 .collect(),
-            max_restarts,
+            max_restarts: actors.max_restarts,
             seeds: Rng::new(seed),
             restarts: 0,
+            last_crash: None,
         };
         for i in 0..launcher.slots.len() {
             launcher.spawn(i)?;
@@ -103,7 +121,11 @@ impl Launcher {
         let err = log
             .try_clone()
             .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
-        let child = Command::new(&self.command[0])
+        let mut command = Command::new(&self.command[0]);
+        if let Some(dir) = &self.workdir {
+            command.current_dir(dir);
+        }
+        let child = command
             .args(&self.command[1..])
             .arg("--run")
             .arg(&self.run_dir)
@@ -145,6 +167,10 @@ impl Launcher {
                     slot.child = None;
                     if !exit.clean {
                         let why = log_tail(&slot_log(&self.run_dir, slot.id, slot.evaluator));
+                        self.last_crash = Some(format!(
+                            "{who} (pid {}) {}; {why}",
+                            exit.pid, exit.description
+                        ));
                         if slot.restarts < self.max_restarts {
                             let backoff = (FIRST_BACKOFF * 2u32.pow(slot.restarts.min(5) as u32))
                                 .min(MAX_BACKOFF);

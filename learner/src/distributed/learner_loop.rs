@@ -76,7 +76,7 @@ pub fn run_with_actors(mut session: Session) -> Result<TrainOutcome, TrainError>
     ));
 
     let transport = Transport::create_for_run(&session.run_dir).map_err(TrainError::Io)?;
-    claim_prefix(&transport, &mut session)?;
+    claim_prefix(&transport, &mut |line| session.log(line))?;
     let node = transport.node(LEARNER_NODE).map_err(TrainError::Io)?;
     let mut feed = ActorFeed::open(&mut session, &transport, &node)?;
     let mut launcher = start_actors(&mut session, &transport)?;
@@ -129,9 +129,7 @@ fn start_actors(session: &mut Session, transport: &Transport) -> Result<Launcher
     let a = session.config.actors.clone();
     let launcher = Launcher::start(
         &session.run_dir,
-        a.count,
-        &a.command,
-        a.max_restarts,
+        &a,
         actor_seed_base(session),
         session.config.env.external,
     )
@@ -195,9 +193,13 @@ fn run_loop(
                 return Ending::failed(e, false);
             }
             if !feed.any_live() && launcher.exhausted() {
-                let why = "no actor is alive and none can be restarted (all stopped, or crashed \
-                           past actors.max_restarts)";
-                return Ending::failed(TrainError::Io(why.to_string()), true);
+                let mut why = "no actor is alive and none can be restarted (all stopped, or \
+                               crashed past actors.max_restarts)"
+                    .to_string();
+                if let Some(crash) = &launcher.last_crash {
+                    why.push_str(&format!("; the last crash: {crash}"));
+                }
+                return Ending::failed(TrainError::Io(why), true);
             }
         }
         if admitted == 0 && stepped == 0 {

@@ -2,6 +2,8 @@
 
 mod claim;
 mod clean;
+mod eval_link;
+mod evaluate_external;
 mod evaluator;
 mod external_eval;
 mod feed;
@@ -10,6 +12,8 @@ mod launcher;
 mod learner_loop;
 
 pub use clean::clean_leftovers;
+pub use eval_link::Scoring;
+pub use evaluate_external::evaluate_external;
 pub use evaluator::run_evaluator;
 pub use ingress::{Ingress, Rejection, Stream, StreamState};
 pub use launcher::{ActorExit, Launcher};

@@ -154,8 +154,12 @@ impl Keys<'_> {
         let mut envs: Vec<(String, &str)> = Vec::new();
         for (i, path) in configs.iter().enumerate() {
             let key = format!("{}configs[{i}] = \"{path}\"", self.prefix);
-            let config = Config::load(&base.join(path))
-                .map_err(|e| error(self.file, format!("{key}: {e}")))?;
+            let file = base.join(path);
+            let mut config =
+                Config::load(&file).map_err(|e| error(self.file, format!("{key}: {e}")))?;
+            config
+                .actors
+                .anchor(file.parent().unwrap_or(Path::new(".")));
             if let Some((_, other)) = envs.iter().find(|(env, _)| *env == config.env.name) {
                 return Err(error(
                     self.file,

@@ -18,6 +18,21 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
+/// The interpreter of the venv that holds `hiu_actor` (not every test file runs Python).
+#[allow(dead_code)]
+pub fn python() -> PathBuf {
+    let path = match std::env::var_os("HIU_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => workspace_root().join(".venv/bin/python"),
+    };
+    assert!(
+        path.exists(),
+        "no Python for the Python actor at {} (HIU_PYTHON or <workspace>/.venv): run `bash .ci/setup-python` first",
+        path.display()
+    );
+    path
+}
+
 pub fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hiu-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -153,3 +153,13 @@ pub fn kill_evaluator_after(run: &Path, answers: usize, timeout: Duration) -> St
     assert!(killed.unwrap().success(), "kill -9 {pid}");
     pid
 }
+
+/// The mean return per task (compound first) of `hiu eval`'s table `text`.
+pub fn table_returns(text: &str) -> Vec<String> {
+    text.lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| task"))
+        // The policies' rows, not what doing nothing scores beside them.
+        .filter(|l| !l.contains("| zero action |"))
+        .map(|l| l.split('|').nth(3).unwrap().trim().to_string())
+        .collect()
+}

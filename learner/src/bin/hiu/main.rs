@@ -1,32 +1,27 @@
 //! `hiu`: the command line of the HIU-SAC system.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hiu_learner::algo::lanes::Lanes;
-use hiu_learner::algo::qnet::QNet;
-use hiu_learner::algo::tasks::build_policy;
-use hiu_learner::config::{Algo, Config, Precision};
+use hiu_learner::config::{Algo, Precision};
 use hiu_learner::console;
 use hiu_learner::distributed::clean_leftovers;
-use hiu_learner::eval::{eval_spec, report_title, EvalSpec, EvaluationReport};
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
 use hiu_learner::run::error::TrainError;
-use hiu_learner::run::policy_file::{load_policy, POLICY_FILE};
-use hiu_learner::run::state::checkpoint_nets;
 use hiu_learner::sweep::run_sweep;
 use hiu_learner::train::{resume, train, Display};
 
 mod actor_command;
 mod critic_command;
+mod eval_command;
 mod rollout_command;
 mod train_command;
 
 use actor_command::{run_actor, ActorCommand};
+use eval_command::evaluate_run;
 use hiu_learner::distributed::run_evaluator;
 use rollout_command::record;
 use train_command::{default_run_dir, resolve};
@@ -369,59 +364,6 @@ fn plot(run_dirs: &[PathBuf], out: Option<PathBuf>) -> Result<String, String> {
         }
     }
     Ok(written)
-}
-
-/// `hiu eval`: every task's evaluation as a table.
-fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
-    let run = args.run_dir.as_path();
-    let config = Config::load(&run.join("config.toml")).map_err(|e| e.to_string())?;
-    let episodes = args.episodes.unwrap_or(config.eval.episodes);
-    if episodes == 0 {
-        return Err("--episodes 0: must be at least 1".into());
-    }
-    // Up to two threads share the episodes, each with its own env.
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(2));
-    let mut envs = (0..threads)
-        .map(|_| config.env.make(Some(config.eval.horizon)))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| e.to_string())?;
-    let spec = envs[0].spec().clone();
-    let (policy, tasks) = build_policy(&config, &spec).map_err(|e| e.to_string())?;
-    let weights = args
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| run.join(POLICY_FILE));
-    let params = if weights.is_dir() {
-        let q = QNet::for_policy(&policy);
-        checkpoint_nets(&weights, &policy, &q)?.0
-    } else {
-        load_policy(&weights, &policy)?
-    };
-    let eval = EvalSpec {
-        sampled: args.sampled,
-        ..eval_spec(&config, episodes)
-    };
-    // Refused before the evaluation, not after it.
-    let csv_file = args
-        .episodes_csv
-        .as_ref()
-        .map(|path| {
-            std::fs::File::create(path)
-                .map(|file| (path, file))
-                .map_err(|e| format!("cannot write {}: {e}", path.display()))
-        })
-        .transpose()?;
-    let lanes = Lanes::new(threads);
-    let title = report_title(&config, &spec, &weights, args.sampled);
-    let report =
-        EvaluationReport::run(&mut envs, &lanes, (&policy, &params), &tasks, &eval, &title);
-    let mut table = report.table;
-    if let Some((path, mut file)) = csv_file {
-        file.write_all(report.csv.as_bytes())
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        table.push_str(&format!("per-episode rows: {}\n", path.display()));
-    }
-    Ok(table)
 }
 
 /// clap's multi-line usage error as one line: what was wrong and what is allowed.
