@@ -1044,9 +1044,24 @@ fn non_finite_losses_roll_back_to_the_newest_checkpoint_or_stop_the_run() {
         &run.join("checkpoints/iter-000010"),
         Duration::from_secs(120),
     );
-    drop(poison(&transport));
+    let (ports, node) = poison(&transport);
     let line = wait_for_log_line(&run, "rollback 1 to checkpoint", Duration::from_secs(60));
     assert!(line.contains("network"), "{line}");
+    // The poisoner's stream stands out in what came since the checkpoint: quarantined, its
+    // next batch rejected and counted, the real actor's not.
+    let quarantined = wait_for_log_line(&run, "quarantined actor", Duration::from_secs(5));
+    assert!(
+        quarantined.contains("quarantined actor 77 (pid 1, publisher")
+            && quarantined.contains("its rewards since the checkpoint reached |3e38|"),
+        "{quarantined}"
+    );
+    let mut record = NAV2D_RECORD;
+    record[4..7].fill(3e38);
+    send_batch(&ports, nav2d_header(77, 1, 1), &record, 16);
+    let rejected =
+        "rejected batch 1 of actor 77 (pid 1): its stream is quarantined since a rollback";
+    wait_for_log_line(&run, rejected, Duration::from_secs(20));
+    drop((ports, node));
     // The iteration it failed in, redone and passed: 3 rows beyond it.
     let failed_in = number_after(&line, "iteration ") as usize;
     wait_until(
@@ -1063,6 +1078,23 @@ fn non_finite_losses_roll_back_to_the_newest_checkpoint_or_stop_the_run() {
     assert!(
         log.contains("1 rollback(s) after non-finite values"),
         "{log}"
+    );
+    let summary = |actor: &str| {
+        let start = format!("actor {actor} (pid ");
+        log.lines()
+            .find(|l| l.starts_with(&start))
+            .unwrap_or_else(|| panic!("{log}"))
+            .to_string()
+    };
+    let poisoner = summary("77");
+    assert!(
+        poisoner.contains(", quarantined): 1 batches received, 1 rejected"),
+        "{poisoner}"
+    );
+    let actor = summary("0");
+    assert!(
+        actor.contains(" 0 rejected, 0 missing") && !actor.contains("quarantined"),
+        "{actor}"
     );
     assert_clean_and_remove(&transport, &run);
 
@@ -1189,7 +1221,7 @@ fn an_actor_that_cannot_start_shows_why_and_the_run_stops() {
     let why = "ModuleNotFoundError: No module named 'pusher_tasks'";
     let extra = format!(
         "[actors]\ncommand = [\"sh\", \"-c\", \"echo starting; echo \\\"{why}\\\" >&2; exit 3\"]\n\
-         max_restarts = 1"
+         max_restarts = 3"
     );
     let config = nav2d_config_with(&run, &extra);
     let child = start_training_with(&config, &run, &["--actors", "1", "--steps", "20000"]);
@@ -1200,15 +1232,19 @@ fn an_actor_that_cannot_start_shows_why_and_the_run_stops() {
     );
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     let actor_log = run.join("actors/actor-0.log");
+    // The third start fails as the second did (the same end of its log): a fault that a
+    // restart cannot mend, so the third restart is not tried.
+    let again = "not restarted (it failed the same way at its last start, within 10 s";
     for (line, end) in [
-        ("restarting in 250 ms (1 of 1 restarts)", 0),
-        ("not restarted (limit of 1 restarts reached)", 1),
+        ("restarting in 250 ms (1 of 3 restarts)", 0),
+        ("restarting in 500 ms (2 of 3 restarts)", 1),
+        (again, 1),
     ] {
         let found = log
             .lines()
             .find(|l| l.contains(line))
             .unwrap_or_else(|| panic!("no {line:?} in\n{log}"));
-        // The log's last lines, the second time those of both attempts.
+        // The log's last lines; from the second start on, those of two attempts.
         let tail = match end {
             0 => format!("starting / {why}"),
             _ => format!("{why} / starting / {why}"),

@@ -3,6 +3,7 @@
 //! started from a folder outside the repository, and `hiu eval` of the finished run by its
 //! Python evaluator.
 
+use std::path::Path;
 use std::process::{Command, Output};
 
 use common::{python, temp_dir, workspace_root};
@@ -18,7 +19,7 @@ mod run_tables;
 mod waiting;
 
 /// `hiu args` run in `dir`.
-fn hiu_in(dir: &std::path::Path, args: &[&str]) -> Output {
+fn hiu_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hiu"))
         .args(args)
         .current_dir(dir)
@@ -80,42 +81,97 @@ fn the_pusher_example_trains_from_outside_the_repository_and_hiu_eval_repeats_it
     std::fs::remove_dir_all(&outside).unwrap();
 }
 
-#[test]
-fn an_env_whose_action_box_is_not_the_configs_stops_the_run_at_once_saying_why() {
-    python();
-    let outside = temp_dir("own-env-box");
-    std::fs::create_dir_all(&outside).unwrap();
-    // The example with a narrower box than Pusher-v5's, run where the example's files are.
+/// `configs/gym_pusher.toml` with `edits` (from, to) applied, written to `dir`/`name`, its
+/// command run where the example's files are (`actors.workdir`).
+fn edited_example(dir: &Path, name: &str, edits: &[(&str, &str)]) -> String {
     let example =
         std::fs::read_to_string(workspace_root().join("configs/gym_pusher.toml")).unwrap();
     let configs = workspace_root().join("configs");
-    let narrow = example
-        .replace(
-            "action_high = [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]",
-            "action_high = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]",
-        )
-        .replace(
-            "[actors]\n",
-            &format!("[actors]\nworkdir = {:?}\n", configs.to_str().unwrap()),
-        );
-    assert_ne!(narrow, example);
-    std::fs::write(outside.join("narrow.toml"), narrow).unwrap();
+    let workdir = format!("[actors]\nworkdir = {:?}\n", configs.to_str().unwrap());
+    let mut text = example.replace("[actors]\n", &workdir);
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        text = text.replace(from, to);
+    }
+    std::fs::write(dir.join(name), text).unwrap();
+    name.to_string()
+}
+
+/// `hiu train` of config `name` in `dir` into `dir/run`, which must fail: its stderr, and the
+/// seconds it took.
+fn failed_training(dir: &Path, name: &str, more: &[&str]) -> (String, f64) {
     let start = std::time::Instant::now();
     let args = [
-        "train",
-        "--quiet",
-        "--no-respawn",
-        "--run-dir",
-        "run",
-        "--config",
-        "narrow.toml",
-    ];
-    let out = hiu_in(&outside, &args);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+        &["train", "--quiet", "--run-dir", "run", "--config", name][..],
+        more,
+    ]
+    .concat();
+    let out = hiu_in(dir, &args);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!out.status.success(), "{stderr}");
+    (stderr, start.elapsed().as_secs_f64())
+}
+
+#[test]
+fn an_env_whose_action_box_or_task_names_are_not_the_configs_stops_the_run_at_once() {
+    python();
+    let outside = temp_dir("own-env-mismatch");
+    std::fs::create_dir_all(&outside).unwrap();
+    // A narrower box than Pusher-v5's: the actors and the evaluator refuse to start.
+    let high = "action_high = [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]";
+    let narrow = "action_high = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]";
+    let config = edited_example(&outside, "narrow.toml", &[(high, narrow)]);
+    let (stderr, seconds) = failed_training(&outside, &config, &["--no-respawn"]);
     let said = "env gymnasium:Pusher-v5 has action_high [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0], the \
                 run's config says [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]";
     assert!(stderr.contains(said), "{stderr}");
-    assert!(start.elapsed().as_secs() < 30, "took {:?}", start.elapsed());
+    assert!(seconds < 30.0, "took {seconds} s");
+    // Task names other than the tasks file's: the actors' batches fit the learner, but the
+    // evaluator refuses to start; after the same failure twice it is not restarted, and the
+    // run stops then, not at the end of its training.
+    let tasks = "tasks = [\"reach\", \"push\", \"compound\"]";
+    let renamed = "tasks = [\"near\", \"push\", \"compound\"]";
+    let config = edited_example(&outside, "renamed.toml", &[(tasks, renamed)]);
+    std::fs::remove_dir_all(outside.join("run")).unwrap();
+    let (stderr, seconds) = failed_training(&outside, &config, &[]);
+    let stops = "the evaluator is not running and cannot be restarted (actors.max_restarts): \
+                 the evaluator (pid ";
+    assert!(
+        stderr.contains(stops) && stderr.contains("tasks reach push compound"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.lines().count() == 1 && seconds < 30.0,
+        "{seconds} s: {stderr}"
+    );
+    let log = std::fs::read_to_string(outside.join("run/train.log")).unwrap();
+    assert!(
+        log.contains("not restarted (it failed the same way at its last start"),
+        "{log}"
+    );
+    std::fs::remove_dir_all(&outside).unwrap();
+}
+
+#[test]
+fn a_config_whose_command_cannot_be_found_is_refused_before_a_run_folder_is_made() {
+    let outside = temp_dir("own-env-moved");
+    std::fs::create_dir_all(&outside).unwrap();
+    // The example copied away from the repository: its ../.venv is not there.
+    let example = workspace_root().join("configs/gym_pusher.toml");
+    std::fs::copy(example, outside.join("moved.toml")).unwrap();
+    let (stderr, _) = failed_training(&outside, "moved.toml", &[]);
+    let program = outside.join("../.venv/bin/python");
+    let said = format!(
+        "error: actors.command = [\"../.venv/bin/python\", ...]: no program {} (a relative path",
+        program.display()
+    );
+    assert!(
+        stderr.starts_with(&said) && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    let config = edited_example(&outside, "nowhere.toml", &[("/configs\"", "/nowhere\"")]);
+    let (stderr, _) = failed_training(&outside, &config, &[]);
+    assert!(stderr.contains("actors.workdir = ") && stderr.contains("nowhere\": no such folder"));
+    assert!(!outside.join("run").exists(), "no run folder");
     std::fs::remove_dir_all(&outside).unwrap();
 }

@@ -27,7 +27,7 @@ def main(argv=None):
         help="gymnasium:ID (e.g. gymnasium:Reacher-v5) or module:Factory "
         "(e.g. hiu_actor.envs:Navigation2D)",
     )
-    parser.add_argument("--tasks", help="module:function giving the reward vectors of a gymnasium env")
+    parser.add_argument("--tasks", help="path/to/file.py:function or module:function giving the reward vectors of a gymnasium env")
     parser.add_argument("--seed", type=int, help="default: from the clock and the pid")
     parser.add_argument("--id", type=int, help="the actor's slot; default the first free one from 1000")
     parser.add_argument(

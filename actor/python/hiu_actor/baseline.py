@@ -38,7 +38,7 @@ def _scores(env, episodes, horizon, seed, act):
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m hiu_actor.baseline", description=__doc__)
     parser.add_argument("--env", required=True, help="gymnasium:ID or module:Factory")
-    parser.add_argument("--tasks", help="module:function giving the reward vectors of a gymnasium env")
+    parser.add_argument("--tasks", help="path/to/file.py:function or module:function giving the reward vectors of a gymnasium env")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--horizon", type=int, default=1000, help="at most this many steps per episode")
     parser.add_argument("--seed", type=int, default=0)

@@ -90,7 +90,8 @@ class Navigation2D:
 class GymEnv:
     """A Gymnasium env whose scalar reward becomes the reward and done vectors of `tasks`
     (`tasks(obs, action, next_obs, info, reward) -> (rewards[K+1], dones[K+1])`, see `tasks.py`).
-    Episodes end on the env's termination or its time limit (Gymnasium's truncation)."""
+    Episodes end on the env's termination or its time limit (Gymnasium's truncation): `step`'s
+    last value says that the episode ended, for every task."""
 
     def __init__(self, gym_id, tasks, task_names, max_episode_steps=None):
         try:
@@ -129,7 +130,10 @@ class GymEnv:
             dones = np.asarray(dones, bool).copy()
             dones[-1] = True
         self.obs = next_obs
-        return next_obs, np.asarray(rewards, np.float32), np.asarray(dones, bool), bool(truncated)
+        # A terminated env cannot go on: every task's episode ends here, as a truncation for a
+        # task whose own done stays false (it bootstraps from `next_obs`).
+        ended = bool(truncated or terminated)
+        return next_obs, np.asarray(rewards, np.float32), np.asarray(dones, bool), ended
 
 
 def make_env(name, max_episode_steps=None, tasks=None):

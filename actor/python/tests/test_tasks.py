@@ -98,3 +98,41 @@ def test_a_tasks_function_of_four_arguments_still_works_and_a_missing_file_is_na
     assert rewards.tolist() == [1.0, 1.0, 1.0]
     with pytest.raises(ValueError, match="no file .*nowhere.py"):
         load_tasks("nowhere.py:tasks")
+
+
+def test_a_terminated_gymnasium_env_ends_every_tasks_episode():
+    """InvertedDoublePendulum-v5 falls within a few dozen steps of doing nothing. A tasks function
+    whose dones never say so still gets the episode ended there, for every task: the compound
+    task as terminal, the others as a truncation; the evaluator's episodes stop there too."""
+    from hiu_actor.evaluator import rollouts
+
+    def never_done(obs, action, next_obs, info, reward):
+        return [reward, reward, reward], [False, False, False]
+
+    never_done.task_names = ["a", "b", "compound"]
+    env = make_env("gymnasium:InvertedDoublePendulum-v5", tasks=_module_of(never_done))
+    env.reset(0)
+    for steps in range(1, 1001):
+        _, _, dones, ended = env.step(np.zeros(1, np.float32))
+        if ended:
+            break
+    assert steps < 100, steps
+    assert list(dones) == [False, False, True]
+
+    class Protocol:
+        n_tasks, episodes, horizon, seed, ignore_done = 3, 2, 1000, 5, False
+
+    values = rollouts(env, Protocol, lambda obs, column: np.zeros(1, np.float32))
+    lengths = values[0::4]
+    assert all(1 <= n < 100 for n in lengths), lengths
+
+
+def _module_of(fn):
+    """`fn` as a `module:function` that `--tasks` can import."""
+    import sys
+    import types
+
+    module = types.ModuleType("hiu_test_never_done")
+    module.tasks = fn
+    sys.modules[module.__name__] = module
+    return f"{module.__name__}:tasks"

@@ -4,6 +4,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::ConfigError;
+
 /// The multi-process mode: actor processes feeding the learner through shared memory.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -91,6 +93,35 @@ impl ActorsConfig {
             Some(dir) => base.join(dir),
             None => base,
         });
+    }
+
+    /// Refuses, before a run folder is made, a command whose folder or program does not exist:
+    /// a path is looked for from `workdir`, a bare name on `PATH`.
+    pub fn check_program(&self) -> Result<(), ConfigError> {
+        if let Some(dir) = self.workdir.as_ref().filter(|d| !d.is_dir()) {
+            return Err(ConfigError(format!(
+                "actors.workdir = {:?}: no such folder",
+                dir.display().to_string()
+            )));
+        }
+        let Some(program) = self.program() else {
+            return Ok(());
+        };
+        let found = match program.components().count() > 1 {
+            true => program.is_file(),
+            false => std::env::var_os("PATH").is_some_and(|path| {
+                std::env::split_paths(&path).any(|d| d.join(&program).is_file())
+            }),
+        };
+        match found {
+            true => Ok(()),
+            false => Err(ConfigError(format!(
+                "actors.command = [{:?}, ...]: no program {} (a relative path is taken from \
+                 actors.workdir, by default the config file's folder; a bare name from PATH)",
+                self.command[0],
+                program.display()
+            ))),
+        }
     }
 
     /// The program `command` names: a relative path with a `/` in it is taken from `workdir`,

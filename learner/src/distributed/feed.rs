@@ -168,6 +168,7 @@ impl ActorFeed {
                     }
                 }
                 for record in batch.records.iter() {
+                    self.ingress.inserted(batch.stream, record.values());
                     session.insert_valid(record);
                     if self.closes_iteration(session) {
                         session.end_iteration()?;
@@ -223,11 +224,11 @@ impl ActorFeed {
             }
         });
         if let Err(why) = checked {
-            session.roll_back(&why)?;
-            return self.publish_weights(session);
+            return self.roll_back(session, &why);
         }
         if session.checkpoint_due() {
             session.checkpoint(&[])?;
+            self.ingress.checkpointed();
         }
         if broadcast_due(session) {
             self.publish_weights(session)?;
@@ -238,12 +239,22 @@ impl ActorFeed {
     /// A checkpoint, unless the networks are not finite: then the rollback.
     fn checkpoint(&mut self, session: &mut Session) -> Result<(), TrainError> {
         match session.non_finite_parameters() {
-            Some(why) => {
-                session.roll_back(&why)?;
-                self.publish_weights(session)
+            Some(why) => self.roll_back(session, &why),
+            None => {
+                session.checkpoint(&[])?;
+                self.ingress.checkpointed();
+                Ok(())
             }
-            None => session.checkpoint(&[]).map(|_| ()),
         }
+    }
+
+    /// Back to the newest checkpoint after non-finite values (`why`): the stream that stands
+    /// out in what it sent since is quarantined, and the checkpoint's weights go out at once.
+    fn roll_back(&mut self, session: &mut Session, why: &str) -> Result<(), TrainError> {
+        session.roll_back(why)?;
+        let line = self.ingress.rolled_back();
+        session.log(&line);
+        self.publish_weights(session)
     }
 
     /// Takes results only from the evaluator `launcher` runs now (after its start, and after
@@ -427,11 +438,12 @@ impl ActorFeed {
         }
         for s in &self.ingress.streams {
             session.log(&format!(
-                "actor {} (pid {}, {}, {}): {} batches received, {} rejected, {} missing, {} transitions, policy lag mean {:.1} max {}",
+                "actor {} (pid {}, {}, {}{}): {} batches received, {} rejected, {} missing, {} transitions, policy lag mean {:.1} max {}",
                 s.actor_id,
                 s.incarnation,
                 s.env,
                 s.state.name(),
+                if s.quarantined { ", quarantined" } else { "" },
                 s.received,
                 s.rejected,
                 s.missing,

@@ -7,11 +7,13 @@
 
 use std::fmt;
 
+use hiu_shared::transition::TransitionLayout;
 use hiu_shared::wire::{
     env_id_str, ActorAck, TransitionBatchHeader, TRANSITION_QUEUE, WIRE_FORMAT,
 };
 use hiu_shared::EnvSpec;
 
+use super::quarantine::Suspicion;
 use crate::algo::replay::{InvalidTransition, ReplayBuffer, ValidRecords};
 
 /// What became of an actor incarnation's process.
@@ -47,6 +49,8 @@ pub struct Stream {
     pub state: StreamState,
     /// Its env spec differs from the run's: nothing of it enters the replay.
     pub spec_mismatch: bool,
+    /// Blamed for a rollback (`quarantine.rs`): nothing more of it enters the replay.
+    pub quarantined: bool,
     pub received: u64,
     pub rejected: u64,
     pub missing: u64,
@@ -120,6 +124,8 @@ pub enum Rejection {
         index: usize,
         reason: InvalidTransition,
     },
+    /// The stream was blamed for a rollback.
+    Quarantined,
 }
 
 impl fmt::Display for Rejection {
@@ -161,6 +167,7 @@ impl fmt::Display for Rejection {
                  batches a publisher queues"
             ),
             Rejection::Record { index, reason } => write!(f, "record {index}: {reason}"),
+            Rejection::Quarantined => write!(f, "its stream is quarantined since a rollback"),
         }
     }
 }
@@ -181,6 +188,9 @@ pub struct Ingress {
     n_tasks: u32,
     record_len: u32,
     pub streams: Vec<Stream>,
+    layout: TransitionLayout,
+    /// What each stream sent since the newest checkpoint, for a rollback to blame.
+    suspicion: Suspicion,
 }
 
 impl Ingress {
@@ -192,6 +202,38 @@ impl Ingress {
             n_tasks: spec.n_tasks() as u32,
             record_len: record_len as u32,
             streams: Vec::new(),
+            layout: TransitionLayout::of(spec),
+            suspicion: Suspicion::default(),
+        }
+    }
+
+    /// Notes a record of stream `s` as it enters the replay.
+    pub fn inserted(&mut self, s: usize, record: &[f32]) {
+        self.suspicion.note(s, record, &self.layout);
+    }
+
+    /// A checkpoint now holds everything inserted.
+    pub fn checkpointed(&mut self) {
+        self.suspicion.checkpointed();
+    }
+
+    /// After a rollback: quarantines the stream that stands out, if one does, and says so.
+    pub fn rolled_back(&mut self) -> String {
+        match self.suspicion.rolled_back() {
+            Some((s, why)) => {
+                let stream = &mut self.streams[s];
+                stream.quarantined = true;
+                format!(
+                    "quarantined actor {} (pid {}, publisher {:032x}): {why}; its later batches \
+                     are rejected",
+                    stream.actor_id, stream.incarnation, stream.publisher
+                )
+            }
+            None => format!(
+                "no stream stands out ({}x) in what it sent since the checkpoint: none is \
+                 quarantined",
+                super::quarantine::RATIO
+            ),
         }
     }
 
@@ -260,6 +302,9 @@ impl Ingress {
                 incarnation: h.incarnation,
             });
         }
+        if stream.quarantined {
+            return Err(Rejection::Quarantined);
+        }
         let env = env_id_str(&h.env_id);
         let fields = [
             ("obs", h.obs_dim, self.obs_dim),
@@ -326,6 +371,7 @@ impl Ingress {
             env: env_id_str(&h.env_id),
             state: StreamState::Live,
             spec_mismatch: false,
+            quarantined: false,
             received: 0,
             rejected: 0,
             missing: 0,

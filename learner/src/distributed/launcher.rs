@@ -13,6 +13,10 @@ use crate::config::ActorsConfig;
 /// The first restart waits this long; each further one twice as long.
 const FIRST_BACKOFF: Duration = Duration::from_millis(250);
 const MAX_BACKOFF: Duration = Duration::from_secs(8);
+/// A process that fails within this long of its start, twice the same way (the same end of
+/// its log), has a fault a restart cannot mend (a missing module, a wrong env): it is not
+/// restarted again.
+const START_UP: Duration = Duration::from_secs(10);
 
 /// How an actor process ended, as the launcher saw it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -35,6 +39,10 @@ struct Slot {
     restarts: usize,
     /// When a crashed actor is due to start again.
     restart_at: Option<Instant>,
+    /// When its process started.
+    started: Instant,
+    /// How its last process failed (its log's tail), if that was within `START_UP`.
+    startup_failure: Option<String>,
 }
 
 /// The actor processes of `hiu train`: `hiu actor --run RUN_DIR --id I --seed S` (or the
@@ -97,6 +105,8 @@ impl Launcher {
                     child: None,
                     restarts: 0,
                     restart_at: None,
+                    started: Instant::now(),
+                    startup_failure: None,
                 })
                 .collect(),
             max_restarts: actors.max_restarts,
@@ -145,6 +155,7 @@ impl Launcher {
             })?;
         self.slots[slot].child = Some(child);
         self.slots[slot].restart_at = None;
+        self.slots[slot].started = Instant::now();
         Ok(())
     }
 
@@ -171,7 +182,18 @@ impl Launcher {
                             "{who} (pid {}) {}; {why}",
                             exit.pid, exit.description
                         ));
-                        if slot.restarts < self.max_restarts {
+                        let early = slot.started.elapsed() < START_UP;
+                        let again = early && slot.startup_failure.as_ref() == Some(&why);
+                        slot.startup_failure = early.then(|| why.clone());
+                        if again {
+                            log(format!(
+                                "{who} (pid {}) {}: not restarted (it failed the same way at \
+                                 its last start, within {} s: a restart cannot mend it); {why}",
+                                exit.pid,
+                                exit.description,
+                                START_UP.as_secs()
+                            ));
+                        } else if slot.restarts < self.max_restarts {
                             let backoff = (FIRST_BACKOFF * 2u32.pow(slot.restarts.min(5) as u32))
                                 .min(MAX_BACKOFF);
                             slot.restart_at = Some(Instant::now() + backoff);

@@ -192,13 +192,7 @@ fn run_loop(
             if let Err(e) = feed.housekeeping(session, transport, launcher, &exits) {
                 return Ending::failed(e, false);
             }
-            if !feed.any_live() && launcher.exhausted() {
-                let mut why = "no actor is alive and none can be restarted (all stopped, or \
-                               crashed past actors.max_restarts)"
-                    .to_string();
-                if let Some(crash) = &launcher.last_crash {
-                    why.push_str(&format!("; the last crash: {crash}"));
-                }
+            if let Some(why) = nothing_can_come(feed, launcher) {
                 return Ending::failed(TrainError::Io(why), true);
             }
         }
@@ -403,4 +397,25 @@ fn stop_actors(
 /// resumed run's actors do not repeat the first run's episodes.
 fn actor_seed_base(session: &Session) -> u64 {
     session.config.run.seed ^ 0xAC70 ^ session.env_steps.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
+/// Why the run cannot go on, if it cannot: no actor left and none to restart, or an external
+/// env's evaluator gone for good (no row could be written any more: stop now, not at the end
+/// of training). Each says what crashed last and how its log ends.
+fn nothing_can_come(feed: &ActorFeed, launcher: &Launcher) -> Option<String> {
+    let crash = launcher.last_crash.as_deref();
+    if !feed.any_live() && launcher.exhausted() {
+        let why = "no actor is alive and none can be restarted (all stopped, or crashed past \
+                   actors.max_restarts)";
+        return Some(match crash {
+            Some(crash) => format!("{why}; the last crash: {crash}"),
+            None => why.to_string(),
+        });
+    }
+    launcher.evaluator_exhausted().then(|| {
+        format!(
+            "the evaluator is not running and cannot be restarted (actors.max_restarts): {}",
+            crash.unwrap_or("no crash logged")
+        )
+    })
 }

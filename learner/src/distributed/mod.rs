@@ -10,6 +10,7 @@ mod feed;
 mod ingress;
 mod launcher;
 mod learner_loop;
+mod quarantine;
 
 pub use clean::clean_leftovers;
 pub use eval_link::Scoring;

@@ -50,6 +50,9 @@ pub fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
         config.set_total_env_steps(&format!("--steps {steps}"), steps)?;
     }
     config.validate()?;
+    if config.actors.count > 0 || config.env.external {
+        config.actors.check_program()?;
+    }
     Ok(config)
 }
 
