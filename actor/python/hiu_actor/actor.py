@@ -18,6 +18,7 @@ import iceoryx2 as iox2
 import numpy as np
 
 from . import wire
+from .envs import check_step
 
 # How long an actor waits for an unresponsive learner before it gives up.
 # How long a silent learner goes unchecked, and how often it is checked after that: an actor
@@ -92,11 +93,7 @@ class Actor:
         # tanh rounds to +-1 at worst; the env receives low + (a + 1) / 2 (high - low).
         squashed = np.clip(squashed, -1.0, 1.0)
         next_obs, rewards, dones, truncated = self.env.step(self.low + (squashed + 1.0) * 0.5 * self.span)
-        if len(rewards) != spec.n_tasks or len(dones) != spec.n_tasks:
-            raise ValueError(
-                f"env {spec.id} gave {len(rewards)} rewards and {len(dones)} dones; its tasks "
-                f"{', '.join(spec.task_names)} need {spec.n_tasks} of each"
-            )
+        check_step(spec, rewards, dones)
         record[self.obs_at] = self.obs
         record[self.action_at] = squashed
         record[self.reward_at] = rewards

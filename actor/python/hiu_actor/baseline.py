@@ -50,10 +50,16 @@ def main(argv=None):
         print(f"hiu_actor.baseline: {e}", file=sys.stderr)
         return 2
     for label, scores_of in (("random policy", random_scores), ("zero action", zero_action_scores)):
-        scores = scores_of(env, args.episodes, args.horizon, args.seed)
+        try:
+            scores = scores_of(env, args.episodes, args.horizon, args.seed)
+        except ValueError as e:
+            print(f"hiu_actor.baseline: {e}", file=sys.stderr)
+            return 2
         print(f"{label} on {env.spec.id}, {args.episodes} episodes per task (mean +- std):")
         for name, (mean, std, _) in zip(env.spec.task_names, scores):
-            print(f"  {name}: {mean:.2f} +- {std:.2f}")
+            # NaN rewards come from the tasks function: the learner would refuse them.
+            note = "" if np.isfinite(mean) else "  (non-finite rewards: the learner rejects such batches)"
+            print(f"  {name}: {mean:.2f} +- {std:.2f}{note}")
     return 0
 
 

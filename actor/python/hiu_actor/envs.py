@@ -87,6 +87,15 @@ class Navigation2D:
         return self.position.astype(np.float32), rewards, dones, self.steps >= self.max_episode_steps
 
 
+def check_step(spec, rewards, dones):
+    """One step's task values must be one reward and one done per task of `spec`."""
+    if len(rewards) != spec.n_tasks or len(dones) != spec.n_tasks:
+        raise ValueError(
+            f"env {spec.id} gave {len(rewards)} rewards and {len(dones)} dones; its tasks "
+            f"{', '.join(spec.task_names)} need {spec.n_tasks} of each"
+        )
+
+
 class GymEnv:
     """A Gymnasium env whose scalar reward becomes the reward and done vectors of `tasks`
     (`tasks(obs, action, next_obs, info, reward) -> (rewards[K+1], dones[K+1])`, see `tasks.py`).

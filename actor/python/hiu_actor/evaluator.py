@@ -14,6 +14,7 @@ import numpy as np
 
 from . import wire
 from .actor import _Stop
+from .envs import check_step
 
 # How often an idle evaluator looks whether the learner is still there.
 LEARNER_CHECK_S = 0.5
@@ -46,6 +47,7 @@ def rollouts(env, protocol, choose):
             for _ in range(protocol.horizon):
                 action = choose(obs, column)
                 obs, rewards, dones, truncated = env.step(low + (action + 1.0) * 0.5 * span)
+                check_step(spec, rewards, dones)
                 obs = np.asarray(obs, np.float32)
                 total += float(rewards[column])
                 steps += 1
