@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hiu_learner::config::Config;
+use hiu_learner::config::{Config, DEFAULT_NICE};
 
 /// (label, config file, total env steps) per env: Reacher runs 3 of its iterations.
 const ENVS: [(&str, &str, usize); 2] = [
@@ -44,23 +44,27 @@ pub fn run() {
     println!(
         "\n## system: learner and actor processes end to end ({cores} cores; evaluations excluded; best of {TRIALS} interleaved trials)\n"
     );
-    println!("| env | utd | actors | env steps/s | grad steps/s | vs in-process (grad) | learner CPU/wall | learner threads |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| env | utd | actors | actors' nice | env steps/s | grad steps/s | vs in-process (grad) | env steps vs nice 0 | learner CPU/wall | learner threads |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let scratch = std::env::temp_dir().join(format!("hiu-bench-system-{}", std::process::id()));
     for (env, file, steps) in ENVS {
         let config = Config::load(&root.join(file)).expect("a shipped config loads");
-        let rows: Vec<(f64, usize)> = [1.0, 0.0]
+        // Free-running actors also at the learner's own priority (nice 0), to show what
+        // `actors.nice` buys the learner and costs them.
+        let rows: Vec<(f64, usize, i32)> = [(1.0, DEFAULT_NICE), (0.0, DEFAULT_NICE), (0.0, 0)]
             .into_iter()
-            .flat_map(|utd| ACTORS.map(|actors| (utd, actors)))
+            .flat_map(|(utd, nice)| ACTORS.map(|actors| (utd, actors, nice)))
             // The in-process loop always takes one step per env step.
-            .filter(|&(utd, actors)| !(actors == 0 && utd == 0.0))
+            .filter(|&(utd, actors, nice)| actors > 0 || (utd == 1.0 && nice == DEFAULT_NICE))
             .collect();
         // Trials interleaved over the rows, so that a slow minute of a shared machine costs one
         // trial of every row rather than all trials of one; each row keeps its fastest.
         let mut best: Vec<Option<Measured>> = rows.iter().map(|_| None).collect();
         for _ in 0..TRIALS {
-            for (slot, &(utd, actors)) in best.iter_mut().zip(&rows) {
-                let run = scratch.join(format!("{env}-utd{utd}-a{actors}"));
+            for (slot, &(utd, actors, nice)) in best.iter_mut().zip(&rows) {
+                let run = scratch.join(format!("{env}-utd{utd}-a{actors}-n{nice}"));
+                let mut config = config.clone();
+                config.actors.nice = nice;
                 let m = measure(&hiu, root, &config, &run, steps, actors, utd);
                 if slot.as_ref().is_none_or(|b| m.grad_rate > b.grad_rate) {
                     *slot = Some(m);
@@ -68,13 +72,29 @@ pub fn run() {
             }
         }
         let in_process_grad = best[0].as_ref().map_or(f64::NAN, |m| m.grad_rate);
-        for (m, &(utd, actors)) in best.iter().flatten().zip(&rows) {
+        let env_rate_at_nice_0 = |utd, actors| {
+            let same =
+                |&(&(u, a, n), _): &(&(f64, usize, i32), _)| u == utd && a == actors && n == 0;
+            rows.iter()
+                .zip(&best)
+                .find(same)
+                .and_then(|(_, m)| m.as_ref())
+                .map(|m| m.env_rate)
+        };
+        for (m, &(utd, actors, nice)) in best.iter().flatten().zip(&rows) {
+            let vs_nice_0 = env_rate_at_nice_0(utd, actors)
+                .map_or("-".to_string(), |base| format!("{:.2}", m.env_rate / base));
             println!(
-                "| {env} | {utd} | {} | {:.0} | {:.0} | {:.2} | {:.2} | {} |",
+                "| {env} | {utd} | {} | {} | {:.0} | {:.0} | {:.2} | {vs_nice_0} | {:.2} | {} |",
                 if actors == 0 {
                     "in-process".to_string()
                 } else {
                     actors.to_string()
+                },
+                if actors == 0 {
+                    "-".to_string()
+                } else {
+                    nice.to_string()
                 },
                 m.env_rate,
                 m.grad_rate,

@@ -185,6 +185,11 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
             "include_replay = true\n[actors]\ncommand = [\"\"]\n#",
             "actors.command = [\"\", ...]: the first entry must name the actor program",
         ),
+        (
+            "include_replay = true",
+            "include_replay = true\n[actors]\nnice = 20\n#",
+            "actors.nice = 20: must be 0 to 19 (steps of niceness below the learner)",
+        ),
     ];
     for (from, to, expected) in cases {
         let path = dir.join("bad.toml");

@@ -433,13 +433,15 @@ fn an_evaluator_that_fails_the_final_evaluation_costs_only_the_final_evaluation(
         log.contains("final evaluation: asked the evaluator for 6 episodes per task"),
         "{log}"
     );
-    // Every restart fails the request again, until the wait is over.
+    // The restart fails the request again, the same way: not restarted once more, and the
+    // wait ends then (or at its 8 s, on a machine slow enough to start the evaluator late).
     assert!(
         log.contains(") exited with code 1: restarting in 250 ms (1 of 5 restarts)"),
         "{log}"
     );
     assert!(
-        log.contains("no final evaluation: the evaluator sent none within 8 s"),
+        log.contains("no final evaluation: the evaluator is not running and cannot be restarted")
+            || log.contains("no final evaluation: the evaluator sent none within 8 s"),
         "{log}"
     );
     let evaluator = std::fs::read_to_string(run.join("actors/evaluator.log")).unwrap();

@@ -40,7 +40,14 @@ pub struct ActorsConfig {
     /// Seconds without a batch while the learner waits for data before it checkpoints and
     /// stops the run with an error (stuck or stopped actors).
     pub stall_timeout_s: f64,
+    /// How many steps of Linux niceness the launched processes run below the learner (0 to
+    /// 19; 0: the learner's own priority). Free-running actors (`utd = 0`) would otherwise take
+    /// the cores the learner's lanes need; throttled ones wait on the learner's credit anyway.
+    pub nice: i32,
 }
+
+/// `actors.nice` by default (see `hiu-bench system`, docs/usage.md "Benchmarks").
+pub const DEFAULT_NICE: i32 = 10;
 
 impl Default for ActorsConfig {
     fn default() -> Self {
@@ -54,6 +61,7 @@ impl Default for ActorsConfig {
             command: Vec::new(),
             workdir: None,
             stall_timeout_s: 30.0,
+            nice: DEFAULT_NICE,
         }
     }
 }

@@ -11,7 +11,7 @@ mod precision;
 mod sections;
 mod validate;
 
-pub use actors::{ActorsConfig, IngressConfig};
+pub use actors::{ActorsConfig, IngressConfig, DEFAULT_NICE};
 pub use error::ConfigError;
 pub use hyper::Hyper;
 pub use precision::{kernel_name, Precision};

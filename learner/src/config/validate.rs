@@ -105,6 +105,12 @@ impl Config {
             ));
         }
         positive("actors.stall_timeout_s", a.stall_timeout_s)?;
+        if !(0..=19).contains(&a.nice) {
+            return Err(ConfigError(format!(
+                "actors.nice = {}: must be 0 to 19 (steps of niceness below the learner)",
+                a.nice
+            )));
+        }
         let f32_max = f32::MAX as f64;
         for (key, value) in [
             ("ingress.max_abs_obs", self.ingress.max_abs_obs),

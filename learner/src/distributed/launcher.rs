@@ -1,6 +1,7 @@
 //! Starts the run's actor processes and restarts crashed ones with backoff.
 
 use std::fs::{self, OpenOptions};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -54,6 +55,8 @@ pub struct Launcher {
     command: Vec<std::ffi::OsString>,
     /// Where they run (`actors.workdir`; unset: where `hiu` runs).
     workdir: Option<PathBuf>,
+    /// Niceness steps below the learner (`actors.nice`).
+    nice: i32,
     /// Absolute: the commands may run elsewhere.
     run_dir: PathBuf,
     slots: Vec<Slot>,
@@ -97,6 +100,7 @@ impl Launcher {
         let mut launcher = Launcher {
             command,
             workdir: actors.workdir.clone(),
+            nice: actors.nice,
             run_dir,
             slots: (0..count as u32 + evaluator as u32)
                 .map(|id| Slot {
@@ -134,6 +138,15 @@ impl Launcher {
         let mut command = Command::new(&self.command[0]);
         if let Some(dir) = &self.workdir {
             command.current_dir(dir);
+        }
+        let nice = self.nice;
+        // SAFETY: between fork and exec only nice(2), which is async-signal-safe. A refusal
+        // leaves the process at the learner's priority, which is no fault.
+        unsafe {
+            command.pre_exec(move || {
+                libc::nice(nice);
+                Ok(())
+            });
         }
         let child = command
             .args(&self.command[1..])
