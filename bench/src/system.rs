@@ -65,6 +65,9 @@ pub fn run() {
                 let run = scratch.join(format!("{env}-utd{utd}-a{actors}-n{nice}"));
                 let mut config = config.clone();
                 config.actors.nice = nice;
+                // Free-running actors deliver thousands of env steps per second: ten times the
+                // steps, or their rows would last under a second.
+                let steps = if utd == 0.0 { 10 * steps } else { steps };
                 let m = measure(&hiu, root, &config, &run, steps, actors, utd);
                 if slot.as_ref().is_none_or(|b| m.grad_rate > b.grad_rate) {
                     *slot = Some(m);
