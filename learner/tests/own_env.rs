@@ -125,7 +125,9 @@ fn an_env_whose_action_box_or_task_names_are_not_the_configs_stops_the_run_at_on
     let said = "env gymnasium:Pusher-v5 has action_high [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0], the \
                 run's config says [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]";
     assert!(stderr.contains(said), "{stderr}");
-    assert!(seconds < 30.0, "took {seconds} s");
+    // Training to its end would take minutes (3e4 env steps); the refusal, seconds (10 s
+    // quiet, 40 s beside other runs).
+    assert!(seconds < 120.0, "took {seconds} s");
     // Task names other than the tasks file's: the actors' batches fit the learner, but the
     // evaluator refuses to start; after the same failure twice it is not restarted, and the
     // run stops then, not at the end of its training.
@@ -140,8 +142,10 @@ fn an_env_whose_action_box_or_task_names_are_not_the_configs_stops_the_run_at_on
         stderr.contains(stops) && stderr.contains("tasks reach push compound"),
         "{stderr}"
     );
+    let hint = "a restart cannot mend a start-up fault: correct [actors] or [env] in";
+    assert!(stderr.contains(hint), "{stderr}");
     assert!(
-        stderr.lines().count() == 1 && seconds < 30.0,
+        stderr.lines().count() == 1 && seconds < 120.0,
         "{seconds} s: {stderr}"
     );
     let log = std::fs::read_to_string(outside.join("run/train.log")).unwrap();

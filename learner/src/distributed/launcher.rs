@@ -67,6 +67,8 @@ pub struct Launcher {
     /// The latest crash: who, how, and the end of its log (for the run's last word when no
     /// actor is left).
     pub last_crash: Option<String>,
+    /// A process failed at start-up the same way twice: the run's command or env is at fault.
+    pub startup_fault: bool,
 }
 
 impl Launcher {
@@ -117,6 +119,7 @@ impl Launcher {
             seeds: Rng::new(seed),
             restarts: 0,
             last_crash: None,
+            startup_fault: false,
         };
         for i in 0..launcher.slots.len() {
             launcher.spawn(i)?;
@@ -198,6 +201,7 @@ impl Launcher {
                         let early = slot.started.elapsed() < START_UP;
                         let again = early && slot.startup_failure.as_ref() == Some(&why);
                         slot.startup_failure = early.then(|| why.clone());
+                        self.startup_fault |= again;
                         if again {
                             log(format!(
                                 "{who} (pid {}) {}: not restarted (it failed the same way at \

@@ -192,7 +192,14 @@ fn run_loop(
             if let Err(e) = feed.housekeeping(session, transport, launcher, &exits) {
                 return Ending::failed(e, false);
             }
-            if let Some(why) = nothing_can_come(feed, launcher) {
+            if let Some(mut why) = nothing_can_come(feed, launcher) {
+                if launcher.startup_fault {
+                    why.push_str(&format!(
+                        "; a restart cannot mend a start-up fault: correct [actors] or [env] in \
+                         {} before a resume",
+                        session.run_dir.join("config.toml").display()
+                    ));
+                }
                 return Ending::failed(TrainError::Io(why), true);
             }
         }
