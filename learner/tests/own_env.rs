@@ -4,9 +4,8 @@
 //! Python evaluator.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-use common::{python, temp_dir, workspace_root};
+use common::{hiu_in, python, temp_dir, workspace_root};
 use run_tables::{table, table_returns};
 
 #[allow(dead_code)]
@@ -17,15 +16,6 @@ mod run_tables;
 #[allow(dead_code)]
 #[path = "common/waiting.rs"]
 mod waiting;
-
-/// `hiu args` run in `dir`.
-fn hiu_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("hiu runs")
-}
 
 #[test]
 fn the_pusher_example_trains_from_outside_the_repository_and_hiu_eval_repeats_its_last_row() {

@@ -336,12 +336,8 @@ fn serve_evaluator_until(
             let exits = launcher.poll(&mut |line| session.log(&line));
             feed.housekeeping(session, transport, launcher, &exits)?;
             // Nothing more can come: say so now, not after the timeout.
-            if launcher.evaluator_exhausted() {
-                return Err(TrainError::Io(format!(
-                    "the evaluator is not running and cannot be restarted \
-                     (actors.max_restarts; its log: {})",
-                    evaluator_log(&session.run_dir).display()
-                )));
+            if let Some(why) = evaluator_gone(launcher) {
+                return Err(TrainError::Io(why));
             }
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -419,10 +415,16 @@ fn nothing_can_come(feed: &ActorFeed, launcher: &Launcher) -> Option<String> {
             None => why.to_string(),
         });
     }
+    evaluator_gone(launcher)
+}
+
+/// Why no evaluation can come any more, if the evaluator is gone for good: what crashed last
+/// and how its log ends.
+fn evaluator_gone(launcher: &Launcher) -> Option<String> {
     launcher.evaluator_exhausted().then(|| {
         format!(
             "the evaluator is not running and cannot be restarted (actors.max_restarts): {}",
-            crash.unwrap_or("no crash logged")
+            launcher.last_crash.as_deref().unwrap_or("no crash logged")
         )
     })
 }

@@ -4,9 +4,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 pub fn hiu(args: &[&str]) -> Output {
+    hiu_in(&workspace_root(), args)
+}
+
+/// `hiu args` run in `dir`.
+pub fn hiu_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hiu"))
         .args(args)
-        .current_dir(workspace_root())
+        .current_dir(dir)
         .output()
         .expect("hiu runs")
 }
