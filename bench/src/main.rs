@@ -1,8 +1,9 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
 //! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`,
-//! `system`, `python`, `transport [BATCH...]`, `--bench-all`).
+//! `system`, `python`, `transport [BATCH...]`, `tensorboard`, `--bench-all`).
 
+mod board;
 mod envs;
 mod gemm_rate;
 mod learner;
@@ -31,6 +32,7 @@ fn main() {
                     "system",
                     "python",
                     "transport",
+                    "tensorboard",
                     "--bench-all",
                 ]
                 .contains(w)
@@ -60,9 +62,13 @@ fn main() {
         transport::run(&batches);
         ran = true;
     }
+    if all || which.contains(&"tensorboard") {
+        board::run();
+        ran = true;
+    }
     if !ran {
         eprintln!(
-            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | system | python | transport | --bench-all)"
+            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | system | python | transport | tensorboard | --bench-all)"
         );
         std::process::exit(2);
     }

@@ -33,13 +33,7 @@ pub struct Measured {
 
 pub fn run() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let hiu = std::env::current_exe().expect("exe").with_file_name("hiu");
-    if !hiu.exists() {
-        eprintln!(
-            "bench system needs the hiu binary next to this one: cargo build --release -p hiu-learner --bin hiu"
-        );
-        std::process::exit(2);
-    }
+    let hiu = hiu_binary();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!(
         "\n## system: learner and actor processes end to end ({cores} cores; evaluations excluded; best of {TRIALS} interleaved trials)\n"
@@ -108,6 +102,18 @@ pub fn run() {
         }
     }
     let _ = std::fs::remove_dir_all(&scratch);
+}
+
+/// The `hiu` binary next to this one; without it the process ends with a note.
+pub fn hiu_binary() -> PathBuf {
+    let hiu = std::env::current_exe().expect("exe").with_file_name("hiu");
+    if !hiu.exists() {
+        eprintln!(
+            "this bench needs the hiu binary next to it: cargo build --release -p hiu-learner --bin hiu"
+        );
+        std::process::exit(2);
+    }
+    hiu
 }
 
 /// One `hiu train` of `steps` env steps with `actors` actor processes at `utd`.

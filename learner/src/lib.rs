@@ -19,6 +19,7 @@ pub mod eval;
 pub mod plots;
 pub mod run;
 pub mod sweep;
+pub mod tensorboard;
 pub mod train;
 
 pub use algo::batch::Batch;

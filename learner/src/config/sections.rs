@@ -73,6 +73,8 @@ pub struct RunConfig {
     /// "avx512-bf16".
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kernel: Option<String>,
+    /// TensorBoard event files in RUN_DIR/tb, written as the run trains (docs/usage.md).
+    pub tensorboard: bool,
 }
 
 impl Default for RunConfig {
@@ -83,6 +85,7 @@ impl Default for RunConfig {
             task: None,
             version: None,
             kernel: None,
+            tensorboard: true,
         }
     }
 }

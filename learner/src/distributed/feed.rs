@@ -171,7 +171,7 @@ impl ActorFeed {
                     self.ingress.inserted(batch.stream, record.values());
                     session.insert_valid(record);
                     if self.closes_iteration(session) {
-                        session.end_iteration()?;
+                        session.end_iteration(&self.ingress.deliveries())?;
                         self.evaluation_turn(session)?;
                         if session.checkpoint_due() {
                             // Remote actors' episodes are theirs: a resume starts new ones.

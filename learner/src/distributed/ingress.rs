@@ -15,6 +15,7 @@ use hiu_shared::EnvSpec;
 
 use super::quarantine::Suspicion;
 use crate::algo::replay::{InvalidTransition, ReplayBuffer, ValidRecords};
+use crate::run::board::ActorDelivery;
 
 /// What became of an actor incarnation's process.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -406,6 +407,27 @@ impl Ingress {
                 .filter(|s| s.state == StreamState::Live)
                 .map(Stream::ack),
         );
+    }
+
+    /// What each actor has delivered so far, by id over its incarnations, in id order.
+    pub fn deliveries(&self) -> Vec<ActorDelivery> {
+        let mut out: Vec<ActorDelivery> = Vec::new();
+        for s in &self.streams {
+            let at = match out.binary_search_by_key(&s.actor_id, |d| d.actor_id) {
+                Ok(at) => at,
+                Err(at) => {
+                    let new = ActorDelivery {
+                        actor_id: s.actor_id,
+                        ..ActorDelivery::default()
+                    };
+                    out.insert(at, new);
+                    at
+                }
+            };
+            out[at].transitions += s.transitions;
+            out[at].batches_rejected += s.rejected;
+        }
+        out
     }
 
     /// `actors.csv`: one row per stream (actor incarnation).

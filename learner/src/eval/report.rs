@@ -22,6 +22,8 @@ pub struct EvaluationReport {
     pub table: String,
     /// One row per episode (`episodes_csv`).
     pub csv: String,
+    /// Every task's summary, env order.
+    pub results: Vec<EvalResult>,
 }
 
 impl EvaluationReport {
@@ -61,7 +63,11 @@ impl EvaluationReport {
         let mut table = results_table(title, spec, policy, tasks, &results, zero);
         table.push_str(&outcome_table(spec, eval, records));
         let csv = episodes_csv(spec, eval, records);
-        EvaluationReport { table, csv }
+        EvaluationReport {
+            table,
+            csv,
+            results,
+        }
     }
 }
 

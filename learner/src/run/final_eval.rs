@@ -64,6 +64,12 @@ impl Session {
         for line in report.table.lines() {
             self.log.line(line);
         }
+        let board = self
+            .board
+            .final_evaluation(self.env_steps, &report.results, &self.spec);
+        if let Err(warning) = board {
+            self.log.warning(&warning);
+        }
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! A run on disk and in memory: its folder, the learner's session, checkpoints, progress.csv,
 //! the log, the policy file and the final evaluation.
 
+pub mod board;
 pub mod checkpoint;
 pub mod error;
 pub mod final_eval;

@@ -116,6 +116,7 @@ pub(super) fn decode_pending(
                     alphas: f[4..4 + n_alphas].to_vec(),
                     stats,
                     data: DataCounters::from_words(words),
+                    board: Vec::new(),
                 },
                 params: params[r * n_params..(r + 1) * n_params].to_vec(),
                 results: None,

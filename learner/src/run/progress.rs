@@ -9,6 +9,7 @@ use super::iteration_stats::IterationStats;
 use crate::algo::hiusac::HiuSac;
 use crate::algo::tasks::{current_column_name, task_label, TaskMap};
 use crate::config::Config;
+use crate::tensorboard::Scalar;
 
 /// The data path's counters: cumulative over the run, except the policy lag (per iteration).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -175,6 +176,9 @@ pub struct RowFacts {
     pub alphas: Vec<f64>,
     pub stats: IterationStats,
     pub data: DataCounters,
+    /// The data path's TensorBoard values of the iteration (`Board::iteration_data`); not in
+    /// checkpoints (a restored pending row shows none).
+    pub board: Vec<Scalar>,
 }
 
 #[allow(clippy::too_many_arguments)] // one argument per group of columns
@@ -187,6 +191,7 @@ pub fn progress_row(facts: &RowFacts, results: &[EvalResult]) -> String {
         alphas,
         stats,
         data,
+        ..
     } = facts;
     let compound = results.len() - 1;
     let mut cells = vec![

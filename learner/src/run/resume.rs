@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 
 use hiu_envs::acting::ActorState;
 
+use super::board::{Board, ClosePoint};
 use super::checkpoint::{self, CHECKPOINTS_DIR};
 use super::error::{io_error, TrainError};
 use super::memory_check::check_memory;
+use super::progress::ProgressTable;
 use super::progress::{progress_header, DataCounters};
-use super::progress_file::ProgressFile;
+use super::progress_file::{ProgressFile, PROGRESS_FILE};
 use super::run_lock::lock_run;
 use super::run_log::{Display, RunLog};
 use super::session::{RunFiles, Session};
@@ -75,7 +77,7 @@ impl Session {
         if config.train.iterations != recorded_iterations {
             session.set_length(&config_path, recorded_iterations, &restored)?;
         }
-        session.truncate_progress(restored.evaluations.len())?;
+        session.cut_back(restored.evaluations.len(), true)?;
         if restored.replay.is_none() {
             session.log.warning(
                 "the checkpoint holds no replay buffer (checkpoint.include_replay = false): \
@@ -214,7 +216,7 @@ impl Session {
             self.rollbacks,
             path.display()
         ));
-        self.truncate_progress(restored.evaluations.len())?;
+        self.cut_back(restored.evaluations.len(), false)?;
         // The refusals so far stay counted; the episodes are those of the restored replay.
         let data = DataCounters {
             episodes: restored.data.episodes,
@@ -223,6 +225,39 @@ impl Session {
         let actors = self.apply(restored);
         self.data = data;
         Ok(actors)
+    }
+
+    /// progress.csv and the TensorBoard events cut back to a checkpoint's `rows` rows: on
+    /// `resuming`, by a new process whose board opens the run's files.
+    fn cut_back(&mut self, rows: usize, resuming: bool) -> Result<(), TrainError> {
+        self.truncate_progress(rows)?;
+        let board = self.last_row().and_then(|row| match resuming {
+            true if self.config.run.tensorboard => {
+                Board::resume(&self.run_dir, row).map(|board| self.board = board)
+            }
+            true => Ok(()),
+            false => self.board.cut(row),
+        });
+        if let Err(warning) = board {
+            self.log.warning(&warning);
+        }
+        Ok(())
+    }
+
+    /// Where progress.csv's last row closed its iteration.
+    fn last_row(&self) -> Result<ClosePoint, String> {
+        let path = self.run_dir.join(PROGRESS_FILE);
+        let table = ProgressTable::read(&path)?;
+        let last = |name: &str| -> Result<f64, String> {
+            let values = table.numbers(name)?;
+            let why = || format!("{} has no rows", path.display());
+            values.last().copied().ok_or_else(why)
+        };
+        Ok(ClosePoint {
+            env_steps: last("env_steps")? as u64,
+            grad_steps: last("grad_steps")? as u64,
+            wall_s: last("wall_s")?,
+        })
     }
 
     /// Cuts progress.csv back to its header and the checkpoint's `rows` rows, adding the

@@ -17,6 +17,7 @@ use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::{EnvSpec, Rng};
 
+use super::board::{ActorDelivery, Board, ClosePoint};
 use super::error::{io_error, TrainError};
 use super::iteration_stats::IterationStats;
 use super::memory_check::check_memory;
@@ -70,6 +71,8 @@ pub struct Session {
     _lock: PidLock,
     pub(super) log: RunLog,
     pub(super) progress: ProgressFile,
+    /// TensorBoard's view of the run (`run.tensorboard`).
+    pub(super) board: Board,
     pub(super) start: Instant,
     /// Seconds of training before this process took over (a resumed run's clock goes on).
     pub(super) wall_offset: f64,
@@ -137,6 +140,12 @@ impl Session {
         let mut session = Session::assemble(config, spec, policy, tasks, run_dir, files)?;
         let header = progress_header(&session.spec, &session.tasks);
         session.progress.append(&header)?;
+        if config.run.tensorboard {
+            match Board::create(run_dir, &resolved.to_toml()) {
+                Ok(board) => session.board = board,
+                Err(warning) => session.log.warning(&warning),
+            }
+        }
         session.log(&format!(
             "training {} on {} (seed {}), {} iterations x {} env steps, run dir {}, by hiu {}",
             config.run.algo.name(),
@@ -149,7 +158,7 @@ impl Session {
         ));
         session.log(&products_line(kernel));
         session.start = Instant::now();
-        session.evaluate_and_record()?;
+        session.evaluate_and_record(&[])?;
         Ok(session)
     }
 
@@ -203,6 +212,7 @@ impl Session {
             run_dir: run_dir.to_path_buf(),
             _lock: lock,
             progress,
+            board: Board::off(run_dir),
             start: Instant::now(),
             wall_offset: 0.0,
             env_steps: 0,
@@ -323,21 +333,29 @@ impl Session {
         Ok(())
     }
 
-    /// Closes an iteration: evaluates every task and appends its progress.csv row.
-    pub fn end_iteration(&mut self) -> Result<(), TrainError> {
+    /// Closes an iteration: evaluates every task and appends its progress.csv row; `actors`
+    /// is what each actor process has delivered so far (none in-process).
+    pub fn end_iteration(&mut self, actors: &[ActorDelivery]) -> Result<(), TrainError> {
         self.iteration += 1;
         self.iteration_steps = 0;
-        self.evaluate_and_record()
+        self.evaluate_and_record(actors)
     }
 
     /// Evaluates the policies that close an iteration (or, for an external env, queues them for
     /// the evaluator) and starts the next iteration's sums.
-    fn evaluate_and_record(&mut self) -> Result<(), TrainError> {
-        let facts = RowFacts {
-            iteration: self.iteration,
+    fn evaluate_and_record(&mut self, actors: &[ActorDelivery]) -> Result<(), TrainError> {
+        let now = ClosePoint {
             env_steps: self.env_steps,
             grad_steps: self.grad_steps,
             wall_s: self.wall(),
+        };
+        let fill = self.replay.len() as f64 / self.replay.capacity() as f64;
+        let board = self.board.iteration_data(now, fill, actors);
+        let facts = RowFacts {
+            iteration: self.iteration,
+            env_steps: now.env_steps,
+            grad_steps: now.grad_steps,
+            wall_s: now.wall_s,
             alphas: (0..self.agent.n_tasks())
                 .map(|j| self.agent.alpha(j) as f64)
                 .collect(),
@@ -346,6 +364,7 @@ impl Session {
                 IterationStats::new(self.tasks.columns.len()),
             ),
             data: self.data.clone(),
+            board,
         };
         if let Some(b) = &mut self.data.batches {
             b.reset_lag();
@@ -399,6 +418,9 @@ impl Session {
     fn record(&mut self, facts: &RowFacts, results: &[EvalResult]) -> Result<(), TrainError> {
         let row = progress_row(facts, results);
         self.progress.append(&row)?;
+        if let Err(warning) = self.board.row(facts, results, &self.spec, &self.tasks) {
+            self.log.warning(&warning);
+        }
         let summary = summary_line(facts, results, &self.config, &self.spec);
         self.log.line(&summary);
         self.log.progress(self.env_steps);

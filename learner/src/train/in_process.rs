@@ -81,7 +81,7 @@ pub fn run_in_process(
                 return Ok(false);
             }
         }
-        session.end_iteration()?;
+        session.end_iteration(&[])?;
         if let Some(summary) = actor.training_starts_summary() {
             session.log(&format!("training starts: {summary}"));
         }
