@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
+use hiu_learner::config::Config;
 use hiu_learner::plots::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
 use hiu_shared::nn::bf16::Bf16Kernel;
 
@@ -749,4 +750,16 @@ fn ingress_bounds_are_the_envs_unless_the_config_gives_its_own() {
     let wide = "[ingress]\nmax_abs_obs = 1e6";
     assert_eq!(bounds("nav2d.toml", wide), (Some(1e6), Some(100.0)));
     assert_eq!(bounds("gym_reacher.toml", ""), (Some(1e6), Some(1e6)));
+}
+
+#[test]
+fn the_paper_set_up_config_is_nav2d_toml_without_its_two_departures() {
+    let load = |file: &str| Config::load(&workspace_root().join("configs").join(file)).unwrap();
+    let (ours, paper) = (load("nav2d.toml"), load("nav2d_paper.toml"));
+    assert!(ours.env.uniform_start);
+    assert_eq!(ours.train.random_steps, 1000);
+    let mut undone = ours.clone();
+    undone.env.uniform_start = false;
+    undone.train.random_steps = 0;
+    assert_eq!(paper, undone);
 }
