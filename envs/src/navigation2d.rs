@@ -26,6 +26,11 @@ impl Navigation2D {
     pub const ID: &'static str = "navigation2d";
     /// Evaluation horizon of the paper.
     pub const HORIZON: usize = 30;
+    /// The returns that mean a task was learned (the mean of a run's last 10 evaluations):
+    /// the compound task's and each composable task's. Trained policies end near -181 and
+    /// -112 (docs/reproduction/report.md); doing nothing scores -519 and -424.
+    pub const LEARNED_COMPOUND: f64 = -195.0;
+    pub const LEARNED_COMPOSABLE: f64 = -140.0;
 
     pub fn new(max_episode_steps: usize) -> Self {
         Navigation2D {

@@ -12,14 +12,15 @@
 
 use std::path::{Path, PathBuf};
 
+use hiu_envs::Navigation2D;
 use hiu_learner::config::{Algo, Config, Precision};
 use hiu_learner::train::{train, Display};
 use hiu_shared::nn::bf16::Bf16Kernel;
 
 const PAPER_SEEDS: [u64; 5] = [610, 710, 810, 910, 1010];
 const CHECK_SEEDS: [u64; 10] = [101, 102, 103, 104, 105, 106, 107, 108, 109, 110];
-const COMPOUND_MIN: f64 = -195.0;
-const COMPOSABLE_MIN: f64 = -140.0;
+const COMPOUND_MIN: f64 = Navigation2D::LEARNED_COMPOUND;
+const COMPOSABLE_MIN: f64 = Navigation2D::LEARNED_COMPOSABLE;
 
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(|a, b| a.partial_cmp(b).unwrap());

@@ -4,10 +4,12 @@
 pub mod baselines;
 pub mod convergence;
 pub mod curves;
+mod failures;
 pub mod final_evaluation;
 pub mod picture;
 pub mod q_contours;
 pub mod report;
 pub mod run_end;
+mod run_list;
 pub mod settings;
 pub mod statistics;

@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use hiu_shared::EnvSpec;
 
 use super::convergence::convergence_table;
+use super::failures::{failure_table, learned_returns};
+use super::run_list::run_table;
 use crate::algo::tasks::task_label;
 use crate::config::{Algo, Config};
 use crate::plots::baselines::{baseline_row, baseline_scores, Baseline};
@@ -22,9 +24,9 @@ use crate::run::progress::ProgressTable;
 use crate::run::progress_file::PROGRESS_FILE;
 
 /// One run folder as the report sees it.
-struct Run {
-    name: String,
-    config: Config,
+pub(super) struct Run {
+    pub(super) name: String,
+    pub(super) config: Config,
     spec: EnvSpec,
     /// The env task SAC trained on (`None` for HIU-SAC).
     sac_task: Option<usize>,
@@ -55,7 +57,7 @@ impl Run {
     }
 
     /// The iterations in progress.csv so far (`None`: not started).
-    fn iterations_done(&self) -> Option<usize> {
+    pub(super) fn iterations_done(&self) -> Option<usize> {
         let last = self
             .table
             .as_ref()?
@@ -66,7 +68,7 @@ impl Run {
         Some(last.map_or(0, |i| i as usize))
     }
 
-    fn complete(&self) -> bool {
+    pub(super) fn complete(&self) -> bool {
         self.iterations_done() == Some(self.config.train.iterations)
     }
 
@@ -76,11 +78,11 @@ impl Run {
         column.into_iter().collect()
     }
 
-    fn env_steps(&self) -> Vec<f64> {
+    pub(super) fn env_steps(&self) -> Vec<f64> {
         self.values("env_steps").unwrap_or_default()
     }
 
-    fn wall_s(&self) -> Option<f64> {
+    pub(super) fn wall_s(&self) -> Option<f64> {
         self.table
             .as_ref()?
             .column("wall_s")?
@@ -227,56 +229,29 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
              one by the evaluator's protocol).\n",
         );
     }
+    text.push_str(&failures(&complete, spec, &order));
     text.push_str(&convergence_table(&panels, config.train.iterations));
     text.push_str(&final_evaluations(&complete, spec, &order));
     text.push_str(&run_table(runs));
     Ok(text)
 }
 
-/// Every run of a section: its status, env steps, wall-clock and the commit it was built from;
-/// then how many record no commit.
-fn run_table(runs: &[Run]) -> String {
-    let mut text = String::new();
-    text.push_str(
-        "\n| run | status | env steps | wall-clock (s) | built from |\n|---|---|---|---|---|\n",
-    );
-    for run in runs {
-        let status = match run.iterations_done() {
-            None => "not started".to_string(),
-            Some(_) if run.complete() => "complete".to_string(),
-            Some(i) => format!("partial ({i}/{} iterations)", run.config.train.iterations),
-        };
-        let env_steps = run
-            .env_steps()
-            .last()
-            .map_or("–".into(), |s| format!("{s:.0}"));
-        let wall = run.wall_s().map_or("–".into(), |w| format!("{w:.1}"));
-        let commit = commit_of(run).map_or("**no commit**".into(), |c| format!("`{c}`"));
-        writeln!(
-            text,
-            "| `{}` | {status} | {env_steps} | {wall} | {commit} |",
-            run.name
-        )
-        .unwrap();
-    }
-    let unnamed = runs.iter().filter(|r| commit_of(r).is_none()).count();
-    if unnamed > 0 {
-        writeln!(
-            text,
-            "\n{unnamed} of {} runs record no commit (their `hiu` predates the stamp): the code \
-             they ran cannot be named.",
-            runs.len()
-        )
-        .unwrap();
-    }
-    text
-}
-
-/// The git commit (with `-dirty` for uncommitted sources) of the `hiu` that wrote a run's
-/// config.toml, as its `run.version` records it.
-fn commit_of(run: &Run) -> Option<&str> {
-    let version = run.config.run.version.as_deref()?;
-    version.split_once("(commit ")?.1.strip_suffix(')')
+/// The failure table of env `spec` where it defines a learned return: per task and method, the
+/// runs whose final return stays below it.
+fn failures(runs: &[&Run], spec: &EnvSpec, order: &[usize]) -> String {
+    let Some(learned) = learned_returns(spec) else {
+        return String::new();
+    };
+    let returns = |task| format!("return_{}", task_label(spec, task));
+    let groups = (order.iter())
+        .flat_map(|&task| METHODS.map(|method| (task, method)))
+        .filter_map(|(task, method)| {
+            let finals = finals(&group(runs, method, task), &returns(task))?;
+            let task_name = spec.task_names[task].clone();
+            let method = label(method, spec, task);
+            Some((task_name, method, learned[task], finals))
+        });
+    failure_table(groups)
 }
 
 /// The runs of `method` that learned env task `task` (all HIU-SAC runs of the algorithm).
