@@ -4,7 +4,8 @@
 use hiu_envs::planar_arm::{SEGMENTS, TAU_MAX};
 use hiu_envs::pusher::{
     pusher_dones, pusher_rewards, CaptureAnchor, CaptureStarts, Friction, ObsLayout,
-    CONTACT_MARGIN, CYLINDER_HALF_HEIGHT, CYLINDER_RADIUS, INSIDE_RADIUS, TABLE_TOP, WALL_X,
+    CONTACT_MARGIN, CYLINDER_HALF_HEIGHT, CYLINDER_RADIUS, INSIDE_RADIUS, MIN_PUSH, TABLE_TOP,
+    WALL_X,
 };
 use hiu_envs::{build_env, make_env, Env, EnvOptions, PlanarArm, Pusher};
 use hiu_shared::Rng;
@@ -166,9 +167,9 @@ fn every_layout_steps_the_same_episode_and_reads_the_same_gate_and_success() {
         assert_eq!(gate, abs.gate_open(&o_abs));
         assert_eq!(gate, dm.gate_open(&o_dm));
         open += gate.unwrap() as usize;
-        // Success read off each layout's observation is the state's.
+        // The goal half of success read off each layout's observation is the state's.
         for task in 0..3 {
-            let success = rel.success(task);
+            let success = Some(rel.at_goal(task));
             assert_eq!(rel.success_in(&o_rel, false, task), success, "task {task}");
             assert_eq!(abs.success_in(&o_abs, false, task), success, "task {task}");
             assert_eq!(dm.success_in(&o_dm, false, task), success, "task {task}");
@@ -522,8 +523,9 @@ fn a_scripted_torque_limited_pusher_carries_the_cylinder_to_the_goal() {
 }
 
 /// The scripted pusher over resets 1-100, the figures docs/reproduction/pusher.md quotes: it
-/// captures on 9 resets (returns 1,588-4,335, the gate open in 416-793 steps), 9 episodes end
-/// in success (5 of them captured), and the mean compound return is 370.5.
+/// captures on 9 resets (returns 1,588-4,335, the gate open in 416-793 steps), 7 episodes end
+/// in success (5 of them captured; 9 before success asked for a 2 cm push), and the mean
+/// compound return is 370.5.
 #[test]
 fn the_scripted_pusher_over_100_resets() {
     let episodes: Vec<(f64, usize, bool)> = (1..=100)
@@ -552,7 +554,7 @@ fn the_scripted_pusher_over_100_resets() {
         steps.iter().min().zip(steps.iter().max()),
         Some((&416, &793))
     );
-    assert_eq!(episodes.iter().filter(|e| e.2).count(), 9);
+    assert_eq!(episodes.iter().filter(|e| e.2).count(), 7);
     assert_eq!(captures.iter().filter(|e| e.2).count(), 5);
 }
 
@@ -779,8 +781,8 @@ fn the_same_seed_gives_bit_identical_episodes() {
 
 /// The starts of a capture-start ramp anchored at the cylinder can be solved: from the ramp's
 /// first starts (the capture pose: the cylinder in the pocket, the gripper pointing at the goal
-/// as near as the arm reaches) the scripted pusher carries the cylinder to the goal on 27 of
-/// resets 1-50 (the rest overshoot or lose it on the way; a turned heading pushes it off the
+/// as near as the arm reaches) the scripted pusher carries the cylinder to the goal on 26 of
+/// resets 1-50 (27 before success asked for a 2 cm push) (the rest overshoot or lose it on the way; a turned heading pushes it off the
 /// line). Learned policies trained on these starts held the cylinder but carried none of it
 /// to the goal in training (docs/reproduction/pusher.md), so what they lack is learning.
 #[test]
@@ -809,5 +811,59 @@ fn the_scripted_pusher_carries_the_cylinder_to_the_goal_from_half_the_capture_po
         succeeded += (!ended_early && env.success(2) == Some(true)) as usize;
     }
     assert_eq!(captured, 50);
-    assert_eq!(succeeded, 27);
+    assert_eq!(succeeded, 26);
+}
+
+/// Success needs the cylinder pushed: under zero torques none of 200 starts succeeds, although
+/// the cylinder already stands within 5 cm of the goal on x in many; set down 5 cm from where
+/// it started and 1 cm from the goal, it does.
+#[test]
+fn success_needs_the_cylinder_moved_2_cm_from_its_start() {
+    let mut env = Pusher::new(Pusher::HORIZON);
+    let (mut obs, mut next, mut reward, mut done) =
+        ([0.0f32; OBS], [0.0f32; OBS], [0.0f32; 3], [false; 3]);
+    let mut at_goal = [0; 3];
+    for seed in 0..200 {
+        env.reset(seed, &mut obs);
+        for _ in 0..20 {
+            env.step(&[0.0; 3], &mut next, &mut reward, &mut done);
+        }
+        assert!(
+            env.cylinder_moved() < 1e-3,
+            "seed {seed}: {}",
+            env.cylinder_moved()
+        );
+        for (task, count) in at_goal.iter_mut().enumerate() {
+            *count += env.at_goal(task) as usize;
+            assert_eq!(env.success(task), Some(false), "seed {seed} task {task}");
+        }
+    }
+    // The do-nothing floor the rule removes: x, y and compound at the goal from the start on
+    // 38%, 22% and 8% of the starts.
+    assert_eq!(at_goal, [75, 45, 15]);
+
+    // Set down 2 cm from the goal: there, but not pushed there.
+    env.set_state([0.0; 3], [0.52, 0.17], [0.52, 0.15]);
+    assert!(env.at_goal(1));
+    assert_eq!(env.success(1), Some(false));
+    // Slid towards the goal from 7 cm away: success once it has moved 2 cm and stops within
+    // 5 cm of the goal (speeds 1.0-1.4 m/s: 4.6-9.3 cm of sliding).
+    let mut pushed = 0;
+    for speed in [0.6, 1.0, 1.2, 1.4, 1.6, 2.0] {
+        env.set_state([0.0; 3], [0.52, 0.22], [0.52, 0.15]);
+        assert_eq!(env.success(1), Some(false), "not moved yet");
+        env.set_cylinder_velocity([0.0, -speed]);
+        for _ in 0..100 {
+            env.step(&[0.0; 3], &mut next, &mut reward, &mut done);
+        }
+        let moved = env.cylinder_moved();
+        let expected = env.at_goal(1) && moved >= MIN_PUSH;
+        assert_eq!(
+            env.success(1),
+            Some(expected),
+            "speed {speed}: moved {moved}"
+        );
+        pushed += expected as usize;
+    }
+    assert_eq!(pushed, 3, "slides that ended at the goal");
 }

@@ -28,7 +28,8 @@
 //! the state after the step and of the action.
 //!
 //! Success (evaluation): the cylinder's centre within `SUCCESS_RADIUS` (5 cm) of the goal at the
-//! episode's end, on the task's own coordinate (x, y) or in the plane (compound). The gate
+//! episode's end, on the task's own coordinate (x, y) or in the plane (compound), and at least
+//! `MIN_PUSH` (2 cm) from where it started: a cylinder left where it was is no success. The gate
 //! (`Env::gate_open`): the cylinder's centre within `INSIDE_RADIUS` (3 cm) of the end effector,
 //! between the fingers, where the goal term pays.
 //!
@@ -46,6 +47,7 @@ mod capture_start;
 mod draws;
 mod friction;
 mod layout;
+mod pushed;
 mod rewards;
 mod scene;
 mod start_curriculum;
@@ -56,6 +58,7 @@ pub use capture_start::{
 };
 pub use friction::Friction;
 pub use layout::ObsLayout;
+pub use pushed::MIN_PUSH;
 pub use rewards::{pusher_dones, pusher_rewards, INSIDE_RADIUS};
 pub use scene::{
     Pusher, CONTACT_MARGIN, CYLINDER_HALF_HEIGHT, CYLINDER_MASS, CYLINDER_RADIUS, RESET_CLEARANCE,

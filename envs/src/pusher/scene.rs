@@ -9,7 +9,6 @@ use crate::env::{Env, Snapshot, Truncated, ValueBounds};
 use crate::planar_arm::{
     clip_torque, reference_shape_boxes, PlanarArm, CONTROL_DT, SEGMENTS, TAU_MAX,
 };
-use crate::success::planar_success;
 
 use super::friction::COMBINE;
 use super::layout::DECIMETRES_PER_METRE;
@@ -60,7 +59,9 @@ pub struct Pusher {
     pub(super) training_episode: u64,
     /// What the frontier curriculum has learned of the way back (`start_curriculum.rs`).
     pub(super) start_curriculum: StartCurriculum,
-    goal: [f64; 2],
+    pub(super) goal: [f64; 2],
+    /// Where the cylinder stood at the reset: a success must have moved it (`MIN_PUSH`).
+    pub(super) cylinder_start: [f64; 2],
     steps: usize,
 }
 
@@ -110,6 +111,7 @@ impl Pusher {
             training_episode: 0,
             start_curriculum: StartCurriculum::default(),
             goal: [0.525, 0.15],
+            cylinder_start: [0.5, 0.25],
             steps: 0,
         }
     }
@@ -293,6 +295,7 @@ impl Pusher {
     /// at `goal` (for tests and rollouts); the step count is untouched.
     pub fn set_state(&mut self, q: [f64; 3], obj: [f64; 2], goal: [f64; 2]) {
         self.rebuild(q, obj);
+        self.cylinder_start = obj;
         self.goal = goal;
     }
 
@@ -394,6 +397,7 @@ impl Env for Pusher {
         let obj = Self::sample_cylinder(&mut rng, |obj| self.arm_touches(obj));
         let (q, obj) = self.start_pose(q, obj, &mut rng);
         self.rebuild(q, obj);
+        self.cylinder_start = obj;
         self.steps = 0;
         self.write_obs(obs);
     }
@@ -442,12 +446,17 @@ impl Env for Pusher {
     }
 
     fn success(&self, task: usize) -> Option<bool> {
-        let obj = self.cylinder_position();
-        Some(planar_success([obj[0], obj[1]], self.goal, task))
+        Some(self.pushed_to_goal(task))
     }
 
+    /// The goal half of `success` only: an observation does not say where the cylinder
+    /// started.
     fn success_in(&self, obs: &[f32], _terminated: bool, task: usize) -> Option<bool> {
-        Some(planar_success([0.0; 2], self.layout.to_goal(obs), task))
+        Some(crate::success::planar_success(
+            [0.0; 2],
+            self.layout.to_goal(obs),
+            task,
+        ))
     }
 
     fn set_training_episode(&mut self, episode: u64) {
