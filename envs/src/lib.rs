@@ -16,7 +16,7 @@ pub mod tray_balance;
 
 pub use env::{Env, Snapshot, Truncated, ValueBounds};
 pub use named::Named;
-pub use navigation2d::Navigation2D;
+pub use navigation2d::{NavTasks, Navigation2D};
 pub use planar_arm::PlanarArm;
 pub use pusher::Pusher;
 pub use reacher::{distance_reward, Reacher};

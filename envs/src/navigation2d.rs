@@ -1,19 +1,113 @@
-//! Navigation2D (docs/environments.md): a point particle that must reach (-2, -2); the composable
-//! tasks reach x = -2 and y = -2 separately.
+//! Navigation2D (docs/environments.md): a point particle that must reach a goal point; each
+//! composable task reaches one line of it. The paper's env has K = 2 (x = -2, y = -2, the goal
+//! (-2, -2)); `navigation2d-4` has K = 4, one per direction (x = -2, x = +2, y = -2, y = +2),
+//! and a compound task at one of the four corners, which combines the two directions that
+//! lead there.
 
 use hiu_shared::{EnvSpec, Rng};
 
 use crate::env::{Env, Snapshot, Truncated, ValueBounds};
 
-const GOAL: [f64; 2] = [-2.0, -2.0];
-const START: [f64; 2] = [4.0, 4.0];
 const BOUND: f64 = 7.0;
 const NOISE_STD: f64 = 0.1;
 const GOAL_TOLERANCE: f64 = 0.1;
 
+/// A composable task: reach the line where coordinate `axis` equals `at`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Line {
+    axis: usize,
+    at: f64,
+}
+
+/// What a Navigation2D's tasks ask: its composable tasks' lines, then the compound goal point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NavTasks {
+    lines: Vec<Line>,
+    goal: [f64; 2],
+    names: Vec<String>,
+}
+
+impl NavTasks {
+    /// The compound goal of the paper, and of navigation2d-4 unless its config says otherwise.
+    pub const DEFAULT_GOAL: [f64; 2] = [-2.0, -2.0];
+
+    /// The paper's: x = -2, y = -2 and the goal (-2, -2).
+    pub fn paper() -> Self {
+        let lines = vec![Line { axis: 0, at: -2.0 }, Line { axis: 1, at: -2.0 }];
+        let names = ["x", "y", "compound"].map(String::from).to_vec();
+        NavTasks {
+            lines,
+            goal: Self::DEFAULT_GOAL,
+            names,
+        }
+    }
+
+    /// K = 4: left (x = -2), right (x = +2), down (y = -2), up (y = +2), and the compound
+    /// task at `goal`, one of the corners (±2, ±2).
+    pub fn four_directions(goal: [f64; 2]) -> Result<Self, String> {
+        if !goal.iter().all(|g| g.abs() == 2.0) {
+            return Err(format!(
+                "compound_goal = {goal:?}: must be a corner of the four lines, [±2.0, ±2.0]"
+            ));
+        }
+        let lines = [(0, -2.0), (0, 2.0), (1, -2.0), (1, 2.0)]
+            .map(|(axis, at)| Line { axis, at })
+            .to_vec();
+        let names = ["left", "right", "down", "up", "compound"]
+            .map(String::from)
+            .to_vec();
+        Ok(NavTasks { lines, goal, names })
+    }
+
+    /// The goal point of the compound task.
+    pub fn goal(&self) -> [f64; 2] {
+        self.goal
+    }
+
+    /// The env tasks' names: the composable tasks, then "compound".
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Rewards of taking `action` (already clipped) in `position`, one per task (the
+    /// composable tasks, then the compound one): f(d) - 2.5 |a|^2 with d the distance to the
+    /// task's line, and f(d) - 5 |a|^2 with d the distance to the goal, f(d) = -d - 2 ln(1 + 10 d).
+    pub fn rewards(&self, position: [f64; 2], action: [f64; 2]) -> impl Iterator<Item = f64> + '_ {
+        let shaped = |d: f64| -d - 2.0 * (1.0 + 10.0 * d).ln();
+        let action_sq = action[0] * action[0] + action[1] * action[1];
+        let lines = self
+            .lines
+            .iter()
+            .map(move |l| (position[l.axis] - l.at).abs());
+        let lines = lines.map(move |d| shaped(d) - 2.5 * action_sq);
+        lines.chain(std::iter::once(
+            shaped(distance(position, self.goal)) - 5.0 * action_sq,
+        ))
+    }
+
+    /// Done flags of arriving in `position`, one per task: within the goal tolerance of the
+    /// task's line or goal point.
+    pub fn dones(&self, position: [f64; 2]) -> impl Iterator<Item = bool> + '_ {
+        let lines = self
+            .lines
+            .iter()
+            .map(move |l| (position[l.axis] - l.at).abs());
+        let compound = std::iter::once(distance(position, self.goal));
+        lines.chain(compound).map(|d| d <= GOAL_TOLERANCE)
+    }
+}
+
+fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
 /// The particle's position is both state and observation; the action is its velocity.
 pub struct Navigation2D {
     spec: EnvSpec,
+    tasks: NavTasks,
+    /// Where episodes start (up to noise): twice as far from the origin as the goal, on the
+    /// other side, so that every corner of `navigation2d-4` is the same problem.
+    start: [f64; 2],
     max_episode_steps: usize,
     /// Episodes start anywhere in the box instead of near (4, 4) (see `with_uniform_start`).
     uniform_start: bool,
@@ -24,6 +118,8 @@ pub struct Navigation2D {
 
 impl Navigation2D {
     pub const ID: &'static str = "navigation2d";
+    /// The env of `NavTasks::four_directions`.
+    pub const FOUR_ID: &'static str = "navigation2d-4";
     /// Evaluation horizon of the paper.
     pub const HORIZON: usize = 30;
     /// The returns that mean a task was learned (the mean of a run's last 10 evaluations):
@@ -32,19 +128,28 @@ impl Navigation2D {
     pub const LEARNED_COMPOUND: f64 = -195.0;
     pub const LEARNED_COMPOSABLE: f64 = -140.0;
 
+    /// The paper's env.
     pub fn new(max_episode_steps: usize) -> Self {
+        Self::with_tasks(Self::ID, NavTasks::paper(), max_episode_steps)
+    }
+
+    /// The env `id` of `tasks`.
+    pub fn with_tasks(id: &str, tasks: NavTasks, max_episode_steps: usize) -> Self {
+        let start = tasks.goal.map(|g| -2.0 * g);
         Navigation2D {
             spec: EnvSpec {
-                id: Self::ID.to_string(),
+                id: id.to_string(),
                 obs_dim: 2,
                 action_low: vec![-1.0; 2],
                 action_high: vec![1.0; 2],
-                task_names: vec!["x".into(), "y".into(), "compound".into()],
+                task_names: tasks.names.clone(),
                 horizon: Self::HORIZON,
             },
+            tasks,
+            start,
             max_episode_steps,
             uniform_start: false,
-            position: START,
+            position: start,
             steps: 0,
             rng: Rng::new(0),
         }
@@ -69,29 +174,9 @@ impl Navigation2D {
         self.position = position;
     }
 
-    /// Rewards of taking `action` (already clipped) in `position`: [task x, task y, compound].
-    pub fn rewards(position: [f64; 2], action: [f64; 2]) -> [f64; 3] {
-        let shaped = |d: f64| -d - 2.0 * (1.0 + 10.0 * d).ln();
-        let action_sq = action[0] * action[0] + action[1] * action[1];
-        let dx = (position[0] - GOAL[0]).abs();
-        let dy = (position[1] - GOAL[1]).abs();
-        let d = (dx * dx + dy * dy).sqrt();
-        [
-            shaped(dx) - 2.5 * action_sq,
-            shaped(dy) - 2.5 * action_sq,
-            shaped(d) - 5.0 * action_sq,
-        ]
-    }
-
-    /// Done flags of arriving in `position`: [task x, task y, compound].
-    pub fn dones(position: [f64; 2]) -> [bool; 3] {
-        let dx = (position[0] - GOAL[0]).abs();
-        let dy = (position[1] - GOAL[1]).abs();
-        [
-            dx <= GOAL_TOLERANCE,
-            dy <= GOAL_TOLERANCE,
-            (dx * dx + dy * dy).sqrt() <= GOAL_TOLERANCE,
-        ]
+    /// What its tasks ask.
+    pub fn tasks(&self) -> &NavTasks {
+        &self.tasks
     }
 
     fn write_obs(&self, obs: &mut [f32]) {
@@ -117,7 +202,7 @@ impl Env for Navigation2D {
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         self.rng = Rng::new(seed);
         self.steps = 0;
-        for (p, start) in self.position.iter_mut().zip(START) {
+        for (p, start) in self.position.iter_mut().zip(self.start) {
             *p = if self.uniform_start {
                 self.rng.uniform_in(-BOUND, BOUND)
             } else {
@@ -138,13 +223,15 @@ impl Env for Navigation2D {
             (action[0] as f64).clamp(-1.0, 1.0),
             (action[1] as f64).clamp(-1.0, 1.0),
         ];
-        for (r, value) in reward.iter_mut().zip(Self::rewards(self.position, a)) {
+        for (r, value) in reward.iter_mut().zip(self.tasks.rewards(self.position, a)) {
             *r = value as f32;
         }
         for (p, a) in self.position.iter_mut().zip(a) {
             *p = (*p + a + NOISE_STD * self.rng.normal()).clamp(-BOUND, BOUND);
         }
-        done.copy_from_slice(&Self::dones(self.position));
+        for (d, value) in done.iter_mut().zip(self.tasks.dones(self.position)) {
+            *d = value;
+        }
         self.write_obs(next_obs);
         self.steps += 1;
         self.steps >= self.max_episode_steps
@@ -155,7 +242,7 @@ impl Env for Navigation2D {
             joints: Vec::new(),
             arm: vec![self.position],
             object: None,
-            goal: Some(GOAL),
+            goal: Some(self.tasks.goal),
         }
     }
 }

@@ -3,10 +3,16 @@
 use std::fmt;
 
 use crate::pusher::{CaptureStarts, ObsLayout, MAX_CAPTURE_START_REACH};
-use crate::{Env, Navigation2D, Pusher, Reacher, TrayBalance};
+use crate::{Env, NavTasks, Navigation2D, Pusher, Reacher, TrayBalance};
 
 /// Every name `make_env` accepts.
-pub const ENV_NAMES: &[&str] = &[Navigation2D::ID, Reacher::ID, Pusher::ID, TrayBalance::ID];
+pub const ENV_NAMES: &[&str] = &[
+    Navigation2D::ID,
+    Navigation2D::FOUR_ID,
+    Reacher::ID,
+    Pusher::ID,
+    TrayBalance::ID,
+];
 
 /// How to build an environment beyond its name.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -18,6 +24,10 @@ pub struct EnvOptions {
     /// Pusher only: training episodes that start the cylinder near the pocket
     /// (`Pusher::with_capture_starts`; none, the paper's starts, by default).
     pub capture_starts: CaptureStarts,
+    /// navigation2d-4 only: the compound task's corner (its default (-2, -2) when `None`).
+    pub compound_goal: Option<[f64; 2]>,
+    /// Navigation2D's: episodes start anywhere in the box (`Navigation2D::with_uniform_start`).
+    pub uniform_start: bool,
 }
 
 /// The environment cannot be built as asked.
@@ -40,6 +50,9 @@ pub enum EnvError {
     CylinderAnchorOnly(&'static str, &'static str),
     /// A capture-start ramp with a curriculum that draws the way back itself (its name).
     CurriculumWithRamp(&'static str),
+    /// A compound goal for an env other than navigation2d-4 (its name), or not at a corner
+    /// (why).
+    CompoundGoal(String),
 }
 
 impl fmt::Display for EnvError {
@@ -77,6 +90,7 @@ impl fmt::Display for EnvError {
                 "{key} = \"{name}\" needs capture_start_anchor = \"cylinder\": only starts \
                  that place the arm choose its heading and its way back"
             ),
+            EnvError::CompoundGoal(why) => write!(f, "{why}"),
             EnvError::CurriculumWithRamp(name) => write!(
                 f,
                 "capture_start_curriculum = \"{name}\" draws the way back from the capture \
@@ -112,8 +126,26 @@ pub fn build_env(name: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvEr
         });
     }
     options.capture_starts.check()?;
+    if options.compound_goal.is_some() && name != Navigation2D::FOUR_ID {
+        return Err(EnvError::CompoundGoal(format!(
+            "environment '{name}' has its own compound task; compound_goal applies to {} only",
+            Navigation2D::FOUR_ID
+        )));
+    }
+    let navigation = |tasks| {
+        let env = Navigation2D::with_tasks(name, tasks, steps(Navigation2D::HORIZON));
+        let env = match options.uniform_start {
+            true => env.with_uniform_start(),
+            false => env,
+        };
+        Ok(Box::new(env) as Box<dyn Env>)
+    };
     match name {
-        Navigation2D::ID => Ok(Box::new(Navigation2D::new(steps(Navigation2D::HORIZON)))),
+        Navigation2D::ID => navigation(NavTasks::paper()),
+        Navigation2D::FOUR_ID => {
+            let goal = options.compound_goal.unwrap_or(NavTasks::DEFAULT_GOAL);
+            navigation(NavTasks::four_directions(goal).map_err(EnvError::CompoundGoal)?)
+        }
         Reacher::ID => Ok(Box::new(Reacher::new(steps(Reacher::HORIZON)))),
         Pusher::ID => Ok(Box::new(
             Pusher::with_layout(

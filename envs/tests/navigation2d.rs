@@ -1,15 +1,24 @@
 //! Navigation2D against hand-computed rewards, dones and dynamics (docs/environments.md).
 
-use hiu_envs::{make_env, Env, Navigation2D};
+use hiu_envs::{build_env, make_env, Env, EnvOptions, NavTasks, Navigation2D};
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
 }
 
+fn rewards(tasks: &NavTasks, position: [f64; 2], action: [f64; 2]) -> Vec<f64> {
+    tasks.rewards(position, action).collect()
+}
+
+fn dones(tasks: &NavTasks, position: [f64; 2]) -> Vec<bool> {
+    tasks.dones(position).collect()
+}
+
 #[test]
 fn rewards_match_hand_computed_values() {
     // From (4, 4) with action (0.5, -1): d_x = d_y = 6, d = 6 sqrt 2, |a|^2 = 1.25.
-    let r = Navigation2D::rewards([4.0, 4.0], [0.5, -1.0]);
+    let paper = NavTasks::paper();
+    let r = rewards(&paper, [4.0, 4.0], [0.5, -1.0]);
     let d = 72f64.sqrt();
     let task = -6.0 - 2.0 * 61f64.ln() - 2.5 * 1.25;
     assert!(close(r[0], task, 1e-12), "{r:?}");
@@ -22,12 +31,9 @@ fn rewards_match_hand_computed_values() {
     assert!(close(r[0], -17.346_748, 1e-5));
 
     // At the goal with no action every reward is zero.
-    assert_eq!(
-        Navigation2D::rewards([-2.0, -2.0], [0.0, 0.0]),
-        [0.0, 0.0, 0.0]
-    );
+    assert_eq!(rewards(&paper, [-2.0, -2.0], [0.0, 0.0]), [0.0, 0.0, 0.0]);
     // On the line x = -2 only task x is at its optimum.
-    let r = Navigation2D::rewards([-2.0, 1.0], [0.0, 0.0]);
+    let r = rewards(&paper, [-2.0, 1.0], [0.0, 0.0]);
     assert_eq!(r[0], 0.0);
     assert!(close(r[1], -3.0 - 2.0 * 31f64.ln(), 1e-12));
     assert!(close(r[2], r[1], 1e-12));
@@ -35,11 +41,12 @@ fn rewards_match_hand_computed_values() {
 
 #[test]
 fn dones_use_the_goal_tolerance_per_task() {
-    assert_eq!(Navigation2D::dones([-2.05, 3.0]), [true, false, false]);
-    assert_eq!(Navigation2D::dones([3.0, -1.95]), [false, true, false]);
-    assert_eq!(Navigation2D::dones([-2.06, -2.06]), [true, true, true]);
+    let paper = NavTasks::paper();
+    assert_eq!(dones(&paper, [-2.05, 3.0]), [true, false, false]);
+    assert_eq!(dones(&paper, [3.0, -1.95]), [false, true, false]);
+    assert_eq!(dones(&paper, [-2.06, -2.06]), [true, true, true]);
     // 0.08^2 + 0.08^2 = 0.0128 > 0.01: both axes done, the compound not.
-    assert_eq!(Navigation2D::dones([-2.08, -1.92]), [true, true, false]);
+    assert_eq!(dones(&paper, [-2.08, -1.92]), [true, true, false]);
 }
 
 #[test]
@@ -55,7 +62,7 @@ fn step_rewards_the_state_before_the_action_and_moves_with_small_noise() {
     // The action is clipped to [-1, 1] before both the reward and the move.
     let truncated = env.step(&[-3.0, 0.25], &mut next, &mut reward, &mut done);
     assert!(!truncated);
-    let expected = Navigation2D::rewards(p0, [-1.0, 0.25]);
+    let expected = rewards(&NavTasks::paper(), p0, [-1.0, 0.25]);
     for j in 0..3 {
         assert!(
             close(reward[j] as f64, expected[j], 1e-5),
@@ -145,7 +152,7 @@ fn unknown_env_name_is_a_clear_error() {
     let err = make_env("navigation3d", None).err().unwrap();
     assert_eq!(
         err.to_string(),
-        "unknown environment 'navigation3d' (known: navigation2d, reacher, pusher, tray)"
+        "unknown environment 'navigation3d' (known: navigation2d, navigation2d-4, reacher, pusher, tray)"
     );
 }
 
@@ -184,4 +191,69 @@ fn uniform_start_covers_the_box_and_the_default_start_stays_near_4_4() {
             "{p:?}"
         );
     }
+}
+
+/// K = 4: one task per direction, each with the paper's per-axis reward, and the compound task
+/// at the configured corner, started from the mirror of the paper's start.
+#[test]
+fn four_directions_reward_each_line_and_the_corner_by_hand() {
+    let shaped = |d: f64| -d - 2.0 * (1.0 + 10.0 * d).ln();
+    let tasks = NavTasks::four_directions([2.0, -2.0]).unwrap();
+    assert_eq!(tasks.names(), ["left", "right", "down", "up", "compound"]);
+    // At (1, 3) with action (0.6, 0.8): |a|^2 = 1; distances 3, 1, 5, 1 to the lines and
+    // sqrt(1 + 25) to the corner (2, -2).
+    let r = rewards(&tasks, [1.0, 3.0], [0.6, 0.8]);
+    let expected = [
+        shaped(3.0) - 2.5,
+        shaped(1.0) - 2.5,
+        shaped(5.0) - 2.5,
+        shaped(1.0) - 2.5,
+        shaped(26f64.sqrt()) - 5.0,
+    ];
+    for (got, want) in r.iter().zip(expected) {
+        assert!(close(*got, want, 1e-12), "{r:?} vs {expected:?}");
+    }
+    // Numerically, right: -1 - 2 ln 11 - 2.5 = -8.2958.
+    assert!(close(r[1], -8.295_791, 1e-5), "{r:?}");
+    assert_eq!(
+        dones(&tasks, [2.05, 1.93]),
+        [false, true, false, true, false]
+    );
+    assert_eq!(
+        dones(&tasks, [1.95, -2.05]),
+        [false, true, true, false, true]
+    );
+    assert!(NavTasks::four_directions([2.0, 0.0]).is_err());
+
+    let options = EnvOptions {
+        compound_goal: Some([2.0, -2.0]),
+        ..EnvOptions::default()
+    };
+    let mut env = build_env(Navigation2D::FOUR_ID, &options).unwrap();
+    assert_eq!(env.spec().n_tasks(), 5);
+    assert_eq!(env.spec().id, "navigation2d-4");
+    let mut obs = [0.0f32; 2];
+    env.reset(3, &mut obs);
+    assert!(
+        close(obs[0] as f64, -4.0, 0.5) && close(obs[1] as f64, 4.0, 0.5),
+        "{obs:?}"
+    );
+    let (mut next, mut reward, mut done) = ([0.0f32; 2], [0.0f32; 5], [false; 5]);
+    env.step(&[0.0, 0.0], &mut next, &mut reward, &mut done);
+    let p = [obs[0] as f64, obs[1] as f64];
+    for (got, want) in reward.iter().zip(rewards(&tasks, p, [0.0, 0.0])) {
+        assert!(close(*got as f64, want, 1e-4), "{reward:?}");
+    }
+    let wrong = build_env(
+        Navigation2D::ID,
+        &EnvOptions {
+            compound_goal: Some([2.0, 2.0]),
+            ..EnvOptions::default()
+        },
+    );
+    assert_eq!(
+        wrong.err().unwrap().to_string(),
+        "environment 'navigation2d' has its own compound task; compound_goal applies to \
+         navigation2d-4 only"
+    );
 }

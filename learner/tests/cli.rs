@@ -395,7 +395,10 @@ fn rollout_records_an_episode_and_draws_it() {
         .split(',')
         .map(|c| c.parse().unwrap_or(f64::NAN))
         .collect();
-    let expected = hiu_envs::Navigation2D::rewards([cells[1], cells[2]], [cells[7], cells[8]]);
+    let tasks = hiu_envs::NavTasks::paper();
+    let expected: Vec<f64> = tasks
+        .rewards([cells[1], cells[2]], [cells[7], cells[8]])
+        .collect();
     assert!(
         (cells[11] - expected[2]).abs() < 1e-4,
         "{} vs {}",
@@ -753,7 +756,7 @@ fn ingress_bounds_are_the_envs_unless_the_config_gives_its_own() {
 }
 
 #[test]
-fn the_paper_set_up_config_is_nav2d_toml_without_its_two_departures() {
+fn the_paper_set_up_and_k_4_configs_are_nav2d_toml_but_for_their_changes() {
     let load = |file: &str| Config::load(&workspace_root().join("configs").join(file)).unwrap();
     let (ours, paper) = (load("nav2d.toml"), load("nav2d_paper.toml"));
     assert!(ours.env.uniform_start);
@@ -762,4 +765,9 @@ fn the_paper_set_up_config_is_nav2d_toml_without_its_two_departures() {
     undone.env.uniform_start = false;
     undone.train.random_steps = 0;
     assert_eq!(paper, undone);
+    // And K = 4: the env and its compound goal.
+    let mut four = ours.clone();
+    four.env.name = "navigation2d-4".into();
+    four.env.compound_goal = Some([-2.0, -2.0]);
+    assert_eq!(load("nav2d_4.toml"), four);
 }

@@ -33,22 +33,40 @@ fn random_batch(n_tasks: usize, rng: &mut Rng) -> Batch<f64> {
 }
 
 /// An agent with non-trivial temperatures, larger-than-init weights (so tanh saturates in
-/// places) and some log-stds pushed past both ends of the clamp.
+/// places), biases off zero, and some log-stds pushed past both ends of the clamp.
 fn agent(composition: Option<Composition>, seed: u64) -> (HiuSac<f64>, Batch<f64>) {
-    let k = if composition.is_some() { 2 } else { 0 };
+    agent_of(composition, if composition.is_some() { 2 } else { 0 }, seed)
+}
+
+/// As `agent`, with `k` composable policies (0 without a composition).
+fn agent_of(composition: Option<Composition>, k: usize, seed: u64) -> (HiuSac<f64>, Batch<f64>) {
     let mut rng = Rng::new(seed);
     let policy = PolicyNet::new(OBS, ACT, HIDDEN, k, composition).unwrap();
     let mut agent = HiuSac::<f64>::new(policy, ROWS, Hyper::default(), &mut rng);
-    agent.policy_params.iter_mut().for_each(|p| *p *= 2.5);
+    // Biases start at zero: a row whose trunk units are all off would put every head's first
+    // pre-activations exactly on the ReLU's kink, where a central difference halves the slope.
+    agent
+        .policy_params
+        .iter_mut()
+        .for_each(|p| *p = 2.5 * *p + 0.05 * rng.normal());
+    for q in agent.q_params.iter_mut() {
+        q.iter_mut().for_each(|p| *p += 0.05 * rng.normal());
+    }
     for (j, l) in agent.log_alpha.iter_mut().enumerate() {
         *l = -0.4 + 0.3 * j as f64;
     }
     let heads = agent.policy.heads().to_vec();
     // Head 0: log_std of action 0 far above 2 (clamped high); head 1 (if any): action 1 far
     // below ln 0.001 (clamped low).
-    heads[0].out.bias_mut(&mut agent.policy_params)[ACT] = 40.0;
-    if k == 2 {
-        heads[1].out.bias_mut(&mut agent.policy_params)[ACT + 1] = -40.0;
+    heads[0].out.bias_mut(&mut agent.policy_params)[ACT] = 1e4;
+    // Head 0, action 1: log_std 0.5 in every row, inside the clamp.
+    let out = heads[0].out;
+    for i in 0..out.inputs {
+        out.weights_mut(&mut agent.policy_params)[i * out.outputs + ACT + 1] = 0.0;
+    }
+    out.bias_mut(&mut agent.policy_params)[ACT + 1] = 0.5;
+    if k >= 2 {
+        heads[1].out.bias_mut(&mut agent.policy_params)[ACT + 1] = -1e4;
     }
     let batch = random_batch(agent.n_tasks(), &mut rng);
     agent.sample_actions(&batch);
@@ -134,7 +152,11 @@ fn forward_with_detached_composition(
 type Frozen = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 fn check_policy_gradient(composition: Option<Composition>, seed: u64) {
-    let (mut agent, batch) = agent(composition, seed);
+    check_policy_gradient_of(composition, if composition.is_some() { 2 } else { 0 }, seed)
+}
+
+fn check_policy_gradient_of(composition: Option<Composition>, k: usize, seed: u64) {
+    let (mut agent, batch) = agent_of(composition, k, seed);
     agent.actor_loss(&batch, true);
     let analytic = agent.policy_grads.clone();
     let mut params = agent.policy_params.clone();
@@ -169,7 +191,7 @@ fn check_policy_gradient(composition: Option<Composition>, seed: u64) {
             "log_std clamped at the bottom passes gradient"
         );
     }
-    // ... while the unclamped ones do not.
+    // ... while one held inside the clamp does not.
     assert_ne!(analytic[clamped_bias(0, ACT + 1)], 0.0);
 }
 
@@ -181,6 +203,28 @@ fn policy_gradient_hiusac1_matches_finite_differences() {
 #[test]
 fn policy_gradient_hiusac2_matches_finite_differences() {
     check_policy_gradient(Some(Composition::Product), 12);
+}
+
+/// K = 4 (navigation2d-4's composable tasks): four composable heads and five critics' heads.
+#[test]
+fn policy_and_q_gradients_match_finite_differences_at_k_4() {
+    check_policy_gradient_of(Some(Composition::WeightedSum), 4, 11);
+    check_policy_gradient_of(Some(Composition::Product), 4, 11);
+    let (mut agent, batch) = agent_of(Some(Composition::Product), 4, 11);
+    assert_eq!(agent.n_tasks(), 5);
+    agent.compute_soft_targets(&batch);
+    agent.critic_loss(0, &batch, true);
+    let analytic = agent.q_grads[0].clone();
+    let mut params = agent.q_params[0].clone();
+    let numeric: Vec<f64> = (0..params.len())
+        .map(|i| {
+            central_difference(&mut params, i, |p| {
+                agent.q_params[0].copy_from_slice(p);
+                agent.critic_loss(0, &batch, false)
+            })
+        })
+        .collect();
+    assert_gradients_match("Q1 at K = 4", &analytic, &numeric);
 }
 
 #[test]

@@ -154,6 +154,9 @@ pub struct EnvConfig {
     /// External env: its episode length.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizon: Option<usize>,
+    /// navigation2d-4 only: the corner of its compound task (default [-2.0, -2.0]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compound_goal: Option<[f64; 2]>,
 }
 
 impl EnvConfig {
@@ -191,11 +194,6 @@ impl EnvConfig {
         name: &str,
         length: usize,
     ) -> Result<Box<dyn hiu_envs::Env>, ConfigError> {
-        if self.uniform_start && name == hiu_envs::Navigation2D::ID {
-            return Ok(Box::new(
-                hiu_envs::Navigation2D::new(length).with_uniform_start(),
-            ));
-        }
         self.build(name, Some(length), true)
     }
 
@@ -217,10 +215,12 @@ impl EnvConfig {
         let mut options = hiu_envs::EnvOptions {
             max_episode_steps,
             obs_layout,
+            compound_goal: self.compound_goal.filter(|_| this_env),
             ..hiu_envs::EnvOptions::default()
         };
         if training && this_env {
             options.capture_starts = self.capture_starts()?;
+            options.uniform_start = self.uniform_start;
         }
         hiu_envs::build_env(name, &options).map_err(|e| ConfigError(format!("env: {e}")))
     }
@@ -250,6 +250,9 @@ impl EnvConfig {
         let mut env = self.clone();
         if env.name == hiu_envs::Pusher::ID && env.obs_layout.is_none() {
             env.obs_layout = Some(ObsLayout::default().name().to_string());
+        }
+        if env.name == hiu_envs::Navigation2D::FOUR_ID && env.compound_goal.is_none() {
+            env.compound_goal = Some(hiu_envs::NavTasks::DEFAULT_GOAL);
         }
         env
     }

@@ -174,10 +174,11 @@ impl Config {
                 self.env.name
             )));
         }
-        if self.env.uniform_start && self.env.name != Navigation2D::ID {
+        let navigation = [Navigation2D::ID, Navigation2D::FOUR_ID];
+        if self.env.uniform_start && !navigation.contains(&self.env.name.as_str()) {
             return Err(ConfigError(format!(
-                "env.uniform_start = true: only {} has a uniform start, not {}",
-                Navigation2D::ID,
+                "env.uniform_start = true: only {} have a uniform start, not {}",
+                navigation.join(" and "),
                 self.env.name
             )));
         }
