@@ -161,7 +161,7 @@ fn the_python_package_tests_pass() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("14 passed"), "{text}");
+    assert!(text.contains("16 passed"), "{text}");
 }
 
 /// `hiu train` on Navigation2D into `run` whose `count` actors are Python processes on the
@@ -181,6 +181,8 @@ fn start_training_on(run: &Path, env_lines: &str, count: usize, args: &[&str]) -
 /// `[env]` table and those that replace its `final_episodes` line, a folder for PYTHONPATH.
 struct TrainedOn<'a> {
     port: &'a str,
+    /// The config the run's is made from, under configs/.
+    base: &'a str,
     env_lines: &'a str,
     final_eval_lines: &'a str,
     python_path: Option<&'a Path>,
@@ -190,6 +192,7 @@ impl<'a> TrainedOn<'a> {
     fn nav2d_port(env_lines: &'a str) -> Self {
         TrainedOn {
             port: NAV2D_PORT,
+            base: "nav2d.toml",
             env_lines,
             final_eval_lines: "final_episodes = 100",
             python_path: None,
@@ -201,7 +204,7 @@ impl<'a> TrainedOn<'a> {
 /// its evaluator too, for an external env) on `on`, with `args`; its config written next to `run`.
 fn training(run: &Path, on: &TrainedOn, count: usize, args: &[&str]) -> Command {
     std::fs::create_dir_all(run).unwrap();
-    let base = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
+    let base = std::fs::read_to_string(workspace_root().join("configs").join(on.base)).unwrap();
     assert!(base.contains("\nfinal_episodes = 100\n"));
     let base = base
         .replace("[env]\n", &format!("[env]\n{}", on.env_lines))
@@ -304,6 +307,39 @@ fn two_python_actors_learn_navigation2d_within_12000_env_steps() {
 /// Free-running Python actors (`--utd 0`) stream until the very end: a batch sent as the
 /// learner's subscriber goes away ends the actor's run like the Rust actor's (no `SendError`
 /// traceback), and every actor is counted as stopped, not died.
+/// K = 4 from Python: the port of navigation2d-4 at the run's compound goal feeds five
+/// rewards and done flags per transition, none refused.
+#[test]
+fn a_python_actor_feeds_navigation2d_4() {
+    let run = temp_dir("python-nav4");
+    let on = TrainedOn {
+        port: "hiu_actor.envs:Navigation2D4",
+        base: "nav2d_4.toml",
+        env_lines: "",
+        final_eval_lines: "final_episodes = 0",
+        python_path: None,
+    };
+    let child = training(&run, &on, 1, &["--steps", "300"]).spawn().unwrap();
+    finish(child, Duration::from_secs(120));
+    let rows = table(&run.join("progress.csv"));
+    assert_eq!(rows.len(), 4);
+    let last = &rows[3];
+    assert!(num(last, "batches_received") > 0.0);
+    for column in [
+        "transitions_rejected",
+        "batches_rejected",
+        "batches_missing",
+    ] {
+        assert_eq!(num(last, column), 0.0, "{column}");
+    }
+    let actors = table(&run.join("actors.csv"));
+    assert!(
+        actors.iter().all(|a| a["env"] == "navigation2d-4"),
+        "{actors:?}"
+    );
+    std::fs::remove_dir_all(&run).unwrap();
+}
+
 #[test]
 fn free_running_python_actors_stop_cleanly_at_the_end_of_a_run() {
     let _turn = MACHINE.lock().unwrap_or_else(|e| e.into_inner());
@@ -414,6 +450,7 @@ fn an_evaluator_that_fails_the_final_evaluation_costs_only_the_final_evaluation(
     .unwrap();
     let on = TrainedOn {
         port: "failing_final:FailsOnTheFinalEvaluation",
+        base: "nav2d.toml",
         env_lines: "external = true\nobs_dim = 2\naction_low = [-1.0, -1.0]\n\
                     action_high = [1.0, 1.0]\ntasks = [\"x\", \"y\", \"compound\"]\nhorizon = 30\n",
         // Six episodes: the learner waits 4 s per 3 (eval.episodes), 8 s in all. The same 4 s

@@ -2,7 +2,7 @@
 policy the learner broadcasts and feeds it transitions over the run's shared memory."""
 
 from .actor import Actor, run_actor
-from .envs import EnvSpec, GymEnv, Navigation2D, make_env
+from .envs import EnvSpec, GymEnv, Navigation2D, Navigation2D4, make_env
 from .policy import PolicyNet, policy_for
 from .tasks import BUILTIN_TASKS, reacher_v5
 from .wire import Transport
@@ -13,6 +13,7 @@ __all__ = [
     "EnvSpec",
     "GymEnv",
     "Navigation2D",
+    "Navigation2D4",
     "make_env",
     "PolicyNet",
     "policy_for",

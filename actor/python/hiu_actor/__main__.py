@@ -51,6 +51,8 @@ def _run(args):
     env = make_env(args.env, max_episode_steps=episode, tasks=args.tasks)
     if config["env"].get("uniform_start") and hasattr(env, "uniform_start"):
         env.uniform_start = True
+    if config["env"].get("compound_goal") and hasattr(env, "set_compound_goal"):
+        env.set_compound_goal(config["env"]["compound_goal"])
     spec = env.spec
     run = config.get("run", {})
     algo = run.get("algo", "hiusac-2")

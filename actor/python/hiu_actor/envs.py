@@ -37,30 +37,44 @@ class EnvSpec:
 
 class Navigation2D:
     """A port of `envs/src/navigation2d.rs` (the same dynamics and rewards; its own noise):
-    a point at p in [-7, 7]^2 with velocity actions in [-1, 1]^2 must reach g = (-2, -2).
-    p' = clip(p + a + 0.1 N(0, I), -7, 7); p0 = clip((4, 4) + 0.1 N(0, I)). Rewards on the
-    state before the action, with d = |p - g| and f(d) = -d - 2 ln(1 + 10 d):
-    task x f(d_x) - 2.5 |a|^2, task y f(d_y) - 2.5 |a|^2, compound f(d) - 5 |a|^2. Done on the
-    next state when the distance (d_x, d_y, d) is at most 0.1. With `uniform_start` (the run's
+    a point at p in [-7, 7]^2 with velocity actions in [-1, 1]^2 must reach the goal g, each
+    composable task one line through it. p' = clip(p + a + 0.1 N(0, I), -7, 7);
+    p0 = clip(-2 g + 0.1 N(0, I)) ((4, 4) for the paper's g = (-2, -2)). Rewards on the state
+    before the action, with f(d) = -d - 2 ln(1 + 10 d): a composable task f(d_line) - 2.5 |a|^2,
+    the compound f(|p - g|) - 5 |a|^2. Done on the next state within 0.1 of the task's line or
+    point. The paper's tasks: x (x = -2) and y (y = -2). With `uniform_start` (the run's
     `env.uniform_start`) episodes start uniformly anywhere in [-7, 7]^2."""
 
-    GOAL = np.array([-2.0, -2.0])
     HORIZON = 30
+    ID = "navigation2d"
+    # (axis, value) per composable task, and their names.
+    LINES = [(0, -2.0), (1, -2.0)]
+    NAMES = ["x", "y"]
 
-    def __init__(self, max_episode_steps=None, uniform_start=False):
+    def __init__(self, max_episode_steps=None, uniform_start=False, compound_goal=(-2.0, -2.0)):
         self.uniform_start = uniform_start
         self.spec = EnvSpec(
-            id="navigation2d",
+            id=self.ID,
             obs_dim=2,
             action_low=np.full(2, -1.0, np.float32),
             action_high=np.full(2, 1.0, np.float32),
-            task_names=["x", "y", "compound"],
+            task_names=self.NAMES + ["compound"],
             horizon=self.HORIZON,
         )
         self.max_episode_steps = max_episode_steps or self.HORIZON
         self.rng = np.random.default_rng(0)
-        self.position = np.array([4.0, 4.0])
+        self.set_compound_goal(compound_goal)
+        self.position = self.start.copy()
         self.steps = 0
+
+    def set_compound_goal(self, goal):
+        """The compound task's goal (navigation2d-4: the run's `env.compound_goal`)."""
+        self.goal = np.asarray(goal, np.float64)
+        self.start = -2.0 * self.goal
+
+    def _distances(self, p):
+        lines = [abs(p[axis] - at) for axis, at in self.LINES]
+        return np.array(lines + [np.hypot(*(p - self.goal))])
 
     def reset(self, seed):
         self.rng = np.random.default_rng(seed)
@@ -68,23 +82,30 @@ class Navigation2D:
         if self.uniform_start:
             self.position = self.rng.uniform(-7.0, 7.0, 2)
         else:
-            self.position = np.clip(np.array([4.0, 4.0]) + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
+            self.position = np.clip(self.start + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
         return self.position.astype(np.float32)
 
     def step(self, action):
         a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
         a_sq = float(a @ a)
-        dx, dy = np.abs(self.position - self.GOAL)
-        d = np.hypot(dx, dy)
-        shaped = lambda x: -x - 2.0 * np.log1p(10.0 * x)  # noqa: E731
-        rewards = np.array(
-            [shaped(dx) - 2.5 * a_sq, shaped(dy) - 2.5 * a_sq, shaped(d) - 5.0 * a_sq], np.float32
-        )
+        d = self._distances(self.position)
+        shaped = -d - 2.0 * np.log1p(10.0 * d)
+        penalty = np.full(len(d), 2.5 * a_sq)
+        penalty[-1] = 5.0 * a_sq
+        rewards = (shaped - penalty).astype(np.float32)
         self.position = np.clip(self.position + a + 0.1 * self.rng.standard_normal(2), -7.0, 7.0)
-        dx, dy = np.abs(self.position - self.GOAL)
-        dones = np.array([dx <= 0.1, dy <= 0.1, np.hypot(dx, dy) <= 0.1])
+        dones = self._distances(self.position) <= 0.1
         self.steps += 1
         return self.position.astype(np.float32), rewards, dones, self.steps >= self.max_episode_steps
+
+
+class Navigation2D4(Navigation2D):
+    """`navigation2d-4`: K = 4, one task per direction (left x = -2, right x = +2, down
+    y = -2, up y = +2), and the compound task at one corner (the run's `env.compound_goal`)."""
+
+    ID = "navigation2d-4"
+    LINES = [(0, -2.0), (0, 2.0), (1, -2.0), (1, 2.0)]
+    NAMES = ["left", "right", "down", "up"]
 
 
 def check_step(spec, rewards, dones):
