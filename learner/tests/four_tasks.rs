@@ -14,8 +14,8 @@ mod waiting;
 use std::fs;
 use std::path::Path;
 
-use common::{hiu, temp_dir, without_wall_time, workspace_root};
-use run_tables::{num, table};
+use common::{hiu_ok, temp_dir, without_wall_time, workspace_root};
+use run_tables::{assert_nothing_refused, num, table};
 
 const TASKS: [&str; 5] = ["left", "right", "down", "up", "compound"];
 
@@ -39,7 +39,8 @@ fn config(dir: &Path, iterations: usize) -> String {
 }
 
 fn train(config: &str, run: &Path, actors: &str) {
-    let out = hiu(&[
+    let run = run.to_str().unwrap();
+    hiu_ok(&[
         "train",
         "--config",
         config,
@@ -47,13 +48,8 @@ fn train(config: &str, run: &Path, actors: &str) {
         actors,
         "--quiet",
         "--run-dir",
-        run.to_str().unwrap(),
+        run,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 fn progress(run: &Path) -> Vec<String> {
@@ -95,7 +91,7 @@ fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
     // Stopped after 3 iterations, resumed to 6: the run done in one go.
     let part = runs.join("part");
     train(&config(&dir, 3), &part, "0");
-    let out = hiu(&[
+    hiu_ok(&[
         "train",
         "--resume",
         part.to_str().unwrap(),
@@ -103,20 +99,10 @@ fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
         "600",
         "--quiet",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(progress(&part), progress(&whole));
 
     // hiu eval: a row per task, by name, the final evaluation's numbers.
-    let out = hiu(&["eval", whole.to_str().unwrap(), "--episodes", "5"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = hiu_ok(&["eval", whole.to_str().unwrap(), "--episodes", "5"]);
     let text = String::from_utf8(out.stdout).unwrap();
     let final_eval = fs::read_to_string(whole.join("final_eval.txt")).unwrap();
     for task in TASKS {
@@ -131,17 +117,12 @@ fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
 
     // The report: one section, a row per task, the untrained and zero-action floors.
     let report = dir.join("report.md");
-    let out = hiu(&[
+    hiu_ok(&[
         "report",
         runs.to_str().unwrap(),
         "--out",
         report.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let report = fs::read_to_string(report).unwrap();
     assert!(
         report.contains("## navigation2d-4 (600 env steps)"),
@@ -177,13 +158,6 @@ fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
     let rows = table(&actors.join("progress.csv"));
     let last = &rows[2];
     assert_eq!(num(last, "env_steps"), 200.0);
-    assert!(num(last, "batches_received") > 0.0);
-    for column in [
-        "transitions_rejected",
-        "batches_rejected",
-        "batches_missing",
-    ] {
-        assert_eq!(num(last, column), 0.0, "{column}");
-    }
+    assert_nothing_refused(last);
     fs::remove_dir_all(&dir).unwrap();
 }

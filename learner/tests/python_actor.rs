@@ -17,8 +17,8 @@ use hiu_shared::policy::{Composition, PolicyBuffers, PolicyNet, LOG_STD_MAX, LOG
 use hiu_shared::wire::Transport;
 use hiu_shared::Rng;
 use run_tables::{
-    assert_navigation2d_learned, kill_evaluator_after, num, table, wait_for_env_steps,
-    wait_for_live_actors, wait_for_successor,
+    assert_navigation2d_learned, assert_nothing_refused, kill_evaluator_after, num, table,
+    wait_for_env_steps, wait_for_live_actors, wait_for_successor,
 };
 use waiting::output_within;
 
@@ -324,14 +324,7 @@ fn a_python_actor_feeds_navigation2d_4() {
     let rows = table(&run.join("progress.csv"));
     assert_eq!(rows.len(), 4);
     let last = &rows[3];
-    assert!(num(last, "batches_received") > 0.0);
-    for column in [
-        "transitions_rejected",
-        "batches_rejected",
-        "batches_missing",
-    ] {
-        assert_eq!(num(last, column), 0.0, "{column}");
-    }
+    assert_nothing_refused(last);
     let actors = table(&run.join("actors.csv"));
     assert!(
         actors.iter().all(|a| a["env"] == "navigation2d-4"),

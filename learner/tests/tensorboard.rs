@@ -17,7 +17,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{hiu, python, temp_dir, workspace_root};
+use common::{hiu_ok, python, temp_dir, workspace_root};
 use run_tables::{num, table};
 
 /// Per run (its folder under the log folder) and tag, the (step, value) points in read order.
@@ -124,12 +124,7 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
         "--quiet",
         "--run-dir",
     ];
-    let out = hiu(&[&args[..], &[whole.to_str().unwrap()]].concat());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    hiu_ok(&[&args[..], &[whole.to_str().unwrap()]].concat());
 
     // With an actor process, killed between two checkpoints (rows written after the second
     // are redone), then resumed.
@@ -169,12 +164,7 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
     assert_eq!(points_at_kill, rows_at_kill);
     // Its actor sees the learner gone and exits; the resume starts another.
     std::thread::sleep(Duration::from_millis(500));
-    let out = hiu(&["train", "--resume", killed.to_str().unwrap(), "--quiet"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    hiu_ok(&["train", "--resume", killed.to_str().unwrap(), "--quiet"]);
     let log = fs::read_to_string(killed.join("train.log")).unwrap();
     let resumed_at: usize = log
         .lines()
@@ -248,12 +238,7 @@ fn events_turned_off_are_not_written_and_a_failed_write_leaves_the_run_going() {
             "--quiet",
             "--run-dir",
         ];
-        let out = hiu(&[&args[..], &[run.to_str().unwrap()]].concat());
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        hiu_ok(&[&args[..], &[run.to_str().unwrap()]].concat());
     };
 
     // Off through the config file, as a user sets it.

@@ -7,6 +7,19 @@ pub fn hiu(args: &[&str]) -> Output {
     hiu_in(&workspace_root(), args)
 }
 
+/// `hiu args` in the workspace, which must succeed (its stderr shown if not).
+#[allow(dead_code)]
+pub fn hiu_ok(args: &[&str]) -> Output {
+    let out = hiu(args);
+    assert!(
+        out.status.success(),
+        "hiu {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// `hiu args` run in `dir`.
 pub fn hiu_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_hiu"))

@@ -35,6 +35,19 @@ pub fn num(row: &HashMap<String, String>, key: &str) -> f64 {
         .unwrap_or_else(|_| panic!("{key} = {:?}", row[key]))
 }
 
+/// Checks that a run with actor processes refused nothing up to progress.csv row `row`, and
+/// took batches.
+pub fn assert_nothing_refused(row: &HashMap<String, String>) {
+    assert!(num(row, "batches_received") > 0.0);
+    for column in [
+        "transitions_rejected",
+        "batches_rejected",
+        "batches_missing",
+    ] {
+        assert_eq!(num(row, column), 0.0, "{column}");
+    }
+}
+
 /// Checks a finished 12,000-step Navigation2D run with actor processes at utd 1 (Rust or
 /// Python ones): 121 rows, returns above the learning thresholds in some 10 consecutive
 /// evaluations (the actors make the run non-deterministic, and composable returns oscillate
