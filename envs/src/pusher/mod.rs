@@ -51,6 +51,7 @@ mod pushed;
 mod rewards;
 mod scene;
 mod start_curriculum;
+mod training_starts;
 
 pub use capture_start::{
     CaptureAnchor, CaptureCurriculum, CaptureHeading, CaptureStarts, MAX_CAPTURE_START_REACH,

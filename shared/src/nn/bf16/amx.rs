@@ -4,7 +4,7 @@
 use std::arch::x86_64::*;
 
 use super::super::avx512::Epilogue;
-use super::product::{a_at, b_at, lanes, Dims};
+use super::layout::{a_at, b_at, lanes, Dims};
 
 /// The 64-byte AMX tile configuration: palette 1, tiles 0..8 all 16 rows of 64 bytes.
 #[repr(C, align(64))]

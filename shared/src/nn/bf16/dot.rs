@@ -4,7 +4,7 @@
 use std::arch::x86_64::*;
 
 use super::super::avx512::Epilogue;
-use super::product::{a_at, b_at, lanes, Dims};
+use super::layout::{a_at, b_at, lanes, Dims};
 
 /// 32 bf16 values as the dot-product instruction takes them.
 #[cfg(target_arch = "x86_64")]

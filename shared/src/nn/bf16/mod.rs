@@ -26,6 +26,7 @@
 mod amx;
 mod dot;
 mod kernel;
+mod layout;
 mod pack;
 mod packed;
 mod product;
@@ -33,7 +34,7 @@ mod product;
 mod tests;
 
 pub use kernel::{pays, thread_kernel, thread_products, Bf16Kernel, Bf16Products, ThreadProducts};
+pub use layout::{from_bf16, to_bf16};
 pub use packed::PackedWeights;
 #[cfg(target_arch = "x86_64")]
 pub use product::sgemm;
-pub use product::{from_bf16, to_bf16};

@@ -3,7 +3,7 @@
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
-use super::product::{a_at, b_at, lanes, to_bf16};
+use super::layout::{a_at, b_at, lanes, to_bf16};
 
 /// A into `out` at `a_at`, zero outside `m x k`. Each packed element is written once
 /// (padding included), so no pass clears the buffer first.

@@ -13,7 +13,7 @@
 //! while the set is registered (the registration borrows the set, so repacking ends it).
 
 use super::kernel::{avx512_bf16_usable, pays, Bf16Kernel};
-use super::product::{at_least, Line};
+use super::layout::{at_least, Line};
 use crate::nn::{Linear, Rows, Transpose};
 use crate::Real;
 

@@ -1,7 +1,7 @@
 //! Packing paths and in-place tiles against the reference conversion.
 use super::kernel::*;
+use super::layout::*;
 use super::pack::*;
-use super::product::*;
 
 /// Each packing path (row-major, transposed, any strides) against `to_bf16` placed at
 /// `a_at` / `b_at`, over tile edges, into a buffer left full of NaNs by an earlier product:
