@@ -59,9 +59,20 @@ impl NavTasks {
         Ok(NavTasks { lines, goal, names })
     }
 
-    /// The goal point of the compound task.
-    pub fn goal(&self) -> [f64; 2] {
-        self.goal
+    /// Where episodes start (up to noise): twice as far from the origin as the goal, on the
+    /// other side, so that every corner of `navigation2d-4` is the same problem.
+    fn start(&self) -> [f64; 2] {
+        self.goal.map(|g| -2.0 * g)
+    }
+
+    /// Each composable task's distance from `position` to its line, then the compound task's
+    /// to the goal.
+    fn distances(&self, position: [f64; 2]) -> impl Iterator<Item = f64> + '_ {
+        let lines = self
+            .lines
+            .iter()
+            .map(move |l| (position[l.axis] - l.at).abs());
+        lines.chain(std::iter::once(distance(position, self.goal)))
     }
 
     /// The env tasks' names: the composable tasks, then "compound".
@@ -75,25 +86,16 @@ impl NavTasks {
     pub fn rewards(&self, position: [f64; 2], action: [f64; 2]) -> impl Iterator<Item = f64> + '_ {
         let shaped = |d: f64| -d - 2.0 * (1.0 + 10.0 * d).ln();
         let action_sq = action[0] * action[0] + action[1] * action[1];
-        let lines = self
-            .lines
-            .iter()
-            .map(move |l| (position[l.axis] - l.at).abs());
-        let lines = lines.map(move |d| shaped(d) - 2.5 * action_sq);
-        lines.chain(std::iter::once(
-            shaped(distance(position, self.goal)) - 5.0 * action_sq,
-        ))
+        let k = self.lines.len();
+        let weight = move |task: usize| if task < k { 2.5 } else { 5.0 };
+        let distances = self.distances(position).enumerate();
+        distances.map(move |(task, d)| shaped(d) - weight(task) * action_sq)
     }
 
     /// Done flags of arriving in `position`, one per task: within the goal tolerance of the
     /// task's line or goal point.
     pub fn dones(&self, position: [f64; 2]) -> impl Iterator<Item = bool> + '_ {
-        let lines = self
-            .lines
-            .iter()
-            .map(move |l| (position[l.axis] - l.at).abs());
-        let compound = std::iter::once(distance(position, self.goal));
-        lines.chain(compound).map(|d| d <= GOAL_TOLERANCE)
+        self.distances(position).map(|d| d <= GOAL_TOLERANCE)
     }
 }
 
@@ -105,9 +107,6 @@ fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
 pub struct Navigation2D {
     spec: EnvSpec,
     tasks: NavTasks,
-    /// Where episodes start (up to noise): twice as far from the origin as the goal, on the
-    /// other side, so that every corner of `navigation2d-4` is the same problem.
-    start: [f64; 2],
     max_episode_steps: usize,
     /// Episodes start anywhere in the box instead of near (4, 4) (see `with_uniform_start`).
     uniform_start: bool,
@@ -135,7 +134,7 @@ impl Navigation2D {
 
     /// The env `id` of `tasks`.
     pub fn with_tasks(id: &str, tasks: NavTasks, max_episode_steps: usize) -> Self {
-        let start = tasks.goal.map(|g| -2.0 * g);
+        let start = tasks.start();
         Navigation2D {
             spec: EnvSpec {
                 id: id.to_string(),
@@ -146,7 +145,6 @@ impl Navigation2D {
                 horizon: Self::HORIZON,
             },
             tasks,
-            start,
             max_episode_steps,
             uniform_start: false,
             position: start,
@@ -174,11 +172,6 @@ impl Navigation2D {
         self.position = position;
     }
 
-    /// What its tasks ask.
-    pub fn tasks(&self) -> &NavTasks {
-        &self.tasks
-    }
-
     fn write_obs(&self, obs: &mut [f32]) {
         obs[0] = self.position[0] as f32;
         obs[1] = self.position[1] as f32;
@@ -202,7 +195,7 @@ impl Env for Navigation2D {
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         self.rng = Rng::new(seed);
         self.steps = 0;
-        for (p, start) in self.position.iter_mut().zip(self.start) {
+        for (p, start) in self.position.iter_mut().zip(self.tasks.start()) {
             *p = if self.uniform_start {
                 self.rng.uniform_in(-BOUND, BOUND)
             } else {
