@@ -78,6 +78,11 @@ impl Board {
         self.written(cut)
     }
 
+    /// Whether it writes.
+    pub fn is_on(&self) -> bool {
+        self.file.is_some()
+    }
+
     fn warning(&self, e: &io::Error) -> String {
         let dir = self.dir.display();
         format!("cannot write TensorBoard events in {dir}: {e}; the run goes on without them")
@@ -103,6 +108,9 @@ impl Board {
         replay_fill: f64,
         actors: &[ActorDelivery],
     ) -> Vec<Scalar> {
+        if !self.is_on() {
+            return Vec::new();
+        }
         let mut values = vec![Scalar::new("data/replay_fill", replay_fill)];
         if let Some(last) = self.last_close.filter(|l| now.wall_s > l.wall_s) {
             let seconds = now.wall_s - last.wall_s;

@@ -231,11 +231,15 @@ impl Session {
     /// `resuming`, by a new process whose board opens the run's files.
     fn cut_back(&mut self, rows: usize, resuming: bool) -> Result<(), TrainError> {
         self.truncate_progress(rows)?;
+        let wanted = match resuming {
+            true => self.config.run.tensorboard,
+            false => self.board.is_on(),
+        };
+        if !wanted {
+            return Ok(());
+        }
         let board = self.last_row().and_then(|row| match resuming {
-            true if self.config.run.tensorboard => {
-                Board::resume(&self.run_dir, row).map(|board| self.board = board)
-            }
-            true => Ok(()),
+            true => Board::resume(&self.run_dir, row).map(|board| self.board = board),
             false => self.board.cut(row),
         });
         if let Err(warning) = board {
