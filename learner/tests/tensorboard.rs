@@ -161,7 +161,11 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
     let rows_at_kill = table(&killed.join("progress.csv")).len();
     let (before, _) = read_board(&killed);
     let points_at_kill = before[&("tb".to_string(), "return/compound".to_string())].len();
-    assert_eq!(points_at_kill, rows_at_kill);
+    // An iteration's event follows its progress.csv row: the kill may fall between them.
+    assert!(
+        points_at_kill == rows_at_kill || points_at_kill + 1 == rows_at_kill,
+        "{points_at_kill} events, {rows_at_kill} rows"
+    );
     // Its actor sees the learner gone and exits; the resume starts another.
     std::thread::sleep(Duration::from_millis(500));
     hiu_ok(&["train", "--resume", killed.to_str().unwrap(), "--quiet"]);
