@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use crate::pusher::{CaptureStarts, ObsLayout, MAX_CAPTURE_START_REACH};
+use crate::pusher::{CaptureStarts, CaptureStartsError, ObsLayout};
 use crate::{Env, NavTasks, Navigation2D, Pusher, Reacher, TrayBalance};
 
 /// Every name `make_env` accepts.
@@ -37,19 +37,8 @@ pub enum EnvError {
     Unknown(String),
     /// An observation layout or capture starts were asked of an env other than Pusher.
     PusherOnly(String),
-    /// A capture-start fraction outside [0, 1] (as written).
-    CaptureStarts(String),
-    /// A capture-start reach or spread outside [0, `MAX_CAPTURE_START_REACH`]: the key, and
-    /// the value as written.
-    CaptureStartDistance(&'static str, String),
-    /// A capture-start reach or spread (the key) with starts anchored at the cylinder, whose
-    /// arm is placed on the way back to the paper's pose instead.
-    CaptureStartAnchor(&'static str),
-    /// A choice that places the arm (the key and the name of its value: a drawn heading, a
-    /// curriculum) without the cylinder anchor.
-    CylinderAnchorOnly(&'static str, &'static str),
-    /// A capture-start ramp with a curriculum that draws the way back itself (its name).
-    CurriculumWithRamp(&'static str),
+    /// Capture starts that `CaptureStarts::check` refuses.
+    CaptureStarts(CaptureStartsError),
     /// A compound goal for an env other than navigation2d-4 (its name), or not at a corner
     /// (why).
     CompoundGoal(String),
@@ -72,35 +61,19 @@ impl fmt::Display for EnvError {
                  only",
                 Pusher::ID
             ),
-            EnvError::CaptureStarts(value) => write!(
-                f,
-                "capture_starts = {value}: must be a fraction of training episodes, in [0, 1]"
-            ),
-            EnvError::CaptureStartDistance(key, value) => write!(
-                f,
-                "{key} = {value}: must be a distance in [0, {MAX_CAPTURE_START_REACH}] m"
-            ),
-            EnvError::CaptureStartAnchor(key) => write!(
-                f,
-                "{key} must be 0 with capture_start_anchor = \"cylinder\": such starts place \
-                 the arm between a capture pose and the paper's pose, not the cylinder"
-            ),
-            EnvError::CylinderAnchorOnly(key, name) => write!(
-                f,
-                "{key} = \"{name}\" needs capture_start_anchor = \"cylinder\": only starts \
-                 that place the arm choose its heading and its way back"
-            ),
+            EnvError::CaptureStarts(e) => write!(f, "{e}"),
             EnvError::CompoundGoal(why) => write!(f, "{why}"),
-            EnvError::CurriculumWithRamp(name) => write!(
-                f,
-                "capture_start_curriculum = \"{name}\" draws the way back from the capture \
-                 itself: capture_start_ramp must be 0"
-            ),
         }
     }
 }
 
 impl std::error::Error for EnvError {}
+
+impl From<CaptureStartsError> for EnvError {
+    fn from(e: CaptureStartsError) -> Self {
+        EnvError::CaptureStarts(e)
+    }
+}
 
 /// Builds the environment `name`, truncating episodes after `max_episode_steps` steps
 /// (the env's own horizon when `None`), with every other option at its default.

@@ -43,7 +43,8 @@
 //! throughout were measured and rejected: with contacts detected once per 50 ms the fingers ran
 //! up to 12 mm into the cylinder, whatever the prediction distance.
 
-mod capture_start;
+mod capture_placement;
+mod capture_starts;
 mod draws;
 mod friction;
 mod layout;
@@ -53,9 +54,10 @@ mod scene;
 mod start_curriculum;
 mod training_starts;
 
-pub use capture_start::{
-    CaptureAnchor, CaptureCurriculum, CaptureHeading, CaptureStarts, MAX_CAPTURE_START_REACH,
-    POCKET_OFFSET,
+pub use capture_placement::POCKET_OFFSET;
+pub use capture_starts::{
+    CaptureAnchor, CaptureCurriculum, CaptureHeading, CaptureStarts, CaptureStartsError,
+    MAX_CAPTURE_START_REACH,
 };
 pub use friction::Friction;
 pub use layout::ObsLayout;

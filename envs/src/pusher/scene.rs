@@ -53,7 +53,7 @@ pub struct Pusher {
     reach: f64,
     friction: Friction,
     layout: ObsLayout,
-    /// Where training episodes start the cylinder (`capture_start.rs`).
+    /// Where training episodes start the cylinder (`capture_starts.rs`).
     pub(super) capture_starts: CaptureStarts,
     /// Which training episode the next reset starts (`Env::set_training_episode`).
     pub(super) training_episode: u64,

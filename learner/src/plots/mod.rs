@@ -9,6 +9,7 @@ pub mod final_evaluation;
 pub mod picture;
 pub mod q_contours;
 pub mod report;
+mod report_run;
 pub mod run_end;
 mod run_list;
 pub mod settings;

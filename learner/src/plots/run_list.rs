@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use super::report::Run;
+use super::report_run::Run;
 
 /// Every run of a section: its status, env steps, wall-clock and the commit it was built from;
 /// then how many record no commit.

@@ -95,3 +95,20 @@ impl MlpHead {
         }
     }
 }
+
+/// Fresh parameters for a net of a ReLU trunk and heads (docs/algorithm.md, section 2):
+/// Xavier-uniform with gain sqrt 2 on hidden layers and 1 on outputs, zero biases; drawn trunk
+/// first, heads in order.
+pub fn init_trunk_and_heads<R: Real>(
+    trunk: &Linear,
+    heads: &[MlpHead],
+    n_params: usize,
+    rng: &mut Rng,
+) -> Vec<R> {
+    let mut params = vec![R::zero(); n_params];
+    xavier_uniform(trunk, 2f64.sqrt(), &mut params, rng);
+    for head in heads {
+        head.init(&mut params, rng);
+    }
+    params
+}

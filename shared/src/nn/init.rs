@@ -1,7 +1,7 @@
 //! Xavier-uniform initialisation (docs/algorithm.md, section 2), matching
 //! `torch.nn.init.xavier_uniform_`.
 
-use super::{Linear, MlpHead};
+use super::Linear;
 use crate::{Real, Rng};
 
 /// Draws the layer's weights from U(-g sqrt(6 / (in + out)), +g sqrt(6 / (in + out))) and
@@ -15,21 +15,4 @@ pub fn xavier_uniform<R: Real>(layer: &Linear, gain: f64, params: &mut [R], rng:
         .bias_mut(params)
         .iter_mut()
         .for_each(|b| *b = R::zero());
-}
-
-/// Fresh parameters for a net of a ReLU trunk and heads (docs/algorithm.md, section 2):
-/// Xavier-uniform with gain sqrt 2 on hidden layers and 1 on outputs, zero biases; drawn trunk
-/// first, heads in order.
-pub fn init_trunk_and_heads<R: Real>(
-    trunk: &Linear,
-    heads: &[MlpHead],
-    n_params: usize,
-    rng: &mut Rng,
-) -> Vec<R> {
-    let mut params = vec![R::zero(); n_params];
-    xavier_uniform(trunk, 2f64.sqrt(), &mut params, rng);
-    for head in heads {
-        head.init(&mut params, rng);
-    }
-    params
 }

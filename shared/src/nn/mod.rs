@@ -10,8 +10,8 @@ mod linear;
 mod matrix;
 mod subnormals;
 
-pub use head::{InputGrad, MlpHead};
-pub use init::{init_trunk_and_heads, xavier_uniform};
+pub use head::{init_trunk_and_heads, InputGrad, MlpHead};
+pub use init::xavier_uniform;
 pub use layout::ParamLayout;
 pub use linear::Linear;
 pub use matrix::{gemm_with, Epilogue, Rows, RowsMut, Transpose};

@@ -1,6 +1,5 @@
 //! Every intermediate of a policy forward and backward pass, allocated once for a batch size.
 
-use super::PolicyNet;
 use crate::{Real, Rng};
 
 /// Scratch and outputs of `PolicyNet::forward` / `backward` for up to `capacity` rows.
@@ -12,7 +11,7 @@ use crate::{Real, Rng};
 pub struct PolicyBuffers<R> {
     pub capacity: usize,
     pub rows: usize,
-    action_dim: usize,
+    pub(super) action_dim: usize,
     /// Shared noise eps ~ N(0, I), rows x A: one draw for all K + 1 distributions.
     pub eps: Vec<R>,
     pub mean: Vec<Vec<R>>,
@@ -56,48 +55,6 @@ impl<R: Real> PolicyBuffers<R> {
             + self.d_trunk.len()
             + self.d_hidden1.len()
             + self.d_hidden2.len()
-    }
-
-    pub fn new(net: &PolicyNet, capacity: usize) -> Self {
-        let a = net.action_dim;
-        let h = net.hidden;
-        let tasks = net.n_tasks();
-        let per_task = |len: usize| vec![vec![R::zero(); capacity * len]; tasks];
-        let head_out: Vec<Vec<R>> = net
-            .heads()
-            .iter()
-            .map(|head| vec![R::zero(); capacity * head.out.outputs])
-            .collect();
-        let per_head = || vec![vec![R::zero(); capacity * h]; net.heads().len()];
-        PolicyBuffers {
-            capacity,
-            rows: 0,
-            action_dim: a,
-            eps: vec![R::zero(); capacity * a],
-            mean: per_task(a),
-            std: per_task(a),
-            action: per_task(a),
-            log_prob: per_task(1),
-            d_action: per_task(a),
-            d_log_prob: per_task(1),
-            activation: vec![
-                R::zero();
-                if net.composition.is_some() {
-                    capacity * net.n_composable() * a
-                } else {
-                    0
-                }
-            ],
-            variance: vec![R::zero(); capacity * a],
-            trunk: vec![R::zero(); capacity * h],
-            hidden1: per_head(),
-            hidden2: per_head(),
-            d_head_out: head_out.clone(),
-            head_out,
-            d_trunk: vec![R::zero(); capacity * h],
-            d_hidden1: vec![R::zero(); capacity * h],
-            d_hidden2: vec![R::zero(); capacity * h],
-        }
     }
 
     /// Draws fresh noise for `rows` rows (in row-major order, so the stream is reproducible).

@@ -359,3 +359,49 @@ fn gaussian_grads<R: Real>(buf: &PolicyBuffers<R>, task: usize, x: usize, d_log_
     let u = buf.mean[task][x] + sigma * eps;
     log_prob_grads(eps, sigma, u, buf.d_action[task][x], d_log_prob)
 }
+
+/// Buffers sized for `net` (here, beside the shapes they mirror).
+impl<R: Real> PolicyBuffers<R> {
+    /// Scratch and outputs for up to `capacity` rows of `net`.
+    pub fn new(net: &PolicyNet, capacity: usize) -> Self {
+        let a = net.action_dim;
+        let h = net.hidden;
+        let tasks = net.n_tasks();
+        let per_task = |len: usize| vec![vec![R::zero(); capacity * len]; tasks];
+        let head_out: Vec<Vec<R>> = net
+            .heads()
+            .iter()
+            .map(|head| vec![R::zero(); capacity * head.out.outputs])
+            .collect();
+        let per_head = || vec![vec![R::zero(); capacity * h]; net.heads().len()];
+        PolicyBuffers {
+            capacity,
+            rows: 0,
+            action_dim: a,
+            eps: vec![R::zero(); capacity * a],
+            mean: per_task(a),
+            std: per_task(a),
+            action: per_task(a),
+            log_prob: per_task(1),
+            d_action: per_task(a),
+            d_log_prob: per_task(1),
+            activation: vec![
+                R::zero();
+                if net.composition.is_some() {
+                    capacity * net.n_composable() * a
+                } else {
+                    0
+                }
+            ],
+            variance: vec![R::zero(); capacity * a],
+            trunk: vec![R::zero(); capacity * h],
+            hidden1: per_head(),
+            hidden2: per_head(),
+            d_head_out: head_out.clone(),
+            head_out,
+            d_trunk: vec![R::zero(); capacity * h],
+            d_hidden1: vec![R::zero(); capacity * h],
+            d_hidden2: vec![R::zero(); capacity * h],
+        }
+    }
+}

@@ -2,6 +2,7 @@
 //! an external env's by the run's evaluator process.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use hiu_learner::algo::lanes::Lanes;
 use hiu_learner::algo::qnet::QNet;
@@ -13,7 +14,27 @@ use hiu_learner::eval::{eval_spec, report_title, EvalSpec, EvaluationReport};
 use hiu_learner::run::policy_file::{load_policy, POLICY_FILE};
 use hiu_learner::run::state::checkpoint_nets;
 
-use super::EvalArgs;
+/// `hiu eval`'s arguments.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// The run folder (holds config.toml and policy.safetensors).
+    pub run_dir: PathBuf,
+    /// Rollouts per task (default: the config's eval.episodes).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors: a policy file or
+    /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Act with actions drawn from each policy (the exploration training sees, seeded)
+    /// instead of the deterministic tanh(mean): a diagnostic, not the protocol.
+    #[arg(long)]
+    pub sampled: bool,
+    /// Also write one row per episode (task, seed, steps, return, success, gate-open steps,
+    /// where the object ended) to this CSV.
+    #[arg(long, value_name = "FILE")]
+    pub episodes_csv: Option<PathBuf>,
+}
 
 /// `hiu eval`: every task's evaluation as a table.
 pub fn evaluate_run(args: &EvalArgs) -> Result<String, String> {

@@ -4,15 +4,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hiu_learner::config::{Algo, Precision};
 use hiu_learner::console;
 use hiu_learner::distributed::clean_leftovers;
 use hiu_learner::plots::curves::plot_learning_curves;
 use hiu_learner::plots::q_contours::plot_run_q_contours;
 use hiu_learner::plots::report::write_report;
-use hiu_learner::run::error::TrainError;
 use hiu_learner::sweep::run_sweep;
-use hiu_learner::train::{resume, train, Display};
 
 mod actor_command;
 mod critic_command;
@@ -21,10 +18,10 @@ mod rollout_command;
 mod train_command;
 
 use actor_command::{run_actor, ActorCommand};
-use eval_command::evaluate_run;
+use eval_command::{evaluate_run, EvalArgs};
 use hiu_learner::distributed::run_evaluator;
 use rollout_command::record;
-use train_command::{default_run_dir, resolve};
+use train_command::{train_command, TrainArgs};
 
 #[derive(Parser)]
 #[command(
@@ -35,71 +32,6 @@ use train_command::{default_run_dir, resolve};
 struct Cli {
     #[command(subcommand)]
     command: Command,
-}
-
-#[derive(clap::Args)]
-struct EvalArgs {
-    /// The run folder (holds config.toml and policy.safetensors).
-    run_dir: PathBuf,
-    /// Rollouts per task (default: the config's eval.episodes).
-    #[arg(long)]
-    episodes: Option<usize>,
-    /// Policy weights to evaluate instead of RUN_DIR/policy.safetensors: a policy file or
-    /// a checkpoint folder (RUN_DIR/checkpoints/iter-...).
-    #[arg(long)]
-    checkpoint: Option<PathBuf>,
-    /// Act with actions drawn from each policy (the exploration training sees, seeded)
-    /// instead of the deterministic tanh(mean): a diagnostic, not the protocol.
-    #[arg(long)]
-    sampled: bool,
-    /// Also write one row per episode (task, seed, steps, return, success, gate-open steps,
-    /// where the object ended) to this CSV.
-    #[arg(long, value_name = "FILE")]
-    episodes_csv: Option<PathBuf>,
-}
-
-#[derive(clap::Args)]
-struct TrainArgs {
-    /// The experiment's TOML config (see configs/).
-    #[arg(long, required_unless_present = "resume")]
-    config: Option<PathBuf>,
-    /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config,
-    /// in its own mode: actor processes start new episodes); with --steps, to that length.
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "actors", "utd", "precision"])]
-    resume: Option<PathBuf>,
-    /// Overrides run.algo of the config.
-    #[arg(long, value_enum)]
-    algo: Option<Algo>,
-    /// SAC only: the env task to learn, by name or index (default: the compound task).
-    #[arg(long)]
-    task: Option<String>,
-    /// Overrides run.seed of the config.
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Where results go (default: runs/ENV-ALGO-sSEED-TIMESTAMP).
-    #[arg(long)]
-    run_dir: Option<PathBuf>,
-    /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations;
-    /// with --resume, the run's new length, a finished run's too, not before its newest
-    /// checkpoint).
-    #[arg(long)]
-    steps: Option<u64>,
-    /// Actor processes (overrides actors.count, default 2); 0 steps the env in this process.
-    #[arg(long)]
-    actors: Option<usize>,
-    /// Gradient steps per inserted transition (overrides actors.utd); 0: free-running.
-    #[arg(long)]
-    utd: Option<f64>,
-    /// The learner's matrix products (overrides train.precision): f32, bf16, or auto (bf16
-    /// where the CPU has a bf16 kernel).
-    #[arg(long, value_enum)]
-    precision: Option<Precision>,
-    /// Do not restart crashed actors (sets actors.max_restarts = 0).
-    #[arg(long)]
-    no_respawn: bool,
-    /// Print nothing; the run's train.log still records everything.
-    #[arg(long)]
-    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -313,38 +245,6 @@ fn print_or_fail(result: Result<String, String>) -> ExitCode {
         Err(e) => {
             console::err(&format!("error: {e}"));
             ExitCode::from(1)
-        }
-    }
-}
-
-/// `hiu train`: a new run or a resumed one; exit code 2 for a config error, 1 for others.
-fn train_command(args: &TrainArgs) -> ExitCode {
-    let display = Display::for_stdout(args.quiet);
-    let result = match &args.resume {
-        Some(run_dir) => resume(run_dir, args.steps, display),
-        None => resolve(args)
-            .map_err(TrainError::Config)
-            .and_then(|config| {
-                let run_dir = args
-                    .run_dir
-                    .clone()
-                    .unwrap_or_else(|| default_run_dir(&config));
-                train(&config, &run_dir, display)
-            }),
-    };
-    match result {
-        Ok(outcome) => {
-            if args.quiet {
-                console::out(&outcome.run_dir.display().to_string());
-            }
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            console::err(&format!("error: {e}"));
-            ExitCode::from(match e {
-                TrainError::Config(_) => 2,
-                TrainError::Io(_) => 1,
-            })
         }
     }
 }

@@ -2,9 +2,89 @@
 
 use std::path::PathBuf;
 
-use hiu_learner::config::{Algo, Config, ConfigError};
+use std::process::ExitCode;
 
-use super::TrainArgs;
+use hiu_learner::config::{Algo, Config, ConfigError, Precision};
+use hiu_learner::console;
+use hiu_learner::run::error::TrainError;
+use hiu_learner::train::{resume, train, Display};
+
+/// `hiu train`'s arguments.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// The experiment's TOML config (see configs/).
+    #[arg(long, required_unless_present = "resume")]
+    pub config: Option<PathBuf>,
+    /// Continue the run in RUN_DIR from its newest intact checkpoint (with its own config,
+    /// in its own mode: actor processes start new episodes); with --steps, to that length.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "algo", "task", "seed", "run_dir", "actors", "utd", "precision"])]
+    pub resume: Option<PathBuf>,
+    /// Overrides run.algo of the config.
+    #[arg(long, value_enum)]
+    pub algo: Option<Algo>,
+    /// SAC only: the env task to learn, by name or index (default: the compound task).
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Overrides run.seed of the config.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Where results go (default: runs/ENV-ALGO-sSEED-TIMESTAMP).
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Total env steps; a multiple of train.steps_per_iteration (overrides train.iterations;
+    /// with --resume, the run's new length, a finished run's too, not before its newest
+    /// checkpoint).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Actor processes (overrides actors.count, default 2); 0 steps the env in this process.
+    #[arg(long)]
+    pub actors: Option<usize>,
+    /// Gradient steps per inserted transition (overrides actors.utd); 0: free-running.
+    #[arg(long)]
+    pub utd: Option<f64>,
+    /// The learner's matrix products (overrides train.precision): f32, bf16, or auto (bf16
+    /// where the CPU has a bf16 kernel).
+    #[arg(long, value_enum)]
+    pub precision: Option<Precision>,
+    /// Do not restart crashed actors (sets actors.max_restarts = 0).
+    #[arg(long)]
+    pub no_respawn: bool,
+    /// Print nothing; the run's train.log still records everything.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `hiu train`: a new run or a resumed one; exit code 2 for a config error, 1 for others.
+pub fn train_command(args: &TrainArgs) -> ExitCode {
+    let display = Display::for_stdout(args.quiet);
+    let result = match &args.resume {
+        Some(run_dir) => resume(run_dir, args.steps, display),
+        None => resolve(args)
+            .map_err(TrainError::Config)
+            .and_then(|config| {
+                let run_dir = args
+                    .run_dir
+                    .clone()
+                    .unwrap_or_else(|| default_run_dir(&config));
+                train(&config, &run_dir, display)
+            }),
+    };
+    match result {
+        Ok(outcome) => {
+            if args.quiet {
+                console::out(&outcome.run_dir.display().to_string());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            console::err(&format!("error: {e}"));
+            ExitCode::from(match e {
+                TrainError::Config(_) => 2,
+                TrainError::Io(_) => 1,
+            })
+        }
+    }
+}
 
 /// The config file with the command line's overrides applied, checked.
 pub fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {

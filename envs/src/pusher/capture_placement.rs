@@ -21,11 +21,11 @@
 //! ends in. With `CaptureCurriculum::Frontier` l is drawn by `StartCurriculum` instead, most
 //! often from where recent episodes captured about half the time.
 
+use super::capture_starts::{CaptureAnchor, CaptureCurriculum, CaptureHeading, CaptureStarts};
 use super::scene::Pusher;
 use super::CYLINDER_RADIUS;
 use crate::planar_arm::{PlanarArm, JOINT_LIMIT, SEGMENTS};
 use crate::reacher::EE_X_MIN;
-use crate::{EnvError, Named};
 use hiu_shared::Rng;
 use std::f64::consts::PI;
 
@@ -34,9 +34,6 @@ use std::f64::consts::PI;
 /// either side, so the cylinder (radius 5 cm) has 1 cm all round, its centre inside the 3 cm
 /// gate.
 pub const POCKET_OFFSET: f64 = 0.015;
-/// The largest capture-start reach or spread (m): a capture start is meant to lie near the
-/// pocket, and 0.5 m is most of the arm's 0.8 m reach.
-pub const MAX_CAPTURE_START_REACH: f64 = 0.5;
 /// The steps (rad, 5 degrees) in which a capture pose turns the gripper away from the goal's
 /// direction where the arm cannot reach it.
 const HEADING_STEP: f64 = PI / 36.0;
@@ -57,158 +54,10 @@ const HEADING_DRAWS: usize = 16;
 /// an episode ends.
 const DONE_LINE_MARGIN: f64 = 0.05;
 
-/// What a capture start keeps of the paper's draws, and places relative to it.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum CaptureAnchor {
-    /// The arm's pose is the paper's; the cylinder is placed at (or ahead of) its pocket.
-    #[default]
-    Arm,
-    /// The cylinder and the goal are the paper's; the arm is placed between a capture pose
-    /// and the paper's pose.
-    Cylinder,
-}
-
-impl Named for CaptureAnchor {
-    const VARIANTS: &'static [(&'static str, Self)] = &[
-        ("arm", CaptureAnchor::Arm),
-        ("cylinder", CaptureAnchor::Cylinder),
-    ];
-}
-
-/// Which way the gripper points in the capture pose of a start anchored at the cylinder.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum CaptureHeading {
-    /// At the goal, as near as the arm reaches (`Pusher::capture_heading`): driving straight
-    /// on carries the cylinder there.
-    #[default]
-    Goal,
-    /// Drawn uniformly among the headings the arm reaches (the first reachable of up to
-    /// `HEADING_DRAWS` draws, else the goal's): the cylinder must be steered to the goal.
-    Any,
-}
-
-impl Named for CaptureHeading {
-    const VARIANTS: &'static [(&'static str, Self)] =
-        &[("goal", CaptureHeading::Goal), ("any", CaptureHeading::Any)];
-}
-
-/// How a start anchored at the cylinder draws how far back from the capture it lies.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum CaptureCurriculum {
-    /// l ~ U(0, 1) (U(0, ramp progress) with a ramp).
-    #[default]
-    Uniform,
-    /// From the bins of the way back whose recent episodes captured about half the time
-    /// (`StartCurriculum`): a success-driven reverse curriculum.
-    Frontier,
-}
-
-impl Named for CaptureCurriculum {
-    const VARIANTS: &'static [(&'static str, Self)] = &[
-        ("uniform", CaptureCurriculum::Uniform),
-        ("frontier", CaptureCurriculum::Frontier),
-    ];
-}
-
-/// Where training episodes start the cylinder relative to the gripper; the default, all 0, is
-/// the paper's starts.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct CaptureStarts {
-    /// The fraction of episodes (in [0, 1]) that start with the cylinder near the pocket.
-    pub fraction: f64,
-    /// Which of the paper's draws a capture start keeps (the arm's pose by default).
-    pub anchor: CaptureAnchor,
-    /// Anchored at the cylinder: the capture pose's heading (at the goal by default).
-    pub heading: CaptureHeading,
-    /// Anchored at the cylinder: how the way back is drawn (uniformly by default).
-    pub curriculum: CaptureCurriculum,
-    /// Such a start puts the cylinder `POCKET_OFFSET + u * reach` in front of the end effector
-    /// on the gripper's axis, u ~ U(0, 1) (m, at most `MAX_CAPTURE_START_REACH`): with a reach
-    /// the last stretch of the approach is left to the policy. 0 is the pocket itself.
-    pub reach: f64,
-    /// And `v * across` across that axis, v ~ U(-1, 1) (m, at most `MAX_CAPTURE_START_REACH`),
-    /// so that the approach must steer. 0 is on the axis.
-    pub across: f64,
-    /// Over the env's first `ramp` training episodes (`Env::set_training_episode`) the starts
-    /// move out from the pocket and thin out: at episode e, with l = min(1, e / ramp), the
-    /// fraction is `fraction * (1 - l)` and the reach and spread `l * reach`, `l * across`, so
-    /// from episode `ramp` on every start is the paper's. 0 keeps them fixed.
-    pub ramp: u64,
-}
-
-impl CaptureStarts {
-    /// Refuses a fraction outside [0, 1], a distance outside [0, `MAX_CAPTURE_START_REACH`],
-    /// a drawn heading or a curriculum without the cylinder anchor (the arm's own pose has its
-    /// heading and no way back), and a curriculum with a ramp.
-    pub fn check(&self) -> Result<(), EnvError> {
-        if !(0.0..=1.0).contains(&self.fraction) {
-            return Err(EnvError::CaptureStarts(self.fraction.to_string()));
-        }
-        if self.anchor != CaptureAnchor::Cylinder {
-            if self.heading != CaptureHeading::default() {
-                let heading = self.heading.name();
-                return Err(EnvError::CylinderAnchorOnly(
-                    "capture_start_heading",
-                    heading,
-                ));
-            }
-            if self.curriculum != CaptureCurriculum::default() {
-                let curriculum = self.curriculum.name();
-                return Err(EnvError::CylinderAnchorOnly(
-                    "capture_start_curriculum",
-                    curriculum,
-                ));
-            }
-        }
-        if self.curriculum != CaptureCurriculum::default() && self.ramp != 0 {
-            return Err(EnvError::CurriculumWithRamp(self.curriculum.name()));
-        }
-        for (key, value) in [
-            ("capture_start_reach", self.reach),
-            ("capture_start_across", self.across),
-        ] {
-            if !(0.0..=MAX_CAPTURE_START_REACH).contains(&value) {
-                return Err(EnvError::CaptureStartDistance(key, value.to_string()));
-            }
-            if value != 0.0 && self.anchor == CaptureAnchor::Cylinder {
-                return Err(EnvError::CaptureStartAnchor(key));
-            }
-        }
-        Ok(())
-    }
-
-    /// Whether any option differs from the paper's starts.
-    pub fn is_set(&self) -> bool {
-        *self != CaptureStarts::default()
-    }
-
-    /// The starts of training episode `episode`, after the ramp's share of it.
-    fn at_episode(&self, episode: u64) -> CaptureStarts {
-        if self.ramp == 0 {
-            return *self;
-        }
-        let out = self.ramp_progress(episode);
-        CaptureStarts {
-            fraction: self.fraction * (1.0 - out),
-            reach: self.reach * out,
-            across: self.across * out,
-            ..*self
-        }
-    }
-
-    /// How far the ramp has come at training episode `episode`, in [0, 1] (1 without a ramp).
-    fn ramp_progress(&self, episode: u64) -> f64 {
-        if self.ramp == 0 {
-            return 1.0;
-        }
-        (episode as f64 / self.ramp as f64).min(1.0)
-    }
-}
-
 impl Pusher {
     /// Starts training episodes as `starts` says (`CaptureStarts`), each near the pocket of the
     /// drawn arm pose (`in_gripper_frame`) where that pose leaves the cylinder clear of the arm
-    /// and in front of the done line (`capture_start`); other episodes, and those poses, start
+    /// and in front of the done line (`cylinder_near_pocket`); other episodes, and those poses, start
     /// as usual. With the default the env's draws are the paper's, bit for bit. Panics on
     /// values `CaptureStarts::check` refuses.
     pub fn with_capture_starts(mut self, starts: CaptureStarts) -> Self {
