@@ -36,19 +36,47 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// The interpreter of the venv that holds `hiu_actor` (not every test file runs Python).
+/// The interpreter of the venv that holds `hiu_actor` (not every test file runs Python):
+/// `HIU_PYTHON`, else `<workspace>/.venv`, which the first call of each test process makes or
+/// brings up to date with `.ci/setup-python` (under its lock; quick when nothing changed).
 #[allow(dead_code)]
 pub fn python() -> PathBuf {
-    let path = match std::env::var_os("HIU_PYTHON") {
-        Some(p) => PathBuf::from(p),
-        None => workspace_root().join(".venv/bin/python"),
-    };
-    assert!(
-        path.exists(),
-        "no Python for the Python actor at {} (HIU_PYTHON or <workspace>/.venv): run `bash .ci/setup-python` first",
-        path.display()
-    );
-    path
+    if let Some(path) = std::env::var_os("HIU_PYTHON") {
+        let path = PathBuf::from(path);
+        assert!(path.exists(), "HIU_PYTHON={}: no such file", path.display());
+        return path;
+    }
+    static SET_UP: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    SET_UP
+        .get_or_init(set_up_venv)
+        .clone()
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs `.ci/setup-python`, which says in one line (on stderr, not captured) when it
+/// installs; refuses in one line without a `python3`.
+fn set_up_venv() -> Result<PathBuf, String> {
+    let missing = Command::new("python3").arg("--version").output().is_err();
+    if missing {
+        return Err(
+            "python tests: no python3 on PATH: install Python 3.11 or newer with its \
+                    venv module (e.g. apt install python3 python3-venv), or set HIU_PYTHON to \
+                    an interpreter that has hiu_actor installed"
+                .into(),
+        );
+    }
+    let root = workspace_root();
+    let status = Command::new("bash")
+        .arg(root.join(".ci/setup-python"))
+        .stdout(std::process::Stdio::null())
+        .status()
+        .map_err(|e| format!("python tests: cannot run bash .ci/setup-python: {e}"))?;
+    if !status.success() {
+        return Err(format!(
+            "python tests: bash .ci/setup-python failed ({status}; its output above)"
+        ));
+    }
+    Ok(root.join(".venv/bin/python"))
 }
 
 pub fn temp_dir(name: &str) -> PathBuf {
