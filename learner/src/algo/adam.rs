@@ -40,8 +40,15 @@ impl<R: Real> Adam<R> {
     /// One step with the parameters split in halves between the two lanes (the update is
     /// elementwise, so the split changes nothing but the time).
     pub fn step_on(&mut self, params: &mut [R], grads: &[R], lanes: &Lanes) {
+        self.step_from(0, params, grads, lanes);
+    }
+
+    /// One step of the parameters from index `first` on; those before it (frozen ones) and
+    /// their moments stay as they are.
+    pub fn step_from(&mut self, first: usize, params: &mut [R], grads: &[R], lanes: &Lanes) {
         assert_eq!(params.len(), self.m.len());
         assert_eq!(grads.len(), self.m.len());
+        let (params, grads) = (&mut params[first..], &grads[first..]);
         self.steps += 1;
         let t = self.steps as i32;
         let constants = StepConstants {
@@ -59,9 +66,9 @@ impl<R: Real> Adam<R> {
         };
         let (p0, p1) = params.split_at_mut(mid);
         let (g0, g1) = grads.split_at(mid);
-        let (m0, m1) = self.m.split_at_mut(mid);
-        let (v0, v1) = self.v.split_at_mut(mid);
-        let (x0, x1) = self.v_max.split_at_mut(mid);
+        let (m0, m1) = self.m[first..].split_at_mut(mid);
+        let (v0, v1) = self.v[first..].split_at_mut(mid);
+        let (x0, x1) = self.v_max[first..].split_at_mut(mid);
         lanes.join(
             || constants.apply(p0, g0, m0, v0, x0),
             || constants.apply(p1, g1, m1, v1, x1),

@@ -27,6 +27,7 @@ use crate::algo::lanes::Lanes;
 use crate::algo::losses::{actor_half_loss, critic_loss, polyak};
 use crate::algo::packing::{pack_shared, registered};
 use crate::algo::qnet::{HeadInput, QBuffers, QNet};
+use crate::algo::reuse::ComposablePrefix;
 use crate::config::Hyper;
 
 /// What the last step measured, for the progress log.
@@ -76,6 +77,9 @@ pub struct HiuSac<R: Real> {
     /// With `products`: the weights the policy's passes, then the actor loss, share, packed
     /// in the phase that reads them (two halves, one per lane).
     packed: [PackedWeights; 2],
+    /// The leading parameters that no step changes (reused, frozen composable tasks; none
+    /// by default).
+    pub(crate) frozen: ComposablePrefix,
 }
 
 impl<R: Real> HiuSac<R> {
@@ -132,6 +136,7 @@ impl<R: Real> HiuSac<R> {
             lanes: Lanes::new(1),
             products: None,
             packed: [PackedWeights::new(), PackedWeights::new()],
+            frozen: ComposablePrefix::default(),
             policy_params,
             q_params,
             hyper,
@@ -292,6 +297,7 @@ impl<R: Real> HiuSac<R> {
             self.q.set_input(buf, 0, rows, 0, &batch.obs, &batch.action);
         }
         let (q, y, tau) = (&self.q, &self.soft_target, R::lit(self.hyper.tau));
+        let (frozen, one_lane) = (self.frozen.q, &Lanes::new(1));
         let [p1, p2] = &mut self.q_params;
         let [g1, g2] = &mut self.q_grads;
         let [a1, a2] = &mut self.q_adam;
@@ -303,14 +309,14 @@ impl<R: Real> HiuSac<R> {
         let (l1, l2) = self.lanes.join(
             || {
                 let loss = critic_loss(q, p1, b1, y, rows, Some(g1));
-                a1.step(p1, g1);
-                polyak(tau, t1, p1);
+                a1.step_from(frozen, p1, g1, one_lane);
+                polyak(tau, &mut t1[frozen..], &p1[frozen..]);
                 loss
             },
             || {
                 let loss = critic_loss(q, p2, b2, y, rows, Some(g2));
-                a2.step(p2, g2);
-                polyak(tau, t2, p2);
+                a2.step_from(frozen, p2, g2, one_lane);
+                polyak(tau, &mut t2[frozen..], &p2[frozen..]);
                 loss
             },
         );
@@ -341,8 +347,12 @@ impl<R: Real> HiuSac<R> {
     /// Step 3: one joint step of the whole policy on L_pi. Returns L_pi.
     pub fn actor_step(&mut self, batch: &Batch<R>) -> R {
         let loss = self.actor_loss(batch, true);
-        self.policy_adam
-            .step_on(&mut self.policy_params, &self.policy_grads, &self.lanes);
+        self.policy_adam.step_from(
+            self.frozen.policy,
+            &mut self.policy_params,
+            &self.policy_grads,
+            &self.lanes,
+        );
         loss
     }
 
@@ -415,7 +425,9 @@ impl<R: Real> HiuSac<R> {
     /// Step 4: one Adam step on every log alpha_j, then the clamp. Returns L_alpha.
     pub fn temperature_step(&mut self) -> R {
         let loss = self.temperature_loss();
-        self.alpha_adam.step(&mut self.log_alpha, &self.alpha_grads);
+        let frozen = self.frozen.log_alpha;
+        self.alpha_adam
+            .step_from(frozen, &mut self.log_alpha, &self.alpha_grads, &Lanes::new(1));
         let (lo, hi) = (
             R::lit(self.hyper.log_alpha_min),
             R::lit(self.hyper.log_alpha_max),

@@ -8,4 +8,5 @@ pub mod losses;
 pub mod packing;
 pub mod qnet;
 pub mod replay;
+pub mod reuse;
 pub mod tasks;

@@ -102,6 +102,11 @@ impl QNet {
         self.heads.len()
     }
 
+    /// The heads, one per task in task order (the compound task's last).
+    pub fn heads(&self) -> &[MlpHead] {
+        &self.heads
+    }
+
     fn input_dim(&self) -> usize {
         self.obs_dim + self.action_dim
     }

@@ -8,6 +8,7 @@ mod error;
 mod external;
 mod hyper;
 mod precision;
+mod reuse;
 mod sections;
 mod validate;
 
@@ -15,6 +16,7 @@ pub use actors::{ActorsConfig, IngressConfig, DEFAULT_NICE};
 pub use error::ConfigError;
 pub use hyper::Hyper;
 pub use precision::{kernel_name, Precision};
+pub use reuse::ReuseConfig;
 pub use sections::{
     Algo, CheckpointConfig, Config, EnvConfig, EvalConfig, NetworkConfig, RunConfig, TrainConfig,
     DEFAULT_EVAL_TIMEOUT_S,

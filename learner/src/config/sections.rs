@@ -9,7 +9,9 @@ use hiu_envs::pusher::{CaptureStarts, ObsLayout};
 use hiu_envs::Named;
 use serde::{Deserialize, Serialize};
 
-use super::{kernel_name, ActorsConfig, ConfigError, Hyper, IngressConfig, Precision};
+use super::{
+    kernel_name, ActorsConfig, ConfigError, Hyper, IngressConfig, Precision, ReuseConfig,
+};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -55,6 +57,8 @@ pub struct Config {
     pub sac: Hyper,
     #[serde(default)]
     pub checkpoint: CheckpointConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reuse: Option<ReuseConfig>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -419,6 +423,15 @@ impl Config {
     /// The file form of this config.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a config always serialises")
+    }
+
+    /// Anchors the paths the file gives relative to its own folder, `config_dir`: the actors'
+    /// command and the reused run.
+    pub fn anchor(&mut self, config_dir: &Path) {
+        self.actors.anchor(config_dir);
+        if let Some(reuse) = &mut self.reuse {
+            reuse.anchor(config_dir);
+        }
     }
 
     /// Total env steps of the run.

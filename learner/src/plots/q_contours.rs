@@ -18,7 +18,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use crate::algo::qnet::{HeadInput, QNet};
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
-use crate::run::state::newest_checkpoint_nets;
+use crate::run::saved::newest_checkpoint_nets;
 
 pub const POSITIONS: [[f32; 2]; 5] = [
     [4.0, 4.0],
@@ -272,9 +272,9 @@ pub fn plot_run_q_contours(run_dir: &Path) -> Result<Option<PathBuf>, String> {
     }
     let (spec, policy, tasks) = nets_of(&config).map_err(|e| e.to_string())?;
     let q = QNet::for_policy(&policy);
-    let (_, policy_params, q_params) = newest_checkpoint_nets(run_dir, &policy, &q)?;
+    let (_, nets) = newest_checkpoint_nets(run_dir, &policy, &q)?;
     let out = run_dir.join("plots").join(Q_CONTOURS_FILE);
-    let params = (&policy_params[..], [&q_params[0][..], &q_params[1][..]]);
+    let params = (&nets.policy[..], [&nets.q[0][..], &nets.q[1][..]]);
     plot_q_contours(&out, &policy, &q, params, &spec, &tasks)?;
     Ok(Some(out))
 }

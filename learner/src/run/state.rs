@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use hiu_envs::acting::ActorState;
-use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 use hiu_shared::Rng;
 
@@ -17,7 +16,6 @@ use super::progress::DataCounters;
 use super::session::Session;
 use crate::algo::adam::Adam;
 use crate::algo::hiusac::HiuSac;
-use crate::algo::qnet::QNet;
 use crate::algo::replay::ReplayBuffer;
 
 /// A checkpoint's networks, optimiser states, random states, evaluations and actors.
@@ -53,7 +51,7 @@ pub(super) struct Restored {
 }
 
 /// The state file's tensor names, one spelling for writing and for reading.
-mod name {
+pub(super) mod name {
     /// The networks' parameters, in the order of `nets`.
     pub const NETS: [&str; 6] = ["policy", "q1", "q2", "q1_target", "q2_target", "log_alpha"];
     /// The optimisers, in the order of `Session::optimisers`.
@@ -435,7 +433,7 @@ struct StateWords {
 }
 
 /// The replay buffer of a replay file, of records in `layout` and a buffer of `capacity`.
-fn replay_of(
+pub(super) fn replay_of(
     r: &Tensors,
     layout: TransitionLayout,
     capacity: usize,
@@ -444,55 +442,4 @@ fn replay_of(
     let len = r.rows(name::RECORDS)?;
     let next = r.u64(name::NEXT, &[1])?[0] as usize;
     ReplayBuffer::from_records(layout, capacity, r.f32(name::RECORDS, &[len, n])?, next)
-}
-
-/// The replay buffer checkpoint `dir` holds, of records in `layout` and a buffer of
-/// `capacity`; an error if it holds none (`checkpoint.include_replay = false`).
-pub fn checkpoint_replay(
-    dir: &Path,
-    layout: TransitionLayout,
-    capacity: usize,
-) -> Result<ReplayBuffer, String> {
-    let ckpt = Checkpoint::open(dir)?;
-    if !ckpt.has(REPLAY_FILE) {
-        return Err(format!(
-            "checkpoint {} holds no replay buffer (checkpoint.include_replay = false)",
-            dir.display()
-        ));
-    }
-    replay_of(&ckpt.read(REPLAY_FILE)?, layout, capacity)
-}
-
-/// The policy and Q1, Q2 parameters of checkpoint `dir`, checked against `policy` and `q`.
-pub fn checkpoint_nets(
-    dir: &Path,
-    policy: &PolicyNet,
-    q: &QNet,
-) -> Result<(Vec<f32>, [Vec<f32>; 2]), String> {
-    let state = Checkpoint::open(dir)?.read(STATE_FILE)?;
-    let (n_policy, n_q) = (policy.n_params(), q.n_params());
-    let [policy_name, q1_name, q2_name, ..] = name::NETS;
-    Ok((
-        state.f32(policy_name, &[n_policy])?,
-        [state.f32(q1_name, &[n_q])?, state.f32(q2_name, &[n_q])?],
-    ))
-}
-
-/// `checkpoint_nets` of the newest checkpoint of run `run_dir` that has them intact, and
-/// that checkpoint; or why there is none.
-#[allow(clippy::type_complexity)]
-pub fn newest_checkpoint_nets(
-    run_dir: &Path,
-    policy: &PolicyNet,
-    q: &QNet,
-) -> Result<(PathBuf, Vec<f32>, [Vec<f32>; 2]), String> {
-    let dir = run_dir.join(CHECKPOINTS_DIR);
-    let mut why = format!("{} holds no checkpoint", dir.display());
-    for candidate in checkpoint::list(&dir) {
-        match checkpoint_nets(&candidate, policy, q) {
-            Ok((p, q)) => return Ok((candidate, p, q)),
-            Err(e) => why = e,
-        }
-    }
-    Err(why)
 }

@@ -157,9 +157,7 @@ impl Keys<'_> {
             let file = base.join(path);
             let mut config =
                 Config::load(&file).map_err(|e| error(self.file, format!("{key}: {e}")))?;
-            config
-                .actors
-                .anchor(file.parent().unwrap_or(Path::new(".")));
+            config.anchor(file.parent().unwrap_or(Path::new(".")));
             if let Some((_, other)) = envs.iter().find(|(env, _)| *env == config.env.name) {
                 return Err(error(
                     self.file,

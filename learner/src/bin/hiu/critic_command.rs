@@ -6,7 +6,7 @@ use hiu_learner::algo::qnet::QNet;
 use hiu_learner::algo::tasks::nets_of;
 use hiu_learner::config::Config;
 use hiu_learner::eval::{critic_fit, critic_table, known_after};
-use hiu_learner::run::state::{checkpoint_nets, checkpoint_replay, newest_checkpoint_nets};
+use hiu_learner::run::saved::{checkpoint_nets, checkpoint_replay, newest_checkpoint_nets};
 use hiu_shared::transition::TransitionLayout;
 
 /// The critic of checkpoint `nets` (the newest intact one when `None`) over the replay of
@@ -20,10 +20,10 @@ pub fn critic(
     let (spec, policy, tasks) = nets_of(&config).map_err(|e| e.to_string())?;
     let q = QNet::for_policy(&policy);
     let (nets_dir, q_params) = match nets {
-        Some(dir) => (dir.to_path_buf(), checkpoint_nets(dir, &policy, &q)?.1),
+        Some(dir) => (dir.to_path_buf(), checkpoint_nets(dir, &policy, &q)?.q),
         None => {
-            let (dir, _, q_params) = newest_checkpoint_nets(run_dir, &policy, &q)?;
-            (dir, q_params)
+            let (dir, nets) = newest_checkpoint_nets(run_dir, &policy, &q)?;
+            (dir, nets.q)
         }
     };
     let replay_dir = replay_from.unwrap_or(&nets_dir);

@@ -12,7 +12,7 @@ use hiu_learner::console;
 use hiu_learner::distributed::{evaluate_external, Scoring};
 use hiu_learner::eval::{eval_spec, report_title, EvalSpec, EvaluationReport};
 use hiu_learner::run::policy_file::{load_policy, POLICY_FILE};
-use hiu_learner::run::state::checkpoint_nets;
+use hiu_learner::run::saved::checkpoint_nets;
 
 /// `hiu eval`'s arguments.
 #[derive(clap::Args)]
@@ -57,7 +57,7 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<String, String> {
         .unwrap_or_else(|| run.join(POLICY_FILE));
     let params = if weights.is_dir() {
         let q = QNet::for_policy(&policy);
-        checkpoint_nets(&weights, &policy, &q)?.0
+        checkpoint_nets(&weights, &policy, &q)?.policy
     } else {
         load_policy(&weights, &policy)?
     };

@@ -93,9 +93,7 @@ pub fn resolve(args: &TrainArgs) -> Result<Config, ConfigError> {
         .as_ref()
         .expect("clap requires --config without --resume");
     let mut config = Config::load(path)?;
-    config
-        .actors
-        .anchor(path.parent().unwrap_or(std::path::Path::new(".")));
+    config.anchor(path.parent().unwrap_or(std::path::Path::new(".")));
     if let Some(algo) = args.algo {
         config.run.algo = algo;
         if algo != Algo::Sac {

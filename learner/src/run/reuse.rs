@@ -1,0 +1,71 @@
+//! The source of a run that reuses another run's composable policies (`[reuse]`): checked
+//! against the new run before anything is made, and read from its newest intact checkpoint.
+
+use std::path::PathBuf;
+
+use hiu_shared::policy::PolicyNet;
+
+use super::saved::newest_checkpoint_nets;
+use crate::algo::qnet::QNet;
+use crate::algo::reuse::AgentNets;
+use crate::algo::tasks::nets_of;
+use crate::config::{Algo, Config, ConfigError};
+
+/// The source's nets and the checkpoint they come from, for a new run of `config` whose
+/// policy is `policy`; `None` without `[reuse]`. Refuses, in one line naming the mismatch, a
+/// run or a source that is not HIU-SAC, and a source of another env, K, task names or network
+/// sizes.
+pub fn reused_nets(
+    config: &Config,
+    policy: &PolicyNet,
+) -> Result<Option<(PathBuf, AgentNets)>, ConfigError> {
+    let Some(reuse) = &config.reuse else {
+        return Ok(None);
+    };
+    let from = reuse.from.display();
+    let refuse = |why: String| ConfigError(format!("reuse.from = \"{from}\": {why}"));
+    if config.run.algo == Algo::Sac {
+        return Err(refuse(
+            "run.algo = \"sac\" has no composable policies to take them".into(),
+        ));
+    }
+    let source =
+        Config::load(&reuse.from.join("config.toml")).map_err(|e| refuse(e.to_string()))?;
+    if source.run.algo == Algo::Sac {
+        return Err(refuse("a SAC run, which has no composable policies".into()));
+    }
+    let (source_spec, source_policy, _) = nets_of(&source).map_err(|e| refuse(e.to_string()))?;
+    let spec = config.env.spec()?;
+    let k = policy.n_composable();
+    let differences = [
+        ("env", source.env.name.clone(), config.env.name.clone()),
+        ("K", source_policy.n_composable().to_string(), k.to_string()),
+        (
+            "composable tasks",
+            source_spec.task_names[..source_policy.n_composable()].join(", "),
+            spec.task_names[..k].join(", "),
+        ),
+        (
+            "obs_dim",
+            source_policy.obs_dim.to_string(),
+            policy.obs_dim.to_string(),
+        ),
+        (
+            "action_dim",
+            source_policy.action_dim.to_string(),
+            policy.action_dim.to_string(),
+        ),
+        (
+            "network.hidden",
+            source_policy.hidden.to_string(),
+            policy.hidden.to_string(),
+        ),
+    ];
+    if let Some((what, theirs, ours)) = differences.iter().find(|(_, a, b)| a != b) {
+        return Err(refuse(format!("its {what} is {theirs}, this run's {ours}")));
+    }
+    let q = QNet::for_policy(&source_policy);
+    let (checkpoint, nets) = newest_checkpoint_nets(&reuse.from, &source_policy, &q)
+        .map_err(|e| refuse(format!("no checkpoint to take the nets from: {e}")))?;
+    Ok(Some((checkpoint, nets)))
+}

@@ -1,0 +1,62 @@
+//! The nets and replay buffer of a run's checkpoints, for what reads a run: `hiu eval`,
+//! `hiu critic`, the Q contours, and a run that reuses another's composable policies.
+
+use std::path::{Path, PathBuf};
+
+use hiu_shared::policy::PolicyNet;
+use hiu_shared::transition::TransitionLayout;
+
+use super::checkpoint::{self, Checkpoint, CHECKPOINTS_DIR};
+use super::state::{name, replay_of, REPLAY_FILE, STATE_FILE};
+use crate::algo::qnet::QNet;
+use crate::algo::replay::ReplayBuffer;
+use crate::algo::reuse::AgentNets;
+
+/// The replay buffer checkpoint `dir` holds, of records in `layout` and a buffer of
+/// `capacity`; an error if it holds none (`checkpoint.include_replay = false`).
+pub fn checkpoint_replay(
+    dir: &Path,
+    layout: TransitionLayout,
+    capacity: usize,
+) -> Result<ReplayBuffer, String> {
+    let ckpt = Checkpoint::open(dir)?;
+    if !ckpt.has(REPLAY_FILE) {
+        return Err(format!(
+            "checkpoint {} holds no replay buffer (checkpoint.include_replay = false)",
+            dir.display()
+        ));
+    }
+    replay_of(&ckpt.read(REPLAY_FILE)?, layout, capacity)
+}
+
+/// The agent's parameters in checkpoint `dir` (policy, Q1 and Q2, their targets, the
+/// temperatures), checked against `policy` and `q`.
+pub fn checkpoint_nets(dir: &Path, policy: &PolicyNet, q: &QNet) -> Result<AgentNets, String> {
+    let state = Checkpoint::open(dir)?.read(STATE_FILE)?;
+    let (n_policy, n_q) = (policy.n_params(), q.n_params());
+    let [p, q1, q2, q1_target, q2_target, log_alpha] = name::NETS;
+    Ok(AgentNets {
+        policy: state.f32(p, &[n_policy])?,
+        q: [state.f32(q1, &[n_q])?, state.f32(q2, &[n_q])?],
+        q_target: [state.f32(q1_target, &[n_q])?, state.f32(q2_target, &[n_q])?],
+        log_alpha: state.f32(log_alpha, &[policy.n_tasks()])?,
+    })
+}
+
+/// `checkpoint_nets` of the newest checkpoint of run `run_dir` that has them intact, and
+/// that checkpoint; or why there is none.
+pub fn newest_checkpoint_nets(
+    run_dir: &Path,
+    policy: &PolicyNet,
+    q: &QNet,
+) -> Result<(PathBuf, AgentNets), String> {
+    let dir = run_dir.join(CHECKPOINTS_DIR);
+    let mut why = format!("{} holds no checkpoint", dir.display());
+    for candidate in checkpoint::list(&dir) {
+        match checkpoint_nets(&candidate, policy, q) {
+            Ok(nets) => return Ok((candidate, nets)),
+            Err(e) => why = e,
+        }
+    }
+    Err(why)
+}
