@@ -296,3 +296,55 @@ fn freezing_leaves_exactly_the_composable_prefixes_unchanged() {
     same(&agent.log_alpha[..4], &alphas[..4], "log alpha");
     assert_ne!(agent.log_alpha[4], alphas[4]);
 }
+
+/// The mean of a run's compound returns after iteration 0 (its final return at 3 iterations).
+fn final_compound(run_dir: &Path) -> f64 {
+    let csv = fs::read_to_string(run_dir.join("progress.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let column = header.iter().position(|&c| c == "return_compound").unwrap();
+    let values: Vec<f64> = (csv.lines().skip(2))
+        .map(|l| l.split(',').nth(column).unwrap().parse().unwrap())
+        .collect();
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+#[test]
+fn the_report_sets_a_reuse_against_training_the_same_corner_from_scratch() {
+    let (dir, _) = source("reuse-report");
+    let corner = [("compound_goal = [-2.0, -2.0]", "compound_goal = [2.0, 2.0]")];
+    let scratch = config(&dir, "scratch", "nav2d_4.toml", &corner, "");
+    train(&scratch, &dir.join("scratch"));
+    let frozen = "\n[reuse]\nfrom = \"source\"\n";
+    let frozen = config(&dir, "frozen", "nav2d_4.toml", &corner, frozen);
+    train(&frozen, &dir.join("frozen"));
+    let runs = dir.join("runs");
+    fs::create_dir_all(&runs).unwrap();
+    for run in ["source", "scratch", "frozen"] {
+        fs::rename(dir.join(run), runs.join(run)).unwrap();
+    }
+    let out = dir.join("report/report.md");
+    hiu_ok(&[
+        "report",
+        runs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let report = fs::read_to_string(&out).unwrap();
+    let rows: Vec<&str> = report
+        .lines()
+        .filter(|l| l.starts_with("| goal "))
+        .collect();
+    let row = |goal: &str, start: &str, run: &str| {
+        let final_return = format!("{:.2} (n = 1)", final_compound(&runs.join(run)));
+        let prefix = format!("| goal {goal} | {start} | 1 | {final_return} | ");
+        assert!(
+            rows.iter().any(|r| r.starts_with(&prefix)),
+            "{prefix}\n{rows:#?}"
+        );
+    };
+    row("[-2.0, -2.0]", "from scratch", "source");
+    row("[2.0, 2.0]", "from scratch", "scratch");
+    row("[2.0, 2.0]", "reused, frozen", "frozen");
+    assert_eq!(rows.len(), 3, "{rows:#?}");
+    assert!(report.contains("## navigation2d-4 (300 env steps): reuse"));
+}

@@ -10,6 +10,7 @@ pub mod picture;
 pub mod q_contours;
 pub mod report;
 mod report_run;
+mod reuse_table;
 pub mod run_end;
 mod run_list;
 pub mod settings;

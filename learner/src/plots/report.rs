@@ -13,6 +13,7 @@ use hiu_shared::EnvSpec;
 use super::convergence::convergence_table;
 use super::failures::{failure_table, learned_returns};
 use super::report_run::Run;
+use super::reuse_table::reuse_table;
 use super::run_list::run_table;
 use crate::algo::tasks::task_label;
 use crate::config::Algo;
@@ -68,12 +69,15 @@ pub fn write_report(dir: &Path, out: &Path) -> Result<(), String> {
     );
     let figures = out.parent().unwrap_or(Path::new("")).join("figures");
     for runs in sections.into_values() {
+        let complete: Vec<&Run> = runs.iter().filter(|r| r.complete()).collect();
+        let reuse = reuse_table(&complete);
         let settings = by_setting(runs, |r| &r.config);
         let several = settings.len() > 1;
         for (n, (setting, runs)) in settings.iter().enumerate() {
             let setting = several.then(|| (n + 1, setting.as_str()));
             text.push_str(&section(runs, setting, &figures)?);
         }
+        text.push_str(&reuse);
     }
     if !unreadable.is_empty() {
         text.push_str(&format!(

@@ -23,6 +23,10 @@ const NOT_SETTINGS: &[&str] = &[
     "actors.max_restarts",
     "actors.stall_timeout_s",
     "checkpoint.",
+    // Which run a reuse takes its nets from (one per seed) is not a setting; whether it
+    // freezes them is.
+    "reuse.from",
+    "reuse.checkpoint",
 ];
 
 /// Every setting of `config` as "section.key" and its value in TOML; a value left unset (an
