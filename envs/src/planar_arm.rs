@@ -38,10 +38,10 @@ pub const SEGMENTS: [f64; 3] = [0.335, 0.27, 0.195];
 /// `tests/planar_arm.rs` (1 s under fixed torques from rest) moves the joint angles by 0.28% of
 /// their motion from 10 ms to 5 ms steps (the same in one rapier step per control step,
 /// `PlanarArm::step_single`), and already stays under 1% at 25 ms; what sets 10 ms is Pusher's
-/// light cylinder squeezed by the arm against the wall (`tests/pusher.rs`), which overlaps the
-/// wall by 20, 10, 4.2, 2.1 and 1.8 mm at 25, 16.7, 12.5, 10 and 5 ms steps. A rapier step of
-/// Pusher's scene costs about 14 us, half of it per-step work that `step_single` pays once per
-/// control step.
+/// light cylinder squeezed by the arm against the wall (`tests/pusher_contacts.rs`), which
+/// overlaps the wall by 20, 10, 4.2, 2.1 and 1.8 mm at 25, 16.7, 12.5, 10 and 5 ms steps. A
+/// rapier step of Pusher's scene costs about 14 us, half of it per-step work that `step_single`
+/// pays once per control step.
 pub const SUBSTEPS: usize = 5;
 
 /// Rapier solver iterations per physics step: joint limits and Pusher's light contacts converge

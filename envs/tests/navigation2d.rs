@@ -1,10 +1,9 @@
 //! Navigation2D against hand-computed rewards, dones and dynamics (docs/environments.md).
 
-use hiu_envs::{build_env, make_env, Env, EnvOptions, NavTasks, Navigation2D};
+mod common;
 
-fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol
-}
+use common::close;
+use hiu_envs::{build_env, make_env, Env, EnvOptions, NavTasks, Navigation2D};
 
 fn rewards(tasks: &NavTasks, position: [f64; 2], action: [f64; 2]) -> Vec<f64> {
     tasks.rewards(position, action).collect()

@@ -1,12 +1,11 @@
 //! Reacher against docs/environments.md: rewards, dones, observation layout, resets, determinism.
 
+mod common;
+
+use common::close;
 use hiu_envs::planar_arm::{JOINT_LIMIT, SEGMENTS, TAU_MAX};
 use hiu_envs::{distance_reward, make_env, Env, PlanarArm, Reacher};
 use hiu_shared::Rng;
-
-fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol
-}
 
 #[test]
 fn rewards_match_hand_computed_values() {

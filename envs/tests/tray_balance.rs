@@ -2,6 +2,9 @@
 //! balance as an active skill, the reach weld, rewards, dones, observation layout, resets and
 //! determinism.
 
+mod common;
+
+use common::close;
 use hiu_envs::franka::{Franka, BASE_HEIGHT, DOF, FLANGE_OFFSET};
 use hiu_envs::tray_balance::{
     orientation_error, tray_dones, tray_rewards, tray_success, CONTROL_DT, CYLINDER_LIFT, HOME,
@@ -10,10 +13,6 @@ use hiu_envs::tray_balance::{
 use hiu_envs::{make_env, Env, TrayBalance};
 use hiu_shared::Rng;
 use rapier3d::prelude::{Pose, Rotation, Vector};
-
-fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol
-}
 
 fn dist(a: Vector, b: Vector) -> f64 {
     (a - b).length() as f64

@@ -1,36 +1,20 @@
-//! The `hiu` command as a user runs it: results where it says, errors in one line.
+//! The `hiu` command as a user runs it: results where it says, errors in one line, the same
+//! seed the same run, runs never overwritten, configs as documented. `hiu eval` and
+//! `hiu rollout` are in `cli_eval.rs`, `hiu plot` in `cli_plots.rs`.
 
+// Not every helper of the shared test module serves these tests.
+#[allow(dead_code)]
 mod common;
+#[path = "common/train_nav.rs"]
+mod train_nav;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use common::{hiu, temp_dir, without_wall_time, workspace_root};
 use hiu_learner::config::Config;
-use hiu_learner::plots::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};
 use hiu_shared::nn::bf16::Bf16Kernel;
-
-/// `hiu train` on Navigation2D into `run`, quietly, with `args` added; asserts it succeeded.
-fn train_nav(run: &Path, args: &[&str]) -> Output {
-    let mut all = vec![
-        "train",
-        "--config",
-        "configs/nav2d.toml",
-        "--actors",
-        "0",
-        "--quiet",
-        "--run-dir",
-        run.to_str().unwrap(),
-    ];
-    all.extend_from_slice(args);
-    let out = hiu(&all);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use train_nav::train_nav;
 
 #[test]
 fn same_seed_gives_identical_progress_except_wall_time() {
@@ -134,10 +118,9 @@ fn assert_one_line_error(out: &Output, expected: &str) {
     );
 }
 
-#[test]
-fn bad_arguments_and_config_values_are_one_clear_error() {
-    let dir = temp_dir("bad-config");
-    std::fs::create_dir_all(&dir).unwrap();
+/// `configs/nav2d.toml` with one value made bad, trained into `dir/run`: each refused in one
+/// line, and no run created.
+fn assert_bad_config_values_are_refused(dir: &Path) {
     let nav = std::fs::read_to_string(workspace_root().join("configs/nav2d.toml")).unwrap();
     let cases = [
         (
@@ -210,7 +193,10 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
         !dir.join("run").exists(),
         "a refused config must not create a run"
     );
+}
 
+/// Bad arguments of `hiu train`, each refused in one line.
+fn assert_bad_arguments_are_refused(dir: &Path) {
     let out = hiu(&[
         "train",
         "--config",
@@ -272,6 +258,14 @@ fn bad_arguments_and_config_values_are_one_clear_error() {
     );
     let out = hiu(&["train", "--resume", "no/such/run"]);
     assert_one_line_error(&out, "cannot read config no/such/run/config.toml");
+}
+
+#[test]
+fn bad_arguments_and_config_values_are_one_clear_error() {
+    let dir = temp_dir("bad-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    assert_bad_config_values_are_refused(&dir);
+    assert_bad_arguments_are_refused(&dir);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -360,375 +354,6 @@ fn an_existing_run_is_never_overwritten() {
         before
     );
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn rollout_records_an_episode_and_draws_it() {
-    let dir = temp_dir("rollout");
-    let run = dir.join("run");
-    train_nav(&run, &["--steps", "200"]);
-    let (csv, png) = (dir.join("episode.csv"), dir.join("episode.png"));
-    let out = hiu(&[
-        "rollout",
-        "--config",
-        "configs/nav2d.toml",
-        "--policy",
-        run.to_str().unwrap(),
-        "--out",
-        csv.to_str().unwrap(),
-        "--png",
-        png.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    assert!(lines[0].starts_with(
-        "step,effector_x,effector_y,object_x,object_y,goal_x,goal_y,action_0,action_1,reward_x"
-    ));
-    assert_eq!(lines.len(), 1 + 30, "the evaluation horizon, done ignored");
-    // The recorded compound rewards are the env's for the recorded states and actions.
-    let cells: Vec<f64> = lines[1]
-        .split(',')
-        .map(|c| c.parse().unwrap_or(f64::NAN))
-        .collect();
-    let tasks = hiu_envs::NavTasks::paper();
-    let expected: Vec<f64> = tasks
-        .rewards([cells[1], cells[2]], [cells[7], cells[8]])
-        .collect();
-    assert!(
-        (cells[11] - expected[2]).abs() < 1e-4,
-        "{} vs {}",
-        cells[11],
-        expected[2]
-    );
-    let picture = image::open(&png).unwrap().to_rgb8();
-    assert_eq!(picture.dimensions(), (800, 800));
-    let drawn = picture.pixels().filter(|p| p.0 != [255, 255, 255]).count();
-    assert!(
-        drawn > 500,
-        "only {drawn} non-white pixels: the picture is (nearly) blank"
-    );
-    assert!(
-        picture.pixels().any(|p| p.0 == [0, 255, 0]),
-        "the goal (green) is missing"
-    );
-    assert!(
-        picture.pixels().any(|p| p.0 == [0, 0, 255]),
-        "the trajectory (blue) is missing"
-    );
-
-    // A run of another env is refused by name.
-    let out = hiu(&[
-        "rollout",
-        "--config",
-        "configs/reacher.toml",
-        "--policy",
-        run.to_str().unwrap(),
-        "--out",
-        csv.to_str().unwrap(),
-    ]);
-    assert!(String::from_utf8_lossy(&out.stderr)
-        .contains("trained on navigation2d, the config is for reacher"));
-    // Random actions need no run, and work on the robot envs too.
-    let out = hiu(&[
-        "rollout",
-        "--config",
-        "configs/pusher.toml",
-        "--seed",
-        "3",
-        "--out",
-        csv.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(
-        std::fs::read_to_string(&csv).unwrap().lines().count(),
-        1 + 1000
-    );
-    std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn eval_of_a_finished_run_reproduces_its_last_evaluation_row() {
-    for algo in ["hiusac-1", "sac"] {
-        let run = temp_dir(&format!("eval-{algo}"));
-        train_nav(&run, &["--algo", algo, "--steps", "800"]);
-        let csv = std::fs::read_to_string(run.join("progress.csv")).unwrap();
-        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-        let last: Vec<f64> = csv
-            .lines()
-            .last()
-            .unwrap()
-            .split(',')
-            .map(|c| c.parse().unwrap_or(f64::NAN))
-            .collect();
-        let column = |name: &str| last[header.iter().position(|&c| c == name).unwrap()];
-        let expected = [
-            ("compound", column("return_compound")),
-            ("x", column("return_x")),
-            ("y", column("return_y")),
-        ];
-
-        let out = hiu(&["eval", run.to_str().unwrap()]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let table = String::from_utf8_lossy(&out.stdout).to_string();
-        for (task, value) in expected {
-            let row = table
-                .lines()
-                .find(|l| l.starts_with(&format!("| {task} |")))
-                .unwrap_or_else(|| panic!("{table}"));
-            let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-            let mean: f64 = cells[3].parse().unwrap();
-            assert!(
-                (mean - value).abs() < 1e-3,
-                "{algo} {task}: eval {mean} vs progress.csv {value}\n{table}"
-            );
-            // | task | policy | mean return | std | mean length | success | capture | captured
-            // | episodes |: Navigation2D runs its whole horizon.
-            assert_eq!((cells[5], cells[9]), ("30.0", "3"), "{table}");
-            // Beside it, what doing nothing scores on the same three starts.
-            let zero = format!("| {task} | zero action |");
-            let zero_row = table.lines().find(|l| l.starts_with(&zero));
-            assert!(zero_row.is_some_and(|l| l.ends_with("| 3 |")), "{table}");
-        }
-        // More episodes are a different (larger) sample, and each one is a row of the CSV
-        // whose returns average to the table's.
-        let rows = run.join("episodes.csv");
-        let out = hiu(&[
-            "eval",
-            run.to_str().unwrap(),
-            "--episodes",
-            "5",
-            "--episodes-csv",
-            rows.to_str().unwrap(),
-        ]);
-        let five = String::from_utf8_lossy(&out.stdout).to_string();
-        assert!(five.contains("| 5 |"), "{five}");
-        let rows = std::fs::read_to_string(&rows).unwrap();
-        let mut lines = rows.lines();
-        assert_eq!(
-            lines.next(),
-            Some(
-                "task,episode,seed,steps,return,success,gate_open_steps,first_gate_open_step,\
-                 object_moved_m,object_to_effector_m,object_to_arm_m,object_to_goal_m,outcome"
-            )
-        );
-        let cells: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-        assert_eq!(cells.len(), 3 * 5);
-        for task in ["compound", "x", "y"] {
-            let returns: Vec<f64> = cells
-                .iter()
-                .filter(|c| c[0] == task)
-                .map(|c| c[4].parse().unwrap())
-                .collect();
-            assert_eq!(returns.len(), 5);
-            let mean = returns.iter().sum::<f64>() / 5.0;
-            let row = five
-                .lines()
-                .find(|l| l.starts_with(&format!("| {task} |")))
-                .unwrap();
-            let table_mean: f64 = row
-                .split('|')
-                .map(str::trim)
-                .nth(3)
-                .unwrap()
-                .parse()
-                .unwrap();
-            assert!((mean - table_mean).abs() < 1e-3, "{task}: {mean} vs {row}");
-        }
-        // Navigation2D runs the full horizon and has neither gate nor object: empty cells, and
-        // no outcome table.
-        for c in &cells {
-            assert_eq!(c[3], "30", "{c:?}");
-            assert_eq!(c[6..], ["", "", "", "", "", "", ""], "{c:?}");
-        }
-        assert!(!five.contains("never touched"), "{five}");
-        // An unwritable CSV is refused before the evaluation runs.
-        let out = hiu(&[
-            "eval",
-            run.to_str().unwrap(),
-            "--episodes-csv",
-            run.join("no-such-dir/episodes.csv").to_str().unwrap(),
-        ]);
-        assert_eq!(out.status.code(), Some(1));
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(stderr.contains("no-such-dir/episodes.csv"), "{stderr}");
-        // Sampled actions: other returns than the deterministic ones, the same ones again.
-        let sampled = || {
-            let out = hiu(&["eval", run.to_str().unwrap(), "--sampled"]);
-            assert!(out.status.success());
-            String::from_utf8_lossy(&out.stdout).to_string()
-        };
-        let first = sampled();
-        assert!(
-            first.contains(", actions sampled from the policies"),
-            "{first}"
-        );
-        assert_eq!(first, sampled());
-        let compound_mean = |t: &str| {
-            let row = t.lines().find(|l| l.starts_with("| compound |")).unwrap();
-            row.split('|')
-                .map(str::trim)
-                .nth(3)
-                .unwrap()
-                .parse::<f64>()
-                .unwrap()
-        };
-        assert_ne!(compound_mean(&first), compound_mean(&table), "{first}");
-        // configs/nav2d.toml's final evaluation: what hiu eval prints over 100 episodes.
-        let out = hiu(&["eval", run.to_str().unwrap(), "--episodes", "100"]);
-        assert_eq!(
-            std::fs::read_to_string(run.join("final_eval.txt")).unwrap(),
-            String::from_utf8_lossy(&out.stdout)
-        );
-        // A damaged weights file is refused by name.
-        let weights = run.join("policy.safetensors");
-        let bytes = std::fs::read(&weights).unwrap();
-        std::fs::write(&weights, &bytes[..bytes.len() / 2]).unwrap();
-        let out = hiu(&["eval", run.to_str().unwrap()]);
-        assert_eq!(out.status.code(), Some(1));
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains("policy.safetensors"),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        std::fs::remove_dir_all(&run).unwrap();
-    }
-}
-
-/// `hiu plot RUNS --out png`, which must succeed; the picture it drew.
-fn plot(runs: &[String], png: &std::path::Path) -> image::RgbImage {
-    let mut args = vec!["plot".to_string()];
-    args.extend(runs.iter().cloned());
-    args.extend(["--out".to_string(), png.to_str().unwrap().to_string()]);
-    let out = hiu(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    image::open(png).unwrap().to_rgb8()
-}
-
-#[test]
-fn plot_combines_seeded_runs_per_method_into_learning_curves() {
-    let dir = temp_dir("plot");
-    let mut runs = Vec::new();
-    for algo in ["hiusac-1", "hiusac-2", "sac"] {
-        for seed in ["1", "2", "3"] {
-            let run = dir.join(format!("{algo}-{seed}"));
-            train_nav(&run, &["--algo", algo, "--seed", seed, "--steps", "300"]);
-            // Every run draws its own curves at the end, and its Q contours: a row per policy.
-            assert!(run.join("plots/learning_curves.png").exists());
-            let rows = if algo == "sac" { 1 } else { 3 };
-            let contours = image::image_dimensions(run.join("plots/q_contours.png")).unwrap();
-            assert_eq!(contours.1, MARGIN_TOP + rows * PANEL.1);
-            runs.push(run.to_str().unwrap().to_string());
-        }
-    }
-    let picture = plot(&runs, &dir.join("curves.png"));
-    assert_eq!(
-        picture.dimensions(),
-        (3 * 560, 460),
-        "one panel per task: compound, task 0, task 1"
-    );
-    let drawn = picture.pixels().filter(|p| p.0 != [255, 255, 255]).count();
-    assert!(drawn > 20_000, "only {drawn} non-white pixels");
-    // Each method's mean line is drawn in its own colour.
-    for algo in ["hiusac-1", "hiusac-2", "sac"] {
-        let c = hiu_learner::plots::curves::method_colour(algo);
-        assert!(
-            picture.pixels().any(|p| p.0 == [c.0, c.1, c.2]),
-            "{algo}'s curve is missing"
-        );
-    }
-    // A folder that holds no run is refused.
-    let out = hiu(&["plot", &runs[0], "no/such/run"]);
-    assert_eq!(out.status.code(), Some(1));
-    std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn plot_keeps_sac_runs_of_different_tasks_apart() {
-    // `hiu plot` once averaged SAC trained on x with SAC trained on y as if they were seeds.
-    let dir = temp_dir("plot-sac");
-    let mut runs = Vec::new();
-    for task in ["x", "y"] {
-        let run = dir.join(format!("sac-{task}"));
-        train_nav(&run, &["--algo", "sac", "--task", task, "--steps", "300"]);
-        runs.push(run.to_str().unwrap().to_string());
-    }
-    let picture = plot(&runs, &dir.join("curves.png"));
-    let sac = hiu_learner::plots::curves::method_colour("sac");
-    let further = hiu_learner::plots::curves::SAC_FURTHER_TASKS[0];
-    for (c, which) in [(sac, "SAC on x"), (further, "SAC on y")] {
-        assert!(
-            picture.pixels().any(|p| p.0 == [c.0, c.1, c.2]),
-            "{which} has no curve of its own"
-        );
-    }
-    std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn q_contours_are_drawn_at_the_end_of_a_run_and_again_by_plot() {
-    let run = temp_dir("q-contours");
-    train_nav(&run, &["--steps", "300"]);
-    let png = run.join("plots/q_contours.png");
-    let picture = image::open(&png).unwrap().to_rgb8();
-    // One row per policy (compound, x, y), one column per position.
-    let size = (
-        MARGIN_LEFT + POSITIONS.len() as u32 * PANEL.0,
-        MARGIN_TOP + 3 * PANEL.1,
-    );
-    assert_eq!(picture.dimensions(), size);
-    let drawn = picture.pixels().filter(|p| p.0 != [255, 255, 255]).count();
-    let share = drawn as f64 / (size.0 * size.1) as f64;
-    assert!(
-        share > 0.5,
-        "only {:.0}% of the picture is drawn",
-        share * 100.0
-    );
-    // Heat maps: many colours; sampled actions: in every one of the 15 panels.
-    let colours: std::collections::HashSet<[u8; 3]> = picture.pixels().map(|p| p.0).collect();
-    assert!(colours.len() > 200, "only {} colours", colours.len());
-    let panels_with_samples = (0..3u32)
-        .flat_map(|r| (0..POSITIONS.len() as u32).map(move |c| (r, c)))
-        .filter(|&(r, c)| {
-            let (x0, y0) = (MARGIN_LEFT + c * PANEL.0, MARGIN_TOP + r * PANEL.1);
-            (x0..x0 + PANEL.0)
-                .flat_map(|x| (y0..y0 + PANEL.1).map(move |y| (x, y)))
-                .any(|(x, y)| {
-                    picture.get_pixel(x, y).0 == [SAMPLE_COLOUR.0, SAMPLE_COLOUR.1, SAMPLE_COLOUR.2]
-                })
-        })
-        .count();
-    assert_eq!(panels_with_samples, 15);
-
-    // `hiu plot` draws it again from the run's last checkpoint: the same picture, so the
-    // checkpoint holds the Q nets exactly.
-    let first = std::fs::read(&png).unwrap();
-    std::fs::remove_file(&png).unwrap();
-    let out = hiu(&["plot", run.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stdout).contains(png.to_str().unwrap()));
-    assert_eq!(std::fs::read(&png).unwrap(), first);
-    std::fs::remove_dir_all(&run).unwrap();
 }
 
 /// A run's ingress bounds: the env's own (`Env::value_bounds`) where the config leaves them

@@ -4,18 +4,31 @@
 //! rows can be checked against the learner's own evaluation of the same policies.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
+use actor_runs::finish;
 use common::{hiu, temp_dir, workspace_root};
+use hiu_shared::wire::{
+    evaluator_node_name, EvalRequestHeader, EvalResultHeader, Transport, WIRE_FORMAT,
+};
+use nav2d_runs::start_training_with;
 use run_tables::{kill_evaluator_after, table, table_returns};
 use waiting::output_within;
 
+// Not every helper of the shared test modules serves these tests.
+#[allow(dead_code)]
+#[path = "common/actor_runs.rs"]
+mod actor_runs;
 #[allow(dead_code)]
 mod common;
 #[allow(dead_code)]
+#[path = "common/nav2d_runs.rs"]
+mod nav2d_runs;
+#[allow(dead_code)]
 #[path = "common/run_tables.rs"]
 mod run_tables;
+#[allow(dead_code)]
 #[path = "common/waiting.rs"]
 mod waiting;
 
@@ -138,27 +151,11 @@ fn local_eval(run: &Path, weights: &Path, args: &[&str]) -> String {
 /// Rust evaluator, in the background (stderr piped).
 fn start_external(run: &Path, steps: usize) -> Child {
     let config = nav2d_config(run, NAV2D_SPEC);
-    Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["train", "--quiet", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(run)
-        .args(["--actors", "2", "--steps", &steps.to_string()])
-        .current_dir(workspace_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("hiu runs")
-}
-
-/// Waits up to 300 s for `child` to succeed.
-fn finish(child: Child) {
-    let out = output_within(child, Duration::from_secs(300), "the run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    start_training_with(
+        &config,
+        run,
+        &["--actors", "2", "--steps", &steps.to_string()],
+    )
 }
 
 /// progress.csv holds one row per iteration 0..=`last`, in order, and the rows of
@@ -249,7 +246,7 @@ fn an_evaluator_scores_every_iteration_exactly_and_its_crash_loses_no_row() {
     let run = temp_dir("external-run");
     let child = start_external(&run, 6000);
     let victim = kill_evaluator_after(&run, 3, Duration::from_secs(120));
-    finish(child);
+    finish(child, Duration::from_secs(300));
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     assert!(
         log.contains(&format!(
@@ -308,14 +305,10 @@ fn a_killed_external_run_resumes_and_asks_again_for_the_evaluations_its_checkpoi
     assert_rows_are_the_evaluators_and_remove(&run, 60, &[60]);
 }
 
-#[test]
-fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_evaluators(
-) {
-    use hiu_shared::wire::{evaluator_node_name, EvalResultHeader, Transport, WIRE_FORMAT};
-    let run = temp_dir("external-bad-results");
-    let child = start_external(&run, 3000);
-    // A buggy second evaluator: it answers the first request it sees with broken scores, and
-    // with good-looking ones.
+/// As a buggy second evaluator of the run in `run`: answers the first request it sees with
+/// broken scores, and with good-looking ones; returns the request once the learner has read all
+/// five results.
+fn send_broken_results(run: &Path) -> EvalRequestHeader {
     let start = Instant::now();
     let within_a_minute = |what: &str| {
         assert!(
@@ -327,7 +320,7 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
         within_a_minute("no train.log");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let transport = Transport::create_for_run(&run).unwrap();
+    let transport = Transport::create_for_run(run).unwrap();
     let node = transport.node(&evaluator_node_name(4_000_000)).unwrap();
     let ports = transport.evaluator_ports(&node, 3, 100).unwrap();
     let request = loop {
@@ -392,7 +385,16 @@ fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows
     }
     drop(ports);
     drop(node);
-    finish(child);
+    request
+}
+
+#[test]
+fn malformed_or_foreign_evaluation_results_are_rejected_and_counted_and_the_rows_stay_the_evaluators(
+) {
+    let run = temp_dir("external-bad-results");
+    let child = start_external(&run, 3000);
+    let request = send_broken_results(&run);
+    finish(child, Duration::from_secs(300));
 
     let log = std::fs::read_to_string(run.join("train.log")).unwrap();
     let rejected: Vec<&str> = log
@@ -473,17 +475,11 @@ fn start_scripted(run: &Path, script: &str, extra_actors: &str, steps: usize) ->
     );
     let text = text.replace("[eval]\n", "[eval]\ntimeout_s = 120.0\n") + &extra;
     std::fs::write(&config, text).unwrap();
-    Command::new(env!("CARGO_BIN_EXE_hiu"))
-        .args(["train", "--quiet", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(run)
-        .args(["--actors", "1", "--steps", &steps.to_string()])
-        .current_dir(workspace_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    start_training_with(
+        &config,
+        run,
+        &["--actors", "1", "--steps", &steps.to_string()],
+    )
 }
 
 #[test]

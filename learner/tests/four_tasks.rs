@@ -2,6 +2,9 @@
 //! temperatures, progress.csv, checkpoints and resume, the pictures, `hiu eval`, the report,
 //! TensorBoard, and the wire's reward and done vectors with an actor process.
 
+#[path = "common/checkpoints.rs"]
+#[allow(dead_code)]
+mod checkpoints;
 #[allow(dead_code)]
 mod common;
 #[path = "common/run_tables.rs"]
@@ -14,7 +17,8 @@ mod waiting;
 use std::fs;
 use std::path::Path;
 
-use common::{hiu_ok, temp_dir, without_wall_time, workspace_root};
+use checkpoints::progress;
+use common::{hiu_ok, temp_dir, workspace_root};
 use run_tables::{assert_nothing_refused, num, table};
 
 const TASKS: [&str; 5] = ["left", "right", "down", "up", "compound"];
@@ -52,17 +56,9 @@ fn train(config: &str, run: &Path, actors: &str) {
     ]);
 }
 
-fn progress(run: &Path) -> Vec<String> {
-    without_wall_time(&fs::read_to_string(run.join("progress.csv")).unwrap())
-}
-
-#[test]
-fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
-    let dir = temp_dir("four-tasks");
-    let runs = dir.join("runs");
-    let whole = runs.join("whole");
-    train(&config(&dir, 6), &whole, "0");
-
+/// The run in `whole` (6 iterations) has every task's columns in progress.csv, and each head
+/// its own temperature, moved from its start of 1.
+fn assert_every_task_has_its_columns_and_temperature(whole: &Path) {
     let csv = fs::read_to_string(whole.join("progress.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     for task in TASKS {
@@ -81,27 +77,11 @@ fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
         let alpha = num(&rows[6], &format!("alpha_{task}"));
         assert!(alpha < 1.0 && alpha > 0.0, "alpha_{task} = {alpha}");
     }
-    let resolved = fs::read_to_string(whole.join("config.toml")).unwrap();
-    assert!(
-        resolved.contains("compound_goal = [2.0, -2.0]"),
-        "{resolved}"
-    );
-    assert!(whole.join("plots/learning_curves.png").is_file());
+}
 
-    // Stopped after 3 iterations, resumed to 6: the run done in one go.
-    let part = runs.join("part");
-    train(&config(&dir, 3), &part, "0");
-    hiu_ok(&[
-        "train",
-        "--resume",
-        part.to_str().unwrap(),
-        "--steps",
-        "600",
-        "--quiet",
-    ]);
-    assert_eq!(progress(&part), progress(&whole));
-
-    // hiu eval: a row per task, by name, the final evaluation's numbers.
+/// `hiu eval` of `whole`: a row per task, by name, the final evaluation's numbers; and the
+/// report of `runs`: one section, a row per task, the untrained and zero-action floors.
+fn assert_eval_and_report_show_every_task(dir: &Path, runs: &Path, whole: &Path) {
     let out = hiu_ok(&["eval", whole.to_str().unwrap(), "--episodes", "5"]);
     let text = String::from_utf8(out.stdout).unwrap();
     let final_eval = fs::read_to_string(whole.join("final_eval.txt")).unwrap();
@@ -138,6 +118,36 @@ fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
             "{task}: {report}"
         );
     }
+}
+
+#[test]
+fn a_k_4_run_trains_resumes_evaluates_and_reports_every_task() {
+    let dir = temp_dir("four-tasks");
+    let runs = dir.join("runs");
+    let whole = runs.join("whole");
+    train(&config(&dir, 6), &whole, "0");
+    assert_every_task_has_its_columns_and_temperature(&whole);
+    let resolved = fs::read_to_string(whole.join("config.toml")).unwrap();
+    assert!(
+        resolved.contains("compound_goal = [2.0, -2.0]"),
+        "{resolved}"
+    );
+    assert!(whole.join("plots/learning_curves.png").is_file());
+
+    // Stopped after 3 iterations, resumed to 6: the run done in one go.
+    let part = runs.join("part");
+    train(&config(&dir, 3), &part, "0");
+    hiu_ok(&[
+        "train",
+        "--resume",
+        part.to_str().unwrap(),
+        "--steps",
+        "600",
+        "--quiet",
+    ]);
+    assert_eq!(progress(&part), progress(&whole));
+
+    assert_eval_and_report_show_every_task(&dir, &runs, &whole);
 
     // TensorBoard: every task's curve.
     let events: Vec<u8> = fs::read_dir(whole.join("tb"))

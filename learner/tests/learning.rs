@@ -36,7 +36,7 @@ fn scores(algo: Algo, precision: Precision, seeds: &[u64]) -> Vec<Vec<f64>> {
     // The tests run side by side on the machine's cores: one learner thread each (results are
     // identical to two).
     config.train.learner_threads = 1;
-    // The deterministic in-process loop; tests/multiprocess.rs trains with actor processes.
+    // The deterministic in-process loop; tests/multiprocess_*.rs train with actor processes.
     config.actors.count = 0;
     seeds
         .iter()

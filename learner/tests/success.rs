@@ -6,6 +6,8 @@ mod common;
 #[path = "common/pusher_config.rs"]
 mod pusher_config;
 
+use std::path::Path;
+
 use common::{hiu, temp_dir};
 use pusher_config::{pusher_config, train_small_pusher};
 
@@ -27,6 +29,11 @@ fn gate_fraction(records: &[f32], record_len: usize, next_obs: usize) -> f64 {
         .filter(|r| (r[next_obs + 6] as f64).hypot(r[next_obs + 7] as f64) < 0.03)
         .count();
     open as f64 / n as f64
+}
+
+/// Column `name` of `header`.
+fn column_index(header: &[String], name: &str) -> usize {
+    header.iter().position(|c| c == name).expect(name)
 }
 
 /// `hiu train` of `config` in-process for 300 env steps into `run`.
@@ -75,33 +82,15 @@ fn assert_reacher_refuses(dir: &std::path::Path, env_line: &str, expected: &str)
     assert_refused(&out, &run, expected);
 }
 
-#[test]
-fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_them() {
-    let dir = temp_dir("success-pusher");
-    let run = train_small_pusher(&dir);
-    let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
-    assert!(resolved.contains("obs_layout = \"relative\""), "{resolved}");
-
-    let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
-    let col = |name: &str| header.iter().position(|c| c == name).expect(name);
-    assert_eq!(rows.len(), 3);
-    for row in &rows {
-        for measure in ["success", "capture"] {
-            for task in ["compound", "x", "y"] {
-                let v: f64 = row[col(&format!("{measure}_{task}"))].parse().unwrap();
-                assert!((0.0..=1.0).contains(&v), "{measure}_{task} = {v}");
-                if measure == "success" {
-                    // A fraction of 3 episodes.
-                    assert!(((v * 3.0).round() - v * 3.0).abs() < 1e-5, "{v}");
-                }
-            }
-        }
-    }
-    // No transitions before training: the gate column starts empty.
-    assert_eq!(rows[0][col("gate_open_fraction")], "");
-
-    // The gate fraction of each iteration, computed again from the replay buffer's records
-    // (inserted in order: iteration 1 is records 0..300, iteration 2 is 300..600).
+/// The gate fraction of each iteration, computed again from the replay buffer's records
+/// (inserted in order: iteration 1 is records 0..300, iteration 2 is 300..600), and the
+/// training episodes and their success so far.
+fn assert_the_gate_and_train_episodes_are_the_replays(
+    run: &Path,
+    header: &[String],
+    rows: &[Vec<String>],
+) {
+    let col = |name: &str| column_index(header, name);
     let bytes = std::fs::read(run.join("checkpoints/iter-000002/replay.safetensors")).unwrap();
     let tensors = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     let records = tensors.tensor("records").unwrap();
@@ -142,11 +131,11 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         );
     }
     assert!(episodes >= 2, "{episodes} episodes in 600 steps");
-    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
-    assert!(log.contains("| success x "), "{log}");
-    assert!(log.contains("| gate open "), "{log}");
+}
 
-    // hiu eval with the run's episode count evaluates the same start states as the last row.
+/// hiu eval with the run's episode count evaluates the same start states as the last row.
+fn assert_hiu_eval_repeats_the_last_row(run: &Path, header: &[String], rows: &[Vec<String>]) {
+    let col = |name: &str| column_index(header, name);
     let out = hiu(&["eval", run.to_str().unwrap()]);
     assert!(
         out.status.success(),
@@ -188,9 +177,11 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         percent(&last[col("captured_compound")]),
         "{table}"
     );
+}
 
-    // The final evaluation (eval.final_episodes = 4) left what hiu eval prints and writes of
-    // the final policy over 4 episodes, outcome table included, and logged it.
+/// The final evaluation (eval.final_episodes = 4) left what hiu eval prints and writes of
+/// the final policy over 4 episodes, outcome table included, and logged it (`log`).
+fn assert_the_final_evaluation_is_hiu_evals(dir: &Path, run: &Path, log: &str) {
     let csv = dir.join("eval-4.csv");
     let out = hiu(&[
         "eval",
@@ -221,6 +212,40 @@ fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_the
         "{log}"
     );
     assert!(log.contains(final_eval.lines().nth(4).unwrap()), "{log}");
+}
+
+#[test]
+fn a_pusher_run_records_success_capture_and_the_gate_and_hiu_eval_reproduces_them() {
+    let dir = temp_dir("success-pusher");
+    let run = train_small_pusher(&dir);
+    let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(resolved.contains("obs_layout = \"relative\""), "{resolved}");
+
+    let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
+    let col = |name: &str| column_index(&header, name);
+    assert_eq!(rows.len(), 3);
+    for row in &rows {
+        for measure in ["success", "capture"] {
+            for task in ["compound", "x", "y"] {
+                let v: f64 = row[col(&format!("{measure}_{task}"))].parse().unwrap();
+                assert!((0.0..=1.0).contains(&v), "{measure}_{task} = {v}");
+                if measure == "success" {
+                    // A fraction of 3 episodes.
+                    assert!(((v * 3.0).round() - v * 3.0).abs() < 1e-5, "{v}");
+                }
+            }
+        }
+    }
+    // No transitions before training: the gate column starts empty.
+    assert_eq!(rows[0][col("gate_open_fraction")], "");
+
+    assert_the_gate_and_train_episodes_are_the_replays(&run, &header, &rows);
+    let log = std::fs::read_to_string(run.join("train.log")).unwrap();
+    assert!(log.contains("| success x "), "{log}");
+    assert!(log.contains("| gate open "), "{log}");
+
+    assert_hiu_eval_repeats_the_last_row(&run, &header, &rows);
+    assert_the_final_evaluation_is_hiu_evals(&dir, &run, &log);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -293,18 +318,20 @@ fn observation_layouts_are_checked_by_name_and_env() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-#[test]
-fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_env() {
-    let dir = temp_dir("success-capture-starts");
-    let gate_and_capture = |run: &std::path::Path| {
-        let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
-        let col = |name: &str| header.iter().position(|c| c == name).unwrap();
-        let last = rows.last().unwrap();
-        let value = |name: &str| last[col(name)].parse::<f64>().unwrap();
-        (value("gate_open_fraction"), value("capture_compound"))
-    };
+/// The gate fraction and the compound capture of run `run`'s last progress.csv row.
+fn gate_and_capture(run: &Path) -> (f64, f64) {
+    let (header, rows) = columns(&std::fs::read_to_string(run.join("progress.csv")).unwrap());
+    let col = |name: &str| header.iter().position(|c| c == name).unwrap();
+    let last = rows.last().unwrap();
+    let value = |name: &str| last[col(name)].parse::<f64>().unwrap();
+    (value("gate_open_fraction"), value("capture_compound"))
+}
+
+/// Capture starts open the gate in training and not in the evaluation, by how much their
+/// reach, ramp and anchor say; each option recorded in the resolved config.
+fn assert_capture_starts_open_the_gate_in_training(dir: &Path) {
     let paper_run = dir.join("paper");
-    assert!(train_300_steps(&pusher_config(&dir, ""), &paper_run)
+    assert!(train_300_steps(&pusher_config(dir, ""), &paper_run)
         .status
         .success());
     let resolved = std::fs::read_to_string(paper_run.join("config.toml")).unwrap();
@@ -313,7 +340,7 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     // Every training episode (2 of 150 steps) starts with the cylinder in the pocket, and the
     // untrained policy holds it for a while; the evaluation starts as the paper's run.
     let captured_run = dir.join("captured");
-    let out = train_300_steps(&pusher_config(&dir, "capture_starts = 1.0"), &captured_run);
+    let out = train_300_steps(&pusher_config(dir, "capture_starts = 1.0"), &captured_run);
     assert!(
         out.status.success(),
         "{}",
@@ -333,7 +360,7 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     // With a reach of 0.5 m most starts put the cylinder ahead of the pocket, out of the gate.
     let ahead_run = dir.join("ahead");
     let ahead = "capture_starts = 1.0\ncapture_start_reach = 0.5\ncapture_start_across = 0.1";
-    assert!(train_300_steps(&pusher_config(&dir, ahead), &ahead_run)
+    assert!(train_300_steps(&pusher_config(dir, ahead), &ahead_run)
         .status
         .success());
     let resolved = std::fs::read_to_string(ahead_run.join("config.toml")).unwrap();
@@ -351,7 +378,7 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     // A ramp of one episode: the first starts in the pocket, the second as the paper's.
     let ramp_run = dir.join("ramp");
     let ramp = "capture_starts = 1.0\ncapture_start_ramp = 1";
-    assert!(train_300_steps(&pusher_config(&dir, ramp), &ramp_run)
+    assert!(train_300_steps(&pusher_config(dir, ramp), &ramp_run)
         .status
         .success());
     let resolved = std::fs::read_to_string(ramp_run.join("config.toml")).unwrap();
@@ -368,7 +395,7 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     let anchored = "capture_starts = 1.0\ncapture_start_anchor = \"cylinder\"\n\
                     capture_start_heading = \"any\"\ncapture_start_ramp = 1000";
     assert!(
-        train_300_steps(&pusher_config(&dir, anchored), &anchored_run)
+        train_300_steps(&pusher_config(dir, anchored), &anchored_run)
             .status
             .success()
     );
@@ -380,105 +407,118 @@ fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_en
     );
     let (anchored_gate, _) = gate_and_capture(&anchored_run);
     assert!(anchored_gate > 0.01, "gate open in {anchored_gate}");
+}
 
-    for (extra, expected) in [
-        (
-            "capture_starts = 0.5\ncapture_start_anchor = \"table\"",
-            "env.capture_start_anchor = \"table\": must be one of arm, cylinder",
-        ),
-        (
-            "capture_start_anchor = \"cylinder\"",
-            "env.capture_start_anchor = \"cylinder\": anchors capture starts, and \
-             env.capture_starts is 0 (set a fraction of training episodes)",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_reach = 0.1",
-            "env.capture_start_reach must be 0 with capture_start_anchor = \"cylinder\": such \
-             starts place the arm between a capture pose and the paper's pose, not the cylinder",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_heading = \"up\"",
-            "env.capture_start_heading = \"up\": must be one of goal, any",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_heading = \"any\"",
-            "env.capture_start_heading = \"any\" needs capture_start_anchor = \"cylinder\": \
-             only starts that place the arm choose its heading and its way back",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_curriculum = \"frontier\"",
-            "env.capture_start_curriculum = \"frontier\" needs capture_start_anchor = \
-             \"cylinder\": only starts that place the arm choose its heading and its way back",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\n\
-             capture_start_curriculum = \"frontier\"\ncapture_start_ramp = 100",
-            "env.capture_start_curriculum = \"frontier\" draws the way back from the capture \
-             itself: capture_start_ramp must be 0",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\n\
-             capture_start_curriculum = \"adaptive\"",
-            "env.capture_start_curriculum = \"adaptive\": must be one of uniform, frontier",
-        ),
-        (
-            "capture_starts = 1.5",
-            "env.capture_starts = 1.5: must be a fraction of training episodes, in [0, 1]",
-        ),
-        (
-            "capture_starts = -0.1",
-            "env.capture_starts = -0.1: must be a fraction of training episodes, in [0, 1]",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_reach = 0.6",
-            "env.capture_start_reach = 0.6: must be a distance in [0, 0.5] m",
-        ),
-        (
-            "capture_starts = 0.5\ncapture_start_across = -0.2",
-            "env.capture_start_across = -0.2: must be a distance in [0, 0.5] m",
-        ),
-        (
-            "capture_start_reach = 0.1",
-            "env.capture_start_reach = 0.1: places capture starts, and env.capture_starts is \
-             0 (set a fraction of training episodes)",
-        ),
-        (
-            "capture_start_across = 0.1",
-            "env.capture_start_across = 0.1: places capture starts, and env.capture_starts is \
-             0 (set a fraction of training episodes)",
-        ),
-        (
-            "capture_start_ramp = 100",
-            "env.capture_start_ramp = 100: places capture starts, and env.capture_starts is \
-             0 (set a fraction of training episodes)",
-        ),
-    ] {
+/// Capture-start options refused with these errors on the Pusher.
+const REFUSED: [(&str, &str); 15] = [
+    (
+        "capture_starts = 0.5\ncapture_start_anchor = \"table\"",
+        "env.capture_start_anchor = \"table\": must be one of arm, cylinder",
+    ),
+    (
+        "capture_start_anchor = \"cylinder\"",
+        "env.capture_start_anchor = \"cylinder\": anchors capture starts, and \
+         env.capture_starts is 0 (set a fraction of training episodes)",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_reach = 0.1",
+        "env.capture_start_reach must be 0 with capture_start_anchor = \"cylinder\": such \
+         starts place the arm between a capture pose and the paper's pose, not the cylinder",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\ncapture_start_heading = \"up\"",
+        "env.capture_start_heading = \"up\": must be one of goal, any",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_heading = \"any\"",
+        "env.capture_start_heading = \"any\" needs capture_start_anchor = \"cylinder\": \
+         only starts that place the arm choose its heading and its way back",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_curriculum = \"frontier\"",
+        "env.capture_start_curriculum = \"frontier\" needs capture_start_anchor = \
+         \"cylinder\": only starts that place the arm choose its heading and its way back",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\n\
+         capture_start_curriculum = \"frontier\"\ncapture_start_ramp = 100",
+        "env.capture_start_curriculum = \"frontier\" draws the way back from the capture \
+         itself: capture_start_ramp must be 0",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_anchor = \"cylinder\"\n\
+         capture_start_curriculum = \"adaptive\"",
+        "env.capture_start_curriculum = \"adaptive\": must be one of uniform, frontier",
+    ),
+    (
+        "capture_starts = 1.5",
+        "env.capture_starts = 1.5: must be a fraction of training episodes, in [0, 1]",
+    ),
+    (
+        "capture_starts = -0.1",
+        "env.capture_starts = -0.1: must be a fraction of training episodes, in [0, 1]",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_reach = 0.6",
+        "env.capture_start_reach = 0.6: must be a distance in [0, 0.5] m",
+    ),
+    (
+        "capture_starts = 0.5\ncapture_start_across = -0.2",
+        "env.capture_start_across = -0.2: must be a distance in [0, 0.5] m",
+    ),
+    (
+        "capture_start_reach = 0.1",
+        "env.capture_start_reach = 0.1: places capture starts, and env.capture_starts is \
+         0 (set a fraction of training episodes)",
+    ),
+    (
+        "capture_start_across = 0.1",
+        "env.capture_start_across = 0.1: places capture starts, and env.capture_starts is \
+         0 (set a fraction of training episodes)",
+    ),
+    (
+        "capture_start_ramp = 100",
+        "env.capture_start_ramp = 100: places capture starts, and env.capture_starts is \
+         0 (set a fraction of training episodes)",
+    ),
+];
+
+/// Every option of `REFUSED` on the Pusher, and the capture-start options on Reacher, are refused.
+fn assert_capture_start_options_are_refused(dir: &Path) {
+    for (extra, expected) in REFUSED {
         let run = dir.join("refused");
         assert_refused(
-            &train_300_steps(&pusher_config(&dir, extra), &run),
+            &train_300_steps(&pusher_config(dir, extra), &run),
             &run,
             expected,
         );
     }
     assert_reacher_refuses(
-        &dir,
+        dir,
         "capture_start_anchor = \"cylinder\"",
         "env.capture_start_anchor = \"cylinder\": only pusher has capture starts, not reacher",
     );
     assert_reacher_refuses(
-        &dir,
+        dir,
         "capture_starts = 0.2",
         "env.capture_starts = 0.2: only pusher has capture starts, not reacher",
     );
     assert_reacher_refuses(
-        &dir,
+        dir,
         "capture_start_reach = 0.1",
         "env.capture_start_reach = 0.1: only pusher has capture starts, not reacher",
     );
     assert_reacher_refuses(
-        &dir,
+        dir,
         "capture_start_ramp = 10",
         "env.capture_start_ramp = 10: only pusher has capture starts, not reacher",
     );
+}
+
+#[test]
+fn capture_starts_open_the_gate_in_training_only_and_are_checked_by_value_and_env() {
+    let dir = temp_dir("success-capture-starts");
+    assert_capture_starts_open_the_gate_in_training(&dir);
+    assert_capture_start_options_are_refused(&dir);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,35 +1,24 @@
-//! `hiu sweep` and `hiu report`: a grid runs to completion, a second invocation skips what is
-//! finished, a sweep killed with SIGKILL resumes to the uninterrupted result, a malformed
-//! sweep file is refused before any run, the report's numbers are the CSVs', and the committed
-//! reproduction report is what `hiu report` writes.
+//! `hiu sweep`: a grid runs to completion, a second invocation skips what is finished (and
+//! `hiu report` of it holds the CSVs' numbers), a run that cannot go on is reported, a sweep
+//! killed with SIGKILL resumes to the uninterrupted result, raising its steps lengthens its
+//! runs, and SIGTERM stops it at a checkpoint. Sweep files are in `sweep_files.rs`, reports of
+//! made-up runs in `sweep_report.rs`.
 
+// Not every helper of the shared test modules serves these tests.
+#[allow(dead_code)]
 mod common;
+#[allow(dead_code)]
+#[path = "common/sweeps.rs"]
+mod sweeps;
 
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{hiu, temp_dir, without_wall_time, workspace_root};
+use common::{temp_dir, without_wall_time};
 use hiu_learner::plots::baselines::{Baseline, RANDOM_SEED_SALT};
-
-/// A sweep file in `dir` over Navigation2D (the workspace's config): `body` after the
-/// `configs` line, or with it in place of each `CONFIGS`, or alone if it has its own.
-fn sweep_file(dir: &Path, body: &str) -> PathBuf {
-    fs::create_dir_all(dir).unwrap();
-    let nav = workspace_root().join("configs/nav2d.toml");
-    let file = dir.join("sweep.toml");
-    let configs = format!("configs = [\"{}\"]", nav.display());
-    let text = if body.contains("CONFIGS") {
-        body.replace("CONFIGS", &configs)
-    } else if body.contains("configs =") {
-        body.to_string()
-    } else {
-        format!("{configs}\n{body}")
-    };
-    fs::write(&file, text).unwrap();
-    file
-}
+use sweeps::{report, stdout, sweep, sweep_file};
 
 const GRID: &str = "methods = [\"hiusac-1\", \"sac:x\"]\nseeds = [1, 2]\n";
 const RUNS: [&str; 4] = [
@@ -38,28 +27,6 @@ const RUNS: [&str; 4] = [
     "navigation2d-sac-x-s1",
     "navigation2d-sac-x-s2",
 ];
-
-fn sweep(file: &Path, out: &Path) -> Output {
-    hiu(&[
-        "sweep",
-        // A development tree is dirty; the refusal itself is the runner's unit test.
-        "--allow-dirty",
-        file.to_str().unwrap(),
-        "--jobs",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-}
-
-fn stdout(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn mtime(path: &Path) -> std::time::SystemTime {
     fs::metadata(path).unwrap().modified().unwrap()
@@ -128,22 +95,24 @@ fn a_tiny_sweep_completes_is_skipped_when_run_again_and_reports_the_csvs_numbers
     fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `hiu report RUNS --out OUT`, which must succeed; the markdown it wrote.
-fn report(runs: &Path, out: &Path) -> String {
-    stdout(&hiu(&[
-        "report",
-        runs.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]));
-    fs::read_to_string(out).unwrap()
+/// A report table cell: mean ± std.
+fn cell((m, s): (f64, f64)) -> String {
+    format!("{m:.2} ± {s:.2}")
 }
 
 /// `hiu report` on the tiny sweep in `out`: its table holds the numbers computed here from the CSVs.
 fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     let md = report(out, &dir.join("report.md"));
     assert!(dir.join("figures/navigation2d-200.png").is_file());
-    let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
+    assert_the_last_ten_evaluations_are_reported(&md, out);
+    assert_the_final_evaluations_are_reported(&md, out);
+    assert_the_untrained_runs_and_the_baselines_are_reported(&md, out);
+    assert_every_run_is_listed(&md, out);
+}
+
+/// The rows of the last ten evaluations: per method and task, mean ± std over the seeds, the
+/// mean episode length, and hiusac-1's return over SAC's.
+fn assert_the_last_ten_evaluations_are_reported(md: &str, out: &Path) {
     let hiu1 = &RUNS[..2];
     let sac = &RUNS[2..];
     let x_hiu = final_mean_std(out, hiu1, "return_x");
@@ -170,8 +139,12 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
     for row in rows {
         assert!(md.lines().any(|l| l == row), "no line {row} in:\n{md}");
     }
-    // Final evaluations (configs/nav2d.toml asks for 100 episodes; Navigation2D defines no
-    // success): per run the mean return of its x episodes.
+}
+
+/// Final evaluations (configs/nav2d.toml asks for 100 episodes; Navigation2D defines no
+/// success): per run the mean return of its x episodes.
+fn assert_the_final_evaluations_are_reported(md: &str, out: &Path) {
+    let hiu1 = &RUNS[..2];
     // Per run: the mean return and the mean episode length of task x.
     let x_final: Vec<(f64, f64)> = hiu1
         .iter()
@@ -203,7 +176,11 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         md.lines().any(|l| l == final_row),
         "no line {final_row} in:\n{md}"
     );
-    // Untrained: row 0 of the four runs shown for task x.
+}
+
+/// Untrained: row 0 of the four runs shown for task x; and the zero-action and uniform-random
+/// baselines on the runs' evaluation starts.
+fn assert_the_untrained_runs_and_the_baselines_are_reported(md: &str, out: &Path) {
     let row0: Vec<f64> = RUNS
         .iter()
         .map(|r| {
@@ -228,6 +205,11 @@ fn assert_report_holds_the_csvs_numbers(dir: &Path, out: &Path) {
         let row = baseline_row_of_task_x([&out.join(RUNS[0]), &out.join(RUNS[1])], baseline);
         assert!(md.lines().any(|l| l == row), "no line {row} in:\n{md}");
     }
+}
+
+/// Every run is listed: complete, its env steps, its wall time and the commit of this test's
+/// `hiu`.
+fn assert_every_run_is_listed(md: &str, out: &Path) {
     for run in RUNS {
         let wall = column(
             &fs::read_to_string(out.join(run).join("progress.csv")).unwrap(),
@@ -449,230 +431,6 @@ fn raising_a_sweeps_steps_lengthens_its_finished_runs_to_the_longer_runs_numbers
 }
 
 #[test]
-fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
-    let dir = temp_dir("sweep-bad");
-    let cases = [
-        (
-            "methods = [\"hiusac-1\"]\nseeds = [1]\nseed = 3\n",
-            "seed: unknown key (allowed: configs, methods",
-        ),
-        (
-            "methods = [\"hiusac-1\", \"ppo\"]\nseeds = [1]\n",
-            "methods[1] = \"ppo\"",
-        ),
-        (
-            "methods = [\"hiusac-1\", \"sac:z\"]\nseeds = [1]\n",
-            "sac:z",
-        ),
-        (
-            "methods = [\"hiusac-2\"]\nseeds = \"1\"\n",
-            "seeds: must be a non-empty list",
-        ),
-        (
-            "methods = [\"hiusac-2\"]\nseeds = [1]\nsteps = 150\n",
-            "steps = 150: must be a positive multiple",
-        ),
-        (
-            "methods = [\"hiusac-2\"]\nseeds = [1]\nactors = -1\n",
-            "actors: must be an integer >= 0",
-        ),
-        (
-            "methods = \"sac\"\nseeds = [1]\n",
-            "methods: must be a non-empty list of strings",
-        ),
-        (
-            "configs = [\"nope.toml\"]\nmethods = [\"sac\"]\nseeds = [1]\n",
-            "configs[0] = \"nope.toml\": cannot read config",
-        ),
-        (
-            "methods = [\"sac\"]\nseeds = [1, 2\n",
-            "line 4: invalid array",
-        ),
-        (
-            "[[grid]]\nCONFIGS\nmethods = [\"sac\"]\nseeds = [1]\n[[grid]]\nCONFIGS\nmethod = 1\n",
-            "grid[1].method: unknown key",
-        ),
-        (
-            "seeds = [1]\n[[grid]]\nmethods = [\"sac\"]\n",
-            "configs: unknown key beside [[grid]]",
-        ),
-    ];
-    for (body, expected) in cases {
-        let file = sweep_file(&dir, body);
-        let out = dir.join("runs");
-        let result = sweep(&file, &out);
-        let stderr = String::from_utf8_lossy(&result.stderr);
-        assert_eq!(result.status.code(), Some(2), "{body}: {stderr}");
-        assert!(
-            stderr.contains(expected),
-            "{body}: expected '{expected}' in {stderr}"
-        );
-        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-        assert!(!out.exists(), "{body}: {} was created", out.display());
-    }
-    fs::remove_dir_all(&dir).unwrap();
-}
-
-/// A run folder `name` in `dir` of `algo` (and SAC `task`) with 12 iterations, and, unless
-/// `rows` is 0, a progress.csv of its first `rows` rows: return_compound = scale x iteration,
-/// success_compound 1 from iteration 6 on when `success`.
-fn fake_run(
-    dir: &Path,
-    name: &str,
-    algo: &str,
-    task: Option<&str>,
-    rows: usize,
-    scale: f64,
-    success: bool,
-) {
-    let mut config =
-        hiu_learner::config::Config::load(&workspace_root().join("configs/nav2d.toml")).unwrap();
-    config.run.algo =
-        <hiu_learner::config::Algo as clap::ValueEnum>::from_str(algo, false).unwrap();
-    config.run.task = task.map(str::to_string);
-    config.train.iterations = 12;
-    let run = dir.join(name);
-    fs::create_dir_all(&run).unwrap();
-    fs::write(run.join("config.toml"), config.to_toml()).unwrap();
-    if rows == 0 {
-        return;
-    }
-    let mut csv =
-        String::from("iteration,env_steps,wall_s,return_compound,return_task_0,return_task_1");
-    csv.push_str(if success { ",success_compound\n" } else { "\n" });
-    for i in 0..rows {
-        let s = scale * i as f64;
-        csv.push_str(&format!(
-            "{i},{},{:.3},{s},{s},{s}",
-            i * 100,
-            i as f64 * 1.5
-        ));
-        csv.push_str(&if success {
-            format!(",{}\n", (i >= 6) as u8)
-        } else {
-            "\n".into()
-        });
-    }
-    fs::write(run.join("progress.csv"), csv).unwrap();
-}
-
-#[test]
-fn the_report_averages_the_last_ten_evaluations_quotes_final_evaluations_and_lists_unfinished_runs()
-{
-    let dir = temp_dir("report");
-    fake_run(&dir, "a", "hiusac-2", None, 13, 1.0, true);
-    fake_run(&dir, "b", "hiusac-2", None, 13, 3.0, true);
-    fake_run(&dir, "c", "hiusac-2", None, 5, 1.0, true);
-    fake_run(&dir, "d", "hiusac-2", None, 0, 1.0, true);
-    fake_run(&dir, "e", "sac", Some("compound"), 13, 2.0, false);
-    // Final evaluations: a scores 15 (succeeding twice), b 40 (once in two), the partial c is
-    // left out, and e's damaged file is named.
-    let final_eval = |run: &str, text: &str| {
-        fs::write(dir.join(run).join("final_eval_episodes.csv"), text).unwrap();
-    };
-    let episodes = |(r0, s0), (r1, s1)| {
-        ["x", "y", "compound"]
-            .iter()
-            .map(|t| format!("{t},0,{r0},{s0}\n{t},1,{r1},{s1}\n"))
-            .collect::<String>()
-    };
-    final_eval(
-        "a",
-        &format!(
-            "task,episode,return,success\n{}",
-            episodes((10, 1), (20, 1))
-        ),
-    );
-    final_eval(
-        "b",
-        &format!(
-            "task,episode,return,success\n{}",
-            episodes((30, 1), (50, 0))
-        ),
-    );
-    final_eval(
-        "c",
-        &format!("task,episode,return,success\n{}", episodes((0, 0), (0, 0))),
-    );
-    final_eval("e", "task,return,success\nx,1\n");
-    let md = report(&dir, &dir.join("report.md"));
-    // Iterations 3..=12 average to 7.5 per unit of scale: runs a and b give 7.5 and 22.5, a
-    // sample std of 7.5 sqrt(2) = 10.61; the one SAC run has no spread.
-    let expected = [
-        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | – | 0.70 ± 0.00 | 1.000 |",
-        "| compound | sac (trained on compound) | 1 | 15.00 (n = 1) | – | – | – |",
-        "| compound | untrained (iteration 0) | 3 | 0.00 ± 0.00 | – | – | – |",
-        "| x | hiusac-2 | 2 | 15.00 ± 10.61 | – | – | – |",
-        // Written here without `run.version`: no commit to name.
-        "| `c` | partial (4/12 iterations) | 400 | 6.0 | **no commit** |",
-        "| `d` | not started | – | – | **no commit** |",
-        "| `e` | complete | 1200 | 18.0 | **no commit** |",
-        "5 of 5 runs record no commit (their `hiu` predates the stamp): the code they ran cannot be named.",
-        // Means 15 and 40, successes 1 and 0.5: sample stds 12.5 sqrt(2), 0.25 sqrt(2).
-        "| compound | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | – | 0.75 ± 0.35 |",
-        "| y | hiusac-2 | 2 | 2 | 27.50 ± 17.68 | – | 0.75 ± 0.35 |",
-    ];
-    for line in expected {
-        assert!(md.lines().any(|l| l == line), "no line {line} in:\n{md}");
-    }
-    assert!(
-        md.contains("Not complete, left out of the figure and table: `c`, `d`."),
-        "{md}"
-    );
-    let damaged = format!(
-        "- {}: line 2: 2 cells, the header has 3",
-        dir.join("e/final_eval_episodes.csv").display()
-    );
-    assert!(
-        md.lines().any(|l| l == damaged),
-        "no line {damaged} in:\n{md}"
-    );
-    assert!(
-        !md.contains("| compound | sac (trained on compound) | 1 | 2 |"),
-        "{md}"
-    );
-    assert!(dir.join("figures/navigation2d-1200.png").is_file());
-    fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn the_report_gives_runs_that_differ_in_a_setting_sections_of_their_own() {
-    let dir = temp_dir("report-settings");
-    fake_run(&dir, "a", "hiusac-2", None, 13, 1.0, true);
-    fake_run(&dir, "b", "hiusac-2", None, 13, 3.0, true);
-    fake_run(&dir, "g", "hiusac-2", None, 13, 2.0, true);
-    // g differs from a and b in its discount and its seed; the seed is not a setting.
-    let path = dir.join("g/config.toml");
-    let mut config = hiu_learner::config::Config::load(&path).unwrap();
-    config.sac.gamma = 0.995;
-    config.run.seed += 1;
-    fs::write(&path, config.to_toml()).unwrap();
-    let md = report(&dir, &dir.join("report.md"));
-    let expected = [
-        "## navigation2d (1200 env steps), setting 1: sac.gamma = 0.99",
-        "| compound | hiusac-2 | 2 | 15.00 ± 10.61 | – | 0.70 ± 0.00 | – |",
-        "| `a` | complete | 1200 | 18.0 | **no commit** |",
-        "## navigation2d (1200 env steps), setting 2: sac.gamma = 0.995",
-        "| compound | hiusac-2 | 1 | 15.00 (n = 1) | – | 0.70 (n = 1) | – |",
-        "| `g` | complete | 1200 | 18.0 | **no commit** |",
-    ];
-    let mut lines = md.lines();
-    for line in expected {
-        assert!(
-            lines.any(|l| l == line),
-            "no line {line} in order in:\n{md}"
-        );
-    }
-    for n in [1, 2] {
-        assert!(dir
-            .join(format!("figures/navigation2d-1200-setting-{n}.png"))
-            .is_file());
-    }
-    assert!(!dir.join("figures/navigation2d-1200.png").exists());
-    fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
 fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
     let dir = temp_dir("sweep-term");
     let file = sweep_file(
@@ -714,47 +472,5 @@ fn sigterm_stops_the_sweep_and_its_runs_at_a_checkpoint() {
     let log = fs::read_to_string(run.join("train.log")).unwrap();
     assert!(log.contains("stopped by a signal after"), "{log}");
     assert!(!run_progress(&run).1);
-    fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn the_committed_report_is_what_hiu_report_writes_from_the_committed_runs() {
-    // Run from the workspace root, as docs/reproduction/README.md gives the command.
-    let dir = temp_dir("committed-report");
-    fs::create_dir_all(&dir).unwrap();
-    let written = report(Path::new("docs/reproduction/runs"), &dir.join("report.md"));
-    let committed =
-        fs::read_to_string(workspace_root().join("docs/reproduction/report.md")).unwrap();
-    assert!(
-        written == committed,
-        "docs/reproduction/report.md is stale: regenerate it with `hiu report \
-         docs/reproduction/runs --out docs/reproduction/report.md`"
-    );
-    fs::remove_dir_all(&dir).unwrap();
-}
-
-/// An external env's id holds a `:` (`gymnasium:Reacher-v5`): its run folders name it with a
-/// `-` instead, which scp and every shell take as it is.
-#[test]
-fn run_folders_of_an_external_env_have_no_colon() {
-    let dir = temp_dir("sweep-colon");
-    fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("gym.toml");
-    let config = workspace_root().join("configs/gym_reacher.toml");
-    fs::write(
-        &file,
-        format!(
-            "configs = [{:?}]\nmethods = [\"hiusac-2\", \"sac\"]\nseeds = [1]\nactors = 2\n",
-            config.display().to_string()
-        ),
-    )
-    .unwrap();
-    let runs = hiu_learner::sweep::load_grid(&file).unwrap();
-    let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
-    assert!(
-        names.contains(&"gymnasium-Reacher-v5-hiusac-2-s1"),
-        "{names:?}"
-    );
-    assert!(names.iter().all(|n| !n.contains(':')), "{names:?}");
     fs::remove_dir_all(&dir).unwrap();
 }

@@ -107,40 +107,34 @@ fn nav_config(dir: &Path, iterations: usize, checkpoint_every: usize) -> String 
     path.to_str().unwrap().to_string()
 }
 
-#[test]
-fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_once() {
-    let dir = temp_dir("tensorboard");
-    let runs = dir.join("runs");
-
-    // In process, to its end: the evaluations, the final one and the resolved config.
-    let whole = runs.join("whole");
-    let config = nav_config(&dir, 8, 0);
+/// `hiu train --config CONFIG` in process into `run`, which must succeed.
+fn train(config: &str, run: &Path) {
     let args = [
         "train",
         "--config",
-        &config,
+        config,
         "--actors",
         "0",
         "--quiet",
         "--run-dir",
     ];
-    hiu_ok(&[&args[..], &[whole.to_str().unwrap()]].concat());
+    hiu_ok(&[&args[..], &[run.to_str().unwrap()]].concat());
+}
 
-    // With an actor process, killed between two checkpoints (rows written after the second
-    // are redone), then resumed.
-    let killed = runs.join("killed");
-    let config = nav_config(&dir, 20, 3);
+/// A run of `config` in `killed` with an actor process, killed between two checkpoints (rows
+/// written after the second are redone), then resumed; returns the checkpoint it resumed from.
+fn kill_between_checkpoints_and_resume(config: &str, killed: &Path) -> usize {
     let mut child = Command::new(env!("CARGO_BIN_EXE_hiu"))
         .args([
             "train",
             "--config",
-            &config,
+            config,
             "--actors",
             "1",
             "--quiet",
             "--run-dir",
         ])
-        .arg(&killed)
+        .arg(killed)
         .current_dir(workspace_root())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -159,7 +153,7 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let rows_at_kill = table(&killed.join("progress.csv")).len();
-    let (before, _) = read_board(&killed);
+    let (before, _) = read_board(killed);
     let points_at_kill = before[&("tb".to_string(), "return/compound".to_string())].len();
     // An iteration's event follows its progress.csv row: the kill may fall between them.
     assert!(
@@ -179,15 +173,17 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
         rows_at_kill > resumed_at + 1,
         "the kill left rows after checkpoint {resumed_at} to redo: {rows_at_kill} rows"
     );
+    resumed_at
+}
 
-    // Both runs of the folder, side by side as a sweep's, in one reading.
-    let (scalars, texts) = read_board(&runs);
-    let whole_points = assert_matches_progress(&scalars, "whole/tb", &whole);
-    let killed_points = assert_matches_progress(&scalars, "killed/tb", &killed);
-    assert_eq!((whole_points, killed_points), (5 * 9, 5 * 21));
-
-    // The resumed process's actor, iteration by iteration: every transition the resume
-    // inserted, and no more than actors.csv counts it delivered (some after the last row).
+/// The resumed process's actor, iteration by iteration: every transition the resume inserted
+/// after checkpoint `resumed_at`, and no more than actors.csv counts it delivered (some after
+/// the last row).
+fn assert_the_resumed_actor_s_transitions_are_shown(
+    scalars: &Scalars,
+    killed: &Path,
+    resumed_at: usize,
+) {
     let actors = table(&killed.join("actors.csv"));
     let delivered: f64 = actors.iter().map(|a| num(a, "transitions")).sum();
     let tag = ("killed/tb".to_string(), "actors/0/transitions".to_string());
@@ -202,8 +198,15 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
         sum >= inserted && sum <= delivered,
         "{sum} of {delivered}, {after:?}"
     );
+}
 
-    // The final evaluation, at the last step, as final_eval_episodes.csv averages it.
+/// The final evaluation, at the last step, as final_eval_episodes.csv averages it; and the
+/// resolved config, as text at step 0.
+fn assert_the_final_evaluation_and_the_config_are_shown(
+    scalars: &Scalars,
+    texts: &[(String, String, u64, String)],
+    whole: &Path,
+) {
     let final_return = &scalars[&("whole/tb".to_string(), "final/return/compound".to_string())];
     let episodes = table(&whole.join("final_eval_episodes.csv"));
     let compound: Vec<f64> = episodes
@@ -225,6 +228,29 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
     assert_eq!(shown.len(), 1);
     assert_eq!((shown[0].1.as_str(), shown[0].2), ("config", 0));
     assert_eq!(shown[0].3, format!("```toml\n{config_toml}```"));
+}
+
+#[test]
+fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_once() {
+    let dir = temp_dir("tensorboard");
+    let runs = dir.join("runs");
+
+    // In process, to its end: the evaluations, the final one and the resolved config.
+    let whole = runs.join("whole");
+    let config = nav_config(&dir, 8, 0);
+    train(&config, &whole);
+
+    // With an actor process, killed between two checkpoints, then resumed.
+    let killed = runs.join("killed");
+    let resumed_at = kill_between_checkpoints_and_resume(&nav_config(&dir, 20, 3), &killed);
+
+    // Both runs of the folder, side by side as a sweep's, in one reading.
+    let (scalars, texts) = read_board(&runs);
+    let whole_points = assert_matches_progress(&scalars, "whole/tb", &whole);
+    let killed_points = assert_matches_progress(&scalars, "killed/tb", &killed);
+    assert_eq!((whole_points, killed_points), (5 * 9, 5 * 21));
+    assert_the_resumed_actor_s_transitions_are_shown(&scalars, &killed, resumed_at);
+    assert_the_final_evaluation_and_the_config_are_shown(&scalars, &texts, &whole);
     fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -232,19 +258,6 @@ fn the_events_hold_every_evaluation_of_progress_csv_and_a_killed_run_each_step_o
 fn events_turned_off_are_not_written_and_a_failed_write_leaves_the_run_going() {
     let dir = temp_dir("tensorboard-off");
     let config = nav_config(&dir, 2, 0);
-    let train = |config: &str, run: &Path| {
-        let args = [
-            "train",
-            "--config",
-            config,
-            "--actors",
-            "0",
-            "--quiet",
-            "--run-dir",
-        ];
-        hiu_ok(&[&args[..], &[run.to_str().unwrap()]].concat());
-    };
-
     // Off through the config file, as a user sets it.
     let text = fs::read_to_string(&config).unwrap();
     let config_off = dir.join("off.toml");

@@ -103,10 +103,9 @@ fn iceoryx2_name<T: ZeroCopySend>() -> &'static str {
     unsafe { <T as ZeroCopySend>::type_name() }
 }
 
-#[test]
-fn every_header_table_gives_the_struct_fields_offsets_sizes_and_types() {
-    let all = tables(DOC);
-    let headers = [
+/// Every header struct: its iceoryx2 type name, its size and its fields, from the compiler.
+fn headers() -> [(&'static str, usize, Vec<Field>); 6] {
+    [
         (
             iceoryx2_name::<TransitionBatchHeader>(),
             size_of::<TransitionBatchHeader>(),
@@ -189,8 +188,13 @@ fn every_header_table_gives_the_struct_fields_offsets_sizes_and_types() {
                 request_id,
             }),
         ),
-    ];
-    for (name, size, code) in headers {
+    ]
+}
+
+#[test]
+fn every_header_table_gives_the_struct_fields_offsets_sizes_and_types() {
+    let all = tables(DOC);
+    for (name, size, code) in headers() {
         let doc: Vec<Field> = table(&all, Some(name), "offset")
             .rows
             .iter()

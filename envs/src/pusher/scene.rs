@@ -131,8 +131,9 @@ impl Pusher {
             world.colliders[h].set_friction_combine_rule(COMBINE);
         }
         // Contact tolerances scaled to this 10 cm scene (allowed overlap 0.5 mm instead of 5 mm)
-        // and 4 PGS sweeps per substep: measured in tests/pusher.rs, the cylinder squeezed by the
-        // arm against the wall then overlaps it by 2 mm instead of 9 mm, at 10% of the speed.
+        // and 4 PGS sweeps per substep: measured in tests/pusher_contacts.rs, the cylinder
+        // squeezed by the arm against the wall then overlaps it by 2 mm instead of 9 mm, at 10%
+        // of the speed.
         world.integration_parameters.length_unit = 0.1;
         world.integration_parameters.num_internal_pgs_iterations = 4;
         let scenery = InteractionGroups::new(SCENERY, ARM | OBJECT, InteractionTestMode::And);

@@ -13,8 +13,86 @@ use hiu_shared::wire::{
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSub;
 
 type Ipc = ipc::Service;
+
+/// Ports of each service: the run's actors and a few more.
+const PORTS: usize = MAX_ACTORS + 4;
+
+fn name(n: &str) -> ServiceName {
+    ServiceName::new(n).unwrap()
+}
+
+/// The transitions service as the learner creates it.
+fn transitions(learner: &Node<Ipc>) -> PubSub<Ipc, [f32], TransitionBatchHeader> {
+    learner
+        .service_builder(&name("hiu/transitions"))
+        .publish_subscribe::<[f32]>()
+        .user_header::<TransitionBatchHeader>()
+        .max_publishers(PORTS)
+        .max_subscribers(1)
+        .subscriber_max_borrowed_samples(1)
+        .max_nodes(PORTS)
+        .subscriber_max_buffer_size(TRANSITION_QUEUE)
+        .history_size(0)
+        .enable_safe_overflow(false)
+        .create()
+        .unwrap()
+}
+
+/// The weights service, opened or created by `node`, with room for a second publisher.
+fn weights(node: &Node<Ipc>) -> PubSub<Ipc, [f32], PolicyWeightsHeader> {
+    node.service_builder(&name("hiu/weights"))
+        .publish_subscribe::<[f32]>()
+        .user_header::<PolicyWeightsHeader>()
+        .max_publishers(2)
+        .max_subscribers(PORTS)
+        .max_nodes(PORTS)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .unwrap()
+}
+
+/// The status service, opened or created by `node`, with room for a second publisher.
+fn status(node: &Node<Ipc>) -> PubSub<Ipc, [ActorAck], LearnerStatus> {
+    node.service_builder(&name("hiu/status"))
+        .publish_subscribe::<[ActorAck]>()
+        .user_header::<LearnerStatus>()
+        .max_publishers(2)
+        .max_subscribers(PORTS)
+        .max_nodes(PORTS)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .unwrap()
+}
+
+/// One parameter of weights `version`.
+fn send_weights(publisher: &Publisher<Ipc, [f32], PolicyWeightsHeader>, version: u64) {
+    publisher.update_connections().unwrap();
+    let mut sample = publisher.loan_slice_uninit(1).unwrap();
+    *sample.user_header_mut() = PolicyWeightsHeader {
+        version,
+        grad_steps: 0,
+        param_count: 1,
+    };
+    sample.write_from_slice(&[0.0]).send().unwrap();
+}
+
+/// A status that says the learner stops.
+fn send_stop(publisher: &Publisher<Ipc, [ActorAck], LearnerStatus>) {
+    publisher.update_connections().unwrap();
+    let mut sample = publisher.loan_slice_uninit(0).unwrap();
+    *sample.user_header_mut() = LearnerStatus {
+        stopping: 1,
+        ..Default::default()
+    };
+    sample.write_from_slice(&[]).send().unwrap();
+}
 
 /// Runs `actor` (an actor process of the run in `run`, which holds its config.toml) against
 /// a stand-in `hiu-learner` node whose weights and status services have room for a second
@@ -25,49 +103,9 @@ type Ipc = ipc::Service;
 /// with the learner's version 1 and stops on the learner's stop; removes the services' files.
 pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
     let transport = Transport::create_for_run(run).unwrap();
-    let ports = MAX_ACTORS + 4;
     let learner = transport.node("hiu-learner").unwrap();
     let spoofer = transport.node("spoofer").unwrap();
-    let name = |n: &str| ServiceName::new(n).unwrap();
-    let transitions = learner
-        .service_builder(&name("hiu/transitions"))
-        .publish_subscribe::<[f32]>()
-        .user_header::<TransitionBatchHeader>()
-        .max_publishers(ports)
-        .max_subscribers(1)
-        .subscriber_max_borrowed_samples(1)
-        .max_nodes(ports)
-        .subscriber_max_buffer_size(TRANSITION_QUEUE)
-        .history_size(0)
-        .enable_safe_overflow(false)
-        .create()
-        .unwrap();
-    let weights = |node: &Node<Ipc>| {
-        node.service_builder(&name("hiu/weights"))
-            .publish_subscribe::<[f32]>()
-            .user_header::<PolicyWeightsHeader>()
-            .max_publishers(2)
-            .max_subscribers(ports)
-            .max_nodes(ports)
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .unwrap()
-    };
-    let status = |node: &Node<Ipc>| {
-        node.service_builder(&name("hiu/status"))
-            .publish_subscribe::<[ActorAck]>()
-            .user_header::<LearnerStatus>()
-            .max_publishers(2)
-            .max_subscribers(ports)
-            .max_nodes(ports)
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .unwrap()
-    };
+    let transitions = transitions(&learner);
     let (weights_service, status_service) = (weights(&learner), status(&learner));
     let learner_weights = weights_service.publisher_builder().create().unwrap();
     let learner_status = status_service.publisher_builder().create().unwrap();
@@ -78,25 +116,6 @@ pub fn an_actor_heeds_only_the_learners_node(run: &Path, mut actor: Command) {
             && status_service.dynamic_config().number_of_subscribers() > 0
     };
     let mut actor = actor.stdout(Stdio::piped()).spawn().unwrap();
-    let send_weights = |publisher: &Publisher<Ipc, [f32], PolicyWeightsHeader>, version| {
-        publisher.update_connections().unwrap();
-        let mut sample = publisher.loan_slice_uninit(1).unwrap();
-        *sample.user_header_mut() = PolicyWeightsHeader {
-            version,
-            grad_steps: 0,
-            param_count: 1,
-        };
-        sample.write_from_slice(&[0.0]).send().unwrap();
-    };
-    let send_stop = |publisher: &Publisher<Ipc, [ActorAck], LearnerStatus>| {
-        publisher.update_connections().unwrap();
-        let mut sample = publisher.loan_slice_uninit(0).unwrap();
-        *sample.user_header_mut() = LearnerStatus {
-            stopping: 1,
-            ..Default::default()
-        };
-        sample.write_from_slice(&[]).send().unwrap();
-    };
     let start = Instant::now();
     let mut subscribed_at = None;
     while subscribed_at.is_none_or(|at: Instant| at.elapsed() < Duration::from_secs(3)) {
