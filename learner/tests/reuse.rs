@@ -153,7 +153,7 @@ fn a_frozen_reuse_trains_only_the_new_compound_task_and_records_its_source() {
     assert!(reuse.freeze);
     let checkpoint = reuse.checkpoint.expect("and the checkpoint");
     assert!(
-        checkpoint.starts_with(&source_dir.join("checkpoints")),
+        checkpoint.starts_with(source_dir.join("checkpoints")),
         "{checkpoint:?}"
     );
     let log = fs::read_to_string(run.join("train.log")).unwrap();

@@ -26,8 +26,8 @@ use crate::algo::batch::Batch;
 use crate::algo::lanes::Lanes;
 use crate::algo::losses::{actor_half_loss, critic_loss, polyak};
 use crate::algo::packing::{pack_shared, registered};
+use crate::algo::prefix::ComposablePrefix;
 use crate::algo::qnet::{HeadInput, QBuffers, QNet};
-use crate::algo::reuse::ComposablePrefix;
 use crate::config::Hyper;
 
 /// What the last step measured, for the progress log.
@@ -426,8 +426,12 @@ impl<R: Real> HiuSac<R> {
     pub fn temperature_step(&mut self) -> R {
         let loss = self.temperature_loss();
         let frozen = self.frozen.log_alpha;
-        self.alpha_adam
-            .step_from(frozen, &mut self.log_alpha, &self.alpha_grads, &Lanes::new(1));
+        self.alpha_adam.step_from(
+            frozen,
+            &mut self.log_alpha,
+            &self.alpha_grads,
+            &Lanes::new(1),
+        );
         let (lo, hi) = (
             R::lit(self.hyper.log_alpha_min),
             R::lit(self.hyper.log_alpha_max),

@@ -6,6 +6,7 @@ pub mod hiusac;
 pub mod lanes;
 pub mod losses;
 pub mod packing;
+pub mod prefix;
 pub mod qnet;
 pub mod replay;
 pub mod reuse;

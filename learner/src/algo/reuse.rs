@@ -8,34 +8,10 @@
 //! freezing them is stepping only the rest. The new compound task's head and temperature keep
 //! their fresh initialisation.
 
-use hiu_shared::policy::PolicyNet;
 use hiu_shared::Real;
 
 use crate::algo::hiusac::HiuSac;
-use crate::algo::qnet::QNet;
-
-/// How many leading parameters of each net belong to the composable tasks and the trunk.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct ComposablePrefix {
-    pub policy: usize,
-    pub q: usize,
-    pub log_alpha: usize,
-}
-
-impl ComposablePrefix {
-    /// The prefixes of a HIU-SAC agent's nets; `None` for SAC, which has no composable
-    /// policies.
-    pub fn of(policy: &PolicyNet, q: &QNet) -> Option<ComposablePrefix> {
-        policy.composition?;
-        let first_of_last =
-            |heads: &[hiu_shared::nn::MlpHead]| heads.last().unwrap().hidden1.offset;
-        Some(ComposablePrefix {
-            policy: first_of_last(policy.heads()),
-            q: first_of_last(q.heads()),
-            log_alpha: policy.n_composable(),
-        })
-    }
-}
+pub use crate::algo::prefix::ComposablePrefix;
 
 /// The parameters of a trained agent, as its checkpoint holds them.
 #[derive(Clone, Debug, PartialEq)]

@@ -9,9 +9,7 @@ use hiu_envs::pusher::{CaptureStarts, ObsLayout};
 use hiu_envs::Named;
 use serde::{Deserialize, Serialize};
 
-use super::{
-    kernel_name, ActorsConfig, ConfigError, Hyper, IngressConfig, Precision, ReuseConfig,
-};
+use super::{kernel_name, ActorsConfig, ConfigError, Hyper, IngressConfig, Precision, ReuseConfig};
 
 /// Which learner: HIU-SAC with either composition, or the single-task SAC baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

@@ -1,7 +1,8 @@
 //! The table of runs that reuse another run's composable policies (`[reuse]`): per compound
-//! task setting (the settings but `reuse.*`), each of from scratch, frozen and fine-tuned with
-//! its final compound return and the env steps it took to reach 90% of the from-scratch runs'
-//! gain (their mean final compound return less their mean untrained one).
+//! task (the `env.*` settings), each of from scratch, frozen and fine-tuned (and any other
+//! setting in which a variant differs from the runs from scratch) with its final compound
+//! return and the env steps it took to reach 90% of the from-scratch runs' gain (their mean
+//! final compound return less their mean untrained one).
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -11,17 +12,28 @@ use super::report_run::Run;
 use super::settings::settings_of;
 use super::statistics::{cell, final_value, mean_std};
 
-/// How a run started: from scratch, or from a source frozen or fine-tuned.
-fn variant(run: &Run) -> &'static str {
+/// How a run started, in the table's order: from scratch, or from a source frozen or
+/// fine-tuned.
+fn start(run: &Run) -> (usize, &'static str) {
     match &run.config.reuse {
-        None => "from scratch",
-        Some(reuse) if reuse.freeze => "reused, frozen",
-        Some(_) => "reused, fine-tuned",
+        None => (0, "from scratch"),
+        Some(reuse) if reuse.freeze => (1, "reused, frozen"),
+        Some(_) => (2, "reused, fine-tuned"),
     }
 }
 
-/// A run's compound return at each evaluation, and the env steps of each.
-fn compound_curve(run: &Run) -> Option<(Vec<f64>, Vec<f64>)> {
+/// A run's settings but the compound task's (`env.*`) and where it takes its nets from.
+fn training_settings(run: &Run) -> BTreeMap<String, String> {
+    let mut settings = settings_of(&run.config);
+    settings.retain(|k, _| !k.starts_with("reuse.") && !k.starts_with("env."));
+    settings
+}
+
+/// Returns at each evaluation, and the env steps of each.
+type Curve = (Vec<f64>, Vec<f64>);
+
+/// A run's compound return curve.
+fn compound_curve(run: &Run) -> Option<Curve> {
     let values = run.values("return_compound")?;
     Some((values, run.env_steps()))
 }
@@ -35,7 +47,7 @@ pub(super) fn reuse_table(runs: &[&Run]) -> String {
     let mut tasks: BTreeMap<String, Vec<&Run>> = BTreeMap::new();
     for &run in runs {
         let mut settings = settings_of(&run.config);
-        settings.retain(|k, _| !k.starts_with("reuse."));
+        settings.retain(|k, _| k.starts_with("env."));
         tasks.entry(format!("{settings:?}")).or_default().push(run);
     }
     let heading = format!(
@@ -57,62 +69,80 @@ pub(super) fn reuse_table(runs: &[&Run]) -> String {
         100.0 * GAIN_FRACTION
     );
     for group in tasks.values() {
-        let goal = settings_of(&group[0].config)
-            .get("env.compound_goal")
-            .map_or("compound".to_string(), |g| format!("goal {g}"));
-        let curves = |name: &str| -> Vec<(Vec<f64>, Vec<f64>)> {
-            (group.iter())
-                .filter(|r| variant(r) == name)
-                .filter_map(|r| compound_curve(r))
-                .collect()
+        text.push_str(&group_rows(group));
+    }
+    text
+}
+
+/// The rows of one compound task's runs: from scratch, frozen, fine-tuned, each also split by
+/// the settings in which it differs from the runs from scratch; none without runs from scratch
+/// to measure against.
+fn group_rows(group: &[&Run]) -> String {
+    let goal = settings_of(&group[0].config)
+        .get("env.compound_goal")
+        .map_or("compound".to_string(), |g| format!("goal {g}"));
+    let Some(reference) = group.iter().find(|r| r.config.reuse.is_none()) else {
+        return String::new();
+    };
+    let reference = training_settings(reference);
+    let mut variants: BTreeMap<(usize, String), Vec<Curve>> = BTreeMap::new();
+    for run in group {
+        let (order, name) = start(run);
+        let settings = training_settings(run);
+        let keys: std::collections::BTreeSet<&String> =
+            settings.keys().chain(reference.keys()).collect();
+        let differing: Vec<String> = (keys.into_iter())
+            .filter(|k| settings.get(*k) != reference.get(*k))
+            .map(|k| format!("{k} = {}", settings.get(k).map_or("unset", String::as_str)))
+            .collect();
+        let label = match differing.is_empty() {
+            true => name.to_string(),
+            false => format!("{name}, {}", differing.join(", ")),
         };
-        let scratch = curves("from scratch");
-        if scratch.is_empty() {
-            continue;
+        if let Some(curve) = compound_curve(run) {
+            variants.entry((order, label)).or_default().push(curve);
         }
-        let untrained = mean_std(&scratch.iter().map(|(v, _)| v[0]).collect::<Vec<_>>()).0;
-        let finals = scratch
-            .iter()
-            .map(|(v, _)| final_value(v))
-            .collect::<Vec<_>>();
-        let target = untrained + GAIN_FRACTION * (mean_std(&finals).0 - untrained);
-        let steps_to = |(values, steps): &(Vec<f64>, Vec<f64>)| {
-            let at = values.iter().skip(1).position(|&v| v >= target)? + 1;
-            steps.get(at).copied()
-        };
-        let reached = |runs: &[(Vec<f64>, Vec<f64>)]| -> Vec<f64> {
-            runs.iter().filter_map(steps_to).collect()
-        };
-        let scratch_steps = reached(&scratch);
-        for name in ["from scratch", "reused, frozen", "reused, fine-tuned"] {
-            let runs = curves(name);
-            if runs.is_empty() {
-                continue;
+    }
+    let Some(scratch) = variants.get(&(0, "from scratch".to_string())) else {
+        return String::new();
+    };
+    let untrained = mean_std(&scratch.iter().map(|(v, _)| v[0]).collect::<Vec<_>>()).0;
+    let finals: Vec<f64> = scratch.iter().map(|(v, _)| final_value(v)).collect();
+    let target = untrained + GAIN_FRACTION * (mean_std(&finals).0 - untrained);
+    let reached = |runs: &[Curve]| -> Vec<f64> {
+        (runs.iter())
+            .filter_map(|(values, steps)| {
+                let at = values.iter().skip(1).position(|&v| v >= target)? + 1;
+                steps.get(at).copied()
+            })
+            .collect()
+    };
+    let scratch_steps = mean_std(&reached(scratch)).0;
+    let mut text = String::new();
+    for ((_, label), runs) in &variants {
+        let finals: Vec<f64> = runs.iter().map(|(v, _)| final_value(v)).collect();
+        let steps = reached(runs);
+        let (steps_cell, ratio) = match steps.is_empty() {
+            true => ("–".to_string(), "–".to_string()),
+            false => {
+                let (mean, std) = mean_std(&steps);
+                let spread = std.map_or(" (n = 1)".into(), |s| format!(" ± {s:.0}"));
+                let ratio = match scratch_steps.is_finite() {
+                    true => format!("{:.2}", mean / scratch_steps),
+                    false => "–".to_string(),
+                };
+                (format!("{mean:.0}{spread}"), ratio)
             }
-            let finals: Vec<f64> = runs.iter().map(|(v, _)| final_value(v)).collect();
-            let steps = reached(&runs);
-            let (steps_cell, ratio) = match steps.is_empty() {
-                true => ("–".to_string(), "–".to_string()),
-                false => {
-                    let (mean, std) = mean_std(&steps);
-                    let ratio = match scratch_steps.is_empty() {
-                        true => "–".to_string(),
-                        false => format!("{:.2}", mean / mean_std(&scratch_steps).0),
-                    };
-                    let spread = std.map_or(" (n = 1)".into(), |s| format!(" ± {s:.0}"));
-                    (format!("{mean:.0}{spread}"), ratio)
-                }
-            };
-            writeln!(
-                text,
-                "| {goal} | {name} | {} | {} | {steps_cell} | {} of {} | {ratio} |",
-                runs.len(),
-                cell(mean_std(&finals)),
-                steps.len(),
-                runs.len()
-            )
-            .unwrap();
-        }
+        };
+        writeln!(
+            text,
+            "| {goal} | {label} | {} | {} | {steps_cell} | {} of {} | {ratio} |",
+            runs.len(),
+            cell(mean_std(&finals)),
+            steps.len(),
+            runs.len()
+        )
+        .unwrap();
     }
     text
 }

@@ -18,4 +18,5 @@ pub mod run_log;
 pub mod saved;
 pub mod session;
 pub mod state;
+mod state_file;
 pub mod stop_signal;

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use hiu_shared::policy::PolicyNet;
 
 use super::saved::newest_checkpoint_nets;
+use crate::algo::hiusac::HiuSac;
 use crate::algo::qnet::QNet;
 use crate::algo::reuse::AgentNets;
 use crate::algo::tasks::nets_of;
@@ -68,4 +69,29 @@ pub fn reused_nets(
     let (checkpoint, nets) = newest_checkpoint_nets(&reuse.from, &source_policy, &q)
         .map_err(|e| refuse(format!("no checkpoint to take the nets from: {e}")))?;
     Ok(Some((checkpoint, nets)))
+}
+
+/// `config` with the checkpoint its reused nets come from, as the run folder records it.
+pub(super) fn recording_source(config: &Config, reused: &Option<(PathBuf, AgentNets)>) -> Config {
+    let mut config = config.clone();
+    if let (Some(reuse), Some((checkpoint, _))) = (&mut config.reuse, reused) {
+        reuse.checkpoint = Some(checkpoint.clone());
+    }
+    config
+}
+
+/// Puts the reused nets into a new run's `agent`; returns the log line that says so.
+pub(super) fn take_source(
+    agent: &mut HiuSac<f32>,
+    config: &Config,
+    reused: &Option<(PathBuf, AgentNets)>,
+) -> Option<String> {
+    let (checkpoint, nets) = reused.as_ref()?;
+    agent.take_composable(nets);
+    let frozen = config.reuse.as_ref().is_some_and(|r| r.freeze);
+    Some(format!(
+        "composable policies, their critics and temperatures from {} ({})",
+        checkpoint.display(),
+        if frozen { "frozen" } else { "fine-tuned" }
+    ))
 }

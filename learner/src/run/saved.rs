@@ -7,7 +7,7 @@ use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 
 use super::checkpoint::{self, Checkpoint, CHECKPOINTS_DIR};
-use super::state::{name, replay_of, REPLAY_FILE, STATE_FILE};
+use super::state_file::{name, replay_of, REPLAY_FILE, STATE_FILE};
 use crate::algo::qnet::QNet;
 use crate::algo::replay::ReplayBuffer;
 use crate::algo::reuse::AgentNets;

@@ -26,13 +26,12 @@ use super::progress::{
     progress_header, progress_row, status_line, summary_line, DataCounters, RowFacts,
 };
 use super::progress_file::{ProgressFile, PROGRESS_FILE};
-use super::reuse::reused_nets;
+use super::reuse::{recording_source, reused_nets, take_source};
 use super::run_lock::lock_run;
 use super::run_log::{Display, RunLog};
 use crate::algo::batch::Batch;
 use crate::algo::hiusac::HiuSac;
 use crate::algo::replay::{InvalidTransition, RecordLimits, ReplayBuffer, ValidRecord};
-use crate::algo::reuse::AgentNets;
 use crate::algo::tasks::{nets_of, TaskMap};
 use crate::config::Config;
 use crate::eval::{eval_spec, evaluate_tasks, EpisodeRecord, EvalResult, EvalSpec};
@@ -105,15 +104,6 @@ pub(super) fn products_line(kernel: Option<Bf16Kernel>) -> String {
     }
 }
 
-/// `config` with the checkpoint its reused nets come from, as the run folder records it.
-fn recording_source(config: &Config, reused: &Option<(PathBuf, AgentNets)>) -> Config {
-    let mut config = config.clone();
-    if let (Some(reuse), Some((checkpoint, _))) = (&mut config.reuse, reused) {
-        reuse.checkpoint = Some(checkpoint.clone());
-    }
-    config
-}
-
 impl Session {
     /// Validates `config`, creates `run_dir` (which must not hold a previous run) with its
     /// resolved config, log and progress.csv, and evaluates the untrained policies (row 0).
@@ -151,14 +141,8 @@ impl Session {
             progress,
         };
         let mut session = Session::assemble(config, spec, policy, tasks, run_dir, files)?;
-        if let Some((checkpoint, nets)) = &reused {
-            session.agent.take_composable(nets);
-            let frozen = config.reuse.as_ref().is_some_and(|r| r.freeze);
-            session.log(&format!(
-                "composable policies, their critics and temperatures from {} ({})",
-                checkpoint.display(),
-                if frozen { "frozen" } else { "fine-tuned" }
-            ));
+        if let Some(line) = take_source(&mut session.agent, config, &reused) {
+            session.log(&line);
         }
         let header = progress_header(&session.spec, &session.tasks);
         session.progress.append(&header)?;
