@@ -3,7 +3,9 @@
 # every run 1.5e4 env steps in process (--actors 0: deterministic) on one learner thread:
 #   1. HIUSAC-2 on the compound goal (-2, -2), seeds 610-1010: the sources (first-sSEED);
 #   2. for each other corner (2, 2) "pp", (2, -2) "pm", (-2, 2) "mp" and each seed: from
-#      scratch, and reusing that seed's first training frozen and fine-tuned ([reuse]).
+#      scratch, and reusing that seed's first training frozen and fine-tuned ([reuse]);
+#   3. the frozen reuse again without the 1000 uniformly random first steps
+#      (train.random_steps = 0): the composed policy explores from the first step.
 # Usage, from the repository root: configs/sweeps/reuse.sh OUT [HIU]
 #   (HIU: the hiu binary, default target/release/hiu; copy it outside the tree for long runs.)
 # Finished runs (final_eval.txt written) are skipped; an unfinished one starts again.
@@ -13,11 +15,13 @@ hiu=${2:-target/release/hiu}
 seeds="610 710 810 910 1010"
 mkdir -p "$out/configs"
 
-# config NAME GOAL [FROM FREEZE]: configs/nav2d_4.toml at GOAL, reusing FROM if given.
+# config NAME GOAL [FROM FREEZE]: configs/nav2d_4.toml at GOAL, reusing FROM if given;
+# RANDOM_STEPS (the environment variable) replaces train.random_steps if set.
 config() {
   local file=$out/configs/$1.toml
   sed -e "s/compound_goal = \[-2.0, -2.0\]/compound_goal = $2/" \
-      -e "s/learner_threads = 2 /learner_threads = 1 /" configs/nav2d_4.toml > "$file"
+      -e "s/learner_threads = 2 /learner_threads = 1 /" \
+      -e "s/random_steps = 1000 /random_steps = ${RANDOM_STEPS:-1000} /" configs/nav2d_4.toml > "$file"
   if [ $# -eq 4 ]; then
     printf '\n[reuse]\nfrom = "%s"\nfreeze = %s\n' "$3" "$4" >> "$file"
   fi
@@ -44,6 +48,14 @@ for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
     train "$name-scratch-s$seed" "$(config "$name-scratch" "$goal")" "$seed"
     train "$name-frozen-s$seed" "$(config "$name-frozen-s$seed" "$goal" "$source" true)" "$seed"
     train "$name-fine-s$seed" "$(config "$name-fine-s$seed" "$goal" "$source" false)" "$seed"
+  done
+done
+for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
+  name=${corner%% *}
+  goal=${corner#* }
+  for seed in $seeds; do
+    config=$(RANDOM_STEPS=0 config "$name-frozen-r0-s$seed" "$goal" "$out/first-s$seed" true)
+    train "$name-frozen-r0-s$seed" "$config" "$seed"
   done
 done
 echo "all runs finished"
