@@ -14,6 +14,8 @@ use crate::system::measure;
 /// Env steps per measured run (20 iterations of the config's 1000).
 const STEPS: usize = 20_000;
 const PLAIN_STEPS: usize = 20_000;
+/// The envs per actor of the batched rows (a divisor of the config's batch of 32).
+const ENVS: usize = 8;
 
 /// A plain Gymnasium loop: `PLAIN_STEPS` random-action steps of Reacher-v5 with resets; prints
 /// steps per second.
@@ -57,22 +59,32 @@ pub fn run() {
                 String::from_utf8_lossy(&out.stderr)
             )
         });
-    let config =
+    let mut config =
         Config::load(&root.join("configs/gym_reacher.toml")).expect("a shipped config loads");
+    // Its actors' interpreter, ../.venv/bin/python, is relative to the config's folder.
+    config.anchor(&root.join("configs"));
     println!("\n## python: Python actors on Gymnasium Reacher-v5 (utd 0, evaluations excluded)\n");
     println!("| stepping | processes | env steps/s | vs plain loop | learner grad steps/s |");
     println!("|---|---|---|---|---|");
     println!("| plain Gymnasium loop, random actions | 1 | {plain:.0} | 1.00 | - |");
     let scratch = std::env::temp_dir().join(format!("hiu-bench-python-{}", std::process::id()));
-    for actors in [1, 2] {
-        let run = scratch.join(format!("reacher-v5-a{actors}"));
-        let m = measure(&hiu, root, &config, &run, STEPS, actors, 0.0);
-        println!(
-            "| hiu_actor (numpy policy, shared memory) | {actors} | {:.0} | {:.2} | {:.0} |",
-            m.env_rate,
-            m.env_rate / plain,
-            m.grad_rate
-        );
+    for envs in [1, ENVS] {
+        // `--envs N`: N envs per actor, one batched policy forward for their N steps.
+        let mut config = config.clone();
+        config
+            .actors
+            .command
+            .extend(["--envs".into(), envs.to_string()]);
+        for actors in [1, 2] {
+            let run = scratch.join(format!("reacher-v5-a{actors}-e{envs}"));
+            let m = measure(&hiu, root, &config, &run, STEPS, actors, 0.0);
+            println!(
+                "| hiu_actor --envs {envs} (numpy policy, shared memory) | {actors} | {:.0} | {:.2} | {:.0} |",
+                m.env_rate,
+                m.env_rate / plain,
+                m.grad_rate
+            );
+        }
     }
     let _ = std::fs::remove_dir_all(&scratch);
 }

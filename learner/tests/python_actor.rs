@@ -120,7 +120,7 @@ fn the_numpy_forward_pass_matches_rust_to_1e_5() {
 fn the_python_package_tests_pass() {
     // The reward-vector protocol on Gymnasium's Reacher-v5, the evaluator's protocol, the
     // actor's exploration noise and its envs side by side, its slot, the action-box check, and
-    // the ctypes headers against docs/multiprocess.md (actor/python/tests): all 16 of them, so
+    // the ctypes headers against docs/multiprocess.md (actor/python/tests): all 18 of them, so
     // that a test pytest no longer collects fails.
     let out = Command::new(python())
         .args([
@@ -141,5 +141,5 @@ fn the_python_package_tests_pass() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("16 passed"), "{text}");
+    assert!(text.contains("18 passed"), "{text}");
 }

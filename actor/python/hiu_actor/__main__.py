@@ -31,6 +31,13 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, help="default: from the clock and the pid")
     parser.add_argument("--id", type=int, help="the actor's slot; default the first free one from 1000")
     parser.add_argument(
+        "--envs",
+        type=int,
+        default=1,
+        help="envs this actor steps side by side, one batched policy forward for all of them "
+        "(must divide the run's actors.batch_transitions; default 1)",
+    )
+    parser.add_argument(
         "--evaluate", action="store_true", help="be the run's evaluator instead of an actor"
     )
     args = parser.parse_args(argv)
@@ -48,11 +55,13 @@ def _run(args):
     episode = config["env"].get("train_episode_length")
     if args.evaluate:
         episode = config["eval"]["horizon"]
-    env = make_env(args.env, max_episode_steps=episode, tasks=args.tasks)
-    if config["env"].get("uniform_start") and hasattr(env, "uniform_start"):
-        env.uniform_start = True
-    if config["env"].get("compound_goal") and hasattr(env, "set_compound_goal"):
-        env.set_compound_goal(config["env"]["compound_goal"])
+    batch = config.get("actors", {}).get("batch_transitions", 32)
+    if args.envs < 1 or (not args.evaluate and batch % args.envs != 0):
+        raise ValueError(
+            f"--envs {args.envs}: must be at least 1 and divide the run's actors.batch_transitions ({batch})"
+        )
+    envs = [_env(args, config, episode) for _ in range(1 if args.evaluate else args.envs)]
+    env = envs[0]
     spec = env.spec
     run = config.get("run", {})
     algo = run.get("algo", "hiusac-2")
@@ -69,11 +78,11 @@ def _run(args):
     pid = os.getpid()
     seed = args.seed if args.seed is not None else (time.time_ns() ^ (pid << 32)) % (1 << 64)
     correlation = config.get("train", {}).get("noise_correlation_steps", 0.0)
-    actor = Actor(env, policy, done_column, seed, noise_correlation_steps=correlation)
+    actor = Actor(envs, policy, done_column, seed, noise_correlation_steps=correlation)
     slot = claim_slot(args.run, args.id)
     actor_id = slot.id
-    batch = config.get("actors", {}).get("batch_transitions", 32)
-    print(f"actor {actor_id} (pid {pid}) on {spec.id} (the run's env: {run_env}), seed {seed}, run {args.run}", flush=True)
+    stepping = f", {args.envs} envs" if args.envs > 1 else ""
+    print(f"actor {actor_id} (pid {pid}) on {spec.id} (the run's env: {run_env}){stepping}, seed {seed}, run {args.run}", flush=True)
     random_steps = config.get("train", {}).get("random_steps", 0)
     run_actor(
         actor,
@@ -84,6 +93,16 @@ def _run(args):
         random_steps=random_steps,
     )
     return 0
+
+
+def _env(args, config, episode):
+    """One env as the run's config sets it up."""
+    env = make_env(args.env, max_episode_steps=episode, tasks=args.tasks)
+    if config["env"].get("uniform_start") and hasattr(env, "uniform_start"):
+        env.uniform_start = True
+    if config["env"].get("compound_goal") and hasattr(env, "set_compound_goal"):
+        env.set_compound_goal(config["env"]["compound_goal"])
+    return env
 
 
 def _check_external_spec(run_env, spec):

@@ -45,20 +45,44 @@ def actor_node_name(actor_id, pid):
     return f"hiu-actor-{actor_id}-{pid}"
 
 
-class Actor:
-    """One env and the sampling state of the policy acting in it."""
+class _Lane:
+    """One env of an actor, with its own random stream, observation and last noise draw."""
 
-    def __init__(self, env, policy, done_column, seed, noise_correlation_steps=0.0):
-        """`noise_correlation_steps` (the run's `train.noise_correlation_steps`): 0 draws each
-        action's Gaussian noise afresh; more correlates it over that many steps with an AR(1)
-        process whose every draw is still standard normal, as the Rust actor does
-        (`envs/src/acting/exploration.rs`; this actor's stream is its own)."""
-        spec = env.spec
+    def __init__(self, env, seed):
+        self.env = env
+        self.rng = np.random.default_rng(seed)
+        self.eps = None  # the episode's last draw; None before its first
+        self.obs = self.reset()
+
+    def reset(self):
+        self.eps = None
+        return np.asarray(self.env.reset(int(self.rng.integers(0, 1 << 63))), np.float32)
+
+
+class Actor:
+    """N envs (N = 1 by default) and the sampling state of the policy acting in them.
+
+    With several envs every step of all of them shares one batched policy forward (N rows
+    instead of N forwards of one row, which cost as much as a MuJoCo step each); `step`
+    hands their N transitions out one at a time, env 0 first. Env i draws its start states
+    and noise from its own stream (seed, or [seed, i] for i > 0), so env 0 acts exactly as a
+    one-env actor of that seed would under random actions.
+    """
+
+    def __init__(self, envs, policy, done_column, seed, noise_correlation_steps=0.0):
+        """`envs`: one env or a list of envs of one spec. `noise_correlation_steps` (the
+        run's `train.noise_correlation_steps`): 0 draws each action's Gaussian noise afresh;
+        more correlates it over that many steps with an AR(1) process whose every draw is
+        still standard normal, as the Rust actor does (`envs/src/acting/exploration.rs`; this
+        actor's streams are its own)."""
+        envs = list(envs) if isinstance(envs, (list, tuple)) else [envs]
+        spec = envs[0].spec
+        if any(e.spec.id != spec.id or e.spec.obs_dim != spec.obs_dim for e in envs):
+            raise ValueError("an actor's envs must share one spec")
         if policy.obs_dim != spec.obs_dim or policy.action_dim != spec.action_dim:
             raise ValueError("policy and env disagree on the observation or action size")
-        self.env, self.policy, self.spec = env, policy, spec
+        self.policy, self.spec = policy, spec
         self.done_column = done_column
-        self.rng = np.random.default_rng(seed)
         o, a, t = spec.obs_dim, spec.action_dim, spec.n_tasks
         # The record: `obs | action | reward (T) | done (T) | next_obs | truncated`.
         self.obs_at, self.action_at = slice(0, o), slice(o, o + a)
@@ -66,44 +90,60 @@ class Actor:
         self.next_obs_at = slice(o + a + 2 * t, 2 * o + a + 2 * t)
         self.record_len = 2 * o + a + 2 * t + 1
         self.rho = float(np.exp(-1.0 / noise_correlation_steps)) if noise_correlation_steps > 0 else 0.0
-        self.eps = None  # the episode's last draw; None before its first
         self.low = spec.action_low.astype(np.float32)
         self.span = (spec.action_high - spec.action_low).astype(np.float32)
-        self.obs = self._reset()
+        self.lanes = [_Lane(env, seed if i == 0 else [seed, i]) for i, env in enumerate(envs)]
+        # One step of every env, handed out by `step`: `queued` of them are left.
+        self.queue = np.zeros((len(self.lanes), self.record_len), np.float32)
+        self.queued = 0
 
-    def _reset(self):
-        self.eps = None
-        return np.asarray(self.env.reset(int(self.rng.integers(0, 1 << 63))), np.float32)
+    @property
+    def n_envs(self):
+        return len(self.lanes)
 
     def step(self, params, record):
-        """Samples a ~ pi(.|s) from the behaviour policy under `params` (None: uniform in the
-        action box), steps the env, writes the transition into `record` and starts a new
-        episode when this one ended."""
-        spec = self.spec
-        eps = self.rng.standard_normal((1, spec.action_dim))
-        if self.rho > 0.0 and self.eps is not None:
-            eps = self.rho * self.eps + np.sqrt(1.0 - self.rho**2) * eps
-        self.eps = eps
-        eps = eps.astype(np.float32)
-        if params is None:
-            squashed = self.rng.uniform(-1.0, 1.0, spec.action_dim).astype(np.float32)
-        else:
-            _, _, actions = self.policy.forward(params, self.obs[None, :], eps)
-            squashed = actions[self.policy.behaviour_task, 0]
+        """Writes the next transition into `record`: when none is left from the last step of
+        the envs, steps each of them with a ~ pi(.|s) from the behaviour policy under `params`
+        (None: uniform in the action box) and starts a new episode where one ended."""
+        if self.queued == 0:
+            self._step_envs(params)
+            self.queued = self.n_envs
+        record[:] = self.queue[self.n_envs - self.queued]
+        self.queued -= 1
+
+    def _step_envs(self, params):
+        spec, a = self.spec, self.spec.action_dim
+        eps = np.empty((self.n_envs, a), np.float32)
+        squashed = np.empty((self.n_envs, a), np.float32)
+        for i, lane in enumerate(self.lanes):
+            draw = lane.rng.standard_normal((1, a))
+            if self.rho > 0.0 and lane.eps is not None:
+                draw = self.rho * lane.eps + np.sqrt(1.0 - self.rho**2) * draw
+            lane.eps = draw
+            eps[i] = draw.astype(np.float32)[0]
+            if params is None:
+                squashed[i] = lane.rng.uniform(-1.0, 1.0, a).astype(np.float32)
+        if params is not None:
+            obs = np.stack([lane.obs for lane in self.lanes])
+            _, _, actions = self.policy.forward(params, obs, eps)
+            squashed = actions[self.policy.behaviour_task]
         # tanh rounds to +-1 at worst; the env receives low + (a + 1) / 2 (high - low).
         squashed = np.clip(squashed, -1.0, 1.0)
-        next_obs, rewards, dones, truncated = self.env.step(self.low + (squashed + 1.0) * 0.5 * self.span)
-        check_step(spec, rewards, dones)
-        record[self.obs_at] = self.obs
-        record[self.action_at] = squashed
-        record[self.reward_at] = rewards
-        record[self.done_at] = dones
-        record[self.next_obs_at] = next_obs
-        record[-1] = 1.0 if truncated else 0.0
-        if dones[self.done_column] or truncated:
-            self.obs = self._reset()
-        else:
-            self.obs = np.asarray(next_obs, np.float32)
+        for i, lane in enumerate(self.lanes):
+            action = self.low + (squashed[i] + 1.0) * 0.5 * self.span
+            next_obs, rewards, dones, truncated = lane.env.step(action)
+            check_step(spec, rewards, dones)
+            record = self.queue[i]
+            record[self.obs_at] = lane.obs
+            record[self.action_at] = squashed[i]
+            record[self.reward_at] = rewards
+            record[self.done_at] = dones
+            record[self.next_obs_at] = next_obs
+            record[-1] = 1.0 if truncated else 0.0
+            if dones[self.done_column] or truncated:
+                lane.obs = lane.reset()
+            else:
+                lane.obs = np.asarray(next_obs, np.float32)
 
 
 class _Stop:
