@@ -159,6 +159,21 @@ fn a_frozen_reuse_trains_only_the_new_compound_task_and_records_its_source() {
     let log = fs::read_to_string(run.join("train.log")).unwrap();
     let line = format!("from {} (frozen)", checkpoint.display());
     assert!(log.contains(&line), "{log}");
+
+    // Resumed (from its own checkpoint, the source untouched), it stays frozen.
+    let dir = run.to_str().unwrap();
+    hiu_ok(&["train", "--quiet", "--resume", dir, "--steps", "500"]);
+    let (_, resumed) = nets(&run);
+    same(
+        &resumed.policy[..p.policy],
+        &before.policy[..p.policy],
+        "resumed policy",
+    );
+    same(&resumed.q[1][..p.q], &before.q[1][..p.q], "resumed Q2");
+    assert!(
+        resumed.policy[p.policy..] != after.policy[p.policy..],
+        "no training after resume"
+    );
 }
 
 #[test]
