@@ -274,6 +274,33 @@ fn a_source_that_does_not_fit_is_refused_in_one_line_before_a_run_folder_exists(
         );
         assert!(!run.exists(), "{name}: a run folder was made");
     }
+    // A SAC run has nothing to put composable policies into: refused by the config itself.
+    let extra = "\n[reuse]\nfrom = \"source\"\n";
+    let sac_reuse = config(
+        &dir,
+        "sac-reuse",
+        "nav2d_4.toml",
+        &[("algo = \"hiusac-2\"", "algo = \"sac\"")],
+        extra,
+    );
+    let run = dir.join("sac-reuse");
+    let args = [
+        "train",
+        "--actors",
+        "0",
+        "--config",
+        &sac_reuse,
+        "--run-dir",
+        run.to_str().unwrap(),
+    ];
+    let out = hiu(&args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("[reuse] with run.algo = \"sac\""),
+        "{stderr}"
+    );
+    assert!(!run.exists());
 }
 
 /// The step itself, without a run: a frozen agent's composable prefixes do not move under

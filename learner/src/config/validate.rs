@@ -190,6 +190,13 @@ impl Config {
                 self.run.algo.name()
             )));
         }
+        if self.reuse.is_some() && self.run.algo == Algo::Sac {
+            return Err(ConfigError(
+                "[reuse] with run.algo = \"sac\": SAC has no composable policies to take \
+                 another run's into"
+                    .into(),
+            ));
+        }
         Ok(())
     }
 

@@ -14,8 +14,8 @@ use crate::config::{Algo, Config, ConfigError};
 
 /// The source's nets and the checkpoint they come from, for a new run of `config` whose
 /// policy is `policy`; `None` without `[reuse]`. Refuses, in one line naming the mismatch, a
-/// run or a source that is not HIU-SAC, and a source of another env, K, task names or network
-/// sizes.
+/// source that is not HIU-SAC, or of another env, K, task names or network sizes (a SAC run
+/// with `[reuse]` is refused by `Config::validate`).
 pub fn reused_nets(
     config: &Config,
     policy: &PolicyNet,
@@ -25,11 +25,6 @@ pub fn reused_nets(
     };
     let from = reuse.from.display();
     let refuse = |why: String| ConfigError(format!("reuse.from = \"{from}\": {why}"));
-    if config.run.algo == Algo::Sac {
-        return Err(refuse(
-            "run.algo = \"sac\" has no composable policies to take them".into(),
-        ));
-    }
     let source =
         Config::load(&reuse.from.join("config.toml")).map_err(|e| refuse(e.to_string()))?;
     if source.run.algo == Algo::Sac {
