@@ -187,12 +187,12 @@ impl Tree {
         let mut paths: Vec<Vec<String>> = use_statements(code, false)
             .into_iter()
             .flat_map(|tree| expand(&tree))
-            .map(|(path, _)| path)
-            .filter(|p| p.last().is_none_or(|l| l != "*") || p.len() > 1)
-            .map(|mut p| {
-                p.retain(|s| s != "*");
-                p
+            // A glob (`use super::*`) names the module it reads.
+            .map(|(mut path, _)| {
+                path.retain(|s| s != "*");
+                path
             })
+            .filter(|p| !p.is_empty())
             .collect();
         let b = code.as_bytes();
         for start in ["crate::", "super::", "self::"] {

@@ -83,6 +83,16 @@ pub struct IngressConfig {
     pub tap: bool,
 }
 
+/// The folder of a config file, absolute: a config named without a folder lies in the
+/// current one.
+pub(super) fn absolute_folder(config_dir: &Path) -> PathBuf {
+    let dir = match config_dir.as_os_str().is_empty() {
+        true => Path::new("."),
+        false => config_dir,
+    };
+    std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf())
+}
+
 impl ActorsConfig {
     /// Anchors `command` to the folder of the config file that gives it (`config_dir`): the
     /// default `workdir`, or a relative one, becomes an absolute path under that folder.
@@ -90,12 +100,7 @@ impl ActorsConfig {
         if self.command.is_empty() {
             return;
         }
-        // A config named without a folder lies in the current one.
-        let dir = match config_dir.as_os_str().is_empty() {
-            true => Path::new("."),
-            false => config_dir,
-        };
-        let base = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+        let base = absolute_folder(config_dir);
         self.workdir = Some(match &self.workdir {
             Some(dir) if dir.is_absolute() => dir.clone(),
             Some(dir) => base.join(dir),

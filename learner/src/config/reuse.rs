@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::actors::absolute_folder;
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReuseConfig {
@@ -28,13 +30,7 @@ impl ReuseConfig {
     /// Makes a relative `from` absolute under `config_dir`, the folder of the config file.
     pub fn anchor(&mut self, config_dir: &Path) {
         if self.from.is_relative() {
-            // A config named without a folder lies in the current one.
-            let dir = match config_dir.as_os_str().is_empty() {
-                true => Path::new("."),
-                false => config_dir,
-            };
-            let base = std::path::absolute(dir).unwrap_or_else(|_| dir.into());
-            self.from = base.join(&self.from);
+            self.from = absolute_folder(config_dir).join(&self.from);
         }
     }
 }

@@ -18,7 +18,14 @@ pub fn steps_to_gain(curve: &Curve) -> Option<f64> {
     if final_return <= untrained {
         return None;
     }
-    let target = untrained + GAIN_FRACTION * (final_return - untrained);
+    steps_to(
+        curve,
+        untrained + GAIN_FRACTION * (final_return - untrained),
+    )
+}
+
+/// The env steps of `curve`'s first evaluation after row 0 (untrained) at or above `target`.
+pub fn steps_to(curve: &Curve, target: f64) -> Option<f64> {
     let at = curve.values.iter().skip(1).position(|&v| v >= target)? + 1;
     curve.env_steps.get(at).copied()
 }

@@ -7,7 +7,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-use super::convergence::GAIN_FRACTION;
+use super::convergence::{steps_to, GAIN_FRACTION};
+use super::curves::Curve;
 use super::report_run::Run;
 use super::settings::settings_of;
 use super::statistics::{cell, final_value, mean_std};
@@ -29,13 +30,12 @@ fn training_settings(run: &Run) -> BTreeMap<String, String> {
     settings
 }
 
-/// Returns at each evaluation, and the env steps of each.
-type Curve = (Vec<f64>, Vec<f64>);
-
 /// A run's compound return curve.
 fn compound_curve(run: &Run) -> Option<Curve> {
-    let values = run.values("return_compound")?;
-    Some((values, run.env_steps()))
+    Some(Curve {
+        values: run.values("return_compound")?,
+        env_steps: run.env_steps(),
+    })
 }
 
 /// The table, empty when no run reuses.
@@ -106,21 +106,15 @@ fn group_rows(group: &[&Run]) -> String {
     let Some(scratch) = variants.get(&(0, "from scratch".to_string())) else {
         return String::new();
     };
-    let untrained = mean_std(&scratch.iter().map(|(v, _)| v[0]).collect::<Vec<_>>()).0;
-    let finals: Vec<f64> = scratch.iter().map(|(v, _)| final_value(v)).collect();
+    let untrained = mean_std(&scratch.iter().map(|c| c.values[0]).collect::<Vec<_>>()).0;
+    let finals: Vec<f64> = scratch.iter().map(|c| final_value(&c.values)).collect();
     let target = untrained + GAIN_FRACTION * (mean_std(&finals).0 - untrained);
-    let reached = |runs: &[Curve]| -> Vec<f64> {
-        (runs.iter())
-            .filter_map(|(values, steps)| {
-                let at = values.iter().skip(1).position(|&v| v >= target)? + 1;
-                steps.get(at).copied()
-            })
-            .collect()
-    };
+    let reached =
+        |runs: &[Curve]| -> Vec<f64> { runs.iter().filter_map(|c| steps_to(c, target)).collect() };
     let scratch_steps = mean_std(&reached(scratch)).0;
     let mut text = String::new();
     for ((_, label), runs) in &variants {
-        let finals: Vec<f64> = runs.iter().map(|(v, _)| final_value(v)).collect();
+        let finals: Vec<f64> = runs.iter().map(|c| final_value(&c.values)).collect();
         let steps = reached(runs);
         let (steps_cell, ratio) = match steps.is_empty() {
             true => ("–".to_string(), "–".to_string()),

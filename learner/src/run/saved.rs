@@ -7,7 +7,7 @@ use hiu_shared::policy::PolicyNet;
 use hiu_shared::transition::TransitionLayout;
 
 use super::checkpoint::{self, Checkpoint, CHECKPOINTS_DIR};
-use super::state_file::{name, replay_of, REPLAY_FILE, STATE_FILE};
+use super::state_file::{read_nets, replay_of, REPLAY_FILE, STATE_FILE};
 use crate::algo::qnet::QNet;
 use crate::algo::replay::ReplayBuffer;
 use crate::algo::reuse::AgentNets;
@@ -30,17 +30,10 @@ pub fn checkpoint_replay(
 }
 
 /// The agent's parameters in checkpoint `dir` (policy, Q1 and Q2, their targets, the
-/// temperatures), checked against `policy` and `q`.
+/// temperatures), checked against `policy` and `q` and refused if not finite.
 pub fn checkpoint_nets(dir: &Path, policy: &PolicyNet, q: &QNet) -> Result<AgentNets, String> {
     let state = Checkpoint::open(dir)?.read(STATE_FILE)?;
-    let (n_policy, n_q) = (policy.n_params(), q.n_params());
-    let [p, q1, q2, q1_target, q2_target, log_alpha] = name::NETS;
-    Ok(AgentNets {
-        policy: state.f32(p, &[n_policy])?,
-        q: [state.f32(q1, &[n_q])?, state.f32(q2, &[n_q])?],
-        q_target: [state.f32(q1_target, &[n_q])?, state.f32(q2_target, &[n_q])?],
-        log_alpha: state.f32(log_alpha, &[policy.n_tasks()])?,
-    })
+    read_nets(&state, policy.n_params(), q.n_params(), policy.n_tasks())
 }
 
 /// `checkpoint_nets` of the newest checkpoint of run `run_dir` that has them intact, and

@@ -13,11 +13,12 @@ use super::iteration_stats::IterationStats;
 use super::pending::{decode_pending, PendingEvaluation, PendingWords};
 use super::progress::DataCounters;
 use super::session::Session;
-use super::state_file::{name, replay_of};
+use super::state_file::{name, read_nets, replay_of};
 pub use super::state_file::{REPLAY_FILE, STATE_FILE};
 use crate::algo::adam::Adam;
 use crate::algo::hiusac::HiuSac;
 use crate::algo::replay::ReplayBuffer;
+use crate::algo::reuse::AgentNets;
 
 /// Why a checkpoint was not loaded.
 pub(super) enum Refusal {
@@ -30,12 +31,9 @@ pub(super) enum Refusal {
 /// Everything a checkpoint holds, decoded and checked before any of it replaces the session's.
 pub(super) struct Restored {
     pub(super) counters: Counters,
-    policy: Vec<f32>,
-    q: [Vec<f32>; 2],
-    q_target: [Vec<f32>; 2],
+    nets: AgentNets,
     /// Policy, Q1, Q2, temperatures.
     adams: [Adam<f32>; 4],
-    log_alpha: Vec<f32>,
     agent_rng: Rng,
     replay_rng: Rng,
     pub(super) evaluations: Vec<Vec<f64>>,
@@ -274,21 +272,15 @@ impl Session {
             data.episodes = Some(actors.iter().map(|a| a.episodes_finished).sum());
         }
         let replay = replay.map(|r| self.decode_replay(r)).transpose()?;
-        let mut params = Vec::with_capacity(name::NETS.len());
-        for (net, current) in name::NETS.iter().zip(nets(&self.agent)) {
-            let values = state.f32(net, &[current.len()])?;
-            if let Some(i) = values.iter().position(|x| !x.is_finite()) {
-                return Err(format!("{net}[{i}] is NaN or infinite"));
-            }
-            params.push(values);
-        }
-        let [policy, q1, q2, q1_target, q2_target, log_alpha]: [Vec<f32>; 6] =
-            params.try_into().expect("one vector per network");
+        let agent = &self.agent;
+        let nets = read_nets(
+            state,
+            agent.policy_params.len(),
+            agent.q_params[0].len(),
+            agent.log_alpha.len(),
+        )?;
         Ok(Restored {
-            policy,
-            q: [q1, q2],
-            q_target: [q1_target, q2_target],
-            log_alpha,
+            nets,
             agent_rng: rng(name::RNG_AGENT)?,
             replay_rng: rng(name::RNG_REPLAY)?,
             adams,
@@ -351,10 +343,10 @@ impl Session {
     /// Replaces the session's state with a checkpoint's; returns its actors' states.
     pub(super) fn apply(&mut self, r: Restored) -> Vec<ActorState> {
         let agent = &mut self.agent;
-        agent.policy_params = r.policy;
-        agent.q_params = r.q;
-        agent.q_target = r.q_target;
-        agent.log_alpha = r.log_alpha;
+        agent.policy_params = r.nets.policy;
+        agent.q_params = r.nets.q;
+        agent.q_target = r.nets.q_target;
+        agent.log_alpha = r.nets.log_alpha;
         agent.rng = r.agent_rng;
         let [policy_adam, q1_adam, q2_adam, alpha_adam] = r.adams;
         agent.policy_adam = policy_adam;

@@ -5,6 +5,7 @@ use hiu_shared::transition::TransitionLayout;
 
 use super::checkpoint::Tensors;
 use crate::algo::replay::ReplayBuffer;
+use crate::algo::reuse::AgentNets;
 
 /// A checkpoint's networks, optimiser states, random states, evaluations and actors.
 pub const STATE_FILE: &str = "state.safetensors";
@@ -54,4 +55,31 @@ pub(super) fn replay_of(
     let len = r.rows(name::RECORDS)?;
     let next = r.u64(name::NEXT, &[1])?[0] as usize;
     ReplayBuffer::from_records(layout, capacity, r.f32(name::RECORDS, &[len, n])?, next)
+}
+
+/// The agent's nets in a state file, checked against their sizes (policy, each Q net, the
+/// temperatures) and refused if any value is not finite.
+pub(super) fn read_nets(
+    state: &Tensors,
+    policy: usize,
+    q: usize,
+    tasks: usize,
+) -> Result<AgentNets, String> {
+    let sizes = [policy, q, q, q, q, tasks];
+    let mut params = Vec::with_capacity(name::NETS.len());
+    for (net, n) in name::NETS.iter().zip(sizes) {
+        let values = state.f32(net, &[n])?;
+        if let Some(i) = values.iter().position(|x| !x.is_finite()) {
+            return Err(format!("{net}[{i}] is NaN or infinite"));
+        }
+        params.push(values);
+    }
+    let [policy, q1, q2, q1_target, q2_target, log_alpha]: [Vec<f32>; 6] =
+        params.try_into().expect("one vector per network");
+    Ok(AgentNets {
+        policy,
+        q: [q1, q2],
+        q_target: [q1_target, q2_target],
+        log_alpha,
+    })
 }
