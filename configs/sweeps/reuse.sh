@@ -5,7 +5,9 @@
 #   2. for each other corner (2, 2) "pp", (2, -2) "pm", (-2, 2) "mp" and each seed: from
 #      scratch, and reusing that seed's first training frozen and fine-tuned ([reuse]);
 #   3. the frozen reuse again without the 1000 uniformly random first steps
-#      (train.random_steps = 0): the composed policy explores from the first step.
+#      (train.random_steps = 0): the composed policy explores from the first step;
+#   4. that reuse with 2 gradient steps per env step (train.gradient_steps_per_env_step = 2;
+#      only the compound parts train), and from scratch at 2 as its like-for-like baseline.
 # Usage, from the repository root: configs/sweeps/reuse.sh OUT [HIU]
 #   (HIU: the hiu binary, default target/release/hiu; copy it outside the tree for long runs.)
 # Finished runs (final_eval.txt written) are skipped; an unfinished one starts again.
@@ -16,12 +18,15 @@ seeds="610 710 810 910 1010"
 mkdir -p "$out/configs"
 
 # config NAME GOAL [FROM FREEZE]: configs/nav2d_4.toml at GOAL, reusing FROM if given;
-# RANDOM_STEPS (the environment variable) replaces train.random_steps if set.
+# RANDOM_STEPS and UTD (environment variables) replace train.random_steps and
+# train.gradient_steps_per_env_step if set.
 config() {
   local file=$out/configs/$1.toml
   sed -e "s/compound_goal = \[-2.0, -2.0\]/compound_goal = $2/" \
       -e "s/learner_threads = 2 /learner_threads = 1 /" \
-      -e "s/random_steps = 1000 /random_steps = ${RANDOM_STEPS:-1000} /" configs/nav2d_4.toml > "$file"
+      -e "s/random_steps = 1000 /random_steps = ${RANDOM_STEPS:-1000} /" \
+      -e "s/^gradient_steps_per_env_step = 1$/gradient_steps_per_env_step = ${UTD:-1}/" \
+      configs/nav2d_4.toml > "$file"
   if [ $# -eq 4 ]; then
     printf '\n[reuse]\nfrom = "%s"\nfreeze = %s\n' "$3" "$4" >> "$file"
   fi
@@ -59,3 +64,13 @@ for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
   done
 done
 echo "all runs finished"
+for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
+  name=${corner%% *}
+  goal=${corner#* }
+  for seed in $seeds; do
+    config=$(RANDOM_STEPS=0 UTD=2 config "$name-frozen-r0-utd2-s$seed" "$goal" "$out/first-s$seed" true)
+    train "$name-frozen-r0-utd2-s$seed" "$config" "$seed"
+    config=$(UTD=2 config "$name-scratch-utd2" "$goal")
+    train "$name-scratch-utd2-s$seed" "$config" "$seed"
+  done
+done
