@@ -7,5 +7,5 @@ mod slot_claim;
 mod training_starts_file;
 
 pub use remote::{run_remote_actor, RemoteActorOptions, RemoteActorReport};
-pub use slot_claim::{slot_file, SlotClaim, FIRST_HAND_STARTED_SLOT};
+pub use slot_claim::{SlotClaim, FIRST_HAND_STARTED_SLOT};
 pub use training_starts_file::{TrainingStarts, TrainingStartsFile};

@@ -4,9 +4,10 @@
 //! exclusive lock on `actors/actor-N.lock` for its whole life; the kernel releases it when the
 //! process ends, however it ends, so a crashed actor never leaves its slot taken.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use hiu_shared::pid_lock::{Holder, PidLock};
+use hiu_shared::run_folder::slot_file;
 
 /// Where hand-started actors' slots begin (the launcher numbers its actors 0..N).
 pub const FIRST_HAND_STARTED_SLOT: u32 = 1000;
@@ -48,12 +49,6 @@ impl SlotClaim {
     pub fn id(&self) -> u32 {
         self.id
     }
-}
-
-/// The file of slot `id` with extension `ext` in the run folder's `actors/`: its lock, its
-/// training starts, its log.
-pub fn slot_file(run_dir: &Path, id: u32, ext: &str) -> PathBuf {
-    run_dir.join("actors").join(format!("actor-{id}.{ext}"))
 }
 
 /// The claim, or (as the inner error) who holds the slot; the outer error is a file that

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use hiu_envs::acting::Actor;
 
-use crate::slot_file;
+use hiu_shared::run_folder::slot_file;
 
 /// How often an actor writes its training starts (after its first batch, then at this
 /// interval and once more when it stops): a killed actor's successor loses at most this much

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use hiu_learner::config::Config;
+use hiu_config::Config;
 
 use crate::system::{self, Measured};
 
@@ -67,7 +67,7 @@ pub fn run() {
 
 /// The size of run `run`'s event files.
 fn event_bytes(run: &Path) -> f64 {
-    let dir = run.join(hiu_learner::tensorboard::TB_DIR);
+    let dir = run.join(hiu_run::tensorboard::TB_DIR);
     let files = std::fs::read_dir(dir).into_iter().flatten().flatten();
     files
         .filter_map(|e| e.metadata().ok())

@@ -1,7 +1,8 @@
 //! Gradient steps per second at the paper's network sizes, against the FLOP bound of
 //! docs/algorithm.md, section 9.
 
-use hiu_learner::{Batch, HiuSac, Hyper};
+use hiu_algo::{Batch, HiuSac};
+use hiu_config::Hyper;
 use hiu_shared::nn::bf16::Bf16Kernel;
 use hiu_shared::policy::{Composition, PolicyNet};
 use hiu_shared::Rng;
@@ -41,11 +42,16 @@ const SIZES: [Size; 3] = [
     },
 ];
 
-/// FLOPs of one gradient step (docs/algorithm.md, section 9): 2 (4P + 10Q) B.
-fn flops_per_step(s: &Size) -> f64 {
-    let (o, a, h, k) = (s.obs as f64, s.action as f64, s.hidden as f64, K as f64);
-    let p = o * h + k * (2.0 * h * h + 2.0 * h * a) + (2.0 * h * h + h * k * a);
-    let q = (o + a) * h + (k + 1.0) * (2.0 * h * h + h);
+/// FLOPs of one gradient step (docs/algorithm.md, section 9): 2 (4P + 10Q) B, with `k`
+/// composable tasks; `k = 0` is single-task SAC (one Gaussian head, one Q head).
+fn flops_per_step(s: &Size, k: usize) -> f64 {
+    let (o, a, h, kf) = (s.obs as f64, s.action as f64, s.hidden as f64, k as f64);
+    let heads = match k {
+        0 => 2.0 * h * h + 2.0 * h * a,
+        _ => kf * (2.0 * h * h + 2.0 * h * a) + (2.0 * h * h + h * kf * a),
+    };
+    let p = o * h + heads;
+    let q = (o + a) * h + (kf + 1.0) * (2.0 * h * h + h);
     2.0 * (4.0 * p + 10.0 * q) * s.batch as f64
 }
 
@@ -57,14 +63,20 @@ struct Setup {
 }
 
 impl Setup {
+    /// HIU-SAC (hiusac-2, K composable tasks).
     fn new(s: &Size, lanes: usize, products: Option<Bf16Kernel>) -> Self {
+        Setup::with_tasks(s, K, lanes, products)
+    }
+
+    /// With `k` composable tasks; 0 is single-task SAC, as `run.algo = "sac"` builds it.
+    fn with_tasks(s: &Size, k: usize, lanes: usize, products: Option<Bf16Kernel>) -> Self {
         let mut rng = Rng::new(1);
-        let policy = PolicyNet::new(s.obs, s.action, s.hidden, K, Some(Composition::Product))
-            .expect("policy");
+        let composition = (k > 0).then_some(Composition::Product);
+        let policy = PolicyNet::new(s.obs, s.action, s.hidden, k, composition).expect("policy");
         let mut agent = HiuSac::<f32>::new(policy, s.batch, Hyper::default(), &mut rng);
         agent.set_lanes(lanes);
         agent.set_products(products);
-        let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, K + 1);
+        let mut batch = Batch::<f32>::new(s.batch, s.obs, s.action, k + 1);
         batch.fill_random(&mut rng, 0.0);
         Setup { agent, batch }
     }
@@ -73,6 +85,14 @@ impl Setup {
         let Setup { agent, batch } = self;
         rate(seconds, || agent.update(batch))
     }
+}
+
+/// Whether size `s` is among `only` (name prefixes, case-insensitive; none: every size).
+fn wanted(only: &[&str], s: &Size) -> bool {
+    only.is_empty()
+        || only
+            .iter()
+            .any(|o| s.name.to_lowercase().starts_with(&o.to_lowercase()))
 }
 
 /// Best of `TRIALS` short runs per configuration, the configurations interleaved: this machine
@@ -105,14 +125,8 @@ pub fn run(only: &[&str]) {
     }
     println!("| size | MFLOP/step | f32 1 thread, matrixmultiply | f32 1 thread | f32 2 threads | bf16 1 thread | bf16 2 threads | bf16 / f32 | f32 GFLOP/s machine | bf16 GFLOP/s machine | f32 bound steps/s | best / f32 bound | best bf16 / bf16 bound |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let wanted = |s: &Size| {
-        only.is_empty()
-            || only
-                .iter()
-                .any(|o| s.name.to_lowercase().starts_with(&o.to_lowercase()))
-    };
-    for s in SIZES.iter().filter(|s| wanted(s)) {
-        let flops = flops_per_step(s);
+    for s in SIZES.iter().filter(|s| wanted(only, s)) {
+        let flops = flops_per_step(s, K);
         // f32 with matrixmultiply only, f32, f32 on two lanes, bf16, bf16 on two lanes.
         let configs = [(1, None), (1, None), (2, None), (1, bf16), (2, bf16)];
         let mut setups: Vec<Setup> = configs.iter().map(|&(l, p)| Setup::new(s, l, p)).collect();
@@ -150,5 +164,44 @@ pub fn run(only: &[&str]) {
             best_f32.max(best_bf16) / bound,
             best_bf16 / bound_bf16,
         );
+    }
+}
+
+/// HIU-SAC's step against single-task SAC's at every size (or those of `only`), in f32 and,
+/// where the machine has one, the bf16 kernel: the time ratio beside the FLOP ratio of
+/// docs/algorithm.md, section 9. Each side runs on its faster lane count.
+pub fn against_sac(only: &[&str]) {
+    let bf16 = Bf16Kernel::best();
+    println!(
+        "\n## Learner: HIU-SAC (hiusac-2, K = {K}) against single-task SAC, steps per second\n"
+    );
+    println!("Best of {TRIALS} interleaved trials, the faster of 1 and 2 lanes for each.\n");
+    println!("| size | products | HIU-SAC | SAC | time ratio | FLOP ratio | time / FLOP ratio |");
+    println!("|---|---|---|---|---|---|---|");
+    let kernels = std::iter::once(None).chain(bf16.map(Some));
+    let kernels: Vec<Option<Bf16Kernel>> = kernels.collect();
+    for s in SIZES.iter().filter(|s| wanted(only, s)) {
+        let flop_ratio = flops_per_step(s, K) / flops_per_step(s, 0);
+        for &products in &kernels {
+            // HIU-SAC on 1 and 2 lanes, then SAC on 1 and 2.
+            let mut setups: Vec<Setup> = [(K, 1), (K, 2), (0, 1), (0, 2)]
+                .iter()
+                .map(|&(k, lanes)| Setup::with_tasks(s, k, lanes, products))
+                .collect();
+            let mut best = [0.0f64; 4];
+            for _ in 0..TRIALS {
+                for (b, setup) in best.iter_mut().zip(&mut setups) {
+                    *b = b.max(setup.steps_per_second(0.3));
+                }
+            }
+            let (hiu, sac) = (best[0].max(best[1]), best[2].max(best[3]));
+            let time_ratio = sac / hiu;
+            println!(
+                "| {} | {} | {hiu:.0} | {sac:.0} | {time_ratio:.2} | {flop_ratio:.2} | {:.2} |",
+                s.name,
+                products.map_or("f32", |k| k.name()),
+                time_ratio / flop_ratio
+            );
+        }
     }
 }

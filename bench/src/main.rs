@@ -39,6 +39,7 @@ fn main() {
             })
             .collect();
         learner::run(&sizes);
+        learner::against_sac(&sizes);
         ran = true;
     }
     if all || which.contains(&"envs") {

@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use hiu_learner::config::Config;
+use hiu_config::Config;
 
 use crate::system::measure;
 
@@ -42,7 +42,7 @@ pub fn run() {
     if !hiu.exists() || !python.exists() {
         eprintln!(
             "bench python needs the hiu binary next to this one and the Python actor in .venv \
-             (cargo build --release -p hiu-learner --bin hiu; bash .ci/setup-python)"
+             (cargo build --release -p hiu-cli --bin hiu; bash .ci/setup-python)"
         );
         std::process::exit(2);
     }

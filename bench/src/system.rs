@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hiu_learner::config::{Config, DEFAULT_NICE};
+use hiu_config::{Config, DEFAULT_NICE};
 
 /// (label, config file, total env steps) per env: Reacher runs 3 of its iterations.
 const ENVS: [(&str, &str, usize); 2] = [
@@ -109,7 +109,7 @@ pub fn hiu_binary() -> PathBuf {
     let hiu = std::env::current_exe().expect("exe").with_file_name("hiu");
     if !hiu.exists() {
         eprintln!(
-            "this bench needs the hiu binary next to it: cargo build --release -p hiu-learner --bin hiu"
+            "this bench needs the hiu binary next to it: cargo build --release -p hiu-cli --bin hiu"
         );
         std::process::exit(2);
     }

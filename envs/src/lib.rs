@@ -11,6 +11,7 @@ pub mod planar_arm;
 pub mod pusher;
 mod reacher;
 mod registry;
+pub mod section;
 mod success;
 pub mod tray_balance;
 

@@ -10,6 +10,7 @@ pub mod pid_lock;
 pub mod policy;
 pub mod real;
 pub mod rng;
+pub mod run_folder;
 pub mod transition;
 pub mod wire;
 

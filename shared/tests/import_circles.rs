@@ -11,7 +11,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-const CRATES: [&str; 5] = ["shared", "envs", "actor", "learner", "bench"];
+mod common;
 
 /// A module path inside one crate root, `[]` for the root itself.
 type Module = Vec<String>;
@@ -340,9 +340,9 @@ fn circle_through<'a>(
 
 #[test]
 fn no_file_imports_itself_through_others() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let root = &common::root();
     let mut circles = BTreeSet::new();
-    for krate in CRATES {
+    for krate in common::members() {
         for tree in Tree::roots(&root.join(krate).join("src")) {
             let edges = tree.edges();
             for &file in edges.keys() {

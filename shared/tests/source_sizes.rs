@@ -8,11 +8,12 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
+mod common;
+
 const MAX_FILE_LINES: usize = 500;
 const MAX_FN_LINES: usize = 80;
 const MAX_TEST_FILE_LINES: usize = 600;
 const MAX_TEST_FN_LINES: usize = 100;
-const CRATES: [&str; 5] = ["shared", "envs", "actor", "learner", "bench"];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     // Not every crate has a `tests/` folder.
@@ -86,10 +87,10 @@ fn functions(lines: &[&str], within: Range<usize>) -> Vec<(String, usize, usize)
 
 #[test]
 fn no_source_file_over_500_lines_and_no_function_over_80() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let root = &common::root();
     let mut over = Vec::new();
-    for krate in CRATES {
-        for (name, text, all_test) in sources(root, krate, "src") {
+    for krate in common::members() {
+        for (name, text, all_test) in sources(root, &krate, "src") {
             let lines: Vec<&str> = text.split('\n').collect();
             if lines.len() > MAX_FILE_LINES {
                 over.push(format!("{name}: {} lines", lines.len()));
@@ -107,12 +108,12 @@ fn no_source_file_over_500_lines_and_no_function_over_80() {
 
 #[test]
 fn no_test_file_over_600_lines_and_no_test_function_over_100() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let root = &common::root();
     let mut over = Vec::new();
-    for krate in CRATES {
+    for krate in common::members() {
         // A `src/` file is held to the 500 lines of the test above, test code and all.
         for (folder, capped) in [("tests", true), ("src", false)] {
-            for (name, text, all_test) in sources(root, krate, folder) {
+            for (name, text, all_test) in sources(root, &krate, folder) {
                 let lines: Vec<&str> = text.split('\n').collect();
                 if capped && lines.len() > MAX_TEST_FILE_LINES {
                     over.push(format!("{name}: {} lines", lines.len()));

@@ -1,5 +1,5 @@
 """The evaluator of an external env's run (`python -m hiu_actor --evaluate`), as
-`learner/src/distributed/evaluator.rs` is for Rust envs: it takes each policy the learner sends
+`learner/run/src/distributed/evaluator.rs` is for Rust envs: it takes each policy the learner sends
 on ``hiu/eval_requests``, runs the run's evaluation protocol on its own env (per task, the
 deterministic action tanh(mean) of the policy scored on that task's reward, episode e from the
 reset with seed `seed + e`), and sends every episode's steps, return and success where the env

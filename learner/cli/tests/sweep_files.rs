@@ -1,0 +1,105 @@
+//! Sweep files: a malformed one is refused whole, in one line, before any run; the run folders
+//! of an external env's grid have no colon.
+
+// Not every helper of the shared test modules serves these tests.
+#[allow(dead_code)]
+mod common;
+#[allow(dead_code)]
+#[path = "common/sweeps.rs"]
+mod sweeps;
+
+use std::fs;
+
+use common::{temp_dir, workspace_root};
+use sweeps::{sweep, sweep_file};
+
+#[test]
+fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
+    let dir = temp_dir("sweep-bad");
+    let cases = [
+        (
+            "methods = [\"hiusac-1\"]\nseeds = [1]\nseed = 3\n",
+            "seed: unknown key (allowed: configs, methods",
+        ),
+        (
+            "methods = [\"hiusac-1\", \"ppo\"]\nseeds = [1]\n",
+            "methods[1] = \"ppo\"",
+        ),
+        (
+            "methods = [\"hiusac-1\", \"sac:z\"]\nseeds = [1]\n",
+            "sac:z",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = \"1\"\n",
+            "seeds: must be a non-empty list",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = [1]\nsteps = 150\n",
+            "steps = 150: must be a positive multiple",
+        ),
+        (
+            "methods = [\"hiusac-2\"]\nseeds = [1]\nactors = -1\n",
+            "actors: must be an integer >= 0",
+        ),
+        (
+            "methods = \"sac\"\nseeds = [1]\n",
+            "methods: must be a non-empty list of strings",
+        ),
+        (
+            "configs = [\"nope.toml\"]\nmethods = [\"sac\"]\nseeds = [1]\n",
+            "configs[0] = \"nope.toml\": cannot read config",
+        ),
+        (
+            "methods = [\"sac\"]\nseeds = [1, 2\n",
+            "line 4: invalid array",
+        ),
+        (
+            "[[grid]]\nCONFIGS\nmethods = [\"sac\"]\nseeds = [1]\n[[grid]]\nCONFIGS\nmethod = 1\n",
+            "grid[1].method: unknown key",
+        ),
+        (
+            "seeds = [1]\n[[grid]]\nmethods = [\"sac\"]\n",
+            "configs: unknown key beside [[grid]]",
+        ),
+    ];
+    for (body, expected) in cases {
+        let file = sweep_file(&dir, body);
+        let out = dir.join("runs");
+        let result = sweep(&file, &out);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{body}: {stderr}");
+        assert!(
+            stderr.contains(expected),
+            "{body}: expected '{expected}' in {stderr}"
+        );
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        assert!(!out.exists(), "{body}: {} was created", out.display());
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// An external env's id holds a `:` (`gymnasium:Reacher-v5`): its run folders name it with a
+/// `-` instead, which scp and every shell take as it is.
+#[test]
+fn run_folders_of_an_external_env_have_no_colon() {
+    let dir = temp_dir("sweep-colon");
+    fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("gym.toml");
+    let config = workspace_root().join("configs/gym_reacher.toml");
+    fs::write(
+        &file,
+        format!(
+            "configs = [{:?}]\nmethods = [\"hiusac-2\", \"sac\"]\nseeds = [1]\nactors = 2\n",
+            config.display().to_string()
+        ),
+    )
+    .unwrap();
+    let runs = hiu_report::sweep::load_grid(&file).unwrap();
+    let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
+    assert!(
+        names.contains(&"gymnasium-Reacher-v5-hiusac-2-s1"),
+        "{names:?}"
+    );
+    assert!(names.iter().all(|n| !n.contains(':')), "{names:?}");
+    fs::remove_dir_all(&dir).unwrap();
+}
