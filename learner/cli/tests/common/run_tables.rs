@@ -72,8 +72,19 @@ pub fn assert_navigation2d_learned(run: &Path) -> HashMap<String, String> {
     println!("best mean of 10 evaluations: compound {compound:.1}, x {x:.1}, y {y:.1}");
     assert!(compound >= -195.0, "compound {compound}");
     assert!(x >= -140.0 && y >= -140.0, "x {x}, y {y}");
+    // At utd 1 the learner may run `utd_tolerance` steps ahead of its learnable data (every
+    // env step past the first batch), no further.
+    let config: toml::Table = std::fs::read_to_string(run.join("config.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let setting = |section: &str, key: &str| config[section][key].as_integer().unwrap() as f64;
+    let ahead = setting("actors", "utd_tolerance") - setting("train", "batch_size");
     let grad = num(&last, "grad_steps");
-    assert!((11000.0..=12000.0).contains(&grad), "grad steps {grad}");
+    assert!(
+        (11000.0..=12000.0 + ahead).contains(&grad),
+        "grad steps {grad} (at most {ahead} ahead of 12000)"
+    );
     assert_eq!(num(&last, "batches_missing"), 0.0);
     assert_eq!(num(&last, "batches_rejected"), 0.0);
     last
