@@ -95,6 +95,14 @@ fn wanted(only: &[&str], s: &Size) -> bool {
             .any(|o| s.name.to_lowercase().starts_with(&o.to_lowercase()))
 }
 
+/// The names among `only` that match no size (see `wanted`).
+pub fn unknown_sizes<'a>(only: &[&'a str]) -> Vec<&'a str> {
+    only.iter()
+        .copied()
+        .filter(|o| !SIZES.iter().any(|s| wanted(&[o], s)))
+        .collect()
+}
+
 /// Best of `TRIALS` short runs per configuration, the configurations interleaved: this machine
 /// is shared, and the best of interleaved trials compares them at the same (least) load.
 const TRIALS: usize = 5;

@@ -38,6 +38,14 @@ fn main() {
                 .contains(w)
             })
             .collect();
+        let unknown = learner::unknown_sizes(&sizes);
+        if !unknown.is_empty() {
+            eprintln!(
+                "hiu-bench learner: no size named {} (sizes: nav, reacher, tray)",
+                unknown.join(", ")
+            );
+            std::process::exit(2);
+        }
         learner::run(&sizes);
         learner::against_sac(&sizes);
         ran = true;
