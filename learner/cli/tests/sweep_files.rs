@@ -42,6 +42,14 @@ fn a_malformed_sweep_file_is_refused_whole_before_any_run() {
             "actors: must be an integer >= 0",
         ),
         (
+            "methods = [\"sac\"]\nseeds = [1]\nprecision = \"fp8\"\n",
+            "precision: train.precision = \"fp8\": must be one of f32, bf16, auto",
+        ),
+        (
+            "methods = [\"sac\"]\nseeds = [1]\nprecision = [\"f32\"]\n",
+            "precision: must be one of f32, bf16, auto (one value for every run)",
+        ),
+        (
             "methods = \"sac\"\nseeds = [1]\n",
             "methods: must be a non-empty list of strings",
         ),
@@ -101,5 +109,28 @@ fn run_folders_of_an_external_env_have_no_colon() {
         "{names:?}"
     );
     assert!(names.iter().all(|n| !n.contains(':')), "{names:?}");
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `precision` sets train.precision of every run, whatever its env config pins, and does not
+/// name the run folders.
+#[test]
+fn a_sweeps_precision_overrides_every_runs_config() {
+    let dir = temp_dir("sweep-precision");
+    let file = sweep_file(
+        &dir,
+        "methods = [\"hiusac-2\", \"sac\"]\nseeds = [1]\nprecision = \"f32\"\n",
+    );
+    let runs = hiu_report::sweep::load_grid(&file).unwrap();
+    assert_eq!(runs.len(), 4, "hiusac-2 and sac on x, y and compound");
+    for run in &runs {
+        assert_eq!(
+            run.config.train.precision,
+            hiu_config::Precision::F32,
+            "{}",
+            run.name
+        );
+        assert!(!run.name.contains("f32"), "{}", run.name);
+    }
     fs::remove_dir_all(&dir).unwrap();
 }

@@ -8,21 +8,23 @@
 //! steps = 15000            # optional overrides: one value for every run, or a list of values,
 //! actors = 0               # each a grid dimension that also names the run folders
 //! learner_threads = 1
+//! precision = "bf16"       # optional: one value for every run (train.precision)
 //! ```
 
 use std::path::Path;
 
 use hiu_algo::tasks::build_policy;
-use hiu_config::{Algo, Config, ConfigError};
+use hiu_config::{Algo, Config, ConfigError, Precision};
 
 /// The keys a sweep file may hold.
-const KEYS: [&str; 6] = [
+const KEYS: [&str; 7] = [
     "configs",
     "methods",
     "seeds",
     "steps",
     "actors",
     "learner_threads",
+    "precision",
 ];
 
 /// One run of a sweep: its folder's name under the sweep's output folder and its config.
@@ -149,6 +151,19 @@ impl Keys<'_> {
             self.numbers("actors")?,
             self.numbers("learner_threads")?,
         ];
+        let precision = match self.table.get("precision") {
+            None => None,
+            Some(toml::Value::String(name)) => Some(
+                Precision::try_from(name.clone())
+                    .map_err(|e| self.error(format!("precision: {}", e.0)))?,
+            ),
+            Some(_) => {
+                return Err(self.error(format!(
+                    "precision: must be one of {} (one value for every run)",
+                    Precision::NAMES.join(", ")
+                )))
+            }
+        };
         let base = self.file.parent().unwrap_or(Path::new("."));
         let mut runs = Vec::new();
         let mut envs: Vec<(String, &str)> = Vec::new();
@@ -158,6 +173,9 @@ impl Keys<'_> {
             let mut config =
                 Config::load(&file).map_err(|e| error(self.file, format!("{key}: {e}")))?;
             config.anchor(file.parent().unwrap_or(Path::new(".")));
+            if let Some(precision) = precision {
+                config.train.precision = precision;
+            }
             if let Some((_, other)) = envs.iter().find(|(env, _)| *env == config.env.name) {
                 return Err(error(
                     self.file,
