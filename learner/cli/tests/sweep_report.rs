@@ -179,13 +179,13 @@ fn the_committed_report_is_what_hiu_report_writes_from_the_committed_runs() {
     // Run from the workspace root, as docs/reproduction/README.md gives the command.
     let dir = temp_dir("committed-report");
     fs::create_dir_all(&dir).unwrap();
-    let written = report(Path::new("docs/reproduction/runs"), &dir.join("report.md"));
+    let written = report(Path::new("results/reproduction"), &dir.join("report.md"));
     let committed =
         fs::read_to_string(workspace_root().join("docs/reproduction/report.md")).unwrap();
     assert!(
         written == committed,
         "docs/reproduction/report.md is stale: regenerate it with `hiu report \
-         docs/reproduction/runs --out docs/reproduction/report.md`"
+         results/reproduction --out docs/reproduction/report.md`"
     );
     fs::remove_dir_all(&dir).unwrap();
 }
