@@ -102,6 +102,10 @@ enum Command {
         /// a commit marked -dirty, which does not name their code).
         #[arg(long)]
         allow_dirty: bool,
+        /// Only the runs whose folder name starts with PREFIX (repeatable): `--only pusher`
+        /// reruns one env of a grid.
+        #[arg(long, value_name = "PREFIX")]
+        only: Vec<String>,
     },
     /// Write the learning-curve figures and the table of final returns of a sweep's runs.
     Report {
@@ -164,7 +168,8 @@ fn main() -> ExitCode {
             jobs,
             out,
             allow_dirty,
-        } => sweep_command(&file, out.as_deref(), jobs, allow_dirty),
+            only,
+        } => sweep_command(&file, out.as_deref(), jobs, allow_dirty, &only),
         Command::Clean => clean_command(),
         Command::Plot { run_dirs, out } => print_or_fail(plot(&run_dirs, out)),
         Command::Eval(args) => print_or_fail(evaluate_run(&args)),
@@ -213,8 +218,9 @@ fn sweep_command(
     out: Option<&std::path::Path>,
     jobs: Option<usize>,
     allow_dirty: bool,
+    only: &[String],
 ) -> ExitCode {
-    match run_sweep(file, out, jobs, allow_dirty) {
+    match run_sweep(file, out, jobs, allow_dirty, only) {
         Ok(summary) => print_or_fail(Ok(format!("{summary}\n"))),
         Err(e) => {
             console::err(&format!("error: {e}"));

@@ -134,3 +134,44 @@ fn a_sweeps_precision_overrides_every_runs_config() {
     }
     fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--only` keeps the runs whose folder name starts with one of its prefixes, in grid order;
+/// a prefix no run has is refused, naming the runs there are.
+#[test]
+fn only_selects_runs_by_the_start_of_their_folder_name() {
+    let dir = temp_dir("sweep-only");
+    let file = sweep_file(&dir, "methods = [\"hiusac-2\", \"sac\"]\nseeds = [1, 2]\n");
+    let runs = || hiu_report::sweep::load_grid(&file).unwrap();
+    let only = |prefixes: &[&str]| {
+        let prefixes: Vec<String> = prefixes.iter().map(|p| p.to_string()).collect();
+        hiu_report::sweep::select(runs(), &prefixes)
+    };
+    let names = |prefixes: &[&str]| -> Vec<String> {
+        only(prefixes)
+            .unwrap()
+            .into_iter()
+            .map(|r| r.name)
+            .collect()
+    };
+    assert_eq!(
+        names(&[]).len(),
+        8,
+        "hiusac-2 and sac on x, y, compound, 2 seeds"
+    );
+    assert_eq!(
+        names(&["navigation2d-sac-x", "navigation2d-hiusac-2-s2"]),
+        [
+            "navigation2d-hiusac-2-s2",
+            "navigation2d-sac-x-s1",
+            "navigation2d-sac-x-s2"
+        ]
+    );
+    let refused = only(&["navigation2d-sac", "pusher"]).unwrap_err().0;
+    assert!(
+        refused.starts_with(
+            "--only pusher: no run's folder name starts so (runs: navigation2d-hiusac-2-s1,"
+        ),
+        "{refused}"
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}

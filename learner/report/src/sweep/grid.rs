@@ -116,6 +116,28 @@ pub fn load_grid(file: &Path) -> Result<Vec<SweepRun>, ConfigError> {
     Ok(runs)
 }
 
+/// The runs whose folder name starts with one of `only` (all of them when `only` is empty), or
+/// why none does: `--only` reruns part of a grid, one env of the paper's, say.
+pub fn select(runs: Vec<SweepRun>, only: &[String]) -> Result<Vec<SweepRun>, ConfigError> {
+    if only.is_empty() {
+        return Ok(runs);
+    }
+    if let Some(unmatched) = only
+        .iter()
+        .find(|o| !runs.iter().any(|r| r.name.starts_with(o.as_str())))
+    {
+        let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
+        return Err(ConfigError(format!(
+            "--only {unmatched}: no run's folder name starts so (runs: {})",
+            names.join(", ")
+        )));
+    }
+    Ok(runs
+        .into_iter()
+        .filter(|r| only.iter().any(|o| r.name.starts_with(o.as_str())))
+        .collect())
+}
+
 /// One grid's table of a sweep file, and where it is, for messages.
 struct Keys<'a> {
     file: &'a Path,

@@ -5,5 +5,5 @@ pub mod grid;
 pub mod run_state;
 mod runner;
 
-pub use grid::{load_grid, SweepRun};
+pub use grid::{load_grid, select, SweepRun};
 pub use runner::{run_sweep, SweepError, SWEEP_LOG};

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use super::display::{duration, SweepDisplay};
-use super::grid::{load_grid, SweepRun};
+use super::grid::{load_grid, select, SweepRun};
 use super::run_state::{inspect, try_lock, RunState};
 use hiu_run::progress_file::PROGRESS_FILE;
 
@@ -52,17 +52,21 @@ impl std::fmt::Display for SweepError {
 }
 
 /// Runs sweep `file` into `out` (default `runs/sweeps/<file stem>`), `jobs` runs at a time
-/// (default: as many as the cores hold, given each run's learner threads and actors).
+/// (default: as many as the cores hold, given each run's learner threads and actors); with
+/// `only`, just the runs whose folder name starts with one of its prefixes.
 pub fn run_sweep(
     file: &Path,
     out: Option<&Path>,
     jobs: Option<usize>,
     allow_dirty: bool,
+    only: &[String],
 ) -> Result<String, SweepError> {
     if let Some(why) = dirty_refusal(hiu_run::VERSION, allow_dirty) {
         return Err(SweepError::Refused(why));
     }
-    let runs = load_grid(file).map_err(|e| SweepError::Refused(e.to_string()))?;
+    let runs = load_grid(file)
+        .and_then(|runs| select(runs, only))
+        .map_err(|e| SweepError::Refused(e.to_string()))?;
     let out = out.map_or_else(|| default_out(file), Path::to_path_buf);
     let jobs = match jobs {
         Some(0) => return Err(SweepError::Refused("--jobs 0: must be at least 1".into())),
