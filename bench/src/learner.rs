@@ -213,3 +213,43 @@ pub fn against_sac(only: &[&str]) {
         }
     }
 }
+
+/// `hiu-bench step SIZE [LANES] [STEPS] [f32|bf16] [hiusac|sac]`: one configuration's gradient
+/// steps in a sustained loop (20 steps of warm-up first), for profilers and for timings that
+/// the tables' short trials may flatter; prints steps/s and a hash of the policy's and Q1's
+/// parameters, equal across builds whose steps are bit-identical.
+pub fn sustained(args: &[&str]) -> Result<String, String> {
+    let usage = "usage: hiu-bench step (nav|reacher|tray) [LANES] [STEPS] [f32|bf16] [hiusac|sac]";
+    let name = args.first().ok_or(usage)?;
+    let s = SIZES
+        .iter()
+        .find(|s| wanted(&[name], s))
+        .ok_or_else(|| format!("no size named {name} ({usage})"))?;
+    let number = |i: usize, default: usize| {
+        args.get(i).map_or(Ok(default), |a| {
+            a.parse().map_err(|_| format!("{a}: not a count ({usage})"))
+        })
+    };
+    let (lanes, steps) = (number(1, 1)?, number(2, 200)?);
+    let products = match args.get(3).copied().unwrap_or("bf16") {
+        "f32" => None,
+        "bf16" => Some(Bf16Kernel::best().ok_or("no bf16 kernel runs here")?),
+        other => return Err(format!("{other}: f32 or bf16 ({usage})")),
+    };
+    let k = match args.get(4).copied().unwrap_or("hiusac") {
+        "hiusac" => K,
+        "sac" => 0,
+        other => return Err(format!("{other}: hiusac or sac ({usage})")),
+    };
+    let Setup { mut agent, batch } = Setup::with_tasks(s, k, lanes, products);
+    (0..20).for_each(|_| agent.update(&batch));
+    let start = std::time::Instant::now();
+    (0..steps).for_each(|_| agent.update(&batch));
+    let rate = steps as f64 / start.elapsed().as_secs_f64();
+    let hash = agent
+        .policy_params
+        .iter()
+        .chain(&agent.q_params[0])
+        .fold(0u64, |h, x| h.rotate_left(5) ^ x.to_bits() as u64);
+    Ok(format!("{rate:.1} steps/s, parameters {hash:016x}"))
+}

@@ -1,7 +1,8 @@
 //! `hiu-bench`: performance measurements printed as tables, ratios taken within one run.
 //!
 //! `cargo run --release -p hiu-bench -- learner [nav|reacher|tray]` (or `envs`, `gemm`,
-//! `system`, `python`, `transport [BATCH...]`, `tensorboard`, `--bench-all`).
+//! `system`, `python`, `transport [BATCH...]`, `tensorboard`, `--bench-all`; `step SIZE ...`
+//! times one configuration's steps alone).
 
 mod board;
 mod envs;
@@ -18,6 +19,10 @@ fn main() {
         return;
     }
     let which: Vec<&str> = args.iter().map(String::as_str).collect();
+    if which.first() == Some(&"step") {
+        step(&which[1..]);
+        return;
+    }
     let all = which.contains(&"--bench-all");
     let mut ran = false;
     if all || which.contains(&"learner") {
@@ -77,8 +82,19 @@ fn main() {
     }
     if !ran {
         eprintln!(
-            "usage: hiu-bench (learner [nav|reacher|tray] | envs | gemm | system | python | transport | tensorboard | --bench-all)"
+            "usage: hiu-bench (learner [nav|reacher|tray] | step SIZE [LANES] [STEPS] [f32|bf16] [hiusac|sac] | envs | gemm | system | python | transport | tensorboard | --bench-all)"
         );
         std::process::exit(2);
+    }
+}
+
+/// `hiu-bench step ...`: its line, or its error and exit code 2.
+fn step(args: &[&str]) {
+    match learner::sustained(args) {
+        Ok(line) => println!("{line}"),
+        Err(why) => {
+            eprintln!("hiu-bench step: {why}");
+            std::process::exit(2);
+        }
     }
 }
