@@ -2,8 +2,10 @@
 
 use std::fmt;
 
-use crate::pusher::{CaptureStarts, CaptureStartsError, ObsLayout};
-use crate::{Env, NavTasks, Navigation2D, Pusher, Reacher, TrayBalance};
+use crate::navigation_keys::{FourDirectionsKeys, NavigationKeys};
+use crate::pusher::{CaptureStartsError, PusherKeys};
+use crate::section::{ExternalKeys, KeysType, NoKeys};
+use crate::{Env, EnvOptions, NavTasks, Navigation2D, Pusher, Reacher, TrayBalance};
 
 /// Every name `make_env` accepts.
 pub const ENV_NAMES: &[&str] = &[
@@ -14,20 +16,19 @@ pub const ENV_NAMES: &[&str] = &[
     TrayBalance::ID,
 ];
 
-/// How to build an environment beyond its name.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct EnvOptions {
-    /// Steps before an episode is truncated (the env's own horizon when `None`).
-    pub max_episode_steps: Option<usize>,
-    /// Pusher only: which observation it writes (its default when `None`).
-    pub obs_layout: Option<ObsLayout>,
-    /// Pusher only: training episodes that start the cylinder near the pocket
-    /// (`Pusher::with_capture_starts`; none, the paper's starts, by default).
-    pub capture_starts: CaptureStarts,
-    /// navigation2d-4 only: the compound task's corner (its default (-2, -2) when `None`).
-    pub compound_goal: Option<[f64; 2]>,
-    /// Navigation2D's: episodes start anywhere in the box (`Navigation2D::with_uniform_start`).
-    pub uniform_start: bool,
+/// The type of env `name`'s own `[env]` keys (an external env's: its spec); `None` for a name
+/// this build does not know.
+pub fn keys_type(name: &str, external: bool) -> Option<KeysType> {
+    if external {
+        return Some(KeysType::of::<ExternalKeys>());
+    }
+    Some(match name {
+        Navigation2D::ID => KeysType::of::<NavigationKeys>(),
+        Navigation2D::FOUR_ID => KeysType::of::<FourDirectionsKeys>(),
+        Pusher::ID => KeysType::of::<PusherKeys>(),
+        Reacher::ID | TrayBalance::ID => KeysType::of::<NoKeys>(),
+        _ => return None,
+    })
 }
 
 /// The environment cannot be built as asked.

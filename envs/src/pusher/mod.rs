@@ -51,6 +51,7 @@ mod layout;
 mod pushed;
 mod rewards;
 mod scene;
+mod section_keys;
 mod start_curriculum;
 mod training_starts;
 
@@ -67,4 +68,5 @@ pub use scene::{
     Pusher, CONTACT_MARGIN, CYLINDER_HALF_HEIGHT, CYLINDER_MASS, CYLINDER_RADIUS, RESET_CLEARANCE,
     TABLE_TOP, WALL_X,
 };
+pub use section_keys::PusherKeys;
 pub use start_curriculum::{StartCurriculum, BINS as CURRICULUM_BINS};

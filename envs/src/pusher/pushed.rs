@@ -10,6 +10,13 @@ use crate::success::planar_success;
 pub const MIN_PUSH: f64 = 0.02;
 
 impl Pusher {
+    /// What a Pusher success is, as reports state it, and since which build it is counted so.
+    pub const SUCCESS_NOTE: &'static str = "Success: the cylinder within 5 cm of the goal at \
+        the episode's end (x: |dx|, y: |dy|) and at least 2 cm from where it started. The \
+        zero-action rows apply the 2 cm rule; the runs' success columns are as their build \
+        counted, and builds up to commit da33789 counted a cylinder left where it started near \
+        the goal as a success.\n\n";
+
     /// Success for task `task`: at the goal, at least `MIN_PUSH` from the cylinder's start.
     pub fn pushed_to_goal(&self, task: usize) -> bool {
         self.at_goal(task) && self.cylinder_moved() >= MIN_PUSH

@@ -3,25 +3,52 @@
 
 use hiu_shared::wire::{ENV_ID_LEN, MAX_EVAL_TASKS};
 use hiu_shared::EnvSpec;
+use serde::{Deserialize, Serialize};
 
-use super::{EnvSection, SectionError};
+use super::{EnvKeys, SectionError};
 
-/// The spec keys only an external env has.
-const SPEC_KEYS: [&str; 5] = ["obs_dim", "action_low", "action_high", "tasks", "horizon"];
+/// An external env's keys: its spec, every key required.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExternalKeys {
+    /// Observation size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_dim: Option<usize>,
+    /// The action box, per dimension.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_low: Option<Vec<f32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_high: Option<Vec<f32>>,
+    /// The composable tasks' names, then the compound task's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tasks: Option<Vec<String>>,
+    /// Its episode length.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<usize>,
+}
 
-impl EnvSection {
-    /// The env's spec: the one the config gives for an external env, else the built env's.
-    pub fn spec(&self) -> Result<EnvSpec, SectionError> {
-        if !self.external {
-            if let Some(key) = self.spec_keys_given().first() {
-                return Err(SectionError(format!(
-                    "env.{key}: only an external env (env.external = true) is given by its spec; \
-                     {} knows its own",
-                    self.name
-                )));
-            }
-            return Ok(self.make(None)?.spec().clone());
-        }
+impl EnvKeys for ExternalKeys {
+    fn keys(&self) -> &'static [&'static str] {
+        &["obs_dim", "action_low", "action_high", "tasks", "horizon"]
+    }
+
+    fn check(&self, name: &str) -> Result<(), SectionError> {
+        self.spec_of(name).map(drop)
+    }
+
+    /// Passed on to its actors, whose env uses it if it has one (the Python actor's
+    /// Navigation2D does).
+    fn uniform_start(&self) -> bool {
+        true
+    }
+
+    fn spec(&self, name: &str) -> Option<Result<EnvSpec, SectionError>> {
+        Some(self.spec_of(name))
+    }
+}
+
+impl ExternalKeys {
+    fn spec_of(&self, name: &str) -> Result<EnvSpec, SectionError> {
         let missing = |key: &str| {
             SectionError(format!(
                 "env.{key}: an external env (env.external = true) needs it (give obs_dim, \
@@ -29,36 +56,15 @@ impl EnvSection {
             ))
         };
         let spec = EnvSpec {
-            id: self.name.clone(),
+            id: name.to_string(),
             obs_dim: self.obs_dim.ok_or_else(|| missing("obs_dim"))?,
-            action_low: self
-                .action_low
-                .clone()
-                .ok_or_else(|| missing("action_low"))?,
-            action_high: self
-                .action_high
-                .clone()
-                .ok_or_else(|| missing("action_high"))?,
+            action_low: (self.action_low.clone()).ok_or_else(|| missing("action_low"))?,
+            action_high: (self.action_high.clone()).ok_or_else(|| missing("action_high"))?,
             task_names: self.tasks.clone().ok_or_else(|| missing("tasks"))?,
             horizon: self.horizon.ok_or_else(|| missing("horizon"))?,
         };
         check_external_spec(&spec)?;
         Ok(spec)
-    }
-
-    fn spec_keys_given(&self) -> Vec<&'static str> {
-        let given = [
-            self.obs_dim.is_some(),
-            self.action_low.is_some(),
-            self.action_high.is_some(),
-            self.tasks.is_some(),
-            self.horizon.is_some(),
-        ];
-        SPEC_KEYS
-            .into_iter()
-            .zip(given)
-            .filter_map(|(key, given)| given.then_some(key))
-            .collect()
     }
 }
 

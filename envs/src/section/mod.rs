@@ -1,10 +1,13 @@
 //! A config's `[env]` section, owned by the env crate: parsed, checked, resolved, and the env
-//! it names built.
+//! it names built. Each env's own keys are its `EnvKeys` type.
 
 mod check;
+mod env_keys;
 mod env_section;
 mod external;
 mod section_error;
 
+pub use env_keys::{named, EnvKeys, KeysType, NoKeys, ToTable, COMMON_KEYS};
 pub use env_section::EnvSection;
+pub use external::ExternalKeys;
 pub use section_error::SectionError;

@@ -83,9 +83,12 @@ fn resuming_a_rapier_run_mid_episode_reproduces_it() {
     // and a Pusher whose frontier curriculum the checkpoint must carry.
     let mut reacher = config("reacher.toml");
     let mut pusher = config("pusher.toml");
-    pusher.env.capture_starts = 1.0;
-    pusher.env.capture_start_anchor = Some("cylinder".into());
-    pusher.env.capture_start_curriculum = Some("frontier".into());
+    pusher.env.set("capture_starts", 1.0).unwrap();
+    pusher.env.set("capture_start_anchor", "cylinder").unwrap();
+    pusher
+        .env
+        .set("capture_start_curriculum", "frontier")
+        .unwrap();
     for config in [&mut reacher, &mut pusher] {
         config.network.hidden = 16;
         config.train.batch_size = 32;

@@ -412,7 +412,7 @@ fn the_paper_set_up_and_k_4_configs_are_nav2d_toml_but_for_their_changes() {
     // And K = 4: the env and its compound goal.
     let mut four = ours.clone();
     four.env.name = "navigation2d-4".into();
-    four.env.compound_goal = Some([-2.0, -2.0]);
+    four.env.set("compound_goal", vec![-2.0, -2.0]).unwrap();
     assert_eq!(load("nav2d_4.toml"), four);
 }
 
@@ -421,9 +421,15 @@ fn the_frontier_pusher_config_is_pusher_toml_but_for_its_training_starts() {
     let load = |file: &str| Config::load(&workspace_root().join("configs").join(file)).unwrap();
     let mut frontier = load("pusher.toml");
     frontier.env.train_episode_length = 200;
-    frontier.env.capture_starts = 1.0;
-    frontier.env.capture_start_anchor = Some("cylinder".into());
-    frontier.env.capture_start_heading = Some("any".into());
-    frontier.env.capture_start_curriculum = Some("frontier".into());
+    frontier.env.set("capture_starts", 1.0).unwrap();
+    frontier
+        .env
+        .set("capture_start_anchor", "cylinder")
+        .unwrap();
+    frontier.env.set("capture_start_heading", "any").unwrap();
+    frontier
+        .env
+        .set("capture_start_curriculum", "frontier")
+        .unwrap();
     assert_eq!(load("pusher_frontier.toml"), frontier);
 }

@@ -68,7 +68,12 @@ fn an_external_env_needs_its_whole_spec_and_actor_processes() {
         "{e}"
     );
     let e = refusal(&nav2d_config(&run, "obs_dim = 2\n"), &[]);
-    assert!(e.contains("env.obs_dim: only an external env"), "{e}");
+    assert!(
+        e.contains(
+            "env.obs_dim: a key of an external env (env.external = true), not of navigation2d"
+        ),
+        "{e}"
+    );
     let bad_box = NAV2D_SPEC.replace("action_high = [1.0, 1.0]", "action_high = [1.0, -1.0]");
     let e = refusal(&nav2d_config(&run, &bad_box), &[]);
     assert!(e.contains("env.action_low[1] = -1"), "{e}");

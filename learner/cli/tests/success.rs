@@ -313,7 +313,8 @@ fn observation_layouts_are_checked_by_name_and_env() {
     assert_reacher_refuses(
         &dir,
         "obs_layout = \"absolute\"",
-        "env.obs_layout: applies to pusher only, not reacher",
+        "env.obs_layout: a key of pusher, not of reacher (reacher has no keys besides those of \
+         every env: name, train_episode_length, uniform_start, external)",
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -496,22 +497,22 @@ fn assert_capture_start_options_are_refused(dir: &Path) {
     assert_reacher_refuses(
         dir,
         "capture_start_anchor = \"cylinder\"",
-        "env.capture_start_anchor = \"cylinder\": only pusher has capture starts, not reacher",
+        "env.capture_start_anchor: a key of pusher, not of reacher",
     );
     assert_reacher_refuses(
         dir,
         "capture_starts = 0.2",
-        "env.capture_starts = 0.2: only pusher has capture starts, not reacher",
+        "env.capture_starts: a key of pusher, not of reacher",
     );
     assert_reacher_refuses(
         dir,
         "capture_start_reach = 0.1",
-        "env.capture_start_reach = 0.1: only pusher has capture starts, not reacher",
+        "env.capture_start_reach: a key of pusher, not of reacher",
     );
     assert_reacher_refuses(
         dir,
         "capture_start_ramp = 10",
-        "env.capture_start_ramp = 10: only pusher has capture starts, not reacher",
+        "env.capture_start_ramp: a key of pusher, not of reacher",
     );
 }
 

@@ -211,7 +211,7 @@ impl Config {
     /// runs on this machine, and the kernel's name. Resolving twice changes nothing.
     pub fn resolved(&self) -> Result<Config, ConfigError> {
         let mut resolved = self.clone();
-        resolved.env = self.env.resolved();
+        resolved.env = self.env.resolved()?;
         let bounds = match self.env.external {
             true => hiu_envs::ValueBounds::UNDECLARED,
             false => self.env.make(Some(1))?.value_bounds(),

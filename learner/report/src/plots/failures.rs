@@ -5,20 +5,18 @@
 
 use std::fmt::Write;
 
-use hiu_envs::Navigation2D;
+use hiu_envs::env_facts;
 use hiu_shared::EnvSpec;
 
 /// Per env task (env order), the final return below which a run has failed it; `None` for an
 /// env without such a threshold.
 pub(super) fn learned_returns(spec: &EnvSpec) -> Option<Vec<f64>> {
-    (spec.id == Navigation2D::ID).then(|| {
-        (0..spec.n_tasks())
-            .map(|task| match task == spec.compound_index() {
-                true => Navigation2D::LEARNED_COMPOUND,
-                false => Navigation2D::LEARNED_COMPOSABLE,
-            })
-            .collect()
-    })
+    let (compound, composable) = env_facts(&spec.id).learned_returns?;
+    let learned = (0..spec.n_tasks()).map(|task| match task == spec.compound_index() {
+        true => compound,
+        false => composable,
+    });
+    Some(learned.collect())
 }
 
 /// The table of `groups`: (task, method, learned return, each run's final return).

@@ -8,7 +8,6 @@
 
 use std::path::{Path, PathBuf};
 
-use hiu_envs::Navigation2D;
 use hiu_shared::nn::Rows;
 use hiu_shared::policy::{PolicyBuffers, PolicyNet};
 use hiu_shared::{EnvSpec, Rng};
@@ -267,7 +266,7 @@ pub fn plot_q_contours(
 /// into `RUN_DIR/plots/q_contours.png`; `None` for runs of other envs.
 pub fn plot_run_q_contours(run_dir: &Path) -> Result<Option<PathBuf>, String> {
     let config = Config::load(&run_dir.join("config.toml")).map_err(|e| e.to_string())?;
-    if config.env.name != Navigation2D::ID {
+    if !hiu_envs::env_facts(&config.env.name).state_plane {
         return Ok(None);
     }
     let (spec, policy, tasks) = nets_of(&config).map_err(|e| e.to_string())?;

@@ -137,7 +137,7 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
         draw_panels(&panels, &figures.join(&figure))?;
         writeln!(text, "![{} learning curves](figures/{figure})\n", spec.id).unwrap();
     }
-    text.push_str(success_note(spec));
+    text.push_str(hiu_envs::env_facts(&spec.id).success_note);
     text.push_str("| task | method | runs | final return | length | success | ratio to SAC |\n|---|---|---|---|---|---|---|\n");
     // An external env cannot be stepped here: its random row is the Python baseline's.
     let baselines = match config.env.external {
@@ -169,20 +169,6 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
     text.push_str(&run_table(runs));
     Ok(text)
 }
-
-/// What a section's success means where the env's own word needs saying: Pusher's, and since
-/// when.
-fn success_note(spec: &EnvSpec) -> &'static str {
-    match spec.id == hiu_envs::Pusher::ID {
-        true => PUSHER_SUCCESS,
-        false => "",
-    }
-}
-
-const PUSHER_SUCCESS: &str = "Success: the cylinder within 5 cm of the goal at the episode's \
-    end (x: |dx|, y: |dy|) and at least 2 cm from where it started. The zero-action rows \
-    apply the 2 cm rule; the runs' success columns are as their build counted, and builds up \
-    to commit da33789 counted a cylinder left where it started near the goal as a success.\n\n";
 
 /// The failure table of env `spec` where it defines a learned return: per task and method, the
 /// runs whose final return stays below it.

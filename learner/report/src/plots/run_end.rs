@@ -1,6 +1,5 @@
-//! The pictures of a finished run: its learning curves and, for Navigation2D, the Q contours.
-
-use hiu_envs::Navigation2D;
+//! The pictures of a finished run: its learning curves and, for an env whose state is a point of
+//! the plane (Navigation2D), the Q contours.
 
 use super::curves::plot_learning_curves;
 use super::q_contours::{plot_q_contours, Q_CONTOURS_FILE};
@@ -15,7 +14,7 @@ pub fn draw_run_end(session: &Session) -> Vec<String> {
     if let Err(e) = plot_learning_curves(std::slice::from_ref(&session.run_dir), &curves) {
         failed.push(format!("no learning-curve plot: {e}"));
     }
-    if session.spec.id == Navigation2D::ID {
+    if hiu_envs::env_facts(&session.spec.id).state_plane {
         let agent = &session.trainer.agent;
         let params = (
             &agent.policy_params[..],

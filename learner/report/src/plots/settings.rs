@@ -118,21 +118,21 @@ mod tests {
         gamma.sac.gamma = 0.995;
         let mut both = gamma.clone();
         both.train.noise_correlation_steps = 20.0;
-        let mut layout = nav();
-        layout.env.obs_layout = Some("absolute".into());
-        let runs = vec![(1, nav()), (2, gamma), (3, both), (4, nav()), (5, layout)];
+        let mut bounded = nav();
+        bounded.ingress.max_abs_obs = Some(50.0);
+        let runs = vec![(1, nav()), (2, gamma), (3, both), (4, nav()), (5, bounded)];
         let groups = by_setting(runs, |(_, c)| c);
         let shown: Vec<(String, Vec<i32>)> = groups
             .into_iter()
             .map(|(label, runs)| (label, runs.into_iter().map(|(id, _)| id).collect()))
             .collect();
         let label = |obs: &str, gamma: &str, noise: &str| {
-            format!("env.obs_layout {obs}, sac.gamma = {gamma}, train.noise_correlation_steps = {noise}")
+            format!("ingress.max_abs_obs {obs}, sac.gamma = {gamma}, train.noise_correlation_steps = {noise}")
         };
         assert_eq!(
             shown,
             vec![
-                (label("= \"absolute\"", "0.99", "0.0"), vec![5]),
+                (label("= 50.0", "0.99", "0.0"), vec![5]),
                 (label("unset", "0.99", "0.0"), vec![1, 4]),
                 (label("unset", "0.995", "0.0"), vec![2]),
                 (label("unset", "0.995", "20.0"), vec![3]),
