@@ -26,7 +26,7 @@ use train_command::{train_command, TrainArgs};
 #[derive(Parser)]
 #[command(
     name = "hiu",
-    version,
+    version = hiu_run::VERSION,
     about = "Hierarchical Intentional-Unintentional Soft Actor-Critic"
 )]
 struct Cli {

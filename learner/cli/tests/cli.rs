@@ -433,3 +433,12 @@ fn the_frontier_pusher_config_is_pusher_toml_but_for_its_training_starts() {
         .unwrap();
     assert_eq!(load("pusher_frontier.toml"), frontier);
 }
+
+#[test]
+fn version_names_the_commit_as_run_folders_record_it() {
+    let out = hiu(&["--version"]);
+    assert!(out.status.success());
+    let printed = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(printed.trim(), format!("hiu {}", hiu_run::VERSION));
+    assert!(printed.contains(" (commit "), "{printed}");
+}
