@@ -41,11 +41,16 @@ fn transitions(learner: &Node<Ipc>) -> PubSub<Ipc, [f32], TransitionBatchHeader>
         .unwrap()
 }
 
-/// The weights service, opened or created by `node`, with room for a second publisher.
-fn weights(node: &Node<Ipc>) -> PubSub<Ipc, [f32], PolicyWeightsHeader> {
-    node.service_builder(&name("hiu/weights"))
-        .publish_subscribe::<[f32]>()
-        .user_header::<PolicyWeightsHeader>()
+/// The latest-value service `service` (weights or status), opened or created by `node`, with
+/// room for a second publisher.
+fn latest<P, H>(node: &Node<Ipc>, service: &str) -> PubSub<Ipc, [P], H>
+where
+    P: std::fmt::Debug + ZeroCopySend,
+    H: std::fmt::Debug + ZeroCopySend,
+{
+    node.service_builder(&name(service))
+        .publish_subscribe::<[P]>()
+        .user_header::<H>()
         .max_publishers(2)
         .max_subscribers(PORTS)
         .max_nodes(PORTS)
@@ -56,19 +61,12 @@ fn weights(node: &Node<Ipc>) -> PubSub<Ipc, [f32], PolicyWeightsHeader> {
         .unwrap()
 }
 
-/// The status service, opened or created by `node`, with room for a second publisher.
+fn weights(node: &Node<Ipc>) -> PubSub<Ipc, [f32], PolicyWeightsHeader> {
+    latest(node, "hiu/weights")
+}
+
 fn status(node: &Node<Ipc>) -> PubSub<Ipc, [ActorAck], LearnerStatus> {
-    node.service_builder(&name("hiu/status"))
-        .publish_subscribe::<[ActorAck]>()
-        .user_header::<LearnerStatus>()
-        .max_publishers(2)
-        .max_subscribers(PORTS)
-        .max_nodes(PORTS)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .unwrap()
+    latest(node, "hiu/status")
 }
 
 /// One parameter of weights `version`.
