@@ -4,10 +4,9 @@
 
 // Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
-#[path = "common/checkpoints.rs"]
-mod checkpoints;
-#[allow(dead_code)]
 mod common;
+
+use common::checkpoints;
 
 use std::fs;
 use std::path::{Path, PathBuf};

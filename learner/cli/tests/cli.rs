@@ -3,10 +3,11 @@
 //! `hiu rollout` are in `cli_eval.rs`, `hiu plot` in `cli_plots.rs`.
 
 // Not every helper of the shared test module serves these tests.
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[path = "common/train_nav.rs"]
-mod train_nav;
+
+use common::train_nav;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

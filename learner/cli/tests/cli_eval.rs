@@ -2,10 +2,11 @@
 //! its final evaluation, episode by episode; a rollout records an episode and draws it.
 
 // Not every helper of the shared test module serves these tests.
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[path = "common/train_nav.rs"]
-mod train_nav;
+
+use common::train_nav;
 
 use std::path::Path;
 

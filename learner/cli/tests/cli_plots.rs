@@ -3,10 +3,11 @@
 //! checkpoint.
 
 // Not every helper of the shared test module serves these tests.
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[path = "common/train_nav.rs"]
-mod train_nav;
+
+use common::train_nav;
 
 use common::{hiu, temp_dir};
 use hiu_report::plots::q_contours::{MARGIN_LEFT, MARGIN_TOP, PANEL, POSITIONS, SAMPLE_COLOUR};

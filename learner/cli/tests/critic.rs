@@ -2,10 +2,13 @@
 //! interleaved actors and the ring's wrap, cut at time limits), and the table of a real run's
 //! checkpoint, with the gate's groups on the Pusher.
 
-#[allow(dead_code)] // not every test file uses every helper
+#[allow(dead_code)]
+// not every test file uses every helper
+// Not every helper of the shared test modules serves these tests.
+#[allow(dead_code)]
 mod common;
-#[path = "common/pusher_config.rs"]
-mod pusher_config;
+
+use common::pusher_config;
 
 use std::fs;
 use std::path::Path;

@@ -2,17 +2,11 @@
 //! temperatures, progress.csv, checkpoints and resume, the pictures, `hiu eval`, the report,
 //! TensorBoard, and the wire's reward and done vectors with an actor process.
 
-#[path = "common/checkpoints.rs"]
-#[allow(dead_code)]
-mod checkpoints;
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[path = "common/run_tables.rs"]
-#[allow(dead_code)]
-mod run_tables;
-#[path = "common/waiting.rs"]
-#[allow(dead_code)]
-mod waiting;
+
+use common::{checkpoints, run_tables};
 
 use std::fs;
 use std::path::Path;

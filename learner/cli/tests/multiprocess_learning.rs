@@ -4,19 +4,9 @@
 
 // Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
-#[path = "common/actor_runs.rs"]
-mod actor_runs;
-#[allow(dead_code)]
 mod common;
-#[allow(dead_code)]
-#[path = "common/nav2d_runs.rs"]
-mod nav2d_runs;
-#[allow(dead_code)]
-#[path = "common/run_tables.rs"]
-mod run_tables;
-#[allow(dead_code)]
-#[path = "common/waiting.rs"]
-mod waiting;
+
+use common::{actor_runs, nav2d_runs, run_tables};
 
 use std::process::Child;
 use std::time::Duration;

@@ -8,14 +8,11 @@ use std::path::Path;
 use common::{hiu_in, python, temp_dir, workspace_root};
 use run_tables::{table, table_returns};
 
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[allow(dead_code)]
-#[path = "common/run_tables.rs"]
-mod run_tables;
-#[allow(dead_code)]
-#[path = "common/waiting.rs"]
-mod waiting;
+
+use common::run_tables;
 
 #[test]
 fn the_pusher_example_trains_from_outside_the_repository_and_hiu_eval_repeats_its_last_row() {

@@ -8,21 +8,9 @@
 
 // Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
-#[path = "common/actor_runs.rs"]
-mod actor_runs;
-#[allow(dead_code)]
 mod common;
-#[allow(dead_code)]
-#[path = "common/python_actors.rs"]
-mod python_actors;
-#[allow(dead_code)]
-#[path = "common/run_tables.rs"]
-mod run_tables;
-#[path = "common/squatted.rs"]
-mod squatted;
-#[allow(dead_code)]
-#[path = "common/waiting.rs"]
-mod waiting;
+
+use common::{actor_runs, python_actors, run_tables, squatted};
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

@@ -4,9 +4,8 @@
 // Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[allow(dead_code)]
-#[path = "common/sweeps.rs"]
-mod sweeps;
+
+use common::sweeps;
 
 use std::fs;
 

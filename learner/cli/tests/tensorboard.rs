@@ -2,14 +2,11 @@
 //! every evaluation of progress.csv is in them at its env step, and a run killed and resumed
 //! shows each step once.
 
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[path = "common/run_tables.rs"]
-#[allow(dead_code)]
-mod run_tables;
-#[path = "common/waiting.rs"]
-#[allow(dead_code)]
-mod waiting;
+
+use common::run_tables;
 
 use std::collections::BTreeMap;
 use std::fs;

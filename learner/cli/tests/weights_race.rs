@@ -16,11 +16,11 @@ use hiu_shared::wire::{LearnerStatus, PolicyWeightsHeader, Transport, LEARNER_NO
 use iceoryx2::port::update_connections::UpdateConnections;
 use waiting::output_within;
 
+// Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
-#[allow(dead_code)]
-#[path = "common/waiting.rs"]
-mod waiting;
+
+use common::waiting;
 
 /// How long the stand-in learner keeps sending and flipping.
 const RACE: Duration = Duration::from_secs(4);

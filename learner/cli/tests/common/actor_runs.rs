@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use hiu_shared::wire::Transport;
 
-use crate::waiting::output_within;
+use super::waiting::output_within;
 
 /// The machine has few cores: the trainings of a test binary take turns (some tests run two).
 pub static MACHINE: Mutex<()> = Mutex::new(());

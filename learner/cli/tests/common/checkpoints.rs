@@ -9,7 +9,7 @@ use hiu_run::checkpoint::CHECKPOINTS_DIR;
 use hiu_run::policy_file::POLICY_FILE;
 use hiu_run::state::{REPLAY_FILE, STATE_FILE};
 
-use crate::common::{without_wall_time, workspace_root};
+use super::{without_wall_time, workspace_root};
 
 /// `configs/FILE` for an in-process run, checkpointed after every iteration, every checkpoint
 /// kept.

@@ -1,5 +1,16 @@
 //! Helpers of the tests that run the `hiu` command.
 
+pub mod actor_runs;
+pub mod checkpoints;
+pub mod nav2d_runs;
+pub mod pusher_config;
+pub mod python_actors;
+pub mod run_tables;
+pub mod squatted;
+pub mod sweeps;
+pub mod train_nav;
+pub mod waiting;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use crate::common::workspace_root;
-use crate::run_tables::{num, table};
-use crate::waiting::wait_until;
+use super::run_tables::{num, table};
+use super::waiting::wait_until;
+use super::workspace_root;
 
 /// `hiu train` on Navigation2D into `run` with `args`, in the background.
 pub fn start_training(run: &Path, args: &[&str]) -> Child {

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::hiu;
+use super::hiu;
 
 /// A small Pusher config: 2 iterations of 300 steps, 3 evaluation episodes of 100 steps (4 in
 /// the final evaluation).

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
-use crate::common::{python, workspace_root};
+use super::{python, workspace_root};
 
 /// The Python actor's `--env` for the Navigation2D port.
 pub const NAV2D_PORT: &str = "hiu_actor.envs:Navigation2D";

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use crate::waiting::wait_until;
+use super::waiting::wait_until;
 
 /// The rows of a CSV file another process may be writing, by column name: a partial last line
 /// is skipped, a file not there yet has no rows.

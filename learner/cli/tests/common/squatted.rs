@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::waiting::output_within;
+use super::waiting::output_within;
 use hiu_shared::wire::{
     ActorAck, LearnerStatus, PolicyWeightsHeader, TransitionBatchHeader, Transport, MAX_ACTORS,
     TRANSITION_QUEUE,

@@ -5,7 +5,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use crate::common::{hiu, workspace_root};
+use super::{hiu, workspace_root};
 
 /// A sweep file in `dir` over Navigation2D (the workspace's config): `body` after the
 /// `configs` line, or with it in place of each `CONFIGS`, or alone if it has its own.

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Output;
 
-use crate::common::hiu;
+use super::hiu;
 
 /// `hiu train` on Navigation2D into `run`, quietly, with `args` added; asserts it succeeded.
 pub fn train_nav(run: &Path, args: &[&str]) -> Output {
