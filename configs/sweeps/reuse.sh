@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The reuse experiment of docs/reproduction/reuse.md, on navigation2d-4 (configs/nav2d_4.toml),
-# every run 1.5e4 env steps in process (--actors 0: deterministic) on one learner thread:
+# every run 1.5e4 env steps in process (--actors 0: deterministic) on one learner thread, in f32
+# (the precision its runs were made in, so that a run added later compares with them):
 #   1. HIUSAC-2 on the compound goal (-2, -2), seeds 610-1010: the sources (first-sSEED);
 #   2. for each other corner (2, 2) "pp", (2, -2) "pm", (-2, 2) "mp" and each seed: from
 #      scratch, and reusing that seed's first training frozen and fine-tuned ([reuse]);
@@ -26,6 +27,7 @@ config() {
       -e "s/learner_threads = 2 /learner_threads = 1 /" \
       -e "s/random_steps = 1000 /random_steps = ${RANDOM_STEPS:-1000} /" \
       -e "s/^gradient_steps_per_env_step = 1$/gradient_steps_per_env_step = ${UTD:-1}/" \
+      -e "s/^precision = \"auto\"/precision = \"f32\"/" \
       configs/nav2d_4.toml > "$file"
   if [ $# -eq 4 ]; then
     printf '\n[reuse]\nfrom = "%s"\nfreeze = %s\n' "$3" "$4" >> "$file"
@@ -63,7 +65,6 @@ for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
     train "$name-frozen-r0-s$seed" "$config" "$seed"
   done
 done
-echo "all runs finished"
 for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
   name=${corner%% *}
   goal=${corner#* }
@@ -74,3 +75,4 @@ for corner in "pp [2.0, 2.0]" "pm [2.0, -2.0]" "mp [-2.0, 2.0]"; do
     train "$name-scratch-utd2-s$seed" "$config" "$seed"
   done
 done
+echo "all runs finished"
