@@ -4,6 +4,7 @@
 pub mod baselines;
 pub mod convergence;
 pub mod curves;
+mod departures;
 mod failures;
 pub mod final_evaluation;
 pub mod picture;

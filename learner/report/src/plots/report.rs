@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use hiu_shared::EnvSpec;
 
 use super::convergence::convergence_table;
+use super::departures::departures_line;
 use super::failures::{failure_table, learned_returns};
 use super::report_run::Run;
 use super::reuse_table::reuse_table;
@@ -100,6 +101,7 @@ fn section(runs: &[Run], setting: Option<(usize, &str)>, figures: &Path) -> Resu
             spec.id
         ),
     };
+    text.push_str(&departures_line(config)?);
     let unfinished: Vec<&str> = runs
         .iter()
         .filter(|r| !r.complete())
