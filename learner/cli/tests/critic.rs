@@ -2,8 +2,6 @@
 //! interleaved actors and the ring's wrap, cut at time limits), and the table of a real run's
 //! checkpoint, with the gate's groups on the Pusher.
 
-#[allow(dead_code)]
-// not every test file uses every helper
 // Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;

@@ -1,8 +1,6 @@
 //! Success, capture and the sparse-reward gate as a run records them: progress.csv, train.log,
 //! `hiu eval`, and the Pusher's observation layouts in the config.
 
-#[allow(dead_code)]
-// not every test file uses every helper
 // Not every helper of the shared test modules serves these tests.
 #[allow(dead_code)]
 mod common;
