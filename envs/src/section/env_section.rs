@@ -10,8 +10,8 @@ use crate::{keys_type, ENV_NAMES};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "SectionFile")]
 /// The `[env]` section, as a config file spells it: the keys every env has, then the named
-/// env's own (`EnvKeys`; docs/environments.md lists each env's), read by its keys type as the
-/// file is read, so that sections which mean the same are equal.
+/// env's own (`EnvKeys`; docs/usage.md, "Configuration", lists each env's), read by its keys
+/// type as the file is read, so that sections which mean the same are equal.
 pub struct EnvSection {
     pub name: String,
     /// Steps before a training episode is truncated (the reference uses its horizon + 1).
@@ -25,9 +25,9 @@ pub struct EnvSection {
     /// (docs/multiprocess.md). `name` is then the id its actors report.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub external: bool,
-    /// The named env's own keys, as its keys type writes them (`keys`).
+    /// The named env's own keys, as its keys type writes them (`keys`; `set` changes one).
     #[serde(flatten)]
-    pub own: toml::Table,
+    own: toml::Table,
 }
 
 /// An `[env]` section as the file gives it, before its env's keys type has read its own keys.
