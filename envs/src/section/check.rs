@@ -17,7 +17,7 @@ impl EnvSection {
         }
         if self.uniform_start && !keys.uniform_start() {
             let uniform: Vec<&str> = (ENV_NAMES.iter().copied())
-                .filter(|&name| keys_type(name, false).is_some_and(|k| k.uniform_start()))
+                .filter(|&name| keys_type(name, false).is_some_and(|k| k.uniform_start))
                 .collect();
             return Err(SectionError(format!(
                 "env.uniform_start = true: only {} have a uniform start, not {}",

@@ -13,7 +13,7 @@ use super::SectionError;
 use crate::EnvOptions;
 
 /// The keys common to every env, named where a refusal lists what an env accepts.
-pub const COMMON_KEYS: [&str; 4] = ["name", "train_episode_length", "uniform_start", "external"];
+const COMMON_KEYS: [&str; 4] = ["name", "train_episode_length", "uniform_start", "external"];
 
 /// One env's own keys of the `[env]` section, as a type that serde reads from and writes to
 /// the section's table.
@@ -58,31 +58,26 @@ impl<T: Serialize> ToTable for T {
     }
 }
 
-/// The keys type of an env: how to read it from a table, and its defaults (which say what it
-/// owns before a table is read).
+/// The keys type of an env: how to read it from a table, and what its defaults say before a
+/// table is read (the keys it owns, whether it has uniform training starts).
 #[derive(Clone, Copy)]
 pub struct KeysType {
     parse: fn(toml::Table) -> Result<Box<dyn EnvKeys>, toml::de::Error>,
-    default: fn() -> Box<dyn EnvKeys>,
+    /// The keys it owns.
+    pub keys: &'static [&'static str],
+    /// Whether its env has uniform training starts.
+    pub uniform_start: bool,
 }
 
 impl KeysType {
     /// The keys type `K`.
     pub fn of<K: EnvKeys + Default + DeserializeOwned + 'static>() -> KeysType {
+        let defaults = K::default();
         KeysType {
             parse: |table| Ok(Box::new(toml::Value::Table(table).try_into::<K>()?)),
-            default: || Box::new(K::default()),
+            keys: defaults.keys(),
+            uniform_start: defaults.uniform_start(),
         }
-    }
-
-    /// The keys it owns.
-    pub fn keys(self) -> &'static [&'static str] {
-        (self.default)().keys()
-    }
-
-    /// Whether its env has uniform training starts.
-    pub fn uniform_start(self) -> bool {
-        (self.default)().uniform_start()
     }
 
     /// `table`'s keys as env `name` reads them: a key it does not own is refused, naming the
@@ -93,7 +88,7 @@ impl KeysType {
         table: &toml::Table,
         owners: impl Fn(&str) -> Vec<String>,
     ) -> Result<Box<dyn EnvKeys>, SectionError> {
-        let own = self.keys();
+        let own = self.keys;
         if let Some(key) = table.keys().find(|k| !own.contains(&k.as_str())) {
             let owners = owners(key);
             let whose = match owners.is_empty() {

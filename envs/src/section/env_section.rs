@@ -131,12 +131,13 @@ impl EnvSection {
         max_episode_steps: Option<usize>,
         training: bool,
     ) -> Result<Box<dyn crate::Env>, SectionError> {
-        let mut options = match name == self.name {
+        let own = name == self.name;
+        let mut options = match own {
             true => self.keys()?.options(training)?,
             false => crate::EnvOptions::default(),
         };
         options.max_episode_steps = max_episode_steps;
-        options.uniform_start = training && name == self.name && self.uniform_start;
+        options.uniform_start = training && own && self.uniform_start;
         crate::build_env(name, &options).map_err(|e| SectionError(format!("env: {e}")))
     }
 
@@ -167,7 +168,7 @@ fn owners_of(key: &str) -> Vec<String> {
         .filter_map(|&name| keys_type(name, false).map(|keys| (name, keys)));
     named
         .chain(external)
-        .filter(|(_, keys)| keys.keys().contains(&key))
+        .filter(|(_, keys)| keys.keys.contains(&key))
         .map(|(name, _)| name.to_string())
         .collect()
 }

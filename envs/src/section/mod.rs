@@ -7,7 +7,8 @@ mod env_section;
 mod external;
 mod section_error;
 
-pub use env_keys::{named, EnvKeys, KeysType, NoKeys, ToTable, COMMON_KEYS};
+pub(crate) use env_keys::{named, NoKeys};
+pub use env_keys::{EnvKeys, KeysType, ToTable};
 pub use env_section::EnvSection;
 pub use external::ExternalKeys;
 pub use section_error::SectionError;
