@@ -119,3 +119,33 @@ fn every_env_this_build_knows_has_a_keys_type_and_builds_from_its_section() {
         assert_eq!(env.spec().unwrap(), *built.spec());
     }
 }
+
+#[test]
+fn each_keys_type_lists_exactly_the_keys_it_writes() {
+    use hiu_envs::pusher::PusherKeys;
+    use hiu_envs::section::{EnvKeys, ExternalKeys, ToTable};
+    let pusher = PusherKeys {
+        obs_layout: Some("relative".into()),
+        capture_starts: 0.5,
+        capture_start_anchor: Some("arm".into()),
+        capture_start_heading: Some("goal".into()),
+        capture_start_curriculum: Some("uniform".into()),
+        capture_start_reach: 0.1,
+        capture_start_across: 0.1,
+        capture_start_ramp: 10,
+    };
+    let external = ExternalKeys {
+        obs_dim: Some(2),
+        action_low: Some(vec![-1.0]),
+        action_high: Some(vec![1.0]),
+        tasks: Some(vec!["a".into(), "compound".into()]),
+        horizon: Some(10),
+    };
+    for (keys, written) in [
+        (pusher.keys(), pusher.to_table()),
+        (external.keys(), external.to_table()),
+    ] {
+        let written: Vec<&str> = written.keys().map(String::as_str).collect();
+        assert_eq!(written, keys);
+    }
+}
